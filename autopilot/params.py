@@ -1,0 +1,182 @@
+"""Parameter registry: every tunable is data, declared beside the module that owns it.
+
+Theory of operation
+-------------------
+A module declares a tuple of :class:`ParamSpec` (name <= 16 characters, default, range,
+SI unit, description). The daemon gathers every module's specs into one
+:class:`ParamRegistry`, which validates values, notifies listeners when a value changes
+(the running loop rebuilds its gain dataclasses from them), persists the set atomically
+(write a temp file, fsync it, rename it over the old one, fsync the folder), and reads and
+writes MAVProxy ``.param`` files. The MAVLink adapter serves the registry as PARAM_*; it
+never keeps a copy of its own.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["ParamSpec", "ParamRegistry", "ParamError"]
+
+
+class ParamError(ValueError):
+    """A parameter name or value was refused; the message says why."""
+
+
+@dataclass(frozen=True, slots=True)
+class ParamSpec:
+    name: str
+    default: float
+    min: float
+    max: float
+    unit: str
+    description: str
+    integer: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 < len(self.name) <= 16 or not self.name.isascii():
+            raise ParamError(f"parameter name {self.name!r} must be 1-16 ASCII characters")
+        if not self.min <= self.default <= self.max:
+            raise ParamError(
+                f"{self.name}: default {self.default} outside [{self.min}, {self.max}]"
+            )
+
+    def check(self, value: float) -> float:
+        """Return ``value`` as this parameter's type, or raise ParamError naming the problem."""
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            raise ParamError(f"{self.name}: value {value!r} is not a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ParamError(f"{self.name}: value {value} is not finite")
+        if not self.min <= value <= self.max:
+            raise ParamError(
+                f"{self.name}: {value:g} {self.unit} outside range "
+                f"[{self.min:g}, {self.max:g}]"
+            )
+        if self.integer:
+            if value != int(value):
+                raise ParamError(f"{self.name}: {value:g} is not an integer")
+            return float(int(value))
+        return value
+
+
+Listener = Callable[[str, float], None]
+
+
+class ParamRegistry:
+    """All parameters of one vehicle, in declaration order."""
+
+    def __init__(self, specs: Iterable[ParamSpec] = ()) -> None:
+        self._specs: dict[str, ParamSpec] = {}
+        self._values: dict[str, float] = {}
+        self._listeners: list[Listener] = []
+        self.declare(specs)
+
+    def declare(self, specs: Iterable[ParamSpec]) -> None:
+        for spec in specs:
+            if spec.name in self._specs:
+                raise ParamError(f"parameter {spec.name} declared twice")
+            self._specs[spec.name] = spec
+            self._values[spec.name] = spec.default
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._specs
+
+    def __getitem__(self, name: str) -> float:
+        try:
+            return self._values[name]
+        except KeyError:
+            raise ParamError(f"unknown parameter {name!r}") from None
+
+    def __len__(self) -> int:
+        return len(self._specs)
+
+    def names(self) -> list[str]:
+        return list(self._specs)
+
+    def spec(self, name: str) -> ParamSpec:
+        try:
+            return self._specs[name]
+        except KeyError:
+            raise ParamError(f"unknown parameter {name!r}") from None
+
+    def index(self, name: str) -> int:
+        return self.names().index(name)
+
+    def values(self) -> dict[str, float]:
+        return dict(self._values)
+
+    def subscribe(self, listener: Listener) -> None:
+        self._listeners.append(listener)
+
+    def set(self, name: str, value: float) -> float:
+        """Validate and store a value; listeners hear of it. Raises ParamError and keeps
+        the old value when the value is refused."""
+        checked = self.spec(name).check(value)
+        if self._values[name] != checked:
+            self._values[name] = checked
+            for listener in self._listeners:
+                listener(name, checked)
+        return checked
+
+    def update(self, values: dict[str, float]) -> None:
+        """Set many values; all are checked first, so a bad one changes nothing."""
+        checked = {name: self.spec(name).check(v) for name, v in values.items()}
+        for name, v in checked.items():
+            self.set(name, v)
+
+    # --- persistence -------------------------------------------------------------------
+
+    def to_param_text(self) -> str:
+        """MAVProxy/Mission Planner ``.param`` text: ``NAME VALUE`` per line."""
+        return "".join(f"{n} {self._values[n]:.9g}\n" for n in self._specs)
+
+    @staticmethod
+    def parse_param_text(text: str, source: str = "<text>") -> dict[str, float]:
+        values: dict[str, float] = {}
+        for lineno, raw in enumerate(text.splitlines(), 1):
+            line = raw.split("#", 1)[0].strip()
+            if not line:
+                continue
+            parts = line.replace(",", " ").split()
+            if len(parts) != 2:
+                raise ParamError(f"{source}:{lineno}: expected 'NAME VALUE', got {raw!r}")
+            try:
+                values[parts[0]] = float(parts[1])
+            except ValueError:
+                raise ParamError(f"{source}:{lineno}: value {parts[1]!r} is not a number") from None
+        return values
+
+    def load_file(self, path: Path, strict: bool = True) -> list[str]:
+        """Apply a ``.param`` file. Unknown names raise when strict, else are returned."""
+        values = self.parse_param_text(path.read_text(), str(path))
+        unknown = [n for n in values if n not in self._specs]
+        if unknown and strict:
+            raise ParamError(f"{path}: unknown parameter(s) {', '.join(unknown)}")
+        self.update({n: v for n, v in values.items() if n in self._specs})
+        return unknown
+
+    def save_file(self, path: Path) -> None:
+        """Write the whole set atomically: readers see the old file or the new, never half."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(self.to_param_text())
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)

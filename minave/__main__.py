@@ -1,0 +1,5 @@
+import sys
+
+from minave.cli import main
+
+sys.exit(main())

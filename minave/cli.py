@@ -1,0 +1,213 @@
+"""The ``minave`` command: the top floor, wiring hal/autopilot (the daemon) and sitl (the bench).
+
+Each sub-command imports what it needs when it runs, so ``minave fly`` on the board never
+imports ``sitl`` or jsbsim.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _progress(done: int, total: int) -> None:
+    width = 30
+    filled = int(width * done / total)
+    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def _bench_guidance(args: argparse.Namespace) -> int:
+    from sitl import bench_guidance as bg
+
+    offsets = (0.0, 1000.0) if args.quick else bg.OFFSETS_M
+    winds = (0.0, 18.0) if args.quick else bg.WINDS_MPS
+    rows = bg.run_bench(winds=winds, offsets=offsets, duration_s=args.duration,
+                        workers=args.workers, progress=_progress)
+    print(bg.summarise(rows))
+    if args.json:
+        bg.write_json(rows, Path(args.json))
+        print(f"wrote {len(rows)} rows to {args.json}")
+    return 0
+
+
+def _bench_sitl(args: argparse.Namespace) -> int:
+    from sitl.bench import bench_sitl
+
+    result = bench_sitl(sim_seconds=args.seconds)
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
+
+
+def _bench_loop(args: argparse.Namespace) -> int:
+    from sitl.bench import bench_loop
+
+    result = bench_loop(realtime_s=args.seconds, load_other_core=not args.no_load)
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
+
+
+def _bench_link(args: argparse.Namespace) -> int:
+    from sitl.bench import bench_link
+
+    result = bench_link()
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
+
+
+def _print_table(result: dict) -> None:
+    width = max(len(k) for k in result)
+    for key, value in result.items():
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {shown}")
+
+
+def _write_json(path: str | None, result: dict) -> None:
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(result, indent=1))
+        print(f"wrote {path}")
+
+
+def _fly(args: argparse.Namespace) -> int:
+    from autopilot.daemon import run_daemon
+
+    return run_daemon(board=args.board, config_path=Path(args.config) if args.config else None,
+                      overrides=args.set or [])
+
+
+def _sitl(args: argparse.Namespace) -> int:
+    from sitl.orchestrate import run_sitl_command
+
+    return run_sitl_command(args)
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from sitl.orchestrate import run_compare
+
+    return run_compare(args)
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from sitl.campaign import run_campaign
+
+    return run_campaign(args)
+
+
+def _fuzz(args: argparse.Namespace) -> int:
+    from sitl.fuzz import run_fuzz
+
+    return run_fuzz(args.cases, args.seed, args.parser)
+
+
+def _mission(args: argparse.Namespace) -> int:
+    from autopilot.mission import Mission, MissionError
+
+    try:
+        mission = Mission.load_wpl(Path(args.file))
+    except (OSError, MissionError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.action == "show":
+        for i, item in enumerate(mission.items):
+            print(f"{i:3d} {item.describe()}")
+    elif args.action == "convert":
+        mission.save_wpl(Path(args.out))
+        print(f"wrote {len(mission.items)} items to {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="minave", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    fly = sub.add_parser("fly", help="run the onboard autopilot daemon")
+    fly.add_argument("--board", default="linux", choices=["linux", "sitl-udp", "mnav-serial"])
+    fly.add_argument("--config", help="TOML configuration file (config/minave1.toml)")
+    fly.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a config value, e.g. --set link.gcs=udpout:127.0.0.1:14560")
+    fly.set_defaults(func=_fly)
+
+    sitl = sub.add_parser("sitl", help="fly a scenario in SITL under the real daemon")
+    sitl.add_argument("--scenario", default="paper_sinusoid", help="name in config/scenarios or a file")
+    sitl.add_argument("--law", choices=["lyapunov", "l1", "npfg", "vf"])
+    mode = sitl.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", help="deterministic, as fast as possible")
+    mode.add_argument("--speedup", type=float, help="real time x this factor")
+    sitl.add_argument("--seed", type=int)
+    sitl.add_argument("--duration", type=float, help="override [run] duration_s")
+    sitl.add_argument("--out", default="runs/latest", help="folder for metrics.json, tlog, report")
+    sitl.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="where the daemon sends MAVLink")
+    sitl.add_argument("--truth", action="store_true", help="feed truth to the law, not estimates")
+    sitl.add_argument("--no-report", action="store_true", help="skip the PNG report")
+    sitl.set_defaults(func=_sitl)
+
+    compare = sub.add_parser("compare", help="one scenario under each law (and wind)")
+    compare.add_argument("--scenario", default="paper_sinusoid")
+    compare.add_argument("--wind", action="append", type=float, help="crosswind m/s (repeatable)")
+    compare.add_argument("--laws", default="lyapunov,l1,npfg,vf")
+    compare.add_argument("--out", default="runs/compare")
+    compare.add_argument("--truth", action="store_true")
+    compare.add_argument("--duration", type=float)
+    compare.set_defaults(func=_compare)
+
+    campaign = sub.add_parser("campaign", help="Monte-Carlo flights, local pool or Dask")
+    campaign.add_argument("--scenario", default="paper_sinusoid")
+    campaign.add_argument("--runs", type=int, default=8)
+    campaign.add_argument("--vary", default="start,wind")
+    campaign.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address, or 'local'")
+    campaign.add_argument("--workers", type=int, default=2)
+    campaign.add_argument("--out", default="runs/campaign")
+    campaign.add_argument("--duration", type=float)
+    campaign.add_argument("--seed", type=int, default=1)
+    campaign.set_defaults(func=_campaign)
+
+    bench = sub.add_parser("bench", help="benchmarks: print a table and write JSON")
+    bsub = bench.add_subparsers(dest="bench", required=True)
+    bg = bsub.add_parser("guidance", help="laws x paths x starts x wind, kinematic")
+    bg.add_argument("--json")
+    bg.add_argument("--quick", action="store_true", help="two offsets and two winds only")
+    bg.add_argument("--duration", type=float, default=400.0)
+    bg.add_argument("--workers", type=int, default=2)
+    bg.set_defaults(func=_bench_guidance)
+    bs = bsub.add_parser("sitl", help="JSBSim, sensors + codec, UDP bus speeds")
+    bs.add_argument("--json")
+    bs.add_argument("--seconds", type=float, default=60.0, help="sim seconds per stage")
+    bs.set_defaults(func=_bench_sitl)
+    bl = bsub.add_parser("loop", help="daemon cycle cost and real-time period jitter")
+    bl.add_argument("--json")
+    bl.add_argument("--seconds", type=float, default=30.0)
+    bl.add_argument("--no-load", action="store_true", help="do not load the other core")
+    bl.set_defaults(func=_bench_loop)
+    bk = bsub.add_parser("link", help="parameter list and mission upload times")
+    bk.add_argument("--json")
+    bk.set_defaults(func=_bench_link)
+
+    fuzz = sub.add_parser("fuzz", help="long fuzz runs over every parser")
+    fuzz.add_argument("--cases", type=int, default=100_000)
+    fuzz.add_argument("--seed", type=int, default=0)
+    fuzz.add_argument("--parser", action="append", help="only this parser (repeatable)")
+    fuzz.set_defaults(func=_fuzz)
+
+    mission = sub.add_parser("mission", help="QGC WPL 110 mission files")
+    mission.add_argument("action", choices=["show", "convert"])
+    mission.add_argument("file")
+    mission.add_argument("--out")
+    mission.set_defaults(func=_mission)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,155 @@
+"""``minave bench guidance``: every law x path x start x wind on the kinematic ground.
+
+Starts: 0, 100, 300 and 1000 m off the path (to its right; outside for the circle) at a
+reference point, heading 0/90/180/270 degrees from the path tangent there. Wind: 0, 5, 10
+and 18 m/s across the path's reference tangent, blowing from its left (18 m/s exceeds the
+17 m/s airspeed). ``dubins_time_s`` is the still-air Dubins bound (length / airspeed, turn
+radius from the bank limit at the airspeed) to any path point along its tangent. In wind it
+is the same still-air figure: a reference, not a bound, since wind can help or hinder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path as FsPath
+
+from autopilot.guidance.common import GRAVITY_MPS2
+from autopilot.guidance.paths import Circle, Lemniscate, Line, Path, Sinusoid
+from sitl.dubins import join_lower_bound
+from sitl.kinematic import KinematicConfig, fly, join_time
+
+__all__ = ["bench_paths", "bench_starts", "run_bench", "flight_metrics"]
+
+LAWS = ("lyapunov", "l1", "npfg", "vf")
+OFFSETS_M = (0.0, 100.0, 300.0, 1000.0)
+HEADINGS_DEG = (0.0, 90.0, 180.0, 270.0)
+WINDS_MPS = (0.0, 5.0, 10.0, 18.0)
+SETTLE_S = 20.0
+
+
+def bench_paths() -> dict[str, tuple[Path, float]]:
+    """Bench paths and the reference parameter where starts are placed."""
+    return {
+        "line": (Line(0.0, 0.0, 0.0, 14_000.0), 3000.0),
+        "circle": (Circle(0.0, 0.0, 250.0, True), 0.3),
+        "sinusoid": (Sinusoid(100.0, 1200.0, 14_000.0, 0.0), 3000.0),
+        "lemniscate": (Lemniscate(500.0), 0.3),
+    }
+
+
+def bench_starts(path: Path, t_ref: float, offsets=OFFSETS_M, headings=HEADINGS_DEG):
+    p = path.at(t_ref)
+    for off in offsets:
+        if isinstance(path, Circle):
+            n = path.cn + (path.radius + off) * math.cos(t_ref)
+            e = path.ce + path.sign * (path.radius + off) * math.sin(t_ref)
+        else:
+            n = p.north_m - off * math.sin(p.tangent_rad)
+            e = p.east_m + off * math.cos(p.tangent_rad)
+        for hd in headings:
+            yield f"{off:.0f}m/{hd:.0f}deg", (n, e, p.tangent_rad + math.radians(hd))
+
+
+def flight_metrics(t_s, xtrack_m, bank_rad, course_rate_cmd, dt_record):
+    jt = join_time(t_s, xtrack_m)
+    after = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt]
+    settled = [x for t, x in zip(t_s, xtrack_m, strict=True)
+               if jt is not None and t >= jt + SETTLE_S]
+
+    def rms(xs):
+        return math.sqrt(sum(x * x for x in xs) / len(xs)) if xs else None
+
+    return {
+        "join_time_s": jt,
+        "xtrack_rms_m": rms(after),
+        "xtrack_rms_settled_m": rms(settled),
+        "xtrack_max_m": max((abs(x) for x in after), default=None),
+        "effort": sum(abs(w) for w in course_rate_cmd) * dt_record,
+        "bank_max_deg": math.degrees(max(abs(b) for b in bank_rad)),
+    }
+
+
+@dataclass(frozen=True)
+class _Job:
+    law: str
+    path_name: str
+    start_name: str
+    start: tuple[float, float, float]
+    wind_mps: float
+    duration_s: float
+    dubins_time_s: float
+
+
+def _run(job: _Job) -> dict:
+    path, t_ref = bench_paths()[job.path_name]
+    tangent = path.at(t_ref).tangent_rad
+    to_right = tangent + math.pi / 2
+    cfg = KinematicConfig(wind_north_mps=job.wind_mps * math.cos(to_right),
+                          wind_east_mps=job.wind_mps * math.sin(to_right))
+    res = fly(job.law, path, job.start, job.duration_s, cfg, record_every=10, time_calls=True)
+    row = {"law": job.law, "path": job.path_name, "start": job.start_name, "wind_mps": job.wind_mps,
+           "dubins_time_s": job.dubins_time_s}
+    row.update(flight_metrics(res.t_s, res.xtrack_m, res.bank_rad, res.course_rate_cmd_rps,
+                              10 * cfg.dt_s))
+    row["us_per_step"] = statistics.median(res.law_call_us)
+    return row
+
+
+def _dubins(args) -> float:
+    path_name, start, airspeed, bank_deg = args
+    path, _ = bench_paths()[path_name]
+    radius = airspeed**2 / (GRAVITY_MPS2 * math.tan(math.radians(bank_deg)))
+    return join_lower_bound(start, path, radius, samples=2000) / airspeed
+
+
+def run_bench(laws=LAWS, winds=WINDS_MPS, offsets=OFFSETS_M, duration_s: float = 400.0,
+              workers: int = 2, progress=None) -> list[dict]:
+    starts = [(pn, sn, st) for pn, (p, t_ref) in bench_paths().items()
+              for sn, st in bench_starts(p, t_ref, offsets)]
+    with ProcessPoolExecutor(workers) as pool:
+        bounds = list(pool.map(_dubins, [(pn, st, 17.0, 17.0) for pn, _, st in starts]))
+        jobs = [_Job(law, pn, sn, st, w, duration_s, db)
+                for law in laws for w in winds for (pn, sn, st), db in zip(starts, bounds, strict=True)]
+        rows = []
+        for i, row in enumerate(pool.map(_run, jobs, chunksize=4)):
+            rows.append(row)
+            if progress:
+                progress(i + 1, len(jobs))
+    return rows
+
+
+def summarise(rows: list[dict]) -> str:
+    lines = [f"{'law':9} {'wind':>5} {'joined':>8} {'join/dubins':>11} {'rms m':>7} "
+             f"{'settled':>8} {'max m':>7} {'bank':>5} {'us/step':>8}"]
+    for law in dict.fromkeys(r["law"] for r in rows):
+        for wind in dict.fromkeys(r["wind_mps"] for r in rows):
+            sel = [r for r in rows if r["law"] == law and r["wind_mps"] == wind]
+            joined = [r for r in sel if r["join_time_s"] is not None]
+            ratios = [r["join_time_s"] / r["dubins_time_s"] for r in joined if r["dubins_time_s"] > 1.0]
+            rms = [r["xtrack_rms_m"] for r in joined]
+            settled = [r["xtrack_rms_settled_m"] for r in joined if r["xtrack_rms_settled_m"] is not None]
+            xmax = [r["xtrack_max_m"] for r in joined]
+
+            def fmt(xs, f="{:.3f}", agg=statistics.median):
+                return f.format(agg(xs)) if xs else "-"
+
+            lines.append(
+                f"{law:9} {wind:5.0f} {len(joined):>3}/{len(sel):<4} {fmt(ratios, '{:.2f}'):>11} "
+                f"{fmt(rms):>7} {fmt(settled):>8} {fmt(xmax, '{:.2f}', max):>7} "
+                f"{max(r['bank_max_deg'] for r in sel):5.1f} "
+                f"{statistics.median(r['us_per_step'] for r in sel):8.1f}"
+            )
+    lines.append("join/dubins: median over starts with a bound > 1 s; rms: median over joined "
+                 "flights of the RMS after joining; settled: from 20 s after joining; max: worst.")
+    return "\n".join(lines)
+
+
+def write_json(rows: list[dict], path: FsPath) -> None:
+    keys = ("law", "path", "start", "wind_mps", "join_time_s", "dubins_time_s", "xtrack_rms_m",
+            "xtrack_max_m", "effort", "bank_max_deg", "us_per_step", "xtrack_rms_settled_m")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps([{k: r[k] for k in keys} for r in rows], indent=1))
