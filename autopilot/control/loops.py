@@ -1,0 +1,184 @@
+"""Inner loops: the paper's roll loop, a TECS-class speed/height controller, pitch, rudder.
+
+Theory of operation
+-------------------
+Surface commands are normalised to [-1, 1] in JSBSim's (and Beard & McLain's) sense:
++aileron rolls right, +elevator is trailing edge down (nose down), +rudder yaws nose left;
+throttle is [0, 1]. The servo layer maps them to pulses with per-channel trim and reverse.
+
+Roll (paper section IV-B): u = k_p (phi_d - phi) + k_d (phi_d' - p), aileron = trim +
+ROLL_U_AIL u + a small integrator for the asymmetric trim the airframe needs. The
+airframe's own roll damping adds to k_d (guidance.md section 4).
+
+Speed and height (TECS, after Lambregts; the scheme ArduPlane's TECS and PX4's use):
+specific potential energy g h and kinetic energy V^2/2. The throttle controls their sum
+(total energy: climbing and accelerating both cost power), the pitch their balance (pitch
+trades height for speed at constant power). Demands are rate-limited by the climb and
+sink limits; each channel has a proportional path on the energy error, a damping path on
+its rate, and an integrator. Pitch then goes to elevator through a P + rate loop with the
+coordinated-turn pitch rate (g/V) sin(phi) tan(phi) fed forward.
+
+Rudder: a yaw damper around the coordinated-turn yaw rate r = (g/V) sin(phi).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from autopilot.params import ParamRegistry, ParamSpec
+
+__all__ = ["PARAMS", "ControlGains", "ControlMemory", "Surfaces", "roll_to_aileron",
+           "tecs", "pitch_to_elevator", "coordinate_rudder"]
+
+G = 9.80665
+
+PARAMS = (
+    ParamSpec("ROLL_KP", 0.868, 0.0, 10.0, "1/s^2", "roll loop proportional gain (paper k_p)"),
+    ParamSpec("ROLL_KD", 0.041, 0.0, 5.0, "1/s", "roll loop derivative gain (paper k_d)"),
+    ParamSpec("ROLL_KI", 0.15, 0.0, 5.0, "1/s^3", "roll loop integrator"),
+    ParamSpec("ROLL_U_AIL", 1.0, 0.05, 10.0, "s^2", "aileron per unit roll command u"),
+    ParamSpec("PTCH_KP", 1.2, 0.0, 10.0, "1/rad", "elevator per pitch error"),
+    ParamSpec("PTCH_KQ", 0.25, 0.0, 5.0, "s/rad", "elevator per pitch-rate error"),
+    ParamSpec("PTCH_KI", 0.3, 0.0, 5.0, "1/(rad s)", "pitch loop integrator"),
+    ParamSpec("PTCH_LIM_DEG", 20.0, 5.0, 45.0, "deg", "pitch demand limit"),
+    ParamSpec("TRIM_ELEV", 0.121, -1.0, 1.0, "", "elevator trim (normalised)"),
+    ParamSpec("TRIM_AIL", 0.009, -1.0, 1.0, "", "aileron trim (normalised)"),
+    ParamSpec("TRIM_RUD", -0.0014, -1.0, 1.0, "", "rudder trim (normalised)"),
+    ParamSpec("TRIM_THR", 0.68, 0.0, 1.0, "", "cruise throttle at TRIM_ARSPD"),
+    ParamSpec("TRIM_ARSPD", 17.0, 8.0, 25.0, "m/s", "cruise airspeed"),
+    ParamSpec("ARSPD_MIN", 11.0, 6.0, 20.0, "m/s", "minimum airspeed demand"),
+    ParamSpec("ARSPD_MAX", 24.0, 12.0, 30.0, "m/s", "maximum airspeed demand"),
+    ParamSpec("TECS_CLMB_MAX", 3.0, 0.5, 10.0, "m/s", "maximum climb rate"),
+    ParamSpec("TECS_SINK_MAX", 3.0, 0.5, 10.0, "m/s", "maximum sink rate"),
+    ParamSpec("TECS_TCONST", 4.0, 1.0, 20.0, "s", "TECS time constant"),
+    ParamSpec("TECS_THR_DAMP", 0.5, 0.0, 5.0, "s", "throttle damping on energy rate"),
+    ParamSpec("TECS_PTCH_DAMP", 0.3, 0.0, 5.0, "s", "pitch damping on balance rate"),
+    ParamSpec("TECS_INTEG", 0.15, 0.0, 2.0, "1/s", "TECS integrator gain"),
+    ParamSpec("THR_MAX", 1.0, 0.0, 1.0, "", "throttle limit"),
+    ParamSpec("THR_MIN", 0.0, 0.0, 1.0, "", "throttle floor in flight"),
+    ParamSpec("RUD_K_R", 0.3, 0.0, 5.0, "s/rad", "rudder per yaw-rate error"),
+)
+
+
+@dataclass(frozen=True, slots=True)
+class ControlGains:
+    roll_kp: float
+    roll_kd: float
+    roll_ki: float
+    roll_u_ail: float
+    pitch_kp: float
+    pitch_kq: float
+    pitch_ki: float
+    pitch_lim_rad: float
+    trim_elev: float
+    trim_ail: float
+    trim_rud: float
+    trim_thr: float
+    trim_airspeed: float
+    climb_max: float
+    sink_max: float
+    tconst: float
+    thr_damp: float
+    pitch_damp: float
+    integ: float
+    thr_max: float
+    thr_min: float
+    rud_k_r: float
+
+    @classmethod
+    def from_params(cls, p: ParamRegistry) -> ControlGains:
+        return cls(p["ROLL_KP"], p["ROLL_KD"], p["ROLL_KI"], p["ROLL_U_AIL"], p["PTCH_KP"],
+                   p["PTCH_KQ"], p["PTCH_KI"], math.radians(p["PTCH_LIM_DEG"]), p["TRIM_ELEV"],
+                   p["TRIM_AIL"], p["TRIM_RUD"], p["TRIM_THR"], p["TRIM_ARSPD"],
+                   p["TECS_CLMB_MAX"], p["TECS_SINK_MAX"], p["TECS_TCONST"], p["TECS_THR_DAMP"],
+                   p["TECS_PTCH_DAMP"], p["TECS_INTEG"], p["THR_MAX"], p["THR_MIN"], p["RUD_K_R"])
+
+
+@dataclass(slots=True)
+class ControlMemory:
+    """The loops' integrators and filters (one instance per vehicle)."""
+
+    roll_dem_prev: float = 0.0
+    roll_integ: float = 0.0
+    pitch_integ: float = 0.0
+    thr_integ: float = 0.0
+    seb_integ: float = 0.0
+    h_dem: float | None = None
+    v_dot: float = 0.0
+    roll_u: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Surfaces:
+    aileron: float
+    elevator: float
+    throttle: float
+    rudder: float
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+def roll_to_aileron(g: ControlGains, m: ControlMemory, roll_dem: float, roll: float, p: float,
+                    dt: float) -> float:
+    roll_dem_rate = (roll_dem - m.roll_dem_prev) / dt if dt > 0 else 0.0
+    m.roll_dem_prev = roll_dem
+    err = roll_dem - roll
+    u = g.roll_kp * err + g.roll_kd * (roll_dem_rate - p)
+    m.roll_u = u
+    m.roll_integ = _clip(m.roll_integ + g.roll_ki * err * dt, -0.2, 0.2)
+    return _clip(g.trim_ail + g.roll_u_ail * u + m.roll_integ, -1.0, 1.0)
+
+
+def tecs(g: ControlGains, m: ControlMemory, h_target: float, v_target: float, h: float,
+         h_dot: float, v: float, accel_x: float, pitch: float, dt: float) -> tuple[float, float]:
+    """(throttle, pitch demand) for a height and airspeed target."""
+    v = max(v, 3.0)
+    m.v_dot += _clip(dt / 0.3, 0.0, 1.0) * ((accel_x - G * math.sin(pitch)) - m.v_dot)
+    if m.h_dem is None:
+        m.h_dem = h
+    m.h_dem += _clip(h_target - m.h_dem, -g.sink_max * dt, g.climb_max * dt)
+    h_dot_dem = _clip((m.h_dem - h) / g.tconst + (g.climb_max if h_target > m.h_dem + 0.1 else
+                      -g.sink_max if h_target < m.h_dem - 0.1 else 0.0), -g.sink_max, g.climb_max)
+    v_dot_dem = _clip((v_target - v) / g.tconst, -2.0, 2.0)
+
+    spe_err = G * (m.h_dem - h)
+    ske_err = 0.5 * (v_target * v_target - v * v)
+    spe_dot_err = G * (h_dot_dem - h_dot)
+    ske_dot_dem = v * v_dot_dem
+    ske_dot_err = ske_dot_dem - v * m.v_dot
+
+    ste_dot_range = G * (g.climb_max + g.sink_max)
+    k_thr = 1.0 / (g.tconst * ste_dot_range)
+    ste_dot_dem = G * h_dot_dem + ske_dot_dem
+    throttle_ff = g.trim_thr + ste_dot_dem / ste_dot_range * (g.thr_max - g.thr_min)
+    ste_err = spe_err + ske_err
+    m.thr_integ = _clip(m.thr_integ + ste_err * g.integ * k_thr * dt, -0.3, 0.3)
+    throttle = throttle_ff + k_thr * (ste_err + (spe_dot_err + ske_dot_err) * g.thr_damp) + m.thr_integ
+    throttle = _clip(throttle, g.thr_min, g.thr_max)
+
+    seb_err = spe_err - ske_err
+    seb_dot_err = spe_dot_err - ske_dot_err
+    gain_inv = v * g.tconst * G
+    m.seb_integ = _clip(m.seb_integ + seb_err * g.integ * dt / gain_inv, -g.pitch_lim_rad, g.pitch_lim_rad)
+    seb_dot_dem = G * h_dot_dem - ske_dot_dem
+    pitch_dem = (seb_err + (seb_dot_err * g.pitch_damp + seb_dot_dem) * g.tconst) / gain_inv
+    pitch_dem = _clip(pitch_dem + m.seb_integ, -g.pitch_lim_rad, g.pitch_lim_rad)
+    return throttle, pitch_dem
+
+
+def pitch_to_elevator(g: ControlGains, m: ControlMemory, pitch_dem: float, pitch: float, roll: float,
+                      q: float, v: float, dt: float) -> float:
+    v = max(v, 5.0)
+    roll = _clip(roll, -1.2, 1.2)
+    q_turn = G / v * math.sin(roll) * math.tan(roll)
+    err = pitch_dem - pitch
+    m.pitch_integ = _clip(m.pitch_integ + g.pitch_ki * err * dt, -0.3, 0.3)
+    return _clip(g.trim_elev - g.pitch_kp * err + g.pitch_kq * (q - q_turn) - m.pitch_integ, -1.0, 1.0)
+
+
+def coordinate_rudder(g: ControlGains, roll: float, r: float, v: float) -> float:
+    r_turn = G / max(v, 5.0) * math.sin(roll)
+    return _clip(g.trim_rud + g.rud_k_r * (r - r_turn), -1.0, 1.0)

@@ -1,0 +1,297 @@
+"""``minave fly``: wire a board, the vehicle, the scheduler and the MAVLink links, then run.
+
+Configuration is TOML (``config/minave1.toml`` for the aircraft; ``minave sitl`` writes its
+own). Sections: [board] (type and the target's devices), [link] (MAVLink endpoints, tlog,
+signing), [params] (persisted parameter file and overrides), [vehicle] (initial mode,
+auto-arm, the SITL truth switch), [path] and [path_origin] (the path AUTO flies without a
+mission), [log] (onboard log folder). An unknown section or key is an error naming it.
+
+The daemon never imports ``sitl`` or jsbsim: the boards come from ``hal``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import sys
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from autopilot.link.mavlink_adapter import MavlinkAdapter, load_key
+from autopilot.params import ParamError
+from autopilot.scheduler import Scheduler
+from autopilot.vehicle import Mode, Vehicle, all_params
+from hal.contracts import Board
+
+__all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
+
+SCHEMA: dict[str, set[str]] = {
+    "board": {"type", "listen", "lockstep", "mnav_port", "mnav_baud", "chr6d_port", "gps_port", "gps_baud",
+              "i2c_bus", "pwm_chip", "pwm_channels", "adc_device", "adc_channel", "adc_vs_channel",
+              "ppm_port", "sysfs_root", "pitot_divider", "realtime"},
+    "link": {"urls", "tlog", "signing_key", "require_signing", "system_id"},
+    "params": {"file", "set"},
+    "vehicle": {"initial_mode", "auto_arm", "truth"},
+    "path": None,  # validated by the guidance path builder
+    "path_origin": {"lat_deg", "lon_deg"},
+    "log": {"dir", "rate_hz"},
+    "scheduler": {"loop_hz", "nav_hz", "fifo_priority"},
+}
+
+
+class ConfigError(ValueError):
+    """The daemon's configuration is invalid; the message names the file, section and key."""
+
+
+def load_config(path: Path | None, overrides: list[str] = ()) -> dict[str, Any]:
+    cfg: dict[str, Any] = {}
+    source = str(path) if path else "<defaults>"
+    if path is not None:
+        try:
+            cfg = tomllib.loads(Path(path).read_text())
+        except OSError as err:
+            raise ConfigError(f"cannot read config {path}: {err}") from None
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    for item in overrides:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise ConfigError(f"override {item!r} is not SECTION.KEY=VALUE")
+        key, value = item.split("=", 1)
+        section, name = key.split(".", 1)
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value
+        cfg.setdefault(section, {})[name] = parsed
+    for section, table in cfg.items():
+        if section not in SCHEMA:
+            raise ConfigError(f"{source}: unknown section [{section}]; expected {', '.join(SCHEMA)}")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{source}: [{section}] must be a table")
+        allowed = SCHEMA[section]
+        if allowed is not None:
+            for key in table:
+                if key not in allowed:
+                    raise ConfigError(f"{source}: unknown key [{section}] {key}; expected one of "
+                                      f"{', '.join(sorted(allowed))}")
+    return cfg
+
+
+def build_board(cfg: dict[str, Any], board_type: str) -> Board:
+    b = cfg.get("board", {})
+    if board_type == "sitl-udp":
+        from hal.mnav import build_mnav_udp_board
+
+        host, port = str(b.get("listen", "127.0.0.1:5770")).rsplit(":", 1)
+        return build_mnav_udp_board((host, int(port)), lockstep=bool(b.get("lockstep", True)))
+    if board_type == "mnav-serial":
+        from hal.mnav import build_mnav_serial_board
+
+        return build_mnav_serial_board(b.get("mnav_port", "/dev/ttyS0"), int(b.get("mnav_baud", 57600)))
+    if board_type == "linux":
+        from hal.linux.board import build_linux_board
+
+        return build_linux_board(b)
+    raise ConfigError(f"board type {board_type!r} unknown; expected linux, sitl-udp or mnav-serial")
+
+
+class Daemon:
+    """The running autopilot: owns the board, vehicle, links and scheduler."""
+
+    def __init__(self, cfg: dict[str, Any], board: Board) -> None:
+        self.cfg = cfg
+        self.board = board
+        params = all_params()
+        pcfg = cfg.get("params", {})
+        self.param_file = Path(pcfg["file"]) if pcfg.get("file") else None
+        if self.param_file and self.param_file.exists():
+            unknown = params.load_file(self.param_file, strict=False)
+            if unknown:
+                print(f"minave: ignoring unknown parameters in {self.param_file}: {', '.join(unknown)}",
+                      file=sys.stderr)
+        try:
+            params.update(pcfg.get("set", {}))
+        except ParamError as err:
+            raise ConfigError(f"[params] set: {err}") from None
+        vcfg = cfg.get("vehicle", {})
+        mode_name = str(vcfg.get("initial_mode", "AUTO")).upper()
+        if mode_name not in Mode.__members__:
+            raise ConfigError(f"[vehicle] initial_mode {mode_name!r} unknown; expected one of "
+                              f"{', '.join(Mode.__members__)}")
+        origin = cfg.get("path_origin")
+        self.vehicle = Vehicle(board, params, path_spec=cfg.get("path"),
+                               path_origin=(origin["lat_deg"], origin["lon_deg"]) if origin else None,
+                               use_truth=bool(vcfg.get("truth", False)), auto_arm=bool(vcfg.get("auto_arm", False)),
+                               initial_mode=Mode[mode_name])
+        if cfg.get("path"):
+            from autopilot.guidance.paths import PathSpecError, path_from_spec
+
+            try:
+                path_from_spec(cfg["path"])
+            except PathSpecError as err:
+                raise ConfigError(str(err)) from None
+        lcfg = cfg.get("link", {})
+        key = load_key(lcfg["signing_key"]) if lcfg.get("signing_key") else None
+        self.scheduler = Scheduler()
+        self.adapter = MavlinkAdapter(self.vehicle, list(lcfg.get("urls", ["udpout:127.0.0.1:14550"])),
+                                      tlog_path=lcfg.get("tlog"), signing_key=key,
+                                      require_signing=bool(lcfg.get("require_signing", False)),
+                                      on_params_changed=self._save_params,
+                                      system_id=int(lcfg.get("system_id", 1)),
+                                      load_report=lambda: {"load": self.scheduler.load})
+        scfg = cfg.get("scheduler", {})
+        loop_hz = float(scfg.get("loop_hz", 100.0))
+        nav_hz = float(scfg.get("nav_hz", 50.0))
+        v = self.vehicle
+        self.scheduler.add("estimate", v.estimate, loop_hz, 400)
+        self.scheduler.add("navigate", v.navigate, nav_hz, 400)
+        self.scheduler.add("control", v.control, loop_hz, 300)
+        self.scheduler.add("telemetry", self.adapter.service, loop_hz, 1000)
+        log_cfg = cfg.get("log", {})
+        self.log = OnboardLog(Path(log_cfg["dir"]), v) if log_cfg.get("dir") else None
+        if self.log:
+            self.scheduler.add("log", self.log.write, float(log_cfg.get("rate_hz", 10.0)), 300)
+        self.stop = False
+        self.watchdog = SystemdNotifier()
+
+    def _save_params(self) -> None:
+        if self.param_file:
+            self.vehicle.params.save_file(self.param_file)
+
+    def run(self) -> int:
+        board = self.board
+        self.watchdog.notify("READY=1")
+        last_watchdog = time.monotonic()
+        try:
+            if board.lockstep:
+                idle_since = time.monotonic()
+                while not self.stop:
+                    if not board.poll(1.0):
+                        if time.monotonic() - idle_since > 30.0:
+                            print("minave: no simulator frame for 30 s, stopping", file=sys.stderr)
+                            break
+                        continue
+                    idle_since = time.monotonic()
+                    self.scheduler.run_due(board.clock.now_us())
+                    board.end_cycle()
+                    if board.finished():
+                        break
+                    if time.monotonic() - last_watchdog > 1.0:
+                        self.watchdog.notify("WATCHDOG=1")
+                        last_watchdog = time.monotonic()
+            else:
+                self._run_realtime()
+        finally:
+            self.finish()
+        return 0
+
+    def _run_realtime(self) -> None:
+        board = self.board
+        period_us = min(t.period_us for t in self.scheduler.tasks)
+        next_us = board.clock.now_us()
+        last_watchdog = time.monotonic()
+        while not self.stop and not board.finished():
+            now = board.clock.now_us()
+            wait_s = (next_us - now) * 1e-6
+            board.poll(max(wait_s, 0.0))
+            now = board.clock.now_us()
+            if now < next_us:
+                time.sleep((next_us - now) * 1e-6)
+                now = board.clock.now_us()
+            self.scheduler.run_due(now)
+            board.end_cycle()
+            next_us += period_us
+            if next_us < now:
+                next_us = now + period_us
+            if time.monotonic() - last_watchdog > 1.0:
+                self.watchdog.notify("WATCHDOG=1")
+                last_watchdog = time.monotonic()
+
+    def finish(self) -> None:
+        report = self.scheduler.report() | self.board.stats() | {
+            "mode": self.vehicle.mode.name, "armed": self.vehicle.armed,
+            "link_rejected": sum(link.rejected for link in self.adapter.links),
+            "link_received": sum(link.received for link in self.adapter.links),
+        }
+        if self.log:
+            self.log.close(report)
+        self.adapter.close()
+        self.board.close()
+
+
+class OnboardLog:
+    """Guidance and control internals at a fixed rate (the report's e_s, e_d, particle...)."""
+
+    FIELDS = ("t_s", "mode", "north_m", "east_m", "alt_m", "roll_rad", "pitch_rad", "yaw_rad", "airspeed_mps",
+              "es_m", "ed_m", "course_err_rad", "particle_t", "particle_rate_mps", "course_rate_cmd_rps",
+              "bank_cmd_rad", "roll_u", "aileron", "elevator", "throttle", "rudder", "curvature_1pm",
+              "airspeed_dem_mps", "alt_dem_m", "wind_n_mps", "wind_e_mps", "path_north_m", "path_east_m")
+
+    def __init__(self, folder: Path, vehicle: Vehicle) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        self.folder = folder
+        self.vehicle = vehicle
+        self.file = open(folder / "onboard.csv", "w", buffering=1 << 16)
+        self.file.write(",".join(self.FIELDS) + "\n")
+
+    def write(self, now_us: int) -> None:
+        v = self.vehicle
+        nav, g, s = v.nav, v.telemetry.guidance, v.telemetry.surfaces
+        on, oe = v.path_offset_ne
+        nan = math.nan
+        row = (now_us * 1e-6, int(v.mode), nav.north_m - on, nav.east_m - oe, nav.alt_rel_m, nav.roll_rad,
+               nav.pitch_rad, nav.yaw_rad, nav.airspeed_mps,
+               g.along_error_m if g else nan, g.track_error_m if g else nan, g.course_error_rad if g else nan,
+               g.reference_t if g else nan, g.reference_rate if g else nan, g.course_rate_rps if g else nan,
+               v.demands.roll_rad, v.memory.roll_u, s.aileron, s.elevator, s.throttle, s.rudder,
+               g.curvature_1pm if g else nan, v.demands.airspeed_mps, v.demands.alt_rel_m, *nav.wind_ne_mps,
+               *(self._path_point(g) if g and v.follower else (nan, nan)))
+        self.file.write(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) + "\n")
+
+    def _path_point(self, g) -> tuple[float, float]:
+        p = self.vehicle.follower.path.at(g.reference_t)
+        return p.north_m, p.east_m
+
+    def close(self, report: dict) -> None:
+        self.file.close()
+        (self.folder / "daemon.json").write_text(json.dumps(report, indent=1))
+
+
+class SystemdNotifier:
+    """sd_notify over $NOTIFY_SOCKET (READY=1 at start, WATCHDOG=1 every second)."""
+
+    def __init__(self) -> None:
+        addr = os.environ.get("NOTIFY_SOCKET")
+        self.sock = None
+        if addr:
+            self.addr = "\0" + addr[1:] if addr.startswith("@") else addr
+            self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+
+    def notify(self, state: str) -> None:
+        if self.sock is not None:
+            try:
+                self.sock.sendto(state.encode(), self.addr)
+            except OSError:
+                pass
+
+
+def run_daemon(board: str, config_path: Path | None, overrides: list[str]) -> int:
+    try:
+        cfg = load_config(config_path, overrides)
+        board_type = cfg.get("board", {}).get("type", board) if board == "linux" and config_path else board
+        daemon = Daemon(cfg, build_board(cfg, board_type))
+    except (ConfigError, ParamError, OSError, ValueError) as err:
+        print(f"minave fly: error: {err}", file=sys.stderr)
+        return 2
+
+    def stop(signum, frame) -> None:
+        daemon.stop = True
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    return daemon.run()

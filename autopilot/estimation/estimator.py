@@ -1,0 +1,374 @@
+"""State estimation: attitude, position, velocity, altitude, airspeed and wind.
+
+Theory of operation
+-------------------
+Attitude is a Mahony complementary filter on a quaternion (body -> NED). The gyro is
+integrated; the accelerometer corrects roll and pitch, but only after the kinematic
+acceleration is taken out: in a coordinated turn the specific force is tilted with the
+aircraft, and a plain levelling filter would read near-zero bank. The expected kinematic
+acceleration in the body is omega x v_body + dv/dt, with v_body = (TAS, 0, 0) from the pitot
+and dv/dt from the GPS velocity. Heading is corrected by the tilt-compensated magnetometer
+where present (declination AHRS_MAG_DECL), else by the GPS course above 5 m/s. Gyro biases
+are integrated from the same error (the filter's integral term).
+
+Position and velocity are propagated in the local NED frame about home (the first 3-D
+fix) with the accelerometer rotated to NED, and pulled toward each GPS fix by a second-
+order complementary correction; the fix is compared with the state of GPS_LAG_S ago, so
+the receiver's latency does not bias the estimate. Without a fix for EKF_GPS_TMO_S the
+estimator dead-reckons: ground velocity = TAS along the heading plus the last wind
+estimate. Altitude is barometric relative to home, its offset trimmed slowly to GPS.
+Wind = ground velocity - air velocity, low-passed, while the pitot is healthy. When the
+pitot disagrees with ground speed minus wind for ARSPD_FAIL_S, the airspeed is declared
+failed and replaced by that synthetic airspeed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from autopilot.estimation.geodesy import LocalFrame
+from autopilot.params import ParamRegistry, ParamSpec
+from hal.contracts import AirspeedSample, BaroSample, GnssSample, ImuSample, TruthSample
+
+__all__ = ["NavState", "Estimator", "PARAMS"]
+
+G = 9.80665
+RHO0 = 1.225
+
+PARAMS = (
+    ParamSpec("AHRS_KP", 1.0, 0.0, 10.0, "1/s", "attitude filter proportional gain"),
+    ParamSpec("AHRS_KI", 0.05, 0.0, 1.0, "1/s^2", "attitude filter gyro-bias gain"),
+    ParamSpec("AHRS_MAG_DECL", 4.24, -180.0, 180.0, "deg", "magnetic declination (east +)"),
+    ParamSpec("AHRS_YAW_KP", 0.3, 0.0, 5.0, "1/s", "heading correction gain"),
+    ParamSpec("EKF_POS_K", 0.25, 0.0, 1.0, "", "position correction per GPS fix"),
+    ParamSpec("EKF_VEL_K", 0.35, 0.0, 1.0, "", "velocity correction per GPS fix"),
+    ParamSpec("EKF_GPS_TMO_S", 1.0, 0.2, 10.0, "s", "GPS silence before dead reckoning"),
+    ParamSpec("GPS_LAG_S", 0.1, 0.0, 0.5, "s", "GPS receiver latency"),
+    ParamSpec("ARSPD_FAIL_S", 2.0, 0.5, 20.0, "s", "pitot disagreement before failure"),
+    ParamSpec("ARSPD_FAIL_MPS", 5.0, 1.0, 20.0, "m/s", "pitot disagreement threshold"),
+)
+
+
+@dataclass(slots=True)
+class NavState:
+    t_us: int = 0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    rates_rads: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    north_m: float = 0.0
+    east_m: float = 0.0
+    down_m: float = 0.0
+    vel_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    airspeed_mps: float = 0.0
+    wind_ne_mps: tuple[float, float] = (0.0, 0.0)
+    lat_deg: float = 0.0
+    lon_deg: float = 0.0
+    alt_msl_m: float = 0.0
+    home: LocalFrame | None = None
+    attitude_ok: bool = False
+    gps_ok: bool = False
+    dead_reckoning: bool = False
+    airspeed_ok: bool = True
+    last_gps_us: int = -(10**12)
+    last_imu_us: int = -(10**12)
+    last_baro_us: int = -(10**12)
+    last_airspeed_us: int = -(10**12)
+    gps_fix_type: int = 0
+    gps_num_sats: int = 0
+    accel_mps2: tuple[float, float, float] = (0.0, 0.0, -G)
+    pressure_pa: float = 101325.0
+    temp_c: float = 15.0
+    mag_gauss: tuple[float, float, float] | None = None
+
+    @property
+    def ground_speed_mps(self) -> float:
+        return math.hypot(self.vel_ned_mps[0], self.vel_ned_mps[1])
+
+    @property
+    def course_rad(self) -> float:
+        vn, ve, _ = self.vel_ned_mps
+        return math.atan2(ve, vn) if vn * vn + ve * ve > 0.25 else self.yaw_rad
+
+    @property
+    def alt_rel_m(self) -> float:
+        return -self.down_m
+
+
+def _qmul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _euler_to_quat(roll: float, pitch: float, yaw: float):
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+class Estimator:
+    def __init__(self, params: ParamRegistry) -> None:
+        self.p = params
+        self.state = NavState()
+        self.q = (1.0, 0.0, 0.0, 0.0)
+        self.bias = [0.0, 0.0, 0.0]
+        self.last_imu_us: int | None = None
+        self.history: deque[tuple[int, float, float, float, float]] = deque(maxlen=64)
+        self.baro_offset_m: float | None = None
+        self.gps_vel_prev: tuple[int, tuple[float, float, float]] | None = None
+        self.gps_accel = (0.0, 0.0, 0.0)
+        self.vz_filtered = 0.0
+        self.airspeed_raw = 0.0
+        self.airspeed_disagree_s = 0.0
+        self.use_truth = False
+        self.aligned = False
+
+    # --- inputs ----------------------------------------------------------------------------
+    def on_truth(self, t: TruthSample) -> None:
+        s = self.state
+        if s.home is None:
+            return
+        s.north_m, s.east_m, s.down_m = s.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
+        s.vel_ned_mps = t.vel_ned_mps
+        s.roll_rad, s.pitch_rad, s.yaw_rad = t.roll_rad, t.pitch_rad, t.yaw_rad
+        s.airspeed_mps, s.wind_ne_mps = t.airspeed_mps, t.wind_ne_mps
+        self.q = _euler_to_quat(t.roll_rad, t.pitch_rad, t.yaw_rad)
+
+    def on_imu(self, m: ImuSample) -> None:
+        s = self.state
+        s.accel_mps2 = m.accel_mps2
+        s.mag_gauss = m.mag_gauss
+        if not math.isnan(m.temp_c):
+            s.temp_c = m.temp_c
+        if self.last_imu_us is None:
+            self.last_imu_us = m.t_us
+            self._level_from_accel(m)
+            s.last_imu_us = m.t_us
+            return
+        dt = (m.t_us - self.last_imu_us) * 1e-6
+        self.last_imu_us = m.t_us
+        s.last_imu_us = m.t_us
+        if not 0.0 < dt < 0.5:
+            return
+        gx, gy, gz = (m.gyro_rads[i] - self.bias[i] for i in range(3))
+        s.rates_rads = (gx, gy, gz)
+        if self.use_truth:
+            self._propagate_position(m, dt)
+            return
+        q = self.q
+        w, x, y, z = q
+        # gravity ("down") direction in body from the current attitude
+        dx, dy, dz = 2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z
+        tas = s.airspeed_mps if s.airspeed_mps > 3.0 else 0.0
+        # kinematic acceleration in body: omega x (tas, 0, 0) + GPS acceleration rotated
+        bn, be, bd = self._to_body(q, *self.gps_accel)
+        fx, fy, fz = m.accel_mps2
+        # gravity in body = kinematic acceleration - specific force
+        mx, my, mz = bn - fx, gz * tas + be - fy, -gy * tas + bd - fz
+        norm = math.sqrt(mx * mx + my * my + mz * mz)
+        ex = ey = ez = 0.0
+        if 0.5 * G < norm < 1.5 * G:
+            mx, my, mz = mx / norm, my / norm, mz / norm
+            ex, ey, ez = my * dz - mz * dy, mz * dx - mx * dz, mx * dy - my * dx
+        yaw_err = self._yaw_error(m)
+        if yaw_err is not None:
+            k = self.p["AHRS_YAW_KP"]
+            ex += dx * yaw_err * k
+            ey += dy * yaw_err * k
+            ez += dz * yaw_err * k
+        kp, ki = self.p["AHRS_KP"], self.p["AHRS_KI"]
+        self.bias[0] -= ki * ex * dt
+        self.bias[1] -= ki * ey * dt
+        self.bias[2] -= ki * ez * dt
+        wx, wy, wz = gx + kp * ex, gy + kp * ey, gz + kp * ez
+        dq = _qmul(q, (0.0, 0.5 * wx * dt, 0.5 * wy * dt, 0.5 * wz * dt))
+        q = (w + dq[0], x + dq[1], y + dq[2], z + dq[3])
+        n = math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+        self.q = (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+        self._update_euler()
+        self._propagate_position(m, dt)
+
+    @staticmethod
+    def _to_body(q, n: float, e: float, d: float) -> tuple[float, float, float]:
+        w, x, y, z = q
+        # R^T v for R = body->NED
+        return ((1 - 2 * (y * y + z * z)) * n + 2 * (x * y + w * z) * e + 2 * (x * z - w * y) * d,
+                2 * (x * y - w * z) * n + (1 - 2 * (x * x + z * z)) * e + 2 * (y * z + w * x) * d,
+                2 * (x * z + w * y) * n + 2 * (y * z - w * x) * e + (1 - 2 * (x * x + y * y)) * d)
+
+    @staticmethod
+    def _to_ned(q, bx: float, by: float, bz: float) -> tuple[float, float, float]:
+        w, x, y, z = q
+        return ((1 - 2 * (y * y + z * z)) * bx + 2 * (x * y - w * z) * by + 2 * (x * z + w * y) * bz,
+                2 * (x * y + w * z) * bx + (1 - 2 * (x * x + z * z)) * by + 2 * (y * z - w * x) * bz,
+                2 * (x * z - w * y) * bx + 2 * (y * z + w * x) * by + (1 - 2 * (x * x + y * y)) * bz)
+
+    def _yaw_error(self, m: ImuSample) -> float | None:
+        s = self.state
+        if m.mag_gauss is not None and any(m.mag_gauss):
+            bx, by, bz = m.mag_gauss
+            cr, sr, cp, sp = (math.cos(s.roll_rad), math.sin(s.roll_rad), math.cos(s.pitch_rad),
+                              math.sin(s.pitch_rad))
+            hx = bx * cp + by * sr * sp + bz * cr * sp
+            hy = by * cr - bz * sr
+            heading = math.atan2(-hy, hx) + math.radians(self.p["AHRS_MAG_DECL"])
+            return math.remainder(heading - s.yaw_rad, math.tau)
+        if s.gps_ok and s.ground_speed_mps > 5.0:
+            return math.remainder(s.course_rad - s.yaw_rad, math.tau)
+        return None
+
+    def _level_from_accel(self, m: ImuSample) -> None:
+        fx, fy, fz = m.accel_mps2
+        roll = math.atan2(-fy, -fz)
+        pitch = math.atan2(fx, math.hypot(fy, fz))
+        yaw = 0.0
+        self.q = _euler_to_quat(roll, pitch, yaw)
+        self._update_euler()
+        if m.mag_gauss is not None and any(m.mag_gauss):
+            err = self._yaw_error(m)
+            if err is not None:
+                self.q = _euler_to_quat(roll, pitch, err)
+                self._update_euler()
+        self.state.attitude_ok = True
+
+    def _update_euler(self) -> None:
+        w, x, y, z = self.q
+        s = self.state
+        s.roll_rad = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        s.pitch_rad = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+        s.yaw_rad = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+    def _propagate_position(self, m: ImuSample, dt: float) -> None:
+        s = self.state
+        if s.home is None:
+            return
+        if self.use_truth:
+            return
+        gps_timeout = (m.t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]
+        s.dead_reckoning = gps_timeout
+        s.gps_ok = not gps_timeout
+        vn, ve, vd = s.vel_ned_mps
+        if gps_timeout:
+            cp = math.cos(s.pitch_rad)
+            vn = s.airspeed_mps * cp * math.cos(s.yaw_rad) + s.wind_ne_mps[0]
+            ve = s.airspeed_mps * cp * math.sin(s.yaw_rad) + s.wind_ne_mps[1]
+        else:
+            an, ae, ad = self._to_ned(self.q, *m.accel_mps2)
+            vn += an * dt
+            ve += ae * dt
+        vd = self.vz_filtered
+        s.north_m += vn * dt
+        s.east_m += ve * dt
+        s.vel_ned_mps = (vn, ve, vd)
+        self.history.append((m.t_us, s.north_m, s.east_m, vn, ve))
+
+    def on_gnss(self, g: GnssSample) -> None:
+        s = self.state
+        s.gps_fix_type, s.gps_num_sats = g.fix_type, g.num_sats
+        if g.fix_type < 3:
+            return
+        if s.home is None:
+            s.home = LocalFrame(g.lat_deg, g.lon_deg, g.alt_msl_m)
+            s.vel_ned_mps = g.vel_ned_mps
+        if self.gps_vel_prev is not None:
+            t0, v0 = self.gps_vel_prev
+            dt = (g.t_us - t0) * 1e-6
+            if 0.05 < dt < 1.0:
+                target = tuple((a - b) / dt for a, b in zip(g.vel_ned_mps, v0, strict=True))
+                self.gps_accel = tuple(0.5 * a + 0.5 * b for a, b in zip(self.gps_accel, target, strict=True))
+        self.gps_vel_prev = (g.t_us, g.vel_ned_mps)
+        s.last_gps_us = g.t_us
+        s.gps_ok = True
+        s.lat_deg, s.lon_deg = g.lat_deg, g.lon_deg
+        n, e, d = s.home.to_ned(g.lat_deg, g.lon_deg, g.alt_msl_m)
+        if self.use_truth:
+            return
+        if self.baro_offset_m is not None:
+            self.baro_offset_m += 0.002 * ((-d) - (-s.down_m))
+        lag_us = self.p["GPS_LAG_S"] * 1e6
+        ref = None
+        for h in self.history:
+            if h[0] <= g.t_us - lag_us:
+                ref = h
+        if ref is None or s.dead_reckoning:
+            ref = (g.t_us, s.north_m, s.east_m, *s.vel_ned_mps[:2])
+        kp, kv = self.p["EKF_POS_K"], self.p["EKF_VEL_K"]
+        if s.dead_reckoning or math.hypot(n - ref[1], e - ref[2]) > 500.0:
+            s.north_m, s.east_m = n, e
+            s.vel_ned_mps = g.vel_ned_mps
+            self.history.clear()
+            s.dead_reckoning = False
+            return
+        dn, de = n - ref[1], e - ref[2]
+        dvn, dve = g.vel_ned_mps[0] - ref[3], g.vel_ned_mps[1] - ref[4]
+        s.north_m += kp * dn
+        s.east_m += kp * de
+        vn, ve, vd = s.vel_ned_mps
+        s.vel_ned_mps = (vn + kv * dvn + 0.05 * dn, ve + kv * dve + 0.05 * de, vd)
+        self.history = deque(((h[0], h[1] + kp * dn, h[2] + kp * de, h[3], h[4])
+                              for h in self.history), maxlen=64)
+
+    def on_baro(self, b: BaroSample) -> None:
+        s = self.state
+        s.pressure_pa = b.pressure_pa
+        dt = (b.t_us - s.last_baro_us) * 1e-6
+        s.last_baro_us = b.t_us
+        if s.home is None:
+            return
+        if self.baro_offset_m is None:
+            self.baro_offset_m = b.pressure_alt_m
+            return
+        if self.use_truth:
+            return
+        alt = b.pressure_alt_m - self.baro_offset_m
+        prev = -s.down_m
+        s.down_m = -(prev + 0.2 * (alt - prev))
+        if 0.0 < dt < 0.5:
+            climb = (-s.down_m - prev) / dt
+            self.vz_filtered += 0.1 * (-climb - self.vz_filtered)
+
+    def on_airspeed(self, a: AirspeedSample) -> None:
+        s = self.state
+        dt = (a.t_us - s.last_airspeed_us) * 1e-6
+        s.last_airspeed_us = a.t_us
+        if self.use_truth:
+            return
+        t_k = s.temp_c + 273.15
+        rho = s.pressure_pa / (287.05 * t_k) if t_k > 150 else RHO0
+        tas = a.airspeed_mps * math.sqrt(RHO0 / rho)
+        self.airspeed_raw = tas
+        vn, ve, _ = s.vel_ned_mps
+        synthetic = math.hypot(vn - s.wind_ne_mps[0], ve - s.wind_ne_mps[1])
+        if s.gps_ok and 0.0 < dt < 0.5:
+            if abs(tas - synthetic) > self.p["ARSPD_FAIL_MPS"]:
+                self.airspeed_disagree_s += dt
+            else:
+                self.airspeed_disagree_s = max(0.0, self.airspeed_disagree_s - dt)
+            if self.airspeed_disagree_s > self.p["ARSPD_FAIL_S"]:
+                s.airspeed_ok = False
+            elif self.airspeed_disagree_s == 0.0:
+                s.airspeed_ok = True
+        if s.airspeed_ok:
+            s.airspeed_mps += 0.5 * (tas - s.airspeed_mps)
+            if s.gps_ok and tas > 5.0 and 0.0 < dt < 0.5:
+                cp = math.cos(s.pitch_rad)
+                wn = vn - tas * cp * math.cos(s.yaw_rad)
+                we = ve - tas * cp * math.sin(s.yaw_rad)
+                k = dt / 10.0
+                s.wind_ne_mps = (s.wind_ne_mps[0] + k * (wn - s.wind_ne_mps[0]),
+                                 s.wind_ne_mps[1] + k * (we - s.wind_ne_mps[1]))
+        else:
+            s.airspeed_mps = synthetic if s.gps_ok else s.airspeed_mps
+
+    def finish(self, t_us: int) -> NavState:
+        s = self.state
+        s.t_us = t_us
+        if s.home is not None:
+            s.lat_deg, s.lon_deg, s.alt_msl_m = s.home.to_lla(s.north_m, s.east_m, s.down_m)
+        return s

@@ -1,0 +1,72 @@
+"""WGS-84 geodetic <-> local north/east/down about a home point (exact, via ECEF).
+
+The local frame is the tangent plane at home: NED = R(lat0, lon0) (ECEF(p) - ECEF(home)).
+Exact at any latitude (no flat-earth scale factors), so it is tested at several.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["WGS84_A", "WGS84_F", "lla_to_ecef", "ecef_to_lla", "LocalFrame"]
+
+WGS84_A = 6378137.0
+WGS84_F = 1.0 / 298.257223563
+_E2 = WGS84_F * (2.0 - WGS84_F)
+
+
+def lla_to_ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    s, c = math.sin(lat), math.cos(lat)
+    n = WGS84_A / math.sqrt(1.0 - _E2 * s * s)
+    return ((n + alt_m) * c * math.cos(lon), (n + alt_m) * c * math.sin(lon),
+            (n * (1.0 - _E2) + alt_m) * s)
+
+
+def ecef_to_lla(x: float, y: float, z: float) -> tuple[float, float, float]:
+    lon = math.atan2(y, x)
+    p = math.hypot(x, y)
+    lat = math.atan2(z, p * (1.0 - _E2))
+    for _ in range(6):
+        s = math.sin(lat)
+        n = WGS84_A / math.sqrt(1.0 - _E2 * s * s)
+        alt = p / math.cos(lat) - n
+        lat = math.atan2(z, p * (1.0 - _E2 * n / (n + alt)))
+    s = math.sin(lat)
+    n = WGS84_A / math.sqrt(1.0 - _E2 * s * s)
+    alt = p / math.cos(lat) - n
+    return math.degrees(lat), math.degrees(lon), alt
+
+
+@dataclass(frozen=True)
+class LocalFrame:
+    """North/east/down metres about a home position."""
+
+    lat0_deg: float
+    lon0_deg: float
+    alt0_m: float
+
+    def __post_init__(self) -> None:
+        lat, lon = math.radians(self.lat0_deg), math.radians(self.lon0_deg)
+        object.__setattr__(self, "_ecef0", lla_to_ecef(self.lat0_deg, self.lon0_deg, self.alt0_m))
+        sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+        object.__setattr__(self, "_rot", ((-sl * co, -sl * so, cl), (-so, co, 0.0),
+                                          (-cl * co, -cl * so, -sl)))
+
+    def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+        x, y, z = lla_to_ecef(lat_deg, lon_deg, alt_m)
+        x0, y0, z0 = self._ecef0
+        dx, dy, dz = x - x0, y - y0, z - z0
+        r = self._rot
+        return (r[0][0] * dx + r[0][1] * dy + r[0][2] * dz,
+                r[1][0] * dx + r[1][1] * dy + r[1][2] * dz,
+                r[2][0] * dx + r[2][1] * dy + r[2][2] * dz)
+
+    def to_lla(self, north_m: float, east_m: float, down_m: float) -> tuple[float, float, float]:
+        r = self._rot
+        x0, y0, z0 = self._ecef0
+        x = x0 + r[0][0] * north_m + r[1][0] * east_m + r[2][0] * down_m
+        y = y0 + r[0][1] * north_m + r[1][1] * east_m + r[2][1] * down_m
+        z = z0 + r[0][2] * north_m + r[1][2] * east_m + r[2][2] * down_m
+        return ecef_to_lla(x, y, z)

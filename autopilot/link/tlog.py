@@ -1,0 +1,40 @@
+"""The onboard telemetry log: every MAVLink packet sent or received, as ``.tlog``.
+
+Format (what MAVProxy writes and pymavlink's mavlogdump.py reads): for each packet an
+8-byte big-endian timestamp in microseconds since the Unix epoch, then the raw packet
+bytes. The file is flushed to the OS at least once a second, so a kill -9 loses at
+most the last second.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from pathlib import Path
+
+__all__ = ["TlogWriter"]
+
+_STAMP = struct.Struct(">Q")
+
+
+class TlogWriter:
+    def __init__(self, path: str | Path, flush_every_s: float = 0.5) -> None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(path, "ab", buffering=64 * 1024)
+        self._flush_every_s = flush_every_s
+        self._last_flush = time.monotonic()
+        self.packets = 0
+
+    def write(self, packet: bytes) -> None:
+        self._file.write(_STAMP.pack(int(time.time() * 1e6)) + packet)
+        self.packets += 1
+
+    def maybe_flush(self) -> None:
+        now = time.monotonic()
+        if now - self._last_flush >= self._flush_every_s:
+            self._file.flush()
+            self._last_flush = now
+
+    def close(self) -> None:
+        self._file.flush()
+        self._file.close()

@@ -1,0 +1,202 @@
+"""Missions: items as the MAVLink mission protocol carries them, validation, QGC WPL 110 files.
+
+An item keeps MISSION_ITEM_INT's fields (lat/lon in degE7, altitude in metres). Supported
+commands are the ones the navigator flies; anything else, an unsupported frame or an
+out-of-range value is refused with a reason and a MAV_MISSION_RESULT code, and the
+previous mission stays. Item 0 is home, as QGroundControl and MAVProxy send it.
+This module knows the numeric MAVLink codes (they are the mission's data) but no
+MAVLink library: the adapter converts messages to items.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+__all__ = ["MissionItem", "Mission", "MissionError", "NAV_COMMANDS", "Cmd", "Frame", "Result"]
+
+
+class Cmd:
+    NAV_WAYPOINT = 16
+    NAV_LOITER_UNLIM = 17
+    NAV_LOITER_TURNS = 18
+    NAV_LOITER_TIME = 19
+    NAV_RETURN_TO_LAUNCH = 20
+    DO_JUMP = 177
+    DO_CHANGE_SPEED = 178
+
+
+class Frame:
+    GLOBAL = 0
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
+
+
+class Result:
+    ACCEPTED = 0
+    ERROR = 1
+    UNSUPPORTED_FRAME = 2
+    UNSUPPORTED = 3
+    NO_SPACE = 4
+    INVALID = 5
+    INVALID_PARAM1 = 6
+    INVALID_PARAM2 = 7
+    INVALID_PARAM3 = 8
+    INVALID_PARAM4 = 9
+    INVALID_PARAM5_X = 10
+    INVALID_PARAM6_Y = 11
+    INVALID_PARAM7 = 12
+    INVALID_SEQUENCE = 13
+    DENIED = 14
+    OPERATION_CANCELLED = 15
+
+
+NAV_COMMANDS = {Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TURNS, Cmd.NAV_LOITER_TIME,
+                Cmd.NAV_RETURN_TO_LAUNCH}
+SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED}
+POSITION_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT}
+MAX_ITEMS = 500
+_NAMES = {16: "WAYPOINT", 17: "LOITER_UNLIM", 18: "LOITER_TURNS", 19: "LOITER_TIME",
+          20: "RETURN_TO_LAUNCH", 177: "DO_JUMP", 178: "DO_CHANGE_SPEED"}
+
+
+class MissionError(ValueError):
+    """A mission or an item was refused; ``result`` is the MAV_MISSION_RESULT code."""
+
+    def __init__(self, message: str, result: int = Result.INVALID, seq: int | None = None) -> None:
+        super().__init__(message)
+        self.result = result
+        self.seq = seq
+
+
+@dataclass(frozen=True, slots=True)
+class MissionItem:
+    seq: int
+    command: int
+    frame: int = Frame.GLOBAL_RELATIVE_ALT_INT
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    lat_e7: int = 0
+    lon_e7: int = 0
+    alt_m: float = 0.0
+    current: int = 0
+    autocontinue: int = 1
+
+    @property
+    def lat_deg(self) -> float:
+        return self.lat_e7 * 1e-7
+
+    @property
+    def lon_deg(self) -> float:
+        return self.lon_e7 * 1e-7
+
+    def describe(self) -> str:
+        name = _NAMES.get(self.command, str(self.command))
+        if self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH:
+            return f"{name:16} {self.lat_deg:.7f} {self.lon_deg:.7f} {self.alt_m:.1f} m p1={self.param1:g}"
+        return f"{name:16} p1={self.param1:g} p2={self.param2:g}"
+
+    def validate(self, count: int) -> None:
+        """Raise MissionError (with the MAV_MISSION_RESULT) if the item cannot be flown."""
+        where = f"item {self.seq}"
+        if self.command not in SUPPORTED:
+            raise MissionError(f"{where}: command {self.command} is not supported", Result.UNSUPPORTED, self.seq)
+        for name in ("param1", "param2", "param3", "param4", "alt_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
+        if self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH:
+            if self.frame not in POSITION_FRAMES:
+                raise MissionError(f"{where}: frame {self.frame} unsupported for a position item",
+                                   Result.UNSUPPORTED_FRAME, self.seq)
+            if not -90e7 <= self.lat_e7 <= 90e7 or (self.lat_e7 == 0 and self.lon_e7 == 0 and self.seq > 0):
+                raise MissionError(f"{where}: latitude {self.lat_deg} invalid", Result.INVALID_PARAM5_X, self.seq)
+            if not -180e7 <= self.lon_e7 <= 180e7:
+                raise MissionError(f"{where}: longitude {self.lon_deg} invalid", Result.INVALID_PARAM6_Y, self.seq)
+            if not -100.0 <= self.alt_m <= 5000.0:
+                raise MissionError(f"{where}: altitude {self.alt_m} m outside -100..5000",
+                                   Result.INVALID_PARAM7, self.seq)
+        if self.command == Cmd.NAV_LOITER_TURNS and not 0 < self.param1 <= 255:
+            raise MissionError(f"{where}: turns {self.param1} outside 1..255", Result.INVALID_PARAM1, self.seq)
+        if self.command == Cmd.NAV_LOITER_TIME and not 0 <= self.param1 <= 86400:
+            raise MissionError(f"{where}: time {self.param1} s outside 0..86400", Result.INVALID_PARAM1, self.seq)
+        if self.command in (Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TURNS, Cmd.NAV_LOITER_TIME):
+            radius = self.param3 if self.command != Cmd.NAV_LOITER_UNLIM else self.param3
+            if abs(radius) > 5000:
+                raise MissionError(f"{where}: loiter radius {radius} m too large", Result.INVALID_PARAM3, self.seq)
+        if self.command == Cmd.DO_JUMP:
+            if not 0 <= self.param1 < count or int(self.param1) != self.param1:
+                raise MissionError(f"{where}: jump target {self.param1} outside the mission",
+                                   Result.INVALID_PARAM1, self.seq)
+            if not -1 <= self.param2 <= 1000:
+                raise MissionError(f"{where}: repeat count {self.param2} invalid", Result.INVALID_PARAM2, self.seq)
+        if self.command == Cmd.DO_CHANGE_SPEED and not (-1 <= self.param2 <= 60):
+            raise MissionError(f"{where}: speed {self.param2} m/s invalid", Result.INVALID_PARAM2, self.seq)
+
+
+@dataclass(frozen=True)
+class Mission:
+    items: tuple[MissionItem, ...] = ()
+
+    @classmethod
+    def from_items(cls, items: list[MissionItem]) -> Mission:
+        if len(items) > MAX_ITEMS:
+            raise MissionError(f"{len(items)} items exceed the {MAX_ITEMS}-item store", Result.NO_SPACE)
+        for i, item in enumerate(items):
+            if item.seq != i:
+                raise MissionError(f"item at position {i} has seq {item.seq}", Result.INVALID_SEQUENCE, i)
+            if i > 0:
+                item.validate(len(items))
+        return cls(tuple(items))
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    # --- QGC WPL 110 -------------------------------------------------------------------
+    @classmethod
+    def load_wpl(cls, path: Path) -> Mission:
+        lines = Path(path).read_text().splitlines()
+        if not lines or not lines[0].startswith("QGC WPL 110"):
+            raise MissionError(f"{path}: first line must be 'QGC WPL 110'")
+        items = []
+        for lineno, line in enumerate(lines[1:], 2):
+            if not line.strip():
+                continue
+            f = line.split("\t") if "\t" in line else line.split()
+            if len(f) != 12:
+                raise MissionError(f"{path}:{lineno}: expected 12 fields, got {len(f)}")
+            try:
+                seq, current, frame, command = int(f[0]), int(f[1]), int(f[2]), int(f[3])
+                p1, p2, p3, p4, lat, lon, alt = (float(x) for x in f[4:11])
+                autocontinue = int(float(f[11]))
+            except ValueError as err:
+                raise MissionError(f"{path}:{lineno}: {err}") from None
+            int_frame = {Frame.GLOBAL: Frame.GLOBAL_INT,
+                         Frame.GLOBAL_RELATIVE_ALT: Frame.GLOBAL_RELATIVE_ALT_INT}.get(frame, frame)
+            items.append(MissionItem(seq, command, int_frame, p1, p2, p3, p4, int(round(lat * 1e7)),
+                                     int(round(lon * 1e7)), alt, current, autocontinue))
+        try:
+            return cls.from_items(items)
+        except MissionError as err:
+            raise MissionError(f"{path}: {err}", err.result, err.seq) from None
+
+    def save_wpl(self, path: Path) -> None:
+        float_frame = {Frame.GLOBAL_INT: Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT}
+        rows = ["QGC WPL 110"]
+        for it in self.items:
+            rows.append("\t".join([
+                str(it.seq), str(it.current), str(float_frame.get(it.frame, it.frame)), str(it.command),
+                *(f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4)),
+                f"{it.lat_deg:.8f}", f"{it.lon_deg:.8f}", f"{it.alt_m:.6f}", str(it.autocontinue)]))
+        Path(path).write_text("\n".join(rows) + "\n")
+
+    def with_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> Mission:
+        if not self.items:
+            return self
+        home = replace(self.items[0], lat_e7=int(round(lat_deg * 1e7)), lon_e7=int(round(lon_deg * 1e7)),
+                       alt_m=alt_m)
+        return Mission((home, *self.items[1:]))

@@ -1,0 +1,97 @@
+"""The fixed-rate scheduler: one task table, absolute deadlines, overruns and load.
+
+Theory of operation
+-------------------
+Each task has a rate and a time budget. ``run_due(now_us)`` runs, in table order, every
+task whose deadline has come, then moves its deadline on by whole periods from the
+*previous deadline* (absolute deadlines: relative sleeps drift to ~98 Hz on Linux).
+A task that has missed several deadlines runs once and the missed ones are counted as
+skipped. A run longer than its budget counts as an overrun. Load is busy time over
+elapsed time, smoothed. ``run_forever`` sleeps until the next deadline on the monotonic
+clock; on SITL lockstep the board's clock advances instead and ``run_due`` is called per
+frame.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+__all__ = ["Task", "Scheduler"]
+
+
+@dataclass
+class Task:
+    name: str
+    run: Callable[[int], None]
+    rate_hz: float
+    budget_us: int
+    next_due_us: int = 0
+    runs: int = 0
+    overruns: int = 0
+    skipped: int = 0
+    max_us: float = 0.0
+    total_us: float = 0.0
+
+    @property
+    def period_us(self) -> int:
+        return int(round(1e6 / self.rate_hz))
+
+
+@dataclass
+class Scheduler:
+    tasks: list[Task] = field(default_factory=list)
+    busy_us: float = 0.0
+    load: float = 0.0
+    _last_now_us: int | None = None
+
+    def add(self, name: str, run: Callable[[int], None], rate_hz: float, budget_us: int) -> Task:
+        task = Task(name, run, rate_hz, budget_us)
+        self.tasks.append(task)
+        return task
+
+    def run_due(self, now_us: int) -> int:
+        ran = 0
+        busy = 0.0
+        for task in self.tasks:
+            if now_us < task.next_due_us:
+                continue
+            t0 = time.perf_counter()
+            task.run(now_us)
+            spent = (time.perf_counter() - t0) * 1e6
+            busy += spent
+            task.runs += 1
+            task.total_us += spent
+            task.max_us = max(task.max_us, spent)
+            if spent > task.budget_us:
+                task.overruns += 1
+            period = task.period_us
+            if task.next_due_us == 0:
+                task.next_due_us = now_us
+            task.next_due_us += period
+            if task.next_due_us <= now_us:
+                missed = (now_us - task.next_due_us) // period + 1
+                task.skipped += missed
+                task.next_due_us += missed * period
+            ran += 1
+        if self._last_now_us is not None and now_us > self._last_now_us:
+            elapsed = now_us - self._last_now_us
+            self.load += 0.05 * (min(busy / elapsed, 1.0) - self.load)
+        self._last_now_us = now_us
+        self.busy_us += busy
+        return ran
+
+    def next_deadline_us(self) -> int:
+        return min(t.next_due_us for t in self.tasks)
+
+    @property
+    def overruns(self) -> int:
+        return sum(t.overruns for t in self.tasks)
+
+    def report(self) -> dict:
+        return {"load": self.load, "overruns": self.overruns,
+                "tasks": {t.name: {"runs": t.runs, "overruns": t.overruns, "skipped": t.skipped,
+                                   "max_us": round(t.max_us, 1),
+                                   "mean_us": round(t.total_us / t.runs, 1) if t.runs else 0.0}
+                          for t in self.tasks}}

@@ -1,0 +1,294 @@
+"""Crossbow MNAV100CA serial protocol: a sans-IO codec (bytes in, packets out, and back).
+
+Theory of operation
+-------------------
+Every packet starts 0x55 0x55, then an ASCII type. The checksum is the 16-bit sum of every
+byte from the type byte to the last payload byte, sent big-endian in the last two bytes
+(devices.md section 1). Device -> host: 'S' (51 bytes, scaled sensors + 8 PPM/servo
+channels) and 'N' (86 bytes, the same plus GPS). Host -> device: 'SS' (24 bytes, 9 servo
+channels). The IMU block is big-endian int16, the GPS block little-endian int32 (raw
+u-blox style): both orders are kept.
+
+Packets hold the raw integers, so encode(decode(b)) == b byte for byte, including the
+undocumented bytes, which are carried through untouched. ``to_engineering`` /
+``from_engineering`` convert with the scale table below. A stream parser for each direction
+finds packets in arbitrary chunks: on a bad checksum or an unknown type it drops one byte
+and searches for the next header, counting what it discarded; a partial packet waits for
+more bytes; its buffer is bounded.
+
+Doubts (devices.md 1, kept here and nowhere else):
+  * MAG_SCALE: ugear uses 2/32768 Gauss per count; the manual lists +-1 Gauss, which would
+    be 1/32768. We follow ugear.
+  * SERVO_COUNTS_PER_US: counts = 32768 + (pulse_us - 1500) * 65.536 assumes the full
+    uint16 range spans 1000-2000 us; the real counts -> us mapping is unconfirmed.
+  * PPM_STATUS_SIGNAL_BIT: the status byte's bits are undocumented. minave's SITL sets bit 0
+    when the RC receiver is delivering frames and reads it the same way.
+  * The 'N' bytes 31-32 and 62-66 and the 'S' byte 31 are unknown; emitted as zero.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+
+__all__ = [
+    "HEADER", "SENSOR_LEN", "GPS_LEN", "SERVO_LEN", "SCALES", "MnavSensors", "MnavGps",
+    "MnavPacket", "MnavServo", "MnavError", "checksum", "encode", "decode",
+    "DeviceStreamParser", "HostStreamParser", "pulse_to_counts", "counts_to_pulse",
+    "PPM_STATUS_SIGNAL_BIT", "MAG_SCALE", "SERVO_CHANNELS", "sensors_from_engineering",
+    "to_engineering",
+]
+
+HEADER = b"\x55\x55"
+SENSOR_LEN = 51
+GPS_LEN = 86
+SERVO_LEN = 24
+_MAX_BUFFER = 4096
+
+G_MPS2 = 9.80665
+MAG_SCALE = 2.0 / 32768.0            # Gauss per count (doubt: see module docstring)
+SCALES = {
+    "accel_g": 2.0 / 32768.0,
+    "gyro_dps": 200.0 / 32768.0,
+    "mag_gauss": MAG_SCALE,
+    "temp_c": 200.0 / 32768.0,
+    "pressure_alt_m": 10000.0 / 32768.0,
+    "airspeed_mps": 80.0 / 32768.0,
+}
+SERVO_COUNTS_PER_US = 65.536         # doubt: see module docstring
+SERVO_CHANNELS = {"aileron": 0, "elevator": 1, "throttle": 2, "rudder": 3}  # ugear's wiring
+PPM_STATUS_SIGNAL_BIT = 0x01         # doubt: see module docstring
+
+_IMU = struct.Struct(">14h")
+_GPS = struct.Struct("<6iI")
+_CHANNELS = struct.Struct(">8H")
+_SERVOS = struct.Struct(">9H")
+_CK = struct.Struct(">H")
+
+
+class MnavError(ValueError):
+    """A packet could not be decoded or encoded; the message says which field or byte."""
+
+
+def checksum(body: bytes) -> int:
+    """16-bit sum of the bytes from the type byte up to the last payload byte."""
+    return sum(body) & 0xFFFF
+
+
+@dataclass(frozen=True, slots=True)
+class MnavSensors:
+    """The scaled sensor block, raw int16 counts (devices.md 1.3)."""
+
+    accel: tuple[int, int, int]
+    gyro: tuple[int, int, int]
+    mag: tuple[int, int, int]
+    temp: tuple[int, int, int]
+    pressure_alt: int
+    airspeed: int
+
+
+@dataclass(frozen=True, slots=True)
+class MnavGps:
+    """The 'N' packet's GPS block, raw (devices.md 1.4)."""
+
+    vel_ned_cmps: tuple[int, int, int]
+    lon_e7: int
+    lat_e7: int
+    alt_mm: int
+    tow_ms: int
+
+
+@dataclass(frozen=True, slots=True)
+class MnavPacket:
+    """An 'S' (gps is None) or 'N' sensor packet."""
+
+    sensors: MnavSensors
+    status: int
+    channels: tuple[int, ...]
+    gps: MnavGps | None = None
+    unknown: bytes = field(default=b"")  # 'S': byte 31; 'N': bytes 31-32 then 62-66
+
+    @property
+    def kind(self) -> str:
+        return "N" if self.gps is not None else "S"
+
+
+@dataclass(frozen=True, slots=True)
+class MnavServo:
+    """The host's 'SS' servo command: 9 channels of uint16 counts, 32768 = neutral."""
+
+    channels: tuple[int, ...]
+
+
+def _clip16(value: float) -> int:
+    return max(-32768, min(32767, int(round(value))))
+
+
+def to_engineering(s: MnavSensors) -> dict[str, tuple[float, ...] | float]:
+    return {
+        "accel_mps2": tuple(c * SCALES["accel_g"] * G_MPS2 for c in s.accel),
+        "gyro_rads": tuple(c * SCALES["gyro_dps"] * 0.017453292519943295 for c in s.gyro),
+        "mag_gauss": tuple(c * SCALES["mag_gauss"] for c in s.mag),
+        "temp_c": tuple(c * SCALES["temp_c"] for c in s.temp),
+        "pressure_alt_m": s.pressure_alt * SCALES["pressure_alt_m"],
+        "airspeed_mps": s.airspeed * SCALES["airspeed_mps"],
+    }
+
+
+def sensors_from_engineering(accel_mps2, gyro_rads, mag_gauss, temp_c, pressure_alt_m: float,
+                             airspeed_mps: float) -> MnavSensors:
+    """Quantise engineering values to counts, saturating at the int16 limits."""
+    a, g = SCALES["accel_g"] * G_MPS2, SCALES["gyro_dps"] * 0.017453292519943295
+    return MnavSensors(
+        tuple(_clip16(v / a) for v in accel_mps2),
+        tuple(_clip16(v / g) for v in gyro_rads),
+        tuple(_clip16(v / SCALES["mag_gauss"]) for v in mag_gauss),
+        tuple(_clip16(v / SCALES["temp_c"]) for v in temp_c),
+        _clip16(pressure_alt_m / SCALES["pressure_alt_m"]),
+        _clip16(max(airspeed_mps, 0.0) / SCALES["airspeed_mps"]),
+    )
+
+
+def pulse_to_counts(pulse_us: float) -> int:
+    return max(0, min(65535, int(round(32768 + (pulse_us - 1500.0) * SERVO_COUNTS_PER_US))))
+
+
+def counts_to_pulse(counts: int) -> float:
+    return 1500.0 + (counts - 32768) / SERVO_COUNTS_PER_US
+
+
+def _check_u16(values: tuple[int, ...], n: int, what: str) -> None:
+    if len(values) != n:
+        raise MnavError(f"{what}: expected {n} channels, got {len(values)}")
+    for i, v in enumerate(values):
+        if not 0 <= v <= 0xFFFF:
+            raise MnavError(f"{what}: channel {i} value {v} outside 0..65535")
+
+
+def encode(packet: MnavPacket | MnavServo) -> bytes:
+    if isinstance(packet, MnavServo):
+        _check_u16(packet.channels, 9, "SS servo packet")
+        body = b"SS" + _SERVOS.pack(*packet.channels)
+        return HEADER + body + _CK.pack(checksum(body))
+    _check_u16(packet.channels, 8, f"{packet.kind} packet")
+    s = packet.sensors
+    imu = _IMU.pack(*s.accel, *s.gyro, *s.mag, *s.temp, s.pressure_alt, s.airspeed)
+    if packet.gps is None:
+        unknown = packet.unknown or b"\x00"
+        if len(unknown) != 1:
+            raise MnavError("S packet: unknown byte 31 must be exactly 1 byte")
+        body = b"S" + imu + unknown + bytes([packet.status & 0xFF]) + _CHANNELS.pack(*packet.channels)
+    else:
+        unknown = packet.unknown or bytes(7)
+        if len(unknown) != 7:
+            raise MnavError("N packet: unknown bytes 31-32 and 62-66 must be 7 bytes")
+        gp = packet.gps
+        gps = _GPS.pack(*gp.vel_ned_cmps, gp.lon_e7, gp.lat_e7, gp.alt_mm, gp.tow_ms & 0xFFFFFFFF)
+        body = (b"N" + imu + unknown[:2] + b"G" + gps + unknown[2:]
+                + bytes([packet.status & 0xFF]) + _CHANNELS.pack(*packet.channels))
+    return HEADER + body + _CK.pack(checksum(body))
+
+
+def decode(frame: bytes) -> MnavPacket | MnavServo:
+    """Decode one complete packet; raises MnavError naming what is wrong."""
+    if len(frame) < 5 or frame[:2] != HEADER:
+        raise MnavError("packet does not start with 0x55 0x55")
+    kind = frame[2:4] if frame[2:4] == b"SS" else frame[2:3]
+    expected = {b"SS": SERVO_LEN, b"S": SENSOR_LEN, b"N": GPS_LEN}.get(kind)
+    if expected is None:
+        raise MnavError(f"unknown packet type 0x{frame[2]:02x}")
+    if len(frame) != expected:
+        raise MnavError(f"{kind.decode()} packet must be {expected} bytes, got {len(frame)}")
+    (received,) = _CK.unpack_from(frame, expected - 2)
+    computed = checksum(frame[2:expected - 2])
+    if received != computed:
+        raise MnavError(f"{kind.decode()} packet checksum 0x{received:04x} != computed 0x{computed:04x}")
+    if kind == b"SS":
+        return MnavServo(_SERVOS.unpack_from(frame, 4))
+    v = _IMU.unpack_from(frame, 3)
+    sensors = MnavSensors(v[0:3], v[3:6], v[6:9], v[9:12], v[12], v[13])
+    if kind == b"S":
+        return MnavPacket(sensors, frame[32], _CHANNELS.unpack_from(frame, 33), None, frame[31:32])
+    if frame[33] != 0x47:
+        raise MnavError(f"N packet byte 33 is 0x{frame[33]:02x}, expected 'G' (0x47)")
+    g = _GPS.unpack_from(frame, 34)
+    gps = MnavGps(g[0:3], g[3], g[4], g[5], g[6])
+    return MnavPacket(sensors, frame[67], _CHANNELS.unpack_from(frame, 68), gps,
+                      frame[31:33] + frame[62:67])
+
+
+@dataclass
+class ParserStats:
+    packets: int = 0
+    bad_checksum: int = 0
+    bad_type: int = 0
+    bytes_discarded: int = 0
+    overflows: int = 0
+
+
+class _StreamParser:
+    _lengths: dict[bytes, int]
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self.stats = ParserStats()
+        self.errors: list[str] = []
+
+    def _length_at(self, buf: bytearray) -> int | None:
+        raise NotImplementedError
+
+    def feed(self, data: bytes) -> list[MnavPacket | MnavServo]:
+        """Add bytes; return every complete valid packet found, in order."""
+        buf = self._buf
+        buf += data
+        out: list[MnavPacket | MnavServo] = []
+        while True:
+            start = buf.find(HEADER)
+            if start < 0:
+                keep = 1 if buf.endswith(b"\x55") else 0
+                self.stats.bytes_discarded += len(buf) - keep
+                del buf[: len(buf) - keep]
+                break
+            if start:
+                self.stats.bytes_discarded += start
+                del buf[:start]
+            if len(buf) < 4:
+                break
+            length = self._length_at(buf)
+            if length is None:
+                self.stats.bad_type += 1
+                self.stats.bytes_discarded += 1
+                del buf[:1]
+                continue
+            if len(buf) < length:
+                break
+            frame = bytes(buf[:length])
+            try:
+                out.append(decode(frame))
+                self.stats.packets += 1
+                del buf[:length]
+            except MnavError as err:
+                self.stats.bad_checksum += 1
+                self.stats.bytes_discarded += 1
+                if len(self.errors) < 16:
+                    self.errors.append(str(err))
+                del buf[:1]
+        if len(buf) > _MAX_BUFFER:
+            self.stats.overflows += 1
+            self.stats.bytes_discarded += len(buf)
+            buf.clear()
+        return out
+
+
+class DeviceStreamParser(_StreamParser):
+    """Parses what an MNAV sends: 'S' and 'N' sensor packets."""
+
+    def _length_at(self, buf: bytearray) -> int | None:
+        return {0x53: SENSOR_LEN, 0x4E: GPS_LEN}.get(buf[2])
+
+
+class HostStreamParser(_StreamParser):
+    """Parses what a host sends an MNAV: 'SS' servo packets."""
+
+    def _length_at(self, buf: bytearray) -> int | None:
+        return SERVO_LEN if buf[2] == 0x53 and buf[3] == 0x53 else None

@@ -1,0 +1,78 @@
+"""The SITL bus datagram: a small envelope around byte-exact MNAV100CA packets.
+
+    offset size  field
+    0      4     magic b"MNVB"
+    4      1     version (1)
+    5      1     flags: bit0 END (last frame of the run), bit1 LOCKSTEP, bit2 TRUTH
+    6      2     payload length, big-endian
+    8      4     frame counter, big-endian (the reply echoes the frame it answers)
+    12     8     sim time, microseconds, big-endian
+    20     n     payload: concatenated MNAV packets ('S'/'N' from the sim, 'SS' back)
+
+With TRUTH set, the payload ends with a truth record (12 big-endian doubles: latitude,
+longitude deg, altitude MSL m; vel N/E/D m/s; roll, pitch, yaw rad; airspeed m/s; wind N/E m/s) for the SITL switch
+that feeds truth to the law; the MNAV bytes before it stay byte-exact.
+
+Like ArduPilot's SIM_JSON servo packet, the frame counter lets both ends count lost,
+duplicated and late datagrams. The codec is sans-IO; sockets live in the backends.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+__all__ = ["MAGIC", "VERSION", "FLAG_END", "FLAG_LOCKSTEP", "FLAG_TRUTH", "Envelope",
+           "EnvelopeError", "pack_envelope", "unpack_envelope", "HEADER_LEN", "split_truth", "TRUTH"]
+
+MAGIC = b"MNVB"
+VERSION = 1
+FLAG_END = 0x01
+FLAG_LOCKSTEP = 0x02
+FLAG_TRUTH = 0x04
+TRUTH = struct.Struct(">12d")
+_HEAD = struct.Struct(">4sBBHIQ")
+HEADER_LEN = _HEAD.size
+MAX_PAYLOAD = 1024
+
+
+class EnvelopeError(ValueError):
+    """A datagram is not a valid bus envelope; the message says why."""
+
+
+@dataclass(frozen=True, slots=True)
+class Envelope:
+    frame: int
+    sim_time_us: int
+    payload: bytes
+    flags: int = 0
+
+
+def pack_envelope(env: Envelope) -> bytes:
+    if len(env.payload) > MAX_PAYLOAD:
+        raise EnvelopeError(f"payload of {len(env.payload)} bytes exceeds {MAX_PAYLOAD}")
+    return _HEAD.pack(MAGIC, VERSION, env.flags, len(env.payload), env.frame & 0xFFFFFFFF,
+                      env.sim_time_us) + env.payload
+
+
+def unpack_envelope(datagram: bytes) -> Envelope:
+    if len(datagram) < HEADER_LEN:
+        raise EnvelopeError(f"datagram of {len(datagram)} bytes is shorter than the header")
+    magic, version, flags, length, frame, sim_time_us = _HEAD.unpack_from(datagram)
+    if magic != MAGIC:
+        raise EnvelopeError(f"bad magic {magic!r}")
+    if version != VERSION:
+        raise EnvelopeError(f"unsupported bus version {version}")
+    if len(datagram) != HEADER_LEN + length:
+        raise EnvelopeError(f"payload length {length} does not match datagram ({len(datagram)} bytes)")
+    return Envelope(frame, sim_time_us, bytes(datagram[HEADER_LEN:]), flags)
+
+
+def split_truth(env: Envelope) -> tuple[bytes, tuple[float, ...] | None]:
+    """(MNAV bytes, truth record or None) of an envelope's payload."""
+    if not env.flags & FLAG_TRUTH:
+        return env.payload, None
+    if len(env.payload) < TRUTH.size:
+        raise EnvelopeError("TRUTH flag set but the payload is shorter than a truth record")
+    cut = len(env.payload) - TRUTH.size
+    return env.payload[:cut], TRUTH.unpack_from(env.payload, cut)

@@ -1,0 +1,224 @@
+"""The mnav backend: a Board fed by the MNAV100CA packet stream.
+
+Theory of operation
+-------------------
+Two transports share one sans-IO parser (``hal.codecs.mnav``):
+  * UDP (the SITL bus): each datagram is a bus envelope around MNAV packets. In lockstep
+    the envelope's sim time *is* the board clock, and ``end_cycle`` answers the frame with
+    one 'SS' servo packet echoing its frame number, so the simulator can advance.
+    Otherwise the clock is the host's monotonic clock and the newest frame is answered.
+  * serial (a real MNAV100CA on RS-232, pyserial): packets arrive as a byte stream; servo
+    packets go back at the control rate.
+Samples are timestamped with the clock at arrival of their frame. The MNAV reports
+pressure altitude, not pressure: pressure is recovered with the inverse ISA formula.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from dataclasses import dataclass
+
+from hal.codecs import mnav
+from hal.codecs.simbus import (
+    FLAG_END,
+    Envelope,
+    EnvelopeError,
+    pack_envelope,
+    split_truth,
+    unpack_envelope,
+)
+from hal.contracts import (
+    AirspeedSample,
+    BaroSample,
+    Board,
+    GnssSample,
+    ImuSample,
+    RcSample,
+    TruthSample,
+)
+
+__all__ = ["MnavBackend", "build_mnav_udp_board", "build_mnav_serial_board", "MonotonicClock"]
+
+
+class MonotonicClock:
+    def __init__(self) -> None:
+        self._t0 = time.monotonic_ns()
+
+    def now_us(self) -> int:
+        return (time.monotonic_ns() - self._t0) // 1000
+
+
+class _SimClock:
+    def __init__(self) -> None:
+        self.t_us = 0
+
+    def now_us(self) -> int:
+        return self.t_us
+
+
+class _Latest:
+    """A one-slot mailbox: ``read`` returns the newest value once."""
+
+    def __init__(self) -> None:
+        self._value = None
+
+    def put(self, value) -> None:
+        self._value = value
+
+    def read(self):
+        value, self._value = self._value, None
+        return value
+
+
+def _isa_pressure_pa(pressure_alt_m: float) -> float:
+    return 101325.0 * (1.0 - pressure_alt_m / 44330.0) ** 5.255
+
+
+@dataclass
+class BackendStats:
+    datagrams: int = 0
+    bad_datagrams: int = 0
+    frames_answered: int = 0
+    frame_gaps: int = 0
+
+
+class MnavBackend:
+    """Turns MNAV packets into samples; holds the latest servo command."""
+
+    def __init__(self, clock) -> None:
+        self.clock = clock
+        self.parser = mnav.DeviceStreamParser()
+        self.imu, self.gnss, self.baro = _Latest(), _Latest(), _Latest()
+        self.airspeed, self.rc, self.truth = _Latest(), _Latest(), _Latest()
+        self.pulses_us: tuple[float, ...] = (1500.0, 1500.0, 1000.0, 1500.0)
+        self.stats = BackendStats()
+
+    def write(self, pulses_us: tuple[float, ...]) -> None:
+        self.pulses_us = tuple(pulses_us)
+
+    def servo_packet(self) -> bytes:
+        counts = [mnav.pulse_to_counts(p) for p in self.pulses_us[:9]]
+        counts += [32768] * (9 - len(counts))
+        return mnav.encode(mnav.MnavServo(tuple(counts)))
+
+    def ingest(self, data: bytes, t_us: int) -> None:
+        for packet in self.parser.feed(data):
+            if isinstance(packet, mnav.MnavPacket):
+                self._dispatch(packet, t_us)
+
+    def _dispatch(self, p: mnav.MnavPacket, t_us: int) -> None:
+        eng = mnav.to_engineering(p.sensors)
+        temp = eng["temp_c"][0]
+        self.imu.put(ImuSample(t_us, eng["accel_mps2"], eng["gyro_rads"], eng["mag_gauss"], temp))
+        alt = eng["pressure_alt_m"]
+        self.baro.put(BaroSample(t_us, _isa_pressure_pa(alt), temp, alt))
+        self.airspeed.put(AirspeedSample(t_us, eng["airspeed_mps"]))
+        signal = bool(p.status & mnav.PPM_STATUS_SIGNAL_BIT)
+        self.rc.put(RcSample(t_us, tuple(int(round(mnav.counts_to_pulse(c))) for c in p.channels), signal))
+        if p.gps is not None:
+            g = p.gps
+            self.gnss.put(GnssSample(t_us, g.lat_e7 * 1e-7, g.lon_e7 * 1e-7, g.alt_mm * 1e-3,
+                                     tuple(v * 0.01 for v in g.vel_ned_cmps), 3, 255, g.tow_ms))
+
+    def ingest_truth(self, record: tuple[float, ...], t_us: int) -> None:
+        lat, lon, alt, vn, ve, vd, roll, pitch, yaw, airspeed, wn, we = record
+        self.truth.put(TruthSample(t_us, lat, lon, alt, (vn, ve, vd), roll, pitch, yaw, airspeed, (wn, we)))
+
+
+def _board(name: str, backend: MnavBackend, **kwargs) -> Board:
+    return Board(name=name, clock=backend.clock, imu=backend.imu, gnss=backend.gnss,
+                 baro=backend.baro, airspeed=backend.airspeed, servos=backend, rc=backend.rc,
+                 truth=backend.truth, **kwargs)
+
+
+def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True) -> Board:
+    """The SITL board: the simulator sends frames to ``listen``; we answer the sender."""
+    clock = _SimClock() if lockstep else MonotonicClock()
+    backend = MnavBackend(clock)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.bind(listen)
+    state = {"peer": None, "frame": None, "answered": None, "end": False, "sim_us": 0}
+
+    def poll(timeout_s: float) -> bool:
+        sock.settimeout(max(timeout_s, 0.0) if timeout_s > 0 else 0.0)
+        advanced = False
+        while True:
+            try:
+                data, peer = sock.recvfrom(4096)
+            except (BlockingIOError, TimeoutError):
+                return advanced
+            backend.stats.datagrams += 1
+            try:
+                env = unpack_envelope(data)
+                payload, truth = split_truth(env)
+            except EnvelopeError:
+                backend.stats.bad_datagrams += 1
+                sock.settimeout(0.0)
+                continue
+            if state["frame"] is not None and env.frame != state["frame"] + 1:
+                backend.stats.frame_gaps += 1
+            state.update(peer=peer, frame=env.frame, sim_us=env.sim_time_us)
+            if env.flags & FLAG_END:
+                state["end"] = True
+            if lockstep:
+                clock.t_us = env.sim_time_us
+            t_us = clock.now_us()
+            backend.ingest(payload, t_us)
+            if truth is not None:
+                backend.ingest_truth(truth, t_us)
+            advanced = True
+            if lockstep:
+                return True
+            sock.settimeout(0.0)
+
+    def end_cycle() -> None:
+        if state["peer"] is None or state["answered"] == state["frame"]:
+            return
+        reply = Envelope(state["frame"], state["sim_us"], backend.servo_packet())
+        try:
+            sock.sendto(pack_envelope(reply), state["peer"])
+        except OSError:
+            return
+        state["answered"] = state["frame"]
+        backend.stats.frames_answered += 1
+
+    def stats() -> dict:
+        s = backend.stats
+        p = backend.parser.stats
+        return {"bus_datagrams": s.datagrams, "bus_bad_datagrams": s.bad_datagrams,
+                "bus_frame_gaps": s.frame_gaps, "mnav_packets": p.packets,
+                "mnav_bad_checksum": p.bad_checksum, "mnav_bytes_discarded": p.bytes_discarded}
+
+    return _board("sitl-udp", backend, poll=poll, end_cycle=end_cycle, lockstep=lockstep,
+                  finished=lambda: state["end"], close=sock.close, stats=stats)
+
+
+def build_mnav_serial_board(port: str, baud: int = 57600) -> Board:
+    """A real MNAV100CA on a serial port (pyserial)."""
+    import serial  # pyserial; imported here so the UDP bench does not need a serial stack
+
+    clock = MonotonicClock()
+    backend = MnavBackend(clock)
+    link = serial.Serial(port, baudrate=baud, timeout=0)
+
+    def poll(timeout_s: float) -> bool:
+        deadline = time.monotonic() + max(timeout_s, 0.0)
+        got = False
+        while True:
+            data = link.read(4096)
+            if data:
+                backend.ingest(data, clock.now_us())
+                got = True
+            if got or time.monotonic() >= deadline:
+                return got
+            time.sleep(0.0005)
+
+    def end_cycle() -> None:
+        link.write(backend.servo_packet())
+
+    return _board("mnav-serial", backend, poll=poll, end_cycle=end_cycle, close=link.close,
+                  stats=lambda: {"mnav_packets": backend.parser.stats.packets,
+                                 "mnav_bad_checksum": backend.parser.stats.bad_checksum})
+

@@ -1,0 +1,232 @@
+"""Scenario files: TOML in ``config/scenarios``, checked key by key.
+
+    [start]  lat_deg lon_deg alt_m heading_deg airspeed_mps north_m east_m
+    [path]   type + that type's fields (autopilot.guidance.paths.path_from_spec)
+    [wind]   speed_mps from_deg turbulence (none|light|moderate|severe) gust_mps gust_every_s
+    [run]    duration_s seed law
+    [sensors] noise (bool)
+    [[faults]] kind start_s duration_s + the kind's own fields
+
+``[start]`` lat/lon is home and the path origin; the aircraft starts ``north_m``/``east_m``
+from it. An unknown section or key, a wrong type or an out-of-range value is a
+ScenarioError naming the file, the key and what was expected. Nothing is guessed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from autopilot.guidance.paths import PathSpecError, path_from_spec
+
+__all__ = ["Scenario", "ScenarioError", "Fault", "load_scenario", "parse_scenario",
+           "SCENARIO_DIR", "FAULT_KINDS"]
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "config" / "scenarios"
+
+# kind -> {extra key: (type, min, max, default)}
+FAULT_KINDS: dict[str, dict[str, tuple[type, float, float, Any]]] = {
+    "gps_loss": {},
+    "gps_glitch": {"jump_m": (float, 1.0, 5000.0, 100.0)},
+    "pitot_blockage": {},
+    "imu_loss": {"percent": (float, 0.0, 100.0, 50.0)},
+    "bus_corruption": {"rate": (float, 0.0, 0.5, 0.001)},
+    "bus_delay": {"frames": (int, 1, 50, 3), "reorder": (bool, 0, 1, True)},
+    "gcs_link_loss": {},
+    "rc_loss": {},
+    "motor_failure": {},
+    "sensor_freeze": {},
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario file is invalid; the message names the file, section and key."""
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    start_s: float
+    duration_s: float
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def active(self, t_s: float) -> bool:
+        return self.start_s <= t_s < self.start_s + self.duration_s
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    heading_deg: float
+    airspeed_mps: float
+    north_m: float
+    east_m: float
+    path: dict[str, Any]
+    wind_speed_mps: float = 0.0
+    wind_from_deg: float = 0.0
+    turbulence: str = "none"
+    gust_mps: float = 0.0
+    gust_every_s: float = 20.0
+    duration_s: float = 300.0
+    seed: int = 1
+    law: str = "lyapunov"
+    noise: bool = True
+    faults: tuple[Fault, ...] = ()
+    source: str = "<scenario>"
+
+    @property
+    def wind_ned_mps(self) -> tuple[float, float]:
+        """Velocity of the air mass (toward), from the meteorological 'from' direction."""
+        to = math.radians(self.wind_from_deg + 180.0)
+        return self.wind_speed_mps * math.cos(to), self.wind_speed_mps * math.sin(to)
+
+    def to_toml_path(self) -> str:
+        """The ``[path]`` table as TOML, for the daemon's config."""
+        return _toml_table("path", self.path)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def _toml_table(name: str, table: dict[str, Any]) -> str:
+    return f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in table.items())
+
+
+_SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
+    "start": {
+        "lat_deg": (float, -89.0, 89.0), "lon_deg": (float, -180.0, 180.0),
+        "alt_m": (float, 10.0, 5000.0), "heading_deg": (float, -360.0, 360.0),
+        "airspeed_mps": (float, 10.0, 25.0), "north_m": (float, -20000.0, 20000.0),
+        "east_m": (float, -20000.0, 20000.0),
+    },
+    "wind": {
+        "speed_mps": (float, 0.0, 25.0), "from_deg": (float, -360.0, 360.0),
+        "turbulence": (str, None, None), "gust_mps": (float, 0.0, 10.0),
+        "gust_every_s": (float, 2.0, 600.0),
+    },
+    "run": {"duration_s": (float, 1.0, 7200.0), "seed": (int, 0, 2**31 - 1), "law": (str, None, None)},
+    "sensors": {"noise": (bool, None, None)},
+}
+_LAWS = ("lyapunov", "l1", "npfg", "vf")
+_TURBULENCE = ("none", "light", "moderate", "severe")
+
+
+def _check(source: str, section: str, key: str, value: Any, kind: type, lo, hi) -> Any:
+    where = f"{source}: [{section}] {key}"
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{where} must be true or false, got {value!r}")
+        return value
+    if kind is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{where} must be a string, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f"{where} must be a number, got {value!r}")
+    if kind is int and not isinstance(value, int):
+        raise ScenarioError(f"{where} must be an integer, got {value!r}")
+    if not math.isfinite(value) or (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ScenarioError(f"{where} = {value} outside [{lo}, {hi}]")
+    return kind(value)
+
+
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str = "scenario") -> Scenario:
+    known = set(_SCHEMA) | {"path", "faults"}
+    unknown = set(data) - known
+    if unknown:
+        raise ScenarioError(f"{source}: unknown section(s) {', '.join(sorted(unknown))}; "
+                            f"expected {', '.join(sorted(known))}")
+    values: dict[str, Any] = {}
+    for section, keys in _SCHEMA.items():
+        table = data.get(section, {})
+        if not isinstance(table, dict):
+            raise ScenarioError(f"{source}: [{section}] must be a table")
+        for key in table:
+            if key not in keys:
+                raise ScenarioError(f"{source}: unknown key [{section}] {key}; "
+                                    f"expected one of {', '.join(keys)}")
+        for key, (kind, lo, hi) in keys.items():
+            if key in table:
+                values[(section, key)] = _check(source, section, key, table[key], kind, lo, hi)
+    for key in ("lat_deg", "lon_deg"):
+        if ("start", key) not in values:
+            raise ScenarioError(f"{source}: [start] {key} is required")
+    if "path" not in data:
+        raise ScenarioError(f"{source}: a [path] section is required")
+    try:
+        path_from_spec(data["path"])
+    except PathSpecError as err:
+        raise ScenarioError(f"{source}: {err}") from None
+    law = values.get(("run", "law"), "lyapunov")
+    if law not in _LAWS:
+        raise ScenarioError(f"{source}: [run] law {law!r} unknown; expected one of {', '.join(_LAWS)}")
+    turbulence = values.get(("wind", "turbulence"), "none")
+    if turbulence not in _TURBULENCE:
+        raise ScenarioError(f"{source}: [wind] turbulence {turbulence!r} unknown; "
+                            f"expected one of {', '.join(_TURBULENCE)}")
+    faults = tuple(_parse_fault(source, i, f) for i, f in enumerate(data.get("faults", [])))
+    g = values.get
+    return Scenario(
+        name=name, lat_deg=g(("start", "lat_deg")), lon_deg=g(("start", "lon_deg")),
+        alt_m=g(("start", "alt_m"), 100.0), heading_deg=g(("start", "heading_deg"), 0.0),
+        airspeed_mps=g(("start", "airspeed_mps"), 17.0), north_m=g(("start", "north_m"), 0.0),
+        east_m=g(("start", "east_m"), 0.0), path=dict(data["path"]),
+        wind_speed_mps=g(("wind", "speed_mps"), 0.0), wind_from_deg=g(("wind", "from_deg"), 0.0),
+        turbulence=turbulence, gust_mps=g(("wind", "gust_mps"), 0.0),
+        gust_every_s=g(("wind", "gust_every_s"), 20.0), duration_s=g(("run", "duration_s"), 300.0),
+        seed=g(("run", "seed"), 1), law=law, noise=g(("sensors", "noise"), True), faults=faults,
+        source=source,
+    )
+
+
+def _parse_fault(source: str, index: int, table: Any) -> Fault:
+    where = f"{source}: [[faults]] #{index + 1}"
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where} must be a table")
+    kind = table.get("kind")
+    if kind not in FAULT_KINDS:
+        raise ScenarioError(f"{where}: kind {kind!r} unknown; expected one of {', '.join(FAULT_KINDS)}")
+    extra = FAULT_KINDS[kind]
+    allowed = {"kind", "start_s", "duration_s"} | set(extra)
+    unknown = set(table) - allowed
+    if unknown:
+        raise ScenarioError(f"{where} ({kind}): unknown key(s) {', '.join(sorted(unknown))}; "
+                            f"allowed: {', '.join(sorted(allowed))}")
+    for key in ("start_s", "duration_s"):
+        if key not in table:
+            raise ScenarioError(f"{where} ({kind}): {key} is required")
+    start = _check(source, "faults", "start_s", table["start_s"], float, 0.0, 7200.0)
+    duration = _check(source, "faults", "duration_s", table["duration_s"], float, 0.01, 7200.0)
+    options = {}
+    for key, (kind_t, lo, hi, default) in extra.items():
+        options[key] = (_check(source, "faults", key, table[key], kind_t, lo, hi)
+                        if key in table else default)
+    return Fault(kind, start, duration, options)
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """Load ``config/scenarios/NAME.toml`` or a file path."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = SCENARIO_DIR / f"{name_or_path}.toml"
+    if not path.exists():
+        available = ", ".join(sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
+        raise ScenarioError(f"scenario {name_or_path!r} not found (looked for {path}); available: {available}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
+    return parse_scenario(data, str(path), path.stem)

@@ -1,0 +1,144 @@
+"""Sensor models: what the MNAV100CA (and the CHR-6d variant) would report for a truth state.
+
+Theory of operation
+-------------------
+Each model takes the JSBSim truth (SI, body FRD) and returns engineering values, which the
+bus then quantises through the real MNAV codec. Noise is white Gaussian per sample plus a
+constant bias per run drawn from the seed; GPS position adds a first-order Gauss-Markov
+wander. GPS is sampled at 4 Hz and reported ``gps_latency_s`` late (a ring of past truth).
+With ``noise=False`` every value equals the truth exactly (before quantisation).
+The magnetometer sees a fixed Earth field (NED, Gauss) rotated into the body.
+The figures below are typical of the sensor class (MEMS gyros of the MNAV/CHR-6d era,
+u-blox 6 GPS); devices.md gives no noise figures, so they are parameters, not facts.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections import deque
+from dataclasses import dataclass
+
+from sitl.jsbsim_model import Truth, pressure_altitude_m
+
+__all__ = ["SensorConfig", "ImuReading", "GpsReading", "SensorSuite"]
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    noise: bool = True
+    gyro_noise_rads: float = math.radians(0.05)
+    gyro_bias_rads: float = math.radians(0.3)
+    accel_noise_mps2: float = 0.03
+    accel_bias_mps2: float = 0.05
+    mag_noise_gauss: float = 0.002
+    baro_noise_m: float = 0.25
+    pitot_noise_mps: float = 0.15
+    gps_rate_hz: float = 4.0
+    gps_latency_s: float = 0.1
+    gps_pos_wander_m: float = 1.0
+    gps_wander_tau_s: float = 60.0
+    gps_pos_noise_m: float = 0.3
+    gps_vel_noise_mps: float = 0.08
+    gps_alt_noise_m: float = 0.8
+    earth_field_ned_gauss: tuple[float, float, float] = (0.27, 0.02, 0.30)
+    ahrs_noise_rad: float = math.radians(0.3)
+
+
+@dataclass(frozen=True, slots=True)
+class ImuReading:
+    t_s: float
+    accel_mps2: tuple[float, float, float]
+    gyro_rads: tuple[float, float, float]
+    mag_gauss: tuple[float, float, float]
+    temp_c: tuple[float, float, float]
+    pressure_alt_m: float
+    airspeed_mps: float
+    ahrs_roll_rad: float
+    ahrs_pitch_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class GpsReading:
+    t_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    vel_ned_mps: tuple[float, float, float]
+    tow_ms: int
+
+
+def body_from_ned(roll: float, pitch: float, yaw: float, v: tuple[float, float, float]
+                  ) -> tuple[float, float, float]:
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    n, e, d = v
+    x = cp * cy * n + cp * sy * e - sp * d
+    y = (sr * sp * cy - cr * sy) * n + (sr * sp * sy + cr * cy) * e + sr * cp * d
+    z = (cr * sp * cy + sr * sy) * n + (cr * sp * sy - sr * cy) * e + cr * cp * d
+    return x, y, z
+
+
+class SensorSuite:
+    """Stateful sensor models for one run (biases, GPS wander, latency buffer)."""
+
+    def __init__(self, config: SensorConfig = SensorConfig(), seed: int = 0,
+                 gps_week_start_ms: int = 345_600_000) -> None:
+        self.cfg = config
+        self.rng = random.Random(seed)
+        g = self.rng.gauss
+        on = 1.0 if config.noise else 0.0
+        self.gyro_bias = tuple(on * g(0, config.gyro_bias_rads) for _ in range(3))
+        self.accel_bias = tuple(on * g(0, config.accel_bias_mps2) for _ in range(3))
+        self.wander = [0.0, 0.0]
+        self.history: deque[Truth] = deque(maxlen=256)
+        self.next_gps_s = 0.0
+        self.tow0_ms = gps_week_start_ms
+        self.m_per_deg_lat = 111_320.0
+
+    def _n(self, sigma: float) -> float:
+        return self.rng.gauss(0.0, sigma) if self.cfg.noise else 0.0
+
+    def imu(self, t: Truth) -> ImuReading:
+        c = self.cfg
+        mag = body_from_ned(t.roll_rad, t.pitch_rad, t.yaw_rad, c.earth_field_ned_gauss)
+        temp = t.temperature_k - 273.15
+        return ImuReading(
+            t_s=t.t_s,
+            accel_mps2=tuple(a + b + self._n(c.accel_noise_mps2)
+                             for a, b in zip(t.specific_force_mps2, self.accel_bias, strict=True)),
+            gyro_rads=tuple(w + b + self._n(c.gyro_noise_rads)
+                            for w, b in zip(t.rates_rads, self.gyro_bias, strict=True)),
+            mag_gauss=tuple(m + self._n(c.mag_noise_gauss) for m in mag),
+            temp_c=(temp, temp, temp),
+            pressure_alt_m=pressure_altitude_m(t.pressure_pa) + self._n(c.baro_noise_m),
+            airspeed_mps=max(0.0, t.eas_mps + self._n(c.pitot_noise_mps)),
+            ahrs_roll_rad=t.roll_rad + self._n(c.ahrs_noise_rad),
+            ahrs_pitch_rad=t.pitch_rad + self._n(c.ahrs_noise_rad),
+        )
+
+    def gps(self, t: Truth) -> GpsReading | None:
+        """A fix when one is due (4 Hz), describing the truth ``gps_latency_s`` ago."""
+        self.history.append(t)
+        if t.t_s + 1e-9 < self.next_gps_s:
+            return None
+        self.next_gps_s += 1.0 / self.cfg.gps_rate_hz
+        c = self.cfg
+        target = t.t_s - c.gps_latency_s
+        past = self.history[0]
+        for h in self.history:
+            if h.t_s <= target + 1e-9:
+                past = h
+        if c.noise:
+            decay = math.exp(-1.0 / (c.gps_rate_hz * c.gps_wander_tau_s))
+            scale = c.gps_pos_wander_m * math.sqrt(1 - decay * decay)
+            self.wander = [decay * w + scale * self.rng.gauss(0, 1) for w in self.wander]
+        dn = self.wander[0] + self._n(c.gps_pos_noise_m)
+        de = self.wander[1] + self._n(c.gps_pos_noise_m)
+        lat = past.lat_deg + dn / self.m_per_deg_lat
+        lon = past.lon_deg + de / (self.m_per_deg_lat * math.cos(math.radians(past.lat_deg)))
+        return GpsReading(
+            t_s=t.t_s, lat_deg=lat, lon_deg=lon, alt_m=past.alt_msl_m + self._n(c.gps_alt_noise_m),
+            vel_ned_mps=tuple(v + self._n(c.gps_vel_noise_mps) for v in past.vel_ned_mps),
+            tow_ms=self.tow0_ms + int(round(past.t_s * 1000.0)),
+        )

@@ -1,0 +1,378 @@
+"""The SITL simulator process: JSBSim + sensor models + the MNAV bus over UDP.
+
+Theory of operation
+-------------------
+Each bus frame (50 Hz by default, the MNAV's '<100 Hz' stream) the simulator builds the
+sensor packets for the current truth ('N' when a GPS fix is due, else 'S'), wraps them in
+the bus envelope and sends them to the autopilot. The autopilot answers with an 'SS' servo
+packet in an envelope echoing the frame number. Modes:
+  * lockstep: the simulator waits for the reply to frame k before advancing the physics
+    (deterministic at any speed); a reply missing after ``reply_timeout_s`` is counted and
+    the last command held, so nothing hangs;
+  * real time (x speedup): frames go out on absolute deadlines; the newest reply received
+    is applied; frames never answered are counted as lost.
+Faults from the scenario are applied here, on the bus or in the sensor models, never in
+the daemon. The truth trajectory is logged per frame for the report and its SHA-256.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import random
+import socket
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from autopilot.estimation.geodesy import LocalFrame
+from hal.codecs import mnav
+from hal.codecs.simbus import (
+    FLAG_END,
+    FLAG_LOCKSTEP,
+    FLAG_TRUTH,
+    TRUTH,
+    Envelope,
+    EnvelopeError,
+    pack_envelope,
+    unpack_envelope,
+)
+from sitl.jsbsim_model import JsbsimAircraft, Truth
+from sitl.scenario import Fault, Scenario, load_scenario
+from sitl.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
+
+__all__ = ["Simulation", "BusStats", "run_bus", "TRUTH_FIELDS"]
+
+TRUTH_FIELDS = ("t_s", "north_m", "east_m", "alt_m", "airspeed_mps", "roll_rad", "pitch_rad",
+                "yaw_rad", "course_rad", "ground_speed_mps", "vel_down_mps", "aileron", "elevator",
+                "throttle", "rudder", "wind_north_mps", "wind_east_mps", "lat_deg", "lon_deg")
+RC_AUTO_COUNTS = 8000          # channel 5 at or below 12000 selects the autopilot (ugear)
+RC_NEUTRAL = 32768
+RC_THROTTLE_LOW = mnav.pulse_to_counts(1000.0)
+
+
+@dataclass
+class BusStats:
+    frames_sent: int = 0
+    replies: int = 0
+    lost_frames: int = 0
+    late_replies: int = 0
+    timeouts: int = 0
+    bad_datagrams: int = 0
+    wall_time_s: float = 0.0
+    sim_time_s: float = 0.0
+
+
+@dataclass
+class _FaultState:
+    frozen_imu: ImuReading | None = None
+    pitot_blocked_at: float | None = None
+    delayed: list[bytes] = field(default_factory=list)
+
+
+class Simulation:
+    """JSBSim aircraft + sensors + faults, stepped frame by frame; no sockets."""
+
+    def __init__(self, scenario: Scenario, seed: int | None = None, noise: bool | None = None,
+                 frame_hz: float = 50.0, physics_hz: float = 200.0) -> None:
+        self.scenario = scenario
+        self.seed = scenario.seed if seed is None else seed
+        self.frame_hz = frame_hz
+        self.substeps = max(1, int(round(physics_hz / frame_hz)))
+        self.aircraft = JsbsimAircraft(1.0 / (frame_hz * self.substeps), seed=self.seed)
+        self.home = LocalFrame(scenario.lat_deg, scenario.lon_deg, 0.0)
+        lat, lon, _ = self.home.to_lla(scenario.north_m, scenario.east_m, 0.0)
+        self.trim = self.aircraft.reset(lat, lon, scenario.alt_m, scenario.heading_deg,
+                                        scenario.airspeed_mps)
+        self.aircraft.set_turbulence(scenario.turbulence)
+        self.wind_ned = scenario.wind_ned_mps
+        self.aircraft.set_wind(*self.wind_ned)
+        use_noise = scenario.noise if noise is None else noise
+        self.sensors = SensorSuite(SensorConfig(noise=use_noise), seed=self.seed)
+        self.rng = random.Random(self.seed * 7919 + 1)
+        self.controls = dict(self.trim)
+        self.frame = 0
+        self.log: dict[str, list[float]] = {k: [] for k in TRUTH_FIELDS}
+        self.faults = _FaultState()
+        self.next_gust_s = scenario.gust_every_s
+        self.gust: tuple[float, float, float, float] | None = None  # start, length, dn, de
+        self.truth: Truth = self.aircraft.truth()
+
+    # --- faults ------------------------------------------------------------------------
+    def active(self, kind: str) -> Fault | None:
+        t = self.truth.t_s
+        for f in self.scenario.faults:
+            if f.kind == kind and f.active(t):
+                return f
+        return None
+
+    def _update_wind(self) -> None:
+        sc, t = self.scenario, self.truth.t_s
+        if sc.gust_mps <= 0:
+            return
+        if self.gust is None and t >= self.next_gust_s:
+            angle = self.rng.uniform(0, math.tau)
+            self.gust = (t, self.rng.uniform(2.0, 6.0), sc.gust_mps * math.cos(angle),
+                         sc.gust_mps * math.sin(angle))
+            self.next_gust_s = t + sc.gust_every_s * self.rng.uniform(0.5, 1.5)
+        dn = de = 0.0
+        if self.gust is not None:
+            start, length, gn, ge = self.gust
+            phase = (t - start) / length
+            if phase >= 1.0:
+                self.gust = None
+            else:
+                shape = 0.5 * (1.0 - math.cos(math.tau * phase))
+                dn, de = gn * shape, ge * shape
+        self.aircraft.set_wind(self.wind_ned[0] + dn, self.wind_ned[1] + de)
+
+    # --- one frame -----------------------------------------------------------------------
+    def sensor_payload(self) -> bytes:
+        """The MNAV packet bytes for this frame, with sensor and bus faults applied."""
+        truth = self.truth
+        imu = self.sensors.imu(truth)
+        gps = self.sensors.gps(truth)
+        if self.active("sensor_freeze"):
+            imu = self.faults.frozen_imu or imu
+            self.faults.frozen_imu = imu
+        else:
+            self.faults.frozen_imu = imu
+        if self.active("pitot_blockage"):
+            if self.faults.pitot_blocked_at is None:
+                self.faults.pitot_blocked_at = truth.t_s
+            leak = math.exp(-(truth.t_s - self.faults.pitot_blocked_at) / 1.0)
+            imu = _replace_airspeed(imu, imu.airspeed_mps * leak)
+        else:
+            self.faults.pitot_blocked_at = None
+        if gps is not None and self.active("gps_loss"):
+            gps = None
+        glitch = self.active("gps_glitch")
+        if gps is not None and glitch:
+            gps = _shift_north(gps, glitch.options["jump_m"])
+        packet = self._encode(imu, gps)
+        loss = self.active("imu_loss")
+        if loss and self.rng.uniform(0, 100) < loss.options["percent"]:
+            packet = b""
+        corrupt = self.active("bus_corruption")
+        if corrupt and packet:
+            data = bytearray(packet)
+            for i in range(len(data)):
+                if self.rng.random() < corrupt.options["rate"]:
+                    data[i] ^= 1 << self.rng.randrange(8)
+            packet = bytes(data)
+        delay = self.active("bus_delay")
+        if delay:
+            self.faults.delayed.append(packet)
+            if len(self.faults.delayed) <= delay.options["frames"]:
+                return b""
+            if delay.options["reorder"] and len(self.faults.delayed) > 1 and self.rng.random() < 0.3:
+                self.faults.delayed[0], self.faults.delayed[1] = self.faults.delayed[1], self.faults.delayed[0]
+            return self.faults.delayed.pop(0)
+        if self.faults.delayed:
+            flushed = b"".join(self.faults.delayed) + packet
+            self.faults.delayed.clear()
+            return flushed[-mnav.GPS_LEN * 4:]
+        return packet
+
+    def _encode(self, imu: ImuReading, gps: GpsReading | None) -> bytes:
+        sensors = mnav.sensors_from_engineering(imu.accel_mps2, imu.gyro_rads, imu.mag_gauss,
+                                                imu.temp_c, imu.pressure_alt_m, imu.airspeed_mps)
+        if self.active("rc_loss"):
+            status, channels = 0, (0,) * 8
+        else:
+            status = mnav.PPM_STATUS_SIGNAL_BIT
+            channels = (RC_NEUTRAL, RC_NEUTRAL, RC_THROTTLE_LOW, RC_NEUTRAL, RC_AUTO_COUNTS,
+                        RC_NEUTRAL, RC_NEUTRAL, RC_NEUTRAL)
+        gps_block = None
+        if gps is not None:
+            gps_block = mnav.MnavGps(
+                tuple(int(round(v * 100)) for v in gps.vel_ned_mps), int(round(gps.lon_deg * 1e7)),
+                int(round(gps.lat_deg * 1e7)), int(round(gps.alt_m * 1000)), gps.tow_ms)
+        return mnav.encode(mnav.MnavPacket(sensors, status, channels, gps_block))
+
+    def apply_servo(self, servo: mnav.MnavServo) -> None:
+        ch = mnav.SERVO_CHANNELS
+        pulse = [mnav.counts_to_pulse(c) for c in servo.channels]
+
+        def surface(name: str) -> float:
+            return max(-1.0, min(1.0, (pulse[ch[name]] - 1500.0) / 500.0))
+
+        throttle = max(0.0, min(1.0, (pulse[ch["throttle"]] - 1000.0) / 1000.0))
+        self.controls = {"aileron": surface("aileron"), "elevator": surface("elevator"),
+                         "rudder": surface("rudder"), "throttle": throttle}
+
+    def advance(self) -> None:
+        c = self.controls
+        throttle = 0.0 if self.active("motor_failure") else c["throttle"]
+        self.aircraft.set_controls(c["aileron"], c["elevator"], c["rudder"], throttle)
+        self._update_wind()
+        self.aircraft.step(self.substeps)
+        self.frame += 1
+        self.truth = self.aircraft.truth()
+        self._record()
+
+    def _record(self) -> None:
+        t = self.truth
+        n, e, d = self.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
+        vn, ve, vd = t.vel_ned_mps
+        row = (t.t_s, n, e, -d, t.airspeed_mps, t.roll_rad, t.pitch_rad, t.yaw_rad,
+               math.atan2(ve, vn), math.hypot(vn, ve), vd, self.controls["aileron"],
+               self.controls["elevator"], self.controls["throttle"], self.controls["rudder"],
+               t.wind_ned_mps[0], t.wind_ned_mps[1], t.lat_deg, t.lon_deg)
+        for key, value in zip(TRUTH_FIELDS, row, strict=True):
+            self.log[key].append(value)
+
+    def truth_record(self) -> bytes:
+        t = self.truth
+        wn, we, _ = t.wind_ned_mps
+        return TRUTH.pack(t.lat_deg, t.lon_deg, t.alt_msl_m, *t.vel_ned_mps, t.roll_rad, t.pitch_rad,
+                          t.yaw_rad, t.airspeed_mps, wn, we)
+
+    @property
+    def sim_time_us(self) -> int:
+        return int(round(self.frame * 1e6 / self.frame_hz))
+
+    def trajectory_sha256(self) -> str:
+        h = hashlib.sha256()
+        for key in TRUTH_FIELDS:
+            h.update(json.dumps([round(v, 9) for v in self.log[key]]).encode())
+        return h.hexdigest()
+
+
+def _replace_airspeed(imu: ImuReading, airspeed: float) -> ImuReading:
+    d = {k: getattr(imu, k) for k in imu.__slots__}
+    d["airspeed_mps"] = airspeed
+    return ImuReading(**d)
+
+
+def _shift_north(gps: GpsReading, metres: float) -> GpsReading:
+    d = {k: getattr(gps, k) for k in gps.__slots__}
+    d["lat_deg"] = gps.lat_deg + metres / 111_320.0
+    return GpsReading(**d)
+
+
+def run_bus(sim: Simulation, sock: socket.socket, peer: tuple[str, int], duration_s: float,
+            lockstep: bool = True, speedup: float = 1.0, reply_timeout_s: float = 2.0,
+            progress=None, stop_when=None, send_truth: bool = False) -> BusStats:
+    """Fly ``duration_s`` of sim time over the UDP bus; returns the bus counters."""
+    stats = BusStats()
+    parser = mnav.HostStreamParser()
+    frames = int(round(duration_s * sim.frame_hz))
+    period = 1.0 / (sim.frame_hz * speedup)
+    answered: set[int] = set()
+    wall0 = time.perf_counter()
+    deadline = wall0
+    flags = (FLAG_LOCKSTEP if lockstep else 0) | (FLAG_TRUTH if send_truth else 0)
+    for k in range(frames + 1):
+        last = k == frames or (stop_when is not None and stop_when())
+        payload = sim.sensor_payload()
+        if send_truth:
+            payload += sim.truth_record()
+        env = Envelope(sim.frame, sim.sim_time_us, payload, flags | (FLAG_END if last else 0))
+        sock.sendto(pack_envelope(env), peer)
+        stats.frames_sent += 1
+        if last:
+            break
+        if lockstep:
+            limit = time.perf_counter() + reply_timeout_s
+            while True:
+                remaining = limit - time.perf_counter()
+                if remaining <= 0:
+                    stats.timeouts += 1
+                    break
+                sock.settimeout(remaining)
+                try:
+                    data = sock.recv(2048)
+                except TimeoutError:
+                    stats.timeouts += 1
+                    break
+                reply = _apply_reply(sim, data, parser, stats)
+                if reply is None:
+                    continue
+                if reply == sim.frame:
+                    answered.add(reply)
+                    break
+                stats.late_replies += 1
+        else:
+            deadline += period
+            while True:
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0:
+                    break
+                sock.settimeout(remaining)
+                try:
+                    data = sock.recv(2048)
+                except TimeoutError:
+                    break
+                reply = _apply_reply(sim, data, parser, stats)
+                if reply is not None:
+                    if reply in answered or reply > sim.frame:
+                        stats.late_replies += 1
+                    answered.add(reply)
+        sim.advance()
+        if progress is not None and k % int(sim.frame_hz) == 0:
+            progress(sim)
+    stats.lost_frames = stats.frames_sent - 1 - len(answered)
+    stats.wall_time_s = time.perf_counter() - wall0
+    stats.sim_time_s = sim.truth.t_s
+    return stats
+
+
+def _apply_reply(sim: Simulation, data: bytes, parser: mnav.HostStreamParser, stats: BusStats) -> int | None:
+    try:
+        env = unpack_envelope(data)
+    except EnvelopeError:
+        stats.bad_datagrams += 1
+        return None
+    stats.replies += 1
+    for packet in parser.feed(env.payload):
+        if isinstance(packet, mnav.MnavServo):
+            sim.apply_servo(packet)
+    return env.frame
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="MINAVE SITL simulator (JSBSim + MNAV bus)")
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--duration", type=float)
+    ap.add_argument("--autopilot", default="127.0.0.1:5770", help="where the daemon listens")
+    ap.add_argument("--bind", default="127.0.0.1:0")
+    ap.add_argument("--lockstep", action="store_true")
+    ap.add_argument("--speedup", type=float, default=1.0)
+    ap.add_argument("--no-noise", action="store_true")
+    ap.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
+    ap.add_argument("--out", required=True, help="folder for truth.json and bus.json")
+    ap.add_argument("--status-every", type=float, default=1.0, help="print status every N sim s")
+    args = ap.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    sim = Simulation(scenario, seed=args.seed, noise=False if args.no_noise else None)
+    host, port = args.autopilot.rsplit(":", 1)
+    bhost, bport = args.bind.rsplit(":", 1)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((bhost, int(bport)))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stop_file = out / "stop"
+
+    def progress(s: Simulation) -> None:
+        t = s.truth
+        print(json.dumps({"t": round(t.t_s, 2), "alt": round(t.alt_agl_m, 1),
+                          "v": round(t.airspeed_mps, 2)}), flush=True)
+
+    stats = run_bus(sim, sock, (host, int(port)), args.duration or scenario.duration_s,
+                    lockstep=args.lockstep, speedup=args.speedup, progress=progress,
+                    stop_when=stop_file.exists, send_truth=args.truth)
+    sock.close()
+    (out / "truth.json").write_text(json.dumps(sim.log))
+    result = asdict(stats) | {"trajectory_sha256": sim.trajectory_sha256(), "seed": sim.seed,
+                              "frame_hz": sim.frame_hz, "trim": sim.trim}
+    (out / "bus.json").write_text(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
