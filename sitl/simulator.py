@@ -29,6 +29,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from autopilot.estimation.geodesy import LocalFrame
+from autopilot.guidance.common import path_errors
+from autopilot.guidance.paths import path_from_spec
 from hal.codecs import mnav
 from hal.codecs.simbus import (
     FLAG_END,
@@ -358,10 +360,17 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     stop_file = out / "stop"
 
+    path = path_from_spec(scenario.path)
+    hint = [None]
+
     def progress(s: Simulation) -> None:
         t = s.truth
-        print(json.dumps({"t": round(t.t_s, 2), "alt": round(t.alt_agl_m, 1),
-                          "v": round(t.airspeed_mps, 2)}), flush=True)
+        n, e = s.log["north_m"][-1], s.log["east_m"][-1]
+        hint[0] = path.nearest(n, e, hint[0])
+        p = path.at(hint[0])
+        xtrack = path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1]
+        print(json.dumps({"t": round(t.t_s, 2), "alt": round(t.alt_agl_m, 1), "v": round(t.airspeed_mps, 2),
+                          "xtrack": round(xtrack, 2)}), flush=True)
 
     stats = run_bus(sim, sock, (host, int(port)), args.duration or scenario.duration_s,
                     lockstep=args.lockstep, speedup=args.speedup, progress=progress,

@@ -6,7 +6,8 @@ Surface commands are normalised to [-1, 1] in JSBSim's (and Beard & McLain's) se
 +aileron rolls right, +elevator is trailing edge down (nose down), +rudder yaws nose left;
 throttle is [0, 1]. The servo layer maps them to pulses with per-channel trim and reverse.
 
-Roll (paper section IV-B): u = k_p (phi_d - phi) + k_d (phi_d' - p), aileron = trim +
+Roll (paper section IV-B): u = k_p (phi_d - phi) + k_d (phi_d' - p), with phi_d slew-limited
+(ROLL_SLEW) so a step in the demand cannot kick the aileron to its stop; aileron = trim +
 ROLL_U_AIL u + a small integrator for the asymmetric trim the airframe needs. The
 airframe's own roll damping adds to k_d (guidance.md section 4).
 
@@ -36,8 +37,9 @@ G = 9.80665
 PARAMS = (
     ParamSpec("ROLL_KP", 0.868, 0.0, 10.0, "1/s^2", "roll loop proportional gain (paper k_p)"),
     ParamSpec("ROLL_KD", 0.041, 0.0, 5.0, "1/s", "roll loop derivative gain (paper k_d)"),
-    ParamSpec("ROLL_KI", 0.15, 0.0, 5.0, "1/s^3", "roll loop integrator"),
-    ParamSpec("ROLL_U_AIL", 1.0, 0.05, 10.0, "s^2", "aileron per unit roll command u"),
+    ParamSpec("ROLL_KI", 0.3, 0.0, 5.0, "1/s^3", "roll loop integrator (holds bank against spiral and torque)"),
+    ParamSpec("ROLL_SLEW", 45.0, 5.0, 360.0, "deg/s", "bank demand slew-rate limit"),
+    ParamSpec("ROLL_U_AIL", 3.0, 0.05, 20.0, "s^2", "aileron per unit roll command u (airframe mapping)"),
     ParamSpec("PTCH_KP", 1.2, 0.0, 10.0, "1/rad", "elevator per pitch error"),
     ParamSpec("PTCH_KQ", 0.25, 0.0, 5.0, "s/rad", "elevator per pitch-rate error"),
     ParamSpec("PTCH_KI", 0.3, 0.0, 5.0, "1/(rad s)", "pitch loop integrator"),
@@ -67,6 +69,7 @@ class ControlGains:
     roll_kd: float
     roll_ki: float
     roll_u_ail: float
+    roll_slew_rads: float
     pitch_kp: float
     pitch_kq: float
     pitch_ki: float
@@ -88,7 +91,8 @@ class ControlGains:
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> ControlGains:
-        return cls(p["ROLL_KP"], p["ROLL_KD"], p["ROLL_KI"], p["ROLL_U_AIL"], p["PTCH_KP"],
+        return cls(p["ROLL_KP"], p["ROLL_KD"], p["ROLL_KI"], p["ROLL_U_AIL"], math.radians(p["ROLL_SLEW"]),
+                   p["PTCH_KP"],
                    p["PTCH_KQ"], p["PTCH_KI"], math.radians(p["PTCH_LIM_DEG"]), p["TRIM_ELEV"],
                    p["TRIM_AIL"], p["TRIM_RUD"], p["TRIM_THR"], p["TRIM_ARSPD"],
                    p["TECS_CLMB_MAX"], p["TECS_SINK_MAX"], p["TECS_TCONST"], p["TECS_THR_DAMP"],
@@ -123,6 +127,8 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 def roll_to_aileron(g: ControlGains, m: ControlMemory, roll_dem: float, roll: float, p: float,
                     dt: float) -> float:
+    step = g.roll_slew_rads * dt
+    roll_dem = _clip(roll_dem, m.roll_dem_prev - step, m.roll_dem_prev + step)
     roll_dem_rate = (roll_dem - m.roll_dem_prev) / dt if dt > 0 else 0.0
     m.roll_dem_prev = roll_dem
     err = roll_dem - roll

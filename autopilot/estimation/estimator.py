@@ -6,8 +6,9 @@ Attitude is a Mahony complementary filter on a quaternion (body -> NED). The gyr
 integrated; the accelerometer corrects roll and pitch, but only after the kinematic
 acceleration is taken out: in a coordinated turn the specific force is tilted with the
 aircraft, and a plain levelling filter would read near-zero bank. The expected kinematic
-acceleration in the body is omega x v_body + dv/dt, with v_body = (TAS, 0, 0) from the pitot
-and dv/dt from the GPS velocity. Heading is corrected by the tilt-compensated magnetometer
+acceleration in the body is the centripetal term omega x v_body with v_body = (TAS, 0, 0)
+from the pitot (the along-track acceleration of cruise is small and is left out; adding the
+GPS acceleration too would count the centripetal term twice). Heading is corrected by the tilt-compensated magnetometer
 where present (declination AHRS_MAG_DECL), else by the GPS course above 5 m/s. Gyro biases
 are integrated from the same error (the filter's integral term).
 
@@ -121,8 +122,6 @@ class Estimator:
         self.last_imu_us: int | None = None
         self.history: deque[tuple[int, float, float, float, float]] = deque(maxlen=64)
         self.baro_offset_m: float | None = None
-        self.gps_vel_prev: tuple[int, tuple[float, float, float]] | None = None
-        self.gps_accel = (0.0, 0.0, 0.0)
         self.vz_filtered = 0.0
         self.airspeed_raw = 0.0
         self.airspeed_disagree_s = 0.0
@@ -166,11 +165,10 @@ class Estimator:
         # gravity ("down") direction in body from the current attitude
         dx, dy, dz = 2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z
         tas = s.airspeed_mps if s.airspeed_mps > 3.0 else 0.0
-        # kinematic acceleration in body: omega x (tas, 0, 0) + GPS acceleration rotated
-        bn, be, bd = self._to_body(q, *self.gps_accel)
         fx, fy, fz = m.accel_mps2
-        # gravity in body = kinematic acceleration - specific force
-        mx, my, mz = bn - fx, gz * tas + be - fy, -gy * tas + bd - fz
+        # gravity in body = kinematic acceleration - specific force, with the kinematic
+        # acceleration of steady flight along the body x axis: omega x (tas, 0, 0)
+        mx, my, mz = -fx, gz * tas - fy, -gy * tas - fz
         norm = math.sqrt(mx * mx + my * my + mz * mz)
         ex = ey = ez = 0.0
         if 0.5 * G < norm < 1.5 * G:
@@ -193,14 +191,6 @@ class Estimator:
         self.q = (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
         self._update_euler()
         self._propagate_position(m, dt)
-
-    @staticmethod
-    def _to_body(q, n: float, e: float, d: float) -> tuple[float, float, float]:
-        w, x, y, z = q
-        # R^T v for R = body->NED
-        return ((1 - 2 * (y * y + z * z)) * n + 2 * (x * y + w * z) * e + 2 * (x * z - w * y) * d,
-                2 * (x * y - w * z) * n + (1 - 2 * (x * x + z * z)) * e + 2 * (y * z + w * x) * d,
-                2 * (x * z + w * y) * n + 2 * (y * z - w * x) * e + (1 - 2 * (x * x + y * y)) * d)
 
     @staticmethod
     def _to_ned(q, bx: float, by: float, bz: float) -> tuple[float, float, float]:
@@ -276,13 +266,6 @@ class Estimator:
         if s.home is None:
             s.home = LocalFrame(g.lat_deg, g.lon_deg, g.alt_msl_m)
             s.vel_ned_mps = g.vel_ned_mps
-        if self.gps_vel_prev is not None:
-            t0, v0 = self.gps_vel_prev
-            dt = (g.t_us - t0) * 1e-6
-            if 0.05 < dt < 1.0:
-                target = tuple((a - b) / dt for a, b in zip(g.vel_ned_mps, v0, strict=True))
-                self.gps_accel = tuple(0.5 * a + 0.5 * b for a, b in zip(self.gps_accel, target, strict=True))
-        self.gps_vel_prev = (g.t_us, g.vel_ned_mps)
         s.last_gps_us = g.t_us
         s.gps_ok = True
         s.lat_deg, s.lon_deg = g.lat_deg, g.lon_deg

@@ -1,0 +1,250 @@
+"""``minave sitl`` and ``minave compare``: the simulator and the real daemon as two processes.
+
+Theory of operation
+-------------------
+The orchestrator writes the daemon's config (the scenario's path and origin, the law, the
+MAVLink endpoint, tlog and onboard-log paths), picks a free UDP port for the bus, starts
+``minave fly --board sitl-udp`` and waits for its "ready" line, then starts the simulator
+process pointed at it. While they fly it prints the simulator's progress (sim time,
+altitude, airspeed, cross-track). At the end, or on Ctrl-C or an error, both processes
+are terminated (SIGTERM, then SIGKILL after 5 s) so no process or port is left behind.
+Then it computes metrics.json from the truth log and draws the report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from autopilot.guidance.common import GRAVITY_MPS2, path_errors
+from autopilot.guidance.paths import path_from_spec
+from sitl.dubins import join_lower_bound
+from sitl.kinematic import join_time
+from sitl.scenario import Scenario, ScenarioError, _toml_table, _toml_value, load_scenario
+
+__all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
+
+LAW_CODES = {"lyapunov": 0, "l1": 1, "npfg": 2, "vf": 3}
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _daemon_config(sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | None, truth: bool,
+                   lockstep: bool) -> str:
+    urls = [gcs] if gcs else []
+    parts = [
+        _toml_table("board", {"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep}),
+        _toml_table("link", {"urls": urls, "tlog": str(out / "flight.tlog")}),
+        _toml_table("vehicle", {"initial_mode": "AUTO", "auto_arm": True, "truth": truth}),
+        _toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
+        sc.to_toml_path(),
+        _toml_table("log", {"dir": str(out)}),
+        "[params]\n" + f"set = {{ NAV_LAW = {LAW_CODES[law]}, ALT_HOLD_RTL = -1.0, "
+        f"TRIM_ARSPD = {_toml_value(float(sc.airspeed_mps))} }}\n",
+    ]
+    return "\n".join(parts)
+
+
+def _stop(proc: subprocess.Popen | None) -> None:
+    if proc is None or proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = True,
+             speedup: float | None = None, seed: int | None = None, out: str | Path = "runs/latest",
+             gcs: str | None = "udpout:127.0.0.1:14550", truth: bool = False, duration_s: float | None = None,
+             report: bool = True, progress: bool = True, overrides: dict[str, Any] | None = None) -> dict:
+    """Fly one scenario under the real daemon; returns the metrics (also written to out)."""
+    sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
+    law = law or sc.law
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog"):
+        (out / stale).unlink(missing_ok=True)
+    bus_port = free_udp_port()
+    config = _daemon_config(sc, law, out, bus_port, gcs, truth, lockstep)
+    if overrides:
+        config = config.replace("[params]\nset = {", "[params]\nset = {" + ", ".join(
+            f"{k} = {_toml_value(v)}" for k, v in overrides.items()) + ", ")
+    (out / "daemon.toml").write_text(config)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    daemon = sim = None
+    wall0 = time.perf_counter()
+    try:
+        daemon = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
+                                   str(out / "daemon.toml")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                  text=True, env=env)
+        line = daemon.stdout.readline()
+        if "ready" not in line:
+            rest = daemon.stdout.read() if daemon.poll() is not None else ""
+            raise RuntimeError(f"the daemon did not start: {line}{rest}")
+        if progress:
+            print(line.strip())
+            if gcs:
+                print(f"ground station: the daemon sends MAVLink to {gcs.split(':', 1)[1]} "
+                      "(mavproxy.py --master=udpin:127.0.0.1:14550, or QGroundControl's default UDP link)")
+        cmd = [sys.executable, "-m", "sitl.simulator", "--scenario", sc.source, "--autopilot",
+               f"127.0.0.1:{bus_port}", "--out", str(out), "--duration", str(duration_s or sc.duration_s)]
+        if seed is not None:
+            cmd += ["--seed", str(seed)]
+        if lockstep:
+            cmd.append("--lockstep")
+        else:
+            cmd += ["--speedup", str(speedup or 1.0)]
+        if truth:
+            cmd.append("--truth")
+        sim = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        for raw in sim.stdout:
+            if progress:
+                try:
+                    p = json.loads(raw)
+                except json.JSONDecodeError:
+                    continue
+                sys.stderr.write(f"\rt={p['t']:7.1f} s  alt={p['alt']:6.1f} m  airspeed={p['v']:5.2f} m/s  "
+                                 f"xtrack={p['xtrack']:8.2f} m   ")
+                sys.stderr.flush()
+        sim.wait()
+        if progress:
+            sys.stderr.write("\n")
+        if sim.returncode != 0:
+            raise RuntimeError(f"the simulator failed: {sim.stderr.read()[-2000:]}")
+        try:
+            daemon.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            _stop(daemon)
+    except KeyboardInterrupt:
+        (out / "stop").touch()
+        if sim is not None:
+            try:
+                sim.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                _stop(sim)
+        raise
+    finally:
+        _stop(sim)
+        _stop(daemon)
+    wall = time.perf_counter() - wall0
+    metrics = compute_metrics(sc, law, out, wall, duration_s or sc.duration_s)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    if report:
+        from sitl.report import draw_report
+
+        draw_report(sc, out)
+    return metrics
+
+
+def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, duration_s: float) -> dict:
+    truth = json.loads((out / "truth.json").read_text())
+    bus = json.loads((out / "bus.json").read_text())
+    daemon = json.loads((out / "daemon.json").read_text()) if (out / "daemon.json").exists() else {}
+    path = path_from_spec(sc.path)
+    t, n, e = truth["t_s"], truth["north_m"], truth["east_m"]
+    xtrack, hint = [], None
+    for ni, ei in zip(n, e, strict=True):
+        hint = path.nearest(ni, ei, hint)
+        p = path.at(hint)
+        xtrack.append(path_errors(ni, ei, p.north_m, p.east_m, p.tangent_rad)[1])
+    jt = join_time(t, xtrack)
+    after = [i for i, ti in enumerate(t) if jt is not None and ti >= jt]
+    start = (sc.north_m, sc.east_m, math.radians(sc.heading_deg))
+    radius = sc.airspeed_mps**2 / (GRAVITY_MPS2 * math.tan(math.radians(17.0)))
+    dubins = join_lower_bound(start, path, radius, samples=1000) / sc.airspeed_mps
+
+    def rms(values):
+        return math.sqrt(sum(v * v for v in values) / len(values)) if values else None
+
+    alt0 = truth["alt_m"][0]
+    settle = [i for i, ti in enumerate(t) if ti >= 30.0]
+    return {
+        "law": law, "scenario": sc.name, "seed": bus["seed"], "sim_time_s": bus["sim_time_s"],
+        "wall_time_s": round(wall_time_s, 3), "bus_wall_time_s": round(bus["wall_time_s"], 3),
+        "join_time_s": jt, "dubins_time_s": round(dubins, 2),
+        "xtrack_rms_m": rms([xtrack[i] for i in after]),
+        "xtrack_max_m": max((abs(xtrack[i]) for i in after), default=None),
+        "bank_max_deg": math.degrees(max(abs(r) for r in truth["roll_rad"])),
+        "airspeed_err_rms_mps": rms([truth["airspeed_mps"][i] - sc.airspeed_mps for i in settle]),
+        "alt_err_rms_m": rms([truth["alt_m"][i] - alt0 for i in settle]),
+        "loop_overruns": daemon.get("overruns"),
+        "bus_lost_frames": bus["lost_frames"] + bus["timeouts"],
+        "completed": bool(bus["sim_time_s"] >= duration_s - 1.0
+                          and min(truth["alt_m"]) > 5.0 and daemon.get("armed", False)),
+        "trajectory_sha256": bus["trajectory_sha256"],
+        "x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
+        "final_mode": daemon.get("mode"),
+    }
+
+
+def _print_metrics(m: dict) -> None:
+    for key, value in m.items():
+        shown = f"{value:.4g}" if isinstance(value, float) else value
+        print(f"  {key:22} {shown}")
+
+
+def run_sitl_command(args) -> int:
+    try:
+        sc = load_scenario(args.scenario)
+    except ScenarioError as err:
+        print(f"minave sitl: error: {err}", file=sys.stderr)
+        return 2
+    lockstep = args.lockstep
+    try:
+        metrics = run_sitl(sc, law=args.law, lockstep=lockstep, speedup=args.speedup or 1.0,
+                           seed=args.seed, out=args.out, gcs=args.gcs, truth=args.truth,
+                           duration_s=args.duration, report=not args.no_report)
+    except KeyboardInterrupt:
+        print("\nminave sitl: interrupted; simulator and daemon stopped", file=sys.stderr)
+        return 130
+    except RuntimeError as err:
+        print(f"minave sitl: error: {err}", file=sys.stderr)
+        return 1
+    print(f"flight finished: {args.out}/metrics.json, {args.out}/flight.tlog, {args.out}/report/")
+    _print_metrics(metrics)
+    return 0 if metrics["completed"] else 1
+
+
+def run_compare(args) -> int:
+    from sitl.report import draw_compare
+
+    sc = load_scenario(args.scenario)
+    winds = args.wind or [sc.wind_speed_mps]
+    laws = [x.strip() for x in args.laws.split(",") if x.strip()]
+    for law in laws:
+        if law not in LAW_CODES:
+            print(f"minave compare: error: law {law!r} unknown; expected {', '.join(LAW_CODES)}", file=sys.stderr)
+            return 2
+    rows = []
+    out = Path(args.out)
+    for wind in winds:
+        variant = Scenario(**{**sc.__dict__, "wind_speed_mps": wind,
+                              "wind_from_deg": sc.wind_from_deg if sc.wind_speed_mps else 270.0})
+        for law in laws:
+            folder = out / f"{law}_wind{wind:g}"
+            m = run_sitl(variant, law=law, lockstep=True, out=folder, gcs=None, truth=args.truth,
+                         duration_s=args.duration, report=False, progress=False)
+            m["wind_mps"] = wind
+            rows.append(m)
+            print(f"{law:9} wind {wind:4.1f} m/s  join {m['join_time_s'] or float('nan'):6.1f} s  "
+                  f"xtrack rms {m['xtrack_rms_m'] or float('nan'):6.3f} m  max {m['xtrack_max_m'] or float('nan'):6.2f} m  "
+                  f"bank max {m['bank_max_deg']:5.1f} deg", flush=True)
+    (out / "compare.json").write_text(json.dumps(rows, indent=1))
+    draw_compare(sc, rows, out)
+    print(f"wrote {out}/compare.json and {out}/compare.png")
+    return 0
