@@ -106,7 +106,11 @@ class MnavPacket:
     status: int
     channels: tuple[int, ...]
     gps: MnavGps | None = None
-    unknown: bytes = field(default=b"")  # 'S': byte 31; 'N': bytes 31-32 then 62-66
+    unknown: bytes = field(default=b"")  # 'S': byte 31; 'N': bytes 31-32 then 62-66 (zeros if empty)
+
+    def __post_init__(self) -> None:
+        if not self.unknown:
+            object.__setattr__(self, "unknown", bytes(1 if self.gps is None else 7))
 
     @property
     def kind(self) -> str:
@@ -174,12 +178,12 @@ def encode(packet: MnavPacket | MnavServo) -> bytes:
     s = packet.sensors
     imu = _IMU.pack(*s.accel, *s.gyro, *s.mag, *s.temp, s.pressure_alt, s.airspeed)
     if packet.gps is None:
-        unknown = packet.unknown or b"\x00"
+        unknown = packet.unknown
         if len(unknown) != 1:
             raise MnavError("S packet: unknown byte 31 must be exactly 1 byte")
         body = b"S" + imu + unknown + bytes([packet.status & 0xFF]) + _CHANNELS.pack(*packet.channels)
     else:
-        unknown = packet.unknown or bytes(7)
+        unknown = packet.unknown
         if len(unknown) != 7:
             raise MnavError("N packet: unknown bytes 31-32 and 62-66 must be 7 bytes")
         gp = packet.gps

@@ -1,0 +1,85 @@
+"""Shared fixtures: a live SITL session (simulator + real daemon processes) for client tests."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from sitl.orchestrate import _daemon_config, free_udp_port
+from sitl.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def pytest_collection_modifyitems(config, items):
+    if os.environ.get("MINAVE_HARDWARE") == "1":
+        return
+    skip = pytest.mark.skip(reason="needs the MINAVE I hardware (set MINAVE_HARDWARE=1)")
+    for item in items:
+        if "hardware" in item.keywords:
+            item.add_marker(skip)
+
+
+@dataclass
+class SitlSession:
+    gcs_port: int
+    folder: Path
+    daemon: subprocess.Popen
+    sim: subprocess.Popen
+
+
+def start_session(tmp: Path, scenario: str = "quick_line", duration_s: float = 600.0, speedup: float = 1.0,
+                  extra_config: str = "", gcs_url: str | None = None) -> SitlSession:
+    sc = load_scenario(scenario)
+    gcs_port = free_udp_port()
+    bus_port = free_udp_port()
+    config = _daemon_config(sc, sc.law, tmp, bus_port, gcs_url or f"udpout:127.0.0.1:{gcs_port}", False, False)
+    (tmp / "daemon.toml").write_text(config + extra_config)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    daemon = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
+                               str(tmp / "daemon.toml")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True, env=env)
+    line = daemon.stdout.readline()
+    assert "ready" in line, line + (daemon.stdout.read() if daemon.poll() is not None else "")
+    sim = subprocess.Popen([sys.executable, "-m", "sitl.simulator", "--scenario", sc.source, "--autopilot",
+                            f"127.0.0.1:{bus_port}", "--out", str(tmp), "--duration", str(duration_s),
+                            "--speedup", str(speedup)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                           env=env)
+    return SitlSession(gcs_port, tmp, daemon, sim)
+
+
+def stop_session(s: SitlSession) -> None:
+    for proc in (s.sim, s.daemon):
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    if s.daemon.stdout:
+        s.daemon.stdout.close()
+
+
+@pytest.fixture(scope="module")
+def sitl_session(tmp_path_factory):
+    session = start_session(tmp_path_factory.mktemp("sitl"))
+    time.sleep(0.5)
+    yield session
+    stop_session(session)
+
+
+def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval_s)
+    return None

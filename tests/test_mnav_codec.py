@@ -1,0 +1,117 @@
+"""The MNAV100CA codec: one table of packets, both directions, plus broken streams."""
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from hal.codecs import mnav
+from hal.codecs.simbus import Envelope, EnvelopeError, pack_envelope, unpack_envelope
+
+SENSORS = mnav.MnavSensors((100, -200, -16384), (5, -6, 7), (4424, 328, 4915), (3000, 3000, 3001), 328, 6963)
+CH8 = (32768, 32768, 16384, 32768, 8000, 32768, 32768, 32768)
+GPS = mnav.MnavGps((1700, -3, 12), -991300000, 195100000, 100500, 345600000)
+
+CASES = [
+    ("S", mnav.MnavPacket(SENSORS, 1, CH8), mnav.SENSOR_LEN),
+    ("N", mnav.MnavPacket(SENSORS, 1, CH8, GPS), mnav.GPS_LEN),
+    ("S-unknown-byte", mnav.MnavPacket(SENSORS, 0x81, CH8, None, b"\x7f"), mnav.SENSOR_LEN),
+    ("N-unknown-bytes", mnav.MnavPacket(SENSORS, 0, CH8, GPS, b"\x01\x02\x03\x04\x05\x06\x07"), mnav.GPS_LEN),
+    ("SS", mnav.MnavServo((0x8000,) * 9), mnav.SERVO_LEN),
+    ("SS-extremes", mnav.MnavServo((0, 65535, 1, 2, 3, 4, 5, 6, 7)), mnav.SERVO_LEN),
+]
+
+
+@pytest.mark.parametrize("name, packet, length", CASES, ids=[c[0] for c in CASES])
+def test_encode_then_decode_is_identity_and_byte_exact(name, packet, length):
+    data = mnav.encode(packet)
+    assert len(data) == length and data[:2] == b"\x55\x55"
+    assert mnav.checksum(data[2:-2]) == int.from_bytes(data[-2:], "big")
+    assert mnav.decode(data) == packet
+    assert mnav.encode(mnav.decode(data)) == data
+
+
+def test_servo_worked_example_from_devices_md():
+    data = mnav.encode(mnav.MnavServo((0x8000,) * 9))
+    assert data == bytes.fromhex("55555353" + "8000" * 9 + "0526")
+
+
+def test_layout_offsets_match_the_reference():
+    data = mnav.encode(CASES[1][1])
+    assert data[2:3] == b"N" and data[33:34] == b"G"
+    assert int.from_bytes(data[3:5], "big", signed=True) == 100           # accel X, BE
+    assert int.from_bytes(data[34:38], "little", signed=True) == 1700      # vel N, LE
+    assert int.from_bytes(data[50:54], "little", signed=True) == 195100000  # latitude
+    assert int.from_bytes(data[68:70], "big") == 32768                     # ch1
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda b: b[:-1], "must be"),
+    (lambda b: b[:-2] + bytes([b[-2] ^ 1, b[-1]]), "checksum"),
+    (lambda b: b"\x55\x55X" + b[3:], "unknown packet type"),
+    (lambda b: b[:33] + b"X" + b[34:], "checksum|expected 'G'"),
+])
+def test_bad_packets_are_refused_with_a_reason(mutate, message):
+    with pytest.raises(mnav.MnavError, match=message):
+        mnav.decode(mutate(mnav.encode(CASES[1][1])))
+
+
+def test_stream_parser_resynchronises_past_garbage_and_corruption():
+    good = [mnav.encode(c[1]) for c in CASES[:4]]
+    corrupt = bytearray(good[0])
+    corrupt[10] ^= 0xFF
+    stream = b"\x00\x55garbage\x55" + good[0] + bytes(corrupt) + b"\x55\x55\x55" + good[1] + good[2] + good[3]
+    parser = mnav.DeviceStreamParser()
+    out = []
+    for i in range(0, len(stream), 7):          # arbitrary chunking
+        out += parser.feed(stream[i:i + 7])
+    assert out == [CASES[0][1], CASES[1][1], CASES[2][1], CASES[3][1]]
+    assert parser.stats.bad_checksum >= 1 and parser.stats.bytes_discarded > 0
+
+
+def test_truncated_packet_waits_for_the_rest():
+    data = mnav.encode(CASES[1][1])
+    parser = mnav.DeviceStreamParser()
+    assert parser.feed(data[:40]) == []
+    assert parser.feed(data[40:]) == [CASES[1][1]]
+
+
+def test_host_parser_reads_servo_packets_only():
+    parser = mnav.HostStreamParser()
+    stream = mnav.encode(CASES[0][1]) + mnav.encode(CASES[4][1])
+    assert parser.feed(stream) == [CASES[4][1]]
+
+
+@given(st.binary(max_size=600))
+def test_stream_parser_never_raises_and_stays_bounded(data):
+    parser = mnav.DeviceStreamParser()
+    for packet in parser.feed(data + mnav.encode(CASES[0][1])):
+        assert isinstance(packet, mnav.MnavPacket)
+    assert len(parser._buf) <= 4096
+
+
+def test_engineering_values_quantise_within_one_count():
+    s = mnav.sensors_from_engineering((0.1, -0.2, -9.81), (0.01, -0.02, 0.3), (0.27, 0.02, 0.3),
+                                      (25.0, 25.0, 25.0), 100.0, 17.0)
+    eng = mnav.to_engineering(s)
+    assert eng["airspeed_mps"] == pytest.approx(17.0, abs=80 / 32768)
+    assert eng["pressure_alt_m"] == pytest.approx(100.0, abs=10000 / 32768)
+    assert eng["accel_mps2"][2] == pytest.approx(-9.81, abs=2 * 9.80665 / 32768)
+
+
+def test_pulse_counts_mapping_round_trips():
+    for pulse in (1000.0, 1234.5, 1500.0, 2000.0):
+        assert mnav.counts_to_pulse(mnav.pulse_to_counts(pulse)) == pytest.approx(pulse, abs=0.02)
+
+
+@pytest.mark.parametrize("datagram, message", [
+    (b"MNVB", "shorter"), (b"XXXX" + bytes(16), "magic"),
+    (pack_envelope(Envelope(1, 2, b"abc"))[:-1], "length"),
+])
+def test_bus_envelope_refuses_bad_datagrams(datagram, message):
+    with pytest.raises(EnvelopeError, match=message):
+        unpack_envelope(datagram)
+
+
+def test_bus_envelope_round_trips():
+    env = Envelope(123456, 987654321, mnav.encode(CASES[0][1]), 3)
+    assert unpack_envelope(pack_envelope(env)) == env

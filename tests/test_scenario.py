@@ -1,0 +1,41 @@
+"""Scenario files."""
+
+import pytest
+
+from sitl.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario
+
+BASE = {"start": {"lat_deg": 10.0, "lon_deg": 20.0}, "path": {"type": "line", "bearing_deg": 0.0}}
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
+def test_every_shipped_scenario_loads(name):
+    sc = load_scenario(name)
+    assert sc.duration_s > 0 and sc.path["type"]
+
+
+@pytest.mark.parametrize("patch, message", [
+    ({"colour": {}}, "unknown section"),
+    ({"start": {"lat_deg": 10.0, "lon_deg": 20.0, "speed": 3}}, "unknown key"),
+    ({"start": {"lat_deg": 95.0, "lon_deg": 20.0}}, "outside"),
+    ({"start": {"lat_deg": "north", "lon_deg": 20.0}}, "must be a number"),
+    ({"wind": {"turbulence": "hurricane"}}, "turbulence"),
+    ({"run": {"law": "pid"}}, "law"),
+    ({"path": {"type": "circle"}}, "needs radius_m"),
+    ({"faults": [{"kind": "gps_loss", "start_s": 10}]}, "duration_s is required"),
+    ({"faults": [{"kind": "meteor", "start_s": 1, "duration_s": 1}]}, "kind 'meteor' unknown"),
+    ({"faults": [{"kind": "imu_loss", "start_s": 1, "duration_s": 1, "percent": 150}]}, "outside"),
+])
+def test_bad_scenario_is_a_clear_error(patch, message):
+    with pytest.raises(ScenarioError, match=message):
+        parse_scenario({**BASE, **patch}, "t.toml")
+
+
+def test_missing_scenario_lists_the_available_ones():
+    with pytest.raises(ScenarioError, match="paper_sinusoid"):
+        load_scenario("no_such_scenario")
+
+
+def test_wind_from_west_blows_east():
+    sc = parse_scenario({**BASE, "wind": {"speed_mps": 5.0, "from_deg": 270.0}})
+    n, e = sc.wind_ned_mps
+    assert e == pytest.approx(5.0) and abs(n) < 1e-9
