@@ -14,7 +14,8 @@ parameter and mission protocol behaviour. Incoming bytes per service call, queue
 parameter sends and mission transfers are all bounded, so a flood cannot grow memory.
 With signing required, messages that are unsigned or wrongly signed are dropped by the
 codec (counted), except HEARTBEAT and RADIO_STATUS, which may arrive unsigned.
-Every message sent or received is written to the tlog.
+The tlog records every message received and the telemetry of its own link (a link that
+sends nowhere), so every run is logged with or without a ground station.
 """
 
 from __future__ import annotations
@@ -101,6 +102,22 @@ class UdpTransport:
         self.sock.close()
 
 
+class TlogTransport:
+    """The onboard log as a link of its own: it records the default telemetry streams even
+    when no ground station is connected; it never receives."""
+
+    name = "tlog"
+
+    def read(self) -> bytes:
+        return b""
+
+    def write(self, data: bytes) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 class SerialTransport:
     """The XBee telemetry radio: a transparent serial pipe (pyserial)."""
 
@@ -175,6 +192,8 @@ class MavlinkAdapter:
         self.load_report = load_report or (lambda: {})
         self.tlog = TlogWriter(tlog_path) if tlog_path else None
         self.links = [self._make_link(parse_link_url(u)) for u in urls]
+        if self.tlog:
+            self.links.insert(0, self._make_link(TlogTransport()))
         self.boot_s = time.monotonic()
         self.next_heartbeat_us = 0
         self.last_status_index = 0
@@ -212,7 +231,7 @@ class MavlinkAdapter:
         data = msg.pack(link.mav)
         link.mav.seq = (link.mav.seq + 1) % 256
         link.transport.write(data)
-        if self.tlog:
+        if self.tlog and link is self.links[0]:
             self.tlog.write(data)
 
     def _broadcast(self, msg_factory) -> None:
