@@ -166,6 +166,7 @@ class Vehicle:
         self.path_done = False
         self.rtl_ne = (0.0, 0.0)
         self._lost_since: dict[str, int] = {}
+        self.rc_seen = False  # RC failsafe only once a receiver or a GCS joystick was seen
 
     # --- parameters --------------------------------------------------------------------
     def _on_param(self, name: str, value: float) -> None:
@@ -601,10 +602,12 @@ class Vehicle:
         # RC: the receiver reports no signal, or nothing arrives, and no GCS override
         rc_ok = self.last_rc is not None and self.last_rc[2]
         override_ok = self.rc_override is not None and now_us - self.rc_override[1] < 1_000_000
-        rc_seen_at = self.last_rc[1] if rc_ok else None
-        lost_for = 0.0 if (rc_ok or override_ok) else self._lost_for("rc", now_us)
-        if rc_seen_at is not None:
+        self.rc_seen = self.rc_seen or rc_ok or override_ok
+        if rc_ok or override_ok or not self.rc_seen:
             self._lost_since.pop("rc", None)
+            lost_for = 0.0
+        else:
+            lost_for = self._lost_for("rc", now_us)
         self._transition("rc_short", lost_for > p["FS_SHORT_TMO"], "RC short failsafe", "RC short failsafe cleared",
                          lambda: self._enter(Mode.CIRCLE, "RC short FS") if self.mode in
                          (Mode.MANUAL, Mode.FBWA, Mode.STABILIZE) else None)

@@ -4,7 +4,8 @@
     [path]   type + that type's fields (autopilot.guidance.paths.path_from_spec)
     [wind]   speed_mps from_deg turbulence (none|light|moderate|severe) gust_mps gust_every_s
     [run]    duration_s seed law
-    [sensors] noise (bool)
+    [sensors] noise (bool), rc_receiver (bool: emulate a PPM receiver with signal; without it
+             the GCS joystick, MANUAL_CONTROL or RC_CHANNELS_OVERRIDE, is the RC input)
     [[faults]] kind start_s duration_s + the kind's own fields
 
 ``[start]`` lat/lon is home and the path origin; the aircraft starts ``north_m``/``east_m``
@@ -77,6 +78,7 @@ class Scenario:
     seed: int = 1
     law: str = "lyapunov"
     noise: bool = True
+    rc_receiver: bool = False
     faults: tuple[Fault, ...] = ()
     source: str = "<scenario>"
 
@@ -118,7 +120,7 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
         "gust_every_s": (float, 2.0, 600.0),
     },
     "run": {"duration_s": (float, 1.0, 7200.0), "seed": (int, 0, 2**31 - 1), "law": (str, None, None)},
-    "sensors": {"noise": (bool, None, None)},
+    "sensors": {"noise": (bool, None, None), "rc_receiver": (bool, None, None)},
 }
 _LAWS = ("lyapunov", "l1", "npfg", "vf")
 _TURBULENCE = ("none", "light", "moderate", "severe")
@@ -187,7 +189,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
         wind_speed_mps=g(("wind", "speed_mps"), 0.0), wind_from_deg=g(("wind", "from_deg"), 0.0),
         turbulence=turbulence, gust_mps=g(("wind", "gust_mps"), 0.0),
         gust_every_s=g(("wind", "gust_every_s"), 20.0), duration_s=g(("run", "duration_s"), 300.0),
-        seed=g(("run", "seed"), 1), law=law, noise=g(("sensors", "noise"), True), faults=faults,
+        seed=g(("run", "seed"), 1), law=law, noise=g(("sensors", "noise"), True),
+        rc_receiver=g(("sensors", "rc_receiver"), False), faults=faults,
         source=source,
     )
 

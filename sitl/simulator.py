@@ -182,8 +182,9 @@ class Simulation:
     def _encode(self, imu: ImuReading, gps: GpsReading | None) -> bytes:
         sensors = mnav.sensors_from_engineering(imu.accel_mps2, imu.gyro_rads, imu.mag_gauss,
                                                 imu.temp_c, imu.pressure_alt_m, imu.airspeed_mps)
-        if self.active("rc_loss"):
-            status, channels = 0, (0,) * 8
+        if self.active("rc_loss") or not self.scenario.rc_receiver:
+            status = 0
+            channels = (0,) * 8 if self.active("rc_loss") else (RC_NEUTRAL,) * 8
         else:
             status = mnav.PPM_STATUS_SIGNAL_BIT
             channels = (RC_NEUTRAL, RC_NEUTRAL, RC_THROTTLE_LOW, RC_NEUTRAL, RC_AUTO_COUNTS,

@@ -524,6 +524,7 @@ class MavlinkAdapter:
     def _command(self, link: Link, msg, command: int, p: tuple, is_int: bool, now_us: int) -> None:
         v = self.vehicle
         result, text = M.MAV_RESULT_ACCEPTED, ""
+        after = []  # messages the command asked for, sent after its COMMAND_ACK
         if command == M.MAV_CMD_COMPONENT_ARM_DISARM:
             force = abs(p[1] - 21196) < 0.5
             ok, text = v.arm(force) if p[0] > 0.5 else v.disarm(force)
@@ -559,21 +560,23 @@ class MavlinkAdapter:
             else:
                 v.airspeed_target = speed
         elif command == M.MAV_CMD_REQUEST_MESSAGE:
-            result, text = self._request_message(link, int(p[0]), now_us)
+            result, text = self._request_message(int(p[0]), now_us, after)
         elif command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             result, text = self._set_interval(link, int(p[0]), p[1])
         elif command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._send(link, self._autopilot_version())
+            after.append(self._autopilot_version())
         elif command == M.MAV_CMD_GET_HOME_POSITION:
             msg_home = self._home_position()
             if msg_home is None:
                 result, text = M.MAV_RESULT_TEMPORARILY_REJECTED, "no home yet"
             else:
-                self._send(link, msg_home)
+                after.append(msg_home)
         else:
             result, text = M.MAV_RESULT_UNSUPPORTED, f"command {command} unsupported"
         self._send(link, M.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
                                                        msg.get_srcComponent()))
+        for reply in after:
+            self._send(link, reply)
         if text and result != M.MAV_RESULT_ACCEPTED:
             self.statustext(M.MAV_SEVERITY_WARNING, text)
 
@@ -595,14 +598,14 @@ class MavlinkAdapter:
         cls = mavlink.mavlink_map.get(msg_id)
         return cls.msgname if cls else None
 
-    def _request_message(self, link: Link, msg_id: int, now_us: int) -> tuple[int, str]:
+    def _request_message(self, msg_id: int, now_us: int, after: list) -> tuple[int, str]:
         name = self._message_name(msg_id)
         if msg_id == M.MAVLINK_MSG_ID_PARAM_VALUE:
             return M.MAV_RESULT_UNSUPPORTED, "use PARAM_REQUEST_READ"
         msg = self._build(name, now_us) if name else None
         if msg is None:
             return M.MAV_RESULT_UNSUPPORTED, f"message {msg_id} unsupported"
-        self._send(link, msg)
+        after.append(msg)
         return M.MAV_RESULT_ACCEPTED, ""
 
     def _set_interval(self, link: Link, msg_id: int, interval_us: float) -> tuple[int, str]:
