@@ -5,8 +5,6 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from tests.conftest import wait_for
-
 M = mavutil.mavlink
 
 
