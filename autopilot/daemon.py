@@ -166,8 +166,8 @@ class Daemon:
     def run(self) -> int:
         board = self.board
         self.watchdog.notify("READY=1")
-        print(f"minave: ready ({board.name}, MAVLink on {', '.join(link.transport.name for link in self.adapter.links)})",
-              flush=True)
+        links = ", ".join(link.transport.name for link in self.adapter.links)
+        print(f"minave: ready ({board.name}, MAVLink on {links})", flush=True)
         last_watchdog = time.monotonic()
         try:
             if board.lockstep:

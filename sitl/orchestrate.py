@@ -241,8 +241,9 @@ def run_compare(args) -> int:
                          duration_s=args.duration, report=False, progress=False)
             m["wind_mps"] = wind
             rows.append(m)
-            print(f"{law:9} wind {wind:4.1f} m/s  join {m['join_time_s'] or float('nan'):6.1f} s  "
-                  f"xtrack rms {m['xtrack_rms_m'] or float('nan'):6.3f} m  max {m['xtrack_max_m'] or float('nan'):6.2f} m  "
+            nan = float("nan")
+            print(f"{law:9} wind {wind:4.1f} m/s  join {m['join_time_s'] or nan:6.1f} s  "
+                  f"xtrack rms {m['xtrack_rms_m'] or nan:6.3f} m  max {m['xtrack_max_m'] or nan:6.2f} m  "
                   f"bank max {m['bank_max_deg']:5.1f} deg", flush=True)
     (out / "compare.json").write_text(json.dumps(rows, indent=1))
     draw_compare(sc, rows, out)

@@ -1,0 +1,72 @@
+"""The MINAVE I board (Gumstix Overo): build every driver from the [board] config.
+
+Serial ports via pyserial, the BMP085 on I2C via smbus2, the pitot through the IIO ADC,
+servos via sysfs PWM, RC from the PPM decoder. A missing device is an error that names it.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from hal.contracts import Board
+from hal.mnav import MonotonicClock
+
+__all__ = ["build_linux_board", "BoardError"]
+
+
+class BoardError(RuntimeError):
+    """A device of the board could not be opened; the message names it and its setting."""
+
+
+def _serial(path: str, baud: int, what: str):
+    import serial
+
+    try:
+        return serial.Serial(path, baudrate=baud, timeout=0)
+    except (serial.SerialException, OSError) as err:
+        raise BoardError(f"{what} serial port {path} ({baud} baud): {err}") from None
+
+
+def build_linux_board(cfg: dict[str, Any]) -> Board:
+    from hal.linux.airspeed_mpxv7002 import Mpxv7002Airspeed
+    from hal.linux.baro_bmp085 import Bmp085Baro
+    from hal.linux.gnss_ublox import UbloxGnss
+    from hal.linux.imu_chr6d import Chr6dImu
+    from hal.linux.rcin_ppm_serial import PpmSerialRc
+    from hal.linux.servo_sysfs_pwm import SysfsPwmServos
+
+    clock = MonotonicClock()
+    imu = Chr6dImu(_serial(cfg.get("chr6d_port", "/dev/ttyO0"), 115200, "CHR-6d"), clock)
+    gps_port = _serial(cfg.get("gps_port", "/dev/ttyO1"), 9600, "u-blox")
+    gnss = UbloxGnss(gps_port, clock, baud=int(cfg.get("gps_baud", 115200)))
+    try:
+        from smbus2 import SMBus
+
+        bus = SMBus(int(cfg.get("i2c_bus", 3)))
+    except (OSError, FileNotFoundError) as err:
+        raise BoardError(f"I2C bus {cfg.get('i2c_bus', 3)}: {err}") from None
+    baro = Bmp085Baro(bus, clock)
+    airspeed = Mpxv7002Airspeed(cfg.get("adc_device", "/sys/bus/iio/devices/iio:device0"),
+                                int(cfg.get("adc_channel", 2)), clock, float(cfg.get("pitot_divider", 1.5)),
+                                cfg.get("adc_vs_channel"))
+    servos = SysfsPwmServos(cfg.get("pwm_chip", "/sys/class/pwm/pwmchip0"), list(cfg.get("pwm_channels", [0, 1, 2, 3])),
+                            [1500.0, 1500.0, 1000.0, 1500.0])
+    rc = PpmSerialRc(_serial(cfg.get("ppm_port", "/dev/ttyO2"), 115200, "PPM decoder"), clock)
+    drivers = (imu, gnss, baro, airspeed, rc)
+
+    def poll(timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            for d in drivers:
+                d.poll()
+            if time.monotonic() >= deadline:
+                return True
+            time.sleep(min(0.001, max(deadline - time.monotonic(), 0.0)))
+
+    class _Ahrs:
+        def read(self):
+            return imu.read_ahrs()
+
+    return Board(name="linux", clock=clock, imu=imu, gnss=gnss, baro=baro, airspeed=airspeed, servos=servos,
+                 rc=rc, ahrs=_Ahrs(), poll=poll, close=servos.close)
