@@ -287,7 +287,7 @@ def run_daemon(board: str, config_path: Path | None, overrides: list[str]) -> in
         cfg = load_config(config_path, overrides)
         board_type = cfg.get("board", {}).get("type", board) if board == "linux" and config_path else board
         daemon = Daemon(cfg, build_board(cfg, board_type))
-    except (ConfigError, ParamError, OSError, ValueError) as err:
+    except (ConfigError, ParamError, OSError, ValueError, RuntimeError) as err:  # device errors are RuntimeErrors
         print(f"minave fly: error: {err}", file=sys.stderr)
         return 2
 
