@@ -261,6 +261,8 @@ class OnboardLog:
 
     def close(self, report: dict) -> None:
         self.file.close()
+        events = [{"t_s": t * 1e-6, "severity": sev, "text": text} for t, sev, text in self.vehicle.event_log]
+        (self.folder / "events.json").write_text(json.dumps(events, indent=1))
         (self.folder / "daemon.json").write_text(json.dumps(report, indent=1))
 
 

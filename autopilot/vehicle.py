@@ -104,6 +104,7 @@ class Failsafes:
     rc_long: bool = False
     gcs: bool = False
     gps: bool = False
+    gps_glitch: bool = False
     airspeed: bool = False
     stale: frozenset[str] = frozenset()
 
@@ -143,6 +144,7 @@ class Vehicle:
         self.failsafe = Failsafes()
         self.telemetry = Telemetry()
         self.messages: deque[tuple[int, str]] = deque(maxlen=64)
+        self.event_log: deque[tuple[int, int, str]] = deque(maxlen=10_000)
         self.mission = Mission()
         self.mission_index = 0
         self.jump_counts: dict[int, int] = {}
@@ -167,9 +169,16 @@ class Vehicle:
         self.rtl_ne = (0.0, 0.0)
         self._lost_since: dict[str, int] = {}
         self.rc_seen = False  # RC failsafe only once a receiver or a GCS joystick was seen
+        self.servo_table = self._servo_table()
 
     # --- parameters --------------------------------------------------------------------
+    def _servo_table(self) -> tuple[tuple[float, float, float, bool], ...]:
+        p = self.params
+        return tuple((p[f"SERVO{i}_MIN"], p[f"SERVO{i}_MAX"], p[f"SERVO{i}_TRIM"], bool(p[f"SERVO{i}_REVERSED"]))
+                     for i in range(1, 5))
+
     def _on_param(self, name: str, value: float) -> None:
+        self.servo_table = self._servo_table()
         self.gains = loops.ControlGains.from_params(self.params)
         if self.follower is not None:
             self.follower.set_gains_from(self.params)
@@ -182,6 +191,7 @@ class Vehicle:
 
     def say(self, severity: Severity, text: str) -> None:
         self.messages.append((int(severity), text[:50]))
+        self.event_log.append((self.nav_t_us, int(severity), text[:50]))
 
     # --- tasks ---------------------------------------------------------------------------
     def estimate(self, now_us: int) -> None:
@@ -272,12 +282,12 @@ class Vehicle:
     # --- mixing --------------------------------------------------------------------------
     def _mix(self, s: loops.Surfaces) -> tuple[float, ...]:
         out = []
-        for i, value in enumerate((s.aileron, s.elevator, s.throttle, s.rudder), start=1):
-            lo, hi, trim = (self.params[f"SERVO{i}_MIN"], self.params[f"SERVO{i}_MAX"],
-                            self.params[f"SERVO{i}_TRIM"])
-            if self.params[f"SERVO{i}_REVERSED"]:
-                value = -value if i != 3 else 1.0 - value
-            pulse = lo + value * (hi - lo) if i == 3 else trim + value * (hi - lo) / 2.0
+        for i, (value, (lo, hi, trim, reversed_)) in enumerate(
+                zip((s.aileron, s.elevator, s.throttle, s.rudder), self.servo_table, strict=True)):
+            throttle = i == 2
+            if reversed_:
+                value = 1.0 - value if throttle else -value
+            pulse = lo + value * (hi - lo) if throttle else trim + value * (hi - lo) / 2.0
             out.append(min(max(pulse, lo), hi))
         return tuple(out)
 
@@ -624,6 +634,7 @@ class Vehicle:
         if fs.gps and gps_lost_s > p["FS_GPS_DR_S"] + p["EKF_GPS_TMO_S"] and self.mode == Mode.AUTO:
             self.say(Severity.CRITICAL, "GPS failsafe: LOITER")
             self._enter(Mode.LOITER, "GPS FS")
+        self._transition("gps_glitch", nav.gps_glitch, "GPS glitch: fix rejected", "GPS glitch cleared", None)
         self._transition("airspeed", not nav.airspeed_ok, "Airspeed failed: synthetic", "Airspeed recovered", None)
         stale = set()
         tmo_us = p["FS_STALE_S"] * 1e6

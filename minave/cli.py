@@ -62,6 +62,27 @@ def _bench_link(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_airframe(args: argparse.Namespace) -> int:
+    from sitl.bench import bench_airframe
+
+    result = bench_airframe()
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
+
+
+def _bench_faults(args: argparse.Namespace) -> int:
+    from sitl.faults import FAULT_CASES, fault_table, run_fault_case
+
+    rows = []
+    for i, case in enumerate(FAULT_CASES):
+        rows.append(run_fault_case(case, Path(args.out)))
+        _progress(i + 1, len(FAULT_CASES))
+    print(fault_table(rows))
+    _write_json(args.json, rows)
+    return 0 if all(r["airborne"] and r["triggered"] is not False for r in rows) else 1
+
+
 def _print_table(result: dict) -> None:
     width = max(len(k) for k in result)
     for key, value in result.items():
@@ -186,6 +207,13 @@ def build_parser() -> argparse.ArgumentParser:
     bl.add_argument("--seconds", type=float, default=30.0)
     bl.add_argument("--no-load", action="store_true", help="do not load the other core")
     bl.set_defaults(func=_bench_loop)
+    ba = bsub.add_parser("airframe", help="trim, speed envelope, turn and roll mode of the JSBSim model")
+    ba.add_argument("--json")
+    ba.set_defaults(func=_bench_airframe)
+    bf = bsub.add_parser("faults", help="every fault of the faults issue in SITL: failsafe, cross-track, recovery")
+    bf.add_argument("--json")
+    bf.add_argument("--out", default="runs/faults")
+    bf.set_defaults(func=_bench_faults)
     bk = bsub.add_parser("link", help="parameter list and mission upload times")
     bk.add_argument("--json")
     bk.set_defaults(func=_bench_link)

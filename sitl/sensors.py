@@ -19,6 +19,8 @@ import random
 from collections import deque
 from dataclasses import dataclass
 
+import numpy as np
+
 from sitl.jsbsim_model import Truth, pressure_altitude_m
 
 __all__ = ["SensorConfig", "ImuReading", "GpsReading", "SensorSuite"]
@@ -86,6 +88,8 @@ class SensorSuite:
                  gps_week_start_ms: int = 345_600_000) -> None:
         self.cfg = config
         self.rng = random.Random(seed)
+        self._normals = np.random.default_rng(seed)
+        self._pool: list[float] = []
         g = self.rng.gauss
         on = 1.0 if config.noise else 0.0
         self.gyro_bias = tuple(on * g(0, config.gyro_bias_rads) for _ in range(3))
@@ -97,7 +101,13 @@ class SensorSuite:
         self.m_per_deg_lat = 111_320.0
 
     def _n(self, sigma: float) -> float:
-        return self.rng.gauss(0.0, sigma) if self.cfg.noise else 0.0
+        """A zero-mean Gaussian sample; drawn from a seeded pool refilled 4096 at a time
+        (numpy on arrays; one Python gauss() per call costs more than the rest of a frame)."""
+        if not self.cfg.noise:
+            return 0.0
+        if not self._pool:
+            self._pool = self._normals.standard_normal(4096).tolist()
+        return sigma * self._pool.pop()
 
     def imu(self, t: Truth) -> ImuReading:
         c = self.cfg
@@ -132,7 +142,7 @@ class SensorSuite:
         if c.noise:
             decay = math.exp(-1.0 / (c.gps_rate_hz * c.gps_wander_tau_s))
             scale = c.gps_pos_wander_m * math.sqrt(1 - decay * decay)
-            self.wander = [decay * w + scale * self.rng.gauss(0, 1) for w in self.wander]
+            self.wander = [decay * w + self._n(scale) for w in self.wander]
         dn = self.wander[0] + self._n(c.gps_pos_noise_m)
         de = self.wander[1] + self._n(c.gps_pos_noise_m)
         lat = past.lat_deg + dn / self.m_per_deg_lat

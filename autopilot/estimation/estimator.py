@@ -17,7 +17,8 @@ fix) with the accelerometer rotated to NED, and pulled toward each GPS fix by a 
 order complementary correction; the fix is compared with the state of GPS_LAG_S ago, so
 the receiver's latency does not bias the estimate. Without a fix for EKF_GPS_TMO_S the
 estimator dead-reckons: ground velocity = TAS along the heading plus the last wind
-estimate. Altitude is barometric relative to home, its offset trimmed slowly to GPS.
+estimate. A fix further than EKF_GLITCH_M from the prediction is rejected as a glitch
+(for at most EKF_GLITCH_S, after which the GPS is believed and the estimate reset). Altitude is barometric relative to home, its offset trimmed slowly to GPS.
 Wind = ground velocity - air velocity, low-passed, while the pitot is healthy. When the
 pitot disagrees with ground speed minus wind for ARSPD_FAIL_S, the airspeed is declared
 failed and replaced by that synthetic airspeed.
@@ -47,6 +48,8 @@ PARAMS = (
     ParamSpec("EKF_VEL_K", 0.35, 0.0, 1.0, "", "velocity correction per GPS fix"),
     ParamSpec("EKF_GPS_TMO_S", 1.0, 0.2, 10.0, "s", "GPS silence before dead reckoning"),
     ParamSpec("GPS_LAG_S", 0.1, 0.0, 0.5, "s", "GPS receiver latency"),
+    ParamSpec("EKF_GLITCH_M", 40.0, 5.0, 1000.0, "m", "GPS innovation above which a fix is rejected"),
+    ParamSpec("EKF_GLITCH_S", 10.0, 1.0, 120.0, "s", "rejected fixes for this long: accept the GPS"),
     ParamSpec("ARSPD_FAIL_S", 2.0, 0.5, 20.0, "s", "pitot disagreement before failure"),
     ParamSpec("ARSPD_FAIL_MPS", 5.0, 1.0, 20.0, "m/s", "pitot disagreement threshold"),
 )
@@ -71,6 +74,7 @@ class NavState:
     home: LocalFrame | None = None
     attitude_ok: bool = False
     gps_ok: bool = False
+    gps_glitch: bool = False
     dead_reckoning: bool = False
     airspeed_ok: bool = True
     last_gps_us: int = -(10**12)
@@ -126,7 +130,7 @@ class Estimator:
         self.airspeed_raw = 0.0
         self.airspeed_disagree_s = 0.0
         self.use_truth = False
-        self.aligned = False
+        self.glitch_since_us: int | None = None
 
     # --- inputs ----------------------------------------------------------------------------
     def on_truth(self, t: TruthSample) -> None:
@@ -266,11 +270,9 @@ class Estimator:
         if s.home is None:
             s.home = LocalFrame(g.lat_deg, g.lon_deg, g.alt_msl_m)
             s.vel_ned_mps = g.vel_ned_mps
-        s.last_gps_us = g.t_us
-        s.gps_ok = True
-        s.lat_deg, s.lon_deg = g.lat_deg, g.lon_deg
         n, e, d = s.home.to_ned(g.lat_deg, g.lon_deg, g.alt_msl_m)
         if self.use_truth:
+            s.last_gps_us, s.gps_ok = g.t_us, True
             return
         if self.baro_offset_m is not None:
             self.baro_offset_m += 0.002 * ((-d) - (-s.down_m))
@@ -282,7 +284,20 @@ class Estimator:
         if ref is None or s.dead_reckoning:
             ref = (g.t_us, s.north_m, s.east_m, *s.vel_ned_mps[:2])
         kp, kv = self.p["EKF_POS_K"], self.p["EKF_VEL_K"]
-        if s.dead_reckoning or math.hypot(n - ref[1], e - ref[2]) > 500.0:
+        innovation = math.hypot(n - ref[1], e - ref[2])
+        # dead reckoning drifts: the gate widens by 3 m per second without a fix
+        gate = self.p["EKF_GLITCH_M"] + 3.0 * max(0.0, (g.t_us - s.last_gps_us) * 1e-6 - 1.0)
+        if innovation > gate:
+            if self.glitch_since_us is None:
+                self.glitch_since_us = g.t_us
+            if (g.t_us - self.glitch_since_us) * 1e-6 < self.p["EKF_GLITCH_S"]:
+                s.gps_glitch = True      # reject the fix: keep dead-reckoning on the inertial estimate
+                return
+        self.glitch_since_us = None
+        s.gps_glitch = False
+        s.last_gps_us = g.t_us
+        s.gps_ok = True
+        if s.dead_reckoning or innovation > gate:
             s.north_m, s.east_m = n, e
             s.vel_ned_mps = g.vel_ned_mps
             self.history.clear()

@@ -25,18 +25,18 @@ def lla_to_ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, fl
 
 
 def ecef_to_lla(x: float, y: float, z: float) -> tuple[float, float, float]:
-    lon = math.atan2(y, x)
+    """Bowring's closed form (one step; sub-millimetre for heights below 10 km)."""
+    b = WGS84_A * (1.0 - WGS84_F)
+    ep2 = (WGS84_A * WGS84_A - b * b) / (b * b)
     p = math.hypot(x, y)
-    lat = math.atan2(z, p * (1.0 - _E2))
-    for _ in range(6):
-        s = math.sin(lat)
-        n = WGS84_A / math.sqrt(1.0 - _E2 * s * s)
-        alt = p / math.cos(lat) - n
-        lat = math.atan2(z, p * (1.0 - _E2 * n / (n + alt)))
+    theta = math.atan2(z * WGS84_A, p * b)
+    st, ct = math.sin(theta), math.cos(theta)
+    lat = math.atan2(z + ep2 * b * st * st * st, p - _E2 * WGS84_A * ct * ct * ct)
     s = math.sin(lat)
     n = WGS84_A / math.sqrt(1.0 - _E2 * s * s)
-    alt = p / math.cos(lat) - n
-    return math.degrees(lat), math.degrees(lon), alt
+    c = math.cos(lat)
+    alt = p / c - n if abs(c) > 1e-9 else abs(z) - b
+    return math.degrees(lat), math.degrees(math.atan2(y, x)), alt
 
 
 @dataclass(frozen=True)

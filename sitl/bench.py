@@ -1,0 +1,252 @@
+"""Benchmarks behind ``minave bench sitl|loop|link|airframe``; each returns a flat dict.
+
+* sitl: bare JSBSim steps (sim s per wall s), then the sensor models + MNAV codec in
+  process, then the UDP bus in lockstep against a minimal echo peer in its own process.
+* loop: the daemon's full cycle in process (parse a sensor frame, estimate, guide,
+  control, encode the servo packet, due MAVLink streams), then a real-time 100 Hz run of
+  that cycle on absolute deadlines with the other core kept busy.
+* link: a pymavlink client against the daemon in SITL: the whole parameter list, and a
+  100-item mission upload, over loopback UDP.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import socket
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from hal.codecs import mnav
+from hal.codecs.simbus import Envelope, pack_envelope, unpack_envelope
+from sitl.scenario import load_scenario
+
+__all__ = ["bench_sitl", "bench_loop", "bench_link", "bench_airframe"]
+
+
+def _echo_peer(port_queue: mp.Queue) -> None:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    port_queue.put(sock.getsockname()[1])
+    servo = mnav.encode(mnav.MnavServo((32768, 36000, 45000, 32768, 32768, 32768, 32768, 32768, 32768)))
+    while True:
+        data, addr = sock.recvfrom(4096)
+        env = unpack_envelope(data)
+        sock.sendto(pack_envelope(Envelope(env.frame, env.sim_time_us, servo)), addr)
+        if env.flags & 1:
+            return
+
+
+def bench_sitl(sim_seconds: float = 60.0) -> dict:
+    from sitl.jsbsim_model import JsbsimAircraft
+    from sitl.simulator import Simulation, run_bus
+
+    sc = load_scenario("paper_sinusoid")
+    ac = JsbsimAircraft()
+    ac.reset(sc.lat_deg, sc.lon_deg, 100.0, 0.0, 17.0)
+    steps = int(sim_seconds / ac.dt_s)
+    t0 = time.perf_counter()
+    ac.step(steps)
+    bare = sim_seconds / (time.perf_counter() - t0)
+
+    sim = Simulation(sc)
+    frames = int(sim_seconds * sim.frame_hz)
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        sim.sensor_payload()
+        sim.advance()
+    inproc = sim_seconds / (time.perf_counter() - t0)
+
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    peer = ctx.Process(target=_echo_peer, args=(q,), daemon=True)
+    peer.start()
+    port = q.get(timeout=30)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sim = Simulation(sc)
+    stats = run_bus(sim, sock, ("127.0.0.1", port), sim_seconds, lockstep=True)
+    peer.join(timeout=10)
+    sock.close()
+    return {"sim_seconds": sim_seconds, "bare_x_realtime": round(bare, 1), "inproc_x_realtime": round(inproc, 1),
+            "udp_x_realtime": round(stats.sim_time_s / stats.wall_time_s, 1), "udp_lost_frames": stats.lost_frames,
+            "udp_timeouts": stats.timeouts}
+
+
+class _FrameFeeder:
+    """A board whose bus is a list of recorded sensor frames (no sockets), for the loop bench."""
+
+    def __init__(self, frames: list[bytes], frame_us: int) -> None:
+        from hal.mnav import MnavBackend
+
+        class Clock:
+            t_us = 0
+
+            def now_us(self) -> int:
+                return self.t_us
+
+        self.clock = Clock()
+        self.backend = MnavBackend(self.clock)
+        self.frames, self.frame_us, self.index = frames, frame_us, 0
+
+    def board(self):
+        from hal.contracts import Board
+
+        b = self.backend
+        return Board("bench", self.clock, b.imu, b.gnss, b.baro, b.airspeed, b, b.rc)
+
+    def next_frame(self) -> None:
+        self.clock.t_us += self.frame_us
+        self.backend.ingest(self.frames[self.index % len(self.frames)], self.clock.t_us)
+        self.index += 1
+
+
+def _busy(seconds: float) -> None:
+    end = time.perf_counter() + seconds
+    x = 0
+    while time.perf_counter() < end:
+        x += 1
+
+
+def _recorded_frames(n: int) -> list[bytes]:
+    from sitl.simulator import Simulation
+
+    sim = Simulation(load_scenario("paper_sinusoid"))
+    frames = []
+    for _ in range(n):
+        frames.append(sim.sensor_payload())
+        sim.advance()
+    return frames
+
+
+def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: int = 20_000) -> dict:
+    from autopilot.daemon import Daemon
+
+    frames = _recorded_frames(3000)
+    feeder = _FrameFeeder(frames, 10_000)
+    cfg = {"vehicle": {"initial_mode": "AUTO", "auto_arm": True},
+           "path": {"type": "sinusoid", "amplitude_m": 100.0, "wavelength_m": 1200.0, "length_m": 48000.0},
+           "link": {"urls": ["udpout:127.0.0.1:9"]}}
+    daemon = Daemon(cfg, feeder.board())
+    v, adapter = daemon.vehicle, daemon.adapter
+    for _ in range(200):                     # initialise: home, attitude, mode
+        feeder.next_frame()
+        daemon.scheduler.run_due(feeder.clock.now_us())
+    costs = []
+    for _ in range(cycles):
+        t0 = time.perf_counter()
+        feeder.next_frame()
+        now = feeder.clock.now_us()
+        v.estimate(now)
+        v.navigate(now)
+        v.control(now)
+        feeder.backend.servo_packet()
+        adapter.service(now)
+        costs.append((time.perf_counter() - t0) * 1e6)
+    costs.sort()
+    result = {"cycle_us_median": round(statistics.median(costs), 1),
+              "cycle_us_p99": round(costs[int(0.99 * len(costs))], 1), "cycles": cycles}
+
+    loader = None
+    if load_other_core:
+        loader = mp.get_context("spawn").Process(target=_busy, args=(realtime_s + 5,), daemon=True)
+        loader.start()
+    period = 0.01
+    deadline = time.monotonic() + period
+    periods, overruns = [], 0
+    last = time.monotonic()
+    end = last + realtime_s
+    while last < end:
+        remaining = deadline - time.monotonic()
+        if remaining > 0:
+            time.sleep(remaining)
+        now = time.monotonic()
+        periods.append(now - last)
+        last = now
+        t0 = time.perf_counter()
+        feeder.next_frame()
+        daemon.scheduler.run_due(feeder.clock.now_us())
+        if time.perf_counter() - t0 > period:
+            overruns += 1
+        deadline += period
+        if deadline < now:
+            deadline = now + period
+    if loader is not None:
+        loader.terminate()
+    adapter.close()
+    devs = sorted(abs(p - period) * 1e3 for p in periods[1:])
+    result.update({"realtime_s": realtime_s, "other_core_loaded": load_other_core,
+                   "rate_hz": round(len(periods) / realtime_s, 2),
+                   "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
+                   "period_dev_ms_max": round(devs[-1], 3), "overruns": overruns})
+    return result
+
+
+def bench_link() -> dict:
+    from pymavlink import mavutil
+
+    from sitl.orchestrate import _daemon_config, free_udp_port
+
+    m = mavutil.mavlink
+    folder = Path(tempfile.mkdtemp(prefix="minave-link-"))
+    sc = load_scenario("quick_line")
+    gcs_port, bus_port = free_udp_port(), free_udp_port()
+    (folder / "daemon.toml").write_text(_daemon_config(sc, "lyapunov", folder, bus_port,
+                                                       f"udpout:127.0.0.1:{gcs_port}", False, False))
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    daemon = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
+                               str(folder / "daemon.toml")], stdout=subprocess.PIPE, text=True, env=env)
+    daemon.stdout.readline()
+    sim = subprocess.Popen([sys.executable, "-m", "sitl.simulator", "--scenario", sc.source, "--autopilot",
+                            f"127.0.0.1:{bus_port}", "--out", str(folder), "--duration", "120"],
+                           stdout=subprocess.DEVNULL, env=env)
+    try:
+        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
+        conn.wait_heartbeat(timeout=20)
+        time.sleep(1.0)
+        t0 = time.perf_counter()
+        conn.mav.param_request_list_send(1, 1)
+        names, count = set(), None
+        while count is None or len(names) < count:
+            msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+            if msg is None:
+                break
+            names.add(msg.param_id)
+            count = msg.param_count
+        param_s = time.perf_counter() - t0
+        pos = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
+        t0 = time.perf_counter()
+        n = 100
+        conn.mav.mission_count_send(1, 1, n, 0)
+        ack = None
+        while True:
+            msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=5)
+            if msg is None or msg.get_type() == "MISSION_ACK":
+                ack = msg
+                break
+            seq = msg.seq
+            lat = pos.lat + int(3000 * math.cos(seq * 0.7))
+            lon = pos.lon + int(3000 * math.sin(seq * 0.7)) + seq * 2000
+            conn.mav.mission_item_int_send(1, 1, seq, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_CMD_NAV_WAYPOINT,
+                                           0, 1, 0, 0, 0, 0, lat, lon, 100.0)
+        mission_s = time.perf_counter() - t0
+        conn.close()
+    finally:
+        for proc in (sim, daemon):
+            proc.terminate()
+            proc.wait(timeout=10)
+    return {"param_count": count, "params_received": len(names), "param_list_s": round(param_s, 3),
+            "mission100_upload_s": round(mission_s, 3),
+            "mission100_result": ack.type if ack is not None else "no ACK"}
+
+
+def bench_airframe() -> dict:
+    from sitl.airframe_checks import airframe_report
+
+    return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in airframe_report().items()}

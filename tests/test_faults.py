@@ -1,0 +1,24 @@
+"""One SITL flight per fault: it stays airborne, the named failsafe triggers in time, it recovers."""
+
+import pytest
+
+from sitl.faults import FAULT_CASES, run_fault_case
+
+TRIGGER_LIMIT_S = {"gps_loss": 2.0, "gps_glitch": 1.0, "pitot_blockage": 5.0, "imu_loss": 1.0, "rc_loss": 2.0,
+                   "gcs_link_loss": 6.0, "sensor_freeze": 1.0}
+
+
+@pytest.mark.parametrize("case", FAULT_CASES, ids=[c.name for c in FAULT_CASES])
+def test_survives_fault_with_its_failsafe(case, tmp_path):
+    r = run_fault_case(case, tmp_path)
+    assert r["airborne"] and r["completed"], r
+    if case.expect:
+        assert r["triggered"], f"{case.expect!r} never announced: {r['events']}"
+        assert r["trigger_after_s"] <= TRIGGER_LIMIT_S[case.name]
+    if case.name == "gcs_link_loss":
+        assert r["final_mode"] == "RTL" and "GCS link regained" in r["events"]
+    else:
+        assert r["recover_s"] is not None and r["recover_s"] < 30.0
+        assert r["xtrack_max_during_m"] < 15.0
+    if case.name == "bus_corruption":
+        assert r["mnav_bad_checksum"] > 0
