@@ -18,7 +18,8 @@ order complementary correction; the fix is compared with the state of GPS_LAG_S 
 the receiver's latency does not bias the estimate. Without a fix for EKF_GPS_TMO_S the
 estimator dead-reckons: ground velocity = TAS along the heading plus the last wind
 estimate. A fix further than EKF_GLITCH_M from the prediction is rejected as a glitch
-(for at most EKF_GLITCH_S, after which the GPS is believed and the estimate reset). Altitude is barometric relative to home, its offset trimmed slowly to GPS.
+(for at most EKF_GLITCH_S, after which the GPS is believed and the estimate reset).
+Altitude is barometric relative to home, its offset trimmed slowly to GPS.
 Wind = ground velocity - air velocity, low-passed, while the pitot is healthy. When the
 pitot disagrees with ground speed minus wind for ARSPD_FAIL_S, the airspeed is declared
 failed and replaced by that synthetic airspeed.
