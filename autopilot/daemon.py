@@ -19,6 +19,7 @@ import socket
 import sys
 import time
 import tomllib
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -158,6 +159,7 @@ class Daemon:
             self.scheduler.add("log", self.log.write, float(log_cfg.get("rate_hz", 10.0)), 300)
         self.stop = False
         self.watchdog = SystemdNotifier()
+        self.periods_us: deque[int] = deque(maxlen=60_000)
 
     def _save_params(self) -> None:
         if self.param_file:
@@ -197,6 +199,7 @@ class Daemon:
         period_us = min(t.period_us for t in self.scheduler.tasks)
         next_us = board.clock.now_us()
         last_watchdog = time.monotonic()
+        last_tick = None
         while not self.stop and not board.finished():
             now = board.clock.now_us()
             wait_s = (next_us - now) * 1e-6
@@ -205,6 +208,9 @@ class Daemon:
             if now < next_us:
                 time.sleep((next_us - now) * 1e-6)
                 now = board.clock.now_us()
+            if last_tick is not None:
+                self.periods_us.append(now - last_tick)
+            last_tick = now
             self.scheduler.run_due(now)
             board.end_cycle()
             next_us += period_us
@@ -214,8 +220,16 @@ class Daemon:
                 self.watchdog.notify("WATCHDOG=1")
                 last_watchdog = time.monotonic()
 
+    def _period_report(self) -> dict:
+        if len(self.periods_us) < 10:
+            return {}
+        period = min(t.period_us for t in self.scheduler.tasks)
+        devs = sorted(abs(p - period) / 1000.0 for p in self.periods_us)
+        return {"loop_rate_hz": round(1e6 * len(self.periods_us) / sum(self.periods_us), 2),
+                "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3), "period_dev_ms_max": round(devs[-1], 3)}
+
     def finish(self) -> None:
-        report = self.scheduler.report() | self.board.stats() | {
+        report = self.scheduler.report() | self.board.stats() | self._period_report() | {
             "mode": self.vehicle.mode.name, "armed": self.vehicle.armed,
             "link_rejected": sum(link.rejected for link in self.adapter.links),
             "link_received": sum(link.received for link in self.adapter.links),

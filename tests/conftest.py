@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import os
+
+# pymavlink's mavutil starts on MAVLink 1 and swaps its codec when it first sees a v2 frame,
+# which drops a signing setup; our clients speak MAVLink 2 from the start, like MAVProxy does.
+os.environ.setdefault("MAVLINK20", "1")
 import subprocess
 import sys
 import time

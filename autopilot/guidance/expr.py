@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import math
 import operator
+import warnings
 from collections.abc import Callable
 
 __all__ = ["ExpressionError", "compile_expression"]
@@ -46,7 +47,9 @@ def compile_expression(text: str, variable: str = "t") -> Callable[[float], floa
     if len(text) > MAX_LENGTH:
         raise ExpressionError(f"expression longer than {MAX_LENGTH} characters")
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SyntaxWarning)
+            tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as err:
         raise ExpressionError(f"syntax error in {text!r} at column {err.offset}: {err.msg}") from None
     fn = _build(tree.body, variable, text, 0)
