@@ -1,0 +1,153 @@
+"""``minave campaign``: Monte-Carlo SITL flights on a local process pool or a Dask cluster.
+
+Both back ends are used through the same concurrent.futures interface (a
+ProcessPoolExecutor, or a Dask ``Client.get_executor()``), so the code path is one. Each
+run is a full lockstep SITL flight (simulator + daemon processes) of the scenario with
+its start and/or wind varied by the run's seed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+import statistics
+import sys
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from pathlib import Path
+
+from sitl.scenario import Scenario, load_scenario
+
+__all__ = ["run_campaign", "campaign", "vary"]
+
+
+def vary(sc: Scenario, seed: int, what: set[str]) -> Scenario:
+    rng = random.Random(seed)
+    changes: dict = {"seed": seed}
+    if "start" in what:
+        changes.update(north_m=sc.north_m + rng.uniform(-200, 200), east_m=sc.east_m + rng.uniform(-300, 300),
+                       heading_deg=rng.uniform(-180, 180))
+    if "wind" in what:
+        changes.update(wind_speed_mps=rng.uniform(0.0, 6.0), wind_from_deg=rng.uniform(0, 360))
+    return replace(sc, **changes)
+
+
+def _fly(args: tuple) -> dict:
+    from sitl.orchestrate import run_sitl
+
+    sc, out, duration = args
+    m = run_sitl(sc, lockstep=True, out=out, gcs=None, report=False, progress=False, duration_s=duration)
+    return m | {"start_north_m": sc.north_m, "start_east_m": sc.east_m, "heading_deg": sc.heading_deg,
+                "wind_mps": sc.wind_speed_mps}
+
+
+def campaign(scenario: str, runs: int, what: set[str], executor: Executor, out: Path, seed: int = 1,
+             duration: float | None = None, progress=None) -> list[dict]:
+    sc = load_scenario(scenario)
+    jobs = []
+    for i in range(runs):
+        variant = vary(sc, seed + i, what)
+        # a scenario file per run: the simulator process reads the scenario from disk
+        folder = out / f"run{i:04d}"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / "scenario.toml"
+        path.write_text(_scenario_toml(variant))
+        jobs.append((load_scenario(str(path)), str(folder), duration))
+    futures = [executor.submit(_fly, job) for job in jobs]
+    rows = []
+    for done, fut in enumerate(as_completed(futures), 1):
+        rows.append(fut.result())
+        if progress:
+            progress(done, runs)
+    return sorted(rows, key=lambda r: r["seed"])
+
+
+def _scenario_toml(sc: Scenario) -> str:
+    from sitl.scenario import _toml_table
+
+    return "\n".join([
+        _toml_table("start", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg, "alt_m": sc.alt_m,
+                              "heading_deg": sc.heading_deg, "airspeed_mps": sc.airspeed_mps,
+                              "north_m": sc.north_m, "east_m": sc.east_m}),
+        sc.to_toml_path(),
+        _toml_table("wind", {"speed_mps": sc.wind_speed_mps, "from_deg": sc.wind_from_deg,
+                             "turbulence": sc.turbulence}),
+        _toml_table("run", {"duration_s": sc.duration_s, "seed": sc.seed, "law": sc.law}),
+        _toml_table("sensors", {"noise": sc.noise}),
+    ])
+
+
+def summary(rows: list[dict]) -> str:
+    def stat(key, fn):
+        values = [r[key] for r in rows if r[key] is not None]
+        return f"{fn(values):.3f}" if values else "-"
+
+    def p95(values):
+        values = sorted(values)
+        return values[min(len(values) - 1, int(0.95 * len(values)))]
+
+    joined = sum(r["join_time_s"] is not None for r in rows)
+    lines = [f"runs {len(rows)}, joined {joined}, completed {sum(r['completed'] for r in rows)}",
+             f"{'metric':18} {'median':>9} {'p95':>9} {'max':>9}"]
+    for key in ("xtrack_rms_m", "join_time_s", "bank_max_deg"):
+        lines.append(f"{key:18} {stat(key, statistics.median):>9} {stat(key, p95):>9} {stat(key, max):>9}")
+    return "\n".join(lines)
+
+
+def histograms(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    rms = [r["xtrack_rms_m"] for r in rows if r["xtrack_rms_m"] is not None]
+    join = [r["join_time_s"] for r in rows if r["join_time_s"] is not None]
+    axes[0].hist(rms, bins=max(5, int(math.sqrt(len(rms)) * 2)), color="C0")
+    axes[0].set_xlabel("cross-track RMS after joining [m]")
+    axes[0].set_ylabel("runs")
+    axes[1].hist(join, bins=max(5, int(math.sqrt(len(join)) * 2)), color="C1")
+    axes[1].set_xlabel("join time [s]")
+    fig.suptitle(f"Monte-Carlo campaign, {len(rows)} runs")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_campaign(args) -> int:
+    from minave.cli import _progress
+
+    what = {w.strip() for w in args.vary.split(",") if w.strip()}
+    if not what <= {"start", "wind"}:
+        print(f"minave campaign: error: --vary takes start and/or wind, got {args.vary!r}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cluster = client = None
+    if args.dask:
+        from dask.distributed import Client, LocalCluster
+
+        if args.dask == "local":
+            cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(args.dask)
+        executor = client.get_executor()
+    else:
+        executor = ProcessPoolExecutor(args.workers)
+    try:
+        rows = campaign(args.scenario, args.runs, what, executor, out, args.seed, args.duration, _progress)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+        if not args.dask:
+            executor.shutdown()
+    (out / "campaign.json").write_text(json.dumps(rows, indent=1))
+    histograms(rows, out / "campaign.png")
+    print(summary(rows))
+    print(f"wrote {out}/campaign.json and {out}/campaign.png")
+    return 0
