@@ -9,7 +9,10 @@ throttle is [0, 1]. The servo layer maps them to pulses with per-channel trim an
 Roll (paper section IV-B): u = k_p (phi_d - phi) + k_d (phi_d' - p), with phi_d slew-limited
 (ROLL_SLEW) so a step in the demand cannot kick the aileron to its stop; aileron = trim +
 ROLL_U_AIL u + a small integrator for the asymmetric trim the airframe needs. The
-airframe's own roll damping adds to k_d (guidance.md section 4).
+airframe's own roll damping adds to k_d (guidance.md section 4). The paper's k_p = 0.868 is
+kept; the mapping ROLL_U_AIL = 8 and k_d = 0.15 (paper 0.041) were tuned on the JSBSim model
+so that moderate turbulence during a saturated 17-degree capture turn leaves the true bank
+within 2 degrees of the limit (`minave compare --scenario sinusoid_crosswind --truth`).
 
 Speed and height (TECS, after Lambregts; the scheme ArduPlane's TECS and PX4's use):
 specific potential energy g h and kinetic energy V^2/2. The throttle controls their sum
@@ -36,10 +39,10 @@ G = 9.80665
 
 PARAMS = (
     ParamSpec("ROLL_KP", 0.868, 0.0, 10.0, "1/s^2", "roll loop proportional gain (paper k_p)"),
-    ParamSpec("ROLL_KD", 0.041, 0.0, 5.0, "1/s", "roll loop derivative gain (paper k_d)"),
+    ParamSpec("ROLL_KD", 0.15, 0.0, 5.0, "1/s", "roll loop derivative gain (paper k_d 0.041)"),
     ParamSpec("ROLL_KI", 0.3, 0.0, 5.0, "1/s^3", "roll loop integrator (holds bank against spiral and torque)"),
     ParamSpec("ROLL_SLEW", 45.0, 5.0, 360.0, "deg/s", "bank demand slew-rate limit"),
-    ParamSpec("ROLL_U_AIL", 3.0, 0.05, 20.0, "s^2", "aileron per unit roll command u (airframe mapping)"),
+    ParamSpec("ROLL_U_AIL", 8.0, 0.05, 20.0, "s^2", "aileron per unit roll command u (airframe mapping)"),
     ParamSpec("PTCH_KP", 1.2, 0.0, 10.0, "1/rad", "elevator per pitch error"),
     ParamSpec("PTCH_KQ", 0.25, 0.0, 5.0, "s/rad", "elevator per pitch-rate error"),
     ParamSpec("PTCH_KI", 0.3, 0.0, 5.0, "1/(rad s)", "pitch loop integrator"),
