@@ -194,7 +194,27 @@ class Daemon:
             self.finish()
         return 0
 
+    def _realtime_priority(self) -> None:
+        """SCHED_FIFO and locked memory, as ArduPilot's Linux HAL runs; reported when refused."""
+        prio = self.cfg.get("scheduler", {}).get("fifo_priority")
+        if not prio:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(prio)))
+            print(f"minave: SCHED_FIFO priority {prio}", flush=True)
+        except (PermissionError, OSError) as err:
+            print(f"minave: SCHED_FIFO refused ({err}); running with the default scheduler", file=sys.stderr)
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.mlockall(3) != 0:     # MCL_CURRENT | MCL_FUTURE
+                print(f"minave: mlockall refused (errno {ctypes.get_errno()})", file=sys.stderr)
+        except OSError as err:
+            print(f"minave: mlockall unavailable ({err})", file=sys.stderr)
+
     def _run_realtime(self) -> None:
+        self._realtime_priority()
         board = self.board
         period_us = min(t.period_us for t in self.scheduler.tasks)
         next_us = board.clock.now_us()

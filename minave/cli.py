@@ -83,6 +83,24 @@ def _bench_faults(args: argparse.Namespace) -> int:
     return 0 if all(r["airborne"] and r["triggered"] is not False for r in rows) else 1
 
 
+def _bench_flood(args: argparse.Namespace) -> int:
+    from sitl.bench import bench_flood
+
+    result = bench_flood(args.seconds, args.rate)
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
+
+
+def _bench_durability(args: argparse.Namespace) -> int:
+    from sitl.bench import bench_durability
+
+    result = bench_durability(args.trials)
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0 if result["corrupt_files"] == 0 else 1
+
+
 def _print_table(result: dict) -> None:
     width = max(len(k) for k in result)
     for key, value in result.items():
@@ -214,6 +232,15 @@ def build_parser() -> argparse.ArgumentParser:
     bf.add_argument("--json")
     bf.add_argument("--out", default="runs/faults")
     bf.set_defaults(func=_bench_faults)
+    bfl = bsub.add_parser("flood", help="loop period p99, quiet and under 10^4 MAVLink messages/s")
+    bfl.add_argument("--json")
+    bfl.add_argument("--seconds", type=float, default=15.0)
+    bfl.add_argument("--rate", type=float, default=10_000.0)
+    bfl.set_defaults(func=_bench_flood)
+    bd = bsub.add_parser("durability", help="kill -9 during PARAM_SET bursts; count corrupt params files")
+    bd.add_argument("--json")
+    bd.add_argument("--trials", type=int, default=100)
+    bd.set_defaults(func=_bench_durability)
     bk = bsub.add_parser("link", help="parameter list and mission upload times")
     bk.add_argument("--json")
     bk.set_defaults(func=_bench_link)

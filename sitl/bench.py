@@ -250,3 +250,102 @@ def bench_airframe() -> dict:
     from sitl.airframe_checks import airframe_report
 
     return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in airframe_report().items()}
+
+
+def _bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None):
+    """The daemon in real time with no simulator: it serves MAVLink while it initialises."""
+    import subprocess
+    import sys
+
+    from sitl.orchestrate import free_udp_port
+
+    folder.mkdir(parents=True, exist_ok=True)
+    cfg = folder / "bare.toml"
+    params = f'[params]\nfile = "{param_file}"\n' if param_file else ""
+    cfg.write_text(f'[board]\ntype = "sitl-udp"\nlisten = "127.0.0.1:{free_udp_port()}"\nlockstep = false\n'
+                   f'[link]\nurls = ["udpin:127.0.0.1:{gcs_port}"]\n{params}[log]\ndir = "{folder / "log"}"\n')
+    proc = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(cfg)],
+                            stdout=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    if "ready" not in proc.stdout.readline():
+        raise RuntimeError("the daemon did not start")
+    return proc
+
+
+def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
+    """Loop period p99 of the real-time daemon, quiet and under a MAVLink flood."""
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    from sitl.orchestrate import free_udp_port
+
+    result = {}
+    for label in ("quiet", "flood"):
+        folder = Path(tempfile.mkdtemp(prefix=f"minave-{label}-"))
+        port = free_udp_port()
+        proc = _bare_daemon(folder, port)
+        if label == "flood":
+            out = subprocess.run([sys.executable, "-m", "sitl.flood", "--port", str(port), "--seconds", str(seconds),
+                                  "--rate", str(rate), "--pid", str(proc.pid)], capture_output=True, text=True).stdout
+            rss = [int(line.split()[1]) for line in out.splitlines() if line.startswith("rss_kb")]
+            result["flood_sent"] = int(out.split("sent ")[1].split()[0])
+            result["rss_growth_kb"] = max(rss) - min(rss) if rss else None
+        else:
+            time.sleep(seconds)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+        report = json.loads((folder / "log" / "daemon.json").read_text())
+        result[f"{label}_period_dev_ms_p99"] = report["period_dev_ms_p99"]
+        result[f"{label}_loop_rate_hz"] = report["loop_rate_hz"]
+        if label == "flood":
+            result["flood_rejected"] = report["link_rejected"]
+    result["p99_increase_pct"] = round(100.0 * (result["flood_period_dev_ms_p99"] /
+                                                max(result["quiet_period_dev_ms_p99"], 1e-6) - 1.0), 1)
+    return result
+
+
+def bench_durability(trials: int = 100) -> dict:
+    """kill -9 the daemon in a burst of PARAM_SETs; the file must parse and hold old or new values."""
+    import random
+    import signal
+
+    from pymavlink import mavutil
+
+    from autopilot.params import ParamError
+    from autopilot.vehicle import all_params
+    from sitl.orchestrate import free_udp_port
+
+    rng = random.Random(1)
+    corrupt = missing = 0
+    folder = Path(tempfile.mkdtemp(prefix="minave-durability-"))
+    param_file = folder / "minave.param"
+    allowed = {name: {all_params()[name]} for name in ("LYA_K_S", "LYA_GAMMA")}
+    for _ in range(trials):
+        port = free_udp_port()
+        proc = _bare_daemon(folder, port, param_file)
+        conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
+        kill_at = rng.randrange(20, 300)
+        for _ in range(kill_at + 1):
+            k_s, gamma = 1.0 + 0.001 * rng.randrange(4000), 1e-6 * rng.randrange(1, 100)
+            allowed["LYA_K_S"].add(k_s)
+            allowed["LYA_GAMMA"].add(gamma)
+            conn.mav.param_set_send(1, 1, b"LYA_K_S", k_s, 9)
+            conn.mav.param_set_send(1, 1, b"LYA_GAMMA", gamma, 9)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        conn.close()
+        if not param_file.exists():
+            missing += 1
+            continue
+        reg = all_params()
+        try:
+            reg.load_file(param_file)
+        except (ParamError, ValueError):
+            corrupt += 1
+            continue
+        for name, values in allowed.items():
+            if not any(abs(reg[name] - v) <= 1e-6 * max(1.0, abs(v)) for v in values):
+                corrupt += 1
+                break
+    return {"trials": trials, "corrupt_files": corrupt, "files_never_written": missing}

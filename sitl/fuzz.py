@@ -122,7 +122,7 @@ def _expression_target():
 def _mavlink_target():
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    from autopilot.link.mavlink_adapter import MavlinkAdapter
+    from autopilot.link.mavlink_adapter import MavlinkAdapter, TlogTransport
     from autopilot.vehicle import Vehicle, all_params
     from hal.contracts import Board
 
@@ -141,7 +141,7 @@ def _mavlink_target():
     board = Board("fuzz", Clock(), Null(), Null(), Null(), Null(), Servo(), Null())
     vehicle = Vehicle(board, all_params())
     adapter = MavlinkAdapter(vehicle, [])
-    link = adapter._make_link(_Sink())
+    link = adapter._make_link(TlogTransport())
     adapter.links.append(link)
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     seeds = [m.pack(mav) for m in (
@@ -161,19 +161,6 @@ def _mavlink_target():
         link.upload = None
         link.param_queue.clear()
     return run, seeds
-
-
-class _Sink:
-    name = "fuzz"
-
-    def read(self) -> bytes:
-        return b""
-
-    def write(self, data: bytes) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
 
 
 TARGETS: dict[str, Callable] = {

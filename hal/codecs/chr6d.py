@@ -17,6 +17,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
+from hal.codecs._resync import align_to_header
+
 __all__ = ["HEADER", "PACKET_IDS", "SCALES", "Chr6dPacket", "Chr6dSensors", "Chr6dError", "encode_packet",
            "decode_sensor_data", "Chr6dStreamParser", "set_active_channels", "set_broadcast_mode",
            "CHANNEL_ORDER", "broadcast_code"]
@@ -126,15 +128,10 @@ class Chr6dStreamParser:
         buf += data
         out = []
         while True:
-            start = buf.find(HEADER)
-            if start < 0:
-                keep = 2 if buf.endswith(b"sn") else 1 if buf.endswith(b"s") else 0
-                self.stats.bytes_discarded += len(buf) - keep
-                del buf[: len(buf) - keep]
+            found, dropped = align_to_header(buf, HEADER)
+            self.stats.bytes_discarded += dropped
+            if not found:
                 break
-            if start:
-                self.stats.bytes_discarded += start
-                del buf[:start]
             if len(buf) < 5:
                 break
             n = buf[4]

@@ -31,6 +31,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
+from hal.codecs._resync import align_to_header
+
 __all__ = [
     "HEADER", "SENSOR_LEN", "GPS_LEN", "SERVO_LEN", "SCALES", "MnavSensors", "MnavGps",
     "MnavPacket", "MnavServo", "MnavError", "checksum", "encode", "decode",
@@ -247,15 +249,10 @@ class _StreamParser:
         buf += data
         out: list[MnavPacket | MnavServo] = []
         while True:
-            start = buf.find(HEADER)
-            if start < 0:
-                keep = 1 if buf.endswith(b"\x55") else 0
-                self.stats.bytes_discarded += len(buf) - keep
-                del buf[: len(buf) - keep]
+            found, dropped = align_to_header(buf, HEADER)
+            self.stats.bytes_discarded += dropped
+            if not found:
                 break
-            if start:
-                self.stats.bytes_discarded += start
-                del buf[:start]
             if len(buf) < 4:
                 break
             length = self._length_at(buf)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
+from hal.codecs._resync import align_to_header
+
 __all__ = ["HEADER", "PpmFrame", "PpmError", "crc16_ccitt_false", "encode", "PpmStreamParser"]
 
 HEADER = b"\xa5\x5a"
@@ -63,15 +65,10 @@ class PpmStreamParser:
         buf += data
         out = []
         while True:
-            start = buf.find(HEADER)
-            if start < 0:
-                keep = 1 if buf.endswith(b"\xa5") else 0
-                self.bytes_discarded += len(buf) - keep
-                del buf[: len(buf) - keep]
+            found, dropped = align_to_header(buf, HEADER)
+            self.bytes_discarded += dropped
+            if not found:
                 break
-            if start:
-                self.bytes_discarded += start
-                del buf[:start]
             if len(buf) < 3:
                 break
             n = buf[2]
