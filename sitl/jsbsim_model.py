@@ -18,7 +18,6 @@ exceedance index; the simulator's random seed makes it repeatable.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import sys
 from dataclasses import dataclass
@@ -193,6 +192,3 @@ def pressure_altitude_m(pressure_pa: float) -> float:
     """ISA pressure altitude (the BMP085 formula, p0 = 101325 Pa)."""
     return 44330.0 * (1.0 - (pressure_pa / 101325.0) ** (1.0 / 5.255))
 
-
-def heading_error_deg(a_rad: float, b_rad: float) -> float:
-    return math.degrees(math.remainder(a_rad - b_rad, math.tau))

@@ -15,7 +15,7 @@ from autopilot.guidance.paths import Path, PathSpecError, path_from_spec
 from autopilot.params import ParamRegistry
 
 __all__ = ["LAWS", "PARAMS", "PathFollower", "GuidanceState", "GuidanceOutput", "Path",
-           "PathSpecError", "path_from_spec", "wrap_pi", "default_gains"]
+           "PathSpecError", "path_from_spec", "wrap_pi"]
 
 LAWS: dict[str, Any] = {
     "lyapunov": (lyapunov, lyapunov.LyapunovGains),
@@ -24,10 +24,6 @@ LAWS: dict[str, Any] = {
     "vf": (vector_field, vector_field.VectorFieldGains),
 }
 PARAMS = lyapunov.PARAMS + l1.PARAMS + npfg.PARAMS + vector_field.PARAMS
-
-
-def default_gains(law: str) -> Any:
-    return LAWS[law][1]()
 
 
 class PathFollower:

@@ -72,15 +72,6 @@ class Path:
     def at_end(self, t: float) -> bool:
         return not self.closed and t >= self.t_end
 
-    @property
-    def length_m(self) -> float:
-        total, prev = 0.0, self.position(self.t_start)
-        for i in range(1, _SAMPLES + 1):
-            cur = self.position(self.t_start + (self.t_end - self.t_start) * i / _SAMPLES)
-            total += math.hypot(cur[0] - prev[0], cur[1] - prev[1])
-            prev = cur
-        return total
-
     def _sample_table(self) -> list[tuple[float, float, float]]:
         table = getattr(self, "_table", None)
         if table is None:
@@ -362,17 +353,6 @@ class Waypoints(Path):
     def at(self, t: float) -> PathPoint:
         seg = self.segments[self.segment_index(t)]
         return seg.at(self.bound(t) - seg.s0)
-
-    def leg_of(self, t: float) -> int:
-        """Index of the waypoint the aircraft is heading for (1-based leg number)."""
-        t = self.bound(t)
-        n, e = self.position(t)
-        travelled = 0.0
-        for i, (a, b) in enumerate(zip(self.waypoints, self.waypoints[1:], strict=False)):
-            travelled += math.hypot(b[0] - a[0], b[1] - a[1])
-            if math.hypot(b[0] - n, b[1] - e) > 1.0 and t <= travelled:
-                return i + 1
-        return len(self.waypoints) - 1
 
 
 _REQUIRED = {
