@@ -257,6 +257,7 @@ class MavlinkAdapter:
         if now_us >= self.next_heartbeat_us:
             self.next_heartbeat_us = now_us + 1_000_000
             self._broadcast(self._heartbeat)
+        built: dict[str, object] = {}   # one message per stream per call, packed for each link
         for link in self.links:
             for name, hz in link.rates_hz.items():
                 if hz <= 0:
@@ -264,9 +265,10 @@ class MavlinkAdapter:
                 due = link.next_due_us.get(name, 0)
                 if now_us >= due:
                     link.next_due_us[name] = max(due + int(1e6 / hz), now_us)
-                    msg = self._build(name, now_us)
-                    if msg is not None:
-                        self._send(link, msg)
+                    if name not in built:
+                        built[name] = self._build(name, now_us)
+                    if built[name] is not None:
+                        self._send(link, built[name])
         if self.tlog:
             self.tlog.maybe_flush()
 
