@@ -11,6 +11,7 @@ def test_flies_a_short_line_in_lockstep_and_writes_metrics_tlog_and_report(tmp_p
     m = run_sitl("quick_line", lockstep=True, out=tmp_path, gcs=None, progress=False)
     assert m["completed"] and m["bus_lost_frames"] == 0
     assert m["join_time_s"] is not None and m["xtrack_rms_m"] < 1.5
+    assert m["alt_err_rms_m"] < 1.5 and m["airspeed_err_rms_mps"] < 1.0
     # true bank: the limit applies to the estimated attitude, whose error in a saturated turn is ~2 deg
     assert m["bank_max_deg"] < 20.0
     saved = json.loads((tmp_path / "metrics.json").read_text())

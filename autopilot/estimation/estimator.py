@@ -276,7 +276,8 @@ class Estimator:
             s.last_gps_us, s.gps_ok = g.t_us, True
             return
         if self.baro_offset_m is not None:
-            self.baro_offset_m += 0.002 * ((-d) - (-s.down_m))
+            # pull the barometric altitude slowly toward GPS: a larger offset lowers the estimate
+            self.baro_offset_m -= 0.002 * ((-d) - (-s.down_m))
         lag_us = self.p["GPS_LAG_S"] * 1e6
         ref = None
         for h in self.history:
