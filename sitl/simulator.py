@@ -97,7 +97,9 @@ class Simulation:
         self.rng = random.Random(self.seed * 7919 + 1)
         self.controls = dict(self.trim)
         self.frame = 0
-        self.log: dict[str, list[float]] = {k: [] for k in TRUTH_FIELDS}
+        self._rows: list[tuple[Truth, tuple[float, float, float, float]]] = []
+        self._log: dict[str, list[float]] = {}
+        self._log_rows = -1
         self.faults = _FaultState()
         self.next_gust_s = scenario.gust_every_s
         self.gust: tuple[float, float, float, float] | None = None  # start, length, dn, de
@@ -218,15 +220,25 @@ class Simulation:
         self._record()
 
     def _record(self) -> None:
-        t = self.truth
-        n, e, d = self.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
-        vn, ve, vd = t.vel_ned_mps
-        row = (t.t_s, n, e, -d, t.airspeed_mps, t.roll_rad, t.pitch_rad, t.yaw_rad,
-               math.atan2(ve, vn), math.hypot(vn, ve), vd, self.controls["aileron"],
-               self.controls["elevator"], self.controls["throttle"], self.controls["rudder"],
-               t.wind_ned_mps[0], t.wind_ned_mps[1], t.lat_deg, t.lon_deg)
-        for key, value in zip(TRUTH_FIELDS, row, strict=True):
-            self.log[key].append(value)
+        c = self.controls
+        self._rows.append((self.truth, (c["aileron"], c["elevator"], c["throttle"], c["rudder"])))
+
+    @property
+    def log(self) -> dict[str, list[float]]:
+        """The truth trajectory by column (path-frame NED), built from the recorded frames on
+        demand so the per-frame cost is one append."""
+        if self._log_rows != len(self._rows):
+            columns: dict[str, list[float]] = {k: [] for k in TRUTH_FIELDS}
+            for t, controls in self._rows:
+                n, e, d = self.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
+                vn, ve, vd = t.vel_ned_mps
+                row = (t.t_s, n, e, -d, t.airspeed_mps, t.roll_rad, t.pitch_rad, t.yaw_rad, math.atan2(ve, vn),
+                       math.hypot(vn, ve), vd, *controls, t.wind_ned_mps[0], t.wind_ned_mps[1], t.lat_deg,
+                       t.lon_deg)
+                for key, value in zip(TRUTH_FIELDS, row, strict=True):
+                    columns[key].append(value)
+            self._log, self._log_rows = columns, len(self._rows)
+        return self._log
 
     def truth_record(self) -> bytes:
         t = self.truth
@@ -366,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def progress(s: Simulation) -> None:
         t = s.truth
-        n, e = s.log["north_m"][-1], s.log["east_m"][-1]
+        n, e, _ = s.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
         hint[0] = path.nearest(n, e, hint[0])
         p = path.at(hint[0])
         xtrack = path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1]
