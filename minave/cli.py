@@ -158,6 +158,9 @@ def _mission(args: argparse.Namespace) -> int:
         for i, item in enumerate(mission.items):
             print(f"{i:3d} {item.describe()}")
     elif args.action == "convert":
+        if not args.out:
+            print("error: mission convert needs --out FILE", file=sys.stderr)
+            return 2
         mission.save_wpl(Path(args.out))
         print(f"wrote {len(mission.items)} items to {args.out}")
     return 0
