@@ -80,7 +80,9 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
     for stale in ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog"):
         (out / stale).unlink(missing_ok=True)
     bus_port = free_udp_port()
-    config = _daemon_config(sc, law, out, bus_port, gcs, truth, lockstep)
+    # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.
+    paced = not lockstep and speedup not in (None, 1.0)
+    config = _daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced)
     if overrides:
         config = config.replace("[params]\nset = {", "[params]\nset = {" + ", ".join(
             f"{k} = {_toml_value(v)}" for k, v in overrides.items()) + ", ")
@@ -107,8 +109,10 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
             cmd += ["--seed", str(seed)]
         if lockstep:
             cmd.append("--lockstep")
+        elif paced:
+            cmd += ["--lockstep", "--paced", "--speedup", str(speedup)]
         else:
-            cmd += ["--speedup", str(speedup or 1.0)]
+            cmd += ["--speedup", "1.0"]
         if truth:
             cmd.append("--truth")
         sim = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)

@@ -271,8 +271,10 @@ def _shift_north(gps: GpsReading, metres: float) -> GpsReading:
 
 def run_bus(sim: Simulation, sock: socket.socket, peer: tuple[str, int], duration_s: float,
             lockstep: bool = True, speedup: float = 1.0, reply_timeout_s: float = 2.0,
-            progress=None, stop_when=None, send_truth: bool = False) -> BusStats:
-    """Fly ``duration_s`` of sim time over the UDP bus; returns the bus counters."""
+            progress=None, stop_when=None, send_truth: bool = False, paced: bool = False) -> BusStats:
+    """Fly ``duration_s`` of sim time over the UDP bus; returns the bus counters. ``paced``
+    (lockstep only) also holds each frame to real time x ``speedup``: the daemon keeps the
+    simulator's clock, so a faster-than-real-time run stays consistent."""
     stats = BusStats()
     parser = mnav.HostStreamParser()
     frames = int(round(duration_s * sim.frame_hz))
@@ -311,6 +313,11 @@ def run_bus(sim: Simulation, sock: socket.socket, peer: tuple[str, int], duratio
                     answered.add(reply)
                     break
                 stats.late_replies += 1
+            if paced:
+                deadline += period
+                pause = deadline - time.perf_counter()
+                if pause > 0:
+                    time.sleep(pause)
         else:
             deadline += period
             while True:
@@ -358,6 +365,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bind", default="127.0.0.1:0")
     ap.add_argument("--lockstep", action="store_true")
     ap.add_argument("--speedup", type=float, default=1.0)
+    ap.add_argument("--paced", action="store_true", help="with --lockstep: hold frames to real time x speedup")
     ap.add_argument("--no-noise", action="store_true")
     ap.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
     ap.add_argument("--out", required=True, help="folder for truth.json and bus.json")
@@ -387,7 +395,8 @@ def main(argv: list[str] | None = None) -> int:
 
     stats = run_bus(sim, sock, (host, int(port)), args.duration or scenario.duration_s,
                     lockstep=args.lockstep, speedup=args.speedup, progress=progress,
-                    stop_when=stop_file.exists, send_truth=args.truth)
+                    stop_when=stop_file.exists, send_truth=args.truth,
+                    paced=args.lockstep and args.speedup != 1.0 and args.paced)
     sock.close()
     (out / "truth.json").write_text(json.dumps(sim.log))
     result = asdict(stats) | {"trajectory_sha256": sim.trajectory_sha256(), "seed": sim.seed,

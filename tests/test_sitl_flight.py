@@ -35,3 +35,12 @@ def test_every_law_flies_the_airframe(tmp_path, law):
     m = run_sitl("quick_line", law=law, lockstep=True, out=tmp_path, gcs=None, progress=False, report=False,
                  truth=True)
     assert m["completed"] and m["join_time_s"] is not None and m["law"] == law
+
+
+def test_same_trajectory_in_lockstep_at_any_speed(tmp_path):
+    fast = run_sitl("quick_line", lockstep=True, out=tmp_path / "fast", gcs=None, progress=False, report=False,
+                    duration_s=15.0, seed=9)
+    paced = run_sitl("quick_line", lockstep=False, speedup=20.0, out=tmp_path / "paced", gcs=None, progress=False,
+                     report=False, duration_s=15.0, seed=9)
+    assert fast["trajectory_sha256"] == paced["trajectory_sha256"]
+    assert paced["x_realtime"] < 25.0
