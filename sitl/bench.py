@@ -252,8 +252,9 @@ def bench_airframe() -> dict:
     return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in airframe_report().items()}
 
 
-def _bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None):
-    """The daemon in real time with no simulator: it serves MAVLink while it initialises."""
+def bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None, tlog: bool = False):
+    """The daemon in real time with no simulator: it serves MAVLink while it initialises.
+    Its report lands in ``folder/log/daemon.json``, its tlog (when asked) in ``folder/bare.tlog``."""
     import subprocess
     import sys
 
@@ -262,8 +263,10 @@ def _bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None):
     folder.mkdir(parents=True, exist_ok=True)
     cfg = folder / "bare.toml"
     params = f'[params]\nfile = "{param_file}"\n' if param_file else ""
+    tlog_line = f'tlog = "{folder / "bare.tlog"}"\n' if tlog else ""
     cfg.write_text(f'[board]\ntype = "sitl-udp"\nlisten = "127.0.0.1:{free_udp_port()}"\nlockstep = false\n'
-                   f'[link]\nurls = ["udpin:127.0.0.1:{gcs_port}"]\n{params}[log]\ndir = "{folder / "log"}"\n')
+                   f'[link]\nurls = ["udpin:127.0.0.1:{gcs_port}"]\n{tlog_line}{params}'
+                   f'[log]\ndir = "{folder / "log"}"\n')
     proc = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(cfg)],
                             stdout=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     if "ready" not in proc.stdout.readline():
@@ -284,7 +287,7 @@ def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
     for label in ("quiet", "flood"):
         folder = Path(tempfile.mkdtemp(prefix=f"minave-{label}-"))
         port = free_udp_port()
-        proc = _bare_daemon(folder, port)
+        proc = bare_daemon(folder, port)
         if label == "flood":
             out = subprocess.run([sys.executable, "-m", "sitl.flood", "--port", str(port), "--seconds", str(seconds),
                                   "--rate", str(rate), "--pid", str(proc.pid)], capture_output=True, text=True).stdout
@@ -323,7 +326,7 @@ def bench_durability(trials: int = 100) -> dict:
     allowed = {name: {all_params()[name]} for name in ("LYA_K_S", "LYA_GAMMA")}
     for _ in range(trials):
         port = free_udp_port()
-        proc = _bare_daemon(folder, port, param_file)
+        proc = bare_daemon(folder, port, param_file)
         conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
         kill_at = rng.randrange(20, 300)
         for _ in range(kill_at + 1):

@@ -12,7 +12,6 @@ and whether it stayed airborne.
 from __future__ import annotations
 
 import json
-import math
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,7 +140,7 @@ def run_fault_case(case: FaultCase, out: Path) -> dict:
         "airborne": min(truth["alt_m"]) > 20.0, "completed": metrics["completed"],
         "final_mode": daemon.get("mode"), "events": [ev["text"] for ev in events if ev["t_s"] >= START_S - 0.05][:8],
         "mnav_bad_checksum": daemon.get("mnav_bad_checksum"),
-        "min_alt_m": round(min(truth["alt_m"]), 1), "speed_ok": math.isfinite(metrics["airspeed_err_rms_mps"] or 0),
+        "min_alt_m": round(min(truth["alt_m"]), 1),
     }
 
 

@@ -12,6 +12,7 @@ import pytest
 from pymavlink import mavutil
 
 from autopilot.vehicle import all_params
+from sitl.bench import bare_daemon
 from sitl.orchestrate import free_udp_port
 from tests.conftest import start_session, stop_session
 
@@ -96,15 +97,7 @@ def test_with_signing_required_unsigned_and_wrongly_signed_requests_are_refused(
 
 
 def start_bare_daemon(tmp_path, param_file, gcs_port):
-    """The daemon in real time with no simulator: it initialises forever but serves MAVLink."""
-    cfg = tmp_path / "bare.toml"
-    cfg.write_text(f'[board]\ntype = "sitl-udp"\nlisten = "127.0.0.1:{free_udp_port()}"\nlockstep = false\n'
-                   f'[link]\nurls = ["udpin:127.0.0.1:{gcs_port}"]\ntlog = "{tmp_path / "bare.tlog"}"\n'
-                   f'[params]\nfile = "{param_file}"\n[log]\ndir = "{tmp_path / "log"}"\n')
-    proc = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(cfg)],
-                            stdout=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    assert "ready" in proc.stdout.readline()
-    return proc
+    return bare_daemon(tmp_path, gcs_port, param_file, tlog=True)
 
 
 @pytest.mark.parametrize("trial", range(3))
