@@ -37,6 +37,7 @@ from hal.contracts import (
     RcSample,
     TruthSample,
 )
+from hal.mailbox import Latest
 
 __all__ = ["MnavBackend", "build_mnav_udp_board", "build_mnav_serial_board", "MonotonicClock"]
 
@@ -57,20 +58,6 @@ class _SimClock:
         return self.t_us
 
 
-class _Latest:
-    """A one-slot mailbox: ``read`` returns the newest value once."""
-
-    def __init__(self) -> None:
-        self._value = None
-
-    def put(self, value) -> None:
-        self._value = value
-
-    def read(self):
-        value, self._value = self._value, None
-        return value
-
-
 def _isa_pressure_pa(pressure_alt_m: float) -> float:
     return 101325.0 * (1.0 - pressure_alt_m / 44330.0) ** 5.255
 
@@ -89,8 +76,8 @@ class MnavBackend:
     def __init__(self, clock) -> None:
         self.clock = clock
         self.parser = mnav.DeviceStreamParser()
-        self.imu, self.gnss, self.baro = _Latest(), _Latest(), _Latest()
-        self.airspeed, self.rc, self.truth = _Latest(), _Latest(), _Latest()
+        self.imu, self.gnss, self.baro = Latest(), Latest(), Latest()
+        self.airspeed, self.rc, self.truth = Latest(), Latest(), Latest()
         self.pulses_us: tuple[float, ...] = (1500.0, 1500.0, 1000.0, 1500.0)
         self.stats = BackendStats()
 

@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 
 from hal.contracts import AirspeedSample
+from hal.mailbox import Latest
 
 __all__ = ["Mpxv7002Airspeed", "PitotError"]
 
@@ -37,7 +38,7 @@ class Mpxv7002Airspeed:
         self.zero_samples = zero_samples
         self._zero: list[float] = []
         self.zero_pa: float | None = None
-        self._sample: AirspeedSample | None = None
+        self._sample = Latest()
 
     def _read_float(self, path: Path, default):
         try:
@@ -62,8 +63,7 @@ class Mpxv7002Airspeed:
                 self.zero_pa = sum(self._zero) / len(self._zero)
             return
         dp = dp_pa - self.zero_pa
-        self._sample = AirspeedSample(self.clock.now_us(), math.sqrt(2.0 * abs(dp) / RHO0), dp)
+        self._sample.put(AirspeedSample(self.clock.now_us(), math.sqrt(2.0 * abs(dp) / RHO0), dp))
 
     def read(self) -> AirspeedSample | None:
-        value, self._sample = self._sample, None
-        return value
+        return self._sample.read()

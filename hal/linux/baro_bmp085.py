@@ -12,6 +12,7 @@ import time
 
 from hal.codecs import bmp085
 from hal.contracts import BaroSample
+from hal.mailbox import Latest
 
 __all__ = ["Bmp085Baro"]
 
@@ -28,7 +29,7 @@ class Bmp085Baro:
         self.cal = bmp085.Calibration.from_bytes(bytes(bus.read_i2c_block_data(address, bmp085.REG_CALIBRATION,
                                                                                 22)))
         self.state, self.ready_at, self.ut = "idle", 0.0, 0
-        self._sample: BaroSample | None = None
+        self._sample = Latest()
 
     def poll(self) -> None:
         now = self.now_s()
@@ -47,9 +48,8 @@ class Bmp085Baro:
             msb, lsb, xlsb = bus.read_i2c_block_data(a, bmp085.REG_RESULT, 3)
             up = ((msb << 16) | (lsb << 8) | xlsb) >> (8 - self.oss)
             t, p = bmp085.compensate(self.cal, self.ut, up, self.oss)
-            self._sample = BaroSample(self.clock.now_us(), float(p), t / 10.0, bmp085.altitude_m(p))
+            self._sample.put(BaroSample(self.clock.now_us(), float(p), t / 10.0, bmp085.altitude_m(p)))
             self.state = "idle"
 
     def read(self) -> BaroSample | None:
-        value, self._sample = self._sample, None
-        return value
+        return self._sample.read()

@@ -14,6 +14,7 @@ import time
 from pyubx2 import SET, UBXMessage, UBXReader
 
 from hal.contracts import GnssSample
+from hal.mailbox import Latest
 
 __all__ = ["UbloxGnss", "GnssConfigError", "config_steps"]
 
@@ -44,7 +45,7 @@ class UbloxGnss:
         self.port, self.clock = port, clock
         self._buffer = bytearray()
         self._epoch: dict[str, object] = {}
-        self._sample: GnssSample | None = None
+        self._sample = Latest()
         self.bad_messages = 0
         if configure:
             self.configure(baud, rate_hz, ack_timeout_s)
@@ -104,11 +105,10 @@ class UbloxGnss:
                 if all(k in self._epoch for k in ("NAV-POSLLH", "NAV-VELNED", "NAV-SOL")):
                     pos, vel, sol = self._epoch["NAV-POSLLH"], self._epoch["NAV-VELNED"], self._epoch["NAV-SOL"]
                     fix = sol.gpsFix if sol.gpsfixOK else 0
-                    self._sample = GnssSample(now, pos.lat, pos.lon, pos.hMSL / 1000.0,
-                                              (vel.velN / 100.0, vel.velE / 100.0, vel.velD / 100.0),
-                                              fix, sol.numSV, pos.iTOW, pos.hAcc / 1000.0)
+                    self._sample.put(GnssSample(now, pos.lat, pos.lon, pos.hMSL / 1000.0,
+                                                  (vel.velN / 100.0, vel.velE / 100.0, vel.velD / 100.0),
+                                                  fix, sol.numSV, pos.iTOW, pos.hAcc / 1000.0))
                     self._epoch = {}
 
     def read(self) -> GnssSample | None:
-        value, self._sample = self._sample, None
-        return value
+        return self._sample.read()

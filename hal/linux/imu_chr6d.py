@@ -6,6 +6,7 @@ import math
 
 from hal.codecs import chr6d
 from hal.contracts import AhrsSample, ImuSample
+from hal.mailbox import Latest
 
 __all__ = ["Chr6dImu"]
 
@@ -21,8 +22,8 @@ class Chr6dImu:
         self.port = port
         self.clock = clock
         self.parser = chr6d.Chr6dStreamParser()
-        self._imu: ImuSample | None = None
-        self._ahrs: AhrsSample | None = None
+        self._imu = Latest()
+        self._ahrs = Latest()
         self.failures: list[str] = []
         self.port.write(chr6d.encode_packet(chr6d.set_active_channels(CHANNELS)))
         self.port.write(chr6d.encode_packet(chr6d.set_broadcast_mode(rate_hz)))
@@ -40,18 +41,16 @@ class Chr6dImu:
                     self.failures.append(str(err))
                     continue
                 if all(k in v for k in ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")):
-                    self._imu = ImuSample(now, (v["accel_x"] * G, v["accel_y"] * G, v["accel_z"] * G),
-                                          tuple(math.radians(v[k]) for k in ("gyro_x", "gyro_y", "gyro_z")))
+                    self._imu.put(ImuSample(now, (v["accel_x"] * G, v["accel_y"] * G, v["accel_z"] * G),
+                                              tuple(math.radians(v[k]) for k in ("gyro_x", "gyro_y", "gyro_z"))))
                 if "roll" in v and "pitch" in v:
-                    self._ahrs = AhrsSample(now, math.radians(v["roll"]), math.radians(v["pitch"]))
+                    self._ahrs.put(AhrsSample(now, math.radians(v["roll"]), math.radians(v["pitch"])))
             elif packet.packet_type == chr6d.PACKET_IDS["COMMAND_FAILED"]:
                 self.failures.append(f"CHR-6d refused command 0x{packet.data[0]:02x}" if packet.data
                                      else "CHR-6d refused a command")
 
     def read(self) -> ImuSample | None:
-        value, self._imu = self._imu, None
-        return value
+        return self._imu.read()
 
     def read_ahrs(self) -> AhrsSample | None:
-        value, self._ahrs = self._ahrs, None
-        return value
+        return self._ahrs.read()
