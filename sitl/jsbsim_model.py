@@ -10,6 +10,13 @@ commands, so what the autopilot's servos send is the whole command (the real MNA
 trim channel). JSBSim works in feet, pounds, slugs and Rankine: every value crosses into
 SI in ``truth`` and ``set_wind`` and nowhere else.
 
+Physics step: 100 Hz by default (two steps per 50 Hz bus frame). The step is set before the
+model loads, because the FCS filters (the servo lags) take their coefficients from the step
+at load time. With that, an aileron step's roll-rate response at 100 Hz matches 400 Hz to
+within 0.01 rad/s (``tests/test_airframe.py``), and JSBSim's own default is 120 Hz; trim, on
+the other hand, fails when the model is loaded with steps shorter than about 1/150 s (the
+brushless motor's steady-state search, airframe.md pitfall 1).
+
 Turbulence uses JSBSim's MIL-F-8785C (Dryden) model, ``atmosphere/turb-type`` 3, with the
 standard's wind speed at 20 ft for light / moderate / severe and its probability-of-
 exceedance index; the simulator's random seed makes it repeatable.
@@ -20,8 +27,8 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import jsbsim
 
@@ -55,9 +62,9 @@ class TrimError(RuntimeError):
     """JSBSim could not trim the aircraft at the requested condition."""
 
 
-@dataclass(frozen=True, slots=True)
-class Truth:
-    """The simulated aircraft's true state, SI units, NED / body FRD axes."""
+class Truth(NamedTuple):
+    """The simulated aircraft's true state, SI units, NED / body FRD axes (an immutable record,
+    built once a frame: a NamedTuple costs a quarter of a frozen dataclass)."""
 
     t_s: float
     lat_deg: float
@@ -82,18 +89,45 @@ class Truth:
     motor_current_a: float
 
 
+# Read every frame, in this order, through property nodes bound once (a bound node read costs
+# a third of ``fdm[name]``, which looks the name up each time).
+_TRUTH_PROPERTIES = (
+    "simulation/sim-time-sec", "position/lat-geod-deg", "position/long-gc-deg", "position/h-sl-meters",
+    "position/h-agl-ft", "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
+    "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
+    "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
+    "accelerations/a-pilot-x-ft_sec2", "accelerations/a-pilot-y-ft_sec2", "accelerations/a-pilot-z-ft_sec2",
+    "velocities/vtrue-fps", "velocities/ve-fps", "aero/alpha-rad", "aero/beta-rad",
+    "atmosphere/P-psf", "atmosphere/T-R",
+    "atmosphere/total-wind-north-fps", "atmosphere/total-wind-east-fps", "atmosphere/total-wind-down-fps",
+    "fcs/throttle-pos-norm", "propulsion/engine/propeller-rpm", "propulsion/engine/current-amperes",
+)
+_CONTROL_PROPERTIES = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm",
+                       "fcs/throttle-cmd-norm")
+
+
 class JsbsimAircraft:
-    def __init__(self, dt_s: float = 1.0 / 200.0, seed: int = 0) -> None:
+    def __init__(self, dt_s: float = 1.0 / 100.0, seed: int = 0) -> None:
         with _quiet_stdout():  # JSBSim prints a banner on stdout while loading
             self.fdm = jsbsim.FGFDMExec(str(AIRCRAFT_ROOT))
             self.fdm.set_debug_level(0)
+            # Before loading: the FCS filters (the servo lags) take their coefficients from the
+            # step at load time; set after, they would keep JSBSim's default 1/120 s.
+            self.fdm.set_dt(dt_s)
             loaded = self.fdm.load_model("minave")
         if not loaded:
             raise RuntimeError(f"JSBSim could not load the MINAVE model from {AIRCRAFT_ROOT}")
-        self.fdm.set_dt(dt_s)
         self.dt_s = dt_s
+        self._truth_readers = [self._node(name).get_double_value for name in _TRUTH_PROPERTIES]
+        self._control_writers = [self._node(name).set_double_value for name in _CONTROL_PROPERTIES]
         self.seed = seed
         self.trim_controls: dict[str, float] = {}
+
+    def _node(self, name: str):
+        node = self.fdm.get_property_manager().get_node(name)
+        if node is None:
+            raise RuntimeError(f"the MINAVE JSBSim model has no property {name!r}")
+        return node
 
     def reset(self, lat_deg: float, lon_deg: float, alt_agl_m: float, heading_deg: float,
               airspeed_mps: float, trim: bool = True) -> dict[str, float]:
@@ -128,11 +162,11 @@ class JsbsimAircraft:
         return dict(self.trim_controls)
 
     def set_controls(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:
-        fdm = self.fdm
-        fdm["fcs/aileron-cmd-norm"] = aileron
-        fdm["fcs/elevator-cmd-norm"] = elevator
-        fdm["fcs/rudder-cmd-norm"] = rudder
-        fdm["fcs/throttle-cmd-norm"] = throttle
+        set_aileron, set_elevator, set_rudder, set_throttle = self._control_writers
+        set_aileron(aileron)
+        set_elevator(elevator)
+        set_rudder(rudder)
+        set_throttle(throttle)
 
     def set_wind(self, north_mps: float, east_mps: float, down_mps: float = 0.0) -> None:
         self.fdm["atmosphere/wind-north-fps"] = north_mps / FT
@@ -157,35 +191,11 @@ class JsbsimAircraft:
         return self.fdm["simulation/sim-time-sec"]
 
     def truth(self) -> Truth:
-        f = self.fdm
-        return Truth(
-            t_s=f["simulation/sim-time-sec"],
-            lat_deg=f["position/lat-geod-deg"],
-            lon_deg=f["position/long-gc-deg"],
-            alt_msl_m=f["position/h-sl-meters"],
-            alt_agl_m=f["position/h-agl-ft"] * FT,
-            vel_ned_mps=(f["velocities/v-north-fps"] * FT, f["velocities/v-east-fps"] * FT,
-                         f["velocities/v-down-fps"] * FT),
-            roll_rad=f["attitude/phi-rad"],
-            pitch_rad=f["attitude/theta-rad"],
-            yaw_rad=f["attitude/psi-rad"],
-            rates_rads=(f["velocities/p-rad_sec"], f["velocities/q-rad_sec"], f["velocities/r-rad_sec"]),
-            specific_force_mps2=(f["accelerations/a-pilot-x-ft_sec2"] * FT,
-                                 f["accelerations/a-pilot-y-ft_sec2"] * FT,
-                                 f["accelerations/a-pilot-z-ft_sec2"] * FT),
-            airspeed_mps=f["velocities/vtrue-fps"] * FT,
-            eas_mps=f["velocities/ve-fps"] * FT,
-            alpha_rad=f["aero/alpha-rad"],
-            beta_rad=f["aero/beta-rad"],
-            pressure_pa=f["atmosphere/P-psf"] * PSF_TO_PA,
-            temperature_k=f["atmosphere/T-R"] * (5.0 / 9.0),
-            wind_ned_mps=(f["atmosphere/total-wind-north-fps"] * FT,
-                          f["atmosphere/total-wind-east-fps"] * FT,
-                          f["atmosphere/total-wind-down-fps"] * FT),
-            throttle=f["fcs/throttle-pos-norm"],
-            motor_rpm=f["propulsion/engine/propeller-rpm"],
-            motor_current_a=f["propulsion/engine/current-amperes"],
-        )
+        (t, lat, lon, h_sl_m, h_agl_ft, vn, ve, vd, phi, theta, psi, p, q, r, ax, ay, az, vtrue, ve_fps,
+         alpha, beta, p_psf, t_r, wn, we, wd, throttle, rpm, amps) = [read() for read in self._truth_readers]
+        return Truth(t, lat, lon, h_sl_m, h_agl_ft * FT, (vn * FT, ve * FT, vd * FT), phi, theta, psi, (p, q, r),
+                     (ax * FT, ay * FT, az * FT), vtrue * FT, ve_fps * FT, alpha, beta, p_psf * PSF_TO_PA,
+                     t_r * (5.0 / 9.0), (wn * FT, we * FT, wd * FT), throttle, rpm, amps)
 
 
 def pressure_altitude_m(pressure_pa: float) -> float:

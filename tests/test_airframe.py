@@ -37,3 +37,30 @@ def test_loads_from_the_repository_not_the_jsbsim_package():
 def test_impossible_trim_is_a_clear_error():
     with pytest.raises(TrimError, match="trim failed"):
         JsbsimAircraft().reset(19.5, -99.1, 100.0, 0.0, 40.0)
+
+
+@pytest.mark.parametrize("physics_hz", [100, 150, 400])
+def test_servo_lag_time_constant_does_not_depend_on_the_physics_step(physics_hz):
+    a = JsbsimAircraft(1.0 / physics_hz)
+    a.reset(19.5, -99.1, 100.0, 0.0, 17.0, trim=False)
+    start = a.fdm["fcs/aileron-servo"]
+    a.set_controls(start + 0.1, 0.0, 0.0, 0.6)
+    a.step(round(physics_hz / 15.0))                 # one time constant of the c1 = 15 /s lag
+    assert (a.fdm["fcs/aileron-servo"] - start) / 0.1 == pytest.approx(0.632, abs=0.03)
+
+
+def test_roll_rate_response_at_100_hz_matches_400_hz():
+    def response(physics_hz):
+        a = JsbsimAircraft(1.0 / physics_hz)
+        a.reset(19.5, -99.1, 100.0, 0.0, 17.0, trim=False)
+        a.set_controls(0.0, 0.12, 0.0, 0.68)
+        a.step(physics_hz // 2)
+        p0 = a.truth().rates_rads[0]
+        a.set_controls(0.1, 0.12, 0.0, 0.68)
+        out = []
+        for _ in range(5):
+            a.step(physics_hz // 10)
+            out.append(a.truth().rates_rads[0] - p0)
+        return out
+
+    assert response(100) == pytest.approx(response(400), abs=0.01)
