@@ -18,6 +18,7 @@ import math
 import random
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -47,8 +48,7 @@ class SensorConfig:
     ahrs_noise_rad: float = math.radians(0.3)
 
 
-@dataclass(frozen=True, slots=True)
-class ImuReading:
+class ImuReading(NamedTuple):
     t_s: float
     accel_mps2: tuple[float, float, float]
     gyro_rads: tuple[float, float, float]
@@ -60,8 +60,7 @@ class ImuReading:
     ahrs_pitch_rad: float
 
 
-@dataclass(frozen=True, slots=True)
-class GpsReading:
+class GpsReading(NamedTuple):
     t_s: float
     lat_deg: float
     lon_deg: float
@@ -70,11 +69,10 @@ class GpsReading:
     tow_ms: int
 
 
-def body_from_ned(roll: float, pitch: float, yaw: float, v: tuple[float, float, float]
+def body_from_ned(roll: float, pitch: float, yaw: float, n: float, e: float, d: float
                   ) -> tuple[float, float, float]:
     cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
                               math.cos(yaw), math.sin(yaw))
-    n, e, d = v
     x = cp * cy * n + cp * sy * e - sp * d
     y = (sr * sp * cy - cr * sy) * n + (sr * sp * sy + cr * cy) * e + sr * cp * d
     z = (cr * sp * cy + sr * sy) * n + (cr * sp * sy - sr * cy) * e + cr * cp * d
@@ -101,30 +99,42 @@ class SensorSuite:
         self.m_per_deg_lat = 111_320.0
 
     def _n(self, sigma: float) -> float:
-        """A zero-mean Gaussian sample; drawn from a seeded pool refilled 4096 at a time
-        (numpy on arrays; one Python gauss() per call costs more than the rest of a frame)."""
+        """A zero-mean Gaussian sample (see ``_standard_normals``)."""
+        return sigma * self._standard_normals(1)[0]
+
+    def _standard_normals(self, k: int) -> list[float]:
+        """k standard normal samples (zeros with noise off), from a seeded pool refilled 4096 at a
+        time: numpy draws the arrays; one Python gauss() per sample costs more than a frame."""
         if not self.cfg.noise:
-            return 0.0
-        if not self._pool:
-            self._pool = self._normals.standard_normal(4096).tolist()
-        return sigma * self._pool.pop()
+            return [0.0] * k
+        pool = self._pool
+        if len(pool) < k:
+            pool = self._pool = self._normals.standard_normal(4096).tolist()
+        drawn = pool[-k:]
+        del pool[-k:]
+        return drawn
 
     def imu(self, t: Truth) -> ImuReading:
         c = self.cfg
-        mag = body_from_ned(t.roll_rad, t.pitch_rad, t.yaw_rad, c.earth_field_ned_gauss)
+        mn, me, md = c.earth_field_ned_gauss
+        mx, my, mz = body_from_ned(t.roll_rad, t.pitch_rad, t.yaw_rad, mn, me, md)
         temp = t.temperature_k - 273.15
+        ax, ay, az = t.specific_force_mps2
+        gx, gy, gz = t.rates_rads
+        bax, bay, baz = self.accel_bias
+        bgx, bgy, bgz = self.gyro_bias
+        n = self._standard_normals(13)
+        sa, sg, sm = c.accel_noise_mps2, c.gyro_noise_rads, c.mag_noise_gauss
         return ImuReading(
-            t_s=t.t_s,
-            accel_mps2=tuple(a + b + self._n(c.accel_noise_mps2)
-                             for a, b in zip(t.specific_force_mps2, self.accel_bias, strict=True)),
-            gyro_rads=tuple(w + b + self._n(c.gyro_noise_rads)
-                            for w, b in zip(t.rates_rads, self.gyro_bias, strict=True)),
-            mag_gauss=tuple(m + self._n(c.mag_noise_gauss) for m in mag),
-            temp_c=(temp, temp, temp),
-            pressure_alt_m=pressure_altitude_m(t.pressure_pa) + self._n(c.baro_noise_m),
-            airspeed_mps=max(0.0, t.eas_mps + self._n(c.pitot_noise_mps)),
-            ahrs_roll_rad=t.roll_rad + self._n(c.ahrs_noise_rad),
-            ahrs_pitch_rad=t.pitch_rad + self._n(c.ahrs_noise_rad),
+            t.t_s,
+            (ax + bax + sa * n[0], ay + bay + sa * n[1], az + baz + sa * n[2]),
+            (gx + bgx + sg * n[3], gy + bgy + sg * n[4], gz + bgz + sg * n[5]),
+            (mx + sm * n[6], my + sm * n[7], mz + sm * n[8]),
+            (temp, temp, temp),
+            pressure_altitude_m(t.pressure_pa) + c.baro_noise_m * n[9],
+            max(0.0, t.eas_mps + c.pitot_noise_mps * n[10]),
+            t.roll_rad + c.ahrs_noise_rad * n[11],
+            t.pitch_rad + c.ahrs_noise_rad * n[12],
         )
 
     def gps(self, t: Truth) -> GpsReading | None:
@@ -134,11 +144,12 @@ class SensorSuite:
             return None
         self.next_gps_s += 1.0 / self.cfg.gps_rate_hz
         c = self.cfg
-        target = t.t_s - c.gps_latency_s
+        target = t.t_s - c.gps_latency_s + 1e-9
         past = self.history[0]
-        for h in self.history:
-            if h.t_s <= target + 1e-9:
+        for h in reversed(self.history):
+            if h.t_s <= target:
                 past = h
+                break
         if c.noise:
             decay = math.exp(-1.0 / (c.gps_rate_hz * c.gps_wander_tau_s))
             scale = c.gps_pos_wander_m * math.sqrt(1 - decay * decay)

@@ -28,8 +28,10 @@ Doubts (devices.md 1, kept here and nowhere else):
 
 from __future__ import annotations
 
+import math
 import struct
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 from hal.codecs._resync import align_to_header
 
@@ -38,7 +40,7 @@ __all__ = [
     "MnavPacket", "MnavServo", "MnavError", "checksum", "encode", "decode",
     "DeviceStreamParser", "HostStreamParser", "pulse_to_counts", "counts_to_pulse",
     "PPM_STATUS_SIGNAL_BIT", "MAG_SCALE", "SERVO_CHANNELS", "sensors_from_engineering",
-    "to_engineering",
+    "to_engineering", "SERVO_COUNTS_PER_US",
 ]
 
 HEADER = b"\x55\x55"
@@ -77,8 +79,7 @@ def checksum(body: bytes) -> int:
     return sum(body) & 0xFFFF
 
 
-@dataclass(frozen=True, slots=True)
-class MnavSensors:
+class MnavSensors(NamedTuple):
     """The scaled sensor block, raw int16 counts (devices.md 1.3)."""
 
     accel: tuple[int, int, int]
@@ -89,8 +90,7 @@ class MnavSensors:
     airspeed: int
 
 
-@dataclass(frozen=True, slots=True)
-class MnavGps:
+class MnavGps(NamedTuple):
     """The 'N' packet's GPS block, raw (devices.md 1.4)."""
 
     vel_ned_cmps: tuple[int, int, int]
@@ -100,59 +100,61 @@ class MnavGps:
     tow_ms: int
 
 
-@dataclass(frozen=True, slots=True)
-class MnavPacket:
-    """An 'S' (gps is None) or 'N' sensor packet."""
+class MnavPacket(NamedTuple):
+    """An 'S' (gps is None) or 'N' sensor packet. ``unknown`` holds the undocumented bytes ('S':
+    byte 31; 'N': bytes 31-32 then 62-66); empty means all zero, which is how decode reports them."""
 
     sensors: MnavSensors
     status: int
     channels: tuple[int, ...]
     gps: MnavGps | None = None
-    unknown: bytes = field(default=b"")  # 'S': byte 31; 'N': bytes 31-32 then 62-66 (zeros if empty)
-
-    def __post_init__(self) -> None:
-        if not self.unknown:
-            object.__setattr__(self, "unknown", bytes(1 if self.gps is None else 7))
+    unknown: bytes = b""
 
     @property
     def kind(self) -> str:
         return "N" if self.gps is not None else "S"
 
 
-@dataclass(frozen=True, slots=True)
-class MnavServo:
+class MnavServo(NamedTuple):
     """The host's 'SS' servo command: 9 channels of uint16 counts, 32768 = neutral."""
 
     channels: tuple[int, ...]
 
 
-def _clip16(value: float) -> int:
-    return max(-32768, min(32767, int(round(value))))
+_ACCEL = SCALES["accel_g"] * G_MPS2            # m/s^2 per count
+_GYRO = SCALES["gyro_dps"] * 0.017453292519943295  # rad/s per count
+_MAG, _TEMP, _ALT, _SPEED = SCALES["mag_gauss"], SCALES["temp_c"], SCALES["pressure_alt_m"], SCALES["airspeed_mps"]
 
 
 def to_engineering(s: MnavSensors) -> dict[str, tuple[float, ...] | float]:
+    (ax, ay, az), (gx, gy, gz), (mx, my, mz), (t1, t2, t3) = s.accel, s.gyro, s.mag, s.temp
     return {
-        "accel_mps2": tuple(c * SCALES["accel_g"] * G_MPS2 for c in s.accel),
-        "gyro_rads": tuple(c * SCALES["gyro_dps"] * 0.017453292519943295 for c in s.gyro),
-        "mag_gauss": tuple(c * SCALES["mag_gauss"] for c in s.mag),
-        "temp_c": tuple(c * SCALES["temp_c"] for c in s.temp),
-        "pressure_alt_m": s.pressure_alt * SCALES["pressure_alt_m"],
-        "airspeed_mps": s.airspeed * SCALES["airspeed_mps"],
+        "accel_mps2": (ax * _ACCEL, ay * _ACCEL, az * _ACCEL),
+        "gyro_rads": (gx * _GYRO, gy * _GYRO, gz * _GYRO),
+        "mag_gauss": (mx * _MAG, my * _MAG, mz * _MAG),
+        "temp_c": (t1 * _TEMP, t2 * _TEMP, t3 * _TEMP),
+        "pressure_alt_m": s.pressure_alt * _ALT,
+        "airspeed_mps": s.airspeed * _SPEED,
     }
+
+
+def _saturate16(n: int) -> int:
+    return n if -32768 <= n <= 32767 else (32767 if n > 0 else -32768)
 
 
 def sensors_from_engineering(accel_mps2, gyro_rads, mag_gauss, temp_c, pressure_alt_m: float,
                              airspeed_mps: float) -> MnavSensors:
-    """Quantise engineering values to counts, saturating at the int16 limits."""
-    a, g = SCALES["accel_g"] * G_MPS2, SCALES["gyro_dps"] * 0.017453292519943295
-    return MnavSensors(
-        tuple(_clip16(v / a) for v in accel_mps2),
-        tuple(_clip16(v / g) for v in gyro_rads),
-        tuple(_clip16(v / SCALES["mag_gauss"]) for v in mag_gauss),
-        tuple(_clip16(v / SCALES["temp_c"]) for v in temp_c),
-        _clip16(pressure_alt_m / SCALES["pressure_alt_m"]),
-        _clip16(max(airspeed_mps, 0.0) / SCALES["airspeed_mps"]),
-    )
+    """Quantise engineering values to the nearest count (ties up), saturating at the int16 limits."""
+    f = math.floor
+    (ax, ay, az), (gx, gy, gz), (mx, my, mz), (t1, t2, t3) = accel_mps2, gyro_rads, mag_gauss, temp_c
+    c = (f(ax / _ACCEL + 0.5), f(ay / _ACCEL + 0.5), f(az / _ACCEL + 0.5),
+         f(gx / _GYRO + 0.5), f(gy / _GYRO + 0.5), f(gz / _GYRO + 0.5),
+         f(mx / _MAG + 0.5), f(my / _MAG + 0.5), f(mz / _MAG + 0.5),
+         f(t1 / _TEMP + 0.5), f(t2 / _TEMP + 0.5), f(t3 / _TEMP + 0.5),
+         f(pressure_alt_m / _ALT + 0.5), f(max(airspeed_mps, 0.0) / _SPEED + 0.5))
+    if min(c) < -32768 or max(c) > 32767:
+        c = tuple(map(_saturate16, c))
+    return MnavSensors(c[0:3], c[3:6], c[6:9], c[9:12], c[12], c[13])
 
 
 def pulse_to_counts(pulse_us: float) -> int:
@@ -171,28 +173,42 @@ def _check_u16(values: tuple[int, ...], n: int, what: str) -> None:
             raise MnavError(f"{what}: channel {i} value {v} outside 0..65535")
 
 
+def _valid_u16(values: tuple[int, ...], n: int) -> bool:
+    return len(values) == n and 0 <= min(values) and max(values) <= 0xFFFF
+
+
+_S_UNKNOWN_ZERO, _N_UNKNOWN_ZERO = bytes(1), bytes(7)
+_BYTE = tuple(bytes((i,)) for i in range(256))
+_LENGTHS = {b"SS": SERVO_LEN, b"S": SENSOR_LEN, b"N": GPS_LEN}
+
+
 def encode(packet: MnavPacket | MnavServo) -> bytes:
-    if isinstance(packet, MnavServo):
-        _check_u16(packet.channels, 9, "SS servo packet")
+    if type(packet) is MnavServo:
+        if not _valid_u16(packet.channels, 9):
+            _check_u16(packet.channels, 9, "SS servo packet")
         body = b"SS" + _SERVOS.pack(*packet.channels)
-        return HEADER + body + _CK.pack(checksum(body))
-    _check_u16(packet.channels, 8, f"{packet.kind} packet")
+        return HEADER + body + _CK.pack(sum(body) & 0xFFFF)
+    if not _valid_u16(packet.channels, 8):
+        _check_u16(packet.channels, 8, f"{packet.kind} packet")
     s = packet.sensors
     imu = _IMU.pack(*s.accel, *s.gyro, *s.mag, *s.temp, s.pressure_alt, s.airspeed)
+    unknown = packet.unknown
     if packet.gps is None:
-        unknown = packet.unknown
-        if len(unknown) != 1:
+        if not unknown:
+            unknown = _S_UNKNOWN_ZERO
+        elif len(unknown) != 1:
             raise MnavError("S packet: unknown byte 31 must be exactly 1 byte")
-        body = b"S" + imu + unknown + bytes([packet.status & 0xFF]) + _CHANNELS.pack(*packet.channels)
+        body = b"S" + imu + unknown + _BYTE[packet.status & 0xFF] + _CHANNELS.pack(*packet.channels)
     else:
-        unknown = packet.unknown
-        if len(unknown) != 7:
+        if not unknown:
+            unknown = _N_UNKNOWN_ZERO
+        elif len(unknown) != 7:
             raise MnavError("N packet: unknown bytes 31-32 and 62-66 must be 7 bytes")
         gp = packet.gps
         gps = _GPS.pack(*gp.vel_ned_cmps, gp.lon_e7, gp.lat_e7, gp.alt_mm, gp.tow_ms & 0xFFFFFFFF)
         body = (b"N" + imu + unknown[:2] + b"G" + gps + unknown[2:]
-                + bytes([packet.status & 0xFF]) + _CHANNELS.pack(*packet.channels))
-    return HEADER + body + _CK.pack(checksum(body))
+                + _BYTE[packet.status & 0xFF] + _CHANNELS.pack(*packet.channels))
+    return HEADER + body + _CK.pack(sum(body) & 0xFFFF)
 
 
 def decode(frame: bytes) -> MnavPacket | MnavServo:
@@ -200,27 +216,29 @@ def decode(frame: bytes) -> MnavPacket | MnavServo:
     if len(frame) < 5 or frame[:2] != HEADER:
         raise MnavError("packet does not start with 0x55 0x55")
     kind = frame[2:4] if frame[2:4] == b"SS" else frame[2:3]
-    expected = {b"SS": SERVO_LEN, b"S": SENSOR_LEN, b"N": GPS_LEN}.get(kind)
+    expected = _LENGTHS.get(kind)
     if expected is None:
         raise MnavError(f"unknown packet type 0x{frame[2]:02x}")
     if len(frame) != expected:
         raise MnavError(f"{kind.decode()} packet must be {expected} bytes, got {len(frame)}")
     (received,) = _CK.unpack_from(frame, expected - 2)
-    computed = checksum(frame[2:expected - 2])
+    computed = sum(frame[2:expected - 2]) & 0xFFFF
     if received != computed:
         raise MnavError(f"{kind.decode()} packet checksum 0x{received:04x} != computed 0x{computed:04x}")
-    if kind == b"SS":
+    if expected == SERVO_LEN:
         return MnavServo(_SERVOS.unpack_from(frame, 4))
     v = _IMU.unpack_from(frame, 3)
     sensors = MnavSensors(v[0:3], v[3:6], v[6:9], v[9:12], v[12], v[13])
-    if kind == b"S":
-        return MnavPacket(sensors, frame[32], _CHANNELS.unpack_from(frame, 33), None, frame[31:32])
+    if expected == SENSOR_LEN:
+        unknown = frame[31:32]
+        return MnavPacket(sensors, frame[32], _CHANNELS.unpack_from(frame, 33), None,
+                          b"" if unknown == _S_UNKNOWN_ZERO else unknown)
     if frame[33] != 0x47:
         raise MnavError(f"N packet byte 33 is 0x{frame[33]:02x}, expected 'G' (0x47)")
     g = _GPS.unpack_from(frame, 34)
-    gps = MnavGps(g[0:3], g[3], g[4], g[5], g[6])
-    return MnavPacket(sensors, frame[67], _CHANNELS.unpack_from(frame, 68), gps,
-                      frame[31:33] + frame[62:67])
+    unknown = frame[31:33] + frame[62:67]
+    return MnavPacket(sensors, frame[67], _CHANNELS.unpack_from(frame, 68), MnavGps(g[0:3], g[3], g[4], g[5], g[6]),
+                      b"" if unknown == _N_UNKNOWN_ZERO else unknown)
 
 
 @dataclass
@@ -240,12 +258,20 @@ class _StreamParser:
         self.stats = ParserStats()
         self.errors: list[str] = []
 
-    def _length_at(self, buf: bytearray) -> int | None:
+    def _length_at(self, buf: bytes | bytearray) -> int | None:
+        """The packet length the header at the start of ``buf`` announces, None if no valid one."""
         raise NotImplementedError
 
     def feed(self, data: bytes) -> list[MnavPacket | MnavServo]:
         """Add bytes; return every complete valid packet found, in order."""
         buf = self._buf
+        if not buf and self._length_at(data) == len(data):
+            try:   # the common case on a datagram bus: exactly one whole packet
+                packet = decode(data)
+                self.stats.packets += 1
+                return [packet]
+            except MnavError:
+                pass
         buf += data
         out: list[MnavPacket | MnavServo] = []
         while True:
@@ -281,15 +307,18 @@ class _StreamParser:
         return out
 
 
+_DEVICE_LENGTHS = {0x53: SENSOR_LEN, 0x4E: GPS_LEN}
+
+
 class DeviceStreamParser(_StreamParser):
     """Parses what an MNAV sends: 'S' and 'N' sensor packets."""
 
-    def _length_at(self, buf: bytearray) -> int | None:
-        return {0x53: SENSOR_LEN, 0x4E: GPS_LEN}.get(buf[2])
+    def _length_at(self, buf: bytes | bytearray) -> int | None:
+        return _DEVICE_LENGTHS.get(buf[2]) if len(buf) > 3 and buf[0] == buf[1] == 0x55 else None
 
 
 class HostStreamParser(_StreamParser):
     """Parses what a host sends an MNAV: 'SS' servo packets."""
 
-    def _length_at(self, buf: bytearray) -> int | None:
-        return SERVO_LEN if buf[2] == 0x53 and buf[3] == 0x53 else None
+    def _length_at(self, buf: bytes | bytearray) -> int | None:
+        return SERVO_LEN if len(buf) > 3 and buf[0] == buf[1] == 0x55 and buf[2] == buf[3] == 0x53 else None

@@ -20,7 +20,7 @@ duplicated and late datagrams. The codec is sans-IO; sockets live in the backend
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from typing import NamedTuple
 
 __all__ = ["MAGIC", "VERSION", "FLAG_END", "FLAG_LOCKSTEP", "FLAG_TRUTH", "Envelope",
            "EnvelopeError", "pack_envelope", "unpack_envelope", "HEADER_LEN", "split_truth", "TRUTH"]
@@ -40,8 +40,7 @@ class EnvelopeError(ValueError):
     """A datagram is not a valid bus envelope; the message says why."""
 
 
-@dataclass(frozen=True, slots=True)
-class Envelope:
+class Envelope(NamedTuple):
     frame: int
     sim_time_us: int
     payload: bytes
