@@ -34,7 +34,7 @@ __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
 SCHEMA: dict[str, set[str]] = {
     "board": {"type", "listen", "lockstep", "mnav_port", "mnav_baud", "chr6d_port", "gps_port", "gps_baud",
               "i2c_bus", "pwm_chip", "pwm_channels", "adc_device", "adc_channel", "adc_vs_channel",
-              "ppm_port", "sysfs_root", "pitot_divider", "realtime"},
+              "ppm_port", "sysfs_root", "pitot_divider", "realtime", "spin_us"},
     "link": {"urls", "tlog", "signing_key", "require_signing", "system_id"},
     "params": {"file", "set"},
     "vehicle": {"initial_mode", "auto_arm", "truth"},
@@ -89,7 +89,11 @@ def build_board(cfg: dict[str, Any], board_type: str) -> Board:
         from hal.mnav import build_mnav_udp_board
 
         host, port = str(b.get("listen", "127.0.0.1:5770")).rsplit(":", 1)
-        return build_mnav_udp_board((host, int(port)), lockstep=bool(b.get("lockstep", True)))
+        spin_us = b.get("spin_us")
+        if spin_us is not None and not (isinstance(spin_us, int | float) and 0 <= spin_us <= 100_000):
+            raise ConfigError(f"[board] spin_us {spin_us!r} must be a number of microseconds, 0 to 100000")
+        return build_mnav_udp_board((host, int(port)), lockstep=bool(b.get("lockstep", True)),
+                                    spin_s=None if spin_us is None else spin_us * 1e-6)
     if board_type == "mnav-serial":
         from hal.mnav import build_mnav_serial_board
 
@@ -152,6 +156,9 @@ class Daemon:
         self.scheduler.add("estimate", v.estimate, loop_hz, 400)
         self.scheduler.add("navigate", v.navigate, nav_hz, 400)
         self.scheduler.add("control", v.control, loop_hz, 300)
+        # Servo commands leave as soon as control has written them; telemetry and the log come
+        # after, so on the lockstep bus they overlap the simulator's next physics step.
+        self.scheduler.add("output", self._flush_outputs, loop_hz, 200)
         self.scheduler.add("telemetry", self.adapter.service, loop_hz, 1000)
         log_cfg = cfg.get("log", {})
         self.log = OnboardLog(Path(log_cfg["dir"]), v) if log_cfg.get("dir") else None
@@ -160,6 +167,9 @@ class Daemon:
         self.stop = False
         self.watchdog = SystemdNotifier()
         self.periods_us: deque[int] = deque(maxlen=60_000)
+
+    def _flush_outputs(self, now_us: int) -> None:
+        self.board.end_cycle()
 
     def _save_params(self) -> None:
         if self.param_file:
@@ -182,7 +192,7 @@ class Daemon:
                         continue
                     idle_since = time.monotonic()
                     self.scheduler.run_due(board.clock.now_us())
-                    board.end_cycle()
+                    board.end_cycle()    # answers the frame if no output task was due in it
                     if board.finished():
                         break
                     if time.monotonic() - last_watchdog > 1.0:
@@ -232,7 +242,6 @@ class Daemon:
                 self.periods_us.append(now - last_tick)
             last_tick = now
             self.scheduler.run_due(now)
-            board.end_cycle()
             next_us += period_us
             if next_us < now:
                 next_us = now + period_us

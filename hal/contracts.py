@@ -160,7 +160,8 @@ class Board:
     # Pump the backends: blocks at most ``timeout_s`` for new input; returns True if the
     # board's clock advanced (lockstep) or new data arrived.
     poll: Callable[[float], bool] = field(default=lambda timeout_s: False)
-    # Called once per control cycle after servos were written (lockstep reply).
+    # Flushes the servo commands once control has written them (a serial packet; on the
+    # lockstep bus, the reply to the frame: sent once per frame however often it is called).
     end_cycle: Callable[[], None] = field(default=lambda: None)
     lockstep: bool = False
     finished: Callable[[], bool] = field(default=lambda: False)

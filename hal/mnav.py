@@ -38,6 +38,7 @@ from hal.contracts import (
     TruthSample,
 )
 from hal.mailbox import Latest
+from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
 
 __all__ = ["MnavBackend", "build_mnav_udp_board", "build_mnav_serial_board", "MonotonicClock"]
 
@@ -119,30 +120,32 @@ def _board(name: str, backend: MnavBackend, **kwargs) -> Board:
                  truth=backend.truth, **kwargs)
 
 
-def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True) -> Board:
-    """The SITL board: the simulator sends frames to ``listen``; we answer the sender."""
+def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s: float | None = None) -> Board:
+    """The SITL board: the simulator sends frames to ``listen``; we answer the sender. In
+    lockstep the wait for the next frame spins for up to ``spin_s`` (default
+    ``hal.udp.LOCKSTEP_SPIN_S``) before it blocks; in real time it never spins."""
     clock = _SimClock() if lockstep else MonotonicClock()
     backend = MnavBackend(clock)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.bind(listen)
+    receiver = DatagramReceiver(sock, (LOCKSTEP_SPIN_S if spin_s is None else spin_s) if lockstep else 0.0)
     state = {"peer": None, "frame": None, "answered": None, "end": False, "sim_us": 0}
 
     def poll(timeout_s: float) -> bool:
-        sock.settimeout(max(timeout_s, 0.0) if timeout_s > 0 else 0.0)
         advanced = False
         while True:
-            try:
-                data, peer = sock.recvfrom(4096)
-            except (BlockingIOError, TimeoutError):
+            got = receiver.receive(timeout_s)
+            if got is None:
                 return advanced
+            data, peer = got
             backend.stats.datagrams += 1
             try:
                 env = unpack_envelope(data)
                 payload, truth = split_truth(env)
             except EnvelopeError:
                 backend.stats.bad_datagrams += 1
-                sock.settimeout(0.0)
+                timeout_s = 0.0
                 continue
             if state["frame"] is not None and env.frame != state["frame"] + 1:
                 backend.stats.frame_gaps += 1
@@ -158,7 +161,7 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True) -> Boar
             advanced = True
             if lockstep:
                 return True
-            sock.settimeout(0.0)
+            timeout_s = 0.0
 
     def end_cycle() -> None:
         if state["peer"] is None or state["answered"] == state["frame"]:

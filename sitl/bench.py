@@ -19,40 +19,69 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hal.codecs import mnav
 from hal.codecs.simbus import Envelope, pack_envelope, unpack_envelope
+from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
 from sitl.scenario import load_scenario
+
+if TYPE_CHECKING:
+    from sitl.simulator import BusStats
 
 __all__ = ["bench_sitl", "bench_loop", "bench_link", "bench_airframe"]
 
 
-def _echo_peer(port_queue: mp.Queue) -> None:
+def _echo_peer(port_queue: mp.Queue, spin_s: float) -> None:
+    """The minimal autopilot: answers each frame with a fixed servo packet, waiting the way the
+    daemon's lockstep board does."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     port_queue.put(sock.getsockname()[1])
+    receiver = DatagramReceiver(sock, spin_s)
     servo = mnav.encode(mnav.MnavServo((32768, 36000, 45000, 32768, 32768, 32768, 32768, 32768, 32768)))
     while True:
-        data, addr = sock.recvfrom(4096)
-        env = unpack_envelope(data)
-        sock.sendto(pack_envelope(Envelope(env.frame, env.sim_time_us, servo)), addr)
+        got = receiver.receive(30.0)
+        if got is None:
+            return
+        env = unpack_envelope(got[0])
+        sock.sendto(pack_envelope(Envelope(env.frame, env.sim_time_us, servo)), got[1])
         if env.flags & 1:
             return
 
 
-def bench_sitl(sim_seconds: float = 60.0) -> dict:
-    from sitl.jsbsim_model import JsbsimAircraft
+def _udp_x_realtime(sc, sim_seconds: float, spin_s: float) -> tuple[float, BusStats]:
     from sitl.simulator import Simulation, run_bus
 
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    peer = ctx.Process(target=_echo_peer, args=(q, spin_s), daemon=True)
+    peer.start()
+    port = q.get(timeout=30)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    stats = run_bus(Simulation(sc), sock, ("127.0.0.1", port), sim_seconds, lockstep=True, spin_s=spin_s)
+    peer.join(timeout=10)
+    sock.close()
+    return stats.sim_time_s / stats.wall_time_s, stats
+
+
+def bench_sitl(sim_seconds: float = 60.0) -> dict:
+    """Sim seconds per wall second: bare JSBSim, + sensors and codec, + the UDP bus in lockstep
+    against the echo peer (both ends waiting as ``minave sitl`` does, and both always blocking)."""
+    from sitl.jsbsim_model import JsbsimAircraft
+    from sitl.simulator import Simulation
+
     sc = load_scenario("paper_sinusoid")
-    ac = JsbsimAircraft()
+    probe = Simulation(sc)
+    ac = JsbsimAircraft(probe.aircraft.dt_s)
     ac.reset(sc.lat_deg, sc.lon_deg, 100.0, 0.0, 17.0)
     steps = int(sim_seconds / ac.dt_s)
     t0 = time.perf_counter()
     ac.step(steps)
     bare = sim_seconds / (time.perf_counter() - t0)
 
-    sim = Simulation(sc)
+    sim = probe
     frames = int(sim_seconds * sim.frame_hz)
     t0 = time.perf_counter()
     for _ in range(frames):
@@ -60,19 +89,12 @@ def bench_sitl(sim_seconds: float = 60.0) -> dict:
         sim.advance()
     inproc = sim_seconds / (time.perf_counter() - t0)
 
-    ctx = mp.get_context("spawn")
-    q = ctx.Queue()
-    peer = ctx.Process(target=_echo_peer, args=(q,), daemon=True)
-    peer.start()
-    port = q.get(timeout=30)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sim = Simulation(sc)
-    stats = run_bus(sim, sock, ("127.0.0.1", port), sim_seconds, lockstep=True)
-    peer.join(timeout=10)
-    sock.close()
-    return {"sim_seconds": sim_seconds, "bare_x_realtime": round(bare, 1), "inproc_x_realtime": round(inproc, 1),
-            "udp_x_realtime": round(stats.sim_time_s / stats.wall_time_s, 1), "udp_lost_frames": stats.lost_frames,
+    udp, stats = _udp_x_realtime(sc, sim_seconds, LOCKSTEP_SPIN_S)
+    blocking, _ = _udp_x_realtime(sc, sim_seconds, 0.0)
+    return {"sim_seconds": sim_seconds, "physics_hz": round(1.0 / ac.dt_s, 1), "frame_hz": sim.frame_hz,
+            "bare_x_realtime": round(bare, 1), "inproc_x_realtime": round(inproc, 1),
+            "udp_x_realtime": round(udp, 1), "udp_spin_us": round(LOCKSTEP_SPIN_S * 1e6),
+            "udp_blocking_x_realtime": round(blocking, 1), "udp_lost_frames": stats.lost_frames,
             "udp_timeouts": stats.timeouts}
 
 

@@ -37,7 +37,8 @@ def _fly(args: tuple) -> dict:
     from sitl.orchestrate import run_sitl
 
     sc, out, duration = args
-    m = run_sitl(sc, lockstep=True, out=out, gcs=None, report=False, progress=False, duration_s=duration)
+    m = run_sitl(sc, lockstep=True, out=out, gcs=None, report=False, progress=False, duration_s=duration,
+                 spin_us=0)    # flights share the cores: a spinning wait would take one from a neighbour
     return m | {"start_north_m": sc.north_m, "start_east_m": sc.east_m, "heading_deg": sc.heading_deg,
                 "wind_mps": sc.wind_speed_mps}
 

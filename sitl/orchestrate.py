@@ -26,6 +26,7 @@ from typing import Any
 
 from autopilot.guidance.common import GRAVITY_MPS2, path_errors
 from autopilot.guidance.paths import path_from_spec
+from hal.udp import LOCKSTEP_SPIN_S
 from sitl.dubins import join_lower_bound
 from sitl.kinematic import join_time
 from sitl.scenario import Scenario, ScenarioError, _toml_table, _toml_value, load_scenario
@@ -42,10 +43,11 @@ def free_udp_port() -> int:
 
 
 def _daemon_config(sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | None, truth: bool,
-                   lockstep: bool) -> str:
+                   lockstep: bool, spin_us: int = 0) -> str:
     urls = [gcs] if gcs else []
     parts = [
-        _toml_table("board", {"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep}),
+        _toml_table("board", {"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep,
+                              "spin_us": spin_us}),
         _toml_table("link", {"urls": urls, "tlog": str(out / "flight.tlog")}),
         _toml_table("vehicle", {"initial_mode": "AUTO", "auto_arm": True, "truth": truth}),
         _toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
@@ -71,8 +73,13 @@ def _stop(proc: subprocess.Popen | None) -> None:
 def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = True,
              speedup: float | None = None, seed: int | None = None, out: str | Path = "runs/latest",
              gcs: str | None = "udpout:127.0.0.1:14550", truth: bool = False, duration_s: float | None = None,
-             report: bool = True, progress: bool = True, overrides: dict[str, Any] | None = None) -> dict:
-    """Fly one scenario under the real daemon; returns the metrics (also written to out)."""
+             report: bool = True, progress: bool = True, overrides: dict[str, Any] | None = None,
+             spin_us: int | None = None) -> dict:
+    """Fly one scenario under the real daemon; returns the metrics (also written to out).
+
+    ``spin_us``: how long each side of the lockstep bus polls for the other's datagram before
+    it blocks (``hal.udp``); by default ``LOCKSTEP_SPIN_S`` in lockstep and 0 otherwise. Runs
+    that share the cores with other flights (a campaign) pass 0."""
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     law = law or sc.law
     out = Path(out)
@@ -82,7 +89,9 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
     bus_port = free_udp_port()
     # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.
     paced = not lockstep and speedup not in (None, 1.0)
-    config = _daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced)
+    if spin_us is None:
+        spin_us = round(LOCKSTEP_SPIN_S * 1e6) if lockstep else 0
+    config = _daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us)
     if overrides:
         config = config.replace("[params]\nset = {", "[params]\nset = {" + ", ".join(
             f"{k} = {_toml_value(v)}" for k, v in overrides.items()) + ", ")
@@ -107,6 +116,7 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
                f"127.0.0.1:{bus_port}", "--out", str(out), "--duration", str(duration_s or sc.duration_s)]
         if seed is not None:
             cmd += ["--seed", str(seed)]
+        cmd += ["--spin-us", str(spin_us)]
         if lockstep:
             cmd.append("--lockstep")
         elif paced:

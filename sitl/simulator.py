@@ -42,6 +42,7 @@ from hal.codecs.simbus import (
     pack_envelope,
     unpack_envelope,
 )
+from hal.udp import DatagramReceiver
 from sitl.jsbsim_model import JsbsimAircraft, Truth
 from sitl.scenario import Fault, Scenario, load_scenario
 from sitl.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
@@ -54,6 +55,14 @@ TRUTH_FIELDS = ("t_s", "north_m", "east_m", "alt_m", "airspeed_mps", "roll_rad",
 RC_AUTO_COUNTS = 8000          # channel 5 at or below 12000 selects the autopilot (ugear)
 RC_NEUTRAL = 32768
 RC_THROTTLE_LOW = mnav.pulse_to_counts(1000.0)
+RC_AUTOPILOT_SELECTED = (RC_NEUTRAL, RC_NEUTRAL, RC_THROTTLE_LOW, RC_NEUTRAL, RC_AUTO_COUNTS,
+                         RC_NEUTRAL, RC_NEUTRAL, RC_NEUTRAL)
+RC_ABSENT = (RC_NEUTRAL,) * 8
+RC_LOST = (0,) * 8
+SERVO_AILERON, SERVO_ELEVATOR, SERVO_THROTTLE, SERVO_RUDDER = (
+    mnav.SERVO_CHANNELS[k] for k in ("aileron", "elevator", "throttle", "rudder"))
+
+COMMAND_PER_COUNT = 1.0 / (500.0 * mnav.SERVO_COUNTS_PER_US)   # +-500 us about 1500 us is +-1
 
 
 @dataclass
@@ -79,7 +88,7 @@ class Simulation:
     """JSBSim aircraft + sensors + faults, stepped frame by frame; no sockets."""
 
     def __init__(self, scenario: Scenario, seed: int | None = None, noise: bool | None = None,
-                 frame_hz: float = 50.0, physics_hz: float = 200.0) -> None:
+                 frame_hz: float = 50.0, physics_hz: float = 100.0) -> None:
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else seed
         self.frame_hz = frame_hz
@@ -95,18 +104,23 @@ class Simulation:
         use_noise = scenario.noise if noise is None else noise
         self.sensors = SensorSuite(SensorConfig(noise=use_noise), seed=self.seed)
         self.rng = random.Random(self.seed * 7919 + 1)
-        self.controls = dict(self.trim)
+        # aileron, elevator, rudder, throttle: normalised commands, as the servo packet last set them
+        self.controls: tuple[float, float, float, float] = (self.trim["aileron"], self.trim["elevator"],
+                                                            self.trim["rudder"], self.trim["throttle"])
         self.frame = 0
         self._rows: list[tuple[Truth, tuple[float, float, float, float]]] = []
         self._log: dict[str, list[float]] = {}
         self._log_rows = -1
         self.faults = _FaultState()
+        self._fault_kinds = frozenset(f.kind for f in scenario.faults)
         self.next_gust_s = scenario.gust_every_s
         self.gust: tuple[float, float, float, float] | None = None  # start, length, dn, de
         self.truth: Truth = self.aircraft.truth()
 
     # --- faults ------------------------------------------------------------------------
     def active(self, kind: str) -> Fault | None:
+        if kind not in self._fault_kinds:
+            return None
         t = self.truth.t_s
         for f in self.scenario.faults:
             if f.kind == kind and f.active(t):
@@ -139,6 +153,8 @@ class Simulation:
         truth = self.truth
         imu = self.sensors.imu(truth)
         gps = self.sensors.gps(truth)
+        if not self._fault_kinds:
+            return self._encode(imu, gps)
         if self.active("sensor_freeze"):
             imu = self.faults.frozen_imu or imu
             self.faults.frozen_imu = imu
@@ -148,14 +164,14 @@ class Simulation:
             if self.faults.pitot_blocked_at is None:
                 self.faults.pitot_blocked_at = truth.t_s
             leak = math.exp(-(truth.t_s - self.faults.pitot_blocked_at) / 1.0)
-            imu = _replace_airspeed(imu, imu.airspeed_mps * leak)
+            imu = imu._replace(airspeed_mps=imu.airspeed_mps * leak)
         else:
             self.faults.pitot_blocked_at = None
         if gps is not None and self.active("gps_loss"):
             gps = None
         glitch = self.active("gps_glitch")
         if gps is not None and glitch:
-            gps = _shift_north(gps, glitch.options["jump_m"])
+            gps = gps._replace(lat_deg=gps.lat_deg + glitch.options["jump_m"] / 111_320.0)
         packet = self._encode(imu, gps)
         loss = self.active("imu_loss")
         if loss and self.rng.uniform(0, 100) < loss.options["percent"]:
@@ -184,44 +200,42 @@ class Simulation:
     def _encode(self, imu: ImuReading, gps: GpsReading | None) -> bytes:
         sensors = mnav.sensors_from_engineering(imu.accel_mps2, imu.gyro_rads, imu.mag_gauss,
                                                 imu.temp_c, imu.pressure_alt_m, imu.airspeed_mps)
-        if self.active("rc_loss") or not self.scenario.rc_receiver:
-            status = 0
-            channels = (0,) * 8 if self.active("rc_loss") else (RC_NEUTRAL,) * 8
+        if self.active("rc_loss"):
+            status, channels = 0, RC_LOST
+        elif not self.scenario.rc_receiver:
+            status, channels = 0, RC_ABSENT
         else:
-            status = mnav.PPM_STATUS_SIGNAL_BIT
-            channels = (RC_NEUTRAL, RC_NEUTRAL, RC_THROTTLE_LOW, RC_NEUTRAL, RC_AUTO_COUNTS,
-                        RC_NEUTRAL, RC_NEUTRAL, RC_NEUTRAL)
+            status, channels = mnav.PPM_STATUS_SIGNAL_BIT, RC_AUTOPILOT_SELECTED
         gps_block = None
         if gps is not None:
-            gps_block = mnav.MnavGps(
-                tuple(int(round(v * 100)) for v in gps.vel_ned_mps), int(round(gps.lon_deg * 1e7)),
-                int(round(gps.lat_deg * 1e7)), int(round(gps.alt_m * 1000)), gps.tow_ms)
+            vn, ve, vd = gps.vel_ned_mps
+            gps_block = mnav.MnavGps((round(vn * 100), round(ve * 100), round(vd * 100)), round(gps.lon_deg * 1e7),
+                                     round(gps.lat_deg * 1e7), round(gps.alt_m * 1000), gps.tow_ms)
         return mnav.encode(mnav.MnavPacket(sensors, status, channels, gps_block))
 
     def apply_servo(self, servo: mnav.MnavServo) -> None:
-        ch = mnav.SERVO_CHANNELS
-        pulse = [mnav.counts_to_pulse(c) for c in servo.channels]
-
-        def surface(name: str) -> float:
-            return max(-1.0, min(1.0, (pulse[ch[name]] - 1500.0) / 500.0))
-
-        throttle = max(0.0, min(1.0, (pulse[ch["throttle"]] - 1000.0) / 1000.0))
-        self.controls = {"aileron": surface("aileron"), "elevator": surface("elevator"),
-                         "rudder": surface("rudder"), "throttle": throttle}
+        """Servo counts to normalised commands: surfaces -1..1 and throttle 0..1 over 1000..2000 us."""
+        ch, k = servo.channels, COMMAND_PER_COUNT
+        a, e = (ch[SERVO_AILERON] - RC_NEUTRAL) * k, (ch[SERVO_ELEVATOR] - RC_NEUTRAL) * k
+        r, t = (ch[SERVO_RUDDER] - RC_NEUTRAL) * k, (ch[SERVO_THROTTLE] - RC_NEUTRAL) * k
+        self.controls = (-1.0 if a < -1.0 else 1.0 if a > 1.0 else a, -1.0 if e < -1.0 else 1.0 if e > 1.0 else e,
+                         -1.0 if r < -1.0 else 1.0 if r > 1.0 else r,
+                         0.0 if t < -1.0 else 1.0 if t > 1.0 else 0.5 * (t + 1.0))
 
     def advance(self) -> None:
-        c = self.controls
-        throttle = 0.0 if self.active("motor_failure") else c["throttle"]
-        self.aircraft.set_controls(c["aileron"], c["elevator"], c["rudder"], throttle)
-        self._update_wind()
+        aileron, elevator, rudder, throttle = self.controls
+        if self.active("motor_failure"):
+            throttle = 0.0
+        self.aircraft.set_controls(aileron, elevator, rudder, throttle)
+        if self.scenario.gust_mps > 0:
+            self._update_wind()
         self.aircraft.step(self.substeps)
         self.frame += 1
         self.truth = self.aircraft.truth()
         self._record()
 
     def _record(self) -> None:
-        c = self.controls
-        self._rows.append((self.truth, (c["aileron"], c["elevator"], c["throttle"], c["rudder"])))
+        self._rows.append((self.truth, self.controls))
 
     @property
     def log(self) -> dict[str, list[float]]:
@@ -229,12 +243,12 @@ class Simulation:
         demand so the per-frame cost is one append."""
         if self._log_rows != len(self._rows):
             columns: dict[str, list[float]] = {k: [] for k in TRUTH_FIELDS}
-            for t, controls in self._rows:
+            for t, (aileron, elevator, rudder, throttle) in self._rows:
                 n, e, d = self.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
                 vn, ve, vd = t.vel_ned_mps
                 row = (t.t_s, n, e, -d, t.airspeed_mps, t.roll_rad, t.pitch_rad, t.yaw_rad, math.atan2(ve, vn),
-                       math.hypot(vn, ve), vd, *controls, t.wind_ned_mps[0], t.wind_ned_mps[1], t.lat_deg,
-                       t.lon_deg)
+                       math.hypot(vn, ve), vd, aileron, elevator, throttle, rudder, t.wind_ned_mps[0],
+                       t.wind_ned_mps[1], t.lat_deg, t.lon_deg)
                 for key, value in zip(TRUTH_FIELDS, row, strict=True):
                     columns[key].append(value)
             self._log, self._log_rows = columns, len(self._rows)
@@ -248,7 +262,7 @@ class Simulation:
 
     @property
     def sim_time_us(self) -> int:
-        return int(round(self.frame * 1e6 / self.frame_hz))
+        return round(self.frame * 1e6 / self.frame_hz)
 
     def trajectory_sha256(self) -> str:
         h = hashlib.sha256()
@@ -257,56 +271,44 @@ class Simulation:
         return h.hexdigest()
 
 
-def _replace_airspeed(imu: ImuReading, airspeed: float) -> ImuReading:
-    d = {k: getattr(imu, k) for k in imu.__slots__}
-    d["airspeed_mps"] = airspeed
-    return ImuReading(**d)
-
-
-def _shift_north(gps: GpsReading, metres: float) -> GpsReading:
-    d = {k: getattr(gps, k) for k in gps.__slots__}
-    d["lat_deg"] = gps.lat_deg + metres / 111_320.0
-    return GpsReading(**d)
-
-
 def run_bus(sim: Simulation, sock: socket.socket, peer: tuple[str, int], duration_s: float,
             lockstep: bool = True, speedup: float = 1.0, reply_timeout_s: float = 2.0,
-            progress=None, stop_when=None, send_truth: bool = False, paced: bool = False) -> BusStats:
+            progress=None, stop_when=None, send_truth: bool = False, paced: bool = False,
+            spin_s: float = 0.0) -> BusStats:
     """Fly ``duration_s`` of sim time over the UDP bus; returns the bus counters. ``paced``
     (lockstep only) also holds each frame to real time x ``speedup``: the daemon keeps the
-    simulator's clock, so a faster-than-real-time run stays consistent."""
+    simulator's clock, so a faster-than-real-time run stays consistent. ``stop_when`` is asked
+    ten times a sim second whether to end the run early. In lockstep the reply wait spins for up
+    to ``spin_s`` before it blocks (``hal.udp``)."""
     stats = BusStats()
     parser = mnav.HostStreamParser()
     frames = int(round(duration_s * sim.frame_hz))
     period = 1.0 / (sim.frame_hz * speedup)
+    stop_every = max(1, int(sim.frame_hz / 10))
+    progress_every = max(1, int(sim.frame_hz))
     answered: set[int] = set()
-    wall0 = time.perf_counter()
+    clock = time.perf_counter
+    wall0 = clock()
     deadline = wall0
     flags = (FLAG_LOCKSTEP if lockstep else 0) | (FLAG_TRUTH if send_truth else 0)
+    receiver = DatagramReceiver(sock, spin_s if lockstep else 0.0, 2048)
     for k in range(frames + 1):
-        last = k == frames or (stop_when is not None and stop_when())
+        last = k == frames or (stop_when is not None and k % stop_every == 0 and stop_when())
         payload = sim.sensor_payload()
         if send_truth:
             payload += sim.truth_record()
-        env = Envelope(sim.frame, sim.sim_time_us, payload, flags | (FLAG_END if last else 0))
-        sock.sendto(pack_envelope(env), peer)
+        sock.sendto(pack_envelope(Envelope(sim.frame, sim.sim_time_us, payload, flags | (FLAG_END if last else 0))),
+                    peer)
         stats.frames_sent += 1
         if last:
             break
         if lockstep:
-            limit = time.perf_counter() + reply_timeout_s
             while True:
-                remaining = limit - time.perf_counter()
-                if remaining <= 0:
+                got = receiver.receive(reply_timeout_s)
+                if got is None:
                     stats.timeouts += 1
                     break
-                sock.settimeout(remaining)
-                try:
-                    data = sock.recv(2048)
-                except TimeoutError:
-                    stats.timeouts += 1
-                    break
-                reply = _apply_reply(sim, data, parser, stats)
+                reply = _apply_reply(sim, got[0], parser, stats)
                 if reply is None:
                     continue
                 if reply == sim.frame:
@@ -315,30 +317,25 @@ def run_bus(sim: Simulation, sock: socket.socket, peer: tuple[str, int], duratio
                 stats.late_replies += 1
             if paced:
                 deadline += period
-                pause = deadline - time.perf_counter()
+                pause = deadline - clock()
                 if pause > 0:
                     time.sleep(pause)
         else:
             deadline += period
             while True:
-                remaining = deadline - time.perf_counter()
-                if remaining <= 0:
+                got = receiver.receive(deadline - clock())
+                if got is None:
                     break
-                sock.settimeout(remaining)
-                try:
-                    data = sock.recv(2048)
-                except TimeoutError:
-                    break
-                reply = _apply_reply(sim, data, parser, stats)
+                reply = _apply_reply(sim, got[0], parser, stats)
                 if reply is not None:
                     if reply in answered or reply > sim.frame:
                         stats.late_replies += 1
                     answered.add(reply)
         sim.advance()
-        if progress is not None and k % int(sim.frame_hz) == 0:
+        if progress is not None and k % progress_every == 0:
             progress(sim)
     stats.lost_frames = stats.frames_sent - 1 - len(answered)
-    stats.wall_time_s = time.perf_counter() - wall0
+    stats.wall_time_s = clock() - wall0
     stats.sim_time_s = sim.truth.t_s
     return stats
 
@@ -366,6 +363,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep", action="store_true")
     ap.add_argument("--speedup", type=float, default=1.0)
     ap.add_argument("--paced", action="store_true", help="with --lockstep: hold frames to real time x speedup")
+    ap.add_argument("--spin-us", type=float, default=0.0,
+                    help="lockstep: poll this long for the reply before blocking (hal.udp)")
     ap.add_argument("--no-noise", action="store_true")
     ap.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
     ap.add_argument("--out", required=True, help="folder for truth.json and bus.json")
@@ -396,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
     stats = run_bus(sim, sock, (host, int(port)), args.duration or scenario.duration_s,
                     lockstep=args.lockstep, speedup=args.speedup, progress=progress,
                     stop_when=stop_file.exists, send_truth=args.truth,
-                    paced=args.lockstep and args.speedup != 1.0 and args.paced)
+                    paced=args.lockstep and args.speedup != 1.0 and args.paced, spin_s=max(args.spin_us, 0.0) * 1e-6)
     sock.close()
     (out / "truth.json").write_text(json.dumps(sim.log))
     result = asdict(stats) | {"trajectory_sha256": sim.trajectory_sha256(), "seed": sim.seed,

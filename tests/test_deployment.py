@@ -61,3 +61,29 @@ def test_pyproject_keeps_jsbsim_out_of_the_board_install():
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     assert not any("jsbsim" in d for d in meta["dependencies"])
     assert any("jsbsim" in d for d in meta["optional-dependencies"]["sitl"])
+
+
+def test_bad_bus_spin_time_is_a_clear_error():
+    from autopilot.daemon import build_board
+
+    with pytest.raises(ConfigError, match="spin_us"):
+        build_board({"board": {"listen": "127.0.0.1:0", "spin_us": -5}}, "sitl-udp")
+
+
+def test_servo_commands_leave_right_after_control_before_telemetry():
+    from autopilot.daemon import Daemon
+    from hal.mnav import MnavBackend, MonotonicClock
+
+    from hal.contracts import Board
+
+    calls = []
+    backend = MnavBackend(MonotonicClock())
+    board = Board("order", backend.clock, backend.imu, backend.gnss, backend.baro, backend.airspeed, backend,
+                  backend.rc, end_cycle=lambda: calls.append("servo output"))
+    daemon = Daemon({"link": {"urls": []}}, board)
+    for task in daemon.scheduler.tasks:
+        if task.name in ("control", "telemetry"):
+            task.run = lambda now_us, run=task.run, name=task.name: (run(now_us), calls.append(name))
+    daemon.scheduler.run_due(10_000)
+    assert calls == ["control", "servo output", "telemetry"]
+    daemon.adapter.close()

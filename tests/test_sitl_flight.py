@@ -37,10 +37,12 @@ def test_every_law_flies_the_airframe(tmp_path, law):
     assert m["completed"] and m["join_time_s"] is not None and m["law"] == law
 
 
-def test_same_trajectory_in_lockstep_at_any_speed(tmp_path):
+def test_same_trajectory_in_lockstep_at_any_speed_and_any_bus_wait(tmp_path):
     fast = run_sitl("quick_line", lockstep=True, out=tmp_path / "fast", gcs=None, progress=False, report=False,
                     duration_s=15.0, seed=9)
+    blocking = run_sitl("quick_line", lockstep=True, out=tmp_path / "blocking", gcs=None, progress=False,
+                        report=False, duration_s=15.0, seed=9, spin_us=0)
     paced = run_sitl("quick_line", lockstep=False, speedup=20.0, out=tmp_path / "paced", gcs=None, progress=False,
                      report=False, duration_s=15.0, seed=9)
-    assert fast["trajectory_sha256"] == paced["trajectory_sha256"]
+    assert fast["trajectory_sha256"] == blocking["trajectory_sha256"] == paced["trajectory_sha256"]
     assert paced["x_realtime"] < 25.0
