@@ -33,10 +33,12 @@ class Task:
     skipped: int = 0
     max_us: float = 0.0
     total_us: float = 0.0
+    period_us: int = field(init=False)
 
-    @property
-    def period_us(self) -> int:
-        return int(round(1e6 / self.rate_hz))
+    def __post_init__(self) -> None:
+        if not self.rate_hz > 0:
+            raise ValueError(f"task {self.name!r}: rate {self.rate_hz} Hz must be positive")
+        self.period_us = round(1e6 / self.rate_hz)
 
 
 @dataclass
@@ -54,16 +56,18 @@ class Scheduler:
     def run_due(self, now_us: int) -> int:
         ran = 0
         busy = 0.0
+        clock = time.perf_counter
         for task in self.tasks:
             if now_us < task.next_due_us:
                 continue
-            t0 = time.perf_counter()
+            t0 = clock()
             task.run(now_us)
-            spent = (time.perf_counter() - t0) * 1e6
+            spent = (clock() - t0) * 1e6
             busy += spent
             task.runs += 1
             task.total_us += spent
-            task.max_us = max(task.max_us, spent)
+            if spent > task.max_us:
+                task.max_us = spent
             if spent > task.budget_us:
                 task.overruns += 1
             period = task.period_us

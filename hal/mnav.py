@@ -59,6 +59,9 @@ class _SimClock:
         return self.t_us
 
 
+_NEUTRAL_COUNTS = (32768,) * 9
+
+
 def _isa_pressure_pa(pressure_alt_m: float) -> float:
     return 101325.0 * (1.0 - pressure_alt_m / 44330.0) ** 5.255
 
@@ -81,14 +84,15 @@ class MnavBackend:
         self.airspeed, self.rc, self.truth = Latest(), Latest(), Latest()
         self.pulses_us: tuple[float, ...] = (1500.0, 1500.0, 1000.0, 1500.0)
         self.stats = BackendStats()
+        self._rc_counts: tuple[int, ...] = ()
+        self._rc_pulses_us: tuple[int, ...] = ()
 
     def write(self, pulses_us: tuple[float, ...]) -> None:
         self.pulses_us = tuple(pulses_us)
 
     def servo_packet(self) -> bytes:
         counts = [mnav.pulse_to_counts(p) for p in self.pulses_us[:9]]
-        counts += [32768] * (9 - len(counts))
-        return mnav.encode(mnav.MnavServo(tuple(counts)))
+        return mnav.encode(mnav.MnavServo((*counts, *_NEUTRAL_COUNTS[len(counts):])))
 
     def ingest(self, data: bytes, t_us: int) -> None:
         for packet in self.parser.feed(data):
@@ -103,7 +107,10 @@ class MnavBackend:
         self.baro.put(BaroSample(t_us, _isa_pressure_pa(alt), temp, alt))
         self.airspeed.put(AirspeedSample(t_us, eng["airspeed_mps"]))
         signal = bool(p.status & mnav.PPM_STATUS_SIGNAL_BIT)
-        self.rc.put(RcSample(t_us, tuple(int(round(mnav.counts_to_pulse(c))) for c in p.channels), signal))
+        if p.channels != self._rc_counts:     # sticks usually hold still between frames
+            self._rc_counts = p.channels
+            self._rc_pulses_us = tuple(round(mnav.counts_to_pulse(c)) for c in p.channels)
+        self.rc.put(RcSample(t_us, self._rc_pulses_us, signal))
         if p.gps is not None:
             g = p.gps
             self.gnss.put(GnssSample(t_us, g.lat_e7 * 1e-7, g.lon_e7 * 1e-7, g.alt_mm * 1e-3,
