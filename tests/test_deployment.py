@@ -72,9 +72,8 @@ def test_bad_bus_spin_time_is_a_clear_error():
 
 def test_servo_commands_leave_right_after_control_before_telemetry():
     from autopilot.daemon import Daemon
-    from hal.mnav import MnavBackend, MonotonicClock
-
     from hal.contracts import Board
+    from hal.mnav import MnavBackend, MonotonicClock
 
     calls = []
     backend = MnavBackend(MonotonicClock())
