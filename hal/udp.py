@@ -8,21 +8,22 @@ on Linux needs the scheduler and an inter-processor interrupt to wake; a process
 the socket sees the datagram as soon as the kernel queues it. ``DatagramReceiver`` first
 polls with non-blocking reads (``MSG_DONTWAIT``) for up to ``spin_s``, yielding the CPU each
 time round (``sched_yield``: a spinning waiter never holds a core that another runnable process
-could use), and then blocks in ``recv`` with the kernel's ``SO_RCVTIMEO`` in slices, so a
-signal handler gets to run within a slice. ``spin_s = 0`` never spins (the choice for many
-flights sharing few cores, and for anything in real time).
+could use), and then blocks in ``poll()`` for the rest of the timeout (millisecond resolution,
+as Python's own socket timeouts; the kernel's SO_RCVTIMEO rounds up to a scheduler tick, which
+would break a real-time loop's period). ``spin_s = 0`` never spins: the choice for many flights
+sharing few cores, and for anything in real time.
 """
 
 from __future__ import annotations
 
+import math
 import os
+import select
 import socket
-import struct
 import time
 
 __all__ = ["DatagramReceiver", "LOCKSTEP_SPIN_S"]
 
-_BLOCK_SLICE_S = 0.1
 LOCKSTEP_SPIN_S = 0.001   # covers a frame's work on the other side; beyond it the wait blocks
 
 
@@ -33,14 +34,9 @@ class DatagramReceiver:
         self.sock = sock
         self.spin_s = spin_s
         self.bufsize = bufsize
-        self._slice_us = 0
-        sock.settimeout(None)
-
-    def _set_slice(self, seconds: float) -> None:
-        slice_us = max(1, min(int(seconds * 1e6), int(_BLOCK_SLICE_S * 1e6)))
-        if slice_us != self._slice_us:
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", 0, slice_us))
-            self._slice_us = slice_us
+        sock.settimeout(None)      # MSG_DONTWAIT reads never wait; poll() does the waiting
+        self._poller = select.poll()
+        self._poller.register(sock, select.POLLIN)
 
     def receive(self, timeout_s: float) -> tuple[bytes, tuple[str, int]] | None:
         """The next datagram and its sender, or None when none came within ``timeout_s``
@@ -61,8 +57,8 @@ class DatagramReceiver:
             remaining = deadline - clock()
             if remaining <= 0:
                 return None
-            self._set_slice(remaining)
-            try:
-                return recvfrom(bufsize)
-            except BlockingIOError:
-                pass
+            if self._poller.poll(math.ceil(remaining * 1000.0)):
+                try:
+                    return recvfrom(bufsize, socket.MSG_DONTWAIT)
+                except BlockingIOError:
+                    continue

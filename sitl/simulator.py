@@ -128,9 +128,8 @@ class Simulation:
         return None
 
     def _update_wind(self) -> None:
+        """1-cos gusts on top of the steady wind (scenarios with ``gust_mps`` > 0)."""
         sc, t = self.scenario, self.truth.t_s
-        if sc.gust_mps <= 0:
-            return
         if self.gust is None and t >= self.next_gust_s:
             angle = self.rng.uniform(0, math.tau)
             self.gust = (t, self.rng.uniform(2.0, 6.0), sc.gust_mps * math.cos(angle),
@@ -218,9 +217,8 @@ class Simulation:
         ch, k = servo.channels, COMMAND_PER_COUNT
         a, e = (ch[SERVO_AILERON] - RC_NEUTRAL) * k, (ch[SERVO_ELEVATOR] - RC_NEUTRAL) * k
         r, t = (ch[SERVO_RUDDER] - RC_NEUTRAL) * k, (ch[SERVO_THROTTLE] - RC_NEUTRAL) * k
-        self.controls = (-1.0 if a < -1.0 else 1.0 if a > 1.0 else a, -1.0 if e < -1.0 else 1.0 if e > 1.0 else e,
-                         -1.0 if r < -1.0 else 1.0 if r > 1.0 else r,
-                         0.0 if t < -1.0 else 1.0 if t > 1.0 else 0.5 * (t + 1.0))
+        self.controls = (min(1.0, max(-1.0, a)), min(1.0, max(-1.0, e)), min(1.0, max(-1.0, r)),
+                         min(1.0, max(0.0, 0.5 * (t + 1.0))))
 
     def advance(self) -> None:
         aileron, elevator, rudder, throttle = self.controls

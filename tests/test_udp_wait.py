@@ -60,3 +60,18 @@ def test_zero_timeout_only_reads_what_is_queued(pair):
 def test_negative_spin_is_refused(pair):
     with pytest.raises(ValueError, match="negative"):
         DatagramReceiver(pair[0], -1.0)
+
+
+def test_a_short_timeout_is_kept_to_the_millisecond():
+    # A real-time loop polls for the few milliseconds left in its period; a wait rounded up to
+    # a scheduler tick (the kernel's SO_RCVTIMEO) would stretch the period.
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    receiver = DatagramReceiver(rx, 0.0)
+    waits = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        receiver.receive(0.002)
+        waits.append(time.perf_counter() - t0)
+    rx.close()
+    assert 0.002 <= sorted(waits)[3] < 0.0039
