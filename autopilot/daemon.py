@@ -164,6 +164,7 @@ class Daemon:
         self.log = OnboardLog(Path(log_cfg["dir"]), v) if log_cfg.get("dir") else None
         if self.log:
             self.scheduler.add("log", self.log.write, float(log_cfg.get("rate_hz", 10.0)), 300)
+        v.on_event = _print_event
         self.stop = False
         self.watchdog = SystemdNotifier()
         self.periods_us: deque[int] = deque(maxlen=60_000)
@@ -307,6 +308,12 @@ class OnboardLog:
         events = [{"t_s": t * 1e-6, "severity": sev, "text": text} for t, sev, text in self.vehicle.event_log]
         (self.folder / "events.json").write_text(json.dumps(events, indent=1))
         (self.folder / "daemon.json").write_text(json.dumps(report, indent=1))
+
+
+def _print_event(t_us: int, severity, text: str) -> None:
+    """The console (the journal on the board): every STATUSTEXT the vehicle says, as ArduPilot
+    prints them, with the autopilot's clock."""
+    print(f"minave: {t_us * 1e-6:9.2f} s {severity.name}: {text}", flush=True)
 
 
 class SystemdNotifier:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -145,6 +146,7 @@ class Vehicle:
         self.telemetry = Telemetry()
         self.messages: deque[tuple[int, str]] = deque(maxlen=64)
         self.event_log: deque[tuple[int, int, str]] = deque(maxlen=10_000)
+        self.on_event: Callable[[int, Severity, str], None] | None = None   # e.g. the daemon's console
         self.mission = Mission()
         self.mission_index = 0
         self.jump_counts: dict[int, int] = {}
@@ -190,8 +192,11 @@ class Vehicle:
         return LAW_CODES[int(self.params["NAV_LAW"])]
 
     def say(self, severity: Severity, text: str) -> None:
-        self.messages.append((int(severity), text[:50]))
-        self.event_log.append((self.nav_t_us, int(severity), text[:50]))
+        text = text[:50]            # STATUSTEXT's field
+        self.messages.append((int(severity), text))
+        self.event_log.append((self.nav_t_us, int(severity), text))
+        if self.on_event is not None:
+            self.on_event(self.nav_t_us, severity, text)
 
     # --- tasks ---------------------------------------------------------------------------
     def estimate(self, now_us: int) -> None:

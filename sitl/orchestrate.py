@@ -20,6 +20,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -57,6 +58,29 @@ def _daemon_config(sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | 
         f"TRIM_ARSPD = {_toml_value(float(sc.airspeed_mps))} }}\n",
     ]
     return "\n".join(parts)
+
+
+class DaemonConsole:
+    """Reads the daemon's console in a thread (so its pipe never fills): keeps the flight mode
+    from its "Mode X" events for the progress line and, with ``echo``, shows the events on
+    their own lines."""
+
+    def __init__(self, stream, echo: bool) -> None:
+        self.mode = "-"
+        self.lines: list[str] = []
+        self._echo = echo
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream) -> None:
+        for line in stream:
+            line = line.rstrip()
+            self.lines.append(line)
+            _, _, text = line.partition(": Mode ")
+            if text:
+                self.mode = text.split()[0]
+            if self._echo:
+                sys.stderr.write(f"\r{line:<90}\n")
 
 
 def _stop(proc: subprocess.Popen | None) -> None:
@@ -107,6 +131,7 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
         if "ready" not in line:
             rest = daemon.stdout.read() if daemon.poll() is not None else ""
             raise RuntimeError(f"the daemon did not start: {line}{rest}")
+        console = DaemonConsole(daemon.stdout, echo=progress)
         if progress:
             print(line.strip())
             if gcs:
@@ -132,8 +157,8 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
                     p = json.loads(raw)
                 except json.JSONDecodeError:
                     continue
-                sys.stderr.write(f"\rt={p['t']:7.1f} s  alt={p['alt']:6.1f} m  airspeed={p['v']:5.2f} m/s  "
-                                 f"xtrack={p['xtrack']:8.2f} m   ")
+                sys.stderr.write(f"\rt={p['t']:7.1f} s  mode={console.mode:<8} alt={p['alt']:6.1f} m  "
+                                 f"airspeed={p['v']:5.2f} m/s  xtrack={p['xtrack']:8.2f} m   ")
                 sys.stderr.flush()
         sim.wait()
         if progress:

@@ -1,6 +1,14 @@
 """Whole-aircraft flights: the real daemon process flies the JSBSim model over the UDP bus."""
 
 import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -46,3 +54,47 @@ def test_same_trajectory_in_lockstep_at_any_speed_and_any_bus_wait(tmp_path):
                      report=False, duration_s=15.0, seed=9)
     assert fast["trajectory_sha256"] == blocking["trajectory_sha256"] == paced["trajectory_sha256"]
     assert paced["x_realtime"] < 25.0
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(stat[1]) == pid:
+                kids.append(int(entry))
+    return kids
+
+
+def _running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("ctrl_c_reaches", ["the whole terminal group", "minave sitl alone"])
+def test_ctrl_c_stops_simulator_and_daemon_and_frees_the_bus_port(tmp_path, ctrl_c_reaches):
+    proc = subprocess.Popen([sys.executable, "-m", "minave", "sitl", "--scenario", "quick_line", "--speedup", "5",
+                             "--out", str(tmp_path), "--no-report", "--gcs", ""],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    seen = b""
+    deadline = time.monotonic() + 60
+    while b"mode=AUTO" not in seen and time.monotonic() < deadline:   # flying, mode shown
+        seen += os.read(proc.stderr.fileno(), 4096)
+    assert b"mode=AUTO" in seen
+    kids = _children(proc.pid)
+    assert len(kids) == 2                                                # daemon and simulator
+    if ctrl_c_reaches == "the whole terminal group":
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and b"interrupted; simulator and daemon stopped" in err
+    assert not [k for k in kids if _running(k)]
+    bus_port = int(tomllib.loads((tmp_path / "daemon.toml").read_text())["board"]["listen"].rsplit(":", 1)[1])
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", bus_port))
