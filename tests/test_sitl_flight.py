@@ -1,5 +1,6 @@
 """Whole-aircraft flights: the real daemon process flies the JSBSim model over the UDP bus."""
 
+import csv
 import json
 import os
 import signal
@@ -29,6 +30,10 @@ def test_flies_a_short_line_in_lockstep_and_writes_metrics_tlog_and_report(tmp_p
         assert key in saved
     assert (tmp_path / "flight.tlog").stat().st_size > 10_000
     assert len(list((tmp_path / "report").glob("*.png"))) >= 7
+    # on the path the ailerons work quietly: no bang-bang on each 4 Hz GPS correction
+    with open(tmp_path / "onboard.csv") as f:
+        aileron = sorted(abs(float(r["aileron"])) for r in csv.DictReader(f) if float(r["t_s"]) > m["join_time_s"])
+    assert aileron[int(0.99 * len(aileron))] < 0.4
 
 
 def test_lockstep_is_deterministic_for_one_seed(tmp_path):

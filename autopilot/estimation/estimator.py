@@ -19,6 +19,10 @@ the receiver's latency does not bias the estimate. Without a fix for EKF_GPS_TMO
 estimator dead-reckons: ground velocity = TAS along the heading plus the last wind
 estimate. A fix further than EKF_GLITCH_M from the prediction is rejected as a glitch
 (for at most EKF_GLITCH_S, after which the GPS is believed and the estimate reset).
+What the autopilot sees is the filter's state less the part of each GPS correction not yet
+released: a correction reaches the output over EKF_TAU_OUT_S (ArduPilot's EKF output
+observer, EK3_TAU_OUTPUT, does the same), so a 4 Hz fix does not step the position and
+velocity that guidance differentiates into a bank command. Resets pass through at once.
 Altitude is barometric relative to home, its offset trimmed slowly to GPS.
 Wind = ground velocity - air velocity, low-passed, while the pitot is healthy. When the
 pitot disagrees with ground speed minus wind for ARSPD_FAIL_S, the airspeed is declared
@@ -51,6 +55,7 @@ PARAMS = (
     ParamSpec("GPS_LAG_S", 0.1, 0.0, 0.5, "s", "GPS receiver latency"),
     ParamSpec("EKF_GLITCH_M", 40.0, 5.0, 1000.0, "m", "GPS innovation above which a fix is rejected"),
     ParamSpec("EKF_GLITCH_S", 10.0, 1.0, 120.0, "s", "rejected fixes for this long: accept the GPS"),
+    ParamSpec("EKF_TAU_OUT_S", 0.25, 0.0, 2.0, "s", "time constant over which GPS corrections reach the output"),
     ParamSpec("ARSPD_FAIL_S", 2.0, 0.5, 20.0, "s", "pitot disagreement before failure"),
     ParamSpec("ARSPD_FAIL_MPS", 5.0, 1.0, 20.0, "m/s", "pitot disagreement threshold"),
 )
@@ -132,14 +137,19 @@ class Estimator:
         self.airspeed_disagree_s = 0.0
         self.use_truth = False
         self.glitch_since_us: int | None = None
+        # the filter's own horizontal state (NavState shows it less the unreleased correction)
+        self.north_m = self.east_m = 0.0
+        self.vel_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.unreleased = (0.0, 0.0, 0.0, 0.0)      # north m, east m, vn, ve m/s
 
     # --- inputs ----------------------------------------------------------------------------
     def on_truth(self, t: TruthSample) -> None:
         s = self.state
         if s.home is None:
             return
-        s.north_m, s.east_m, s.down_m = s.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
-        s.vel_ned_mps = t.vel_ned_mps
+        self.north_m, self.east_m, s.down_m = s.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
+        self.vel_ned_mps = t.vel_ned_mps
+        self.unreleased = (0.0, 0.0, 0.0, 0.0)
         s.roll_rad, s.pitch_rad, s.yaw_rad = t.roll_rad, t.pitch_rad, t.yaw_rad
         s.airspeed_mps, s.wind_ne_mps = t.airspeed_mps, t.wind_ne_mps
         self.q = _euler_to_quat(t.roll_rad, t.pitch_rad, t.yaw_rad)
@@ -214,8 +224,9 @@ class Estimator:
             hy = by * cr - bz * sr
             heading = math.atan2(-hy, hx) + math.radians(self.p["AHRS_MAG_DECL"])
             return math.remainder(heading - s.yaw_rad, math.tau)
-        if s.gps_ok and s.ground_speed_mps > 5.0:
-            return math.remainder(s.course_rad - s.yaw_rad, math.tau)
+        vn, ve, _ = self.vel_ned_mps
+        if s.gps_ok and vn * vn + ve * ve > 25.0:
+            return math.remainder(math.atan2(ve, vn) - s.yaw_rad, math.tau)
         return None
 
     def _level_from_accel(self, m: ImuSample) -> None:
@@ -248,7 +259,7 @@ class Estimator:
         gps_timeout = (m.t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]
         s.dead_reckoning = gps_timeout
         s.gps_ok = not gps_timeout
-        vn, ve, vd = s.vel_ned_mps
+        vn, ve, vd = self.vel_ned_mps
         if gps_timeout:
             cp = math.cos(s.pitch_rad)
             vn = s.airspeed_mps * cp * math.cos(s.yaw_rad) + s.wind_ne_mps[0]
@@ -258,10 +269,14 @@ class Estimator:
             vn += an * dt
             ve += ae * dt
         vd = self.vz_filtered
-        s.north_m += vn * dt
-        s.east_m += ve * dt
-        s.vel_ned_mps = (vn, ve, vd)
-        self.history.append((m.t_us, s.north_m, s.east_m, vn, ve))
+        self.north_m += vn * dt
+        self.east_m += ve * dt
+        self.vel_ned_mps = (vn, ve, vd)
+        self.history.append((m.t_us, self.north_m, self.east_m, vn, ve))
+        tau = self.p["EKF_TAU_OUT_S"]
+        keep = max(0.0, 1.0 - dt / tau) if tau > 0 else 0.0
+        un, ue, uvn, uve = self.unreleased
+        self.unreleased = (un * keep, ue * keep, uvn * keep, uve * keep)
 
     def on_gnss(self, g: GnssSample) -> None:
         s = self.state
@@ -270,7 +285,7 @@ class Estimator:
             return
         if s.home is None:
             s.home = LocalFrame(g.lat_deg, g.lon_deg, g.alt_msl_m)
-            s.vel_ned_mps = g.vel_ned_mps
+            self.vel_ned_mps = g.vel_ned_mps
         n, e, d = s.home.to_ned(g.lat_deg, g.lon_deg, g.alt_msl_m)
         if self.use_truth:
             s.last_gps_us, s.gps_ok = g.t_us, True
@@ -284,7 +299,7 @@ class Estimator:
             if h[0] <= g.t_us - lag_us:
                 ref = h
         if ref is None or s.dead_reckoning:
-            ref = (g.t_us, s.north_m, s.east_m, *s.vel_ned_mps[:2])
+            ref = (g.t_us, self.north_m, self.east_m, *self.vel_ned_mps[:2])
         kp, kv = self.p["EKF_POS_K"], self.p["EKF_VEL_K"]
         innovation = math.hypot(n - ref[1], e - ref[2])
         # dead reckoning drifts: the gate widens by 3 m per second without a fix
@@ -300,17 +315,21 @@ class Estimator:
         s.last_gps_us = g.t_us
         s.gps_ok = True
         if s.dead_reckoning or innovation > gate:
-            s.north_m, s.east_m = n, e
-            s.vel_ned_mps = g.vel_ned_mps
+            self.north_m, self.east_m = n, e
+            self.vel_ned_mps = g.vel_ned_mps
+            self.unreleased = (0.0, 0.0, 0.0, 0.0)
             self.history.clear()
             s.dead_reckoning = False
             return
         dn, de = n - ref[1], e - ref[2]
         dvn, dve = g.vel_ned_mps[0] - ref[3], g.vel_ned_mps[1] - ref[4]
-        s.north_m += kp * dn
-        s.east_m += kp * de
-        vn, ve, vd = s.vel_ned_mps
-        s.vel_ned_mps = (vn + kv * dvn + 0.05 * dn, ve + kv * dve + 0.05 * de, vd)
+        cvn, cve = kv * dvn + 0.05 * dn, kv * dve + 0.05 * de
+        self.north_m += kp * dn
+        self.east_m += kp * de
+        vn, ve, vd = self.vel_ned_mps
+        self.vel_ned_mps = (vn + cvn, ve + cve, vd)
+        un, ue, uvn, uve = self.unreleased
+        self.unreleased = (un + kp * dn, ue + kp * de, uvn + cvn, uve + cve)
         self.history = deque(((h[0], h[1] + kp * dn, h[2] + kp * de, h[3], h[4])
                               for h in self.history), maxlen=64)
 
@@ -343,7 +362,7 @@ class Estimator:
         rho = s.pressure_pa / (287.05 * t_k) if t_k > 150 else RHO0
         tas = a.airspeed_mps * math.sqrt(RHO0 / rho)
         self.airspeed_raw = tas
-        vn, ve, _ = s.vel_ned_mps
+        vn, ve, _ = self.vel_ned_mps
         synthetic = math.hypot(vn - s.wind_ne_mps[0], ve - s.wind_ne_mps[1])
         if s.gps_ok and 0.0 < dt < 0.5:
             if abs(tas - synthetic) > self.p["ARSPD_FAIL_MPS"]:
@@ -369,6 +388,10 @@ class Estimator:
     def finish(self, t_us: int) -> NavState:
         s = self.state
         s.t_us = t_us
+        un, ue, uvn, uve = self.unreleased
+        s.north_m, s.east_m = self.north_m - un, self.east_m - ue
+        vn, ve, vd = self.vel_ned_mps
+        s.vel_ned_mps = (vn - uvn, ve - uve, vd)
         if s.home is not None:
             s.lat_deg, s.lon_deg, s.alt_msl_m = s.home.to_lla(s.north_m, s.east_m, s.down_m)
         return s
