@@ -154,6 +154,7 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
            "link": {"urls": ["udpout:127.0.0.1:9"]}}
     daemon = Daemon(cfg, feeder.board())
     v, adapter = daemon.vehicle, daemon.adapter
+    v.on_event = None      # the recording repeats; its wrap-around jumps would fill the console
     for _ in range(200):                     # initialise: home, attitude, mode
         feeder.next_frame()
         daemon.scheduler.run_due(feeder.clock.now_us())
