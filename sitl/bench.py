@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hal.codecs import mnav
-from hal.codecs.simbus import Envelope, pack_envelope, unpack_envelope
+from hal.codecs.simbus import FLAG_END, Envelope, pack_envelope, unpack_envelope
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
 from sitl.scenario import load_scenario
 
@@ -46,7 +46,7 @@ def _echo_peer(port_queue: mp.Queue, spin_s: float) -> None:
             return
         env = unpack_envelope(got[0])
         sock.sendto(pack_envelope(Envelope(env.frame, env.sim_time_us, servo)), got[1])
-        if env.flags & 1:
+        if env.flags & FLAG_END:
             return
 
 
@@ -73,15 +73,14 @@ def bench_sitl(sim_seconds: float = 60.0) -> dict:
     from sitl.simulator import Simulation
 
     sc = load_scenario("paper_sinusoid")
-    probe = Simulation(sc)
-    ac = JsbsimAircraft(probe.aircraft.dt_s)
+    sim = Simulation(sc)
+    ac = JsbsimAircraft(sim.aircraft.dt_s)
     ac.reset(sc.lat_deg, sc.lon_deg, 100.0, 0.0, 17.0)
     steps = int(sim_seconds / ac.dt_s)
     t0 = time.perf_counter()
     ac.step(steps)
     bare = sim_seconds / (time.perf_counter() - t0)
 
-    sim = probe
     frames = int(sim_seconds * sim.frame_hz)
     t0 = time.perf_counter()
     for _ in range(frames):
