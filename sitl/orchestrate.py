@@ -67,7 +67,6 @@ class DaemonConsole:
 
     def __init__(self, stream, echo: bool) -> None:
         self.mode = "-"
-        self.lines: list[str] = []
         self._echo = echo
         self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
         self._thread.start()
@@ -75,7 +74,6 @@ class DaemonConsole:
     def _read(self, stream) -> None:
         for line in stream:
             line = line.rstrip()
-            self.lines.append(line)
             _, _, text = line.partition(": Mode ")
             if text:
                 self.mode = text.split()[0]
