@@ -3,8 +3,15 @@
 Configuration is TOML (``config/minave1.toml`` for the aircraft; ``minave sitl`` writes its
 own). Sections: [board] (type and the target's devices), [link] (MAVLink endpoints, tlog,
 signing), [params] (persisted parameter file and overrides), [vehicle] (initial mode,
-auto-arm, the SITL truth switch), [path] and [path_origin] (the path AUTO flies without a
-mission), [log] (onboard log folder). An unknown section or key is an error naming it.
+auto-arm, the SITL truth switch, the in-flight restart state file and its maximum age, the
+mission file), [path] and [path_origin] (the path AUTO flies without a mission), [log]
+(onboard log folder). An unknown section or key is an error naming it.
+
+The scheduler contains every task's exceptions and hands them to the vehicle; the flight
+tasks (estimate, navigate, control, output) are marked critical. The vehicle's restart
+state is saved at STATE_SAVE_HZ; a daemon that finds a fresh one resumes the flight. An
+accepted mission is saved to the mission file (QGC WPL 110) and loaded at start, as
+ArduPlane keeps its mission in storage.
 
 The daemon never imports ``sitl`` or jsbsim: the boards come from ``hal``.
 """
@@ -24,9 +31,11 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.link.mavlink_adapter import MavlinkAdapter, load_key
+from autopilot.mission import Mission, MissionError
 from autopilot.params import ParamError
-from autopilot.scheduler import Scheduler
+from autopilot.scheduler import Scheduler, Task
 from autopilot.vehicle import Mode, Vehicle, all_params
+from autopilot.vehicle.persist import StateFileError, load_fresh_state, save_state
 from hal.contracts import Board
 
 __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
@@ -37,12 +46,16 @@ SCHEMA: dict[str, set[str]] = {
               "ppm_port", "sysfs_root", "pitot_divider", "realtime", "spin_us"},
     "link": {"urls", "tlog", "signing_key", "require_signing", "system_id"},
     "params": {"file", "set"},
-    "vehicle": {"initial_mode", "auto_arm", "truth"},
+    "vehicle": {"initial_mode", "auto_arm", "truth", "state_file", "resume_max_age_s", "mission_file"},
     "path": None,  # validated by the guidance path builder
     "path_origin": {"lat_deg", "lon_deg"},
     "log": {"dir", "rate_hz"},
     "scheduler": {"loop_hz", "nav_hz", "fifo_priority"},
 }
+
+
+STATE_SAVE_HZ = 2.0
+RESUME_MAX_AGE_S = 10.0
 
 
 class ConfigError(ValueError):
@@ -140,9 +153,30 @@ class Daemon:
                 path_from_spec(cfg["path"])
             except PathSpecError as err:
                 raise ConfigError(str(err)) from None
+        self.mission_file = Path(vcfg["mission_file"]) if vcfg.get("mission_file") else None
+        if self.mission_file and self.mission_file.exists():
+            try:
+                self.vehicle.load_mission(Mission.load_wpl(self.mission_file))
+            except (MissionError, OSError) as err:
+                print(f"minave: mission file not loaded: {err}", file=sys.stderr)
+        self.vehicle.on_mission_loaded = self._save_mission
+        self.state_file = Path(vcfg["state_file"]) if vcfg.get("state_file") else None
+        max_age = vcfg.get("resume_max_age_s", RESUME_MAX_AGE_S)
+        if not (isinstance(max_age, int | float) and 0 <= max_age <= 3600):
+            raise ConfigError(f"[vehicle] resume_max_age_s {max_age!r} must be a number of seconds, 0 to 3600")
+        if self.state_file:
+            try:
+                state = load_fresh_state(self.state_file, float(max_age))
+            except StateFileError as err:
+                print(f"minave: {err}; starting afresh", file=sys.stderr)
+                state = None
+            if state is not None:
+                print(f"minave: restart state from {self.state_file} ({time.time() - state.saved_wall_s:.1f} s old):"
+                      " resuming if flying", flush=True)
+                self.vehicle.resume(state)
         lcfg = cfg.get("link", {})
         key = load_key(lcfg["signing_key"]) if lcfg.get("signing_key") else None
-        self.scheduler = Scheduler()
+        self.scheduler = Scheduler(on_fault=self._on_task_fault)
         self.adapter = MavlinkAdapter(self.vehicle, list(lcfg.get("urls", ["udpout:127.0.0.1:14550"])),
                                       tlog_path=lcfg.get("tlog"), signing_key=key,
                                       require_signing=bool(lcfg.get("require_signing", False)),
@@ -153,13 +187,15 @@ class Daemon:
         loop_hz = float(scfg.get("loop_hz", 100.0))
         nav_hz = float(scfg.get("nav_hz", 50.0))
         v = self.vehicle
-        self.scheduler.add("estimate", v.estimate, loop_hz, 400)
-        self.scheduler.add("navigate", v.navigate, nav_hz, 400)
-        self.scheduler.add("control", v.control, loop_hz, 300)
+        self.scheduler.add("estimate", v.estimate, loop_hz, 400, critical=True)
+        self.scheduler.add("navigate", v.navigate, nav_hz, 400, critical=True)
+        self.scheduler.add("control", v.control, loop_hz, 300, critical=True)
         # Servo commands leave as soon as control has written them; telemetry and the log come
         # after, so on the lockstep bus they overlap the simulator's next physics step.
-        self.scheduler.add("output", self._flush_outputs, loop_hz, 200)
+        self.scheduler.add("output", self._flush_outputs, loop_hz, 200, critical=True)
         self.scheduler.add("telemetry", self.adapter.service, loop_hz, 1000)
+        if self.state_file:
+            self.scheduler.add("persist", self._save_state, STATE_SAVE_HZ, 2000)
         log_cfg = cfg.get("log", {})
         self.log = OnboardLog(Path(log_cfg["dir"]), v) if log_cfg.get("dir") else None
         if self.log:
@@ -171,6 +207,18 @@ class Daemon:
 
     def _flush_outputs(self, now_us: int) -> None:
         self.board.end_cycle()
+
+    def _on_task_fault(self, task: Task, err: Exception, now_us: int) -> None:
+        self.vehicle.on_task_fault(task.name, err, now_us, task.critical)
+
+    def _save_state(self, now_us: int) -> None:
+        state = self.vehicle.flight_state(time.time())
+        if state is not None and self.state_file is not None:
+            save_state(self.state_file, state)
+
+    def _save_mission(self, mission: Mission) -> None:
+        if self.mission_file:
+            mission.save_wpl(self.mission_file)
 
     def _save_params(self) -> None:
         if self.param_file:
@@ -261,6 +309,7 @@ class Daemon:
     def finish(self) -> None:
         report = self.scheduler.report() | self.board.stats() | self._period_report() | {
             "mode": self.vehicle.mode.name, "armed": self.vehicle.armed,
+            "faults": dict(self.vehicle.fault_counts),
             "link_rejected": sum(link.rejected for link in self.adapter.links),
             "link_received": sum(link.received for link in self.adapter.links),
         }

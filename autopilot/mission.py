@@ -14,7 +14,10 @@ import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-__all__ = ["MissionItem", "Mission", "MissionError", "NAV_COMMANDS", "Cmd", "Frame", "Result"]
+from autopilot.atomic_file import write_atomic
+
+__all__ = ["MissionItem", "Mission", "MissionError", "NAV_COMMANDS", "Cmd", "Frame", "Result",
+           "position_problem", "ALT_RANGE_M"]
 
 
 class Cmd:
@@ -59,8 +62,25 @@ NAV_COMMANDS = {Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TURNS, Cm
 SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED}
 POSITION_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT}
 MAX_ITEMS = 500
+ALT_RANGE_M = (-100.0, 5000.0)   # any commanded altitude, relative to home or AMSL
 _NAMES = {16: "WAYPOINT", 17: "LOITER_UNLIM", 18: "LOITER_TURNS", 19: "LOITER_TIME",
           20: "RETURN_TO_LAUNCH", 177: "DO_JUMP", 178: "DO_CHANGE_SPEED"}
+
+
+def position_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None:
+    """Why a commanded position cannot be flown (mission item, reposition, home), or None."""
+    if not (math.isfinite(lat_deg) and math.isfinite(lon_deg) and math.isfinite(alt_m)):
+        return "position is not finite"
+    if not -90.0 <= lat_deg <= 90.0:
+        return f"latitude {lat_deg:g} outside -90..90"
+    if not -180.0 <= lon_deg <= 180.0:
+        return f"longitude {lon_deg:g} outside -180..180"
+    if lat_deg == 0.0 and lon_deg == 0.0:
+        return "position 0, 0 (no position)"
+    lo, hi = ALT_RANGE_M
+    if not lo <= alt_m <= hi:
+        return f"altitude {alt_m:g} m outside {lo:g}..{hi:g}"
+    return None
 
 
 class MissionError(ValueError):
@@ -101,9 +121,23 @@ class MissionItem:
             return f"{name:16} {self.lat_deg:.7f} {self.lon_deg:.7f} {self.alt_m:.1f} m p1={self.param1:g}"
         return f"{name:16} p1={self.param1:g} p2={self.param2:g}"
 
+    def validate_home(self) -> None:
+        """Item 0 is home as a ground station sends it: a finite NAV_WAYPOINT in range (0, 0
+        allowed: the vehicle replaces it with its own home)."""
+        if self.command != Cmd.NAV_WAYPOINT:
+            raise MissionError(f"item 0 (home): command {self.command} is not a waypoint", Result.UNSUPPORTED, 0)
+        for name in ("param1", "param2", "param3", "param4", "alt_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise MissionError(f"item 0 (home): {name} is not finite", Result.INVALID, 0)
+        if not (-90e7 <= self.lat_e7 <= 90e7 and -180e7 <= self.lon_e7 <= 180e7):
+            raise MissionError("item 0 (home): position out of range", Result.INVALID_PARAM5_X, 0)
+
     def validate(self, count: int) -> None:
         """Raise MissionError (with the MAV_MISSION_RESULT) if the item cannot be flown."""
         where = f"item {self.seq}"
+        if self.seq == 0:
+            self.validate_home()
+            return
         if self.command not in SUPPORTED:
             raise MissionError(f"{where}: command {self.command} is not supported", Result.UNSUPPORTED, self.seq)
         for name in ("param1", "param2", "param3", "param4", "alt_m"):
@@ -117,8 +151,8 @@ class MissionItem:
                 raise MissionError(f"{where}: latitude {self.lat_deg} invalid", Result.INVALID_PARAM5_X, self.seq)
             if not -180e7 <= self.lon_e7 <= 180e7:
                 raise MissionError(f"{where}: longitude {self.lon_deg} invalid", Result.INVALID_PARAM6_Y, self.seq)
-            if not -100.0 <= self.alt_m <= 5000.0:
-                raise MissionError(f"{where}: altitude {self.alt_m} m outside -100..5000",
+            if not ALT_RANGE_M[0] <= self.alt_m <= ALT_RANGE_M[1]:
+                raise MissionError(f"{where}: altitude {self.alt_m} m outside {ALT_RANGE_M[0]:g}..{ALT_RANGE_M[1]:g}",
                                    Result.INVALID_PARAM7, self.seq)
         if self.command == Cmd.NAV_LOITER_TURNS and not 0 < self.param1 <= 255:
             raise MissionError(f"{where}: turns {self.param1} outside 1..255", Result.INVALID_PARAM1, self.seq)
@@ -132,10 +166,33 @@ class MissionItem:
             if not 0 <= self.param1 < count or int(self.param1) != self.param1:
                 raise MissionError(f"{where}: jump target {self.param1} outside the mission",
                                    Result.INVALID_PARAM1, self.seq)
-            if not -1 <= self.param2 <= 1000:
+            if int(self.param1) == self.seq:
+                raise MissionError(f"{where}: DO_JUMP to itself", Result.INVALID_PARAM1, self.seq)
+            if not -1 <= self.param2 <= 1000 or int(self.param2) != self.param2:
                 raise MissionError(f"{where}: repeat count {self.param2} invalid", Result.INVALID_PARAM2, self.seq)
         if self.command == Cmd.DO_CHANGE_SPEED and not (-1 <= self.param2 <= 60):
             raise MissionError(f"{where}: speed {self.param2} m/s invalid", Result.INVALID_PARAM2, self.seq)
+
+
+def _check_jump_cycles(items: list[MissionItem]) -> None:
+    """Refuse a DO_JUMP chain that comes back to itself without a NAV item to fly in between:
+    at run time it would never reach a waypoint (the runner's walk is bounded as well)."""
+    for start, item in enumerate(items):
+        if item.command != Cmd.DO_JUMP:
+            continue
+        visited = {start}
+        j = int(item.param1)
+        for _ in range(len(items) + 1):
+            if j >= len(items) or items[j].command in NAV_COMMANDS:
+                break
+            if items[j].command == Cmd.DO_JUMP:
+                if j in visited:
+                    raise MissionError(f"item {start}: DO_JUMP cycle through item {j} with no waypoint",
+                                       Result.INVALID_PARAM1, start)
+                visited.add(j)
+                j = int(items[j].param1)
+            else:
+                j += 1
 
 
 @dataclass(frozen=True)
@@ -149,8 +206,8 @@ class Mission:
         for i, item in enumerate(items):
             if item.seq != i:
                 raise MissionError(f"item at position {i} has seq {item.seq}", Result.INVALID_SEQUENCE, i)
-            if i > 0:
-                item.validate(len(items))
+            item.validate(len(items))
+        _check_jump_cycles(items)
         return cls(tuple(items))
 
     def __len__(self) -> int:
@@ -192,7 +249,7 @@ class Mission:
                 str(it.seq), str(it.current), str(float_frame.get(it.frame, it.frame)), str(it.command),
                 *(f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4)),
                 f"{it.lat_deg:.8f}", f"{it.lon_deg:.8f}", f"{it.alt_m:.6f}", str(it.autocontinue)]))
-        Path(path).write_text("\n".join(rows) + "\n")
+        write_atomic(path, "\n".join(rows) + "\n")
 
     def with_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> Mission:
         if not self.items:

@@ -3,10 +3,13 @@
 Theory of operation
 -------------------
 A module declares a tuple of :class:`ParamSpec` (name <= 16 characters, default, range,
-SI unit, description). The daemon gathers every module's specs into one
-:class:`ParamRegistry`, which validates values, notifies listeners when a value changes
-(the running loop rebuilds its gain dataclasses from them), persists the set atomically
-(write a temp file, fsync it, rename it over the old one, fsync the folder), and reads and
+SI unit, description; ``reboot_required`` marks the few that are read only at start). A
+module may also declare :class:`ParamPair` limits that must stay ordered (THR_MIN below
+THR_MAX, ARSPD_MIN below TRIM_ARSPD...): a set that would cross a pair is refused with a
+message naming both parameters and the old value is kept. The daemon gathers every module's
+specs into one :class:`ParamRegistry`, which validates values, notifies listeners when a
+value changes (the running loop rebuilds its gain dataclasses from them, so every other
+parameter acts live), persists the set atomically (``autopilot.atomic_file``), and reads and
 writes MAVProxy ``.param`` files. The MAVLink adapter serves the registry as PARAM_*; it
 never keeps a copy of its own.
 """
@@ -14,13 +17,13 @@ never keeps a copy of its own.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ParamSpec", "ParamRegistry", "ParamError"]
+from autopilot.atomic_file import write_atomic
+
+__all__ = ["ParamSpec", "ParamPair", "ParamRegistry", "ParamError"]
 
 
 class ParamError(ValueError):
@@ -36,6 +39,7 @@ class ParamSpec:
     unit: str
     description: str
     integer: bool = False
+    reboot_required: bool = False   # read once at start: a change takes effect at restart
 
     def __post_init__(self) -> None:
         if not 0 < len(self.name) <= 16 or not self.name.isascii():
@@ -64,17 +68,53 @@ class ParamSpec:
         return value
 
 
+@dataclass(frozen=True, slots=True)
+class ParamPair:
+    """Two parameters that must stay ordered: ``lower + margin <= upper``."""
+
+    lower: str
+    upper: str
+    margin: float = 0.0
+
+    def problem(self, values: dict[str, float]) -> str | None:
+        lo, hi = values[self.lower], values[self.upper]
+        if lo + self.margin <= hi:
+            return None
+        gap = f" by at least {self.margin:g}" if self.margin else ""
+        return f"{self.lower} {lo:g} must stay below {self.upper} {hi:g}{gap}"
+
+
 Listener = Callable[[str, float], None]
 
 
 class ParamRegistry:
     """All parameters of one vehicle, in declaration order."""
 
-    def __init__(self, specs: Iterable[ParamSpec] = ()) -> None:
+    def __init__(self, specs: Iterable[ParamSpec] = (), pairs: Iterable[ParamPair] = ()) -> None:
         self._specs: dict[str, ParamSpec] = {}
         self._values: dict[str, float] = {}
         self._listeners: list[Listener] = []
+        self._pairs: list[ParamPair] = []
         self.declare(specs)
+        self.declare_pairs(pairs)
+
+    def declare_pairs(self, pairs: Iterable[ParamPair]) -> None:
+        for pair in pairs:
+            for name in (pair.lower, pair.upper):
+                self.spec(name)
+            problem = pair.problem(self._values)
+            if problem:
+                raise ParamError(f"defaults break a limit pair: {problem}")
+            self._pairs.append(pair)
+
+    def _pair_problem(self, proposed: dict[str, float]) -> str | None:
+        values = self._values | proposed
+        for pair in self._pairs:
+            if pair.lower in proposed or pair.upper in proposed:
+                problem = pair.problem(values)
+                if problem:
+                    return problem
+        return None
 
     def declare(self, specs: Iterable[ParamSpec]) -> None:
         for spec in specs:
@@ -117,6 +157,9 @@ class ParamRegistry:
         """Validate and store a value; listeners hear of it. Raises ParamError and keeps
         the old value when the value is refused."""
         checked = self.spec(name).check(value)
+        problem = self._pair_problem({name: checked})
+        if problem:
+            raise ParamError(problem)
         if self._values[name] != checked:
             self._values[name] = checked
             for listener in self._listeners:
@@ -126,8 +169,14 @@ class ParamRegistry:
     def update(self, values: dict[str, float]) -> None:
         """Set many values; all are checked first, so a bad one changes nothing."""
         checked = {name: self.spec(name).check(v) for name, v in values.items()}
-        for name, v in checked.items():
-            self.set(name, v)
+        problem = self._pair_problem(checked)
+        if problem:
+            raise ParamError(problem)
+        changed = [name for name, v in checked.items() if self._values[name] != v]
+        self._values.update(checked)
+        for name in changed:
+            for listener in self._listeners:
+                listener(name, checked[name])
 
     # --- persistence -------------------------------------------------------------------
 
@@ -162,21 +211,4 @@ class ParamRegistry:
 
     def save_file(self, path: Path) -> None:
         """Write the whole set atomically: readers see the old file or the new, never half."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w") as f:
-                f.write(self.to_param_text())
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
+        write_atomic(path, self.to_param_text())

@@ -7,9 +7,13 @@ task whose deadline has come, then moves its deadline on by whole periods from t
 *previous deadline* (absolute deadlines: relative sleeps drift to ~98 Hz on Linux).
 A task that has missed several deadlines runs once and the missed ones are counted as
 skipped. A run longer than its budget counts as an overrun. Load is busy time over
-elapsed time, smoothed. ``run_forever`` sleeps until the next deadline on the monotonic
-clock; on SITL lockstep the board's clock advances instead and ``run_due`` is called per
-frame.
+elapsed time, smoothed. The daemon's loop calls ``run_due`` at its rate (on SITL lockstep
+once per simulator frame, with the board's clock).
+
+No exception escapes a task: one that raises is counted (``faults``) and handed to
+``on_fault(task, error, now_us)`` — the vehicle's containment, which knows from the task's
+``critical`` flag whether the aircraft must go to its safe state — and the table goes on
+with the next task. A fault in ``on_fault`` itself is counted and dropped.
 """
 
 from __future__ import annotations
@@ -27,12 +31,14 @@ class Task:
     run: Callable[[int], None]
     rate_hz: float
     budget_us: int
+    critical: bool = False      # flight-critical: a fault puts the aircraft in its safe state
     next_due_us: int = 0
     runs: int = 0
     overruns: int = 0
     skipped: int = 0
     max_us: float = 0.0
     total_us: float = 0.0
+    faults: int = 0
     period_us: int = field(init=False)
 
     def __post_init__(self) -> None:
@@ -46,12 +52,23 @@ class Scheduler:
     tasks: list[Task] = field(default_factory=list)
     busy_us: float = 0.0
     load: float = 0.0
+    on_fault: Callable[[Task, Exception, int], None] | None = None
+    handler_faults: int = 0
     _last_now_us: int | None = None
 
-    def add(self, name: str, run: Callable[[int], None], rate_hz: float, budget_us: int) -> Task:
-        task = Task(name, run, rate_hz, budget_us)
+    def add(self, name: str, run: Callable[[int], None], rate_hz: float, budget_us: int,
+            critical: bool = False) -> Task:
+        task = Task(name, run, rate_hz, budget_us, critical)
         self.tasks.append(task)
         return task
+
+    def _contain(self, task: Task, err: Exception, now_us: int) -> None:
+        task.faults += 1
+        if self.on_fault is not None:
+            try:
+                self.on_fault(task, err, now_us)
+            except Exception:  # the fault handler may not take the loop down either
+                self.handler_faults += 1
 
     def run_due(self, now_us: int) -> int:
         ran = 0
@@ -61,7 +78,10 @@ class Scheduler:
             if now_us < task.next_due_us:
                 continue
             t0 = clock()
-            task.run(now_us)
+            try:
+                task.run(now_us)
+            except Exception as err:  # contained, counted, reported by on_fault
+                self._contain(task, err, now_us)
             spent = (clock() - t0) * 1e6
             busy += spent
             task.runs += 1
@@ -93,9 +113,13 @@ class Scheduler:
     def overruns(self) -> int:
         return sum(t.overruns for t in self.tasks)
 
+    @property
+    def faults(self) -> int:
+        return sum(t.faults for t in self.tasks)
+
     def report(self) -> dict:
-        return {"load": self.load, "overruns": self.overruns,
-                "tasks": {t.name: {"runs": t.runs, "overruns": t.overruns, "skipped": t.skipped,
+        return {"load": self.load, "overruns": self.overruns, "faults": self.faults,
+                "tasks": {t.name: {"runs": t.runs, "overruns": t.overruns, "skipped": t.skipped, "faults": t.faults,
                                    "max_us": round(t.max_us, 1),
                                    "mean_us": round(t.total_us / t.runs, 1) if t.runs else 0.0}
                           for t in self.tasks}}

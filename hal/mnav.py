@@ -96,8 +96,7 @@ class MnavBackend:
 
     def ingest(self, data: bytes, t_us: int) -> None:
         for packet in self.parser.feed(data):
-            if isinstance(packet, mnav.MnavPacket):
-                self._dispatch(packet, t_us)
+            self._dispatch(packet, t_us)
 
     def _dispatch(self, p: mnav.MnavPacket, t_us: int) -> None:
         eng = mnav.to_engineering(p.sensors)
@@ -112,9 +111,11 @@ class MnavBackend:
             self._rc_pulses_us = tuple(round(mnav.counts_to_pulse(c)) for c in p.channels)
         self.rc.put(RcSample(t_us, self._rc_pulses_us, signal))
         if p.gps is not None:
+            # the MNAV reports no fix type: a marked, non-zero block is a 3-D fix, else no fix
             g = p.gps
             self.gnss.put(GnssSample(t_us, g.lat_e7 * 1e-7, g.lon_e7 * 1e-7, g.alt_mm * 1e-3,
-                                     tuple(v * 0.01 for v in g.vel_ned_cmps), 3, 255, g.tow_ms))
+                                     tuple(v * 0.01 for v in g.vel_ned_cmps), 3 if p.gps_valid else 0, 255,
+                                     g.tow_ms))
 
     def ingest_truth(self, record: tuple[float, ...], t_us: int) -> None:
         lat, lon, alt, vn, ve, vd, roll, pitch, yaw, airspeed, wn, we = record

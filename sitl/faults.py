@@ -38,7 +38,7 @@ FAULT_CASES = (
     FaultCase("gps_loss", {"kind": "gps_loss"}, "GPS lost: dead reckoning", duration_s=15.0),
     FaultCase("gps_glitch", {"kind": "gps_glitch", "jump_m": 150.0}, "GPS glitch: fix rejected", duration_s=6.0),
     FaultCase("pitot_blockage", {"kind": "pitot_blockage"}, "Airspeed failed: synthetic", duration_s=20.0),
-    FaultCase("imu_loss", {"kind": "imu_loss", "percent": 100.0}, "Stale sensor: airspeed,baro,imu",
+    FaultCase("imu_loss", {"kind": "imu_loss", "percent": 100.0}, "Stale sensor: imu",
               duration_s=2.0),
     FaultCase("imu_loss_partial", {"kind": "imu_loss", "percent": 30.0}, "", duration_s=20.0),
     FaultCase("bus_corruption", {"kind": "bus_corruption", "rate": 0.002}, "", duration_s=20.0),

@@ -35,6 +35,11 @@ from sitl.scenario import Scenario, ScenarioError, _toml_table, _toml_value, loa
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
 
 LAW_CODES = {"lyapunov": 0, "l1": 1, "npfg": 2, "vf": 3}
+# The MNAV's (ugear's) two-position CH5 switch, as config/minave1.toml sets it: low selects the
+# autopilot (the simulator's receiver sends it low), high gives the pilot MANUAL.
+MODE_SWITCH_PARAMS = {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}
+STATE_FILE = "state.json"
+MISSION_FILE = "mission.waypoints"
 
 
 def free_udp_port() -> int:
@@ -50,12 +55,14 @@ def _daemon_config(sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | 
         _toml_table("board", {"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep,
                               "spin_us": spin_us}),
         _toml_table("link", {"urls": urls, "tlog": str(out / "flight.tlog")}),
-        _toml_table("vehicle", {"initial_mode": "AUTO", "auto_arm": True, "truth": truth}),
+        _toml_table("vehicle", {"initial_mode": "AUTO", "auto_arm": True, "truth": truth,
+                                "state_file": str(out / STATE_FILE), "mission_file": str(out / MISSION_FILE)}),
         _toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
         sc.to_toml_path(),
         _toml_table("log", {"dir": str(out)}),
         "[params]\n" + f"set = {{ NAV_LAW = {LAW_CODES[law]}, ALT_HOLD_RTL = -1.0, "
-        f"TRIM_ARSPD = {_toml_value(float(sc.airspeed_mps))} }}\n",
+        f"TRIM_ARSPD = {_toml_value(float(sc.airspeed_mps))}, "
+        + ", ".join(f"{k} = {v}" for k, v in MODE_SWITCH_PARAMS.items()) + " }\n",
     ]
     return "\n".join(parts)
 
@@ -106,7 +113,8 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
     law = law or sc.law
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for stale in ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog"):
+    for stale in ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog", STATE_FILE,
+                  MISSION_FILE):
         (out / stale).unlink(missing_ok=True)
     bus_port = free_udp_port()
     # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.

@@ -30,9 +30,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.params import ParamRegistry, ParamSpec
+from autopilot.params import ParamPair, ParamRegistry, ParamSpec
 
-__all__ = ["PARAMS", "ControlGains", "ControlMemory", "Surfaces", "roll_to_aileron",
+__all__ = ["PARAMS", "PAIRS", "ControlGains", "ControlMemory", "Surfaces", "roll_to_aileron",
            "tecs", "pitch_to_elevator", "coordinate_rudder"]
 
 G = 9.80665
@@ -63,6 +63,16 @@ PARAMS = (
     ParamSpec("THR_MAX", 1.0, 0.0, 1.0, "", "throttle limit"),
     ParamSpec("THR_MIN", 0.0, 0.0, 1.0, "", "throttle floor in flight"),
     ParamSpec("RUD_K_R", 0.3, 0.0, 5.0, "s/rad", "rudder per yaw-rate error"),
+    ParamSpec("AIRSPEED_STALL", 7.5, 4.0, 20.0, "m/s",
+              "slowest level flight (minave bench airframe); ARSPD_MIN may not go below it"),
+)
+PAIRS = (
+    ParamPair("THR_MIN", "THR_MAX"),
+    ParamPair("THR_MIN", "TRIM_THR"),
+    ParamPair("TRIM_THR", "THR_MAX"),
+    ParamPair("AIRSPEED_STALL", "ARSPD_MIN"),
+    ParamPair("ARSPD_MIN", "TRIM_ARSPD"),
+    ParamPair("TRIM_ARSPD", "ARSPD_MAX"),
 )
 
 

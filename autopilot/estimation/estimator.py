@@ -27,6 +27,12 @@ Altitude is barometric relative to home, its offset trimmed slowly to GPS.
 Wind = ground velocity - air velocity, low-passed, while the pitot is healthy. When the
 pitot disagrees with ground speed minus wind for ARSPD_FAIL_S, the airspeed is declared
 failed and replaced by that synthetic airspeed.
+
+Every sample is checked where it enters: a non-finite value, a fix outside the globe or at
+exactly 0, 0 is refused and counted (``rejected_samples``), never integrated. Without IMU
+samples (lost or frozen: the vehicle withholds a frozen IMU) the position coasts on the
+velocity estimate, so GPS fixes are still compared with a moving prediction. A daemon
+restarted in flight ``restore``s home, the baro offset and the heading it saved.
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ __all__ = ["NavState", "Estimator", "PARAMS"]
 
 G = 9.80665
 RHO0 = 1.225
+COAST_AFTER_S = 0.05      # no IMU propagation for this long: coast the position on the velocity
 
 PARAMS = (
     ParamSpec("AHRS_KP", 1.0, 0.0, 10.0, "1/s", "attitude filter proportional gain"),
@@ -141,6 +148,23 @@ class Estimator:
         self.north_m = self.east_m = 0.0
         self.vel_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.unreleased = (0.0, 0.0, 0.0, 0.0)      # north m, east m, vn, ve m/s
+        self.rejected_samples = 0
+        self._propagated_us: int | None = None
+        self._restored_yaw: float | None = None
+        self._restored_alt = False
+
+    def restore(self, home: LocalFrame, baro_offset_m: float | None, yaw_rad: float) -> None:
+        """Resume after an in-flight restart: the saved home (so the first fix lands in the
+        old frame), the baro offset (so the altitude is not re-zeroed in the air) and the
+        heading (the first attitude takes it unless a magnetometer says otherwise)."""
+        self.state.home = home
+        self.baro_offset_m = baro_offset_m
+        self._restored_alt = baro_offset_m is not None
+        self._restored_yaw = yaw_rad
+
+    @staticmethod
+    def _finite(*values: float) -> bool:
+        return all(math.isfinite(v) for v in values)
 
     # --- inputs ----------------------------------------------------------------------------
     def on_truth(self, t: TruthSample) -> None:
@@ -156,6 +180,10 @@ class Estimator:
 
     def on_imu(self, m: ImuSample) -> None:
         s = self.state
+        if not self._finite(*m.accel_mps2, *m.gyro_rads) or (m.mag_gauss is not None
+                                                             and not self._finite(*m.mag_gauss)):
+            self.rejected_samples += 1
+            return
         s.accel_mps2 = m.accel_mps2
         s.mag_gauss = m.mag_gauss
         if not math.isnan(m.temp_c):
@@ -233,7 +261,7 @@ class Estimator:
         fx, fy, fz = m.accel_mps2
         roll = math.atan2(-fy, -fz)
         pitch = math.atan2(fx, math.hypot(fy, fz))
-        yaw = 0.0
+        yaw = self._restored_yaw or 0.0
         self.q = _euler_to_quat(roll, pitch, yaw)
         self._update_euler()
         if m.mag_gauss is not None and any(m.mag_gauss):
@@ -256,6 +284,7 @@ class Estimator:
             return
         if self.use_truth:
             return
+        self._propagated_us = m.t_us
         gps_timeout = (m.t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]
         s.dead_reckoning = gps_timeout
         s.gps_ok = not gps_timeout
@@ -278,8 +307,32 @@ class Estimator:
         un, ue, uvn, uve = self.unreleased
         self.unreleased = (un * keep, ue * keep, uvn * keep, uve * keep)
 
+    def _coast(self, t_us: int) -> None:
+        """No IMU propagation lately: move the position on the velocity (dead-reckoned when the
+        GPS is silent too)."""
+        s = self.state
+        if s.home is None or self.use_truth or self._propagated_us is None:
+            return
+        dt = (t_us - self._propagated_us) * 1e-6
+        if dt < COAST_AFTER_S:
+            return
+        vn, ve, vd = self.vel_ned_mps
+        if (t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]:
+            s.dead_reckoning, s.gps_ok = True, False
+            cp = math.cos(s.pitch_rad)
+            vn = s.airspeed_mps * cp * math.cos(s.yaw_rad) + s.wind_ne_mps[0]
+            ve = s.airspeed_mps * cp * math.sin(s.yaw_rad) + s.wind_ne_mps[1]
+            self.vel_ned_mps = (vn, ve, vd)
+        self.north_m += vn * dt
+        self.east_m += ve * dt
+        self._propagated_us = t_us
+
     def on_gnss(self, g: GnssSample) -> None:
         s = self.state
+        if not (self._finite(g.lat_deg, g.lon_deg, g.alt_msl_m, *g.vel_ned_mps) and -90.0 <= g.lat_deg <= 90.0
+                and -180.0 <= g.lon_deg <= 180.0) or (g.fix_type >= 3 and g.lat_deg == 0.0 and g.lon_deg == 0.0):
+            self.rejected_samples += 1
+            return
         s.gps_fix_type, s.gps_num_sats = g.fix_type, g.num_sats
         if g.fix_type < 3:
             return
@@ -335,6 +388,9 @@ class Estimator:
 
     def on_baro(self, b: BaroSample) -> None:
         s = self.state
+        if not self._finite(b.pressure_pa, b.pressure_alt_m):
+            self.rejected_samples += 1
+            return
         s.pressure_pa = b.pressure_pa
         dt = (b.t_us - s.last_baro_us) * 1e-6
         s.last_baro_us = b.t_us
@@ -346,6 +402,9 @@ class Estimator:
         if self.use_truth:
             return
         alt = b.pressure_alt_m - self.baro_offset_m
+        if self._restored_alt:          # resumed in the air: start at the altitude, not at zero
+            self._restored_alt = False
+            s.down_m = -alt
         prev = -s.down_m
         s.down_m = -(prev + 0.2 * (alt - prev))
         if 0.0 < dt < 0.5:
@@ -354,6 +413,9 @@ class Estimator:
 
     def on_airspeed(self, a: AirspeedSample) -> None:
         s = self.state
+        if not (math.isfinite(a.airspeed_mps) and 0.0 <= a.airspeed_mps < 200.0):
+            self.rejected_samples += 1
+            return
         dt = (a.t_us - s.last_airspeed_us) * 1e-6
         s.last_airspeed_us = a.t_us
         if self.use_truth:
@@ -388,6 +450,9 @@ class Estimator:
     def finish(self, t_us: int) -> NavState:
         s = self.state
         s.t_us = t_us
+        self._coast(t_us)
+        if self.use_truth and (t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]:
+            s.gps_ok = False     # the truth switch replaces the estimate, not the GPS health
         un, ue, uvn, uve = self.unreleased
         s.north_m, s.east_m = self.north_m - un, self.east_m - ue
         vn, ve, vd = self.vel_ned_mps

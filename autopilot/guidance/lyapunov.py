@@ -67,6 +67,10 @@ PARAMS = (
 )
 
 
+MIN_PARAM_SPEED = 1e-9     # m per unit t below which the parameter rate s'/|q'| is not defined
+STATIONARY_STEP = 1e-6     # fraction of the domain the particle steps past a stationary point
+
+
 @dataclass(frozen=True, slots=True)
 class LyapunovGains:
     gamma: float = 4e-5
@@ -129,7 +133,10 @@ def guide(state: GuidanceState, path: Path, g: LyapunovGains, mem: ParticleMemor
             + g.gamma * vg * ed * _sin_ratio(psi_e, delta))
     omega = -beta - g.k_omega_1ps * (psi_e - delta)
 
-    t_next = path.bound(mem.t + s_dot / p.speed_m_per_t * dt)
+    if p.speed_m_per_t > MIN_PARAM_SPEED:
+        t_next = path.bound(mem.t + s_dot / p.speed_m_per_t * dt)
+    else:   # a stationary point of a parametric curve (q'(t) = 0): step off it along s'
+        t_next = path.bound(mem.t + math.copysign(STATIONARY_STEP * (path.t_end - path.t_start), s_dot))
     out = GuidanceOutput(
         bank_rad=bank_for_course_rate(omega, state, g.bank_max_rad),
         course_rate_rps=omega, track_error_m=ed, along_error_m=es, course_error_rad=psi_e,

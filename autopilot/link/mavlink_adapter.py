@@ -34,6 +34,7 @@ from autopilot.link.tlog import TlogWriter
 from autopilot.mission import Mission, MissionError, MissionItem
 from autopilot.params import ParamError
 from autopilot.vehicle import Mode, Vehicle
+from autopilot.vehicle.arming import FORCE_MAGIC
 
 __all__ = ["MavlinkAdapter", "Link", "UdpTransport", "SerialTransport", "parse_link_url"]
 
@@ -56,6 +57,8 @@ STREAM_GROUPS = {
 DEFAULT_RATES_HZ = {"SYS_STATUS": 1, "GPS_RAW_INT": 2, "NAV_CONTROLLER_OUTPUT": 2, "MISSION_CURRENT": 1,
                     "GLOBAL_POSITION_INT": 4, "ATTITUDE": 10, "VFR_HUD": 4, "SERVO_OUTPUT_RAW": 2,
                     "RC_CHANNELS": 2, "SCALED_PRESSURE": 1, "RAW_IMU": 1}
+# Override channels a GCS does not set carry 0 ("no pulse"): the mode switch ignores them.
+UNSET_CHANNELS = (0, 0, 0, 0)
 UNSIGNED_ALLOWED = {M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS}
 
 
@@ -199,6 +202,7 @@ class MavlinkAdapter:
         self.last_status_index = 0
         self.refused_unsigned = 0
         self.statustext_sent = 0
+        self.handler_errors = 0
 
     def _make_link(self, transport) -> Link:
         mav = mavlink.MAVLink(None, srcSystem=self.system_id, srcComponent=M.MAV_COMP_ID_AUTOPILOT1)
@@ -291,7 +295,8 @@ class MavlinkAdapter:
                 continue
             try:
                 handler(link, msg, now_us)
-            except (ValueError, TypeError, KeyError, OverflowError) as err:
+            except Exception as err:  # a message that breaks its handler is refused, never fatal
+                self.handler_errors += 1
                 self._send(link, M.MAVLink_statustext_message(
                     M.MAV_SEVERITY_WARNING, f"Bad {msg.get_type()}: {err}".encode()[:50]))
 
@@ -300,7 +305,7 @@ class MavlinkAdapter:
         while msgs:
             severity, text = msgs.popleft()
             self.statustext(severity, text)
-        reached = self.vehicle.telemetry.reached
+        reached = self.vehicle.missions.reached
         while reached:
             seq = reached.popleft()
             self._broadcast(lambda s=seq: M.MAVLink_mission_item_reached_message(s))
@@ -331,20 +336,22 @@ class MavlinkAdapter:
 
     def _sensor_bits(self) -> tuple[int, int, int]:
         v = self.vehicle
-        nav, fs = v.nav, v.failsafe
+        nav, stale = v.nav, v.stale
+        faulted = v.recent_fault_tasks(v.nav_t_us)
         bits = {
-            M.MAV_SYS_STATUS_SENSOR_3D_GYRO: ("imu", "imu" not in fs.stale),
-            M.MAV_SYS_STATUS_SENSOR_3D_ACCEL: ("imu", "imu" not in fs.stale),
-            M.MAV_SYS_STATUS_SENSOR_3D_MAG: ("imu", nav.mag_gauss is not None and "imu" not in fs.stale),
-            M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: ("baro", "baro" not in fs.stale),
-            M.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE: ("airspeed", nav.airspeed_ok and "airspeed" not in fs.stale),
+            M.MAV_SYS_STATUS_SENSOR_3D_GYRO: ("imu", "imu" not in stale),
+            M.MAV_SYS_STATUS_SENSOR_3D_ACCEL: ("imu", "imu" not in stale),
+            M.MAV_SYS_STATUS_SENSOR_3D_MAG: ("imu", nav.mag_gauss is not None and "imu" not in stale),
+            M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: ("baro", "baro" not in stale),
+            M.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE: ("airspeed", nav.airspeed_ok and "airspeed" not in stale),
             M.MAV_SYS_STATUS_SENSOR_GPS: ("gnss", nav.gps_ok),
-            M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER: ("rc", not fs.rc_short),
-            M.MAV_SYS_STATUS_AHRS: ("imu", nav.attitude_ok),
-            M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL: ("imu", True),
-            M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION: ("imu", True),
-            M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL: ("gnss", not fs.gps),
-            M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS: ("imu", True),
+            M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER: ("rc", not v.failsafes.is_active("rc_short")),
+            M.MAV_SYS_STATUS_AHRS: ("imu", nav.attitude_ok and "estimate" not in faulted),
+            M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL: ("imu", "control" not in faulted),
+            M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION: ("imu", "control" not in faulted),
+            M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL: ("gnss", not v.failsafes.is_active("gps")
+                                                          and "navigate" not in faulted),
+            M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS: ("imu", "output" not in faulted),
         }
         present = enabled = health = 0
         board_present = v.board.sensors_present
@@ -386,8 +393,13 @@ class MavlinkAdapter:
             present, enabled, health = self._sensor_bits()
             load = int(min(self.load_report().get("load", 0.0), 1.0) * 1000)
             drops = sum(link.rejected for link in self.links) & 0xFFFF
-            return M.MAVLink_sys_status_message(present, enabled, health, load, 11100, -1, -1, drops, 0, 0,
-                                                0, 0, 0)
+            # errors_count1: contained task faults; 2: refused sensor samples; 3: messages whose
+            # handler failed; 4: non-finite servo commands replaced by trim
+            return M.MAVLink_sys_status_message(present, enabled, health, load, 11100, -1, -1, drops, 0,
+                                                min(v.faults_total, 0xFFFF),
+                                                min(v.estimator.rejected_samples, 0xFFFF),
+                                                min(self.handler_errors, 0xFFFF),
+                                                min(v.nonfinite_servo_commands, 0xFFFF))
         if name == "NAV_CONTROLLER_OUTPUT":
             g = v.telemetry.guidance
             xtrack = g.track_error_m if g else 0.0
@@ -397,14 +409,14 @@ class MavlinkAdapter:
                 int(min(v.telemetry.wp_dist_m, 65535)), v.demands.alt_rel_m - nav.alt_rel_m,
                 v.demands.airspeed_mps - nav.airspeed_mps, xtrack)
         if name == "MISSION_CURRENT":
-            return M.MAVLink_mission_current_message(v.telemetry.mission_current)
+            return M.MAVLink_mission_current_message(v.mission_current)
         if name == "SERVO_OUTPUT_RAW":
             p = [int(round(x)) for x in v.telemetry.pulses_us] + [0] * 8
             return M.MAVLink_servo_output_raw_message(now_us & 0xFFFFFFFF, 0, *p[:8])
         if name == "RC_CHANNELS":
-            ch = list(v.last_rc[0]) if v.last_rc else []
-            ch = (ch + [65535] * 18)[:18]
-            return M.MAVLink_rc_channels_message(t_ms, len(v.last_rc[0]) if v.last_rc else 0, *ch, 255)
+            received = list(v.rc.receiver[0]) if v.rc.receiver else []
+            ch = (received + [65535] * 18)[:18]
+            return M.MAVLink_rc_channels_message(t_ms, len(received), *ch, 255)
         if name == "SCALED_PRESSURE":
             return M.MAVLink_scaled_pressure_message(t_ms, nav.pressure_pa / 100.0,
                                                      0.5 * 1.225 * nav.airspeed_mps**2 / 100.0,
@@ -485,7 +497,7 @@ class MavlinkAdapter:
         def pulse(axis: int, lo: float = -1000.0) -> int:
             return int(1500 + max(-1000, min(1000, axis)) / 2) if lo < 0 else int(1000 + max(0, min(1000, axis)))
 
-        channels = (pulse(msg.y), pulse(-msg.x), pulse(msg.z, 0.0), pulse(msg.r), 1000, 1500, 1500, 1500)
+        channels = (pulse(msg.y), pulse(-msg.x), pulse(msg.z, 0.0), pulse(msg.r), *UNSET_CHANNELS)
         self._override(channels, now_us)
 
     def _on_rc_channels_override(self, link: Link, msg, now_us: int) -> None:
@@ -493,16 +505,13 @@ class MavlinkAdapter:
             return
         raw = [msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw, msg.chan5_raw, msg.chan6_raw,
                msg.chan7_raw, msg.chan8_raw]
-        prev = self.vehicle.rc_override[0] if self.vehicle.rc_override else (1500, 1500, 1000, 1500, 1000, 1500,
-                                                                             1500, 1500)
+        override = self.vehicle.rc.override
+        prev = override[0] if override else (1500, 1500, 1000, 1500, *UNSET_CHANNELS)
         channels = tuple(r if 800 <= r <= 2200 else p for r, p in zip(raw, prev, strict=True))
         self._override(channels, now_us)
 
     def _override(self, channels: tuple[int, ...], now_us: int) -> None:
-        v = self.vehicle
-        if v.last_rc is not None and v.last_rc[2]:
-            return  # a real receiver with signal has priority
-        v.rc_override = (channels, now_us)
+        self.vehicle.rc_override(channels, now_us)   # refused while a receiver with signal flies
 
     # --- handlers: modes and commands ----------------------------------------------------
     def _on_set_mode(self, link: Link, msg, now_us: int) -> None:
@@ -515,56 +524,39 @@ class MavlinkAdapter:
         if msg.target_system not in (0, self.system_id):
             return
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        self._command(link, msg, msg.command, params, False, now_us)
+        # COMMAND_LONG carries no frame: a position in it is taken relative to home, as ArduPilot does
+        self._command(link, msg, msg.command, params, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, now_us)
 
     def _on_command_int(self, link: Link, msg, now_us: int) -> None:
         if msg.target_system not in (0, self.system_id):
             return
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x * 1e-7, msg.y * 1e-7, msg.z)
-        self._command(link, msg, msg.command, params, True, now_us)
+        self._command(link, msg, msg.command, params, msg.frame, now_us)
 
-    def _command(self, link: Link, msg, command: int, p: tuple, is_int: bool, now_us: int) -> None:
+    def _command(self, link: Link, msg, command: int, p: tuple, frame: int, now_us: int) -> None:
         v = self.vehicle
-        result, text = M.MAV_RESULT_ACCEPTED, ""
-        after = []  # messages the command asked for, sent after its COMMAND_ACK
+        ok, text = True, ""
+        result = None
+        after: list = []  # messages the command asked for, sent after its COMMAND_ACK
         if command == M.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = abs(p[1] - 21196) < 0.5
+            force = abs(p[1] - FORCE_MAGIC) < 0.5
             ok, text = v.arm(force) if p[0] > 0.5 else v.disarm(force)
-            result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
         elif command == M.MAV_CMD_DO_SET_MODE:
-            ok, text = v.set_mode(int(p[1]))
-            result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
+            ok, text = v.set_mode(int(p[1])) if math.isfinite(p[1]) else (False, "mode is not a number")
         elif command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             ok, text = v.set_mode(Mode.RTL)
-            result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
         elif command == M.MAV_CMD_MISSION_START:
-            if len(v.mission) < 2:
-                result, text = M.MAV_RESULT_DENIED, "no mission"
-            else:
-                v.set_mission_current(int(p[0]) if p[0] >= 1 else 1)
-                ok, text = v.set_mode(Mode.AUTO)
-                result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
+            ok, text = v.start_mission(int(p[0]) if math.isfinite(p[0]) else 1)
         elif command == M.MAV_CMD_DO_SET_HOME:
-            if p[0] > 0.5:
-                home = v.nav
-                v.set_home(home.lat_deg, home.lon_deg, home.alt_msl_m)
-            elif not (-90 <= p[4] <= 90 and -180 <= p[5] <= 180) or (p[4] == 0 and p[5] == 0):
-                result, text = M.MAV_RESULT_DENIED, "home position invalid"
-            else:
-                v.set_home(p[4], p[5], p[6])
+            ok, text = v.set_home_here() if p[0] > 0.5 else v.set_home(p[4], p[5], p[6])
         elif command == M.MAV_CMD_DO_REPOSITION:
-            result, text = self._reposition(p)
+            ok, text = self._reposition(p, frame)
         elif command == M.MAV_CMD_DO_CHANGE_SPEED:
-            speed = p[1]
-            if not v.params["ARSPD_MIN"] <= speed <= v.params["ARSPD_MAX"]:
-                result = M.MAV_RESULT_DENIED
-                text = f"speed {speed:g} outside {v.params['ARSPD_MIN']:g}..{v.params['ARSPD_MAX']:g} m/s"
-            else:
-                v.airspeed_target = speed
+            ok, text = v.change_speed(p[1])
         elif command == M.MAV_CMD_REQUEST_MESSAGE:
-            result, text = self._request_message(int(p[0]), now_us, after)
+            result, text = self._request_message(int(p[0]) if math.isfinite(p[0]) else -1, now_us, after)
         elif command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result, text = self._set_interval(link, int(p[0]), p[1])
+            result, text = self._set_interval(link, int(p[0]) if math.isfinite(p[0]) else -1, p[1])
         elif command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             after.append(self._autopilot_version())
         elif command == M.MAV_CMD_GET_HOME_POSITION:
@@ -575,6 +567,8 @@ class MavlinkAdapter:
                 after.append(msg_home)
         else:
             result, text = M.MAV_RESULT_UNSUPPORTED, f"command {command} unsupported"
+        if result is None:
+            result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
         self._send(link, M.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
                                                        msg.get_srcComponent()))
         for reply in after:
@@ -582,19 +576,15 @@ class MavlinkAdapter:
         if text and result != M.MAV_RESULT_ACCEPTED:
             self.statustext(M.MAV_SEVERITY_WARNING, text)
 
-    def _reposition(self, p: tuple) -> tuple[int, str]:
-        v = self.vehicle
-        lat, lon, alt = p[4], p[5], p[6]
-        if not (-90 <= lat <= 90 and -180 <= lon <= 180) or (lat == 0 and lon == 0) or v.nav.home is None:
-            return M.MAV_RESULT_DENIED, "reposition target invalid"
-        n, e, _ = v.nav.home.to_ned(lat, lon, v.nav.home.alt0_m)
-        v.guided_target = (n, e)
-        if math.isfinite(alt) and alt > 0:
-            v.demands.alt_rel_m = alt
-        ok, text = v.set_mode(Mode.GUIDED)
-        if ok and v.mode == Mode.GUIDED:
-            v._reset_follower()
-        return (M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED), text
+    def _reposition(self, p: tuple, frame: int) -> tuple[bool, str]:
+        """DO_REPOSITION: GLOBAL frames are AMSL, GLOBAL_RELATIVE_ALT relative to home; others refused."""
+        if frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
+            relative = False
+        elif frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            relative = True
+        else:
+            return False, f"reposition: frame {frame} unsupported"
+        return self.vehicle.reposition(p[4], p[5], p[6], relative)
 
     def _message_name(self, msg_id: int) -> str | None:
         cls = mavlink.mavlink_map.get(msg_id)
@@ -794,7 +784,7 @@ class MavlinkAdapter:
             self._mission_ack(link, msg, M.MAV_MISSION_INVALID_SEQUENCE)
             return
         it = mission.items[msg.seq]
-        current = 1 if msg.seq == self.vehicle.telemetry.mission_current else 0
+        current = 1 if msg.seq == self.vehicle.mission_current else 0
         self._send(link, M.MAVLink_mission_item_int_message(
             msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command, current, it.autocontinue,
             it.param1, it.param2, it.param3, it.param4, it.lat_e7, it.lon_e7, it.alt_m, 0))
@@ -812,7 +802,7 @@ class MavlinkAdapter:
         if msg.target_system != self.system_id:
             return
         if self.vehicle.set_mission_current(msg.seq):
-            self._send(link, M.MAVLink_mission_current_message(self.vehicle.telemetry.mission_current))
+            self._send(link, M.MAVLink_mission_current_message(self.vehicle.mission_current))
         else:
             self.statustext(M.MAV_SEVERITY_WARNING, f"Mission item {msg.seq} does not exist")
 

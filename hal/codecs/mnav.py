@@ -10,7 +10,12 @@ channels). The IMU block is big-endian int16, the GPS block little-endian int32 
 u-blox style): both orders are kept.
 
 Packets hold the raw integers, so encode(decode(b)) == b byte for byte, including the
-undocumented bytes, which are carried through untouched. ``to_engineering`` /
+undocumented bytes, which are carried through untouched. The type cannot be read from the
+type bytes alone: an 'S' packet whose accel-X high byte is 0x53 starts 55 55 53 53 like an
+'SS' servo packet, so each direction has its own decoder (``decode_device`` for 'S'/'N',
+``decode_host`` for 'SS'), and ``decode`` tells them apart by length. An 'N' packet whose
+byte 33 is not 'G' keeps its IMU block: its GPS block is decoded but marked invalid
+(``gps_valid``), as is a GPS block of all zeros (the receiver has no fix). ``to_engineering`` /
 ``from_engineering`` convert with the scale table below. A stream parser for each direction
 finds packets in arbitrary chunks: on a bad checksum or an unknown type it drops one byte
 and searches for the next header, counting what it discarded; a partial packet waits for
@@ -40,7 +45,7 @@ __all__ = [
     "MnavPacket", "MnavServo", "MnavError", "checksum", "encode", "decode",
     "DeviceStreamParser", "HostStreamParser", "pulse_to_counts", "counts_to_pulse",
     "PPM_STATUS_SIGNAL_BIT", "MAG_SCALE", "SERVO_CHANNELS", "sensors_from_engineering",
-    "to_engineering", "SERVO_COUNTS_PER_US",
+    "to_engineering", "SERVO_COUNTS_PER_US", "decode_device", "decode_host", "GPS_MARKER",
 ]
 
 HEADER = b"\x55\x55"
@@ -63,6 +68,7 @@ SERVO_COUNTS_PER_US = 65.536         # doubt: see module docstring
 SERVO_CHANNELS = {"aileron": 0, "elevator": 1, "throttle": 2, "rudder": 3}  # ugear's wiring
 PPM_STATUS_SIGNAL_BIT = 0x01         # doubt: see module docstring
 
+GPS_MARKER = 0x47                    # 'G' at byte 33 of an 'N' packet
 _IMU = struct.Struct(">14h")
 _GPS = struct.Struct("<6iI")
 _CHANNELS = struct.Struct(">8H")
@@ -109,10 +115,18 @@ class MnavPacket(NamedTuple):
     channels: tuple[int, ...]
     gps: MnavGps | None = None
     unknown: bytes = b""
+    gps_marker: int = GPS_MARKER     # byte 33 of an 'N' packet as received
 
     @property
     def kind(self) -> str:
         return "N" if self.gps is not None else "S"
+
+    @property
+    def gps_valid(self) -> bool:
+        """The GPS block can be used: marked 'G' and not all zero (no fix)."""
+        g = self.gps
+        return (g is not None and self.gps_marker == GPS_MARKER
+                and not (g.lat_e7 == 0 and g.lon_e7 == 0 and g.alt_mm == 0 and not any(g.vel_ned_cmps)))
 
 
 class MnavServo(NamedTuple):
@@ -179,7 +193,7 @@ def _valid_u16(values: tuple[int, ...], n: int) -> bool:
 
 _S_UNKNOWN_ZERO, _N_UNKNOWN_ZERO = bytes(1), bytes(7)
 _BYTE = tuple(bytes((i,)) for i in range(256))
-_LENGTHS = {b"SS": SERVO_LEN, b"S": SENSOR_LEN, b"N": GPS_LEN}
+_DEVICE_LENGTHS = {0x53: SENSOR_LEN, 0x4E: GPS_LEN}
 
 
 def encode(packet: MnavPacket | MnavServo) -> bytes:
@@ -206,39 +220,56 @@ def encode(packet: MnavPacket | MnavServo) -> bytes:
             raise MnavError("N packet: unknown bytes 31-32 and 62-66 must be 7 bytes")
         gp = packet.gps
         gps = _GPS.pack(*gp.vel_ned_cmps, gp.lon_e7, gp.lat_e7, gp.alt_mm, gp.tow_ms & 0xFFFFFFFF)
-        body = (b"N" + imu + unknown[:2] + b"G" + gps + unknown[2:]
+        body = (b"N" + imu + unknown[:2] + _BYTE[packet.gps_marker & 0xFF] + gps + unknown[2:]
                 + _BYTE[packet.status & 0xFF] + _CHANNELS.pack(*packet.channels))
     return HEADER + body + _CK.pack(sum(body) & 0xFFFF)
 
 
-def decode(frame: bytes) -> MnavPacket | MnavServo:
-    """Decode one complete packet; raises MnavError naming what is wrong."""
-    if len(frame) < 5 or frame[:2] != HEADER:
-        raise MnavError("packet does not start with 0x55 0x55")
-    kind = frame[2:4] if frame[2:4] == b"SS" else frame[2:3]
-    expected = _LENGTHS.get(kind)
-    if expected is None:
-        raise MnavError(f"unknown packet type 0x{frame[2]:02x}")
+def _checked(frame: bytes, kind: str, expected: int) -> None:
     if len(frame) != expected:
-        raise MnavError(f"{kind.decode()} packet must be {expected} bytes, got {len(frame)}")
+        raise MnavError(f"{kind} packet must be {expected} bytes, got {len(frame)}")
     (received,) = _CK.unpack_from(frame, expected - 2)
     computed = sum(frame[2:expected - 2]) & 0xFFFF
     if received != computed:
-        raise MnavError(f"{kind.decode()} packet checksum 0x{received:04x} != computed 0x{computed:04x}")
-    if expected == SERVO_LEN:
-        return MnavServo(_SERVOS.unpack_from(frame, 4))
+        raise MnavError(f"{kind} packet checksum 0x{received:04x} != computed 0x{computed:04x}")
+
+
+def decode_host(frame: bytes) -> MnavServo:
+    """Decode one 'SS' servo packet (host -> device); raises MnavError naming what is wrong."""
+    if len(frame) < 5 or frame[:2] != HEADER:
+        raise MnavError("packet does not start with 0x55 0x55")
+    if frame[2:4] != b"SS":
+        raise MnavError(f"type 0x{frame[2]:02x} 0x{frame[3]:02x} is not an 'SS' servo packet")
+    _checked(frame, "SS", SERVO_LEN)
+    return MnavServo(_SERVOS.unpack_from(frame, 4))
+
+
+def decode_device(frame: bytes) -> MnavPacket:
+    """Decode one 'S' or 'N' sensor packet (device -> host); raises MnavError naming what is wrong."""
+    if len(frame) < 5 or frame[:2] != HEADER:
+        raise MnavError("packet does not start with 0x55 0x55")
+    expected = _DEVICE_LENGTHS.get(frame[2])
+    if expected is None:
+        raise MnavError(f"unknown packet type 0x{frame[2]:02x}")
+    _checked(frame, chr(frame[2]), expected)
     v = _IMU.unpack_from(frame, 3)
     sensors = MnavSensors(v[0:3], v[3:6], v[6:9], v[9:12], v[12], v[13])
     if expected == SENSOR_LEN:
         unknown = frame[31:32]
         return MnavPacket(sensors, frame[32], _CHANNELS.unpack_from(frame, 33), None,
                           b"" if unknown == _S_UNKNOWN_ZERO else unknown)
-    if frame[33] != 0x47:
-        raise MnavError(f"N packet byte 33 is 0x{frame[33]:02x}, expected 'G' (0x47)")
     g = _GPS.unpack_from(frame, 34)
     unknown = frame[31:33] + frame[62:67]
     return MnavPacket(sensors, frame[67], _CHANNELS.unpack_from(frame, 68), MnavGps(g[0:3], g[3], g[4], g[5], g[6]),
-                      b"" if unknown == _N_UNKNOWN_ZERO else unknown)
+                      b"" if unknown == _N_UNKNOWN_ZERO else unknown, frame[33])
+
+
+def decode(frame: bytes) -> MnavPacket | MnavServo:
+    """Decode one complete packet of either direction, told apart by length ('SS' is 24 bytes,
+    'S' 51, 'N' 86); raises MnavError naming what is wrong."""
+    if len(frame) == SERVO_LEN:
+        return decode_host(frame)
+    return decode_device(frame)
 
 
 @dataclass
@@ -251,8 +282,6 @@ class ParserStats:
 
 
 class _StreamParser:
-    _lengths: dict[bytes, int]
-
     def __init__(self) -> None:
         self._buf = bytearray()
         self.stats = ParserStats()
@@ -262,18 +291,21 @@ class _StreamParser:
         """The packet length the header at the start of ``buf`` announces, None if no valid one."""
         raise NotImplementedError
 
-    def feed(self, data: bytes) -> list[MnavPacket | MnavServo]:
+    def _decode(self, frame: bytes):
+        raise NotImplementedError
+
+    def feed(self, data: bytes) -> list:
         """Add bytes; return every complete valid packet found, in order."""
         buf = self._buf
         if not buf and self._length_at(data) == len(data):
             try:   # the common case on a datagram bus: exactly one whole packet
-                packet = decode(data)
+                packet = self._decode(data)
                 self.stats.packets += 1
                 return [packet]
             except MnavError:
                 pass
         buf += data
-        out: list[MnavPacket | MnavServo] = []
+        out: list = []
         while True:
             found, dropped = align_to_header(buf, HEADER)
             self.stats.bytes_discarded += dropped
@@ -291,7 +323,7 @@ class _StreamParser:
                 break
             frame = bytes(buf[:length])
             try:
-                out.append(decode(frame))
+                out.append(self._decode(frame))
                 self.stats.packets += 1
                 del buf[:length]
             except MnavError as err:
@@ -307,14 +339,17 @@ class _StreamParser:
         return out
 
 
-_DEVICE_LENGTHS = {0x53: SENSOR_LEN, 0x4E: GPS_LEN}
-
-
 class DeviceStreamParser(_StreamParser):
     """Parses what an MNAV sends: 'S' and 'N' sensor packets."""
 
     def _length_at(self, buf: bytes | bytearray) -> int | None:
         return _DEVICE_LENGTHS.get(buf[2]) if len(buf) > 3 and buf[0] == buf[1] == 0x55 else None
+
+    def _decode(self, frame: bytes) -> MnavPacket:
+        return decode_device(frame)
+
+    def feed(self, data: bytes) -> list[MnavPacket]:
+        return super().feed(data)
 
 
 class HostStreamParser(_StreamParser):
@@ -322,3 +357,9 @@ class HostStreamParser(_StreamParser):
 
     def _length_at(self, buf: bytes | bytearray) -> int | None:
         return SERVO_LEN if len(buf) > 3 and buf[0] == buf[1] == 0x55 and buf[2] == buf[3] == 0x53 else None
+
+    def _decode(self, frame: bytes) -> MnavServo:
+        return decode_host(frame)
+
+    def feed(self, data: bytes) -> list[MnavServo]:
+        return super().feed(data)

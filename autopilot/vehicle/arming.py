@@ -1,0 +1,51 @@
+"""Arming, the in-flight test, and home.
+
+Pre-arm checks (ARMING_CHECK) name every problem in one "PreArm:" STATUSTEXT, as ArduPlane
+does. The vehicle counts as flying when its airspeed is above three quarters of the stall
+speed or its GPS ground speed above 5 m/s at more than 5 m over home: it then refuses a
+plain disarm, and a daemon restarted in flight resumes armed. Home is the estimator's local
+frame origin (the first 3-D fix, or the restored one); DO_SET_HOME moves the RTL point and
+mission item 0, after the same position checks as every commanded position.
+"""
+
+from __future__ import annotations
+
+from autopilot.estimation.estimator import NavState
+from autopilot.mission import position_problem
+from autopilot.params import ParamRegistry, ParamSpec
+
+__all__ = ["PARAMS", "prearm_failures", "is_flying", "home_problem", "FORCE_MAGIC"]
+
+FORCE_MAGIC = 21196        # MAV_CMD_COMPONENT_ARM_DISARM param2: force
+FLYING_GROUND_SPEED_MPS = 5.0
+FLYING_ALT_M = 5.0
+
+PARAMS = (
+    ParamSpec("ARMING_CHECK", 1, 0, 1, "", "run pre-arm checks", integer=True),
+)
+
+
+def prearm_failures(nav: NavState, stale: frozenset[str], recent_faults: int) -> list[str]:
+    problems = []
+    if nav.home is None:
+        problems.append("no GPS home")
+    if not nav.attitude_ok:
+        problems.append("attitude not initialised")
+    if not nav.gps_ok:
+        problems.append("GPS not healthy")
+    if stale:
+        problems.append("stale " + ",".join(sorted(stale)))
+    if recent_faults:
+        problems.append(f"{recent_faults} internal fault(s)")
+    return problems
+
+
+def is_flying(nav: NavState, params: ParamRegistry) -> bool:
+    if nav.airspeed_ok and nav.airspeed_mps > 0.75 * params["AIRSPEED_STALL"]:
+        return True
+    return nav.gps_ok and nav.ground_speed_mps > FLYING_GROUND_SPEED_MPS and nav.alt_rel_m > FLYING_ALT_M
+
+
+def home_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None:
+    problem = position_problem(lat_deg, lon_deg, alt_m)
+    return f"home {problem}" if problem else None

@@ -1,0 +1,652 @@
+"""The vehicle: the wiring of estimation -> navigation -> control -> servos and its rooms.
+
+Theory of operation
+-------------------
+The scheduler calls three flight tasks. ``estimate`` drains the board's sensors into the
+estimator (a frozen IMU is withheld; with the SITL truth switch the simulator's truth is
+taken). ``navigate`` (50 Hz) runs the failsafe table (``failsafes``), the RC mode switch
+(``rc``) and the mode's guidance: AUTO flies the mission (``mission_runner``) or, without
+one, the configured path; LOITER and CIRCLE orbit where the mode was entered; RTL orbits
+home; GUIDED orbits the DO_REPOSITION target; FBWA and MANUAL take the sticks. Its outputs
+are bank, airspeed and altitude demands. ``control`` (100 Hz) closes the roll, TECS, pitch
+and rudder loops and mixes (``mixer``) to the servos. Every mode change goes through the
+mode machine (``modes``).
+
+Faults are contained: a flight task that raises, or produces a non-finite demand or surface
+command, is caught by the scheduler and handed to :meth:`Vehicle.on_task_fault`: counted per
+kind, reported once per kind (STATUSTEXT CRITICAL, SYS_STATUS errors and health), and the
+aircraft goes to its safe state — wings level at the cruise airspeed holding the altitude
+demand for SAFE_HOLD_S (a control fault writes trim surfaces at once), then RTL through the
+``internal_fault`` failsafe row once navigation is healthy. The loop keeps its rate.
+
+Commands that arrive from outside (``set_mode``, ``arm``, ``reposition``, ``set_home``,
+``change_speed``, ``load_mission``...) validate their input and answer (accepted, reason);
+a refusal changes nothing. ``flight_state`` is what the daemon persists for an in-flight
+restart (``persist``); ``resume`` takes it back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from autopilot import guidance
+from autopilot.control import loops
+from autopilot.estimation.estimator import PARAMS as EST_PARAMS
+from autopilot.estimation.estimator import Estimator, NavState
+from autopilot.estimation.geodesy import LocalFrame
+from autopilot.guidance.common import GuidanceOutput, GuidanceState
+from autopilot.guidance.paths import Circle, Path, path_from_spec
+from autopilot.mission import Mission, MissionItem, position_problem
+from autopilot.params import ParamRegistry, ParamSpec
+from autopilot.vehicle import arming, mixer, rc
+from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
+from autopilot.vehicle.mission_runner import MissionRunner
+from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, Severity
+from autopilot.vehicle.persist import FlightState
+from hal.contracts import Board
+
+__all__ = ["Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput", "LAW_CODES"]
+
+LAW_CODES = {0: "lyapunov", 1: "l1", 2: "npfg", 3: "vf"}
+SAFE_HOLD_S = 1.0            # wings level after a contained fault before anything else flies
+FAULT_LATCH_S = 5.0          # a fault this recent keeps the internal_fault failsafe entered
+RESUME_GPS_WAIT_S = 3.0      # a resumed daemon waits this long for a fix before deciding
+
+VEHICLE_PARAMS = (
+    ParamSpec("NAV_LAW", 0, 0, 3, "", "path law: 0 lyapunov, 1 L1, 2 NPFG, 3 vector field", integer=True),
+    ParamSpec("LOITER_RAD", 120.0, 50.0, 2000.0, "m", "loiter and RTL radius"),
+    ParamSpec("WP_RADIUS", 120.0, 50.0, 1000.0, "m", "turn radius joining waypoint legs"),
+    ParamSpec("ALT_HOLD_RTL", 100.0, -1.0, 1000.0, "m", "RTL altitude above home (-1: hold current)"),
+    ParamSpec("FS_SHORT_TMO", 1.5, 0.5, 10.0, "s", "RC loss before the short failsafe"),
+    ParamSpec("FS_LONG_TMO", 5.0, 1.0, 300.0, "s", "RC or GCS loss before the long failsafe"),
+    ParamSpec("FS_GCS_ENABL", 1, 0, 1, "", "RTL on GCS heartbeat loss (after one was seen)", integer=True),
+    ParamSpec("FS_GPS_DR_S", 20.0, 1.0, 600.0, "s", "dead reckoning in AUTO before loitering on GPS loss"),
+    ParamSpec("FS_STALE_S", 0.5, 0.05, 5.0, "s", "sensor silence or freeze counted as stale"),
+)
+
+
+def all_params() -> ParamRegistry:
+    """Every parameter of the daemon, declared by the modules that own them."""
+    return ParamRegistry(guidance.PARAMS + loops.PARAMS + EST_PARAMS + VEHICLE_PARAMS + rc.PARAMS + mixer.PARAMS
+                         + arming.PARAMS, loops.PAIRS + mixer.PAIRS)
+
+
+class NonFiniteOutput(ArithmeticError):
+    """Guidance or control produced a value that is not a finite number."""
+
+
+@dataclass
+class Demands:
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    airspeed_mps: float = 17.0
+    alt_rel_m: float = 100.0
+    throttle: float | None = None   # None: TECS decides
+
+
+@dataclass
+class Telemetry:
+    """What the link layer reports; filled by the vehicle each cycle."""
+
+    guidance: GuidanceOutput | None = None
+    surfaces: loops.Surfaces = field(default_factory=lambda: loops.Surfaces(0.0, 0.0, 0.0, 0.0))
+    pulses_us: tuple[float, ...] = (1500.0, 1500.0, 1000.0, 1500.0)
+    wp_dist_m: float = 0.0
+    target_bearing_rad: float = 0.0
+
+
+class Vehicle:
+    def __init__(self, board: Board, params: ParamRegistry, path_spec: dict | None = None,
+                 path_origin: tuple[float, float] | None = None, use_truth: bool = False,
+                 auto_arm: bool = False, initial_mode: Mode = Mode.AUTO) -> None:
+        self.board = board
+        self.params = params
+        self.estimator = Estimator(params)
+        self.estimator.use_truth = use_truth
+        self.use_truth = use_truth
+        self.gains = loops.ControlGains.from_params(params)
+        self.memory = loops.ControlMemory()
+        self.servo_channels = mixer.channels_from_params(params)
+        params.subscribe(self._on_param)
+        self.path_spec = path_spec
+        self.path_origin = path_origin
+        self.modes = ModeMachine(initial_mode, self._on_enter)
+        self.armed = False
+        self.auto_arm = auto_arm
+        self.demands = Demands(airspeed_mps=params["TRIM_ARSPD"])
+        self.telemetry = Telemetry()
+        self.messages: deque[tuple[int, str]] = deque(maxlen=64)
+        self.event_log: deque[tuple[int, int, str]] = deque(maxlen=10_000)
+        self.on_event: Callable[[int, Severity, str], None] | None = None   # e.g. the daemon's console
+        self.missions = MissionRunner()
+        self.on_mission_loaded: Callable[[Mission], None] | None = None   # e.g. the daemon saves it
+        self.failsafes = FailsafeMonitor()
+        self.stale: frozenset[str] = frozenset()
+        self.rc = rc.RcInputs()
+        self.mode_switch = rc.ModeSwitch()
+        self.follower: guidance.PathFollower | None = None
+        self.path_kind = ""
+        self.path_offset_ne = (0.0, 0.0)
+        self.path_done = False
+        self.guided_target: tuple[float, float] | None = None
+        self.airspeed_target = params["TRIM_ARSPD"]
+        self.last_gcs_heartbeat_us: int | None = None
+        self.nav: NavState = self.estimator.state
+        self.last_imu: tuple | None = None
+        self.imu_same_since_us: int | None = None
+        self.nav_t_us = 0
+        self.control_t_us: int | None = None
+        self.rtl_ne = (0.0, 0.0)
+        self.fault_counts: Counter[str] = Counter()
+        self.faults_total = 0
+        self.nonfinite_servo_commands = 0
+        self._faults_reported: set[str] = set()
+        self._fault_tasks_recent: dict[str, int] = {}    # task -> time of its last fault
+        self.safe_until_us = -1
+        self.fault_latched_until_us = -1
+        self.resume_state: FlightState | None = None
+        self._resume_wait_since_us: int | None = None
+
+    # --- parameters ------------------------------------------------------------------------
+    def _on_param(self, name: str, value: float) -> None:
+        self.servo_channels = mixer.channels_from_params(self.params)
+        self.gains = loops.ControlGains.from_params(self.params)
+        if name == "TRIM_ARSPD":
+            self.airspeed_target = value
+        if self.follower is not None:
+            self.follower.set_gains_from(self.params)
+        if name in ("NAV_LAW", "LOITER_RAD", "WP_RADIUS") and self.nav.home is not None \
+                and self.mode != Mode.INITIALISING:
+            self._replan()
+
+    @property
+    def law(self) -> str:
+        return LAW_CODES[int(self.params["NAV_LAW"])]
+
+    @property
+    def mode(self) -> Mode:
+        return self.modes.mode
+
+    def say(self, severity: Severity, text: str) -> None:
+        text = text[:50]            # STATUSTEXT's field
+        self.messages.append((int(severity), text))
+        self.event_log.append((self.nav_t_us, int(severity), text))
+        if self.on_event is not None:
+            self.on_event(self.nav_t_us, severity, text)
+
+    # --- tasks -------------------------------------------------------------------------------
+    def estimate(self, now_us: int) -> None:
+        b, est = self.board, self.estimator
+        imu = b.imu.read()
+        gnss = b.gnss.read()
+        baro = b.baro.read()
+        air = b.airspeed.read()
+        if gnss is not None:
+            est.on_gnss(gnss)
+        if imu is not None:
+            key = (imu.accel_mps2, imu.gyro_rads)
+            if key != self.last_imu:
+                self.imu_same_since_us = imu.t_us
+            self.last_imu = key
+            frozen = (self.imu_same_since_us is not None
+                      and imu.t_us - self.imu_same_since_us > self.params["FS_STALE_S"] * 1e6)
+            if not frozen:
+                est.on_imu(imu)
+        if baro is not None:
+            est.on_baro(baro)
+        if air is not None:
+            est.on_airspeed(air)
+        if self.use_truth and b.truth is not None:
+            truth = b.truth.read()
+            if truth is not None:
+                est.on_truth(truth)
+        sample = b.rc.read()
+        if sample is not None:
+            self.rc.on_sample(sample.channels_us, sample.t_us, sample.signal)
+        self.nav = est.finish(now_us)
+
+    def navigate(self, now_us: int) -> None:
+        dt = (now_us - self.nav_t_us) * 1e-6 if self.nav_t_us else 0.02
+        self.nav_t_us = now_us
+        if self.mode == Mode.INITIALISING and not self._initialise(now_us):
+            return
+        self._check_failsafes(now_us)
+        self._read_mode_switch(now_us)
+        if now_us < self.safe_until_us:
+            self._safe_demands()
+            return
+        if self.mode in STICK_MODES:
+            self._stick_demands(now_us)
+            return
+        if self.follower is None:
+            self._reset_follower()
+        if self.follower is None:
+            self._safe_demands()
+            return
+        out = self.follower.step(self._guidance_state(), max(dt, 1e-3))
+        if not (math.isfinite(out.bank_rad) and math.isfinite(out.reference_t)
+                and (math.isnan(out.airspeed_ref_mps) or math.isfinite(out.airspeed_ref_mps))):
+            raise NonFiniteOutput(f"{self.law} guidance: bank {out.bank_rad}, particle {out.reference_t}")
+        self.telemetry.guidance = out
+        d = self.demands
+        d.roll_rad = out.bank_rad
+        d.throttle = None
+        d.airspeed_mps = self.airspeed_target if math.isnan(out.airspeed_ref_mps) else out.airspeed_ref_mps
+        self._progress(out, now_us)
+
+    def control(self, now_us: int) -> None:
+        dt = (now_us - self.control_t_us) * 1e-6 if self.control_t_us is not None else 0.01
+        self.control_t_us = now_us
+        dt = min(max(dt, 1e-3), 0.1)
+        g, m, nav, d = self.gains, self.memory, self.nav, self.demands
+        p, q, r = nav.rates_rads
+        if self.mode == Mode.MANUAL:
+            ch = self.rc.channels(now_us)
+            surfaces = rc.manual_surfaces(ch) if ch is not None else self._trim_surfaces(0.0)
+        elif "imu" in self.stale:
+            # No attitude to fly on: trim surfaces and cruise throttle until the IMU is fresh.
+            surfaces = self._trim_surfaces(self.params["TRIM_THR"])
+            m.h_dem = None
+        else:
+            aileron = loops.roll_to_aileron(g, m, d.roll_rad, nav.roll_rad, p, dt)
+            if self.mode in STICK_MODES:
+                throttle, pitch_dem = (d.throttle or 0.0), d.pitch_rad
+                m.h_dem = None
+            else:
+                throttle, pitch_dem = loops.tecs(g, m, d.alt_rel_m, d.airspeed_mps, nav.alt_rel_m,
+                                                 -nav.vel_ned_mps[2], nav.airspeed_mps,
+                                                 nav.accel_mps2[0], nav.pitch_rad, dt)
+            d.pitch_rad = pitch_dem
+            elevator = loops.pitch_to_elevator(g, m, pitch_dem, nav.pitch_rad, nav.roll_rad, q,
+                                               nav.airspeed_mps, dt)
+            rudder = loops.coordinate_rudder(g, nav.roll_rad, r, nav.airspeed_mps)
+            surfaces = loops.Surfaces(aileron, elevator, throttle, rudder)
+        if not self.armed:
+            surfaces = loops.Surfaces(surfaces.aileron, surfaces.elevator, 0.0, surfaces.rudder)
+        if not (math.isfinite(surfaces.aileron) and math.isfinite(surfaces.elevator)
+                and math.isfinite(surfaces.throttle) and math.isfinite(surfaces.rudder)):
+            raise NonFiniteOutput(f"control output {surfaces}")
+        self._write(surfaces)
+
+    def _write(self, surfaces: loops.Surfaces) -> None:
+        self.telemetry.surfaces = surfaces
+        pulses, bad = mixer.mix(surfaces, self.servo_channels)
+        self.nonfinite_servo_commands += bad
+        self.telemetry.pulses_us = pulses
+        self.board.servos.write(pulses)
+
+    def _trim_surfaces(self, throttle: float) -> loops.Surfaces:
+        p = self.params       # not the gains: this is also the fallback when control itself fails
+        return loops.Surfaces(p["TRIM_AIL"], p["TRIM_ELEV"], throttle if self.armed else 0.0, p["TRIM_RUD"])
+
+    # --- fault containment --------------------------------------------------------------------
+    def on_task_fault(self, task: str, err: BaseException, now_us: int, critical: bool) -> None:
+        """A task raised (the scheduler caught it): count, report once per kind, act."""
+        kind = f"{task}: {type(err).__name__}"
+        self.fault_counts[kind] += 1
+        self.faults_total += 1
+        self._fault_tasks_recent[task] = now_us
+        if kind not in self._faults_reported:
+            self._faults_reported.add(kind)
+            self.say(Severity.CRITICAL, f"Fault {kind}")
+            self.event_log.append((now_us, int(Severity.CRITICAL), f"Fault {kind}: {err}"))
+        if not critical:
+            return
+        self.fault_latched_until_us = now_us + int(FAULT_LATCH_S * 1e6)
+        self.safe_until_us = now_us + int(SAFE_HOLD_S * 1e6)
+        self._safe_demands()
+        if task in ("control", "output"):
+            self._write(self._trim_surfaces(self.params["TRIM_THR"]))
+
+    def recent_fault_tasks(self, now_us: int, window_s: float = FAULT_LATCH_S) -> set[str]:
+        return {t for t, at in self._fault_tasks_recent.items() if now_us - at < window_s * 1e6}
+
+    def _safe_demands(self) -> None:
+        d = self.demands
+        d.roll_rad, d.throttle = 0.0, None
+        d.airspeed_mps = self.params["TRIM_ARSPD"]
+        if self.mode in STICK_MODES and self.mode != Mode.MANUAL:
+            d.pitch_rad, d.throttle = 0.0, self.params["TRIM_THR"]
+
+    # --- start and resume ---------------------------------------------------------------------
+    def resume(self, state: FlightState) -> None:
+        """An in-flight restart: restore home, baro and heading now; decide, once the sensors
+        are in, whether the aircraft is flying (then resume armed, in the saved mode)."""
+        self.resume_state = state
+        self.estimator.restore(LocalFrame(state.home_lat_deg, state.home_lon_deg, state.home_alt_m),
+                               state.baro_offset_m, state.yaw_rad)
+
+    def _initialise(self, now_us: int) -> bool:
+        nav = self.nav
+        if nav.home is None or not nav.attitude_ok:
+            return False
+        state = self.resume_state
+        if state is not None:
+            if self._resume_wait_since_us is None:
+                self._resume_wait_since_us = now_us
+            if not nav.gps_ok and now_us - self._resume_wait_since_us < RESUME_GPS_WAIT_S * 1e6:
+                return False
+            self.resume_state = None
+            if arming.is_flying(nav, self.params):
+                self._resume_in_flight(state)
+                return True
+            self.say(Severity.INFO, "Restart state ignored: not flying")
+        self.say(Severity.INFO, f"Home {nav.home.lat0_deg:.6f} {nav.home.lon0_deg:.6f}")
+        self._rebase_mission_home()
+        self.demands.alt_rel_m = nav.alt_rel_m  # altitude hold where the autopilot took over
+        self.modes.start(self.modes.queued, "start")
+        if self.auto_arm:
+            self.arm(force=True)
+        return True
+
+    def _resume_in_flight(self, state: FlightState) -> None:
+        try:
+            mode = Mode(state.mode)
+        except ValueError:
+            mode = Mode.RTL
+        if mode == Mode.INITIALISING:
+            mode = Mode.RTL
+        self.armed = state.armed
+        self.demands.alt_rel_m = state.alt_demand_m
+        self._rebase_mission_home()
+        if len(self.missions) > 1:
+            self.missions.set_current(state.mission_index)
+        self.mode_switch.take_baseline(self.rc.channels(self.nav_t_us), self.params)
+        self.say(Severity.CRITICAL, f"WDG: resumed {'armed' if state.armed else 'disarmed'} {mode.name}"
+                                    f" WP {self.missions.index}")
+        self.modes.start(mode, "watchdog resume")
+
+    def flight_state(self, wall_s: float) -> FlightState | None:
+        """What an in-flight restart needs (None before there is a home)."""
+        home = self.nav.home
+        if home is None or self.mode == Mode.INITIALISING:
+            return None
+        return FlightState(wall_s, self.armed, int(self.mode), home.lat0_deg, home.lon0_deg, home.alt0_m,
+                           self.missions.index, self.demands.alt_rel_m, self.estimator.baro_offset_m,
+                           self.nav.yaw_rad)
+
+    # --- modes -------------------------------------------------------------------------------
+    @property
+    def position_ok(self) -> bool:
+        return self.nav.home is not None
+
+    def set_mode(self, mode: int, reason: str = "GCS") -> tuple[bool, str]:
+        return self.modes.request(mode, reason, self.position_ok)
+
+    def _on_enter(self, mode: Mode, old: Mode, reason: str) -> None:
+        self.say(Severity.INFO, f"Mode {mode.name} ({reason})")
+        if mode == Mode.RTL and self.params["ALT_HOLD_RTL"] >= 0:
+            self.demands.alt_rel_m = self.params["ALT_HOLD_RTL"]
+        elif old in STICK_MODES and mode not in STICK_MODES:
+            self.demands.alt_rel_m = self.nav.alt_rel_m     # hold the altitude the pilot left it at
+        self.telemetry.guidance = None
+        self._replan()
+
+    def _replan(self) -> None:
+        """Drop the current path: the next navigate builds the mode's path (inside the
+        contained task, so a command never runs path building in the link's context)."""
+        self.follower = None
+        self.missions.leg = None
+
+    def _reset_follower(self) -> None:
+        self.follower = None
+        if self.mode in STICK_MODES or self.mode == Mode.INITIALISING:
+            return
+        path = self._path_for_mode()
+        if path is None:
+            return
+        self.follower = guidance.PathFollower(self.law, path)
+        self.follower.set_gains_from(self.params)
+        self.path_done = False
+
+    def _here_ne(self) -> tuple[float, float]:
+        return self.nav.north_m, self.nav.east_m
+
+    def _path_for_mode(self) -> Path | None:
+        nav = self.nav
+        if nav.home is None:
+            return None
+        radius = self.params["LOITER_RAD"]
+        self.path_offset_ne = (0.0, 0.0)
+        self.path_kind = self.mode.name
+        mode = self.mode
+        if mode in (Mode.LOITER, Mode.CIRCLE):
+            n, e = self._here_ne()
+            course = nav.course_rad  # clockwise orbit: centre one radius to the right
+            return Circle(n - radius * math.sin(course), e + radius * math.cos(course), radius, True)
+        if mode == Mode.RTL:
+            return Circle(*self.rtl_ne, radius, True)
+        if mode == Mode.GUIDED:
+            target = self.guided_target or self._here_ne()
+            return Circle(target[0], target[1], radius, True)
+        if self.missions.active:
+            return self._mission_path()
+        if self.path_spec is not None:
+            origin = self.path_origin or (nav.home.lat0_deg, nav.home.lon0_deg)
+            self.path_offset_ne = nav.home.to_ned(origin[0], origin[1], nav.home.alt0_m)[:2]
+            self.path_kind = "scenario"
+            return path_from_spec(self.path_spec)
+        return Circle(0.0, 0.0, radius, True)
+
+    def _mission_path(self) -> Path | None:
+        p = self.params
+        leg = self.missions.next_leg(self._here_ne(), self._item_ne, p["WP_RADIUS"], p["LOITER_RAD"],
+                                     self._mission_speed)
+        if leg.kind == "rtl":
+            self.modes.request(Mode.RTL, leg.reason, self.position_ok)
+            return None
+        if leg.alt_rel_m is not None:
+            self.demands.alt_rel_m = leg.alt_rel_m
+        return leg.path
+
+    def _mission_speed(self, speed_mps: float) -> None:
+        self.airspeed_target = min(max(speed_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
+
+    def _item_ne(self, item: MissionItem) -> tuple[float, float]:
+        home = self.nav.home
+        assert home is not None
+        n, e, _ = home.to_ned(item.lat_deg, item.lon_deg, home.alt0_m)
+        return n, e
+
+    def _guidance_state(self) -> GuidanceState:
+        nav = self.nav
+        vn, ve, _ = nav.vel_ned_mps
+        on, oe = self.path_offset_ne
+        return GuidanceState(nav.north_m - on, nav.east_m - oe, math.atan2(ve, vn), math.hypot(vn, ve),
+                             nav.yaw_rad, max(nav.airspeed_mps, 1.0), *nav.wind_ne_mps)
+
+    def _progress(self, out: GuidanceOutput, now_us: int) -> None:
+        follower = self.follower
+        assert follower is not None
+        path = follower.path
+        on, oe = self.path_offset_ne
+        if self.mode == Mode.AUTO and self.missions.active:
+            if self.missions.progress(out.reference_t, out.track_error_m, now_us, self.nav.ground_speed_mps,
+                                      self.params["LOITER_RAD"]):
+                self._reset_follower()
+                if self.follower is None:
+                    return
+                path = self.follower.path
+        elif self.mode == Mode.AUTO and not self.path_done and path.at_end(out.reference_t):
+            p = path.at(out.reference_t)
+            if math.dist((self.nav.north_m - on, self.nav.east_m - oe), (p.north_m, p.east_m)) < 50:
+                self.path_done = True
+                self.set_mode(Mode.LOITER, "path end")
+                return
+        p = path.at(out.reference_t)
+        dn, de = p.north_m + on - self.nav.north_m, p.east_m + oe - self.nav.east_m
+        self.telemetry.wp_dist_m = math.hypot(dn, de)
+        self.telemetry.target_bearing_rad = math.atan2(de, dn)
+
+    # --- missions --------------------------------------------------------------------------
+    def load_mission(self, mission: Mission) -> None:
+        home = self.nav.home
+        if home is not None and len(mission):
+            mission = mission.with_home(home.lat0_deg, home.lon0_deg, home.alt0_m)
+        self.missions.load(mission)
+        if self.on_mission_loaded is not None:
+            self.on_mission_loaded(mission)
+        if self.mode == Mode.AUTO:
+            self._replan()
+
+    @property
+    def mission(self) -> Mission:
+        return self.missions.mission
+
+    def _rebase_mission_home(self) -> None:
+        home = self.nav.home
+        if home is not None and len(self.missions.mission):
+            self.missions.mission = self.missions.mission.with_home(home.lat0_deg, home.lon0_deg, home.alt0_m)
+
+    def set_mission_current(self, seq: int) -> bool:
+        if not self.missions.set_current(seq):
+            return False
+        if self.mode == Mode.AUTO:
+            self._replan()
+        return True
+
+    def start_mission(self, first: int) -> tuple[bool, str]:
+        if not self.missions.active:
+            return False, "no mission"
+        self.set_mission_current(first if first >= 1 else 1)
+        return self.set_mode(Mode.AUTO, "mission start")
+
+    # --- commands from outside ------------------------------------------------------------------
+    def reposition(self, lat_deg: float, lon_deg: float, alt_m: float, relative_alt: bool) -> tuple[bool, str]:
+        """GUIDED to a point (DO_REPOSITION). ``alt_m`` is relative to home or AMSL; NaN keeps
+        the current altitude demand."""
+        home = self.nav.home
+        if home is None:
+            return False, "no position estimate"
+        if math.isnan(alt_m):
+            alt_rel = self.demands.alt_rel_m
+        else:
+            alt_rel = alt_m if relative_alt else alt_m - home.alt0_m
+        problem = position_problem(lat_deg, lon_deg, alt_rel)
+        if problem:
+            return False, f"reposition: {problem}"
+        n, e, _ = home.to_ned(lat_deg, lon_deg, home.alt0_m)
+        ok, text = self.set_mode(Mode.GUIDED, "reposition")
+        if not ok:
+            return False, text
+        self.guided_target = (n, e)
+        self.demands.alt_rel_m = alt_rel
+        self._replan()
+        return True, "reposition accepted"
+
+    def set_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[bool, str]:
+        """DO_SET_HOME: RTL and mission item 0 use the new home; the estimator frame stays."""
+        home = self.nav.home
+        if home is None:
+            return False, "no position estimate yet"
+        problem = arming.home_problem(lat_deg, lon_deg, alt_m)
+        if problem:
+            return False, problem
+        n, e, _ = home.to_ned(lat_deg, lon_deg, alt_m)
+        self.rtl_ne = (n, e)
+        self.missions.mission = self.missions.mission.with_home(lat_deg, lon_deg, alt_m)
+        self.say(Severity.INFO, f"Home set {lat_deg:.6f} {lon_deg:.6f}")
+        if self.mode == Mode.RTL:
+            self._replan()
+        return True, "home set"
+
+    def set_home_here(self) -> tuple[bool, str]:
+        nav = self.nav
+        return self.set_home(nav.lat_deg, nav.lon_deg, nav.alt_msl_m)
+
+    def change_speed(self, speed_mps: float) -> tuple[bool, str]:
+        lo, hi = self.params["ARSPD_MIN"], self.params["ARSPD_MAX"]
+        if not (math.isfinite(speed_mps) and lo <= speed_mps <= hi):
+            return False, f"speed {speed_mps:g} outside {lo:g}..{hi:g} m/s"
+        self.airspeed_target = speed_mps
+        return True, "speed set"
+
+    def rc_override(self, channels_us: tuple[int, ...], now_us: int) -> bool:
+        return self.rc.set_override(channels_us, now_us)
+
+    def gcs_heartbeat(self, now_us: int) -> None:
+        self.last_gcs_heartbeat_us = now_us
+
+    # --- sticks and the mode switch ---------------------------------------------------------------
+    def _stick_demands(self, now_us: int) -> None:
+        ch = self.rc.channels(now_us)
+        d = self.demands
+        if ch is None:
+            d.roll_rad, d.pitch_rad, d.throttle = 0.0, 0.0, self.params["TRIM_THR"]
+            return
+        d.roll_rad, d.pitch_rad, d.throttle = rc.stick_demands(ch, self.params)
+
+    def _read_mode_switch(self, now_us: int) -> None:
+        in_failsafe = self.failsafes.is_active("rc_short") or self.failsafes.is_active("rc_long")
+        target = self.mode_switch.update(self.rc.channels(now_us), now_us, self.params, in_failsafe)
+        if target is not None:
+            ok, text = self.set_mode(target, "RC switch")
+            if not ok:
+                self.say(Severity.WARNING, f"RC switch: {text}")
+
+    # --- arming ---------------------------------------------------------------------------------
+    def prearm_failures(self) -> list[str]:
+        return arming.prearm_failures(self.nav, self.stale, len(self.recent_fault_tasks(self.nav_t_us)))
+
+    def arm(self, force: bool = False) -> tuple[bool, str]:
+        if self.armed:
+            return True, "already armed"
+        problems = [] if force or not self.params["ARMING_CHECK"] else self.prearm_failures()
+        if problems:
+            text = "PreArm: " + "; ".join(problems)
+            self.say(Severity.CRITICAL, text)
+            return False, text
+        self.armed = True
+        self.say(Severity.INFO, "Throttle armed")
+        return True, "armed"
+
+    def disarm(self, force: bool = False) -> tuple[bool, str]:
+        if not self.armed:
+            return True, "already disarmed"
+        if not force and arming.is_flying(self.nav, self.params):
+            return False, "refusing to disarm in flight (use force)"
+        self.armed = False
+        self.say(Severity.INFO, "Throttle disarmed")
+        return True, "disarmed"
+
+    # --- failsafes --------------------------------------------------------------------------------
+    def _stale_sensors(self, now_us: int) -> frozenset[str]:
+        nav = self.nav
+        tmo_us = self.params["FS_STALE_S"] * 1e6
+        stale = {name for name, last in (("imu", nav.last_imu_us), ("baro", nav.last_baro_us),
+                                         ("airspeed", nav.last_airspeed_us)) if now_us - last > tmo_us}
+        if self.imu_same_since_us is not None and now_us - self.imu_same_since_us > tmo_us:
+            stale.add("imu")
+        return frozenset(stale)
+
+    def _check_failsafes(self, now_us: int) -> None:
+        p, nav = self.params, self.nav
+        self.stale = self._stale_sensors(now_us)
+        gcs_lost = bool(p["FS_GCS_ENABL"] and self.last_gcs_heartbeat_us is not None
+                        and (now_us - self.last_gcs_heartbeat_us) * 1e-6 > p["FS_LONG_TMO"])
+        inputs = FailsafeInputs(
+            rc_lost=self.rc.lost(now_us), gcs_lost=gcs_lost, gps_lost=nav.home is not None and not nav.gps_ok,
+            gps_glitch=nav.gps_glitch, airspeed_failed=not nav.airspeed_ok, stale=self.stale,
+            internal_fault=now_us < self.fault_latched_until_us)
+        for t in self.failsafes.update(inputs, now_us, p, self.mode, self.position_ok):
+            row = t.row
+            if t.act and row.action is not None:
+                self.set_mode(row.action, row.name.replace("_", " ") + " failsafe")
+            elif t.entered:
+                self.say(Severity.CRITICAL, row.message)
+            else:
+                self.say(Severity.INFO, row.recovery_message)
+                if t.restore is not None:
+                    self.set_mode(t.restore, f"{row.name.replace('_', ' ')} cleared")
+
+    @property
+    def in_failsafe(self) -> bool:
+        return bool(self.failsafes.active & {"rc_short", "rc_long", "gcs", "gps", "internal_fault"})
+
+    @property
+    def mission_current(self) -> int:
+        return self.missions.index
+

@@ -1,0 +1,206 @@
+"""The mission runner: turns mission items into paths, and the flight along them into progress.
+
+Theory of operation
+-------------------
+``next_leg`` walks from the current item: DO items in front of a NAV item are executed
+(DO_CHANGE_SPEED through a callback, DO_JUMP with its repeat counts), and the walk is
+bounded — at most one step per item plus one — so no mission can hang a cycle; a walk that
+exceeds it raises :class:`MissionWalkError`, which the vehicle contains as a fault (upload
+already refuses DO_JUMP cycles with no NAV item, so this is the second line).
+
+A run of NAV_WAYPOINT items becomes one :class:`~autopilot.guidance.paths.Waypoints` path of
+straight legs and WP_RADIUS tangent arcs, from the previous waypoint (or the aircraft) on.
+The run ends at the last waypoint that still fits: a leg too short for the turns into and
+out of it, or a reversal, ends the path *at* that waypoint, and the next run starts from it
+— so every waypoint is flown and reported however short the legs or sharp the turns (the
+aircraft turns round after the waypoint, as ArduPlane does). A waypoint within a metre of
+the point before it is reached with it. Runs are capped at MAX_RUN waypoints so building one
+stays cheap inside a 50 Hz task. Each waypoint has a mark, the path parameter at which it
+is reached (``reference_t`` of the law passing it); reaching one reports MISSION_ITEM_REACHED
+and moves MISSION_CURRENT on.
+
+Loiter items are circles (param3 radius, negative = counter-clockwise); LOITER_TIME and
+LOITER_TURNS count from when the aircraft is within 30 m of the circle. The end of the
+mission and NAV_RETURN_TO_LAUNCH return a leg of kind ``rtl``: the vehicle asks the mode
+machine for RTL, which sets the RTL altitude and announces it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from autopilot.guidance.paths import Circle, Path, PathSpecError, Waypoints
+from autopilot.mission import Cmd, Mission, MissionItem
+
+__all__ = ["MissionRunner", "Leg", "MissionWalkError", "MAX_RUN", "MIN_LEG_M"]
+
+MAX_RUN = 16            # waypoints per path
+MIN_LEG_M = 1.0         # a waypoint this close to the previous point is reached with it
+LOITER_CAPTURE_M = 30.0
+MIN_LOITER_RADIUS_M = 50.0
+
+
+class MissionWalkError(RuntimeError):
+    """The walk over DO items did not reach a NAV item within its bound."""
+
+
+@dataclass
+class Leg:
+    kind: str                            # "waypoints", "loiter", "rtl"
+    path: Path | None = None
+    alt_rel_m: float | None = None
+    seqs: list[int] = field(default_factory=list)      # waypoints on the path, in order
+    marks: list[float] = field(default_factory=list)   # path parameter at which each is reached
+    item: MissionItem | None = None                    # the loiter item
+    reason: str = ""
+
+
+NeFn = Callable[[MissionItem], tuple[float, float]]
+
+
+class MissionRunner:
+    def __init__(self) -> None:
+        self.mission = Mission()
+        self.index = 0
+        self.jump_counts: dict[int, int] = {}
+        self.reached: deque[int] = deque(maxlen=64)       # outbox: the link reports and drains it
+        self.history: deque[int] = deque(maxlen=512)      # every item reached, for logs and tests
+        self.leg: Leg | None = None
+        self._loiter_started_us: int | None = None
+
+    def _reach(self, seq: int) -> None:
+        self.reached.append(seq)
+        self.history.append(seq)
+
+    def __len__(self) -> int:
+        return len(self.mission)
+
+    @property
+    def active(self) -> bool:
+        """A mission to fly: home and at least one item."""
+        return len(self.mission) > 1
+
+    def load(self, mission: Mission) -> None:
+        self.mission = mission
+        self.index = 1 if len(mission) > 1 else 0
+        self.jump_counts.clear()
+        self.leg = None
+
+    def set_current(self, seq: int) -> bool:
+        if not 0 <= seq < max(len(self.mission), 1):
+            return False
+        self.index = max(seq, 1) if len(self.mission) > 1 else 0
+        self.leg = None
+        return True
+
+    # --- items to paths ----------------------------------------------------------------------
+    def next_leg(self, here_ne: tuple[float, float], item_ne: NeFn, wp_radius_m: float, loiter_radius_m: float,
+                 change_speed: Callable[[float], None]) -> Leg:
+        items = self.mission.items
+        for _ in range(len(items) + 1):
+            if self.index >= len(items):
+                self.leg = Leg("rtl", reason="mission complete")
+                return self.leg
+            item = items[self.index]
+            if item.command == Cmd.DO_CHANGE_SPEED:
+                if item.param2 > 0:
+                    change_speed(item.param2)
+                self._reach(self.index)
+                self.index += 1
+            elif item.command == Cmd.DO_JUMP:
+                done = self.jump_counts.get(item.seq, 0)
+                if item.param2 < 0 or done < item.param2:
+                    self.jump_counts[item.seq] = done + 1
+                    self.index = int(item.param1)
+                else:
+                    self.index += 1
+            elif item.command == Cmd.NAV_RETURN_TO_LAUNCH:
+                self.leg = Leg("rtl", reason="mission RTL")
+                return self.leg
+            elif item.command == Cmd.NAV_WAYPOINT:
+                leg = self._waypoint_leg(here_ne, item_ne, wp_radius_m)
+                if leg is not None:
+                    self.leg = leg
+                    return leg
+            else:
+                n, e = item_ne(item)
+                radius = max(abs(item.param3) or loiter_radius_m, MIN_LOITER_RADIUS_M)
+                self._loiter_started_us = None
+                self.leg = Leg("loiter", Circle(n, e, radius, item.param3 >= 0), item.alt_m, [self.index], [], item)
+                return self.leg
+        raise MissionWalkError(f"mission walk from item {self.index} found no waypoint in {len(items) + 1} steps")
+
+    def _previous_point(self, here_ne: tuple[float, float], item_ne: NeFn) -> tuple[float, float]:
+        for k in range(self.index - 1, 0, -1):
+            it = self.mission.items[k]
+            if it.command in (Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TIME, Cmd.NAV_LOITER_TURNS):
+                return item_ne(it)
+        return here_ne
+
+    def _waypoint_leg(self, here_ne: tuple[float, float], item_ne: NeFn, radius_m: float) -> Leg | None:
+        """The run of waypoints from the current item; None when every waypoint of the run
+        coincides with the point before it (all reached at once: the walk goes on)."""
+        items = self.mission.items
+        points = [self._previous_point(here_ne, item_ne)]
+        seq_points: list[tuple[int, int]] = []          # (seq, index into points)
+        j = self.index
+        while j < len(items) and items[j].command == Cmd.NAV_WAYPOINT and len(points) <= MAX_RUN:
+            p = item_ne(items[j])
+            if math.dist(p, points[-1]) < MIN_LEG_M:
+                seq_points.append((j, len(points) - 1))
+                j += 1
+                continue
+            candidate = [*points, p]
+            if len(candidate) > 2:
+                try:
+                    Waypoints(candidate, radius_m)
+                except PathSpecError:
+                    break     # the leg into p is too short for the turns: the path ends at points[-1]
+            points = candidate
+            seq_points.append((j, len(points) - 1))
+            j += 1
+        if len(points) < 2:
+            for seq, _ in seq_points:
+                self._reach(seq)
+            self.index = j
+            return None
+        path = Waypoints(points, radius_m)
+        marks = [path.t_start if k == 0 else path.t_end if k == len(points) - 1 else path.nearest(*points[k])
+                 for _, k in seq_points]
+        return Leg("waypoints", path, items[self.index].alt_m, [s for s, _ in seq_points], marks)
+
+    # --- progress ------------------------------------------------------------------------------
+    def progress(self, reference_t: float, track_error_m: float, now_us: int, ground_speed_mps: float,
+                 loiter_radius_m: float) -> bool:
+        """Account for the flight along the current leg; True when the leg is done (build the next)."""
+        leg = self.leg
+        if leg is None:
+            return True
+        if leg.kind == "waypoints":
+            while leg.seqs and reference_t >= leg.marks[0] - 1.0:
+                seq = leg.seqs.pop(0)
+                leg.marks.pop(0)
+                self._reach(seq)
+                self.index = seq + 1
+            return not leg.seqs
+        if leg.kind != "loiter" or leg.item is None:
+            return False
+        item = leg.item
+        if abs(track_error_m) > LOITER_CAPTURE_M and self._loiter_started_us is None:
+            return False
+        if self._loiter_started_us is None:
+            self._loiter_started_us = now_us
+        elapsed_s = (now_us - self._loiter_started_us) * 1e-6
+        done = False
+        if item.command == Cmd.NAV_LOITER_TIME:
+            done = elapsed_s >= item.param1
+        elif item.command == Cmd.NAV_LOITER_TURNS:
+            radius = max(abs(item.param3) or loiter_radius_m, MIN_LOITER_RADIUS_M)
+            done = elapsed_s * max(ground_speed_mps, 1.0) >= item.param1 * math.tau * radius
+        if done:
+            self._reach(self.index)
+            self.index += 1
+        return done

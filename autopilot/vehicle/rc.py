@@ -1,0 +1,143 @@
+"""RC input: the receiver, GCS overrides, the sticks and ArduPlane's flight-mode switch.
+
+Theory of operation
+-------------------
+The receiver (the PPM decoder) has priority; while it has no signal, a GCS override
+(RC_CHANNELS_OVERRIDE or MANUAL_CONTROL) younger than one second stands in for it. RC is
+"lost" only after a receiver or an override was seen once (a bench with neither never
+failsafes). The sticks map 1000-2000 us to surfaces (MANUAL) or bank/pitch/throttle demands
+(FBWA).
+
+The mode switch is ArduPlane's (``ArduPlane/radio.cpp``): FLTMODE_CH selects the channel (0:
+none), FLTMODE1..6 the mode of each of six PWM bands; a pulse at or below 800 us or at or above
+2200 us is ignored, and a new position must hold 200 ms before it applies. A change of
+position always applies; an unchanged switch never overrides a mode set otherwise. The
+switch is not read during an RC failsafe; its position then is taken as the new baseline, so
+after a long failsafe the switch has to move before it changes the mode.
+"""
+
+from __future__ import annotations
+
+import math
+
+from autopilot.control.loops import Surfaces
+from autopilot.params import ParamRegistry, ParamSpec
+
+__all__ = ["PARAMS", "RcInputs", "ModeSwitch", "switch_position", "stick_demands", "manual_surfaces",
+           "OVERRIDE_TIMEOUT_US"]
+
+OVERRIDE_TIMEOUT_US = 1_000_000
+SWITCH_HOLD_US = 200_000
+SWITCH_BANDS_US = (1231, 1361, 1491, 1621, 1750)     # upper edges of positions 1..5
+_MODE_DEFAULTS = (11, 11, 5, 5, 0, 0)                # ArduPlane: RTL, RTL, FBWA, FBWA, MANUAL, MANUAL
+
+PARAMS = (
+    ParamSpec("FLTMODE_CH", 8, 0, 8, "", "RC channel of the flight-mode switch (0: none)", integer=True),
+    *(ParamSpec(f"FLTMODE{i}", float(default), 0, 15, "", f"mode (custom_mode) at switch position {i}",
+                integer=True) for i, default in enumerate(_MODE_DEFAULTS, 1)),
+    ParamSpec("FBWA_PITCH_MAX", 20.0, 5.0, 45.0, "deg", "FBWA pitch at full stick"),
+)
+
+
+def switch_position(pulse_us: int) -> int | None:
+    """ArduPlane's six bands, 1..6; None for a pulse it ignores."""
+    if pulse_us <= 800 or pulse_us >= 2200:
+        return None
+    for position, upper in enumerate(SWITCH_BANDS_US, 1):
+        if pulse_us < upper:
+            return position
+    return 6
+
+
+class RcInputs:
+    def __init__(self) -> None:
+        self.receiver: tuple[tuple[int, ...], int, bool] | None = None   # (channels, t_us, signal)
+        self.override: tuple[tuple[int, ...], int] | None = None        # (channels, t_us)
+        self.seen = False
+
+    def on_sample(self, channels_us: tuple[int, ...], t_us: int, signal: bool) -> None:
+        self.receiver = (channels_us, t_us, signal)
+
+    def set_override(self, channels_us: tuple[int, ...], now_us: int) -> bool:
+        """A GCS's sticks; refused (False) while a receiver with signal is flying."""
+        if self.receiver_ok:
+            return False
+        self.override = (tuple(channels_us), now_us)
+        return True
+
+    @property
+    def receiver_ok(self) -> bool:
+        return self.receiver is not None and self.receiver[2]
+
+    def override_ok(self, now_us: int) -> bool:
+        return self.override is not None and now_us - self.override[1] < OVERRIDE_TIMEOUT_US
+
+    def lost(self, now_us: int) -> bool:
+        """Seen once, now neither a receiver with signal nor a fresh override."""
+        ok = self.receiver_ok or self.override_ok(now_us)
+        self.seen = self.seen or ok
+        return self.seen and not ok
+
+    def channels(self, now_us: int) -> tuple[int, ...] | None:
+        """The flying channels (at least the four sticks), or None."""
+        chosen = None
+        if self.receiver is not None and self.receiver[2]:
+            chosen = self.receiver[0]
+        elif self.override is not None and self.override_ok(now_us):
+            chosen = self.override[0]
+        return chosen if chosen is not None and len(chosen) >= 4 else None
+
+
+class ModeSwitch:
+    def __init__(self) -> None:
+        self.position: int | None = None       # the applied (or baseline) position
+        self._candidate: int | None = None
+        self._candidate_since_us = 0
+
+    def update(self, channels: tuple[int, ...] | None, now_us: int, params: ParamRegistry,
+               in_rc_failsafe: bool) -> int | None:
+        """The custom_mode to request when the switch has moved to a new position, else None."""
+        ch = int(params["FLTMODE_CH"])
+        if ch == 0 or channels is None or ch > len(channels):
+            return None
+        position = switch_position(channels[ch - 1])
+        if position is None:
+            return None
+        if in_rc_failsafe:
+            self.position, self._candidate = position, None
+            return None
+        if position == self.position:
+            self._candidate = None
+            return None
+        if position != self._candidate:
+            self._candidate, self._candidate_since_us = position, now_us
+            if self.position is not None:
+                return None
+        elif now_us - self._candidate_since_us < SWITCH_HOLD_US:
+            return None
+        self.position, self._candidate = position, None
+        return int(params[f"FLTMODE{position}"])
+
+    def take_baseline(self, channels: tuple[int, ...] | None, params: ParamRegistry) -> None:
+        """Note the switch's position without applying it (a resumed flight keeps its mode)."""
+        ch = int(params["FLTMODE_CH"])
+        if ch and channels is not None and ch <= len(channels):
+            self.position = switch_position(channels[ch - 1])
+
+
+def _unit(pulse_us: float) -> float:
+    return min(max((pulse_us - 1500) / 500.0, -1.0), 1.0)
+
+
+def _throttle(pulse_us: float) -> float:
+    return min(max((pulse_us - 1000) / 1000.0, 0.0), 1.0)
+
+
+def stick_demands(channels: tuple[int, ...], params: ParamRegistry) -> tuple[float, float, float]:
+    """FBWA: (bank rad, pitch rad, throttle) from roll, pitch and throttle sticks."""
+    return (_unit(channels[0]) * math.radians(params["NAV_BANK_MAX"]),
+            -_unit(channels[1]) * math.radians(params["FBWA_PITCH_MAX"]), _throttle(channels[2]))
+
+
+def manual_surfaces(channels: tuple[int, ...]) -> Surfaces:
+    return Surfaces(_unit(channels[0]), _unit(channels[1]), _throttle(channels[2]), _unit(channels[3]))

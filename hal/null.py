@@ -1,0 +1,64 @@
+"""The null board: a :class:`~hal.contracts.Board` whose clock and samples the caller sets.
+
+ArduPilot's ``AP_HAL_Empty`` fills the slots a target does not have; this one also lets a test
+(or a bench) play the world: it sets the clock, puts samples into each sensor's mailbox and
+reads back what the autopilot wrote to the servos. Nothing here touches a device, a socket
+or the wall clock, so vehicle logic runs in process, deterministically.
+"""
+
+from __future__ import annotations
+
+from hal.contracts import (
+    AirspeedSample,
+    BaroSample,
+    Board,
+    GnssSample,
+    ImuSample,
+    RcSample,
+    TruthSample,
+)
+from hal.mailbox import Latest
+
+__all__ = ["ManualClock", "RecordingServos", "NullBoard"]
+
+
+class ManualClock:
+    def __init__(self, t_us: int = 0) -> None:
+        self.t_us = t_us
+
+    def now_us(self) -> int:
+        return self.t_us
+
+    def advance(self, seconds: float) -> int:
+        self.t_us += round(seconds * 1e6)
+        return self.t_us
+
+
+class RecordingServos:
+    """Keeps the last pulses written and counts the writes."""
+
+    def __init__(self) -> None:
+        self.pulses_us: tuple[float, ...] | None = None
+        self.writes = 0
+
+    def write(self, pulses_us: tuple[float, ...]) -> None:
+        self.pulses_us = tuple(pulses_us)
+        self.writes += 1
+
+
+class NullBoard:
+    """Mailboxes for every sensor, a manual clock and recording servos; ``board`` is the
+    contract the autopilot takes."""
+
+    def __init__(self, name: str = "null", with_truth: bool = False) -> None:
+        self.clock = ManualClock()
+        self.imu: Latest[ImuSample] = Latest()
+        self.gnss: Latest[GnssSample] = Latest()
+        self.baro: Latest[BaroSample] = Latest()
+        self.airspeed: Latest[AirspeedSample] = Latest()
+        self.rc: Latest[RcSample] = Latest()
+        self.truth: Latest[TruthSample] = Latest()
+        self.servos = RecordingServos()
+        self.board = Board(name=name, clock=self.clock, imu=self.imu, gnss=self.gnss, baro=self.baro,
+                           airspeed=self.airspeed, servos=self.servos, rc=self.rc,
+                           truth=self.truth if with_truth else None)
