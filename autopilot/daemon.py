@@ -331,8 +331,11 @@ class OnboardLog:
         folder.mkdir(parents=True, exist_ok=True)
         self.folder = folder
         self.vehicle = vehicle
-        self.file = open(folder / "onboard.csv", "w", buffering=1 << 16)
-        self.file.write(",".join(self.FIELDS) + "\n")
+        path = folder / "onboard.csv"
+        fresh = not path.exists() or path.stat().st_size == 0
+        self.file = open(path, "a", buffering=1 << 16)   # a restarted daemon goes on with the same log
+        if fresh:
+            self.file.write(",".join(self.FIELDS) + "\n")
 
     def write(self, now_us: int) -> None:
         v = self.vehicle

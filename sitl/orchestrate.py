@@ -6,9 +6,12 @@ The orchestrator writes the daemon's config (the scenario's path and origin, the
 MAVLink endpoint, tlog and onboard-log paths), picks a free UDP port for the bus, starts
 ``minave fly --board sitl-udp`` and waits for its "ready" line, then starts the simulator
 process pointed at it. While they fly it prints the simulator's progress (sim time,
-altitude, airspeed, cross-track). At the end, or on Ctrl-C or an error, both processes
-are terminated (SIGTERM, then SIGKILL after 5 s) so no process or port is left behind.
-Then it computes metrics.json from the truth log and draws the report.
+altitude, airspeed, cross-track). The daemon is supervised as the shipped systemd unit
+runs it on the board (``config/systemd/minave.service``: Restart=on-failure after
+RestartSec): a daemon that dies mid-flight (a crash, kill -9) is started again with the same
+configuration and resumes the flight from its restart state file. At the end, or on Ctrl-C
+or an error, both processes are terminated (SIGTERM, then SIGKILL after 5 s) so no process
+or port is left behind. Then it computes metrics.json from the truth log and draws the report.
 """
 
 from __future__ import annotations
@@ -65,6 +68,93 @@ def _daemon_config(sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | 
         + ", ".join(f"{k} = {v}" for k, v in MODE_SWITCH_PARAMS.items()) + " }\n",
     ]
     return "\n".join(parts)
+
+
+UNIT_FILE = Path(__file__).resolve().parent.parent / "config" / "systemd" / "minave.service"
+
+
+def unit_restart_delay_s(unit: Path = UNIT_FILE) -> float:
+    """RestartSec of the shipped unit (systemd's default 100 ms when it says nothing)."""
+    delay = 0.1
+    if unit.exists():
+        for line in unit.read_text().splitlines():
+            key, _, value = line.partition("=")
+            if key.strip() == "RestartSec":
+                value = value.strip()
+                delay = float(value[:-2]) / 1000.0 if value.endswith("ms") else float(value.rstrip("s"))
+    return delay
+
+
+class DaemonSupervisor:
+    """Starts the daemon, waits for its "ready" line, and restarts it after RestartSec when it
+    exits with a failure (a signal or a non-zero status) until ``stop``. Each start writes the
+    daemon's pid to ``out/daemon.pid``."""
+
+    def __init__(self, cmd: list[str], env: dict, out: Path, echo: bool) -> None:
+        self.cmd, self.env, self.out, self.echo = cmd, env, out, echo
+        self.restart_delay_s = unit_restart_delay_s()
+        self.restarts = 0
+        self.proc: subprocess.Popen | None = None
+        self.console: DaemonConsole | None = None
+        self._stopping = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def mode(self) -> str:
+        return self.console.mode if self.console else "-"
+
+    def start(self) -> str:
+        line = self._launch()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+        self._thread.start()
+        return line
+
+    def _launch(self) -> str:
+        proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=self.env)
+        self.proc = proc
+        (self.out / "daemon.pid").write_text(str(proc.pid))
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        if "ready" not in line:
+            rest = proc.stdout.read() if proc.poll() is not None else ""
+            raise RuntimeError(f"the daemon did not start: {line}{rest}")
+        mode = self.console.mode if self.console else "-"
+        self.console = DaemonConsole(proc.stdout, echo=self.echo)
+        self.console.mode = mode
+        return line
+
+    def _watch(self) -> None:
+        while not self._stopping.is_set():
+            proc = self.proc
+            assert proc is not None
+            rc = proc.wait()
+            if self._stopping.is_set() or rc == 0:
+                return
+            if self.echo:
+                sys.stderr.write(f"\rminave sitl: daemon exited ({rc}); restarting in {self.restart_delay_s:g} s "
+                                 "as systemd would\n")
+            if self._stopping.wait(self.restart_delay_s):
+                return
+            try:
+                self._launch()
+            except (RuntimeError, OSError) as err:
+                sys.stderr.write(f"\rminave sitl: restart failed: {err}\n")
+                return
+            self.restarts += 1
+
+    def stop(self) -> None:
+        self._stopping.set()
+        _stop(self.proc)
+        if self._thread is not None:
+            self._thread.join(timeout=10)
+        _stop(self.proc)
+
+    def wait(self, timeout: float) -> None:
+        """Let a daemon that is finishing its flight exit by itself, then stop supervising."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and self.proc is not None and self.proc.poll() is None:
+            time.sleep(0.05)
+        self.stop()
 
 
 class DaemonConsole:
@@ -127,17 +217,12 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
             f"{k} = {_toml_value(v)}" for k, v in overrides.items()) + ", ")
     (out / "daemon.toml").write_text(config)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    daemon = sim = None
+    sim = None
     wall0 = time.perf_counter()
+    daemon = DaemonSupervisor([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
+                               str(out / "daemon.toml")], env, out, echo=progress)
     try:
-        daemon = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
-                                   str(out / "daemon.toml")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  text=True, env=env)
-        line = daemon.stdout.readline()
-        if "ready" not in line:
-            rest = daemon.stdout.read() if daemon.poll() is not None else ""
-            raise RuntimeError(f"the daemon did not start: {line}{rest}")
-        console = DaemonConsole(daemon.stdout, echo=progress)
+        line = daemon.start()
         if progress:
             print(line.strip())
             if gcs:
@@ -163,7 +248,7 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
                     p = json.loads(raw)
                 except json.JSONDecodeError:
                     continue
-                sys.stderr.write(f"\rt={p['t']:7.1f} s  mode={console.mode:<8} alt={p['alt']:6.1f} m  "
+                sys.stderr.write(f"\rt={p['t']:7.1f} s  mode={daemon.mode:<8} alt={p['alt']:6.1f} m  "
                                  f"airspeed={p['v']:5.2f} m/s  xtrack={p['xtrack']:8.2f} m   ")
                 sys.stderr.flush()
         sim.wait()
@@ -171,10 +256,7 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
             sys.stderr.write("\n")
         if sim.returncode != 0:
             raise RuntimeError(f"the simulator failed: {sim.stderr.read()[-2000:]}")
-        try:
-            daemon.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            _stop(daemon)
+        daemon.wait(timeout=10)
     except KeyboardInterrupt:
         (out / "stop").touch()
         if sim is not None:
@@ -185,9 +267,10 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
         raise
     finally:
         _stop(sim)
-        _stop(daemon)
+        daemon.stop()
     wall = time.perf_counter() - wall0
     metrics = compute_metrics(sc, law, out, wall, duration_s or sc.duration_s)
+    metrics["daemon_restarts"] = daemon.restarts
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     if report:
         from sitl.report import draw_report

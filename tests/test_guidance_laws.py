@@ -135,3 +135,19 @@ def test_joins_sinusoid_from_1km_heading_away_in_crosswind():
 def test_follower_rejects_unknown_law():
     with pytest.raises(ValueError, match="unknown guidance law"):
         PathFollower("pid", Line())
+
+
+def test_a_parametric_path_with_a_stationary_point_does_not_divide_by_zero():
+    """x = t^3 stops at t = 0 (q'(0) = 0): the particle steps past it."""
+    import math as _m
+
+    from autopilot.guidance import GuidanceState, PathFollower
+    from autopilot.guidance.paths import Parametric
+
+    path = Parametric("t*t*t", "0", -5.0, 5.0)
+    follower = PathFollower("lyapunov", path)
+    state = GuidanceState(0.0, 10.0, 0.0, 17.0, 0.0, 17.0)
+    follower.memory = type(follower._start(state, path))(0.0)
+    outs = [follower.step(state, 0.02) for _ in range(50)]
+    assert all(_m.isfinite(o.bank_rad) and _m.isfinite(o.reference_t) for o in outs)
+    assert outs[-1].reference_t > 0.0

@@ -48,7 +48,7 @@ def test_layout_offsets_match_the_reference():
     (lambda b: b[:-1], "must be"),
     (lambda b: b[:-2] + bytes([b[-2] ^ 1, b[-1]]), "checksum"),
     (lambda b: b"\x55\x55X" + b[3:], "unknown packet type"),
-    (lambda b: b[:33] + b"X" + b[34:], "checksum|expected 'G'"),
+    (lambda b: b[:33] + b"X" + b[34:], "checksum"),
 ])
 def test_bad_packets_are_refused_with_a_reason(mutate, message):
     with pytest.raises(mnav.MnavError, match=message):
@@ -115,3 +115,39 @@ def test_bus_envelope_refuses_bad_datagrams(datagram, message):
 def test_bus_envelope_round_trips():
     env = Envelope(123456, 987654321, mnav.encode(CASES[0][1]), 3)
     assert unpack_envelope(pack_envelope(env)) == env
+
+
+@pytest.mark.parametrize("accel_x_counts", [0x5300, 0x5353, 0x53FF])
+def test_an_s_packet_whose_accel_x_starts_0x53_is_a_sensor_packet_not_a_servo_packet(accel_x_counts):
+    """~+1.30 g along x (a launch) puts 0x53 in byte 3: the frame starts 55 55 53 53 like 'SS'."""
+    sensors = SENSORS._replace(accel=(accel_x_counts, 0, -16384))
+    data = mnav.encode(mnav.MnavPacket(sensors, 1, CH8))
+    assert data[2:4] == b"SS"
+    assert mnav.decode(data).sensors.accel[0] == accel_x_counts
+    parser = mnav.DeviceStreamParser()
+    packets = parser.feed(data) + parser.feed(data[:20]) + parser.feed(data[20:])
+    assert [p.sensors.accel[0] for p in packets] == [accel_x_counts] * 2 and parser.stats.bad_type == 0
+
+
+def test_an_n_packet_without_the_g_marker_keeps_its_imu_and_drops_its_gps():
+    good = bytearray(mnav.encode(CASES[1][1]))
+    good[33] = ord("X")
+    body = bytes(good[2:-2])
+    data = bytes(good[:-2]) + mnav.checksum(body).to_bytes(2, "big")
+    packet = mnav.decode(data)
+    assert packet.sensors == SENSORS and not packet.gps_valid
+    assert mnav.encode(packet) == data                       # still byte-exact
+    from hal.mnav import MnavBackend
+    from hal.null import ManualClock
+    backend = MnavBackend(ManualClock())
+    backend.ingest(data, 10)
+    assert backend.imu.read() is not None and backend.gnss.read().fix_type == 0
+
+
+def test_an_all_zero_gps_block_is_no_fix():
+    packet = mnav.MnavPacket(SENSORS, 1, CH8, mnav.MnavGps((0, 0, 0), 0, 0, 0, 0))
+    from hal.mnav import MnavBackend
+    from hal.null import ManualClock
+    backend = MnavBackend(ManualClock())
+    backend.ingest(mnav.encode(packet), 10)
+    assert not packet.gps_valid and backend.gnss.read().fix_type == 0

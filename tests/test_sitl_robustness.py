@@ -1,0 +1,211 @@
+"""The whole daemon in real-time SITL against a real pymavlink ground station: a kill -9
+mid-flight is survived as systemd would restart it, and hostile input never stops the
+heartbeat."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from pymavlink import mavutil
+
+from autopilot.mission import Cmd
+from sitl.orchestrate import free_udp_port
+from tests.conftest import start_session, stop_session
+
+M = mavutil.mavlink
+AUTO, RTL = 10, 11
+
+
+def recv(conn, kind, timeout=5.0, condition=lambda m: True):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(type=kind, blocking=True, timeout=0.1)
+        if msg is not None and condition(msg):
+            return msg
+    return None
+
+
+def drain(conn) -> None:
+    while conn.recv_match(blocking=False) is not None:
+        pass
+
+
+@pytest.fixture
+def sitl_cli(tmp_path):
+    """``minave sitl`` itself, real time, sending MAVLink to a pymavlink GCS."""
+    gcs_port = free_udp_port()
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
+    proc = subprocess.Popen([sys.executable, "-m", "minave", "sitl", "--scenario", "quick_line", "--duration", "45",
+                             "--out", str(tmp_path), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--no-report"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    yield conn, proc, tmp_path
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    conn.close()
+
+
+def test_a_kill_9_of_the_daemon_mid_flight_is_survived_armed_in_the_same_mode(sitl_cli):
+    conn, proc, out = sitl_cli
+    hb = recv(conn, "HEARTBEAT", 20, lambda m: m.custom_mode == AUTO and m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert hb is not None, "never armed in AUTO"
+    time.sleep(3.0)                                   # in the air, restart state saved
+    before = recv(conn, "GLOBAL_POSITION_INT", 3)
+    old_pid = int((out / "daemon.pid").read_text())
+    os.kill(old_pid, signal.SIGKILL)
+    killed = time.monotonic()
+    drain(conn)
+    statustexts = []
+    resumed = None
+    while resumed is None and time.monotonic() - killed < 3.0:
+        msg = conn.recv_match(type=["STATUSTEXT", "HEARTBEAT"], blocking=True, timeout=0.1)
+        if msg is not None and msg.get_type() == "STATUSTEXT":
+            statustexts.append(msg.text)
+        elif msg is not None and msg.custom_mode == AUTO and msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED:
+            resumed = msg
+    back_s = time.monotonic() - killed
+    assert resumed is not None, "no armed AUTO heartbeat within 3 s of the kill"
+    assert int((out / "daemon.pid").read_text()) != old_pid
+    deadline = time.monotonic() + 3.0
+    after = None
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(type=["STATUSTEXT", "GLOBAL_POSITION_INT", "HEARTBEAT"], blocking=True, timeout=0.1)
+        if msg is None:
+            continue
+        if msg.get_type() == "STATUSTEXT":
+            statustexts.append(msg.text)
+        elif msg.get_type() == "GLOBAL_POSITION_INT":
+            after = msg
+        else:
+            assert msg.custom_mode == AUTO and msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert after is not None and after.alt / 1000.0 > 50.0, "not airborne after the restart"   # started at 100 m
+    assert abs(after.relative_alt - before.relative_alt) / 1000.0 < 15.0, "home altitude lost in the restart"
+    assert any(text.startswith("WDG: resumed armed AUTO") for text in statustexts), statustexts
+    print(f"heartbeat back armed in AUTO {back_s:.2f} s after kill -9")
+
+
+def heartbeat_gaps(conn, seconds: float, during) -> float:
+    """Run ``during`` actions while receiving; the largest gap between daemon heartbeats."""
+    last = None
+    worst = 0.0
+    end = time.monotonic() + seconds
+    actions = list(during)
+    while time.monotonic() < end:
+        if actions:
+            actions.pop(0)()
+        msg = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.05)
+        now = time.monotonic()
+        if msg is not None and msg.get_srcSystem() == 1:
+            if last is not None:
+                worst = max(worst, now - last)
+            last = now
+    assert last is not None, "no heartbeat at all"
+    return max(worst, time.monotonic() - last)
+
+
+def upload(conn, items, timeout=5.0):
+    """A MISSION_INT upload; returns the final MISSION_ACK."""
+    conn.mav.mission_count_send(1, 1, len(items))
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True,
+                              timeout=0.2)
+        if msg is None:
+            continue
+        if msg.get_type() == "MISSION_ACK":
+            return msg
+        seq, command, frame, p1, p2, lat, lon, alt = items[msg.seq]
+        conn.mav.mission_item_int_send(1, 1, seq, frame, command, 0, 1, p1, p2, 0, 0, lat, lon, alt)
+    return None
+
+
+def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
+    session = start_session(tmp_path, "quick_line", gcs_url=None)
+    conn = None
+    try:
+        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{session.gcs_port}", source_system=255,
+                                          source_component=190)
+        hb = recv(conn, "HEARTBEAT", 15, lambda m: m.custom_mode == AUTO)
+        assert hb is not None
+        pos = recv(conn, "GLOBAL_POSITION_INT", 5)
+        lat0, lon0 = pos.lat, pos.lon
+        G, R = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_MISSION
+
+        def point(seq, dn_m, de_m):
+            return (seq, Cmd.NAV_WAYPOINT, G, 0, 0, lat0 + round(dn_m / 111_320 * 1e7),
+                    lon0 + round(de_m / 104_950 * 1e7), 100.0)
+
+        home = (0, Cmd.NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_INT, 0, 0, lat0, lon0, 0.0)
+        acks = {}
+
+        def send(name, items):
+            def action():
+                acks[name] = upload(conn, items)
+            return action
+
+        def command(name, cmd, *p, frame=None):
+            def action():
+                params = list(p) + [0.0] * (7 - len(p))
+                if frame is None:
+                    conn.mav.command_long_send(1, 1, cmd, 0, *params)
+                else:
+                    conn.mav.command_int_send(1, 1, frame, cmd, 0, 0, *params[:4], int(params[4]), int(params[5]),
+                                              params[6])
+                acks[name] = recv(conn, "COMMAND_ACK", 3, lambda m: m.command == cmd)
+            return action
+
+        def param(name, pname, value):
+            def action():
+                conn.mav.param_set_send(1, 1, pname.encode(), value, M.MAV_PARAM_TYPE_REAL32)
+                acks[name] = recv(conn, "PARAM_VALUE", 3, lambda m: m.param_id == pname)
+            return action
+
+        actions = [
+            send("jump_cycle", [home, point(1, 300, 0), (2, Cmd.DO_JUMP, R, 3, -1, 0, 0, 0),
+                                (3, Cmd.DO_JUMP, R, 2, -1, 0, 0, 0)]),
+            send("jump_self", [home, (1, Cmd.DO_JUMP, R, 1, -1, 0, 0, 0)]),
+            send("nan_item", [home, (1, Cmd.NAV_WAYPOINT, G, math.nan, 0, lat0, lon0, 100.0)]),
+            send("out_of_range", [home, (1, Cmd.NAV_WAYPOINT, G, 0, 0, 95 * 10**7, lon0, 100.0)]),
+            send("zigzag", [home] + [point(i, 40 * i, 40 * (i % 2)) for i in range(1, 8)]),
+            send("reversal", [home, point(1, 200, 0), point(2, 0, 0), point(3, 200, 0)]),
+            command("start", M.MAV_CMD_MISSION_START, 1),
+            command("reposition_100km", M.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, lat0, lon0, 100_000.0,
+                    frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT),
+            command("reposition_frame", M.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, lat0, lon0, 100.0,
+                    frame=M.MAV_FRAME_LOCAL_NED),
+            command("home_nan", M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat0 * 1e-7, lon0 * 1e-7, math.nan),
+            command("mode_nan", M.MAV_CMD_DO_SET_MODE, 1, math.nan),
+            param("thr_min_above_max", "THR_MIN", 0.95),
+            param("servo_min_above_max", "SERVO1_MIN", 2100.0),
+            param("nan_param", "LYA_K_S", math.nan),
+        ]
+        worst = heartbeat_gaps(conn, 25.0, actions)
+        assert worst <= 1.5, f"heartbeat gap {worst:.2f} s"
+        for name in ("jump_cycle", "jump_self", "nan_item", "out_of_range"):
+            assert acks[name] is not None and acks[name].type != M.MAV_MISSION_ACCEPTED, name
+        for name in ("zigzag", "reversal"):
+            assert acks[name] is not None and acks[name].type == M.MAV_MISSION_ACCEPTED, name
+        assert acks["start"].result == M.MAV_RESULT_ACCEPTED
+        for name in ("reposition_100km", "reposition_frame", "home_nan", "mode_nan"):
+            assert acks[name] is not None and acks[name].result == M.MAV_RESULT_DENIED, name
+        assert acks["thr_min_above_max"].param_value == 0.0
+        assert acks["servo_min_above_max"].param_value == 1000.0
+        assert math.isfinite(acks["nan_param"].param_value)
+        reached = recv(conn, "MISSION_ITEM_REACHED", 60, lambda m: m.seq == 2)
+        assert reached is not None, "the reversal mission's turn-back waypoint was never reached"
+        hb = recv(conn, "HEARTBEAT", 3)
+        assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    finally:
+        if conn is not None:
+            conn.close()
+        stop_session(session)
