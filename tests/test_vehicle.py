@@ -297,8 +297,6 @@ def test_gps_loss_in_auto_dead_reckons_loiters_and_resumes_the_mission():
 
 def test_airspeed_failure_is_announced_and_replaced():
     h = flying(truth=False)
-    h.world.pitot = True
-    h.vehicle.board.airspeed.put  # the pitot blocks: reads zero from now on
     original = h.world.airspeed_mps
 
     class Blocked:
@@ -306,7 +304,7 @@ def test_airspeed_failure_is_announced_and_replaced():
             from hal.contracts import AirspeedSample
             return AirspeedSample(h.now_us, 0.0)
 
-    h.vehicle.board.airspeed = Blocked()
+    h.vehicle.board.airspeed = Blocked()          # the pitot blocks: reads zero from now on
     h.run(4.0)
     assert "Airspeed failed: synthetic" in h.events
     assert abs(h.vehicle.nav.airspeed_mps - original) < 3.0
