@@ -124,22 +124,9 @@ def _mavlink_target():
 
     from autopilot.link.mavlink_adapter import MavlinkAdapter, TlogTransport
     from autopilot.vehicle import Vehicle, all_params
-    from hal.contracts import Board
+    from hal.null import NullBoard
 
-    class Null:
-        def read(self):
-            return None
-
-    class Clock:
-        def now_us(self):
-            return 0
-
-    class Servo:
-        def write(self, p):
-            pass
-
-    board = Board("fuzz", Clock(), Null(), Null(), Null(), Null(), Servo(), Null())
-    vehicle = Vehicle(board, all_params())
+    vehicle = Vehicle(NullBoard("fuzz").board, all_params())
     adapter = MavlinkAdapter(vehicle, [])
     link = adapter._make_link(TlogTransport())
     adapter.links.append(link)

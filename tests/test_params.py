@@ -74,3 +74,20 @@ def test_mavproxy_param_file_import(tmp_path):
     reg = all_params()
     reg.load_file(path)
     assert reg["LYA_K_S"] == 2.0 and reg["NAV_BANK_MAX"] == 20
+
+
+def test_every_parameter_is_read_by_some_code_besides_its_declaration():
+    """A parameter that nothing reads does nothing: every name is looked up outside its ParamSpec
+    (the SERVOn_ and FLTMODEn families are looked up by f-string)."""
+    import re
+    from pathlib import Path
+
+    from autopilot.vehicle import all_params
+
+    root = Path(__file__).resolve().parent.parent / "autopilot"
+    uses = "\n".join(line for path in root.rglob("*.py") for line in path.read_text().splitlines()
+                     if "ParamSpec(" not in line)
+    unread = [n for n in all_params().names()
+              if f'"{n}"' not in uses and not re.fullmatch(r"SERVO\d_(MIN|MAX|TRIM|REVERSED)|FLTMODE\d", n)]
+    assert unread == []
+    assert 'p[f"SERVO{i}_MIN"]' in uses and 'params[f"FLTMODE{position}"]' in uses

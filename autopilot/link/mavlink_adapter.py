@@ -745,6 +745,7 @@ class MavlinkAdapter:
             mission = Mission.from_items(up.items)
         except MissionError as err:
             self._mission_ack(link, msg, err.result)
+            self.statustext(M.MAV_SEVERITY_WARNING, f"Mission refused: {err}"[:50])
             link.upload = None
             return
         link.upload = None
