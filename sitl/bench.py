@@ -210,7 +210,7 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
 def bench_link() -> dict:
     from pymavlink import mavutil
 
-    from sitl.orchestrate import _daemon_config, free_udp_port
+    from sitl.orchestrate import _daemon_config, free_udp_port, state_file_for
 
     m = mavutil.mavlink
     folder = Path(tempfile.mkdtemp(prefix="minave-link-"))
@@ -263,6 +263,7 @@ def bench_link() -> dict:
         for proc in (sim, daemon):
             proc.terminate()
             proc.wait(timeout=10)
+        state_file_for(folder, bus_port).unlink(missing_ok=True)
     return {"param_count": count, "params_received": len(names), "param_list_s": round(param_s, 3),
             "mission100_upload_s": round(mission_s, 3),
             "mission100_result": ack.type if ack is not None else "no ACK"}

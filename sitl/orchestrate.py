@@ -41,8 +41,14 @@ LAW_CODES = {"lyapunov": 0, "l1": 1, "npfg": 2, "vf": 3}
 # The MNAV's (ugear's) two-position CH5 switch, as config/minave1.toml sets it: low selects the
 # autopilot (the simulator's receiver sends it low), high gives the pilot MANUAL.
 MODE_SWITCH_PARAMS = {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}
-STATE_FILE = "state.json"
 MISSION_FILE = "mission.waypoints"
+RUNTIME_DIR = Path("/dev/shm")     # tmpfs, as /run/minave on the board: a state write costs ~10 us, not ~300
+
+
+def state_file_for(out: Path, bus_port: int) -> Path:
+    """Where the daemon of one run keeps its restart state: tmpfs when there is one."""
+    folder = RUNTIME_DIR if RUNTIME_DIR.is_dir() and os.access(RUNTIME_DIR, os.W_OK) else out
+    return folder / f"minave-sitl-{bus_port}-state.json"
 
 
 def free_udp_port() -> int:
@@ -59,7 +65,8 @@ def _daemon_config(sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | 
                               "spin_us": spin_us}),
         _toml_table("link", {"urls": urls, "tlog": str(out / "flight.tlog")}),
         _toml_table("vehicle", {"initial_mode": "AUTO", "auto_arm": True, "truth": truth,
-                                "state_file": str(out / STATE_FILE), "mission_file": str(out / MISSION_FILE)}),
+                                "state_file": str(state_file_for(out, bus_port)),
+                                "mission_file": str(out / MISSION_FILE)}),
         _toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
         sc.to_toml_path(),
         _toml_table("log", {"dir": str(out)}),
@@ -203,8 +210,7 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
     law = law or sc.law
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for stale in ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog", STATE_FILE,
-                  MISSION_FILE):
+    for stale in ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog", MISSION_FILE):
         (out / stale).unlink(missing_ok=True)
     bus_port = free_udp_port()
     # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.
@@ -268,6 +274,7 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
     finally:
         _stop(sim)
         daemon.stop()
+        state_file_for(out, bus_port).unlink(missing_ok=True)
     wall = time.perf_counter() - wall0
     metrics = compute_metrics(sc, law, out, wall, duration_s or sc.duration_s)
     metrics["daemon_restarts"] = daemon.restarts

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl.orchestrate import _daemon_config, free_udp_port
+from sitl.orchestrate import _daemon_config, free_udp_port, state_file_for
 from sitl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,6 +36,7 @@ class SitlSession:
     folder: Path
     daemon: subprocess.Popen
     sim: subprocess.Popen
+    state_file: Path
 
 
 def start_session(tmp: Path, scenario: str = "quick_line", duration_s: float = 600.0, speedup: float = 1.0,
@@ -55,7 +56,7 @@ def start_session(tmp: Path, scenario: str = "quick_line", duration_s: float = 6
                             f"127.0.0.1:{bus_port}", "--out", str(tmp), "--duration", str(duration_s),
                             "--speedup", str(speedup)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                            env=env)
-    return SitlSession(gcs_port, tmp, daemon, sim)
+    return SitlSession(gcs_port, tmp, daemon, sim, state_file_for(tmp, bus_port))
 
 
 def stop_session(s: SitlSession) -> None:
@@ -69,6 +70,7 @@ def stop_session(s: SitlSession) -> None:
                 proc.wait()
     if s.daemon.stdout:
         s.daemon.stdout.close()
+    s.state_file.unlink(missing_ok=True)
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 from autopilot.atomic_file import write_atomic
@@ -43,8 +43,11 @@ class FlightState:
     yaw_rad: float
 
 
+_FIELDS = tuple(f.name for f in fields(FlightState))
+
+
 def save_state(path: Path, state: FlightState) -> None:
-    write_atomic(path, json.dumps(asdict(state)), durable=False)
+    write_atomic(path, json.dumps({name: getattr(state, name) for name in _FIELDS}), durable=False)
 
 
 def load_fresh_state(path: Path, max_age_s: float, now_wall_s: float | None = None) -> FlightState | None:
