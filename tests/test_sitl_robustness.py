@@ -209,3 +209,52 @@ def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
         if conn is not None:
             conn.close()
         stop_session(session)
+
+
+def test_a_30_s_gps_outage_on_a_circle_in_wind_gives_the_mission_back(tmp_path):
+    """20 s of dead reckoning, then LOITER; when the fix returns the aircraft goes back to AUTO
+    and rejoins the circle instead of orbiting where it lost the GPS."""
+    import json
+
+    from autopilot.guidance.common import path_errors
+    from autopilot.guidance.paths import path_from_spec
+    from sitl.orchestrate import run_sitl
+    from sitl.scenario import load_scenario
+
+    scenario = tmp_path / "circle_gps_loss.toml"
+    scenario.write_text("""
+[start]
+lat_deg = 48.8566
+lon_deg = 2.3522
+alt_m = 120.0
+heading_deg = 90.0
+[path]
+type = "circle"
+north_m = 600.0
+east_m = 0.0
+radius_m = 250.0
+clockwise = true
+[wind]
+speed_mps = 6.0
+from_deg = 270.0
+[run]
+duration_s = 200.0
+seed = 3
+[sensors]
+noise = true
+[[faults]]
+kind = "gps_loss"
+start_s = 70.0
+duration_s = 30.0
+""")
+    sc = load_scenario(str(scenario))
+    metrics = run_sitl(sc, lockstep=True, out=tmp_path / "run", gcs=None, report=False, progress=False)
+    assert metrics["completed"] and metrics["final_mode"] == "AUTO"
+    events = [e["text"] for e in json.loads((tmp_path / "run" / "events.json").read_text())]
+    assert "GPS failsafe: LOITER" in events and "GPS failsafe cleared" in events
+    assert any(e.startswith("Mode AUTO (gps dead reckoning cleared)") for e in events), events
+    truth = json.loads((tmp_path / "run" / "truth.json").read_text())
+    path = path_from_spec(sc.path)
+    late = [abs(path_errors(n, e, *path.position(path.nearest(n, e)), path.at(path.nearest(n, e)).tangent_rad)[1])
+            for t, n, e in zip(truth["t_s"], truth["north_m"], truth["east_m"], strict=True) if t > 170.0]
+    assert max(late) < 10.0, f"still {max(late):.0f} m off the circle after the outage"

@@ -158,6 +158,21 @@ def test_loiter_time_do_change_speed_and_nav_rtl_items():
     assert reached_all(h) == [1, 2] and "Mode RTL (mission RTL)" in h.events
 
 
+@pytest.mark.parametrize("command,param1,seconds,done", [
+    (Cmd.NAV_LOITER_TURNS, 1.0, 150, True),        # one turn of 80 m at 17 m/s: about 30 s on the circle
+    (Cmd.NAV_LOITER_UNLIM, 0.0, 150, False),       # never done
+])
+def test_loiter_turns_complete_and_loiter_unlimited_holds(command, param1, seconds, done):
+    h = flying(seconds=2.0)
+    items = [home_item(), wp(h, 1, 300, 0, command=command, param1=param1, param3=-80.0), wp(h, 2, 900, 0)]
+    h.vehicle.load_mission(Mission.from_items(items))
+    h.run(seconds)
+    assert (1 in reached_all(h)) == done
+    circle = h.vehicle.follower.path if not done else None
+    if circle is not None:
+        assert circle.sign == -1.0 and circle.radius == 80.0      # param3 < 0: counter-clockwise
+
+
 def test_mission_walk_is_bounded_even_for_a_cycle_that_bypassed_validation():
     h = flying()
     items = (home_item(), MissionItem(1, Cmd.DO_JUMP, Frame.MISSION, 2.0, -1.0),
@@ -295,6 +310,25 @@ def test_gps_loss_in_auto_dead_reckons_loiters_and_resumes_the_mission():
     assert h.vehicle.mission_current == 1
 
 
+def test_a_gps_jump_is_rejected_as_a_glitch_and_the_position_kept():
+    h = flying(truth=False)
+    v = h.vehicle
+    before = (v.nav.north_m, v.nav.east_m)
+    real = h.world.frame
+
+    class Jumped:
+        def to_lla(self, n, e, d):
+            return real.to_lla(n + 150.0, e, d)
+
+    h.world.frame = Jumped()
+    h.run(1.0)
+    assert "GPS glitch: fix rejected" in h.events
+    assert abs(v.nav.north_m - (before[0] + 17.0)) < 10.0       # flew on its inertial estimate
+    h.world.frame = real
+    h.run(1.0)
+    assert "GPS glitch cleared" in h.events
+
+
 def test_airspeed_failure_is_announced_and_replaced():
     h = flying(truth=False)
     original = h.world.airspeed_mps
@@ -362,12 +396,21 @@ def test_a_switch_change_applies_after_200_ms_even_after_a_gcs_mode_change():
 
 
 def test_the_minave1_two_position_switch_engages_the_autopilot_from_manual():
-    h = flying({"vehicle": {"initial_mode": "MANUAL"}} | SWITCH,
-               World(rc=(RC_AUTO[:4] + (2000,) + RC_AUTO[5:], True)))
+    from pathlib import Path
+
+    from autopilot.daemon import load_config
+    board_cfg = load_config(Path(__file__).resolve().parent.parent / "config" / "minave1.toml")
+    cfg = {"params": {"set": board_cfg["params"]["set"]},
+           "vehicle": {k: board_cfg["vehicle"][k] for k in ("initial_mode", "auto_arm")}}
+    assert cfg["vehicle"]["initial_mode"] == "MANUAL"
+    h = flying(cfg, World(rc=(RC_AUTO[:4] + (2000,) + RC_AUTO[5:], True)))
     assert h.vehicle.mode == Mode.MANUAL
-    h.world.rc = (RC_AUTO, True)
+    h.world.rc = (RC_AUTO, True)                  # CH5 low: the pilot hands over
     h.run(0.3)
     assert h.vehicle.mode == Mode.AUTO
+    h.world.rc = (RC_AUTO[:4] + (2000,) + RC_AUTO[5:], True)
+    h.run(0.3)
+    assert h.vehicle.mode == Mode.MANUAL          # and takes it back
 
 
 # --- arming ----------------------------------------------------------------------------------------
