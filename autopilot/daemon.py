@@ -27,6 +27,7 @@ import sys
 import time
 import tomllib
 from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +41,7 @@ from hal.contracts import Board
 
 __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
 
-SCHEMA: dict[str, set[str]] = {
+SCHEMA: dict[str, set[str] | None] = {
     "board": {"type", "listen", "lockstep", "mnav_port", "mnav_baud", "chr6d_port", "gps_port", "gps_baud",
               "i2c_bus", "pwm_chip", "pwm_channels", "adc_device", "adc_channel", "adc_vs_channel",
               "ppm_port", "sysfs_root", "pitot_divider", "realtime", "spin_us"},
@@ -62,7 +63,7 @@ class ConfigError(ValueError):
     """The daemon's configuration is invalid; the message names the file, section and key."""
 
 
-def load_config(path: Path | None, overrides: list[str] = ()) -> dict[str, Any]:
+def load_config(path: Path | None, overrides: Sequence[str] = ()) -> dict[str, Any]:
     cfg: dict[str, Any] = {}
     source = str(path) if path else "<defaults>"
     if path is not None:
@@ -352,7 +353,9 @@ class OnboardLog:
         self.file.write(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) + "\n")
 
     def _path_point(self, g) -> tuple[float, float]:
-        p = self.vehicle.follower.path.at(g.reference_t)
+        follower = self.vehicle.follower
+        assert follower is not None
+        p = follower.path.at(g.reference_t)
         return p.north_m, p.east_m
 
     def close(self, report: dict) -> None:

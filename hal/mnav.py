@@ -32,6 +32,7 @@ from hal.contracts import (
     AirspeedSample,
     BaroSample,
     Board,
+    Clock,
     GnssSample,
     ImuSample,
     RcSample,
@@ -67,6 +68,17 @@ def _isa_pressure_pa(pressure_alt_m: float) -> float:
 
 
 @dataclass
+class _BusState:
+    """The lockstep bus: who sent the last frame, which it was, which we answered."""
+
+    peer: tuple[str, int] | None = None
+    frame: int | None = None
+    answered: int | None = None
+    end: bool = False
+    sim_us: int = 0
+
+
+@dataclass
 class BackendStats:
     datagrams: int = 0
     bad_datagrams: int = 0
@@ -80,8 +92,12 @@ class MnavBackend:
     def __init__(self, clock) -> None:
         self.clock = clock
         self.parser = mnav.DeviceStreamParser()
-        self.imu, self.gnss, self.baro = Latest(), Latest(), Latest()
-        self.airspeed, self.rc, self.truth = Latest(), Latest(), Latest()
+        self.imu: Latest[ImuSample] = Latest()
+        self.gnss: Latest[GnssSample] = Latest()
+        self.baro: Latest[BaroSample] = Latest()
+        self.airspeed: Latest[AirspeedSample] = Latest()
+        self.rc: Latest[RcSample] = Latest()
+        self.truth: Latest[TruthSample] = Latest()
         self.pulses_us: tuple[float, ...] = (1500.0, 1500.0, 1000.0, 1500.0)
         self.stats = BackendStats()
         self._rc_counts: tuple[int, ...] = ()
@@ -100,11 +116,11 @@ class MnavBackend:
 
     def _dispatch(self, p: mnav.MnavPacket, t_us: int) -> None:
         eng = mnav.to_engineering(p.sensors)
-        temp = eng["temp_c"][0]
-        self.imu.put(ImuSample(t_us, eng["accel_mps2"], eng["gyro_rads"], eng["mag_gauss"], temp))
-        alt = eng["pressure_alt_m"]
+        temp = eng.temp_c[0]
+        self.imu.put(ImuSample(t_us, eng.accel_mps2, eng.gyro_rads, eng.mag_gauss, temp))
+        alt = eng.pressure_alt_m
         self.baro.put(BaroSample(t_us, _isa_pressure_pa(alt), temp, alt))
-        self.airspeed.put(AirspeedSample(t_us, eng["airspeed_mps"]))
+        self.airspeed.put(AirspeedSample(t_us, eng.airspeed_mps))
         signal = bool(p.status & mnav.PPM_STATUS_SIGNAL_BIT)
         if p.channels != self._rc_counts:     # sticks usually hold still between frames
             self._rc_counts = p.channels
@@ -113,9 +129,9 @@ class MnavBackend:
         if p.gps is not None:
             # the MNAV reports no fix type: a marked, non-zero block is a 3-D fix, else no fix
             g = p.gps
+            vn, ve, vd = g.vel_ned_cmps
             self.gnss.put(GnssSample(t_us, g.lat_e7 * 1e-7, g.lon_e7 * 1e-7, g.alt_mm * 1e-3,
-                                     tuple(v * 0.01 for v in g.vel_ned_cmps), 3 if p.gps_valid else 0, 255,
-                                     g.tow_ms))
+                                     (vn * 0.01, ve * 0.01, vd * 0.01), 3 if p.gps_valid else 0, 255, g.tow_ms))
 
     def ingest_truth(self, record: tuple[float, ...], t_us: int) -> None:
         lat, lon, alt, vn, ve, vd, roll, pitch, yaw, airspeed, wn, we = record
@@ -132,13 +148,14 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
     """The SITL board: the simulator sends frames to ``listen``; we answer the sender. In
     lockstep the wait for the next frame spins for up to ``spin_s`` (default
     ``hal.udp.LOCKSTEP_SPIN_S``) before it blocks; in real time it never spins."""
-    clock = _SimClock() if lockstep else MonotonicClock()
+    sim_clock = _SimClock()
+    clock: Clock = sim_clock if lockstep else MonotonicClock()
     backend = MnavBackend(clock)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.bind(listen)
     receiver = DatagramReceiver(sock, (LOCKSTEP_SPIN_S if spin_s is None else spin_s) if lockstep else 0.0)
-    state = {"peer": None, "frame": None, "answered": None, "end": False, "sim_us": 0}
+    state = _BusState()
 
     def poll(timeout_s: float) -> bool:
         advanced = False
@@ -155,13 +172,13 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
                 backend.stats.bad_datagrams += 1
                 timeout_s = 0.0
                 continue
-            if state["frame"] is not None and env.frame != state["frame"] + 1:
+            if state.frame is not None and env.frame != state.frame + 1:
                 backend.stats.frame_gaps += 1
-            state.update(peer=peer, frame=env.frame, sim_us=env.sim_time_us)
+            state.peer, state.frame, state.sim_us = peer, env.frame, env.sim_time_us
             if env.flags & FLAG_END:
-                state["end"] = True
+                state.end = True
             if lockstep:
-                clock.t_us = env.sim_time_us
+                sim_clock.t_us = env.sim_time_us
             t_us = clock.now_us()
             backend.ingest(payload, t_us)
             if truth is not None:
@@ -172,14 +189,14 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
             timeout_s = 0.0
 
     def end_cycle() -> None:
-        if state["peer"] is None or state["answered"] == state["frame"]:
+        if state.peer is None or state.frame is None or state.answered == state.frame:
             return
-        reply = Envelope(state["frame"], state["sim_us"], backend.servo_packet())
+        reply = Envelope(state.frame, state.sim_us, backend.servo_packet())
         try:
-            sock.sendto(pack_envelope(reply), state["peer"])
+            sock.sendto(pack_envelope(reply), state.peer)
         except OSError:
             return
-        state["answered"] = state["frame"]
+        state.answered = state.frame
         backend.stats.frames_answered += 1
 
     def stats() -> dict:
@@ -190,7 +207,7 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
                 "mnav_bad_checksum": p.bad_checksum, "mnav_bytes_discarded": p.bytes_discarded}
 
     return _board("sitl-udp", backend, poll=poll, end_cycle=end_cycle, lockstep=lockstep,
-                  finished=lambda: state["end"], close=sock.close, stats=stats)
+                  finished=lambda: state.end, close=sock.close, stats=stats)
 
 
 def build_mnav_serial_board(port: str, baud: int = 57600) -> Board:

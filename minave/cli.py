@@ -12,22 +12,14 @@ import sys
 from pathlib import Path
 
 
-def _progress(done: int, total: int) -> None:
-    width = 30
-    filled = int(width * done / total)
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
 def _bench_guidance(args: argparse.Namespace) -> int:
     from sitl import bench_guidance as bg
+    from sitl.progress import progress
 
     offsets = (0.0, 1000.0) if args.quick else bg.OFFSETS_M
     winds = (0.0, 18.0) if args.quick else bg.WINDS_MPS
     rows = bg.run_bench(winds=winds, offsets=offsets, duration_s=args.duration,
-                        workers=args.workers, progress=_progress)
+                        workers=args.workers, progress=progress)
     print(bg.summarise(rows))
     if args.json:
         bg.write_json(rows, Path(args.json))
@@ -73,11 +65,12 @@ def _bench_airframe(args: argparse.Namespace) -> int:
 
 def _bench_faults(args: argparse.Namespace) -> int:
     from sitl.faults import FAULT_CASES, fault_table, run_fault_case
+    from sitl.progress import progress
 
     rows = []
     for i, case in enumerate(FAULT_CASES):
         rows.append(run_fault_case(case, Path(args.out)))
-        _progress(i + 1, len(FAULT_CASES))
+        progress(i + 1, len(FAULT_CASES))
     print(fault_table(rows))
     _write_json(args.json, rows)
     return 0 if all(r["airborne"] and r["triggered"] is not False for r in rows) else 1
@@ -259,7 +252,38 @@ def build_parser() -> argparse.ArgumentParser:
     mission.add_argument("file")
     mission.add_argument("--out")
     mission.set_defaults(func=_mission)
+
+    check = sub.add_parser("check", help="what CI runs: lint, format, types, layering, then the test suite")
+    check.add_argument("--only", action="append", choices=[name for name, _ in CHECKS],
+                       help="run only this check (repeatable)")
+    check.set_defaults(func=_check)
     return parser
+
+
+# What CI checks, in order (``minave check``, the README's second quick-start line): each a
+# command run from the repository root; the first that fails ends the check with its status.
+CHECKS = (
+    ("lint", ["ruff", "check", "."]),
+    ("format", ["ruff", "format", "--check", "."]),
+    ("types", ["mypy"]),                      # hal and autopilot, as pyproject's [tool.mypy] says
+    ("layering", ["pytest", "-q", "tests/test_deployment.py", "-k", "upper_floor"]),
+    ("suite", ["pytest"]),
+)
+
+
+def _check(args: argparse.Namespace) -> int:
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    for name, cmd in CHECKS:
+        if args.only and name not in args.only:
+            continue
+        print(f"minave check: {name}: {' '.join(cmd)}", flush=True)
+        rc = subprocess.run(cmd, cwd=root).returncode
+        if rc != 0:
+            print(f"minave check: {name} failed (exit {rc})", file=sys.stderr)
+            return rc
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

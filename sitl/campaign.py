@@ -117,7 +117,7 @@ def histograms(rows: list[dict], path: Path) -> None:
 
 
 def run_campaign(args) -> int:
-    from minave.cli import _progress
+    from sitl.progress import progress
 
     what = {w.strip() for w in args.vary.split(",") if w.strip()}
     if not what <= {"start", "wind"}:
@@ -139,7 +139,7 @@ def run_campaign(args) -> int:
     else:
         executor = ProcessPoolExecutor(args.workers)
     try:
-        rows = campaign(args.scenario, args.runs, what, executor, out, args.seed, args.duration, _progress)
+        rows = campaign(args.scenario, args.runs, what, executor, out, args.seed, args.duration, progress)
     finally:
         if client is not None:
             client.close()

@@ -21,13 +21,19 @@ def test_the_daemon_import_graph_never_reaches_sitl_or_jsbsim():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_no_module_of_hal_or_autopilot_imports_an_upper_floor():
-    for floor, forbidden in (("hal", ("autopilot", "sitl", "minave")), ("autopilot", ("sitl", "minave"))):
-        for path in (ROOT / floor).rglob("*.py"):
-            for line in path.read_text().splitlines():
-                words = line.split()
-                if len(words) >= 2 and words[0] in ("import", "from"):
-                    assert words[1].split(".")[0] not in forbidden, f"{path}: {line}"
+FLOORS = ("hal", "autopilot", "sitl", "minave")     # each may import only the floors below it
+
+
+@pytest.mark.parametrize("floor", FLOORS[:-1])
+def test_no_module_imports_an_upper_floor_even_inside_a_function(floor):
+    forbidden = FLOORS[FLOORS.index(floor) + 1:]
+    offences = []
+    for path in (ROOT / floor).rglob("*.py"):
+        for lineno, line in enumerate(path.read_text().splitlines(), 1):
+            words = line.split()
+            if len(words) >= 2 and words[0] in ("import", "from") and words[1].split(".")[0] in forbidden:
+                offences.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
+    assert offences == []
 
 
 def test_board_config_is_valid_and_complete():

@@ -93,9 +93,9 @@ def test_engineering_values_quantise_within_one_count():
     s = mnav.sensors_from_engineering((0.1, -0.2, -9.81), (0.01, -0.02, 0.3), (0.27, 0.02, 0.3),
                                       (25.0, 25.0, 25.0), 100.0, 17.0)
     eng = mnav.to_engineering(s)
-    assert eng["airspeed_mps"] == pytest.approx(17.0, abs=80 / 32768)
-    assert eng["pressure_alt_m"] == pytest.approx(100.0, abs=10000 / 32768)
-    assert eng["accel_mps2"][2] == pytest.approx(-9.81, abs=2 * 9.80665 / 32768)
+    assert eng.airspeed_mps == pytest.approx(17.0, abs=80 / 32768)
+    assert eng.pressure_alt_m == pytest.approx(100.0, abs=10000 / 32768)
+    assert eng.accel_mps2[2] == pytest.approx(-9.81, abs=2 * 9.80665 / 32768)
 
 
 def test_pulse_counts_mapping_round_trips():

@@ -7,7 +7,7 @@ Exact at any latitude (no flat-earth scale factors), so it is tested at several.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 __all__ = ["WGS84_A", "WGS84_F", "lla_to_ecef", "ecef_to_lla", "LocalFrame"]
 
@@ -46,6 +46,8 @@ class LocalFrame:
     lat0_deg: float
     lon0_deg: float
     alt0_m: float
+    _ecef0: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+    _rot: tuple[tuple[float, float, float], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         lat, lon = math.radians(self.lat0_deg), math.radians(self.lon0_deg)

@@ -33,7 +33,7 @@ _BINARY = {
     ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
     ast.Div: operator.truediv, ast.Pow: operator.pow, ast.Mod: operator.mod,
 }
-_UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
+_UNARY: dict[type, Callable[[float], float]] = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 
 
 class ExpressionError(ValueError):
@@ -95,9 +95,9 @@ def _build(node: ast.AST, var: str, text: str, depth: int) -> Callable[[float], 
             return power
         return lambda t: op(left(t), right(t))
     if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
-        op = _UNARY[type(node.op)]
+        unary = _UNARY[type(node.op)]
         operand = _build(node.operand, var, text, depth + 1)
-        return lambda t: op(operand(t))
+        return lambda t: unary(operand(t))
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
             name = node.func.id if isinstance(node.func, ast.Name) else ast.dump(node.func)

@@ -27,6 +27,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -169,9 +170,19 @@ class _Upload:
     gcs: tuple[int, int] = (255, 0)
 
 
+class Transport(Protocol):
+    name: str
+
+    def read(self) -> bytes: ...
+
+    def write(self, data: bytes) -> None: ...
+
+    def close(self) -> None: ...
+
+
 @dataclass
 class Link:
-    transport: object
+    transport: Transport
     mav: mavlink.MAVLink
     rates_hz: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
     next_due_us: dict[str, int] = field(default_factory=dict)
@@ -411,8 +422,8 @@ class MavlinkAdapter:
         if name == "MISSION_CURRENT":
             return M.MAVLink_mission_current_message(v.mission_current)
         if name == "SERVO_OUTPUT_RAW":
-            p = [int(round(x)) for x in v.telemetry.pulses_us] + [0] * 8
-            return M.MAVLink_servo_output_raw_message(now_us & 0xFFFFFFFF, 0, *p[:8])
+            pulses = [int(round(x)) for x in v.telemetry.pulses_us] + [0] * 8
+            return M.MAVLink_servo_output_raw_message(now_us & 0xFFFFFFFF, 0, *pulses[:8])
         if name == "RC_CHANNELS":
             received = list(v.rc.receiver[0]) if v.rc.receiver else []
             ch = (received + [65535] * 18)[:18]
@@ -688,6 +699,7 @@ class MavlinkAdapter:
 
     def _request_item(self, link: Link, seq: int) -> None:
         up = link.upload
+        assert up is not None
         up.next_seq = seq
         up.last_request_s = time.monotonic()
         sysid, compid = up.gcs
@@ -742,7 +754,7 @@ class MavlinkAdapter:
             self._request_item(link, msg.seq + 1)
             return
         try:
-            mission = Mission.from_items(up.items)
+            mission = Mission.from_items([item for item in up.items if item is not None])
         except MissionError as err:
             self._mission_ack(link, msg, err.result)
             self.statustext(M.MAV_SEVERITY_WARNING, f"Mission refused: {err}"[:50])

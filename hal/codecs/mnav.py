@@ -45,7 +45,7 @@ __all__ = [
     "MnavPacket", "MnavServo", "MnavError", "checksum", "encode", "decode",
     "DeviceStreamParser", "HostStreamParser", "pulse_to_counts", "counts_to_pulse",
     "PPM_STATUS_SIGNAL_BIT", "MAG_SCALE", "SERVO_CHANNELS", "sensors_from_engineering",
-    "to_engineering", "SERVO_COUNTS_PER_US", "decode_device", "decode_host", "GPS_MARKER",
+    "to_engineering", "Engineering", "SERVO_COUNTS_PER_US", "decode_device", "decode_host", "GPS_MARKER",
 ]
 
 HEADER = b"\x55\x55"
@@ -140,16 +140,25 @@ _GYRO = SCALES["gyro_dps"] * 0.017453292519943295  # rad/s per count
 _MAG, _TEMP, _ALT, _SPEED = SCALES["mag_gauss"], SCALES["temp_c"], SCALES["pressure_alt_m"], SCALES["airspeed_mps"]
 
 
-def to_engineering(s: MnavSensors) -> dict[str, tuple[float, ...] | float]:
+Vec3 = tuple[float, float, float]
+
+
+class Engineering(NamedTuple):
+    """The sensor block in SI units (and Gauss, Celsius)."""
+
+    accel_mps2: Vec3
+    gyro_rads: Vec3
+    mag_gauss: Vec3
+    temp_c: Vec3
+    pressure_alt_m: float
+    airspeed_mps: float
+
+
+def to_engineering(s: MnavSensors) -> Engineering:
     (ax, ay, az), (gx, gy, gz), (mx, my, mz), (t1, t2, t3) = s.accel, s.gyro, s.mag, s.temp
-    return {
-        "accel_mps2": (ax * _ACCEL, ay * _ACCEL, az * _ACCEL),
-        "gyro_rads": (gx * _GYRO, gy * _GYRO, gz * _GYRO),
-        "mag_gauss": (mx * _MAG, my * _MAG, mz * _MAG),
-        "temp_c": (t1 * _TEMP, t2 * _TEMP, t3 * _TEMP),
-        "pressure_alt_m": s.pressure_alt * _ALT,
-        "airspeed_mps": s.airspeed * _SPEED,
-    }
+    return Engineering((ax * _ACCEL, ay * _ACCEL, az * _ACCEL), (gx * _GYRO, gy * _GYRO, gz * _GYRO),
+                       (mx * _MAG, my * _MAG, mz * _MAG), (t1 * _TEMP, t2 * _TEMP, t3 * _TEMP),
+                       s.pressure_alt * _ALT, s.airspeed * _SPEED)
 
 
 def _saturate16(n: int) -> int:
@@ -161,14 +170,14 @@ def sensors_from_engineering(accel_mps2, gyro_rads, mag_gauss, temp_c, pressure_
     """Quantise engineering values to the nearest count (ties up), saturating at the int16 limits."""
     f = math.floor
     (ax, ay, az), (gx, gy, gz), (mx, my, mz), (t1, t2, t3) = accel_mps2, gyro_rads, mag_gauss, temp_c
-    c = (f(ax / _ACCEL + 0.5), f(ay / _ACCEL + 0.5), f(az / _ACCEL + 0.5),
+    c: tuple[int, ...] = (f(ax / _ACCEL + 0.5), f(ay / _ACCEL + 0.5), f(az / _ACCEL + 0.5),
          f(gx / _GYRO + 0.5), f(gy / _GYRO + 0.5), f(gz / _GYRO + 0.5),
          f(mx / _MAG + 0.5), f(my / _MAG + 0.5), f(mz / _MAG + 0.5),
          f(t1 / _TEMP + 0.5), f(t2 / _TEMP + 0.5), f(t3 / _TEMP + 0.5),
          f(pressure_alt_m / _ALT + 0.5), f(max(airspeed_mps, 0.0) / _SPEED + 0.5))
     if min(c) < -32768 or max(c) > 32767:
         c = tuple(map(_saturate16, c))
-    return MnavSensors(c[0:3], c[3:6], c[6:9], c[9:12], c[12], c[13])
+    return MnavSensors((c[0], c[1], c[2]), (c[3], c[4], c[5]), (c[6], c[7], c[8]), (c[9], c[10], c[11]), c[12], c[13])
 
 
 def pulse_to_counts(pulse_us: float) -> int:
@@ -197,7 +206,7 @@ _DEVICE_LENGTHS = {0x53: SENSOR_LEN, 0x4E: GPS_LEN}
 
 
 def encode(packet: MnavPacket | MnavServo) -> bytes:
-    if type(packet) is MnavServo:
+    if isinstance(packet, MnavServo):
         if not _valid_u16(packet.channels, 9):
             _check_u16(packet.channels, 9, "SS servo packet")
         body = b"SS" + _SERVOS.pack(*packet.channels)

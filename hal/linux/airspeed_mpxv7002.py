@@ -38,7 +38,7 @@ class Mpxv7002Airspeed:
         self.zero_samples = zero_samples
         self._zero: list[float] = []
         self.zero_pa: float | None = None
-        self._sample = Latest()
+        self._sample: Latest[AirspeedSample] = Latest()
 
     def _read_float(self, path: Path, default):
         try:

@@ -29,7 +29,7 @@ class Bmp085Baro:
         self.cal = bmp085.Calibration.from_bytes(bytes(bus.read_i2c_block_data(address, bmp085.REG_CALIBRATION,
                                                                                 22)))
         self.state, self.ready_at, self.ut = "idle", 0.0, 0
-        self._sample = Latest()
+        self._sample: Latest[BaroSample] = Latest()
 
     def poll(self) -> None:
         now = self.now_s()

@@ -10,6 +10,7 @@ An epoch is published when POSLLH, VELNED and SOL with the same iTOW have all ar
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from pyubx2 import SET, UBXMessage, UBXReader
 
@@ -44,8 +45,8 @@ class UbloxGnss:
                  configure: bool = True) -> None:
         self.port, self.clock = port, clock
         self._buffer = bytearray()
-        self._epoch: dict[str, object] = {}
-        self._sample = Latest()
+        self._epoch: dict[str, Any] = {}   # pyubx2 messages of one epoch, by identity
+        self._sample: Latest[GnssSample] = Latest()
         self.bad_messages = 0
         if configure:
             self.configure(baud, rate_hz, ack_timeout_s)
@@ -71,7 +72,7 @@ class UbloxGnss:
 
     def _parse(self, data: bytes) -> list:
         self._buffer += data
-        out = []
+        out: list[Any] = []
         while True:
             start = self._buffer.find(b"\xb5\x62")
             if start < 0:

@@ -22,8 +22,8 @@ class Chr6dImu:
         self.port = port
         self.clock = clock
         self.parser = chr6d.Chr6dStreamParser()
-        self._imu = Latest()
-        self._ahrs = Latest()
+        self._imu: Latest[ImuSample] = Latest()
+        self._ahrs: Latest[AhrsSample] = Latest()
         self.failures: list[str] = []
         self.port.write(chr6d.encode_packet(chr6d.set_active_channels(CHANNELS)))
         self.port.write(chr6d.encode_packet(chr6d.set_broadcast_mode(rate_hz)))
@@ -42,7 +42,8 @@ class Chr6dImu:
                     continue
                 if all(k in v for k in ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")):
                     self._imu.put(ImuSample(now, (v["accel_x"] * G, v["accel_y"] * G, v["accel_z"] * G),
-                                              tuple(math.radians(v[k]) for k in ("gyro_x", "gyro_y", "gyro_z"))))
+                                              (math.radians(v["gyro_x"]), math.radians(v["gyro_y"]),
+                                               math.radians(v["gyro_z"]))))
                 if "roll" in v and "pitch" in v:
                     self._ahrs.put(AhrsSample(now, math.radians(v["roll"]), math.radians(v["pitch"])))
             elif packet.packet_type == chr6d.PACKET_IDS["COMMAND_FAILED"]:
