@@ -42,9 +42,27 @@ from hal.contracts import Board
 __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
 
 SCHEMA: dict[str, set[str] | None] = {
-    "board": {"type", "listen", "lockstep", "mnav_port", "mnav_baud", "chr6d_port", "gps_port", "gps_baud",
-              "i2c_bus", "pwm_chip", "pwm_channels", "adc_device", "adc_channel", "adc_vs_channel",
-              "ppm_port", "sysfs_root", "pitot_divider", "realtime", "spin_us"},
+    "board": {
+        "type",
+        "listen",
+        "lockstep",
+        "mnav_port",
+        "mnav_baud",
+        "chr6d_port",
+        "gps_port",
+        "gps_baud",
+        "i2c_bus",
+        "pwm_chip",
+        "pwm_channels",
+        "adc_device",
+        "adc_channel",
+        "adc_vs_channel",
+        "ppm_port",
+        "sysfs_root",
+        "pitot_divider",
+        "realtime",
+        "spin_us",
+    },
     "link": {"urls", "tlog", "signing_key", "require_signing", "system_id"},
     "params": {"file", "set"},
     "vehicle": {"initial_mode", "auto_arm", "truth", "state_file", "resume_max_age_s", "mission_file"},
@@ -92,8 +110,9 @@ def load_config(path: Path | None, overrides: Sequence[str] = ()) -> dict[str, A
         if allowed is not None:
             for key in table:
                 if key not in allowed:
-                    raise ConfigError(f"{source}: unknown key [{section}] {key}; expected one of "
-                                      f"{', '.join(sorted(allowed))}")
+                    raise ConfigError(
+                        f"{source}: unknown key [{section}] {key}; expected one of {', '.join(sorted(allowed))}"
+                    )
     return cfg
 
 
@@ -106,8 +125,11 @@ def build_board(cfg: dict[str, Any], board_type: str) -> Board:
         spin_us = b.get("spin_us")
         if spin_us is not None and not (isinstance(spin_us, int | float) and 0 <= spin_us <= 100_000):
             raise ConfigError(f"[board] spin_us {spin_us!r} must be a number of microseconds, 0 to 100000")
-        return build_mnav_udp_board((host, int(port)), lockstep=bool(b.get("lockstep", True)),
-                                    spin_s=None if spin_us is None else spin_us * 1e-6)
+        return build_mnav_udp_board(
+            (host, int(port)),
+            lockstep=bool(b.get("lockstep", True)),
+            spin_s=None if spin_us is None else spin_us * 1e-6,
+        )
     if board_type == "mnav-serial":
         from hal.mnav import build_mnav_serial_board
 
@@ -131,8 +153,9 @@ class Daemon:
         if self.param_file and self.param_file.exists():
             unknown = params.load_file(self.param_file, strict=False)
             if unknown:
-                print(f"minave: ignoring unknown parameters in {self.param_file}: {', '.join(unknown)}",
-                      file=sys.stderr)
+                print(
+                    f"minave: ignoring unknown parameters in {self.param_file}: {', '.join(unknown)}", file=sys.stderr
+                )
         try:
             params.update(pcfg.get("set", {}))
         except ParamError as err:
@@ -140,13 +163,19 @@ class Daemon:
         vcfg = cfg.get("vehicle", {})
         mode_name = str(vcfg.get("initial_mode", "AUTO")).upper()
         if mode_name not in Mode.__members__:
-            raise ConfigError(f"[vehicle] initial_mode {mode_name!r} unknown; expected one of "
-                              f"{', '.join(Mode.__members__)}")
+            raise ConfigError(
+                f"[vehicle] initial_mode {mode_name!r} unknown; expected one of {', '.join(Mode.__members__)}"
+            )
         origin = cfg.get("path_origin")
-        self.vehicle = Vehicle(board, params, path_spec=cfg.get("path"),
-                               path_origin=(origin["lat_deg"], origin["lon_deg"]) if origin else None,
-                               use_truth=bool(vcfg.get("truth", False)), auto_arm=bool(vcfg.get("auto_arm", False)),
-                               initial_mode=Mode[mode_name])
+        self.vehicle = Vehicle(
+            board,
+            params,
+            path_spec=cfg.get("path"),
+            path_origin=(origin["lat_deg"], origin["lon_deg"]) if origin else None,
+            use_truth=bool(vcfg.get("truth", False)),
+            auto_arm=bool(vcfg.get("auto_arm", False)),
+            initial_mode=Mode[mode_name],
+        )
         if cfg.get("path"):
             from autopilot.guidance.paths import PathSpecError, path_from_spec
 
@@ -172,18 +201,25 @@ class Daemon:
                 print(f"minave: {err}; starting afresh", file=sys.stderr)
                 state = None
             if state is not None:
-                print(f"minave: restart state from {self.state_file} ({time.time() - state.saved_wall_s:.1f} s old):"
-                      " resuming if flying", flush=True)
+                print(
+                    f"minave: restart state from {self.state_file} ({time.time() - state.saved_wall_s:.1f} s old):"
+                    " resuming if flying",
+                    flush=True,
+                )
                 self.vehicle.resume(state)
         lcfg = cfg.get("link", {})
         key = load_key(lcfg["signing_key"]) if lcfg.get("signing_key") else None
         self.scheduler = Scheduler(on_fault=self._on_task_fault)
-        self.adapter = MavlinkAdapter(self.vehicle, list(lcfg.get("urls", ["udpout:127.0.0.1:14550"])),
-                                      tlog_path=lcfg.get("tlog"), signing_key=key,
-                                      require_signing=bool(lcfg.get("require_signing", False)),
-                                      on_params_changed=self._save_params,
-                                      system_id=int(lcfg.get("system_id", 1)),
-                                      load_report=lambda: {"load": self.scheduler.load})
+        self.adapter = MavlinkAdapter(
+            self.vehicle,
+            list(lcfg.get("urls", ["udpout:127.0.0.1:14550"])),
+            tlog_path=lcfg.get("tlog"),
+            signing_key=key,
+            require_signing=bool(lcfg.get("require_signing", False)),
+            on_params_changed=self._save_params,
+            system_id=int(lcfg.get("system_id", 1)),
+            load_report=lambda: {"load": self.scheduler.load},
+        )
         scfg = cfg.get("scheduler", {})
         loop_hz = float(scfg.get("loop_hz", 100.0))
         nav_hz = float(scfg.get("nav_hz", 50.0))
@@ -242,7 +278,7 @@ class Daemon:
                         continue
                     idle_since = time.monotonic()
                     self.scheduler.run_due(board.clock.now_us())
-                    board.end_cycle()    # answers the frame if no output task was due in it
+                    board.end_cycle()  # answers the frame if no output task was due in it
                     if board.finished():
                         break
                     if time.monotonic() - last_watchdog > 1.0:
@@ -268,7 +304,7 @@ class Daemon:
             import ctypes
 
             libc = ctypes.CDLL(None, use_errno=True)
-            if libc.mlockall(3) != 0:     # MCL_CURRENT | MCL_FUTURE
+            if libc.mlockall(3) != 0:  # MCL_CURRENT | MCL_FUTURE
                 print(f"minave: mlockall refused (errno {ctypes.get_errno()})", file=sys.stderr)
         except OSError as err:
             print(f"minave: mlockall unavailable ({err})", file=sys.stderr)
@@ -304,16 +340,25 @@ class Daemon:
             return {}
         period = min(t.period_us for t in self.scheduler.tasks)
         devs = sorted(abs(p - period) / 1000.0 for p in self.periods_us)
-        return {"loop_rate_hz": round(1e6 * len(self.periods_us) / sum(self.periods_us), 2),
-                "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3), "period_dev_ms_max": round(devs[-1], 3)}
+        return {
+            "loop_rate_hz": round(1e6 * len(self.periods_us) / sum(self.periods_us), 2),
+            "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
+            "period_dev_ms_max": round(devs[-1], 3),
+        }
 
     def finish(self) -> None:
-        report = self.scheduler.report() | self.board.stats() | self._period_report() | {
-            "mode": self.vehicle.mode.name, "armed": self.vehicle.armed,
-            "faults": dict(self.vehicle.fault_counts),
-            "link_rejected": sum(link.rejected for link in self.adapter.links),
-            "link_received": sum(link.received for link in self.adapter.links),
-        }
+        report = (
+            self.scheduler.report()
+            | self.board.stats()
+            | self._period_report()
+            | {
+                "mode": self.vehicle.mode.name,
+                "armed": self.vehicle.armed,
+                "faults": dict(self.vehicle.fault_counts),
+                "link_rejected": sum(link.rejected for link in self.adapter.links),
+                "link_received": sum(link.received for link in self.adapter.links),
+            }
+        )
         if self.log:
             self.log.close(report)
         self.adapter.close()
@@ -323,10 +368,36 @@ class Daemon:
 class OnboardLog:
     """Guidance and control internals at a fixed rate (the report's e_s, e_d, particle...)."""
 
-    FIELDS = ("t_s", "mode", "north_m", "east_m", "alt_m", "roll_rad", "pitch_rad", "yaw_rad", "airspeed_mps",
-              "es_m", "ed_m", "course_err_rad", "particle_t", "particle_rate_mps", "course_rate_cmd_rps",
-              "bank_cmd_rad", "roll_u", "aileron", "elevator", "throttle", "rudder", "curvature_1pm",
-              "airspeed_dem_mps", "alt_dem_m", "wind_n_mps", "wind_e_mps", "path_north_m", "path_east_m")
+    FIELDS = (
+        "t_s",
+        "mode",
+        "north_m",
+        "east_m",
+        "alt_m",
+        "roll_rad",
+        "pitch_rad",
+        "yaw_rad",
+        "airspeed_mps",
+        "es_m",
+        "ed_m",
+        "course_err_rad",
+        "particle_t",
+        "particle_rate_mps",
+        "course_rate_cmd_rps",
+        "bank_cmd_rad",
+        "roll_u",
+        "aileron",
+        "elevator",
+        "throttle",
+        "rudder",
+        "curvature_1pm",
+        "airspeed_dem_mps",
+        "alt_dem_m",
+        "wind_n_mps",
+        "wind_e_mps",
+        "path_north_m",
+        "path_east_m",
+    )
 
     def __init__(self, folder: Path, vehicle: Vehicle) -> None:
         folder.mkdir(parents=True, exist_ok=True)
@@ -334,7 +405,7 @@ class OnboardLog:
         self.vehicle = vehicle
         path = folder / "onboard.csv"
         fresh = not path.exists() or path.stat().st_size == 0
-        self.file = open(path, "a", buffering=1 << 16)   # a restarted daemon goes on with the same log
+        self.file = open(path, "a", buffering=1 << 16)  # a restarted daemon goes on with the same log
         if fresh:
             self.file.write(",".join(self.FIELDS) + "\n")
 
@@ -343,13 +414,34 @@ class OnboardLog:
         nav, g, s = v.nav, v.telemetry.guidance, v.telemetry.surfaces
         on, oe = v.path_offset_ne
         nan = math.nan
-        row = (now_us * 1e-6, int(v.mode), nav.north_m - on, nav.east_m - oe, nav.alt_rel_m, nav.roll_rad,
-               nav.pitch_rad, nav.yaw_rad, nav.airspeed_mps,
-               g.along_error_m if g else nan, g.track_error_m if g else nan, g.course_error_rad if g else nan,
-               g.reference_t if g else nan, g.reference_rate if g else nan, g.course_rate_rps if g else nan,
-               v.demands.roll_rad, v.memory.roll_u, s.aileron, s.elevator, s.throttle, s.rudder,
-               g.curvature_1pm if g else nan, v.demands.airspeed_mps, v.demands.alt_rel_m, *nav.wind_ne_mps,
-               *(self._path_point(g) if g and v.follower else (nan, nan)))
+        row = (
+            now_us * 1e-6,
+            int(v.mode),
+            nav.north_m - on,
+            nav.east_m - oe,
+            nav.alt_rel_m,
+            nav.roll_rad,
+            nav.pitch_rad,
+            nav.yaw_rad,
+            nav.airspeed_mps,
+            g.along_error_m if g else nan,
+            g.track_error_m if g else nan,
+            g.course_error_rad if g else nan,
+            g.reference_t if g else nan,
+            g.reference_rate if g else nan,
+            g.course_rate_rps if g else nan,
+            v.demands.roll_rad,
+            v.memory.roll_u,
+            s.aileron,
+            s.elevator,
+            s.throttle,
+            s.rudder,
+            g.curvature_1pm if g else nan,
+            v.demands.airspeed_mps,
+            v.demands.alt_rel_m,
+            *nav.wind_ne_mps,
+            *(self._path_point(g) if g and v.follower else (nan, nan)),
+        )
         self.file.write(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) + "\n")
 
     def _path_point(self, g) -> tuple[float, float]:

@@ -16,8 +16,17 @@ from pathlib import Path
 
 from autopilot.atomic_file import write_atomic
 
-__all__ = ["MissionItem", "Mission", "MissionError", "NAV_COMMANDS", "Cmd", "Frame", "Result",
-           "position_problem", "ALT_RANGE_M"]
+__all__ = [
+    "MissionItem",
+    "Mission",
+    "MissionError",
+    "NAV_COMMANDS",
+    "Cmd",
+    "Frame",
+    "Result",
+    "position_problem",
+    "ALT_RANGE_M",
+]
 
 
 class Cmd:
@@ -57,14 +66,26 @@ class Result:
     OPERATION_CANCELLED = 15
 
 
-NAV_COMMANDS = {Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TURNS, Cmd.NAV_LOITER_TIME,
-                Cmd.NAV_RETURN_TO_LAUNCH}
+NAV_COMMANDS = {
+    Cmd.NAV_WAYPOINT,
+    Cmd.NAV_LOITER_UNLIM,
+    Cmd.NAV_LOITER_TURNS,
+    Cmd.NAV_LOITER_TIME,
+    Cmd.NAV_RETURN_TO_LAUNCH,
+}
 SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED}
 POSITION_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT}
 MAX_ITEMS = 500
-ALT_RANGE_M = (-100.0, 5000.0)   # any commanded altitude, relative to home or AMSL
-_NAMES = {16: "WAYPOINT", 17: "LOITER_UNLIM", 18: "LOITER_TURNS", 19: "LOITER_TIME",
-          20: "RETURN_TO_LAUNCH", 177: "DO_JUMP", 178: "DO_CHANGE_SPEED"}
+ALT_RANGE_M = (-100.0, 5000.0)  # any commanded altitude, relative to home or AMSL
+_NAMES = {
+    16: "WAYPOINT",
+    17: "LOITER_UNLIM",
+    18: "LOITER_TURNS",
+    19: "LOITER_TIME",
+    20: "RETURN_TO_LAUNCH",
+    177: "DO_JUMP",
+    178: "DO_CHANGE_SPEED",
+}
 
 
 def position_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None:
@@ -145,15 +166,19 @@ class MissionItem:
                 raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
         if self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH:
             if self.frame not in POSITION_FRAMES:
-                raise MissionError(f"{where}: frame {self.frame} unsupported for a position item",
-                                   Result.UNSUPPORTED_FRAME, self.seq)
+                raise MissionError(
+                    f"{where}: frame {self.frame} unsupported for a position item", Result.UNSUPPORTED_FRAME, self.seq
+                )
             if not -90e7 <= self.lat_e7 <= 90e7 or (self.lat_e7 == 0 and self.lon_e7 == 0 and self.seq > 0):
                 raise MissionError(f"{where}: latitude {self.lat_deg} invalid", Result.INVALID_PARAM5_X, self.seq)
             if not -180e7 <= self.lon_e7 <= 180e7:
                 raise MissionError(f"{where}: longitude {self.lon_deg} invalid", Result.INVALID_PARAM6_Y, self.seq)
             if not ALT_RANGE_M[0] <= self.alt_m <= ALT_RANGE_M[1]:
-                raise MissionError(f"{where}: altitude {self.alt_m} m outside {ALT_RANGE_M[0]:g}..{ALT_RANGE_M[1]:g}",
-                                   Result.INVALID_PARAM7, self.seq)
+                raise MissionError(
+                    f"{where}: altitude {self.alt_m} m outside {ALT_RANGE_M[0]:g}..{ALT_RANGE_M[1]:g}",
+                    Result.INVALID_PARAM7,
+                    self.seq,
+                )
         if self.command == Cmd.NAV_LOITER_TURNS and not 0 < self.param1 <= 255:
             raise MissionError(f"{where}: turns {self.param1} outside 1..255", Result.INVALID_PARAM1, self.seq)
         if self.command == Cmd.NAV_LOITER_TIME and not 0 <= self.param1 <= 86400:
@@ -164,8 +189,9 @@ class MissionItem:
                 raise MissionError(f"{where}: loiter radius {radius} m too large", Result.INVALID_PARAM3, self.seq)
         if self.command == Cmd.DO_JUMP:
             if not 0 <= self.param1 < count or int(self.param1) != self.param1:
-                raise MissionError(f"{where}: jump target {self.param1} outside the mission",
-                                   Result.INVALID_PARAM1, self.seq)
+                raise MissionError(
+                    f"{where}: jump target {self.param1} outside the mission", Result.INVALID_PARAM1, self.seq
+                )
             if int(self.param1) == self.seq:
                 raise MissionError(f"{where}: DO_JUMP to itself", Result.INVALID_PARAM1, self.seq)
             if not -1 <= self.param2 <= 1000 or int(self.param2) != self.param2:
@@ -187,8 +213,9 @@ def _check_jump_cycles(items: list[MissionItem]) -> None:
                 break
             if items[j].command == Cmd.DO_JUMP:
                 if j in visited:
-                    raise MissionError(f"item {start}: DO_JUMP cycle through item {j} with no waypoint",
-                                       Result.INVALID_PARAM1, start)
+                    raise MissionError(
+                        f"item {start}: DO_JUMP cycle through item {j} with no waypoint", Result.INVALID_PARAM1, start
+                    )
                 visited.add(j)
                 j = int(items[j].param1)
             else:
@@ -232,10 +259,25 @@ class Mission:
                 autocontinue = int(float(f[11]))
             except ValueError as err:
                 raise MissionError(f"{path}:{lineno}: {err}") from None
-            int_frame = {Frame.GLOBAL: Frame.GLOBAL_INT,
-                         Frame.GLOBAL_RELATIVE_ALT: Frame.GLOBAL_RELATIVE_ALT_INT}.get(frame, frame)
-            items.append(MissionItem(seq, command, int_frame, p1, p2, p3, p4, int(round(lat * 1e7)),
-                                     int(round(lon * 1e7)), alt, current, autocontinue))
+            int_frame = {Frame.GLOBAL: Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT: Frame.GLOBAL_RELATIVE_ALT_INT}.get(
+                frame, frame
+            )
+            items.append(
+                MissionItem(
+                    seq,
+                    command,
+                    int_frame,
+                    p1,
+                    p2,
+                    p3,
+                    p4,
+                    int(round(lat * 1e7)),
+                    int(round(lon * 1e7)),
+                    alt,
+                    current,
+                    autocontinue,
+                )
+            )
         try:
             return cls.from_items(items)
         except MissionError as err:
@@ -245,15 +287,25 @@ class Mission:
         float_frame = {Frame.GLOBAL_INT: Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT}
         rows = ["QGC WPL 110"]
         for it in self.items:
-            rows.append("\t".join([
-                str(it.seq), str(it.current), str(float_frame.get(it.frame, it.frame)), str(it.command),
-                *(f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4)),
-                f"{it.lat_deg:.8f}", f"{it.lon_deg:.8f}", f"{it.alt_m:.6f}", str(it.autocontinue)]))
+            rows.append(
+                "\t".join(
+                    [
+                        str(it.seq),
+                        str(it.current),
+                        str(float_frame.get(it.frame, it.frame)),
+                        str(it.command),
+                        *(f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4)),
+                        f"{it.lat_deg:.8f}",
+                        f"{it.lon_deg:.8f}",
+                        f"{it.alt_m:.6f}",
+                        str(it.autocontinue),
+                    ]
+                )
+            )
         write_atomic(path, "\n".join(rows) + "\n")
 
     def with_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> Mission:
         if not self.items:
             return self
-        home = replace(self.items[0], lat_e7=int(round(lat_deg * 1e7)), lon_e7=int(round(lon_deg * 1e7)),
-                       alt_m=alt_m)
+        home = replace(self.items[0], lat_e7=int(round(lat_deg * 1e7)), lon_e7=int(round(lon_deg * 1e7)), alt_m=alt_m)
         return Mission((home, *self.items[1:]))

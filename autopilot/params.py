@@ -39,15 +39,13 @@ class ParamSpec:
     unit: str
     description: str
     integer: bool = False
-    reboot_required: bool = False   # read once at start: a change takes effect at restart
+    reboot_required: bool = False  # read once at start: a change takes effect at restart
 
     def __post_init__(self) -> None:
         if not 0 < len(self.name) <= 16 or not self.name.isascii():
             raise ParamError(f"parameter name {self.name!r} must be 1-16 ASCII characters")
         if not self.min <= self.default <= self.max:
-            raise ParamError(
-                f"{self.name}: default {self.default} outside [{self.min}, {self.max}]"
-            )
+            raise ParamError(f"{self.name}: default {self.default} outside [{self.min}, {self.max}]")
 
     def check(self, value: float) -> float:
         """Return ``value`` as this parameter's type, or raise ParamError naming the problem."""
@@ -57,10 +55,7 @@ class ParamSpec:
         if not math.isfinite(value):
             raise ParamError(f"{self.name}: value {value} is not finite")
         if not self.min <= value <= self.max:
-            raise ParamError(
-                f"{self.name}: {value:g} {self.unit} outside range "
-                f"[{self.min:g}, {self.max:g}]"
-            )
+            raise ParamError(f"{self.name}: {value:g} {self.unit} outside range [{self.min:g}, {self.max:g}]")
         if self.integer:
             if value != int(value):
                 raise ParamError(f"{self.name}: {value:g} is not an integer")

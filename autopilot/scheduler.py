@@ -31,7 +31,7 @@ class Task:
     run: Callable[[int], None]
     rate_hz: float
     budget_us: int
-    critical: bool = False      # flight-critical: a fault puts the aircraft in its safe state
+    critical: bool = False  # flight-critical: a fault puts the aircraft in its safe state
     next_due_us: int = 0
     runs: int = 0
     overruns: int = 0
@@ -56,8 +56,9 @@ class Scheduler:
     handler_faults: int = 0
     _last_now_us: int | None = None
 
-    def add(self, name: str, run: Callable[[int], None], rate_hz: float, budget_us: int,
-            critical: bool = False) -> Task:
+    def add(
+        self, name: str, run: Callable[[int], None], rate_hz: float, budget_us: int, critical: bool = False
+    ) -> Task:
         task = Task(name, run, rate_hz, budget_us, critical)
         self.tasks.append(task)
         return task
@@ -118,8 +119,19 @@ class Scheduler:
         return sum(t.faults for t in self.tasks)
 
     def report(self) -> dict:
-        return {"load": self.load, "overruns": self.overruns, "faults": self.faults,
-                "tasks": {t.name: {"runs": t.runs, "overruns": t.overruns, "skipped": t.skipped, "faults": t.faults,
-                                   "max_us": round(t.max_us, 1),
-                                   "mean_us": round(t.total_us / t.runs, 1) if t.runs else 0.0}
-                          for t in self.tasks}}
+        return {
+            "load": self.load,
+            "overruns": self.overruns,
+            "faults": self.faults,
+            "tasks": {
+                t.name: {
+                    "runs": t.runs,
+                    "overruns": t.overruns,
+                    "skipped": t.skipped,
+                    "faults": t.faults,
+                    "max_us": round(t.max_us, 1),
+                    "mean_us": round(t.total_us / t.runs, 1) if t.runs else 0.0,
+                }
+                for t in self.tasks
+            },
+        }

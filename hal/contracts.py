@@ -16,17 +16,32 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 __all__ = [
-    "ImuSample", "AhrsSample", "GnssSample", "BaroSample", "AirspeedSample", "RcSample",
-    "Clock", "Imu", "Ahrs", "Gnss", "Baro", "Airspeed", "ServoOutput", "RcInput", "ByteLink",
-    "Board", "TruthSample", "TruthSource",
+    "ImuSample",
+    "AhrsSample",
+    "GnssSample",
+    "BaroSample",
+    "AirspeedSample",
+    "RcSample",
+    "Clock",
+    "Imu",
+    "Ahrs",
+    "Gnss",
+    "Baro",
+    "Airspeed",
+    "ServoOutput",
+    "RcInput",
+    "ByteLink",
+    "Board",
+    "TruthSample",
+    "TruthSource",
 ]
 
 
 @dataclass(frozen=True, slots=True)
 class ImuSample:
     t_us: int
-    accel_mps2: tuple[float, float, float]      # specific force, body FRD (level: z = -9.8)
-    gyro_rads: tuple[float, float, float]       # body rates p, q, r
+    accel_mps2: tuple[float, float, float]  # specific force, body FRD (level: z = -9.8)
+    gyro_rads: tuple[float, float, float]  # body rates p, q, r
     mag_gauss: tuple[float, float, float] | None = None
     temp_c: float = float("nan")
 
@@ -47,8 +62,8 @@ class GnssSample:
     lon_deg: float
     alt_msl_m: float
     vel_ned_mps: tuple[float, float, float]
-    fix_type: int          # 0 none, 2 2-D, 3 3-D (u-blox gpsFix)
-    num_sats: int = 255    # 255 = unknown
+    fix_type: int  # 0 none, 2 2-D, 3 3-D (u-blox gpsFix)
+    num_sats: int = 255  # 255 = unknown
     tow_ms: int = 0
     h_acc_m: float = float("nan")
 
@@ -58,21 +73,21 @@ class BaroSample:
     t_us: int
     pressure_pa: float
     temp_c: float
-    pressure_alt_m: float   # ISA, p0 = 101325 Pa
+    pressure_alt_m: float  # ISA, p0 = 101325 Pa
 
 
 @dataclass(frozen=True, slots=True)
 class AirspeedSample:
     t_us: int
-    airspeed_mps: float                 # equivalent airspeed from the pitot
+    airspeed_mps: float  # equivalent airspeed from the pitot
     diff_pressure_pa: float = float("nan")
 
 
 @dataclass(frozen=True, slots=True)
 class RcSample:
     t_us: int
-    channels_us: tuple[int, ...]        # pulse widths, 1000-2000 us
-    signal: bool                        # False: the receiver reports no signal
+    channels_us: tuple[int, ...]  # pulse widths, 1000-2000 us
+    signal: bool  # False: the receiver reports no signal
 
 
 @dataclass(frozen=True, slots=True)

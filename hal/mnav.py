@@ -108,7 +108,7 @@ class MnavBackend:
 
     def servo_packet(self) -> bytes:
         counts = [mnav.pulse_to_counts(p) for p in self.pulses_us[:9]]
-        return mnav.encode(mnav.MnavServo((*counts, *_NEUTRAL_COUNTS[len(counts):])))
+        return mnav.encode(mnav.MnavServo((*counts, *_NEUTRAL_COUNTS[len(counts) :])))
 
     def ingest(self, data: bytes, t_us: int) -> None:
         for packet in self.parser.feed(data):
@@ -122,7 +122,7 @@ class MnavBackend:
         self.baro.put(BaroSample(t_us, _isa_pressure_pa(alt), temp, alt))
         self.airspeed.put(AirspeedSample(t_us, eng.airspeed_mps))
         signal = bool(p.status & mnav.PPM_STATUS_SIGNAL_BIT)
-        if p.channels != self._rc_counts:     # sticks usually hold still between frames
+        if p.channels != self._rc_counts:  # sticks usually hold still between frames
             self._rc_counts = p.channels
             self._rc_pulses_us = tuple(round(mnav.counts_to_pulse(c)) for c in p.channels)
         self.rc.put(RcSample(t_us, self._rc_pulses_us, signal))
@@ -130,8 +130,18 @@ class MnavBackend:
             # the MNAV reports no fix type: a marked, non-zero block is a 3-D fix, else no fix
             g = p.gps
             vn, ve, vd = g.vel_ned_cmps
-            self.gnss.put(GnssSample(t_us, g.lat_e7 * 1e-7, g.lon_e7 * 1e-7, g.alt_mm * 1e-3,
-                                     (vn * 0.01, ve * 0.01, vd * 0.01), 3 if p.gps_valid else 0, 255, g.tow_ms))
+            self.gnss.put(
+                GnssSample(
+                    t_us,
+                    g.lat_e7 * 1e-7,
+                    g.lon_e7 * 1e-7,
+                    g.alt_mm * 1e-3,
+                    (vn * 0.01, ve * 0.01, vd * 0.01),
+                    3 if p.gps_valid else 0,
+                    255,
+                    g.tow_ms,
+                )
+            )
 
     def ingest_truth(self, record: tuple[float, ...], t_us: int) -> None:
         lat, lon, alt, vn, ve, vd, roll, pitch, yaw, airspeed, wn, we = record
@@ -139,9 +149,18 @@ class MnavBackend:
 
 
 def _board(name: str, backend: MnavBackend, **kwargs) -> Board:
-    return Board(name=name, clock=backend.clock, imu=backend.imu, gnss=backend.gnss,
-                 baro=backend.baro, airspeed=backend.airspeed, servos=backend, rc=backend.rc,
-                 truth=backend.truth, **kwargs)
+    return Board(
+        name=name,
+        clock=backend.clock,
+        imu=backend.imu,
+        gnss=backend.gnss,
+        baro=backend.baro,
+        airspeed=backend.airspeed,
+        servos=backend,
+        rc=backend.rc,
+        truth=backend.truth,
+        **kwargs,
+    )
 
 
 def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s: float | None = None) -> Board:
@@ -202,12 +221,25 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
     def stats() -> dict:
         s = backend.stats
         p = backend.parser.stats
-        return {"bus_datagrams": s.datagrams, "bus_bad_datagrams": s.bad_datagrams,
-                "bus_frame_gaps": s.frame_gaps, "mnav_packets": p.packets,
-                "mnav_bad_checksum": p.bad_checksum, "mnav_bytes_discarded": p.bytes_discarded}
+        return {
+            "bus_datagrams": s.datagrams,
+            "bus_bad_datagrams": s.bad_datagrams,
+            "bus_frame_gaps": s.frame_gaps,
+            "mnav_packets": p.packets,
+            "mnav_bad_checksum": p.bad_checksum,
+            "mnav_bytes_discarded": p.bytes_discarded,
+        }
 
-    return _board("sitl-udp", backend, poll=poll, end_cycle=end_cycle, lockstep=lockstep,
-                  finished=lambda: state.end, close=sock.close, stats=stats)
+    return _board(
+        "sitl-udp",
+        backend,
+        poll=poll,
+        end_cycle=end_cycle,
+        lockstep=lockstep,
+        finished=lambda: state.end,
+        close=sock.close,
+        stats=stats,
+    )
 
 
 def build_mnav_serial_board(port: str, baud: int = 57600) -> Board:
@@ -233,7 +265,14 @@ def build_mnav_serial_board(port: str, baud: int = 57600) -> Board:
     def end_cycle() -> None:
         link.write(backend.servo_packet())
 
-    return _board("mnav-serial", backend, poll=poll, end_cycle=end_cycle, close=link.close,
-                  stats=lambda: {"mnav_packets": backend.parser.stats.packets,
-                                 "mnav_bad_checksum": backend.parser.stats.bad_checksum})
-
+    return _board(
+        "mnav-serial",
+        backend,
+        poll=poll,
+        end_cycle=end_cycle,
+        close=link.close,
+        stats=lambda: {
+            "mnav_packets": backend.parser.stats.packets,
+            "mnav_bad_checksum": backend.parser.stats.bad_checksum,
+        },
+    )

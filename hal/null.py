@@ -59,6 +59,14 @@ class NullBoard:
         self.rc: Latest[RcSample] = Latest()
         self.truth: Latest[TruthSample] = Latest()
         self.servos = RecordingServos()
-        self.board = Board(name=name, clock=self.clock, imu=self.imu, gnss=self.gnss, baro=self.baro,
-                           airspeed=self.airspeed, servos=self.servos, rc=self.rc,
-                           truth=self.truth if with_truth else None)
+        self.board = Board(
+            name=name,
+            clock=self.clock,
+            imu=self.imu,
+            gnss=self.gnss,
+            baro=self.baro,
+            airspeed=self.airspeed,
+            servos=self.servos,
+            rc=self.rc,
+            truth=self.truth if with_truth else None,
+        )

@@ -24,7 +24,7 @@ import time
 
 __all__ = ["DatagramReceiver", "LOCKSTEP_SPIN_S"]
 
-LOCKSTEP_SPIN_S = 0.001   # covers a frame's work on the other side; beyond it the wait blocks
+LOCKSTEP_SPIN_S = 0.001  # covers a frame's work on the other side; beyond it the wait blocks
 
 
 class DatagramReceiver:
@@ -34,7 +34,7 @@ class DatagramReceiver:
         self.sock = sock
         self.spin_s = spin_s
         self.bufsize = bufsize
-        sock.settimeout(None)      # MSG_DONTWAIT reads never wait; poll() does the waiting
+        sock.settimeout(None)  # MSG_DONTWAIT reads never wait; poll() does the waiting
         self._poller = select.poll()
         self._poller.register(sock, select.POLLIN)
 

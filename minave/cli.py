@@ -18,8 +18,7 @@ def _bench_guidance(args: argparse.Namespace) -> int:
 
     offsets = (0.0, 1000.0) if args.quick else bg.OFFSETS_M
     winds = (0.0, 18.0) if args.quick else bg.WINDS_MPS
-    rows = bg.run_bench(winds=winds, offsets=offsets, duration_s=args.duration,
-                        workers=args.workers, progress=progress)
+    rows = bg.run_bench(winds=winds, offsets=offsets, duration_s=args.duration, workers=args.workers, progress=progress)
     print(bg.summarise(rows))
     if args.json:
         bg.write_json(rows, Path(args.json))
@@ -111,8 +110,9 @@ def _write_json(path: str | None, result: dict) -> None:
 def _fly(args: argparse.Namespace) -> int:
     from autopilot.daemon import run_daemon
 
-    return run_daemon(board=args.board, config_path=Path(args.config) if args.config else None,
-                      overrides=args.set or [])
+    return run_daemon(
+        board=args.board, config_path=Path(args.config) if args.config else None, overrides=args.set or []
+    )
 
 
 def _sitl(args: argparse.Namespace) -> int:
@@ -166,8 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
     fly = sub.add_parser("fly", help="run the onboard autopilot daemon")
     fly.add_argument("--board", default="linux", choices=["linux", "sitl-udp", "mnav-serial"])
     fly.add_argument("--config", help="TOML configuration file (config/minave1.toml)")
-    fly.add_argument("--set", action="append", metavar="KEY=VALUE",
-                     help="override a config value, e.g. --set link.gcs=udpout:127.0.0.1:14560")
+    fly.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a config value, e.g. --set link.gcs=udpout:127.0.0.1:14560",
+    )
     fly.set_defaults(func=_fly)
 
     sitl = sub.add_parser("sitl", help="fly a scenario in SITL under the real daemon")
@@ -254,8 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
     mission.set_defaults(func=_mission)
 
     check = sub.add_parser("check", help="what CI runs: lint, format, types, layering, then the test suite")
-    check.add_argument("--only", action="append", choices=[name for name, _ in CHECKS],
-                       help="run only this check (repeatable)")
+    check.add_argument(
+        "--only", action="append", choices=[name for name, _ in CHECKS], help="run only this check (repeatable)"
+    )
     check.set_defaults(func=_check)
     return parser
 
@@ -265,7 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
 CHECKS = (
     ("lint", ["ruff", "check", "."]),
     ("format", ["ruff", "format", "--check", "."]),
-    ("types", ["mypy"]),                      # hal and autopilot, as pyproject's [tool.mypy] says
+    ("types", ["mypy"]),  # hal and autopilot, as pyproject's [tool.mypy] says
     ("layering", ["pytest", "-q", "tests/test_deployment.py", "-k", "upper_floor"]),
     ("suite", ["pytest"]),
 )

@@ -51,8 +51,12 @@ def level_turn_hold(bank_deg: float = 17.0, seconds: float = 30.0) -> dict:
     h0 = ac.truth().alt_msl_m
     ac.step(int(seconds / ac.dt_s))
     t = ac.truth()
-    return {"elevator_norm": elevator, "alt_change_m": t.alt_msl_m - h0, "bank_deg": math.degrees(t.roll_rad),
-            "turn_rate_rads": t.rates_rads[2] / math.cos(t.roll_rad)}
+    return {
+        "elevator_norm": elevator,
+        "alt_change_m": t.alt_msl_m - h0,
+        "bank_deg": math.degrees(t.roll_rad),
+        "turn_rate_rads": t.rates_rads[2] / math.cos(t.roll_rad),
+    }
 
 
 def roll_time_constant(aileron_step: float = 0.1) -> float:
@@ -76,9 +80,14 @@ def airframe_report() -> dict:
     slow, fast = speed_envelope()
     turn = level_turn_hold()
     return {
-        "cruise_throttle": cruise["throttle"], "cruise_elevator_norm": cruise["elevator"],
-        "cruise_alpha_deg": cruise["alpha_deg"], "cruise_current_a": cruise["current_a"],
-        "min_level_speed_mps": slow, "max_level_speed_mps": fast,
-        "turn17_alt_change_30s_m": turn["alt_change_m"], "turn17_bank_after_30s_deg": turn["bank_deg"],
-        "turn17_elevator_norm": turn["elevator_norm"], "roll_time_constant_s": roll_time_constant(),
+        "cruise_throttle": cruise["throttle"],
+        "cruise_elevator_norm": cruise["elevator"],
+        "cruise_alpha_deg": cruise["alpha_deg"],
+        "cruise_current_a": cruise["current_a"],
+        "min_level_speed_mps": slow,
+        "max_level_speed_mps": fast,
+        "turn17_alt_change_30s_m": turn["alt_change_m"],
+        "turn17_bank_after_30s_deg": turn["bank_deg"],
+        "turn17_elevator_norm": turn["elevator_norm"],
+        "roll_time_constant_s": roll_time_constant(),
     }

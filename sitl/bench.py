@@ -90,11 +90,18 @@ def bench_sitl(sim_seconds: float = 60.0) -> dict:
 
     udp, stats = _udp_x_realtime(sc, sim_seconds, LOCKSTEP_SPIN_S)
     blocking, _ = _udp_x_realtime(sc, sim_seconds, 0.0)
-    return {"sim_seconds": sim_seconds, "physics_hz": round(1.0 / ac.dt_s, 1), "frame_hz": sim.frame_hz,
-            "bare_x_realtime": round(bare, 1), "inproc_x_realtime": round(inproc, 1),
-            "udp_x_realtime": round(udp, 1), "udp_spin_us": round(LOCKSTEP_SPIN_S * 1e6),
-            "udp_blocking_x_realtime": round(blocking, 1), "udp_lost_frames": stats.lost_frames,
-            "udp_timeouts": stats.timeouts}
+    return {
+        "sim_seconds": sim_seconds,
+        "physics_hz": round(1.0 / ac.dt_s, 1),
+        "frame_hz": sim.frame_hz,
+        "bare_x_realtime": round(bare, 1),
+        "inproc_x_realtime": round(inproc, 1),
+        "udp_x_realtime": round(udp, 1),
+        "udp_spin_us": round(LOCKSTEP_SPIN_S * 1e6),
+        "udp_blocking_x_realtime": round(blocking, 1),
+        "udp_lost_frames": stats.lost_frames,
+        "udp_timeouts": stats.timeouts,
+    }
 
 
 class _FrameFeeder:
@@ -148,13 +155,15 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
 
     frames = _recorded_frames(3000)
     feeder = _FrameFeeder(frames, 10_000)
-    cfg = {"vehicle": {"initial_mode": "AUTO", "auto_arm": True},
-           "path": {"type": "sinusoid", "amplitude_m": 100.0, "wavelength_m": 1200.0, "length_m": 48000.0},
-           "link": {"urls": ["udpout:127.0.0.1:9"]}}
+    cfg = {
+        "vehicle": {"initial_mode": "AUTO", "auto_arm": True},
+        "path": {"type": "sinusoid", "amplitude_m": 100.0, "wavelength_m": 1200.0, "length_m": 48000.0},
+        "link": {"urls": ["udpout:127.0.0.1:9"]},
+    }
     daemon = Daemon(cfg, feeder.board())
     v, adapter = daemon.vehicle, daemon.adapter
-    v.on_event = None      # the recording repeats; its wrap-around jumps would fill the console
-    for _ in range(200):                     # initialise: home, attitude, mode
+    v.on_event = None  # the recording repeats; its wrap-around jumps would fill the console
+    for _ in range(200):  # initialise: home, attitude, mode
         feeder.next_frame()
         daemon.scheduler.run_due(feeder.clock.now_us())
     costs = []
@@ -169,8 +178,11 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
         adapter.service(now)
         costs.append((time.perf_counter() - t0) * 1e6)
     costs.sort()
-    result = {"cycle_us_median": round(statistics.median(costs), 1),
-              "cycle_us_p99": round(costs[int(0.99 * len(costs))], 1), "cycles": cycles}
+    result = {
+        "cycle_us_median": round(statistics.median(costs), 1),
+        "cycle_us_p99": round(costs[int(0.99 * len(costs))], 1),
+        "cycles": cycles,
+    }
 
     loader = None
     if load_other_core:
@@ -200,10 +212,16 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
         loader.terminate()
     adapter.close()
     devs = sorted(abs(p - period) * 1e3 for p in periods[1:])
-    result.update({"realtime_s": realtime_s, "other_core_loaded": load_other_core,
-                   "rate_hz": round(len(periods) / realtime_s, 2),
-                   "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
-                   "period_dev_ms_max": round(devs[-1], 3), "overruns": overruns})
+    result.update(
+        {
+            "realtime_s": realtime_s,
+            "other_core_loaded": load_other_core,
+            "rate_hz": round(len(periods) / realtime_s, 2),
+            "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
+            "period_dev_ms_max": round(devs[-1], 3),
+            "overruns": overruns,
+        }
+    )
     return result
 
 
@@ -216,18 +234,37 @@ def bench_link() -> dict:
     folder = Path(tempfile.mkdtemp(prefix="minave-link-"))
     sc = load_scenario("quick_line")
     gcs_port, bus_port = free_udp_port(), free_udp_port()
-    (folder / "daemon.toml").write_text(_daemon_config(sc, "lyapunov", folder, bus_port,
-                                                       f"udpout:127.0.0.1:{gcs_port}", False, False))
+    (folder / "daemon.toml").write_text(
+        _daemon_config(sc, "lyapunov", folder, bus_port, f"udpout:127.0.0.1:{gcs_port}", False, False)
+    )
     import subprocess
     import sys
 
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    daemon = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
-                               str(folder / "daemon.toml")], stdout=subprocess.PIPE, text=True, env=env)
+    daemon = subprocess.Popen(
+        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(folder / "daemon.toml")],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     daemon.stdout.readline()
-    sim = subprocess.Popen([sys.executable, "-m", "sitl.simulator", "--scenario", sc.source, "--autopilot",
-                            f"127.0.0.1:{bus_port}", "--out", str(folder), "--duration", "120"],
-                           stdout=subprocess.DEVNULL, env=env)
+    sim = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sitl.simulator",
+            "--scenario",
+            sc.source,
+            "--autopilot",
+            f"127.0.0.1:{bus_port}",
+            "--out",
+            str(folder),
+            "--duration",
+            "120",
+        ],
+        stdout=subprocess.DEVNULL,
+        env=env,
+    )
     try:
         conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
         conn.wait_heartbeat(timeout=20)
@@ -255,8 +292,22 @@ def bench_link() -> dict:
             seq = msg.seq
             lat = pos.lat + int(3000 * math.cos(seq * 0.7))
             lon = pos.lon + int(3000 * math.sin(seq * 0.7)) + seq * 2000
-            conn.mav.mission_item_int_send(1, 1, seq, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_CMD_NAV_WAYPOINT,
-                                           0, 1, 0, 0, 0, 0, lat, lon, 100.0)
+            conn.mav.mission_item_int_send(
+                1,
+                1,
+                seq,
+                m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                m.MAV_CMD_NAV_WAYPOINT,
+                0,
+                1,
+                0,
+                0,
+                0,
+                0,
+                lat,
+                lon,
+                100.0,
+            )
         mission_s = time.perf_counter() - t0
         conn.close()
     finally:
@@ -264,9 +315,13 @@ def bench_link() -> dict:
             proc.terminate()
             proc.wait(timeout=10)
         state_file_for(folder, bus_port).unlink(missing_ok=True)
-    return {"param_count": count, "params_received": len(names), "param_list_s": round(param_s, 3),
-            "mission100_upload_s": round(mission_s, 3),
-            "mission100_result": ack.type if ack is not None else "no ACK"}
+    return {
+        "param_count": count,
+        "params_received": len(names),
+        "param_list_s": round(param_s, 3),
+        "mission100_upload_s": round(mission_s, 3),
+        "mission100_result": ack.type if ack is not None else "no ACK",
+    }
 
 
 def bench_airframe() -> dict:
@@ -287,11 +342,17 @@ def bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None, tlo
     cfg = folder / "bare.toml"
     params = f'[params]\nfile = "{param_file}"\n' if param_file else ""
     tlog_line = f'tlog = "{folder / "bare.tlog"}"\n' if tlog else ""
-    cfg.write_text(f'[board]\ntype = "sitl-udp"\nlisten = "127.0.0.1:{free_udp_port()}"\nlockstep = false\n'
-                   f'[link]\nurls = ["udpin:127.0.0.1:{gcs_port}"]\n{tlog_line}{params}'
-                   f'[log]\ndir = "{folder / "log"}"\n')
-    proc = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(cfg)],
-                            stdout=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    cfg.write_text(
+        f'[board]\ntype = "sitl-udp"\nlisten = "127.0.0.1:{free_udp_port()}"\nlockstep = false\n'
+        f'[link]\nurls = ["udpin:127.0.0.1:{gcs_port}"]\n{tlog_line}{params}'
+        f'[log]\ndir = "{folder / "log"}"\n'
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(cfg)],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
     if "ready" not in proc.stdout.readline():
         raise RuntimeError("the daemon did not start")
     return proc
@@ -312,8 +373,23 @@ def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
         port = free_udp_port()
         proc = bare_daemon(folder, port)
         if label == "flood":
-            out = subprocess.run([sys.executable, "-m", "sitl.flood", "--port", str(port), "--seconds", str(seconds),
-                                  "--rate", str(rate), "--pid", str(proc.pid)], capture_output=True, text=True).stdout
+            out = subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "sitl.flood",
+                    "--port",
+                    str(port),
+                    "--seconds",
+                    str(seconds),
+                    "--rate",
+                    str(rate),
+                    "--pid",
+                    str(proc.pid),
+                ],
+                capture_output=True,
+                text=True,
+            ).stdout
             rss = [int(line.split()[1]) for line in out.splitlines() if line.startswith("rss_kb")]
             result["flood_sent"] = int(out.split("sent ")[1].split()[0])
             result["rss_growth_kb"] = max(rss) - min(rss) if rss else None
@@ -326,8 +402,9 @@ def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
         result[f"{label}_loop_rate_hz"] = report["loop_rate_hz"]
         if label == "flood":
             result["flood_rejected"] = report["link_rejected"]
-    result["p99_increase_pct"] = round(100.0 * (result["flood_period_dev_ms_p99"] /
-                                                max(result["quiet_period_dev_ms_p99"], 1e-6) - 1.0), 1)
+    result["p99_increase_pct"] = round(
+        100.0 * (result["flood_period_dev_ms_p99"] / max(result["quiet_period_dev_ms_p99"], 1e-6) - 1.0), 1
+    )
     return result
 
 

@@ -57,8 +57,7 @@ def bench_starts(path: Path, t_ref: float, offsets=OFFSETS_M, headings=HEADINGS_
 def flight_metrics(t_s, xtrack_m, bank_rad, course_rate_cmd, dt_record):
     jt = join_time(t_s, xtrack_m)
     after = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt]
-    settled = [x for t, x in zip(t_s, xtrack_m, strict=True)
-               if jt is not None and t >= jt + SETTLE_S]
+    settled = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt + SETTLE_S]
 
     def rms(xs):
         return math.sqrt(sum(x * x for x in xs) / len(xs)) if xs else None
@@ -88,13 +87,18 @@ def _run(job: _Job) -> dict:
     path, t_ref = bench_paths()[job.path_name]
     tangent = path.at(t_ref).tangent_rad
     to_right = tangent + math.pi / 2
-    cfg = KinematicConfig(wind_north_mps=job.wind_mps * math.cos(to_right),
-                          wind_east_mps=job.wind_mps * math.sin(to_right))
+    cfg = KinematicConfig(
+        wind_north_mps=job.wind_mps * math.cos(to_right), wind_east_mps=job.wind_mps * math.sin(to_right)
+    )
     res = fly(job.law, path, job.start, job.duration_s, cfg, record_every=10, time_calls=True)
-    row = {"law": job.law, "path": job.path_name, "start": job.start_name, "wind_mps": job.wind_mps,
-           "dubins_time_s": job.dubins_time_s}
-    row.update(flight_metrics(res.t_s, res.xtrack_m, res.bank_rad, res.course_rate_cmd_rps,
-                              10 * cfg.dt_s))
+    row = {
+        "law": job.law,
+        "path": job.path_name,
+        "start": job.start_name,
+        "wind_mps": job.wind_mps,
+        "dubins_time_s": job.dubins_time_s,
+    }
+    row.update(flight_metrics(res.t_s, res.xtrack_m, res.bank_rad, res.course_rate_cmd_rps, 10 * cfg.dt_s))
     row["us_per_step"] = statistics.median(res.law_call_us)
     return row
 
@@ -106,14 +110,18 @@ def _dubins(args) -> float:
     return join_lower_bound(start, path, radius, samples=2000) / airspeed
 
 
-def run_bench(laws=LAWS, winds=WINDS_MPS, offsets=OFFSETS_M, duration_s: float = 400.0,
-              workers: int = 2, progress=None) -> list[dict]:
-    starts = [(pn, sn, st) for pn, (p, t_ref) in bench_paths().items()
-              for sn, st in bench_starts(p, t_ref, offsets)]
+def run_bench(
+    laws=LAWS, winds=WINDS_MPS, offsets=OFFSETS_M, duration_s: float = 400.0, workers: int = 2, progress=None
+) -> list[dict]:
+    starts = [(pn, sn, st) for pn, (p, t_ref) in bench_paths().items() for sn, st in bench_starts(p, t_ref, offsets)]
     with ProcessPoolExecutor(workers) as pool:
         bounds = list(pool.map(_dubins, [(pn, st, 17.0, 17.0) for pn, _, st in starts]))
-        jobs = [_Job(law, pn, sn, st, w, duration_s, db)
-                for law in laws for w in winds for (pn, sn, st), db in zip(starts, bounds, strict=True)]
+        jobs = [
+            _Job(law, pn, sn, st, w, duration_s, db)
+            for law in laws
+            for w in winds
+            for (pn, sn, st), db in zip(starts, bounds, strict=True)
+        ]
         rows = []
         for i, row in enumerate(pool.map(_run, jobs, chunksize=4)):
             rows.append(row)
@@ -123,8 +131,10 @@ def run_bench(laws=LAWS, winds=WINDS_MPS, offsets=OFFSETS_M, duration_s: float =
 
 
 def summarise(rows: list[dict]) -> str:
-    lines = [f"{'law':9} {'wind':>5} {'joined':>8} {'join/dubins':>11} {'rms m':>7} "
-             f"{'settled':>8} {'max m':>7} {'bank':>5} {'us/step':>8}"]
+    lines = [
+        f"{'law':9} {'wind':>5} {'joined':>8} {'join/dubins':>11} {'rms m':>7} "
+        f"{'settled':>8} {'max m':>7} {'bank':>5} {'us/step':>8}"
+    ]
     for law in dict.fromkeys(r["law"] for r in rows):
         for wind in dict.fromkeys(r["wind_mps"] for r in rows):
             sel = [r for r in rows if r["law"] == law and r["wind_mps"] == wind]
@@ -143,13 +153,27 @@ def summarise(rows: list[dict]) -> str:
                 f"{max(r['bank_max_deg'] for r in sel):5.1f} "
                 f"{statistics.median(r['us_per_step'] for r in sel):8.1f}"
             )
-    lines.append("join/dubins: median over starts with a bound > 1 s; rms: median over joined "
-                 "flights of the RMS after joining; settled: from 20 s after joining; max: worst.")
+    lines.append(
+        "join/dubins: median over starts with a bound > 1 s; rms: median over joined "
+        "flights of the RMS after joining; settled: from 20 s after joining; max: worst."
+    )
     return "\n".join(lines)
 
 
 def write_json(rows: list[dict], path: FsPath) -> None:
-    keys = ("law", "path", "start", "wind_mps", "join_time_s", "dubins_time_s", "xtrack_rms_m",
-            "xtrack_max_m", "effort", "bank_max_deg", "us_per_step", "xtrack_rms_settled_m")
+    keys = (
+        "law",
+        "path",
+        "start",
+        "wind_mps",
+        "join_time_s",
+        "dubins_time_s",
+        "xtrack_rms_m",
+        "xtrack_max_m",
+        "effort",
+        "bank_max_deg",
+        "us_per_step",
+        "xtrack_rms_settled_m",
+    )
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps([{k: r[k] for k in keys} for r in rows], indent=1))

@@ -26,8 +26,11 @@ def vary(sc: Scenario, seed: int, what: set[str]) -> Scenario:
     rng = random.Random(seed)
     changes: dict = {"seed": seed}
     if "start" in what:
-        changes.update(north_m=sc.north_m + rng.uniform(-200, 200), east_m=sc.east_m + rng.uniform(-300, 300),
-                       heading_deg=rng.uniform(-180, 180))
+        changes.update(
+            north_m=sc.north_m + rng.uniform(-200, 200),
+            east_m=sc.east_m + rng.uniform(-300, 300),
+            heading_deg=rng.uniform(-180, 180),
+        )
     if "wind" in what:
         changes.update(wind_speed_mps=rng.uniform(0.0, 6.0), wind_from_deg=rng.uniform(0, 360))
     return replace(sc, **changes)
@@ -37,14 +40,27 @@ def _fly(args: tuple) -> dict:
     from sitl.orchestrate import run_sitl
 
     sc, out, duration = args
-    m = run_sitl(sc, lockstep=True, out=out, gcs=None, report=False, progress=False, duration_s=duration,
-                 spin_us=0)    # flights share the cores: a spinning wait would take one from a neighbour
-    return m | {"start_north_m": sc.north_m, "start_east_m": sc.east_m, "heading_deg": sc.heading_deg,
-                "wind_mps": sc.wind_speed_mps}
+    m = run_sitl(
+        sc, lockstep=True, out=out, gcs=None, report=False, progress=False, duration_s=duration, spin_us=0
+    )  # flights share the cores: a spinning wait would take one from a neighbour
+    return m | {
+        "start_north_m": sc.north_m,
+        "start_east_m": sc.east_m,
+        "heading_deg": sc.heading_deg,
+        "wind_mps": sc.wind_speed_mps,
+    }
 
 
-def campaign(scenario: str, runs: int, what: set[str], executor: Executor, out: Path, seed: int = 1,
-             duration: float | None = None, progress=None) -> list[dict]:
+def campaign(
+    scenario: str,
+    runs: int,
+    what: set[str],
+    executor: Executor,
+    out: Path,
+    seed: int = 1,
+    duration: float | None = None,
+    progress=None,
+) -> list[dict]:
     sc = load_scenario(scenario)
     jobs = []
     for i in range(runs):
@@ -67,16 +83,28 @@ def campaign(scenario: str, runs: int, what: set[str], executor: Executor, out: 
 def _scenario_toml(sc: Scenario) -> str:
     from sitl.scenario import _toml_table
 
-    return "\n".join([
-        _toml_table("start", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg, "alt_m": sc.alt_m,
-                              "heading_deg": sc.heading_deg, "airspeed_mps": sc.airspeed_mps,
-                              "north_m": sc.north_m, "east_m": sc.east_m}),
-        sc.to_toml_path(),
-        _toml_table("wind", {"speed_mps": sc.wind_speed_mps, "from_deg": sc.wind_from_deg,
-                             "turbulence": sc.turbulence}),
-        _toml_table("run", {"duration_s": sc.duration_s, "seed": sc.seed, "law": sc.law}),
-        _toml_table("sensors", {"noise": sc.noise}),
-    ])
+    return "\n".join(
+        [
+            _toml_table(
+                "start",
+                {
+                    "lat_deg": sc.lat_deg,
+                    "lon_deg": sc.lon_deg,
+                    "alt_m": sc.alt_m,
+                    "heading_deg": sc.heading_deg,
+                    "airspeed_mps": sc.airspeed_mps,
+                    "north_m": sc.north_m,
+                    "east_m": sc.east_m,
+                },
+            ),
+            sc.to_toml_path(),
+            _toml_table(
+                "wind", {"speed_mps": sc.wind_speed_mps, "from_deg": sc.wind_from_deg, "turbulence": sc.turbulence}
+            ),
+            _toml_table("run", {"duration_s": sc.duration_s, "seed": sc.seed, "law": sc.law}),
+            _toml_table("sensors", {"noise": sc.noise}),
+        ]
+    )
 
 
 def summary(rows: list[dict]) -> str:
@@ -89,8 +117,10 @@ def summary(rows: list[dict]) -> str:
         return values[min(len(values) - 1, int(0.95 * len(values)))]
 
     joined = sum(r["join_time_s"] is not None for r in rows)
-    lines = [f"runs {len(rows)}, joined {joined}, completed {sum(r['completed'] for r in rows)}",
-             f"{'metric':18} {'median':>9} {'p95':>9} {'max':>9}"]
+    lines = [
+        f"runs {len(rows)}, joined {joined}, completed {sum(r['completed'] for r in rows)}",
+        f"{'metric':18} {'median':>9} {'p95':>9} {'max':>9}",
+    ]
     for key in ("xtrack_rms_m", "join_time_s", "bank_max_deg"):
         lines.append(f"{key:18} {stat(key, statistics.median):>9} {stat(key, p95):>9} {stat(key, max):>9}")
     return "\n".join(lines)
@@ -130,8 +160,7 @@ def run_campaign(args) -> int:
         from dask.distributed import Client, LocalCluster
 
         if args.dask == "local":
-            cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+            cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
         else:
             client = Client(args.dask)

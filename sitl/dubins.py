@@ -54,8 +54,9 @@ def _words(alpha: float, beta: float, d: float) -> list[tuple[str, float, float,
     return out
 
 
-def _integrate(x: float, y: float, th: float, word: str, lengths: tuple[float, float, float]
-               ) -> tuple[float, float, float]:
+def _integrate(
+    x: float, y: float, th: float, word: str, lengths: tuple[float, float, float]
+) -> tuple[float, float, float]:
     for kind, s in zip(word, lengths, strict=True):
         if kind == "S":
             x, y = x + s * math.cos(th), y + s * math.sin(th)
@@ -67,8 +68,7 @@ def _integrate(x: float, y: float, th: float, word: str, lengths: tuple[float, f
     return x, y, th
 
 
-def dubins_length(start: tuple[float, float, float], goal: tuple[float, float, float],
-                  radius: float) -> float:
+def dubins_length(start: tuple[float, float, float], goal: tuple[float, float, float], radius: float) -> float:
     """Length of the shortest Dubins path between two poses (x, y, heading)."""
     dx, dy = (goal[0] - start[0]) / radius, (goal[1] - start[1]) / radius
     d = math.hypot(dx, dy)
@@ -83,8 +83,7 @@ def dubins_length(start: tuple[float, float, float], goal: tuple[float, float, f
     return best * radius
 
 
-def join_lower_bound(start: tuple[float, float, float], path, radius: float,
-                     samples: int = 2000) -> float:
+def join_lower_bound(start: tuple[float, float, float], path, radius: float, samples: int = 2000) -> float:
     """Shortest Dubins length from ``start`` to any sampled path point arriving along its
     tangent (path points every (t_end - t_start)/samples)."""
     best = math.inf

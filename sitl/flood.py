@@ -35,15 +35,18 @@ def main() -> int:
     args = ap.parse_args()
     rng = random.Random(1)
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    hostile = [m.pack(mav) for m in (
-        mavlink.MAVLink_param_request_list_message(1, 1),
-        mavlink.MAVLink_mission_count_message(1, 1, 60000, 0),
-        mavlink.MAVLink_command_long_message(1, 1, 42424, 0, 0, 0, 0, 0, 0, 0, 0),
-        mavlink.MAVLink_param_set_message(1, 1, b"LYA_K_S", 1e9, 9),
-        mavlink.MAVLink_rc_channels_override_message(7, 1, 2000, 1000, 2000, 1000, 0, 0, 0, 0),
-        mavlink.MAVLink_mission_item_int_message(1, 1, 5, 6, 16, 0, 1, 0, 0, 0, 0, 1, 1, 1, 0),
-        mavlink.MAVLink_request_data_stream_message(1, 1, 0, 0, 1),
-    )]
+    hostile = [
+        m.pack(mav)
+        for m in (
+            mavlink.MAVLink_param_request_list_message(1, 1),
+            mavlink.MAVLink_mission_count_message(1, 1, 60000, 0),
+            mavlink.MAVLink_command_long_message(1, 1, 42424, 0, 0, 0, 0, 0, 0, 0, 0),
+            mavlink.MAVLink_param_set_message(1, 1, b"LYA_K_S", 1e9, 9),
+            mavlink.MAVLink_rc_channels_override_message(7, 1, 2000, 1000, 2000, 1000, 0, 0, 0, 0),
+            mavlink.MAVLink_mission_item_int_message(1, 1, 5, 6, 16, 0, 1, 0, 0, 0, 0, 1, 1, 1, 0),
+            mavlink.MAVLink_request_data_stream_message(1, 1, 0, 0, 1),
+        )
+    ]
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     target = ("127.0.0.1", args.port)
     sent = 0

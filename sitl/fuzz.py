@@ -23,8 +23,10 @@ def _mnav_target() -> tuple[Callable[[bytes], None], list[bytes]]:
     parser = mnav.DeviceStreamParser()
     host = mnav.HostStreamParser()
     s = mnav.MnavSensors((1, 2, 3), (4, 5, 6), (7, 8, 9), (10, 11, 12), 13, 14)
-    seeds = [mnav.encode(mnav.MnavPacket(s, 1, (32768,) * 8)),
-             mnav.encode(mnav.MnavPacket(s, 1, (32768,) * 8, mnav.MnavGps((1, 2, 3), 4, 5, 6, 7)))]
+    seeds = [
+        mnav.encode(mnav.MnavPacket(s, 1, (32768,) * 8)),
+        mnav.encode(mnav.MnavPacket(s, 1, (32768,) * 8, mnav.MnavGps((1, 2, 3), 4, 5, 6, 7))),
+    ]
     seeds.append(mnav.encode(mnav.MnavServo((32768,) * 9)))
 
     def run(data: bytes) -> None:
@@ -34,6 +36,7 @@ def _mnav_target() -> tuple[Callable[[bytes], None], list[bytes]]:
             mnav.decode(data)
         except mnav.MnavError:
             pass
+
     return run, seeds
 
 
@@ -41,8 +44,11 @@ def _chr6d_target():
     from hal.codecs import chr6d
 
     parser = chr6d.Chr6dStreamParser()
-    seeds = [chr6d.encode_packet(chr6d.Chr6dPacket(0xB7, chr6d.encode_sensor_data({n: i for i, n in enumerate(
-        chr6d.CHANNEL_ORDER)})))]
+    seeds = [
+        chr6d.encode_packet(
+            chr6d.Chr6dPacket(0xB7, chr6d.encode_sensor_data({n: i for i, n in enumerate(chr6d.CHANNEL_ORDER)}))
+        )
+    ]
 
     def run(data: bytes) -> None:
         for p in parser.feed(data):
@@ -50,6 +56,7 @@ def _chr6d_target():
                 chr6d.decode_sensor_data(p.data)
             except chr6d.Chr6dError:
                 pass
+
     return run, seeds
 
 
@@ -71,14 +78,16 @@ def _ubx_target():
 
     port = Port()
     gnss = UbloxGnss(port, Clock(), configure=False)
-    seeds = [UBXMessage("NAV", "NAV-POSLLH", GET, iTOW=1, lon=1.0, lat=2.0, height=3, hMSL=4, hAcc=5,
-                        vAcc=6).serialize(),
-             UBXMessage("NAV", "NAV-SOL", GET, iTOW=1, gpsFix=3, numSV=7).serialize()]
+    seeds = [
+        UBXMessage("NAV", "NAV-POSLLH", GET, iTOW=1, lon=1.0, lat=2.0, height=3, hMSL=4, hAcc=5, vAcc=6).serialize(),
+        UBXMessage("NAV", "NAV-SOL", GET, iTOW=1, gpsFix=3, numSV=7).serialize(),
+    ]
 
     def run(data: bytes) -> None:
         port.data = data
         gnss.poll()
         gnss.read()
+
     return run, seeds
 
 
@@ -102,6 +111,7 @@ def _scenario_target():
             parse_scenario(tomllib.loads(data.decode("utf-8", "replace")), "<fuzz>")
         except (ScenarioError, tomllib.TOMLDecodeError):
             pass
+
     return run, seeds
 
 
@@ -116,6 +126,7 @@ def _expression_target():
             f(1.5)
         except ExpressionError:
             pass
+
     return run, seeds
 
 
@@ -131,28 +142,38 @@ def _mavlink_target():
     link = adapter._make_link(TlogTransport())
     adapter.links.append(link)
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    seeds = [m.pack(mav) for m in (
-        mavlink.MAVLink_param_set_message(1, 1, b"LYA_K_S", 2.0, 9),
-        mavlink.MAVLink_mission_count_message(1, 1, 3, 0),
-        mavlink.MAVLink_mission_item_int_message(1, 1, 0, 6, 16, 0, 1, 0, 0, 0, 0, 1, 1, 100, 0),
-        mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 12, 0, 0, 0, 0, 0),
-        mavlink.MAVLink_command_int_message(1, 1, 6, 192, 0, 0, 0, 0, 0, 0, 1, 1, 100),
-        mavlink.MAVLink_rc_channels_override_message(1, 1, 1500, 1500, 1500, 1500, 0, 0, 0, 0),
-        mavlink.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0),
-        mavlink.MAVLink_request_data_stream_message(1, 1, 0, 10, 1),
-        mavlink.MAVLink_param_request_read_message(1, 1, b"NOPE", -1),
-        mavlink.MAVLink_setup_signing_message(1, 1, bytes(32), 0))]
+    seeds = [
+        m.pack(mav)
+        for m in (
+            mavlink.MAVLink_param_set_message(1, 1, b"LYA_K_S", 2.0, 9),
+            mavlink.MAVLink_mission_count_message(1, 1, 3, 0),
+            mavlink.MAVLink_mission_item_int_message(1, 1, 0, 6, 16, 0, 1, 0, 0, 0, 0, 1, 1, 100, 0),
+            mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 12, 0, 0, 0, 0, 0),
+            mavlink.MAVLink_command_int_message(1, 1, 6, 192, 0, 0, 0, 0, 0, 0, 1, 1, 100),
+            mavlink.MAVLink_rc_channels_override_message(1, 1, 1500, 1500, 1500, 1500, 0, 0, 0, 0),
+            mavlink.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0),
+            mavlink.MAVLink_request_data_stream_message(1, 1, 0, 10, 1),
+            mavlink.MAVLink_param_request_read_message(1, 1, b"NOPE", -1),
+            mavlink.MAVLink_setup_signing_message(1, 1, bytes(32), 0),
+        )
+    ]
 
     def run(data: bytes) -> None:
         adapter._receive(link, data, 0)
         link.upload = None
         link.param_queue.clear()
+
     return run, seeds
 
 
 TARGETS: dict[str, Callable] = {
-    "mnav": _mnav_target, "chr6d": _chr6d_target, "ubx": _ubx_target, "ppm": _ppm_target,
-    "scenario": _scenario_target, "expression": _expression_target, "mavlink": _mavlink_target,
+    "mnav": _mnav_target,
+    "chr6d": _chr6d_target,
+    "ubx": _ubx_target,
+    "ppm": _ppm_target,
+    "scenario": _scenario_target,
+    "expression": _expression_target,
+    "mavlink": _mavlink_target,
 }
 
 
@@ -170,9 +191,9 @@ def mutate(rng: random.Random, seeds: list[bytes]) -> bytes:
             data = data[: rng.randrange(len(data) + 1)]
         elif op < 0.8:
             other = rng.choice(seeds)
-            data = data[: rng.randrange(len(data) + 1)] + other[rng.randrange(len(other) + 1):]
+            data = data[: rng.randrange(len(data) + 1)] + other[rng.randrange(len(other) + 1) :]
         else:
-            data[rng.randrange(len(data) + 1):rng.randrange(len(data) + 1)] = rng.randbytes(rng.randrange(1, 8))
+            data[rng.randrange(len(data) + 1) : rng.randrange(len(data) + 1)] = rng.randbytes(rng.randrange(1, 8))
     return bytes(data)
 
 
@@ -207,8 +228,10 @@ def run_fuzz(cases: int, seed: int = 0, only: list[str] | None = None, case_limi
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         elapsed = time.perf_counter() - t_start
-        print(f"{name:12} {cases:8d} {crashes:8d} {hangs:6d} {slowest * 1e3:11.2f} {peak / 2**20:9.2f} {elapsed:7.1f}",
-              flush=True)
+        print(
+            f"{name:12} {cases:8d} {crashes:8d} {hangs:6d} {slowest * 1e3:11.2f} {peak / 2**20:9.2f} {elapsed:7.1f}",
+            flush=True,
+        )
         if first_crash:
             print(f"  first crash: {first_crash[1]} on {first_crash[0][:80].hex()}")
         failures += crashes + hangs

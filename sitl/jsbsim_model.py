@@ -93,18 +93,37 @@ class Truth(NamedTuple):
 # Read every frame, in this order, through property nodes bound once (a bound node read costs
 # a third of ``fdm[name]``, which looks the name up each time).
 _TRUTH_PROPERTIES = (
-    "simulation/sim-time-sec", "position/lat-geod-deg", "position/long-gc-deg", "position/h-sl-meters",
-    "position/h-agl-ft", "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
-    "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
-    "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
-    "accelerations/a-pilot-x-ft_sec2", "accelerations/a-pilot-y-ft_sec2", "accelerations/a-pilot-z-ft_sec2",
-    "velocities/vtrue-fps", "velocities/ve-fps", "aero/alpha-rad", "aero/beta-rad",
-    "atmosphere/P-psf", "atmosphere/T-R",
-    "atmosphere/total-wind-north-fps", "atmosphere/total-wind-east-fps", "atmosphere/total-wind-down-fps",
-    "fcs/throttle-pos-norm", "propulsion/engine/propeller-rpm", "propulsion/engine/current-amperes",
+    "simulation/sim-time-sec",
+    "position/lat-geod-deg",
+    "position/long-gc-deg",
+    "position/h-sl-meters",
+    "position/h-agl-ft",
+    "velocities/v-north-fps",
+    "velocities/v-east-fps",
+    "velocities/v-down-fps",
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "attitude/psi-rad",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "accelerations/a-pilot-x-ft_sec2",
+    "accelerations/a-pilot-y-ft_sec2",
+    "accelerations/a-pilot-z-ft_sec2",
+    "velocities/vtrue-fps",
+    "velocities/ve-fps",
+    "aero/alpha-rad",
+    "aero/beta-rad",
+    "atmosphere/P-psf",
+    "atmosphere/T-R",
+    "atmosphere/total-wind-north-fps",
+    "atmosphere/total-wind-east-fps",
+    "atmosphere/total-wind-down-fps",
+    "fcs/throttle-pos-norm",
+    "propulsion/engine/propeller-rpm",
+    "propulsion/engine/current-amperes",
 )
-_CONTROL_PROPERTIES = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm",
-                       "fcs/throttle-cmd-norm")
+_CONTROL_PROPERTIES = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm", "fcs/throttle-cmd-norm")
 
 
 class JsbsimAircraft:
@@ -130,8 +149,15 @@ class JsbsimAircraft:
             raise RuntimeError(f"the MINAVE JSBSim model has no property {name!r}")
         return node
 
-    def reset(self, lat_deg: float, lon_deg: float, alt_agl_m: float, heading_deg: float,
-              airspeed_mps: float, trim: bool = True) -> dict[str, float]:
+    def reset(
+        self,
+        lat_deg: float,
+        lon_deg: float,
+        alt_agl_m: float,
+        heading_deg: float,
+        airspeed_mps: float,
+        trim: bool = True,
+    ) -> dict[str, float]:
         fdm = self.fdm
         fdm["simulation/randomseed"] = self.seed
         fdm["ic/lat-geod-deg"] = lat_deg
@@ -192,14 +218,62 @@ class JsbsimAircraft:
         return self.fdm["simulation/sim-time-sec"]
 
     def truth(self) -> Truth:
-        (t, lat, lon, h_sl_m, h_agl_ft, vn, ve, vd, phi, theta, psi, p, q, r, ax, ay, az, vtrue, ve_fps,
-         alpha, beta, p_psf, t_r, wn, we, wd, throttle, rpm, amps) = [read() for read in self._truth_readers]
-        return Truth(t, lat, lon, h_sl_m, h_agl_ft * FT, (vn * FT, ve * FT, vd * FT), phi, theta, psi, (p, q, r),
-                     (ax * FT, ay * FT, az * FT), vtrue * FT, ve_fps * FT, alpha, beta, p_psf * PSF_TO_PA,
-                     t_r * (5.0 / 9.0), (wn * FT, we * FT, wd * FT), throttle, rpm, amps)
+        (
+            t,
+            lat,
+            lon,
+            h_sl_m,
+            h_agl_ft,
+            vn,
+            ve,
+            vd,
+            phi,
+            theta,
+            psi,
+            p,
+            q,
+            r,
+            ax,
+            ay,
+            az,
+            vtrue,
+            ve_fps,
+            alpha,
+            beta,
+            p_psf,
+            t_r,
+            wn,
+            we,
+            wd,
+            throttle,
+            rpm,
+            amps,
+        ) = [read() for read in self._truth_readers]
+        return Truth(
+            t,
+            lat,
+            lon,
+            h_sl_m,
+            h_agl_ft * FT,
+            (vn * FT, ve * FT, vd * FT),
+            phi,
+            theta,
+            psi,
+            (p, q, r),
+            (ax * FT, ay * FT, az * FT),
+            vtrue * FT,
+            ve_fps * FT,
+            alpha,
+            beta,
+            p_psf * PSF_TO_PA,
+            t_r * (5.0 / 9.0),
+            (wn * FT, we * FT, wd * FT),
+            throttle,
+            rpm,
+            amps,
+        )
 
 
 def pressure_altitude_m(pressure_pa: float) -> float:
     """ISA pressure altitude (the BMP085 formula, p0 = 101325 Pa)."""
     return 44330.0 * (1.0 - (pressure_pa / 101325.0) ** (1.0 / 5.255))
-

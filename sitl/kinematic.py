@@ -57,8 +57,9 @@ class FlightResult:
     law_call_us: list[float] = field(default_factory=list)
 
 
-def join_time(t_s: list[float], xtrack_m: list[float], tolerance_m: float = JOIN_TOLERANCE_M,
-              hold_s: float = JOIN_HOLD_S) -> float | None:
+def join_time(
+    t_s: list[float], xtrack_m: list[float], tolerance_m: float = JOIN_TOLERANCE_M, hold_s: float = JOIN_HOLD_S
+) -> float | None:
     """First time after which |cross-track| stays within the tolerance for ``hold_s``."""
     candidate = None
     for t, x in zip(t_s, xtrack_m, strict=True):
@@ -72,9 +73,16 @@ def join_time(t_s: list[float], xtrack_m: list[float], tolerance_m: float = JOIN
     return None
 
 
-def fly(law: str, path: Path, start: tuple[float, float, float], duration_s: float,
-        config: KinematicConfig = KinematicConfig(), gains=None,
-        record_every: int = 10, time_calls: bool = False) -> FlightResult:
+def fly(
+    law: str,
+    path: Path,
+    start: tuple[float, float, float],
+    duration_s: float,
+    config: KinematicConfig = KinematicConfig(),
+    gains=None,
+    record_every: int = 10,
+    time_calls: bool = False,
+) -> FlightResult:
     """Fly ``law`` on ``path`` from start (north_m, east_m, heading_rad)."""
     rng = random.Random(config.seed)
     follower = PathFollower(law, path, gains)
@@ -91,8 +99,16 @@ def fly(law: str, path: Path, start: tuple[float, float, float], duration_s: flo
     for k in range(steps + 1):
         wn, we = config.wind_north_mps + gust_n, config.wind_east_mps + gust_e
         vn, ve = airspeed * math.cos(psi) + wn, airspeed * math.sin(psi) + we
-        state = GuidanceState(north, east, math.atan2(ve, vn), math.hypot(vn, ve), psi, airspeed,
-                              config.wind_north_mps, config.wind_east_mps)
+        state = GuidanceState(
+            north,
+            east,
+            math.atan2(ve, vn),
+            math.hypot(vn, ve),
+            psi,
+            airspeed,
+            config.wind_north_mps,
+            config.wind_east_mps,
+        )
         if time_calls:
             t0 = time.perf_counter()
             out = follower.step(state, dt)

@@ -42,7 +42,7 @@ LAW_CODES = {"lyapunov": 0, "l1": 1, "npfg": 2, "vf": 3}
 # autopilot (the simulator's receiver sends it low), high gives the pilot MANUAL.
 MODE_SWITCH_PARAMS = {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}
 MISSION_FILE = "mission.waypoints"
-RUNTIME_DIR = Path("/dev/shm")     # tmpfs, as /run/minave on the board: a state write costs ~10 us, not ~300
+RUNTIME_DIR = Path("/dev/shm")  # tmpfs, as /run/minave on the board: a state write costs ~10 us, not ~300
 
 
 def state_file_for(out: Path, bus_port: int) -> Path:
@@ -57,22 +57,32 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def _daemon_config(sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | None, truth: bool,
-                   lockstep: bool, spin_us: int = 0) -> str:
+def _daemon_config(
+    sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | None, truth: bool, lockstep: bool, spin_us: int = 0
+) -> str:
     urls = [gcs] if gcs else []
     parts = [
-        _toml_table("board", {"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep,
-                              "spin_us": spin_us}),
+        _toml_table(
+            "board", {"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep, "spin_us": spin_us}
+        ),
         _toml_table("link", {"urls": urls, "tlog": str(out / "flight.tlog")}),
-        _toml_table("vehicle", {"initial_mode": "AUTO", "auto_arm": True, "truth": truth,
-                                "state_file": str(state_file_for(out, bus_port)),
-                                "mission_file": str(out / MISSION_FILE)}),
+        _toml_table(
+            "vehicle",
+            {
+                "initial_mode": "AUTO",
+                "auto_arm": True,
+                "truth": truth,
+                "state_file": str(state_file_for(out, bus_port)),
+                "mission_file": str(out / MISSION_FILE),
+            },
+        ),
         _toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
         sc.to_toml_path(),
         _toml_table("log", {"dir": str(out)}),
         "[params]\n" + f"set = {{ NAV_LAW = {LAW_CODES[law]}, ALT_HOLD_RTL = -1.0, "
         f"TRIM_ARSPD = {_toml_value(float(sc.airspeed_mps))}, "
-        + ", ".join(f"{k} = {v}" for k, v in MODE_SWITCH_PARAMS.items()) + " }\n",
+        + ", ".join(f"{k} = {v}" for k, v in MODE_SWITCH_PARAMS.items())
+        + " }\n",
     ]
     return "\n".join(parts)
 
@@ -138,8 +148,9 @@ class DaemonSupervisor:
             if self._stopping.is_set() or rc == 0:
                 return
             if self.echo:
-                sys.stderr.write(f"\rminave sitl: daemon exited ({rc}); restarting in {self.restart_delay_s:g} s "
-                                 "as systemd would\n")
+                sys.stderr.write(
+                    f"\rminave sitl: daemon exited ({rc}); restarting in {self.restart_delay_s:g} s as systemd would\n"
+                )
             if self._stopping.wait(self.restart_delay_s):
                 return
             try:
@@ -196,11 +207,21 @@ def _stop(proc: subprocess.Popen | None) -> None:
         proc.wait()
 
 
-def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = True,
-             speedup: float | None = None, seed: int | None = None, out: str | Path = "runs/latest",
-             gcs: str | None = "udpout:127.0.0.1:14550", truth: bool = False, duration_s: float | None = None,
-             report: bool = True, progress: bool = True, overrides: dict[str, Any] | None = None,
-             spin_us: int | None = None) -> dict:
+def run_sitl(
+    scenario: str | Scenario,
+    law: str | None = None,
+    lockstep: bool = True,
+    speedup: float | None = None,
+    seed: int | None = None,
+    out: str | Path = "runs/latest",
+    gcs: str | None = "udpout:127.0.0.1:14550",
+    truth: bool = False,
+    duration_s: float | None = None,
+    report: bool = True,
+    progress: bool = True,
+    overrides: dict[str, Any] | None = None,
+    spin_us: int | None = None,
+) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
 
     ``spin_us``: how long each side of the lockstep bus polls for the other's datagram before
@@ -219,23 +240,42 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
         spin_us = round(LOCKSTEP_SPIN_S * 1e6) if lockstep else 0
     config = _daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us)
     if overrides:
-        config = config.replace("[params]\nset = {", "[params]\nset = {" + ", ".join(
-            f"{k} = {_toml_value(v)}" for k, v in overrides.items()) + ", ")
+        config = config.replace(
+            "[params]\nset = {",
+            "[params]\nset = {" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in overrides.items()) + ", ",
+        )
     (out / "daemon.toml").write_text(config)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     sim = None
     wall0 = time.perf_counter()
-    daemon = DaemonSupervisor([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
-                               str(out / "daemon.toml")], env, out, echo=progress)
+    daemon = DaemonSupervisor(
+        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(out / "daemon.toml")],
+        env,
+        out,
+        echo=progress,
+    )
     try:
         line = daemon.start()
         if progress:
             print(line.strip())
             if gcs:
-                print(f"ground station: the daemon sends MAVLink to {gcs.split(':', 1)[1]} "
-                      "(mavproxy.py --master=udpin:127.0.0.1:14550, or QGroundControl's default UDP link)")
-        cmd = [sys.executable, "-m", "sitl.simulator", "--scenario", sc.source, "--autopilot",
-               f"127.0.0.1:{bus_port}", "--out", str(out), "--duration", str(duration_s or sc.duration_s)]
+                print(
+                    f"ground station: the daemon sends MAVLink to {gcs.split(':', 1)[1]} "
+                    "(mavproxy.py --master=udpin:127.0.0.1:14550, or QGroundControl's default UDP link)"
+                )
+        cmd = [
+            sys.executable,
+            "-m",
+            "sitl.simulator",
+            "--scenario",
+            sc.source,
+            "--autopilot",
+            f"127.0.0.1:{bus_port}",
+            "--out",
+            str(out),
+            "--duration",
+            str(duration_s or sc.duration_s),
+        ]
         if seed is not None:
             cmd += ["--seed", str(seed)]
         cmd += ["--spin-us", str(spin_us)]
@@ -254,8 +294,10 @@ def run_sitl(scenario: str | Scenario, law: str | None = None, lockstep: bool = 
                     p = json.loads(raw)
                 except json.JSONDecodeError:
                     continue
-                sys.stderr.write(f"\rt={p['t']:7.1f} s  mode={daemon.mode:<8} alt={p['alt']:6.1f} m  "
-                                 f"airspeed={p['v']:5.2f} m/s  xtrack={p['xtrack']:8.2f} m   ")
+                sys.stderr.write(
+                    f"\rt={p['t']:7.1f} s  mode={daemon.mode:<8} alt={p['alt']:6.1f} m  "
+                    f"airspeed={p['v']:5.2f} m/s  xtrack={p['xtrack']:8.2f} m   "
+                )
                 sys.stderr.flush()
         sim.wait()
         if progress:
@@ -309,9 +351,14 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
     alt0 = truth["alt_m"][0]
     settle = [i for i, ti in enumerate(t) if ti >= 30.0]
     return {
-        "law": law, "scenario": sc.name, "seed": bus["seed"], "sim_time_s": bus["sim_time_s"],
-        "wall_time_s": round(wall_time_s, 3), "bus_wall_time_s": round(bus["wall_time_s"], 3),
-        "join_time_s": jt, "dubins_time_s": round(dubins, 2),
+        "law": law,
+        "scenario": sc.name,
+        "seed": bus["seed"],
+        "sim_time_s": bus["sim_time_s"],
+        "wall_time_s": round(wall_time_s, 3),
+        "bus_wall_time_s": round(bus["wall_time_s"], 3),
+        "join_time_s": jt,
+        "dubins_time_s": round(dubins, 2),
         "xtrack_rms_m": rms([xtrack[i] for i in after]),
         "xtrack_max_m": max((abs(xtrack[i]) for i in after), default=None),
         "bank_max_deg": math.degrees(max(abs(r) for r in truth["roll_rad"])),
@@ -319,8 +366,9 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
         "alt_err_rms_m": rms([truth["alt_m"][i] - alt0 for i in settle]),
         "loop_overruns": daemon.get("overruns"),
         "bus_lost_frames": bus["lost_frames"] + bus["timeouts"],
-        "completed": bool(bus["sim_time_s"] >= duration_s - 1.0
-                          and min(truth["alt_m"]) > 5.0 and daemon.get("armed", False)),
+        "completed": bool(
+            bus["sim_time_s"] >= duration_s - 1.0 and min(truth["alt_m"]) > 5.0 and daemon.get("armed", False)
+        ),
         "trajectory_sha256": bus["trajectory_sha256"],
         "x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
         "final_mode": daemon.get("mode"),
@@ -341,9 +389,18 @@ def run_sitl_command(args) -> int:
         return 2
     lockstep = args.lockstep
     try:
-        metrics = run_sitl(sc, law=args.law, lockstep=lockstep, speedup=args.speedup or 1.0,
-                           seed=args.seed, out=args.out, gcs=args.gcs, truth=args.truth,
-                           duration_s=args.duration, report=not args.no_report)
+        metrics = run_sitl(
+            sc,
+            law=args.law,
+            lockstep=lockstep,
+            speedup=args.speedup or 1.0,
+            seed=args.seed,
+            out=args.out,
+            gcs=args.gcs,
+            truth=args.truth,
+            duration_s=args.duration,
+            report=not args.no_report,
+        )
     except KeyboardInterrupt:
         print("\nminave sitl: interrupted; simulator and daemon stopped", file=sys.stderr)
         return 130
@@ -368,18 +425,31 @@ def run_compare(args) -> int:
     rows = []
     out = Path(args.out)
     for wind in winds:
-        variant = Scenario(**{**sc.__dict__, "wind_speed_mps": wind,
-                              "wind_from_deg": sc.wind_from_deg if sc.wind_speed_mps else 270.0})
+        variant = Scenario(
+            **{**sc.__dict__, "wind_speed_mps": wind, "wind_from_deg": sc.wind_from_deg if sc.wind_speed_mps else 270.0}
+        )
         for law in laws:
             folder = out / f"{law}_wind{wind:g}"
-            m = run_sitl(variant, law=law, lockstep=True, out=folder, gcs=None, truth=args.truth,
-                         duration_s=args.duration, report=False, progress=False)
+            m = run_sitl(
+                variant,
+                law=law,
+                lockstep=True,
+                out=folder,
+                gcs=None,
+                truth=args.truth,
+                duration_s=args.duration,
+                report=False,
+                progress=False,
+            )
             m["wind_mps"] = wind
             rows.append(m)
             nan = float("nan")
-            print(f"{law:9} wind {wind:4.1f} m/s  join {m['join_time_s'] or nan:6.1f} s  "
-                  f"xtrack rms {m['xtrack_rms_m'] or nan:6.3f} m  max {m['xtrack_max_m'] or nan:6.2f} m  "
-                  f"bank max {m['bank_max_deg']:5.1f} deg", flush=True)
+            print(
+                f"{law:9} wind {wind:4.1f} m/s  join {m['join_time_s'] or nan:6.1f} s  "
+                f"xtrack rms {m['xtrack_rms_m'] or nan:6.3f} m  max {m['xtrack_max_m'] or nan:6.2f} m  "
+                f"bank max {m['bank_max_deg']:5.1f} deg",
+                flush=True,
+            )
     (out / "compare.json").write_text(json.dumps(rows, indent=1))
     draw_compare(sc, rows, out)
     print(f"wrote {out}/compare.json and {out}/compare.png")

@@ -22,8 +22,10 @@ from sitl.scenario import Scenario  # noqa: E402
 
 __all__ = ["draw_report", "draw_compare"]
 
-INTERPRETATION = ("Paper eq. 30 (xs = rho t, ys = rho sin t, rho = 1/1000) read as guidance.md 6 does:\n"
-                  "a sinusoid of amplitude 100 m and wavelength 1200 m (its Fig. 7 spans 0-1200 m).")
+INTERPRETATION = (
+    "Paper eq. 30 (xs = rho t, ys = rho sin t, rho = 1/1000) read as guidance.md 6 does:\n"
+    "a sinusoid of amplitude 100 m and wavelength 1200 m (its Fig. 7 spans 0-1200 m)."
+)
 
 
 def _load(out: Path) -> tuple[dict, dict]:
@@ -68,8 +70,14 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"Fig. 7: desired vs flown path ({metrics.get('law', '')}, {sc.name})")
     ax.legend(loc="best", fontsize=8)
-    ax.text(0.01, 0.01, INTERPRETATION if sc.path.get("type") == "sinusoid" else f"path: {sc.path['type']}",
-            transform=ax.transAxes, fontsize=7, va="bottom")
+    ax.text(
+        0.01,
+        0.01,
+        INTERPRETATION if sc.path.get("type") == "sinusoid" else f"path: {sc.path['type']}",
+        transform=ax.transAxes,
+        fontsize=7,
+        va="bottom",
+    )
     ax2.plot(truth["lon_deg"], truth["lat_deg"], "C0")
     ax2.set_xlabel("longitude [deg]")
     ax2.set_ylabel("latitude [deg]")
@@ -166,8 +174,11 @@ def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
         folder = out / f"{row['law']}_wind{row['wind_mps']:g}"
         truth = json.loads((folder / "truth.json").read_text())
         rms = row["xtrack_rms_m"]
-        label = f"{row['law']} wind {row['wind_mps']:g} m/s, rms {rms:.2f} m" if rms is not None else \
-            f"{row['law']} wind {row['wind_mps']:g} m/s, never joined"
+        label = (
+            f"{row['law']} wind {row['wind_mps']:g} m/s, rms {rms:.2f} m"
+            if rms is not None
+            else f"{row['law']} wind {row['wind_mps']:g} m/s, never joined"
+        )
         ax.plot(truth["east_m"], truth["north_m"], lw=1.0, label=label)
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
@@ -175,4 +186,3 @@ def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
     ax.set_title(f"laws compared on {sc.name}")
     ax.legend(fontsize=7)
     _save(fig, out, "compare.png")
-

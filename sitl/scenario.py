@@ -23,8 +23,7 @@ from typing import Any
 
 from autopilot.guidance.paths import PathSpecError, path_from_spec
 
-__all__ = ["Scenario", "ScenarioError", "Fault", "load_scenario", "parse_scenario",
-           "SCENARIO_DIR", "FAULT_KINDS"]
+__all__ = ["Scenario", "ScenarioError", "Fault", "load_scenario", "parse_scenario", "SCENARIO_DIR", "FAULT_KINDS"]
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "config" / "scenarios"
 
@@ -109,14 +108,19 @@ def _toml_table(name: str, table: dict[str, Any]) -> str:
 
 _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
     "start": {
-        "lat_deg": (float, -89.0, 89.0), "lon_deg": (float, -180.0, 180.0),
-        "alt_m": (float, 10.0, 5000.0), "heading_deg": (float, -360.0, 360.0),
-        "airspeed_mps": (float, 10.0, 25.0), "north_m": (float, -20000.0, 20000.0),
+        "lat_deg": (float, -89.0, 89.0),
+        "lon_deg": (float, -180.0, 180.0),
+        "alt_m": (float, 10.0, 5000.0),
+        "heading_deg": (float, -360.0, 360.0),
+        "airspeed_mps": (float, 10.0, 25.0),
+        "north_m": (float, -20000.0, 20000.0),
         "east_m": (float, -20000.0, 20000.0),
     },
     "wind": {
-        "speed_mps": (float, 0.0, 25.0), "from_deg": (float, -360.0, 360.0),
-        "turbulence": (str, None, None), "gust_mps": (float, 0.0, 10.0),
+        "speed_mps": (float, 0.0, 25.0),
+        "from_deg": (float, -360.0, 360.0),
+        "turbulence": (str, None, None),
+        "gust_mps": (float, 0.0, 10.0),
         "gust_every_s": (float, 2.0, 600.0),
     },
     "run": {"duration_s": (float, 1.0, 7200.0), "seed": (int, 0, 2**31 - 1), "law": (str, None, None)},
@@ -149,8 +153,9 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
     known = set(_SCHEMA) | {"path", "faults"}
     unknown = set(data) - known
     if unknown:
-        raise ScenarioError(f"{source}: unknown section(s) {', '.join(sorted(unknown))}; "
-                            f"expected {', '.join(sorted(known))}")
+        raise ScenarioError(
+            f"{source}: unknown section(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(known))}"
+        )
     values: dict[str, Any] = {}
     for section, keys in _SCHEMA.items():
         table = data.get(section, {})
@@ -158,8 +163,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
             raise ScenarioError(f"{source}: [{section}] must be a table")
         for key in table:
             if key not in keys:
-                raise ScenarioError(f"{source}: unknown key [{section}] {key}; "
-                                    f"expected one of {', '.join(keys)}")
+                raise ScenarioError(f"{source}: unknown key [{section}] {key}; expected one of {', '.join(keys)}")
         for key, (kind, lo, hi) in keys.items():
             if key in table:
                 values[(section, key)] = _check(source, section, key, table[key], kind, lo, hi)
@@ -177,20 +181,32 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
         raise ScenarioError(f"{source}: [run] law {law!r} unknown; expected one of {', '.join(_LAWS)}")
     turbulence = values.get(("wind", "turbulence"), "none")
     if turbulence not in _TURBULENCE:
-        raise ScenarioError(f"{source}: [wind] turbulence {turbulence!r} unknown; "
-                            f"expected one of {', '.join(_TURBULENCE)}")
+        raise ScenarioError(
+            f"{source}: [wind] turbulence {turbulence!r} unknown; expected one of {', '.join(_TURBULENCE)}"
+        )
     faults = tuple(_parse_fault(source, i, f) for i, f in enumerate(data.get("faults", [])))
     g = values.get
     return Scenario(
-        name=name, lat_deg=g(("start", "lat_deg")), lon_deg=g(("start", "lon_deg")),
-        alt_m=g(("start", "alt_m"), 100.0), heading_deg=g(("start", "heading_deg"), 0.0),
-        airspeed_mps=g(("start", "airspeed_mps"), 17.0), north_m=g(("start", "north_m"), 0.0),
-        east_m=g(("start", "east_m"), 0.0), path=dict(data["path"]),
-        wind_speed_mps=g(("wind", "speed_mps"), 0.0), wind_from_deg=g(("wind", "from_deg"), 0.0),
-        turbulence=turbulence, gust_mps=g(("wind", "gust_mps"), 0.0),
-        gust_every_s=g(("wind", "gust_every_s"), 20.0), duration_s=g(("run", "duration_s"), 300.0),
-        seed=g(("run", "seed"), 1), law=law, noise=g(("sensors", "noise"), True),
-        rc_receiver=g(("sensors", "rc_receiver"), False), faults=faults,
+        name=name,
+        lat_deg=g(("start", "lat_deg")),
+        lon_deg=g(("start", "lon_deg")),
+        alt_m=g(("start", "alt_m"), 100.0),
+        heading_deg=g(("start", "heading_deg"), 0.0),
+        airspeed_mps=g(("start", "airspeed_mps"), 17.0),
+        north_m=g(("start", "north_m"), 0.0),
+        east_m=g(("start", "east_m"), 0.0),
+        path=dict(data["path"]),
+        wind_speed_mps=g(("wind", "speed_mps"), 0.0),
+        wind_from_deg=g(("wind", "from_deg"), 0.0),
+        turbulence=turbulence,
+        gust_mps=g(("wind", "gust_mps"), 0.0),
+        gust_every_s=g(("wind", "gust_every_s"), 20.0),
+        duration_s=g(("run", "duration_s"), 300.0),
+        seed=g(("run", "seed"), 1),
+        law=law,
+        noise=g(("sensors", "noise"), True),
+        rc_receiver=g(("sensors", "rc_receiver"), False),
+        faults=faults,
         source=source,
     )
 
@@ -206,8 +222,9 @@ def _parse_fault(source: str, index: int, table: Any) -> Fault:
     allowed = {"kind", "start_s", "duration_s"} | set(extra)
     unknown = set(table) - allowed
     if unknown:
-        raise ScenarioError(f"{where} ({kind}): unknown key(s) {', '.join(sorted(unknown))}; "
-                            f"allowed: {', '.join(sorted(allowed))}")
+        raise ScenarioError(
+            f"{where} ({kind}): unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(allowed))}"
+        )
     for key in ("start_s", "duration_s"):
         if key not in table:
             raise ScenarioError(f"{where} ({kind}): {key} is required")
@@ -215,8 +232,7 @@ def _parse_fault(source: str, index: int, table: Any) -> Fault:
     duration = _check(source, "faults", "duration_s", table["duration_s"], float, 0.01, 7200.0)
     options = {}
     for key, (kind_t, lo, hi, default) in extra.items():
-        options[key] = (_check(source, "faults", key, table[key], kind_t, lo, hi)
-                        if key in table else default)
+        options[key] = _check(source, "faults", key, table[key], kind_t, lo, hi) if key in table else default
     return Fault(kind, start, duration, options)
 
 

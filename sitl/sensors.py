@@ -69,10 +69,15 @@ class GpsReading(NamedTuple):
     tow_ms: int
 
 
-def body_from_ned(roll: float, pitch: float, yaw: float, n: float, e: float, d: float
-                  ) -> tuple[float, float, float]:
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
+def body_from_ned(roll: float, pitch: float, yaw: float, n: float, e: float, d: float) -> tuple[float, float, float]:
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
     x = cp * cy * n + cp * sy * e - sp * d
     y = (sr * sp * cy - cr * sy) * n + (sr * sp * sy + cr * cy) * e + sr * cp * d
     z = (cr * sp * cy + sr * sy) * n + (cr * sp * sy - sr * cy) * e + cr * cp * d
@@ -82,8 +87,9 @@ def body_from_ned(roll: float, pitch: float, yaw: float, n: float, e: float, d: 
 class SensorSuite:
     """Stateful sensor models for one run (biases, GPS wander, latency buffer)."""
 
-    def __init__(self, config: SensorConfig = SensorConfig(), seed: int = 0,
-                 gps_week_start_ms: int = 345_600_000) -> None:
+    def __init__(
+        self, config: SensorConfig = SensorConfig(), seed: int = 0, gps_week_start_ms: int = 345_600_000
+    ) -> None:
         self.cfg = config
         self.rng = random.Random(seed)
         self._normals = np.random.default_rng(seed)
@@ -159,7 +165,10 @@ class SensorSuite:
         lat = past.lat_deg + dn / self.m_per_deg_lat
         lon = past.lon_deg + de / (self.m_per_deg_lat * math.cos(math.radians(past.lat_deg)))
         return GpsReading(
-            t_s=t.t_s, lat_deg=lat, lon_deg=lon, alt_m=past.alt_msl_m + self._n(c.gps_alt_noise_m),
+            t_s=t.t_s,
+            lat_deg=lat,
+            lon_deg=lon,
+            alt_m=past.alt_msl_m + self._n(c.gps_alt_noise_m),
             vel_ned_mps=tuple(v + self._n(c.gps_vel_noise_mps) for v in past.vel_ned_mps),
             tow_ms=self.tow0_ms + int(round(past.t_s * 1000.0)),
         )

@@ -49,20 +49,47 @@ from sitl.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
 
 __all__ = ["Simulation", "BusStats", "run_bus", "TRUTH_FIELDS"]
 
-TRUTH_FIELDS = ("t_s", "north_m", "east_m", "alt_m", "airspeed_mps", "roll_rad", "pitch_rad",
-                "yaw_rad", "course_rad", "ground_speed_mps", "vel_down_mps", "aileron", "elevator",
-                "throttle", "rudder", "wind_north_mps", "wind_east_mps", "lat_deg", "lon_deg")
-RC_AUTO_COUNTS = 8000          # channel 5 at or below 12000 selects the autopilot (ugear)
+TRUTH_FIELDS = (
+    "t_s",
+    "north_m",
+    "east_m",
+    "alt_m",
+    "airspeed_mps",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "course_rad",
+    "ground_speed_mps",
+    "vel_down_mps",
+    "aileron",
+    "elevator",
+    "throttle",
+    "rudder",
+    "wind_north_mps",
+    "wind_east_mps",
+    "lat_deg",
+    "lon_deg",
+)
+RC_AUTO_COUNTS = 8000  # channel 5 at or below 12000 selects the autopilot (ugear)
 RC_NEUTRAL = 32768
 RC_THROTTLE_LOW = mnav.pulse_to_counts(1000.0)
-RC_AUTOPILOT_SELECTED = (RC_NEUTRAL, RC_NEUTRAL, RC_THROTTLE_LOW, RC_NEUTRAL, RC_AUTO_COUNTS,
-                         RC_NEUTRAL, RC_NEUTRAL, RC_NEUTRAL)
+RC_AUTOPILOT_SELECTED = (
+    RC_NEUTRAL,
+    RC_NEUTRAL,
+    RC_THROTTLE_LOW,
+    RC_NEUTRAL,
+    RC_AUTO_COUNTS,
+    RC_NEUTRAL,
+    RC_NEUTRAL,
+    RC_NEUTRAL,
+)
 RC_ABSENT = (RC_NEUTRAL,) * 8
 RC_LOST = (0,) * 8
 SERVO_AILERON, SERVO_ELEVATOR, SERVO_THROTTLE, SERVO_RUDDER = (
-    mnav.SERVO_CHANNELS[k] for k in ("aileron", "elevator", "throttle", "rudder"))
+    mnav.SERVO_CHANNELS[k] for k in ("aileron", "elevator", "throttle", "rudder")
+)
 
-COMMAND_PER_COUNT = 1.0 / (500.0 * mnav.SERVO_COUNTS_PER_US)   # +-500 us about 1500 us is +-1
+COMMAND_PER_COUNT = 1.0 / (500.0 * mnav.SERVO_COUNTS_PER_US)  # +-500 us about 1500 us is +-1
 
 
 @dataclass
@@ -87,8 +114,14 @@ class _FaultState:
 class Simulation:
     """JSBSim aircraft + sensors + faults, stepped frame by frame; no sockets."""
 
-    def __init__(self, scenario: Scenario, seed: int | None = None, noise: bool | None = None,
-                 frame_hz: float = 50.0, physics_hz: float = 100.0) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int | None = None,
+        noise: bool | None = None,
+        frame_hz: float = 50.0,
+        physics_hz: float = 100.0,
+    ) -> None:
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else seed
         self.frame_hz = frame_hz
@@ -96,8 +129,7 @@ class Simulation:
         self.aircraft = JsbsimAircraft(1.0 / (frame_hz * self.substeps), seed=self.seed)
         self.home = LocalFrame(scenario.lat_deg, scenario.lon_deg, 0.0)
         lat, lon, _ = self.home.to_lla(scenario.north_m, scenario.east_m, 0.0)
-        self.trim = self.aircraft.reset(lat, lon, scenario.alt_m, scenario.heading_deg,
-                                        scenario.airspeed_mps)
+        self.trim = self.aircraft.reset(lat, lon, scenario.alt_m, scenario.heading_deg, scenario.airspeed_mps)
         self.aircraft.set_turbulence(scenario.turbulence)
         self.wind_ned = scenario.wind_ned_mps
         self.aircraft.set_wind(*self.wind_ned)
@@ -105,8 +137,12 @@ class Simulation:
         self.sensors = SensorSuite(SensorConfig(noise=use_noise), seed=self.seed)
         self.rng = random.Random(self.seed * 7919 + 1)
         # aileron, elevator, rudder, throttle: normalised commands, as the servo packet last set them
-        self.controls: tuple[float, float, float, float] = (self.trim["aileron"], self.trim["elevator"],
-                                                            self.trim["rudder"], self.trim["throttle"])
+        self.controls: tuple[float, float, float, float] = (
+            self.trim["aileron"],
+            self.trim["elevator"],
+            self.trim["rudder"],
+            self.trim["throttle"],
+        )
         self.frame = 0
         self._rows: list[tuple[Truth, tuple[float, float, float, float]]] = []
         self._log: dict[str, list[float]] = {}
@@ -132,8 +168,7 @@ class Simulation:
         sc, t = self.scenario, self.truth.t_s
         if self.gust is None and t >= self.next_gust_s:
             angle = self.rng.uniform(0, math.tau)
-            self.gust = (t, self.rng.uniform(2.0, 6.0), sc.gust_mps * math.cos(angle),
-                         sc.gust_mps * math.sin(angle))
+            self.gust = (t, self.rng.uniform(2.0, 6.0), sc.gust_mps * math.cos(angle), sc.gust_mps * math.sin(angle))
             self.next_gust_s = t + sc.gust_every_s * self.rng.uniform(0.5, 1.5)
         dn = de = 0.0
         if self.gust is not None:
@@ -193,12 +228,13 @@ class Simulation:
         if self.faults.delayed:
             flushed = b"".join(self.faults.delayed) + packet
             self.faults.delayed.clear()
-            return flushed[-mnav.GPS_LEN * 4:]
+            return flushed[-mnav.GPS_LEN * 4 :]
         return packet
 
     def _encode(self, imu: ImuReading, gps: GpsReading | None) -> bytes:
-        sensors = mnav.sensors_from_engineering(imu.accel_mps2, imu.gyro_rads, imu.mag_gauss,
-                                                imu.temp_c, imu.pressure_alt_m, imu.airspeed_mps)
+        sensors = mnav.sensors_from_engineering(
+            imu.accel_mps2, imu.gyro_rads, imu.mag_gauss, imu.temp_c, imu.pressure_alt_m, imu.airspeed_mps
+        )
         if self.active("rc_loss"):
             status, channels = 0, RC_LOST
         elif not self.scenario.rc_receiver:
@@ -208,8 +244,13 @@ class Simulation:
         gps_block = None
         if gps is not None:
             vn, ve, vd = gps.vel_ned_mps
-            gps_block = mnav.MnavGps((round(vn * 100), round(ve * 100), round(vd * 100)), round(gps.lon_deg * 1e7),
-                                     round(gps.lat_deg * 1e7), round(gps.alt_m * 1000), gps.tow_ms)
+            gps_block = mnav.MnavGps(
+                (round(vn * 100), round(ve * 100), round(vd * 100)),
+                round(gps.lon_deg * 1e7),
+                round(gps.lat_deg * 1e7),
+                round(gps.alt_m * 1000),
+                gps.tow_ms,
+            )
         return mnav.encode(mnav.MnavPacket(sensors, status, channels, gps_block))
 
     def apply_servo(self, servo: mnav.MnavServo) -> None:
@@ -217,8 +258,12 @@ class Simulation:
         ch, k = servo.channels, COMMAND_PER_COUNT
         a, e = (ch[SERVO_AILERON] - RC_NEUTRAL) * k, (ch[SERVO_ELEVATOR] - RC_NEUTRAL) * k
         r, t = (ch[SERVO_RUDDER] - RC_NEUTRAL) * k, (ch[SERVO_THROTTLE] - RC_NEUTRAL) * k
-        self.controls = (min(1.0, max(-1.0, a)), min(1.0, max(-1.0, e)), min(1.0, max(-1.0, r)),
-                         min(1.0, max(0.0, 0.5 * (t + 1.0))))
+        self.controls = (
+            min(1.0, max(-1.0, a)),
+            min(1.0, max(-1.0, e)),
+            min(1.0, max(-1.0, r)),
+            min(1.0, max(0.0, 0.5 * (t + 1.0))),
+        )
 
     def advance(self) -> None:
         aileron, elevator, rudder, throttle = self.controls
@@ -244,9 +289,27 @@ class Simulation:
             for t, (aileron, elevator, rudder, throttle) in self._rows:
                 n, e, d = self.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
                 vn, ve, vd = t.vel_ned_mps
-                row = (t.t_s, n, e, -d, t.airspeed_mps, t.roll_rad, t.pitch_rad, t.yaw_rad, math.atan2(ve, vn),
-                       math.hypot(vn, ve), vd, aileron, elevator, throttle, rudder, t.wind_ned_mps[0],
-                       t.wind_ned_mps[1], t.lat_deg, t.lon_deg)
+                row = (
+                    t.t_s,
+                    n,
+                    e,
+                    -d,
+                    t.airspeed_mps,
+                    t.roll_rad,
+                    t.pitch_rad,
+                    t.yaw_rad,
+                    math.atan2(ve, vn),
+                    math.hypot(vn, ve),
+                    vd,
+                    aileron,
+                    elevator,
+                    throttle,
+                    rudder,
+                    t.wind_ned_mps[0],
+                    t.wind_ned_mps[1],
+                    t.lat_deg,
+                    t.lon_deg,
+                )
                 for key, value in zip(TRUTH_FIELDS, row, strict=True):
                     columns[key].append(value)
             self._log, self._log_rows = columns, len(self._rows)
@@ -255,8 +318,18 @@ class Simulation:
     def truth_record(self) -> bytes:
         t = self.truth
         wn, we, _ = t.wind_ned_mps
-        return TRUTH.pack(t.lat_deg, t.lon_deg, t.alt_msl_m, *t.vel_ned_mps, t.roll_rad, t.pitch_rad,
-                          t.yaw_rad, t.airspeed_mps, wn, we)
+        return TRUTH.pack(
+            t.lat_deg,
+            t.lon_deg,
+            t.alt_msl_m,
+            *t.vel_ned_mps,
+            t.roll_rad,
+            t.pitch_rad,
+            t.yaw_rad,
+            t.airspeed_mps,
+            wn,
+            we,
+        )
 
     @property
     def sim_time_us(self) -> int:
@@ -269,10 +342,20 @@ class Simulation:
         return h.hexdigest()
 
 
-def run_bus(sim: Simulation, sock: socket.socket, peer: tuple[str, int], duration_s: float,
-            lockstep: bool = True, speedup: float = 1.0, reply_timeout_s: float = 2.0,
-            progress=None, stop_when=None, send_truth: bool = False, paced: bool = False,
-            spin_s: float = 0.0) -> BusStats:
+def run_bus(
+    sim: Simulation,
+    sock: socket.socket,
+    peer: tuple[str, int],
+    duration_s: float,
+    lockstep: bool = True,
+    speedup: float = 1.0,
+    reply_timeout_s: float = 2.0,
+    progress=None,
+    stop_when=None,
+    send_truth: bool = False,
+    paced: bool = False,
+    spin_s: float = 0.0,
+) -> BusStats:
     """Fly ``duration_s`` of sim time over the UDP bus; returns the bus counters. ``paced``
     (lockstep only) also holds each frame to real time x ``speedup``: the daemon keeps the
     simulator's clock, so a faster-than-real-time run stays consistent. ``stop_when`` is asked
@@ -295,8 +378,9 @@ def run_bus(sim: Simulation, sock: socket.socket, peer: tuple[str, int], duratio
         payload = sim.sensor_payload()
         if send_truth:
             payload += sim.truth_record()
-        sock.sendto(pack_envelope(Envelope(sim.frame, sim.sim_time_us, payload, flags | (FLAG_END if last else 0))),
-                    peer)
+        sock.sendto(
+            pack_envelope(Envelope(sim.frame, sim.sim_time_us, payload, flags | (FLAG_END if last else 0))), peer
+        )
         stats.frames_sent += 1
         if last:
             break
@@ -361,8 +445,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep", action="store_true")
     ap.add_argument("--speedup", type=float, default=1.0)
     ap.add_argument("--paced", action="store_true", help="with --lockstep: hold frames to real time x speedup")
-    ap.add_argument("--spin-us", type=float, default=0.0,
-                    help="lockstep: poll this long for the reply before blocking (hal.udp)")
+    ap.add_argument(
+        "--spin-us", type=float, default=0.0, help="lockstep: poll this long for the reply before blocking (hal.udp)"
+    )
     ap.add_argument("--no-noise", action="store_true")
     ap.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
     ap.add_argument("--out", required=True, help="folder for truth.json and bus.json")
@@ -387,17 +472,39 @@ def main(argv: list[str] | None = None) -> int:
         hint[0] = path.nearest(n, e, hint[0])
         p = path.at(hint[0])
         xtrack = path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1]
-        print(json.dumps({"t": round(t.t_s, 2), "alt": round(t.alt_agl_m, 1), "v": round(t.airspeed_mps, 2),
-                          "xtrack": round(xtrack, 2)}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "t": round(t.t_s, 2),
+                    "alt": round(t.alt_agl_m, 1),
+                    "v": round(t.airspeed_mps, 2),
+                    "xtrack": round(xtrack, 2),
+                }
+            ),
+            flush=True,
+        )
 
-    stats = run_bus(sim, sock, (host, int(port)), args.duration or scenario.duration_s,
-                    lockstep=args.lockstep, speedup=args.speedup, progress=progress,
-                    stop_when=stop_file.exists, send_truth=args.truth,
-                    paced=args.lockstep and args.speedup != 1.0 and args.paced, spin_s=max(args.spin_us, 0.0) * 1e-6)
+    stats = run_bus(
+        sim,
+        sock,
+        (host, int(port)),
+        args.duration or scenario.duration_s,
+        lockstep=args.lockstep,
+        speedup=args.speedup,
+        progress=progress,
+        stop_when=stop_file.exists,
+        send_truth=args.truth,
+        paced=args.lockstep and args.speedup != 1.0 and args.paced,
+        spin_s=max(args.spin_us, 0.0) * 1e-6,
+    )
     sock.close()
     (out / "truth.json").write_text(json.dumps(sim.log))
-    result = asdict(stats) | {"trajectory_sha256": sim.trajectory_sha256(), "seed": sim.seed,
-                              "frame_hz": sim.frame_hz, "trim": sim.trim}
+    result = asdict(stats) | {
+        "trajectory_sha256": sim.trajectory_sha256(),
+        "seed": sim.seed,
+        "frame_hz": sim.frame_hz,
+        "trim": sim.trim,
+    }
     (out / "bus.json").write_text(json.dumps(result, indent=1))
     return 0
 

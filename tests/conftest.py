@@ -39,23 +39,49 @@ class SitlSession:
     state_file: Path
 
 
-def start_session(tmp: Path, scenario: str = "quick_line", duration_s: float = 600.0, speedup: float = 1.0,
-                  extra_config: str = "", gcs_url: str | None = None) -> SitlSession:
+def start_session(
+    tmp: Path,
+    scenario: str = "quick_line",
+    duration_s: float = 600.0,
+    speedup: float = 1.0,
+    extra_config: str = "",
+    gcs_url: str | None = None,
+) -> SitlSession:
     sc = load_scenario(scenario)
     gcs_port = free_udp_port()
     bus_port = free_udp_port()
     config = _daemon_config(sc, sc.law, tmp, bus_port, gcs_url or f"udpout:127.0.0.1:{gcs_port}", False, False)
     (tmp / "daemon.toml").write_text(config + extra_config)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    daemon = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
-                               str(tmp / "daemon.toml")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True, env=env)
+    daemon = subprocess.Popen(
+        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(tmp / "daemon.toml")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
     line = daemon.stdout.readline()
     assert "ready" in line, line + (daemon.stdout.read() if daemon.poll() is not None else "")
-    sim = subprocess.Popen([sys.executable, "-m", "sitl.simulator", "--scenario", sc.source, "--autopilot",
-                            f"127.0.0.1:{bus_port}", "--out", str(tmp), "--duration", str(duration_s),
-                            "--speedup", str(speedup)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                           env=env)
+    sim = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sitl.simulator",
+            "--scenario",
+            sc.source,
+            "--autopilot",
+            f"127.0.0.1:{bus_port}",
+            "--out",
+            str(tmp),
+            "--duration",
+            str(duration_s),
+            "--speedup",
+            str(speedup),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=env,
+    )
     return SitlSession(gcs_port, tmp, daemon, sim, state_file_for(tmp, bus_port))
 
 

@@ -36,7 +36,7 @@ class World:
     baro: bool = True
     pitot: bool = True
     freeze_imu: bool = False
-    rc: tuple[tuple[int, ...], bool] | None = None     # (channels, signal) or no receiver
+    rc: tuple[tuple[int, ...], bool] | None = None  # (channels, signal) or no receiver
     _n: int = 0
     _last_gps_us: int = -GPS_PERIOD_US
     _frozen: ImuSample | None = None
@@ -53,18 +53,21 @@ class World:
         self.alt_m += climb * dt
 
     def ground_velocity(self) -> tuple[float, float]:
-        return (self.airspeed_mps * math.cos(self.heading_rad) + self.wind_ne_mps[0],
-                self.airspeed_mps * math.sin(self.heading_rad) + self.wind_ne_mps[1])
+        return (
+            self.airspeed_mps * math.cos(self.heading_rad) + self.wind_ne_mps[0],
+            self.airspeed_mps * math.sin(self.heading_rad) + self.wind_ne_mps[1],
+        )
 
     def publish(self, board: NullBoard) -> None:
         t = board.clock.now_us()
         self._n += 1
         lat, lon, alt = self.frame.to_lla(self.north_m, self.east_m, -self.alt_m)
         vn, ve = self.ground_velocity()
-        dither = 1e-3 * math.sin(self._n)          # a live sensor never repeats itself exactly
+        dither = 1e-3 * math.sin(self._n)  # a live sensor never repeats itself exactly
         if self.imu:
-            sample = ImuSample(t, (dither, 0.0, -G),
-                               (0.0, 0.0, G * math.tan(self.bank_rad) / self.airspeed_mps + dither))
+            sample = ImuSample(
+                t, (dither, 0.0, -G), (0.0, 0.0, G * math.tan(self.bank_rad) / self.airspeed_mps + dither)
+            )
             if self.freeze_imu:
                 self._frozen = self._frozen or sample
                 sample = ImuSample(t, self._frozen.accel_mps2, self._frozen.gyro_rads)
@@ -80,8 +83,20 @@ class World:
             board.airspeed.put(AirspeedSample(t, self.airspeed_mps + dither))
         if self.rc is not None:
             board.rc.put(RcSample(t, self.rc[0], self.rc[1]))
-        board.truth.put(TruthSample(t, lat, lon, alt, (vn, ve, 0.0), self.bank_rad, 0.0, self.heading_rad,
-                                    self.airspeed_mps, self.wind_ne_mps))
+        board.truth.put(
+            TruthSample(
+                t,
+                lat,
+                lon,
+                alt,
+                (vn, ve, 0.0),
+                self.bank_rad,
+                0.0,
+                self.heading_rad,
+                self.airspeed_mps,
+                self.wind_ne_mps,
+            )
+        )
 
 
 class Harness:

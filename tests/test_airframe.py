@@ -14,8 +14,8 @@ def test_trims_level_at_17_mps_100_m_with_throttle_well_below_full():
 
 def test_speed_envelope_is_plausible_for_a_1kg_foam_plane():
     slow, fast = ac.speed_envelope(5.0, 30.0, 1.0)
-    assert 6.0 <= slow <= 10.0      # written down in the README: 7.5 m/s (elevator-limited)
-    assert 20.0 <= fast <= 27.0     # 23.5 m/s at full throttle
+    assert 6.0 <= slow <= 10.0  # written down in the README: 7.5 m/s (elevator-limited)
+    assert 20.0 <= fast <= 27.0  # 23.5 m/s at full throttle
 
 
 def test_17_degree_turn_holds_altitude_with_elevator():
@@ -26,7 +26,7 @@ def test_17_degree_turn_holds_altitude_with_elevator():
 
 def test_roll_mode_time_constant_is_measured():
     tau = ac.roll_time_constant()
-    assert 0.03 < tau < 0.3          # README: 0.11 s with the servo lag
+    assert 0.03 < tau < 0.3  # README: 0.11 s with the servo lag
 
 
 def test_loads_from_the_repository_not_the_jsbsim_package():
@@ -45,7 +45,7 @@ def test_servo_lag_time_constant_does_not_depend_on_the_physics_step(physics_hz)
     a.reset(19.5, -99.1, 100.0, 0.0, 17.0, trim=False)
     start = a.fdm["fcs/aileron-servo"]
     a.set_controls(start + 0.1, 0.0, 0.0, 0.6)
-    a.step(round(physics_hz / 15.0))                 # one time constant of the c1 = 15 /s lag
+    a.step(round(physics_hz / 15.0))  # one time constant of the c1 = 15 /s lag
     assert (a.fdm["fcs/aileron-servo"] - start) / 0.1 == pytest.approx(0.632, abs=0.03)
 
 

@@ -2,8 +2,10 @@
 
 from minave.cli import main
 
-WPL = ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t19.51\t-99.13\t0\t1\n"
-       "1\t0\t3\t16\t0\t0\t0\t0\t19.516\t-99.13\t100\t1\n2\t0\t3\t17\t0\t0\t0\t0\t19.516\t-99.124\t100\t1\n")
+WPL = (
+    "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t19.51\t-99.13\t0\t1\n"
+    "1\t0\t3\t16\t0\t0\t0\t0\t19.516\t-99.13\t100\t1\n2\t0\t3\t17\t0\t0\t0\t0\t19.516\t-99.124\t100\t1\n"
+)
 
 
 def test_mission_show_and_convert_round_trip(tmp_path, capsys):

@@ -13,20 +13,22 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_the_daemon_import_graph_never_reaches_sitl_or_jsbsim():
-    code = ("import sys; import minave.cli, autopilot.daemon, hal.mnav, hal.linux.board; "
-            "import autopilot.link.mavlink_adapter; "
-            "bad = [m for m in sys.modules if m.split('.')[0] in ('sitl', 'jsbsim', 'matplotlib', 'dask')]; "
-            "print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import sys; import minave.cli, autopilot.daemon, hal.mnav, hal.linux.board; "
+        "import autopilot.link.mavlink_adapter; "
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('sitl', 'jsbsim', 'matplotlib', 'dask')]; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-FLOORS = ("hal", "autopilot", "sitl", "minave")     # each may import only the floors below it
+FLOORS = ("hal", "autopilot", "sitl", "minave")  # each may import only the floors below it
 
 
 @pytest.mark.parametrize("floor", FLOORS[:-1])
 def test_no_module_imports_an_upper_floor_even_inside_a_function(floor):
-    forbidden = FLOORS[FLOORS.index(floor) + 1:]
+    forbidden = FLOORS[FLOORS.index(floor) + 1 :]
     offences = []
     for path in (ROOT / floor).rglob("*.py"):
         for lineno, line in enumerate(path.read_text().splitlines(), 1):
@@ -41,9 +43,14 @@ def test_board_config_is_valid_and_complete():
     assert cfg["board"]["type"] == "linux" and cfg["link"]["urls"][0].startswith("serial:")
 
 
-@pytest.mark.parametrize("override, message", [
-    (["colour.red=1"], "unknown section"), (["board.bogus=1"], "unknown key"), (["nodot"], "SECTION.KEY"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (["colour.red=1"], "unknown section"),
+        (["board.bogus=1"], "unknown key"),
+        (["nodot"], "SECTION.KEY"),
+    ],
+)
 def test_bad_config_is_a_clear_error(override, message):
     with pytest.raises(ConfigError, match=message):
         load_config(None, override)
@@ -53,8 +60,12 @@ def test_fly_reports_a_missing_device_and_exits_2(tmp_path):
     cfg = tmp_path / "c.toml"
     text = (ROOT / "config" / "minave1.toml").read_text().replace("/dev/ttyO0", str(tmp_path / "no_tty"))
     cfg.write_text(text)
-    result = subprocess.run([sys.executable, "-m", "minave", "fly", "--board", "linux", "--config", str(cfg)],
-                            capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [sys.executable, "-m", "minave", "fly", "--board", "linux", "--config", str(cfg)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 2 and "CHR-6d serial port" in result.stderr
 
 
@@ -83,8 +94,17 @@ def test_servo_commands_leave_right_after_control_before_telemetry():
 
     calls = []
     backend = MnavBackend(MonotonicClock())
-    board = Board("order", backend.clock, backend.imu, backend.gnss, backend.baro, backend.airspeed, backend,
-                  backend.rc, end_cycle=lambda: calls.append("servo output"))
+    board = Board(
+        "order",
+        backend.clock,
+        backend.imu,
+        backend.gnss,
+        backend.baro,
+        backend.airspeed,
+        backend,
+        backend.rc,
+        end_cycle=lambda: calls.append("servo output"),
+    )
     daemon = Daemon({"link": {"urls": []}}, board)
     for task in daemon.scheduler.tasks:
         if task.name in ("control", "telemetry"):

@@ -15,7 +15,7 @@ def _estimator(tau_s: float) -> tuple[Estimator, int]:
     params.update({"EKF_TAU_OUT_S": tau_s})
     est = Estimator(params)
     t = 0
-    for _ in range(20):                      # parked, level, at home
+    for _ in range(20):  # parked, level, at home
         est.on_imu(ImuSample(t, (0.0, 0.0, -9.80665), (0.0, 0.0, 0.0)))
         if t % 250_000 == 0:
             est.on_gnss(GnssSample(t, LAT, LON, 100.0, (0.0, 0.0, 0.0), 3))
@@ -40,7 +40,7 @@ def test_a_gps_correction_reaches_the_output_over_the_time_constant_not_in_a_ste
     est, t = _estimator(0.25)
     north = _fly_with_gps_offset(est, t, 2.0, 6.0)
     steps = [abs(b - a) for a, b in zip(north, north[1:], strict=False)]
-    assert max(steps) < 0.06                   # 2 m offset, no 10 ms step above 6 cm
+    assert max(steps) < 0.06  # 2 m offset, no 10 ms step above 6 cm
     assert north[-1] == pytest.approx(2.0, abs=0.1)
 
 
@@ -48,14 +48,14 @@ def test_without_smoothing_each_fix_steps_the_output():
     est, t = _estimator(0.0)
     north = _fly_with_gps_offset(est, t, 2.0, 6.0)
     steps = [abs(b - a) for a, b in zip(north, north[1:], strict=False)]
-    assert max(steps) > 0.3                    # the first fix moves it by EKF_POS_K x 2 m at once
+    assert max(steps) > 0.3  # the first fix moves it by EKF_POS_K x 2 m at once
     assert north[-1] == pytest.approx(2.0, abs=0.1)
 
 
 def test_a_glitch_reset_reaches_the_output_at_once():
     est, t = _estimator(0.25)
     est.p.update({"EKF_GLITCH_S": 1.0})
-    north = _fly_with_gps_offset(est, t, 300.0, 3.0)   # beyond the glitch gate: rejected, then believed
+    north = _fly_with_gps_offset(est, t, 300.0, 3.0)  # beyond the glitch gate: rejected, then believed
     fix_north = est.state.home.to_ned(LAT + 300.0 / M_PER_DEG, LON, 100.0)[0]
     assert north[-1] == pytest.approx(fix_north, abs=0.01)
     assert max(abs(b - a) for a, b in zip(north, north[1:], strict=False)) == pytest.approx(fix_north, abs=0.01)

@@ -4,8 +4,15 @@ import pytest
 
 from sitl.faults import FAULT_CASES, run_fault_case
 
-TRIGGER_LIMIT_S = {"gps_loss": 2.0, "gps_glitch": 1.0, "pitot_blockage": 5.0, "imu_loss": 1.0, "rc_loss": 2.0,
-                   "gcs_link_loss": 6.0, "sensor_freeze": 1.0}
+TRIGGER_LIMIT_S = {
+    "gps_loss": 2.0,
+    "gps_glitch": 1.0,
+    "pitot_blockage": 5.0,
+    "imu_loss": 1.0,
+    "rc_loss": 2.0,
+    "gcs_link_loss": 6.0,
+    "sensor_freeze": 1.0,
+}
 
 
 @pytest.mark.parametrize("case", FAULT_CASES, ids=[c.name for c in FAULT_CASES])

@@ -21,10 +21,23 @@ class Console:
 
     def __init__(self, port: int, state_dir: Path) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, str(MAVPROXY), f"--master=udpin:127.0.0.1:{port}", "--default-modules=",
-             "--load-module=param,wp,cmdlong,mode,arm", f"--state-basedir={state_dir}", "--nowait"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-            env=dict(os.environ, PYTHONUNBUFFERED="1"), cwd=state_dir)
+            [
+                sys.executable,
+                str(MAVPROXY),
+                f"--master=udpin:127.0.0.1:{port}",
+                "--default-modules=",
+                "--load-module=param,wp,cmdlong,mode,arm",
+                f"--state-basedir={state_dir}",
+                "--nowait",
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+            cwd=state_dir,
+        )
         self.lines: queue.Queue[str] = queue.Queue()
         self.seen: list[str] = []
         threading.Thread(target=self._read, daemon=True).start()
@@ -73,11 +86,11 @@ def session(tmp_path):
 def test_mavproxy_connects_shows_and_sets_params_loads_a_mission_and_switches_modes(session, tmp_path):
     console = Console(session.gcs_port, tmp_path)
     try:
-        console.expect("Received", 30)                      # "Received N parameters"
+        console.expect("Received", 30)  # "Received N parameters"
         console.send("param show LYA_K_S")
         assert "1.5" in console.expect("LYA_K_S")
         console.send("param set LYA_K_S 1.6")
-        for _ in range(10):                                 # the set is confirmed by PARAM_VALUE
+        for _ in range(10):  # the set is confirmed by PARAM_VALUE
             time.sleep(0.5)
             console.send("param show LYA_K_S")
             if "1.6" in console.expect("LYA_K_S"):
@@ -85,11 +98,13 @@ def test_mavproxy_connects_shows_and_sets_params_loads_a_mission_and_switches_mo
         else:
             raise AssertionError("MAVProxy never showed LYA_K_S = 1.6")
         mission = tmp_path / "box.txt"
-        mission.write_text("QGC WPL 110\n"
-                           "0\t1\t0\t16\t0\t0\t0\t0\t19.510000\t-99.130000\t0\t1\n"
-                           "1\t0\t3\t16\t0\t0\t0\t0\t19.516000\t-99.130000\t100\t1\n"
-                           "2\t0\t3\t16\t0\t0\t0\t0\t19.516000\t-99.124000\t100\t1\n"
-                           "3\t0\t3\t17\t0\t0\t0\t0\t19.510000\t-99.124000\t100\t1\n")
+        mission.write_text(
+            "QGC WPL 110\n"
+            "0\t1\t0\t16\t0\t0\t0\t0\t19.510000\t-99.130000\t0\t1\n"
+            "1\t0\t3\t16\t0\t0\t0\t0\t19.516000\t-99.130000\t100\t1\n"
+            "2\t0\t3\t16\t0\t0\t0\t0\t19.516000\t-99.124000\t100\t1\n"
+            "3\t0\t3\t17\t0\t0\t0\t0\t19.510000\t-99.124000\t100\t1\n"
+        )
         console.send(f"wp load {mission}")
         console.expect("ACCEPTED", 20)
         console.send("mode LOITER")
@@ -125,16 +140,22 @@ def test_mavsdk_connects_reads_telemetry_and_uploads_a_mission(tmp_path):
             assert abs(att.roll_deg) < 45
             break
         async for mode in telemetry.subscribe_flight_mode():
-            assert mode.name == "MISSION"          # MAVSDK maps ArduPlane AUTO to MISSION
+            assert mode.name == "MISSION"  # MAVSDK maps ArduPlane AUTO to MISSION
             break
+
         # MAVSDK's 'mission' plugin does not speak ArduPilot's mission convention (item 0 = home);
         # ArduPilot users upload through 'mission_raw', as done here, then read it back.
         def item(seq, lat, lon, command=16, current=0):
-            return MissionItem(seq, 6, command, current, 1, 0.0, 0.0, 0.0, 0.0, int(lat * 1e7), int(lon * 1e7),
-                               100.0, 0)
+            return MissionItem(
+                seq, 6, command, current, 1, 0.0, 0.0, 0.0, 0.0, int(lat * 1e7), int(lon * 1e7), 100.0, 0
+            )
 
-        items = [item(0, 19.51, -99.13, current=1), item(1, 19.516, -99.13), item(2, 19.516, -99.124),
-                 item(3, 19.51, -99.124, command=17)]
+        items = [
+            item(0, 19.51, -99.13, current=1),
+            item(1, 19.516, -99.13),
+            item(2, 19.516, -99.124),
+            item(3, 19.51, -99.124, command=17),
+        ]
         raw = MissionRawAsync(system)
         await raw.upload_mission(items)
         back = await raw.download_mission()

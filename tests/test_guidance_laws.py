@@ -24,22 +24,23 @@ def test_ratio_at_course_error_equal_to_delta_is_cos_delta():
     for a in (-1.2, -0.3, 0.0, 0.4, 1.5):
         assert lya._sin_ratio(a, a) == pytest.approx(math.cos(a), abs=1e-12)
         assert lya._sin_ratio(a + 1e-9, a) == pytest.approx(math.cos(a), abs=1e-8)
-        assert lya._sin_ratio(a + 0.3, a) == pytest.approx(
-            (math.sin(a + 0.3) - math.sin(a)) / 0.3, rel=1e-12)
+        assert lya._sin_ratio(a + 0.3, a) == pytest.approx((math.sin(a + 0.3) - math.sin(a)) / 0.3, rel=1e-12)
 
 
 @settings(max_examples=60, deadline=None)
 @given(
     path_kind=st.sampled_from(["line", "circle", "sinusoid"]),
-    ed=st.floats(-150, 150), es=st.floats(-50, 50), course_err=st.floats(-2.5, 2.5),
+    ed=st.floats(-150, 150),
+    es=st.floats(-50, 50),
+    course_err=st.floats(-2.5, 2.5),
 )
-def test_weighted_lyapunov_function_never_increases_along_unsaturated_flight(
-        path_kind, ed, es, course_err):
+def test_weighted_lyapunov_function_never_increases_along_unsaturated_flight(path_kind, ed, es, course_err):
     # GIVEN the exact kinematics with the law's course rate applied unsaturated (no bank
     # limit, no roll lag), WHEN integrated with RK-like small Euler steps, THEN
     # V(k+1) <= V(k) + O(dt^2) at every step.
-    path = {"line": Line(0, 0, 20, 5000), "circle": Circle(0, 0, 300, True),
-            "sinusoid": Sinusoid(100, 1200, 6000, 0)}[path_kind]
+    path = {"line": Line(0, 0, 20, 5000), "circle": Circle(0, 0, 300, True), "sinusoid": Sinusoid(100, 1200, 6000, 0)}[
+        path_kind
+    ]
     t0 = path.t_start + 0.4 * (path.t_end - path.t_start) if not path.closed else 1.0
     p = path.at(t0)
     c, s = math.cos(p.tangent_rad), math.sin(p.tangent_rad)
@@ -50,8 +51,7 @@ def test_weighted_lyapunov_function_never_increases_along_unsaturated_flight(
     values = []
     for _ in range(2500):
         out, mem_next = lya.guide(state_at(n, e, course), path, GAINS, mem, dt)
-        values.append(lya.lyapunov_value(out.along_error_m, out.track_error_m,
-                                         out.course_error_rad, GAINS))
+        values.append(lya.lyapunov_value(out.along_error_m, out.track_error_m, out.course_error_rad, GAINS))
         n += v * math.cos(course) * dt
         e += v * math.sin(course) * dt
         course += out.course_rate_rps * dt
@@ -73,8 +73,7 @@ def test_particle_stops_at_the_end_of_an_open_path_and_wraps_on_a_closed_one():
     _, nxt = lya.guide(state_at(1200, 0, 0.0), line, GAINS, lya.ParticleMemory(999.0), 1.0)
     assert nxt.t == 1000.0
     circle = Circle(0, 0, 200, True)
-    _, nxt = lya.guide(state_at(200, 0, math.pi / 2), circle, GAINS,
-                       lya.ParticleMemory(2 * math.pi - 0.01), 1.0)
+    _, nxt = lya.guide(state_at(200, 0, math.pi / 2), circle, GAINS, lya.ParticleMemory(2 * math.pi - 0.01), 1.0)
     assert 0 <= nxt.t < 0.2
 
 
@@ -95,14 +94,15 @@ def test_bank_for_course_rate_saturates_and_follows_the_wind_triangle():
     assert bank_for_course_rate(omega, crabbed, 1.5) == pytest.approx(expected)
 
 
-GRID = [(law, name, start_name, start)
-        for law in ("lyapunov", "l1", "npfg", "vf")
-        for name, (path, t_ref) in bench_paths().items()
-        for start_name, start in bench_starts(path, t_ref)]
+GRID = [
+    (law, name, start_name, start)
+    for law in ("lyapunov", "l1", "npfg", "vf")
+    for name, (path, t_ref) in bench_paths().items()
+    for start_name, start in bench_starts(path, t_ref)
+]
 
 
-@pytest.mark.parametrize("law, path_name, start_name, start", GRID,
-                         ids=[f"{g[0]}-{g[1]}-{g[2]}" for g in GRID])
+@pytest.mark.parametrize("law, path_name, start_name, start", GRID, ids=[f"{g[0]}-{g[1]}-{g[2]}" for g in GRID])
 def test_joins_every_path_from_every_start_within_the_bank_limit(law, path_name, start_name, start):
     path, _ = bench_paths()[path_name]
     offset = float(start_name.split("m/")[0])
@@ -114,8 +114,9 @@ def test_joins_every_path_from_every_start_within_the_bank_limit(law, path_name,
     assert max(abs(b) for b in res.bank_rad) <= math.radians(17.0) + 1e-9
 
 
-@pytest.mark.parametrize("start", [(0.0, 1000.0, math.pi / 2), (0.0, 300.0, 0.0)],
-                         ids=["1km-heading-away", "300m-parallel"])
+@pytest.mark.parametrize(
+    "start", [(0.0, 1000.0, math.pi / 2), (0.0, 300.0, 0.0)], ids=["1km-heading-away", "300m-parallel"]
+)
 def test_paper_gain_set_does_not_converge_in_si_units(start):
     # Regression kept on purpose: guidance.md shows gamma = 1 with the paper's table makes a
     # heading-rate demand ~100x what the bank limit allows; the aircraft circles for ever.

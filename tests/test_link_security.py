@@ -24,17 +24,38 @@ def signing(tmp_path):
     port = free_udp_port()
     s = start_session(tmp_path, gcs_url=f"udpout:127.0.0.1:{port}")
     stop_session(s)
-    cfg = (tmp_path / "daemon.toml").read_text().replace(
-        '[link]\n', '[link]\nsigning_key = "minave test passphrase"\nrequire_signing = true\n')
+    cfg = (
+        (tmp_path / "daemon.toml")
+        .read_text()
+        .replace("[link]\n", '[link]\nsigning_key = "minave test passphrase"\nrequire_signing = true\n')
+    )
     (tmp_path / "signed.toml").write_text(cfg)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    daemon = subprocess.Popen([sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config",
-                               str(tmp_path / "signed.toml")], stdout=subprocess.PIPE, text=True, env=env)
+    daemon = subprocess.Popen(
+        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(tmp_path / "signed.toml")],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     assert "ready" in daemon.stdout.readline()
     bus_port = int(cfg.split('listen = "127.0.0.1:')[1].split('"')[0])
-    sim = subprocess.Popen([sys.executable, "-m", "sitl.simulator", "--scenario", "quick_line", "--autopilot",
-                            f"127.0.0.1:{bus_port}", "--out", str(tmp_path), "--duration", "300"],
-                           stdout=subprocess.DEVNULL, env=env)
+    sim = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sitl.simulator",
+            "--scenario",
+            "quick_line",
+            "--autopilot",
+            f"127.0.0.1:{bus_port}",
+            "--out",
+            str(tmp_path),
+            "--duration",
+            "300",
+        ],
+        stdout=subprocess.DEVNULL,
+        env=env,
+    )
     yield port
     for proc in (sim, daemon):
         proc.terminate()
@@ -51,8 +72,7 @@ def connect(port, key=None):
 
 def value_of(conn, name):
     conn.mav.param_request_read_send(1, 1, name.encode(), -1)
-    msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=3,
-                          condition=f"PARAM_VALUE.param_id=='{name}'")
+    msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=3, condition=f"PARAM_VALUE.param_id=='{name}'")
     return msg.param_value if msg else None
 
 
@@ -75,14 +95,16 @@ def test_with_signing_required_unsigned_and_wrongly_signed_requests_are_refused(
     ok = connect(signing, good)
     hb = ok.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
     assert hb._signed, "telemetry must be signed"
-    daemon_addr = next(iter(ok.clients))          # the daemon's own socket (udpin learns its peers)
+    daemon_addr = next(iter(ok.clients))  # the daemon's own socket (udpin learns its peers)
     before = value_of(ok, "LYA_K_S")
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     for key in (None, hashlib.sha256(b"wrong key").digest()):
         d, mav = hostile_codec(key)
-        for msg in (d.MAVLink_param_set_message(1, 1, b"LYA_K_S", 2.5, 9),
-                    d.MAVLink_command_long_message(1, 1, 176, 0, 1, 12, 0, 0, 0, 0, 0),
-                    d.MAVLink_mission_count_message(1, 1, 3, 0)):
+        for msg in (
+            d.MAVLink_param_set_message(1, 1, b"LYA_K_S", 2.5, 9),
+            d.MAVLink_command_long_message(1, 1, 176, 0, 1, 12, 0, 0, 0, 0, 0),
+            d.MAVLink_mission_count_message(1, 1, 3, 0),
+        ):
             sock.sendto(msg.pack(mav), daemon_addr)
     time.sleep(1.0)
     assert value_of(ok, "LYA_K_S") == pytest.approx(before)
@@ -119,8 +141,8 @@ def test_params_file_survives_kill_9_during_a_burst_of_param_sets(tmp_path, tria
     conn.close()
     if param_file.exists():
         reg = all_params()
-        reg.load_file(param_file)       # always parses
-        assert any(abs(reg["LYA_K_S"] - v) < 1e-5 for v in values + [old])   # MAVLink carries float32
+        reg.load_file(param_file)  # always parses
+        assert any(abs(reg["LYA_K_S"] - v) < 1e-5 for v in values + [old])  # MAVLink carries float32
 
 
 def test_tlog_loses_at_most_a_second_on_kill_9(tmp_path):
@@ -142,8 +164,23 @@ def test_tlog_loses_at_most_a_second_on_kill_9(tmp_path):
 def test_keeps_its_loop_rate_under_a_flood_of_garbage_and_hostile_messages(tmp_path):
     gcs_port = free_udp_port()
     proc = start_bare_daemon(tmp_path, tmp_path / "p.param", gcs_port)
-    flood = subprocess.Popen([sys.executable, "-m", "sitl.flood", "--port", str(gcs_port), "--seconds", "6",
-                              "--rate", "10000", "--pid", str(proc.pid)], stdout=subprocess.PIPE, text=True)
+    flood = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sitl.flood",
+            "--port",
+            str(gcs_port),
+            "--seconds",
+            "6",
+            "--rate",
+            "10000",
+            "--pid",
+            str(proc.pid),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     out, _ = flood.communicate(timeout=60)
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=10)

@@ -44,6 +44,7 @@ class FakePort:
 
 # --- CHR-6d --------------------------------------------------------------------------------
 
+
 def test_chr6d_command_example_and_broadcast_rate():
     assert chr6d.encode_packet(chr6d.Chr6dPacket(0x81)) == bytes.fromhex("736e70810001d2")
     assert chr6d.broadcast_code(20) == 0 and chr6d.broadcast_code(300) == 255
@@ -56,10 +57,17 @@ def test_chr6d_driver_configures_channels_and_rate_then_parses_sensor_data():
     imu = Chr6dImu(port, Clock(), rate_hz=100)
     assert port.written[0][3] == chr6d.PACKET_IDS["SET_ACTIVE_CHANNELS"] and port.written[0][5] == 0xFF
     assert port.written[1][3] == chr6d.PACKET_IDS["SET_BROADCAST_MODE"]
-    counts = {"pitch": 91, "roll": -182, "gyro_z": 10, "gyro_y": -20, "gyro_x": 30,
-              "accel_z": -9362, "accel_y": 0, "accel_x": 94}
-    packet = chr6d.encode_packet(chr6d.Chr6dPacket(chr6d.PACKET_IDS["SENSOR_DATA"],
-                                                   chr6d.encode_sensor_data(counts)))
+    counts = {
+        "pitch": 91,
+        "roll": -182,
+        "gyro_z": 10,
+        "gyro_y": -20,
+        "gyro_x": 30,
+        "accel_z": -9362,
+        "accel_y": 0,
+        "accel_x": 94,
+    }
+    packet = chr6d.encode_packet(chr6d.Chr6dPacket(chr6d.PACKET_IDS["SENSOR_DATA"], chr6d.encode_sensor_data(counts)))
     port.incoming += b"\x00junk" + packet[:9]
     imu.poll()
     assert imu.read() is None
@@ -115,13 +123,13 @@ class FakeBmp085:
 def test_bmp085_driver_runs_its_conversions_without_blocking():
     t = [0.0]
     baro = Bmp085Baro(FakeBmp085(), Clock(), oss=0, now_s=lambda: t[0])
-    baro.poll()                       # starts the temperature conversion
-    baro.poll()                       # too early: nothing happens
+    baro.poll()  # starts the temperature conversion
+    baro.poll()  # too early: nothing happens
     t[0] += 0.005
-    baro.poll()                       # reads UT, starts the pressure conversion
+    baro.poll()  # reads UT, starts the pressure conversion
     assert baro.read() is None
     t[0] += 0.005
-    baro.poll()                       # reads UP and compensates
+    baro.poll()  # reads UP and compensates
     sample = baro.read()
     assert sample.pressure_pa == 69964 and sample.temp_c == 15.0
 
@@ -134,6 +142,7 @@ def test_bmp085_wrong_chip_and_bus_errors_are_named():
 
 
 # --- u-blox --------------------------------------------------------------------------------
+
 
 def test_ublox_config_messages_match_the_reference_vectors():
     steps = dict(config_steps(115200, 5.0))
@@ -154,10 +163,23 @@ def test_ublox_driver_configures_every_step_then_assembles_epochs():
     gnss = UbloxGnss(port, Clock())
     assert len(port.written) == 7 and port.baudrate == 115200
     itow = 345600000
-    port.incoming += UBXMessage("NAV", "NAV-POSLLH", GET, iTOW=itow, lon=-99.13, lat=19.51, height=110000,
-                                hMSL=100000, hAcc=1500, vAcc=2000).serialize()
-    port.incoming += UBXMessage("NAV", "NAV-VELNED", GET, iTOW=itow, velN=1700, velE=-30, velD=5, speed=1700,
-                                gSpeed=1700, heading=0, sAcc=10, cAcc=100).serialize()
+    port.incoming += UBXMessage(
+        "NAV", "NAV-POSLLH", GET, iTOW=itow, lon=-99.13, lat=19.51, height=110000, hMSL=100000, hAcc=1500, vAcc=2000
+    ).serialize()
+    port.incoming += UBXMessage(
+        "NAV",
+        "NAV-VELNED",
+        GET,
+        iTOW=itow,
+        velN=1700,
+        velE=-30,
+        velD=5,
+        speed=1700,
+        gSpeed=1700,
+        heading=0,
+        sAcc=10,
+        cAcc=100,
+    ).serialize()
     gnss.poll()
     assert gnss.read() is None
     port.incoming += UBXMessage("NAV", "NAV-SOL", GET, iTOW=itow, gpsFix=3, gpsfixOK=1, numSV=9).serialize()
@@ -181,6 +203,7 @@ def test_ublox_refused_step_is_named():
 
 
 # --- pitot, PWM, PPM -------------------------------------------------------------------------
+
 
 def make_adc(tmp_path, raw, scale="1.0"):
     d = tmp_path / "iio:device0"
@@ -227,7 +250,7 @@ def test_sysfs_pwm_sets_50hz_period_and_pulse_widths(tmp_path):
     assert (chip / "pwm2" / "enable").read_text() == "1"
     servos.write((1600.0, 1400.0, 1250.0, 2500.0))
     assert (chip / "pwm0" / "duty_cycle").read_text() == "1600000"
-    assert (chip / "pwm3" / "duty_cycle").read_text() == "2200000"   # clamped
+    assert (chip / "pwm3" / "duty_cycle").read_text() == "2200000"  # clamped
     servos.close()
 
 

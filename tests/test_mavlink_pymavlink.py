@@ -10,8 +10,9 @@ M = mavutil.mavlink
 
 @pytest.fixture(scope="module")
 def gcs(sitl_session):
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{sitl_session.gcs_port}", source_system=255,
-                                      source_component=190)
+    conn = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{sitl_session.gcs_port}", source_system=255, source_component=190
+    )
     hb = conn.wait_heartbeat(timeout=15)
     assert hb is not None, "no heartbeat from the daemon"
     yield conn
@@ -54,9 +55,22 @@ def test_heartbeat_is_an_arduplane_fixed_wing_in_auto(gcs):
     assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
 
 
-@pytest.mark.parametrize("kind", ["ATTITUDE", "GLOBAL_POSITION_INT", "VFR_HUD", "SYS_STATUS", "GPS_RAW_INT",
-                                  "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW", "RC_CHANNELS", "MISSION_CURRENT",
-                                  "SCALED_PRESSURE", "RAW_IMU"])
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "ATTITUDE",
+        "GLOBAL_POSITION_INT",
+        "VFR_HUD",
+        "SYS_STATUS",
+        "GPS_RAW_INT",
+        "NAV_CONTROLLER_OUTPUT",
+        "SERVO_OUTPUT_RAW",
+        "RC_CHANNELS",
+        "MISSION_CURRENT",
+        "SCALED_PRESSURE",
+        "RAW_IMU",
+    ],
+)
 def test_streams_telemetry(gcs, kind):
     msg = recv(gcs, kind)
     assert msg is not None, f"no {kind}"
@@ -115,8 +129,12 @@ def waypoint(lat, lon, alt=100.0, command=M.MAV_CMD_NAV_WAYPOINT, p1=0.0):
 
 def test_mission_upload_download_and_a_bad_item_keeps_the_old_mission(gcs):
     lat, lon = home_of(gcs)
-    items = [waypoint(lat, lon, 0.0), waypoint(lat + 60000, lon), waypoint(lat + 60000, lon + 60000),
-             waypoint(lat, lon + 60000, command=M.MAV_CMD_NAV_LOITER_UNLIM)]
+    items = [
+        waypoint(lat, lon, 0.0),
+        waypoint(lat + 60000, lon),
+        waypoint(lat + 60000, lon + 60000),
+        waypoint(lat, lon + 60000, command=M.MAV_CMD_NAV_LOITER_UNLIM),
+    ]
     ack = upload(gcs, items)
     assert ack.type == M.MAV_MISSION_ACCEPTED
     bad = items[:2] + [(M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 31337, 0, 0, 0, 0, lat, lon, 100.0)]

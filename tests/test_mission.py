@@ -25,15 +25,18 @@ def test_qgc_wpl_loads_and_saves_identically(tmp_path):
     assert Mission.load_wpl(out) == mission
 
 
-@pytest.mark.parametrize("item, result", [
-    (MissionItem(1, 999), Result.UNSUPPORTED),
-    (MissionItem(1, Cmd.NAV_WAYPOINT, frame=Frame.MISSION, lat_e7=1, lon_e7=1), Result.UNSUPPORTED_FRAME),
-    (MissionItem(1, Cmd.NAV_WAYPOINT, lat_e7=int(95e7), lon_e7=1), Result.INVALID_PARAM5_X),
-    (MissionItem(1, Cmd.NAV_WAYPOINT, lat_e7=1, lon_e7=1, alt_m=9000), Result.INVALID_PARAM7),
-    (MissionItem(1, Cmd.NAV_LOITER_TURNS, param1=0, lat_e7=1, lon_e7=1), Result.INVALID_PARAM1),
-    (MissionItem(1, Cmd.DO_JUMP, param1=7), Result.INVALID_PARAM1),
-    (MissionItem(1, Cmd.NAV_WAYPOINT, lat_e7=1, lon_e7=1, param1=float("inf")), Result.INVALID),
-])
+@pytest.mark.parametrize(
+    "item, result",
+    [
+        (MissionItem(1, 999), Result.UNSUPPORTED),
+        (MissionItem(1, Cmd.NAV_WAYPOINT, frame=Frame.MISSION, lat_e7=1, lon_e7=1), Result.UNSUPPORTED_FRAME),
+        (MissionItem(1, Cmd.NAV_WAYPOINT, lat_e7=int(95e7), lon_e7=1), Result.INVALID_PARAM5_X),
+        (MissionItem(1, Cmd.NAV_WAYPOINT, lat_e7=1, lon_e7=1, alt_m=9000), Result.INVALID_PARAM7),
+        (MissionItem(1, Cmd.NAV_LOITER_TURNS, param1=0, lat_e7=1, lon_e7=1), Result.INVALID_PARAM1),
+        (MissionItem(1, Cmd.DO_JUMP, param1=7), Result.INVALID_PARAM1),
+        (MissionItem(1, Cmd.NAV_WAYPOINT, lat_e7=1, lon_e7=1, param1=float("inf")), Result.INVALID),
+    ],
+)
 def test_bad_item_is_refused_with_the_right_mission_result(item, result):
     with pytest.raises(MissionError) as err:
         Mission.from_items([MissionItem(0, 16), item])

@@ -38,18 +38,21 @@ def test_servo_worked_example_from_devices_md():
 def test_layout_offsets_match_the_reference():
     data = mnav.encode(CASES[1][1])
     assert data[2:3] == b"N" and data[33:34] == b"G"
-    assert int.from_bytes(data[3:5], "big", signed=True) == 100           # accel X, BE
-    assert int.from_bytes(data[34:38], "little", signed=True) == 1700      # vel N, LE
+    assert int.from_bytes(data[3:5], "big", signed=True) == 100  # accel X, BE
+    assert int.from_bytes(data[34:38], "little", signed=True) == 1700  # vel N, LE
     assert int.from_bytes(data[50:54], "little", signed=True) == 195100000  # latitude
-    assert int.from_bytes(data[68:70], "big") == 32768                     # ch1
+    assert int.from_bytes(data[68:70], "big") == 32768  # ch1
 
 
-@pytest.mark.parametrize("mutate, message", [
-    (lambda b: b[:-1], "must be"),
-    (lambda b: b[:-2] + bytes([b[-2] ^ 1, b[-1]]), "checksum"),
-    (lambda b: b"\x55\x55X" + b[3:], "unknown packet type"),
-    (lambda b: b[:33] + b"X" + b[34:], "checksum"),
-])
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda b: b[:-1], "must be"),
+        (lambda b: b[:-2] + bytes([b[-2] ^ 1, b[-1]]), "checksum"),
+        (lambda b: b"\x55\x55X" + b[3:], "unknown packet type"),
+        (lambda b: b[:33] + b"X" + b[34:], "checksum"),
+    ],
+)
 def test_bad_packets_are_refused_with_a_reason(mutate, message):
     with pytest.raises(mnav.MnavError, match=message):
         mnav.decode(mutate(mnav.encode(CASES[1][1])))
@@ -62,8 +65,8 @@ def test_stream_parser_resynchronises_past_garbage_and_corruption():
     stream = b"\x00\x55garbage\x55" + good[0] + bytes(corrupt) + b"\x55\x55\x55" + good[1] + good[2] + good[3]
     parser = mnav.DeviceStreamParser()
     out = []
-    for i in range(0, len(stream), 7):          # arbitrary chunking
-        out += parser.feed(stream[i:i + 7])
+    for i in range(0, len(stream), 7):  # arbitrary chunking
+        out += parser.feed(stream[i : i + 7])
     assert out == [CASES[0][1], CASES[1][1], CASES[2][1], CASES[3][1]]
     assert parser.stats.bad_checksum >= 1 and parser.stats.bytes_discarded > 0
 
@@ -90,8 +93,9 @@ def test_stream_parser_never_raises_and_stays_bounded(data):
 
 
 def test_engineering_values_quantise_within_one_count():
-    s = mnav.sensors_from_engineering((0.1, -0.2, -9.81), (0.01, -0.02, 0.3), (0.27, 0.02, 0.3),
-                                      (25.0, 25.0, 25.0), 100.0, 17.0)
+    s = mnav.sensors_from_engineering(
+        (0.1, -0.2, -9.81), (0.01, -0.02, 0.3), (0.27, 0.02, 0.3), (25.0, 25.0, 25.0), 100.0, 17.0
+    )
     eng = mnav.to_engineering(s)
     assert eng.airspeed_mps == pytest.approx(17.0, abs=80 / 32768)
     assert eng.pressure_alt_m == pytest.approx(100.0, abs=10000 / 32768)
@@ -103,10 +107,14 @@ def test_pulse_counts_mapping_round_trips():
         assert mnav.counts_to_pulse(mnav.pulse_to_counts(pulse)) == pytest.approx(pulse, abs=0.02)
 
 
-@pytest.mark.parametrize("datagram, message", [
-    (b"MNVB", "shorter"), (b"XXXX" + bytes(16), "magic"),
-    (pack_envelope(Envelope(1, 2, b"abc"))[:-1], "length"),
-])
+@pytest.mark.parametrize(
+    "datagram, message",
+    [
+        (b"MNVB", "shorter"),
+        (b"XXXX" + bytes(16), "magic"),
+        (pack_envelope(Envelope(1, 2, b"abc"))[:-1], "length"),
+    ],
+)
 def test_bus_envelope_refuses_bad_datagrams(datagram, message):
     with pytest.raises(EnvelopeError, match=message):
         unpack_envelope(datagram)
@@ -136,9 +144,10 @@ def test_an_n_packet_without_the_g_marker_keeps_its_imu_and_drops_its_gps():
     data = bytes(good[:-2]) + mnav.checksum(body).to_bytes(2, "big")
     packet = mnav.decode(data)
     assert packet.sensors == SENSORS and not packet.gps_valid
-    assert mnav.encode(packet) == data                       # still byte-exact
+    assert mnav.encode(packet) == data  # still byte-exact
     from hal.mnav import MnavBackend
     from hal.null import ManualClock
+
     backend = MnavBackend(ManualClock())
     backend.ingest(data, 10)
     assert backend.imu.read() is not None and backend.gnss.read().fix_type == 0
@@ -148,6 +157,7 @@ def test_an_all_zero_gps_block_is_no_fix():
     packet = mnav.MnavPacket(SENSORS, 1, CH8, mnav.MnavGps((0, 0, 0), 0, 0, 0, 0))
     from hal.mnav import MnavBackend
     from hal.null import ManualClock
+
     backend = MnavBackend(ManualClock())
     backend.ingest(mnav.encode(packet), 10)
     assert not packet.gps_valid and backend.gnss.read().fix_type == 0

@@ -7,14 +7,21 @@ from autopilot.vehicle import all_params
 
 
 def registry():
-    return ParamRegistry([ParamSpec("GAIN", 1.0, 0.0, 5.0, "1/s", "a gain"),
-                          ParamSpec("COUNT", 3, 1, 10, "", "a count", integer=True)])
+    return ParamRegistry(
+        [ParamSpec("GAIN", 1.0, 0.0, 5.0, "1/s", "a gain"), ParamSpec("COUNT", 3, 1, 10, "", "a count", integer=True)]
+    )
 
 
-@pytest.mark.parametrize("name, value, message", [
-    ("GAIN", 6.0, "outside range"), ("GAIN", float("nan"), "not finite"), ("COUNT", 2.5, "not an integer"),
-    ("NOPE", 1.0, "unknown parameter"), ("GAIN", "x", "not a number"),
-])
+@pytest.mark.parametrize(
+    "name, value, message",
+    [
+        ("GAIN", 6.0, "outside range"),
+        ("GAIN", float("nan"), "not finite"),
+        ("COUNT", 2.5, "not an integer"),
+        ("NOPE", 1.0, "unknown parameter"),
+        ("GAIN", "x", "not a number"),
+    ],
+)
 def test_refused_value_names_the_problem_and_keeps_the_old_value(name, value, message):
     reg = registry()
     with pytest.raises(ParamError, match=message):
@@ -85,9 +92,13 @@ def test_every_parameter_is_read_by_some_code_besides_its_declaration():
     from autopilot.vehicle import all_params
 
     root = Path(__file__).resolve().parent.parent / "autopilot"
-    uses = "\n".join(line for path in root.rglob("*.py") for line in path.read_text().splitlines()
-                     if "ParamSpec(" not in line)
-    unread = [n for n in all_params().names()
-              if f'"{n}"' not in uses and not re.fullmatch(r"SERVO\d_(MIN|MAX|TRIM|REVERSED)|FLTMODE\d", n)]
+    uses = "\n".join(
+        line for path in root.rglob("*.py") for line in path.read_text().splitlines() if "ParamSpec(" not in line
+    )
+    unread = [
+        n
+        for n in all_params().names()
+        if f'"{n}"' not in uses and not re.fullmatch(r"SERVO\d_(MIN|MAX|TRIM|REVERSED)|FLTMODE\d", n)
+    ]
     assert unread == []
     assert 'p[f"SERVO{i}_MIN"]' in uses and 'params[f"FLTMODE{position}"]' in uses

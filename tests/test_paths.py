@@ -27,18 +27,24 @@ def numeric_curvature(path, t, h=1e-4):
     return (dn * dde - de * ddn) / (dn * dn + de * de) ** 1.5
 
 
-@pytest.mark.parametrize("path", [
-    Sinusoid(100, 1200, 4800, 30), Lemniscate(400, 20), Circle(10, 20, 150, False),
-    Circle(0, 0, 300, True), Line(5, 5, 123, 1000),
-], ids=["sinusoid", "lemniscate", "circle-ccw", "circle-cw", "line"])
+@pytest.mark.parametrize(
+    "path",
+    [
+        Sinusoid(100, 1200, 4800, 30),
+        Lemniscate(400, 20),
+        Circle(10, 20, 150, False),
+        Circle(0, 0, 300, True),
+        Line(5, 5, 123, 1000),
+    ],
+    ids=["sinusoid", "lemniscate", "circle-ccw", "circle-cw", "line"],
+)
 @pytest.mark.parametrize("frac", [0.1, 0.33, 0.6, 0.9])
 def test_analytic_tangent_and_curvature_match_the_geometry(path, frac):
     t = path.t_start + frac * (path.t_end - path.t_start)
     p = path.at(t)
     h = 1e-4 * (path.t_end - path.t_start)
     (n0, e0), (n2, e2) = path.position(t - h), path.position(t + h)
-    assert math.isclose(math.remainder(p.tangent_rad - math.atan2(e2 - e0, n2 - n0), math.tau), 0,
-                        abs_tol=1e-6)
+    assert math.isclose(math.remainder(p.tangent_rad - math.atan2(e2 - e0, n2 - n0), math.tau), 0, abs_tol=1e-6)
     assert p.curvature_1pm == pytest.approx(numeric_curvature(path, t, h), rel=1e-3, abs=1e-7)
     assert p.speed_m_per_t == pytest.approx(math.hypot(n2 - n0, e2 - e0) / (2 * h), rel=1e-6)
 
@@ -101,25 +107,40 @@ def test_nearest_point_is_no_farther_than_any_sample(n, e):
         assert best <= path._dist2(i * 10.0, n, e) + 1e-6
 
 
-@pytest.mark.parametrize("spec, message", [
-    ({"type": "spiral"}, "unknown"),
-    ({"type": "circle"}, "needs radius_m"),
-    ({"type": "circle", "radius_m": 100, "colour": 1}, "unknown key"),
-    ({"type": "circle", "radius_m": "big"}, "finite number"),
-    ({"type": "line", "bearing_deg": float("nan")}, "finite number"),
-    ({"type": "waypoints", "points": [[0, 0], "x"]}, "pairs"),
-    ({"type": "parametric", "x": "__import__('os')", "y": "t", "t0": 0, "t1": 1}, "not allowed"),
-    ({"type": "parametric", "x": "sqrt(t-2)", "y": "t", "t0": 0, "t1": 1}, "cannot be evaluated"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"type": "spiral"}, "unknown"),
+        ({"type": "circle"}, "needs radius_m"),
+        ({"type": "circle", "radius_m": 100, "colour": 1}, "unknown key"),
+        ({"type": "circle", "radius_m": "big"}, "finite number"),
+        ({"type": "line", "bearing_deg": float("nan")}, "finite number"),
+        ({"type": "waypoints", "points": [[0, 0], "x"]}, "pairs"),
+        ({"type": "parametric", "x": "__import__('os')", "y": "t", "t0": 0, "t1": 1}, "not allowed"),
+        ({"type": "parametric", "x": "sqrt(t-2)", "y": "t", "t0": 0, "t1": 1}, "cannot be evaluated"),
+    ],
+)
 def test_bad_path_spec_is_a_clear_error(spec, message):
     with pytest.raises(PathSpecError, match=message):
         path_from_spec(spec)
 
 
-@pytest.mark.parametrize("text", [
-    "open('x')", "t.__class__", "[1,2]", "lambda: 1", "t if t else 1", "x + 1", "sin(t, t)",
-    "9**9**9", "-" * 60 + "t", "'a'", "True",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "open('x')",
+        "t.__class__",
+        "[1,2]",
+        "lambda: 1",
+        "t if t else 1",
+        "x + 1",
+        "sin(t, t)",
+        "9**9**9",
+        "-" * 60 + "t",
+        "'a'",
+        "True",
+    ],
+)
 def test_expression_outside_the_language_is_refused(text):
     with pytest.raises(ExpressionError):
         f = compile_expression(text)

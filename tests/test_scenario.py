@@ -13,18 +13,21 @@ def test_every_shipped_scenario_loads(name):
     assert sc.duration_s > 0 and sc.path["type"]
 
 
-@pytest.mark.parametrize("patch, message", [
-    ({"colour": {}}, "unknown section"),
-    ({"start": {"lat_deg": 10.0, "lon_deg": 20.0, "speed": 3}}, "unknown key"),
-    ({"start": {"lat_deg": 95.0, "lon_deg": 20.0}}, "outside"),
-    ({"start": {"lat_deg": "north", "lon_deg": 20.0}}, "must be a number"),
-    ({"wind": {"turbulence": "hurricane"}}, "turbulence"),
-    ({"run": {"law": "pid"}}, "law"),
-    ({"path": {"type": "circle"}}, "needs radius_m"),
-    ({"faults": [{"kind": "gps_loss", "start_s": 10}]}, "duration_s is required"),
-    ({"faults": [{"kind": "meteor", "start_s": 1, "duration_s": 1}]}, "kind 'meteor' unknown"),
-    ({"faults": [{"kind": "imu_loss", "start_s": 1, "duration_s": 1, "percent": 150}]}, "outside"),
-])
+@pytest.mark.parametrize(
+    "patch, message",
+    [
+        ({"colour": {}}, "unknown section"),
+        ({"start": {"lat_deg": 10.0, "lon_deg": 20.0, "speed": 3}}, "unknown key"),
+        ({"start": {"lat_deg": 95.0, "lon_deg": 20.0}}, "outside"),
+        ({"start": {"lat_deg": "north", "lon_deg": 20.0}}, "must be a number"),
+        ({"wind": {"turbulence": "hurricane"}}, "turbulence"),
+        ({"run": {"law": "pid"}}, "law"),
+        ({"path": {"type": "circle"}}, "needs radius_m"),
+        ({"faults": [{"kind": "gps_loss", "start_s": 10}]}, "duration_s is required"),
+        ({"faults": [{"kind": "meteor", "start_s": 1, "duration_s": 1}]}, "kind 'meteor' unknown"),
+        ({"faults": [{"kind": "imu_loss", "start_s": 1, "duration_s": 1, "percent": 150}]}, "outside"),
+    ],
+)
 def test_bad_scenario_is_a_clear_error(patch, message):
     with pytest.raises(ScenarioError, match=message):
         parse_scenario({**BASE, **patch}, "t.toml")

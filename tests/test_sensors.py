@@ -31,7 +31,7 @@ def test_gps_comes_at_4_hz_and_late_by_its_latency():
         g = suite.gps(sim.truth)
         if g:
             fixes.append(g)
-    assert len(fixes) == 9                      # 2 s at 4 Hz, the first fix at the first frame
+    assert len(fixes) == 9  # 2 s at 4 Hz, the first fix at the first frame
     last = fixes[-1]
     assert last.tow_ms - suite.tow0_ms == pytest.approx((last.t_s - 0.1) * 1000, abs=21)
 

@@ -24,9 +24,24 @@ def test_flies_a_short_line_in_lockstep_and_writes_metrics_tlog_and_report(tmp_p
     # true bank: the limit applies to the estimated attitude, whose error in a saturated turn is ~2 deg
     assert m["bank_max_deg"] < 20.0
     saved = json.loads((tmp_path / "metrics.json").read_text())
-    for key in ("law", "scenario", "seed", "sim_time_s", "wall_time_s", "join_time_s", "dubins_time_s",
-                "xtrack_rms_m", "xtrack_max_m", "bank_max_deg", "airspeed_err_rms_mps", "alt_err_rms_m",
-                "loop_overruns", "bus_lost_frames", "completed", "trajectory_sha256"):
+    for key in (
+        "law",
+        "scenario",
+        "seed",
+        "sim_time_s",
+        "wall_time_s",
+        "join_time_s",
+        "dubins_time_s",
+        "xtrack_rms_m",
+        "xtrack_max_m",
+        "bank_max_deg",
+        "airspeed_err_rms_mps",
+        "alt_err_rms_m",
+        "loop_overruns",
+        "bus_lost_frames",
+        "completed",
+        "trajectory_sha256",
+    ):
         assert key in saved
     assert (tmp_path / "flight.tlog").stat().st_size > 10_000
     assert len(list((tmp_path / "report").glob("*.png"))) >= 7
@@ -37,26 +52,61 @@ def test_flies_a_short_line_in_lockstep_and_writes_metrics_tlog_and_report(tmp_p
 
 
 def test_lockstep_is_deterministic_for_one_seed(tmp_path):
-    runs = [run_sitl("quick_line", lockstep=True, out=tmp_path / f"r{i}", gcs=None, progress=False,
-                     report=False, duration_s=20.0, seed=seed)["trajectory_sha256"]
-            for i, seed in enumerate((3, 3, 4))]
+    runs = [
+        run_sitl(
+            "quick_line",
+            lockstep=True,
+            out=tmp_path / f"r{i}",
+            gcs=None,
+            progress=False,
+            report=False,
+            duration_s=20.0,
+            seed=seed,
+        )["trajectory_sha256"]
+        for i, seed in enumerate((3, 3, 4))
+    ]
     assert runs[0] == runs[1] != runs[2]
 
 
 @pytest.mark.parametrize("law", ["l1", "npfg", "vf"])
 def test_every_law_flies_the_airframe(tmp_path, law):
-    m = run_sitl("quick_line", law=law, lockstep=True, out=tmp_path, gcs=None, progress=False, report=False,
-                 truth=True)
+    m = run_sitl("quick_line", law=law, lockstep=True, out=tmp_path, gcs=None, progress=False, report=False, truth=True)
     assert m["completed"] and m["join_time_s"] is not None and m["law"] == law
 
 
 def test_same_trajectory_in_lockstep_at_any_speed_and_any_bus_wait(tmp_path):
-    fast = run_sitl("quick_line", lockstep=True, out=tmp_path / "fast", gcs=None, progress=False, report=False,
-                    duration_s=15.0, seed=9)
-    blocking = run_sitl("quick_line", lockstep=True, out=tmp_path / "blocking", gcs=None, progress=False,
-                        report=False, duration_s=15.0, seed=9, spin_us=0)
-    paced = run_sitl("quick_line", lockstep=False, speedup=20.0, out=tmp_path / "paced", gcs=None, progress=False,
-                     report=False, duration_s=15.0, seed=9)
+    fast = run_sitl(
+        "quick_line",
+        lockstep=True,
+        out=tmp_path / "fast",
+        gcs=None,
+        progress=False,
+        report=False,
+        duration_s=15.0,
+        seed=9,
+    )
+    blocking = run_sitl(
+        "quick_line",
+        lockstep=True,
+        out=tmp_path / "blocking",
+        gcs=None,
+        progress=False,
+        report=False,
+        duration_s=15.0,
+        seed=9,
+        spin_us=0,
+    )
+    paced = run_sitl(
+        "quick_line",
+        lockstep=False,
+        speedup=20.0,
+        out=tmp_path / "paced",
+        gcs=None,
+        progress=False,
+        report=False,
+        duration_s=15.0,
+        seed=9,
+    )
     assert fast["trajectory_sha256"] == blocking["trajectory_sha256"] == paced["trajectory_sha256"]
     assert paced["x_realtime"] < 25.0
 
@@ -83,16 +133,33 @@ def _running(pid: int) -> bool:
 
 @pytest.mark.parametrize("ctrl_c_reaches", ["the whole terminal group", "minave sitl alone"])
 def test_ctrl_c_stops_simulator_and_daemon_and_frees_the_bus_port(tmp_path, ctrl_c_reaches):
-    proc = subprocess.Popen([sys.executable, "-m", "minave", "sitl", "--scenario", "quick_line", "--speedup", "5",
-                             "--out", str(tmp_path), "--no-report", "--gcs", ""],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "minave",
+            "sitl",
+            "--scenario",
+            "quick_line",
+            "--speedup",
+            "5",
+            "--out",
+            str(tmp_path),
+            "--no-report",
+            "--gcs",
+            "",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     seen = b""
     deadline = time.monotonic() + 60
-    while b"mode=AUTO" not in seen and time.monotonic() < deadline:   # flying, mode shown
+    while b"mode=AUTO" not in seen and time.monotonic() < deadline:  # flying, mode shown
         seen += os.read(proc.stderr.fileno(), 4096)
     assert b"mode=AUTO" in seen
     kids = _children(proc.pid)
-    assert len(kids) == 2                                                # daemon and simulator
+    assert len(kids) == 2  # daemon and simulator
     if ctrl_c_reaches == "the whole terminal group":
         os.killpg(proc.pid, signal.SIGINT)
     else:

@@ -41,9 +41,27 @@ def sitl_cli(tmp_path):
     """``minave sitl`` itself, real time, sending MAVLink to a pymavlink GCS."""
     gcs_port = free_udp_port()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
-    proc = subprocess.Popen([sys.executable, "-m", "minave", "sitl", "--scenario", "quick_line", "--duration", "45",
-                             "--out", str(tmp_path), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--no-report"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "minave",
+            "sitl",
+            "--scenario",
+            "quick_line",
+            "--duration",
+            "45",
+            "--out",
+            str(tmp_path),
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs_port}",
+            "--no-report",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     yield conn, proc, tmp_path
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGINT)
@@ -59,7 +77,7 @@ def test_a_kill_9_of_the_daemon_mid_flight_is_survived_armed_in_the_same_mode(si
     conn, proc, out = sitl_cli
     hb = recv(conn, "HEARTBEAT", 20, lambda m: m.custom_mode == AUTO and m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
     assert hb is not None, "never armed in AUTO"
-    time.sleep(3.0)                                   # in the air, restart state saved
+    time.sleep(3.0)  # in the air, restart state saved
     before = recv(conn, "GLOBAL_POSITION_INT", 3)
     old_pid = int((out / "daemon.pid").read_text())
     os.kill(old_pid, signal.SIGKILL)
@@ -88,7 +106,7 @@ def test_a_kill_9_of_the_daemon_mid_flight_is_survived_armed_in_the_same_mode(si
             after = msg
         else:
             assert msg.custom_mode == AUTO and msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-    assert after is not None and after.alt / 1000.0 > 50.0, "not airborne after the restart"   # started at 100 m
+    assert after is not None and after.alt / 1000.0 > 50.0, "not airborne after the restart"  # started at 100 m
     assert abs(after.relative_alt - before.relative_alt) / 1000.0 < 15.0, "home altitude lost in the restart"
     assert any(text.startswith("WDG: resumed armed AUTO") for text in statustexts), statustexts
     print(f"heartbeat back armed in AUTO {back_s:.2f} s after kill -9")
@@ -118,8 +136,9 @@ def upload(conn, items, timeout=5.0):
     conn.mav.mission_count_send(1, 1, len(items))
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True,
-                              timeout=0.2)
+        msg = conn.recv_match(
+            type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=0.2
+        )
         if msg is None:
             continue
         if msg.get_type() == "MISSION_ACK":
@@ -133,8 +152,9 @@ def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
     session = start_session(tmp_path, "quick_line", gcs_url=None)
     conn = None
     try:
-        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{session.gcs_port}", source_system=255,
-                                          source_component=190)
+        conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{session.gcs_port}", source_system=255, source_component=190
+        )
         hb = recv(conn, "HEARTBEAT", 15, lambda m: m.custom_mode == AUTO)
         assert hb is not None
         pos = recv(conn, "GLOBAL_POSITION_INT", 5)
@@ -142,8 +162,16 @@ def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
         G, R = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_MISSION
 
         def point(seq, dn_m, de_m):
-            return (seq, Cmd.NAV_WAYPOINT, G, 0, 0, lat0 + round(dn_m / 111_320 * 1e7),
-                    lon0 + round(de_m / 104_950 * 1e7), 100.0)
+            return (
+                seq,
+                Cmd.NAV_WAYPOINT,
+                G,
+                0,
+                0,
+                lat0 + round(dn_m / 111_320 * 1e7),
+                lon0 + round(de_m / 104_950 * 1e7),
+                100.0,
+            )
 
         home = (0, Cmd.NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_INT, 0, 0, lat0, lon0, 0.0)
         acks = {}
@@ -151,6 +179,7 @@ def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
         def send(name, items):
             def action():
                 acks[name] = upload(conn, items)
+
             return action
 
         def command(name, cmd, *p, frame=None):
@@ -159,30 +188,46 @@ def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
                 if frame is None:
                     conn.mav.command_long_send(1, 1, cmd, 0, *params)
                 else:
-                    conn.mav.command_int_send(1, 1, frame, cmd, 0, 0, *params[:4], int(params[4]), int(params[5]),
-                                              params[6])
+                    conn.mav.command_int_send(
+                        1, 1, frame, cmd, 0, 0, *params[:4], int(params[4]), int(params[5]), params[6]
+                    )
                 acks[name] = recv(conn, "COMMAND_ACK", 3, lambda m: m.command == cmd)
+
             return action
 
         def param(name, pname, value):
             def action():
                 conn.mav.param_set_send(1, 1, pname.encode(), value, M.MAV_PARAM_TYPE_REAL32)
                 acks[name] = recv(conn, "PARAM_VALUE", 3, lambda m: m.param_id == pname)
+
             return action
 
         actions = [
-            send("jump_cycle", [home, point(1, 300, 0), (2, Cmd.DO_JUMP, R, 3, -1, 0, 0, 0),
-                                (3, Cmd.DO_JUMP, R, 2, -1, 0, 0, 0)]),
+            send(
+                "jump_cycle",
+                [home, point(1, 300, 0), (2, Cmd.DO_JUMP, R, 3, -1, 0, 0, 0), (3, Cmd.DO_JUMP, R, 2, -1, 0, 0, 0)],
+            ),
             send("jump_self", [home, (1, Cmd.DO_JUMP, R, 1, -1, 0, 0, 0)]),
             send("nan_item", [home, (1, Cmd.NAV_WAYPOINT, G, math.nan, 0, lat0, lon0, 100.0)]),
             send("out_of_range", [home, (1, Cmd.NAV_WAYPOINT, G, 0, 0, 95 * 10**7, lon0, 100.0)]),
             send("zigzag", [home] + [point(i, 40 * i, 40 * (i % 2)) for i in range(1, 8)]),
             send("reversal", [home, point(1, 200, 0), point(2, 0, 0), point(3, 200, 0)]),
             command("start", M.MAV_CMD_MISSION_START, 1),
-            command("reposition_100km", M.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, lat0, lon0, 100_000.0,
-                    frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT),
-            command("reposition_frame", M.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, lat0, lon0, 100.0,
-                    frame=M.MAV_FRAME_LOCAL_NED),
+            command(
+                "reposition_100km",
+                M.MAV_CMD_DO_REPOSITION,
+                -1,
+                0,
+                0,
+                0,
+                lat0,
+                lon0,
+                100_000.0,
+                frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            ),
+            command(
+                "reposition_frame", M.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, lat0, lon0, 100.0, frame=M.MAV_FRAME_LOCAL_NED
+            ),
             command("home_nan", M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat0 * 1e-7, lon0 * 1e-7, math.nan),
             command("mode_nan", M.MAV_CMD_DO_SET_MODE, 1, math.nan),
             param("thr_min_above_max", "THR_MIN", 0.95),
@@ -255,6 +300,9 @@ duration_s = 30.0
     assert any(e.startswith("Mode AUTO (gps dead reckoning cleared)") for e in events), events
     truth = json.loads((tmp_path / "run" / "truth.json").read_text())
     path = path_from_spec(sc.path)
-    late = [abs(path_errors(n, e, *path.position(path.nearest(n, e)), path.at(path.nearest(n, e)).tangent_rad)[1])
-            for t, n, e in zip(truth["t_s"], truth["north_m"], truth["east_m"], strict=True) if t > 170.0]
+    late = [
+        abs(path_errors(n, e, *path.position(path.nearest(n, e)), path.at(path.nearest(n, e)).tangent_rad)[1])
+        for t, n, e in zip(truth["t_s"], truth["north_m"], truth["east_m"], strict=True)
+        if t > 170.0
+    ]
     assert max(late) < 10.0, f"still {max(late):.0f} m off the circle after the outage"

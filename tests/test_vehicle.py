@@ -23,16 +23,25 @@ def flying(cfg: dict | None = None, world: World | None = None, seconds: float =
     return h
 
 
-def wp(h: Harness, seq: int, north_m: float, east_m: float, alt_m: float = 100.0,
-       command: int = Cmd.NAV_WAYPOINT, **params) -> MissionItem:
+def wp(
+    h: Harness, seq: int, north_m: float, east_m: float, alt_m: float = 100.0, command: int = Cmd.NAV_WAYPOINT, **params
+) -> MissionItem:
     lat, lon = h.latlon(north_m, east_m)
-    return MissionItem(seq, command, Frame.GLOBAL_RELATIVE_ALT_INT, lat_e7=round(lat * 1e7), lon_e7=round(lon * 1e7),
-                       alt_m=alt_m, **params)
+    return MissionItem(
+        seq,
+        command,
+        Frame.GLOBAL_RELATIVE_ALT_INT,
+        lat_e7=round(lat * 1e7),
+        lon_e7=round(lon * 1e7),
+        alt_m=alt_m,
+        **params,
+    )
 
 
 def home_item() -> MissionItem:
-    return MissionItem(0, Cmd.NAV_WAYPOINT, Frame.GLOBAL_INT, lat_e7=round(HOME[0] * 1e7),
-                       lon_e7=round(HOME[1] * 1e7), alt_m=HOME[2])
+    return MissionItem(
+        0, Cmd.NAV_WAYPOINT, Frame.GLOBAL_INT, lat_e7=round(HOME[0] * 1e7), lon_e7=round(HOME[1] * 1e7), alt_m=HOME[2]
+    )
 
 
 def reached_all(h: Harness) -> list[int]:
@@ -73,11 +82,14 @@ def test_an_unknown_mode_is_refused_and_the_mode_kept(bad):
 
 
 # --- missions ------------------------------------------------------------------------------------
-@pytest.mark.parametrize("jumps", [
-    [(2, 3, -1), (3, 2, -1)],        # two DO_JUMPs at each other, forever
-    [(2, 3, 5), (3, 2, 5)],          # the same, a few times: still no waypoint inside
-    [(2, 4, -1), (3, 2, 1), (4, 3, 1)],
-])
+@pytest.mark.parametrize(
+    "jumps",
+    [
+        [(2, 3, -1), (3, 2, -1)],  # two DO_JUMPs at each other, forever
+        [(2, 3, 5), (3, 2, 5)],  # the same, a few times: still no waypoint inside
+        [(2, 4, -1), (3, 2, 1), (4, 3, 1)],
+    ],
+)
 def test_a_do_jump_cycle_with_no_waypoint_inside_is_refused_at_upload(jumps):
     h = flying()
     items = [home_item(), wp(h, 1, 500, 0)]
@@ -97,8 +109,13 @@ def test_a_do_jump_to_itself_is_refused():
 
 def test_a_do_jump_loop_through_a_waypoint_is_flown_its_repeat_count():
     h = flying()
-    items = [home_item(), wp(h, 1, 300, 0), wp(h, 2, 600, 0),
-             MissionItem(3, Cmd.DO_JUMP, Frame.MISSION, 1.0, 1.0), wp(h, 4, 900, 0)]
+    items = [
+        home_item(),
+        wp(h, 1, 300, 0),
+        wp(h, 2, 600, 0),
+        MissionItem(3, Cmd.DO_JUMP, Frame.MISSION, 1.0, 1.0),
+        wp(h, 4, 900, 0),
+    ]
     h.vehicle.load_mission(Mission.from_items(items))
     h.run_until(lambda: 4 in reached_all(h), 300)
     assert reached_all(h) == [1, 2, 1, 2, 4]
@@ -110,12 +127,16 @@ def test_home_item_zero_is_validated():
         Mission.from_items([bad])
 
 
-@pytest.mark.parametrize("legs_m", [
-    [(40, 40), (80, 0), (120, 40), (160, 0), (200, 40)],         # zig-zag 40 m apart
-    [(300, 0), (0, 0), (300, 0)],                                 # reversals A -> B -> A
-    [(200, 0), (200, 0.5), (400, 0)],                             # a zero-length leg
-    [(150, 0), (150, 150), (0, 150), (0, 0)],                     # a box tighter than WP_RADIUS
-], ids=["zigzag", "reversal", "zero_leg", "tight_box"])
+@pytest.mark.parametrize(
+    "legs_m",
+    [
+        [(40, 40), (80, 0), (120, 40), (160, 0), (200, 40)],  # zig-zag 40 m apart
+        [(300, 0), (0, 0), (300, 0)],  # reversals A -> B -> A
+        [(200, 0), (200, 0.5), (400, 0)],  # a zero-length leg
+        [(150, 0), (150, 150), (0, 150), (0, 0)],  # a box tighter than WP_RADIUS
+    ],
+    ids=["zigzag", "reversal", "zero_leg", "tight_box"],
+)
 def test_every_waypoint_is_flown_and_reported_in_order(legs_m):
     h = flying(seconds=2.0)
     items = [home_item()] + [wp(h, i, n, e) for i, (n, e) in enumerate(legs_m, 1)]
@@ -148,9 +169,12 @@ def test_each_waypoint_is_reached_near_it():
 
 def test_loiter_time_do_change_speed_and_nav_rtl_items():
     h = flying(seconds=2.0)
-    items = [home_item(), MissionItem(1, Cmd.DO_CHANGE_SPEED, Frame.MISSION, 0.0, 14.0),
-             wp(h, 2, 400, 0, command=Cmd.NAV_LOITER_TIME, param1=5.0, param3=80.0),
-             MissionItem(3, Cmd.NAV_RETURN_TO_LAUNCH, Frame.MISSION)]
+    items = [
+        home_item(),
+        MissionItem(1, Cmd.DO_CHANGE_SPEED, Frame.MISSION, 0.0, 14.0),
+        wp(h, 2, 400, 0, command=Cmd.NAV_LOITER_TIME, param1=5.0, param3=80.0),
+        MissionItem(3, Cmd.NAV_RETURN_TO_LAUNCH, Frame.MISSION),
+    ]
     h.vehicle.load_mission(Mission.from_items(items))
     h.run(0.1)
     assert h.vehicle.airspeed_target == 14.0
@@ -158,10 +182,13 @@ def test_loiter_time_do_change_speed_and_nav_rtl_items():
     assert reached_all(h) == [1, 2] and "Mode RTL (mission RTL)" in h.events
 
 
-@pytest.mark.parametrize("command,param1,seconds,done", [
-    (Cmd.NAV_LOITER_TURNS, 1.0, 150, True),        # one turn of 80 m at 17 m/s: about 30 s on the circle
-    (Cmd.NAV_LOITER_UNLIM, 0.0, 150, False),       # never done
-])
+@pytest.mark.parametrize(
+    "command,param1,seconds,done",
+    [
+        (Cmd.NAV_LOITER_TURNS, 1.0, 150, True),  # one turn of 80 m at 17 m/s: about 30 s on the circle
+        (Cmd.NAV_LOITER_UNLIM, 0.0, 150, False),  # never done
+    ],
+)
 def test_loiter_turns_complete_and_loiter_unlimited_holds(command, param1, seconds, done):
     h = flying(seconds=2.0)
     items = [home_item(), wp(h, 1, 300, 0, command=command, param1=param1, param3=-80.0), wp(h, 2, 900, 0)]
@@ -170,15 +197,18 @@ def test_loiter_turns_complete_and_loiter_unlimited_holds(command, param1, secon
     assert (1 in reached_all(h)) == done
     circle = h.vehicle.follower.path if not done else None
     if circle is not None:
-        assert circle.sign == -1.0 and circle.radius == 80.0      # param3 < 0: counter-clockwise
+        assert circle.sign == -1.0 and circle.radius == 80.0  # param3 < 0: counter-clockwise
 
 
 def test_mission_walk_is_bounded_even_for_a_cycle_that_bypassed_validation():
     h = flying()
-    items = (home_item(), MissionItem(1, Cmd.DO_JUMP, Frame.MISSION, 2.0, -1.0),
-             MissionItem(2, Cmd.DO_JUMP, Frame.MISSION, 1.0, -1.0))
-    h.vehicle.load_mission(Mission(items))          # not through from_items: no validation
-    h.run(3.0)                                      # returns: the walk raised, was contained
+    items = (
+        home_item(),
+        MissionItem(1, Cmd.DO_JUMP, Frame.MISSION, 2.0, -1.0),
+        MissionItem(2, Cmd.DO_JUMP, Frame.MISSION, 1.0, -1.0),
+    )
+    h.vehicle.load_mission(Mission(items))  # not through from_items: no validation
+    h.run(3.0)  # returns: the walk raised, was contained
     assert h.vehicle.fault_counts["navigate: MissionWalkError"] >= 1
     assert h.vehicle.mode == Mode.RTL and h.null.servos.pulses_us is not None
 
@@ -192,7 +222,7 @@ def test_an_exception_in_navigate_is_contained_reported_once_then_wings_level_an
     assert v.faults_total == 1 and h.events.count("Fault navigate: ZeroDivisionError") == 1
     assert v.mode == Mode.RTL and "Internal fault: wings level, RTL" in h.events
     h.run(0.9)
-    assert v.demands.roll_rad == 0.0                    # wings level for SAFE_HOLD_S before RTL flies
+    assert v.demands.roll_rad == 0.0  # wings level for SAFE_HOLD_S before RTL flies
     h.run(3.0)
     assert v.telemetry.guidance is not None and v.faults_total == 1
     assert all(math.isfinite(p) for p in h.null.servos.pulses_us)
@@ -216,7 +246,7 @@ def test_a_nan_bank_demand_never_reaches_a_servo():
 def test_a_control_fault_writes_trim_surfaces_and_the_loop_goes_on():
     h = flying()
     v = h.vehicle
-    v.gains = None                                   # control will raise on every cycle
+    v.gains = None  # control will raise on every cycle
     writes = h.null.servos.writes
     h.run(0.5)
     assert h.null.servos.writes > writes
@@ -235,14 +265,15 @@ def test_a_telemetry_fault_is_reported_but_does_not_change_the_flight():
 def test_a_non_finite_sensor_sample_is_refused_at_entry():
     h = flying(truth=False)
     from hal.contracts import ImuSample
+
     h.null.imu.put(ImuSample(h.now_us, (math.nan, 0.0, -9.8), (0.0, 0.0, 0.0)))
     h.vehicle.estimate(h.now_us)
     assert h.vehicle.estimator.rejected_samples == 1 and math.isfinite(h.vehicle.nav.roll_rad)
 
 
 # --- failsafes ------------------------------------------------------------------------------------
-RC_AUTO = (1500, 1500, 1500, 1500, 1000, 1500, 1500, 1500)     # CH5 low: AUTO (config/minave1.toml)
-RC_FBWA = (1500, 1500, 1500, 1500, 1400, 1500, 1500, 1500)     # position 3
+RC_AUTO = (1500, 1500, 1500, 1500, 1000, 1500, 1500, 1500)  # CH5 low: AUTO (config/minave1.toml)
+RC_FBWA = (1500, 1500, 1500, 1500, 1400, 1500, 1500, 1500)  # position 3
 SWITCH = {"params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}}}
 
 
@@ -268,7 +299,7 @@ def test_rc_long_failsafe_rtls_and_stays_until_the_switch_moves():
     assert h.vehicle.mode == Mode.RTL and "RC long failsafe" in h.events
     h.world.rc = (RC_FBWA, True)
     h.run(1.0)
-    assert h.vehicle.mode == Mode.RTL                  # the switch has not moved
+    assert h.vehicle.mode == Mode.RTL  # the switch has not moved
     h.world.rc = (RC_AUTO, True)
     h.run(0.5)
     assert h.vehicle.mode == Mode.AUTO
@@ -323,7 +354,7 @@ def test_a_gps_jump_is_rejected_as_a_glitch_and_the_position_kept():
     h.world.frame = Jumped()
     h.run(1.0)
     assert "GPS glitch: fix rejected" in h.events
-    assert abs(v.nav.north_m - (before[0] + 17.0)) < 10.0       # flew on its inertial estimate
+    assert abs(v.nav.north_m - (before[0] + 17.0)) < 10.0  # flew on its inertial estimate
     h.world.frame = real
     h.run(1.0)
     assert "GPS glitch cleared" in h.events
@@ -336,9 +367,10 @@ def test_airspeed_failure_is_announced_and_replaced():
     class Blocked:
         def read(self):
             from hal.contracts import AirspeedSample
+
             return AirspeedSample(h.now_us, 0.0)
 
-    h.vehicle.board.airspeed = Blocked()          # the pitot blocks: reads zero from now on
+    h.vehicle.board.airspeed = Blocked()  # the pitot blocks: reads zero from now on
     h.run(4.0)
     assert "Airspeed failed: synthetic" in h.events
     assert abs(h.vehicle.nav.airspeed_mps - original) < 3.0
@@ -363,21 +395,38 @@ def test_a_frozen_imu_is_not_integrated_and_the_surfaces_go_to_trim():
     assert "Stale sensor: imu" in h.events
     roll_at_freeze = v.nav.roll_rad
     h.run(1.0)
-    assert v.nav.roll_rad == roll_at_freeze                    # the frozen samples are not integrated
+    assert v.nav.roll_rad == roll_at_freeze  # the frozen samples are not integrated
     assert h.null.servos.pulses_us[0] == pytest.approx(v.params["SERVO1_TRIM"] + v.params["TRIM_AIL"] * 500, abs=1)
 
 
 # --- RC mode switch --------------------------------------------------------------------------------
-@pytest.mark.parametrize("pulse,position", [(1000, 1), (1230, 1), (1231, 2), (1360, 2), (1361, 3), (1490, 3),
-                                            (1491, 4), (1620, 4), (1621, 5), (1749, 5), (1750, 6), (2100, 6)])
+@pytest.mark.parametrize(
+    "pulse,position",
+    [
+        (1000, 1),
+        (1230, 1),
+        (1231, 2),
+        (1360, 2),
+        (1361, 3),
+        (1490, 3),
+        (1491, 4),
+        (1620, 4),
+        (1621, 5),
+        (1749, 5),
+        (1750, 6),
+        (2100, 6),
+    ],
+)
 def test_mode_switch_bands_are_arduplanes(pulse, position):
     from autopilot.vehicle.rc import switch_position
+
     assert switch_position(pulse) == position
 
 
 @pytest.mark.parametrize("pulse", [0, 800, 2200, 65535])
 def test_mode_switch_ignores_pulses_outside_800_to_2200(pulse):
     from autopilot.vehicle.rc import switch_position
+
     assert switch_position(pulse) is None
 
 
@@ -386,11 +435,11 @@ def test_a_switch_change_applies_after_200_ms_even_after_a_gcs_mode_change():
     assert h.vehicle.mode == Mode.AUTO
     h.vehicle.set_mode(Mode.LOITER)
     h.run(0.5)
-    assert h.vehicle.mode == Mode.LOITER              # an unchanged switch does not override
+    assert h.vehicle.mode == Mode.LOITER  # an unchanged switch does not override
     manual = RC_AUTO[:4] + (2000,) + RC_AUTO[5:]
     h.world.rc = (manual, True)
     h.run(0.15)
-    assert h.vehicle.mode == Mode.LOITER              # not held 200 ms yet
+    assert h.vehicle.mode == Mode.LOITER  # not held 200 ms yet
     h.run(0.1)
     assert h.vehicle.mode == Mode.MANUAL and "Mode MANUAL (RC switch)" in h.events
 
@@ -399,18 +448,21 @@ def test_the_minave1_two_position_switch_engages_the_autopilot_from_manual():
     from pathlib import Path
 
     from autopilot.daemon import load_config
+
     board_cfg = load_config(Path(__file__).resolve().parent.parent / "config" / "minave1.toml")
-    cfg = {"params": {"set": board_cfg["params"]["set"]},
-           "vehicle": {k: board_cfg["vehicle"][k] for k in ("initial_mode", "auto_arm")}}
+    cfg = {
+        "params": {"set": board_cfg["params"]["set"]},
+        "vehicle": {k: board_cfg["vehicle"][k] for k in ("initial_mode", "auto_arm")},
+    }
     assert cfg["vehicle"]["initial_mode"] == "MANUAL"
     h = flying(cfg, World(rc=(RC_AUTO[:4] + (2000,) + RC_AUTO[5:], True)))
     assert h.vehicle.mode == Mode.MANUAL
-    h.world.rc = (RC_AUTO, True)                  # CH5 low: the pilot hands over
+    h.world.rc = (RC_AUTO, True)  # CH5 low: the pilot hands over
     h.run(0.3)
     assert h.vehicle.mode == Mode.AUTO
     h.world.rc = (RC_AUTO[:4] + (2000,) + RC_AUTO[5:], True)
     h.run(0.3)
-    assert h.vehicle.mode == Mode.MANUAL          # and takes it back
+    assert h.vehicle.mode == Mode.MANUAL  # and takes it back
 
 
 # --- arming ----------------------------------------------------------------------------------------
@@ -438,14 +490,22 @@ def test_disarm_in_flight_is_refused_without_force():
 
 
 # --- parameters and commands -------------------------------------------------------------------------
-@pytest.mark.parametrize("setup,name,value,other", [
-    ({"TRIM_THR": 0.5, "THR_MAX": 0.6}, "THR_MIN", 0.7, "THR_MAX"), ({}, "THR_MAX", 0.1, "TRIM_THR"),
-    ({}, "THR_MIN", 0.9, "TRIM_THR"), ({}, "SERVO1_MIN", 1900.0, "SERVO1_TRIM"),
-    ({}, "SERVO2_MAX", 1100.0, "SERVO2_TRIM"), ({}, "ARSPD_MIN", 18.0, "TRIM_ARSPD"),
-    ({}, "ARSPD_MIN", 7.0, "AIRSPEED_STALL"), ({"ARSPD_MAX": 20.0}, "TRIM_ARSPD", 21.0, "ARSPD_MAX"),
-])
+@pytest.mark.parametrize(
+    "setup,name,value,other",
+    [
+        ({"TRIM_THR": 0.5, "THR_MAX": 0.6}, "THR_MIN", 0.7, "THR_MAX"),
+        ({}, "THR_MAX", 0.1, "TRIM_THR"),
+        ({}, "THR_MIN", 0.9, "TRIM_THR"),
+        ({}, "SERVO1_MIN", 1900.0, "SERVO1_TRIM"),
+        ({}, "SERVO2_MAX", 1100.0, "SERVO2_TRIM"),
+        ({}, "ARSPD_MIN", 18.0, "TRIM_ARSPD"),
+        ({}, "ARSPD_MIN", 7.0, "AIRSPEED_STALL"),
+        ({"ARSPD_MAX": 20.0}, "TRIM_ARSPD", 21.0, "ARSPD_MAX"),
+    ],
+)
 def test_paired_limits_are_cross_checked_and_the_old_value_kept(setup, name, value, other):
     from autopilot.vehicle import all_params
+
     p = all_params()
     p.update(setup)
     old = p[name]
@@ -461,11 +521,16 @@ def test_trim_arspd_acts_in_flight():
     assert h.vehicle.demands.airspeed_mps == 15.0
 
 
-@pytest.mark.parametrize("lat,lon,alt,relative,why", [
-    (19.51, -99.1, 100_000.0, True, "altitude"), (19.51, -99.1, math.inf, True, "finite"),
-    (91.0, -99.1, 100.0, True, "latitude"), (0.0, 0.0, 100.0, True, "0, 0"),
-    (19.51, -99.1, 100.0, False, "altitude"),          # AMSL 100 m is 2140 m below home
-])
+@pytest.mark.parametrize(
+    "lat,lon,alt,relative,why",
+    [
+        (19.51, -99.1, 100_000.0, True, "altitude"),
+        (19.51, -99.1, math.inf, True, "finite"),
+        (91.0, -99.1, 100.0, True, "latitude"),
+        (0.0, 0.0, 100.0, True, "0, 0"),
+        (19.51, -99.1, 100.0, False, "altitude"),  # AMSL 100 m is 2140 m below home
+    ],
+)
 def test_reposition_refuses_bad_targets_and_keeps_the_mode(lat, lon, alt, relative, why):
     h = flying()
     ok, text = h.vehicle.reposition(lat, lon, alt, relative)
@@ -498,8 +563,7 @@ def test_a_restarted_vehicle_resumes_armed_in_its_mode_with_its_home(tmp_path):
     save_state(tmp_path / "state.json", state)
     loaded = load_fresh_state(tmp_path / "state.json", 10.0, now_wall_s=1002.0)
     assert loaded == state
-    world = World(north_m=h.world.north_m, east_m=h.world.east_m, alt_m=h.world.alt_m,
-                  heading_rad=h.world.heading_rad)
+    world = World(north_m=h.world.north_m, east_m=h.world.east_m, alt_m=h.world.alt_m, heading_rad=h.world.heading_rad)
     again = Harness({"path": LINE}, world, truth=False)
     again.vehicle.load_mission(h.vehicle.mission)
     again.vehicle.resume(loaded)

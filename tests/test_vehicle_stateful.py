@@ -23,21 +23,35 @@ from tests.fakes import HOME, Harness
 LINE = {"type": "line", "bearing_deg": 0.0, "length_m": 20000.0}
 STEP_WALL_LIMIT_S = 20
 
-floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e4, 1e4),
-                   st.sampled_from([0.0, -1.0, 1.0, 1e9]))
+floats = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e4, 1e4), st.sampled_from([0.0, -1.0, 1.0, 1e9])
+)
 offsets_m = st.one_of(st.floats(-3000, 3000), st.sampled_from([0.0, 0.3, 40.0]))
-commands = st.sampled_from([Cmd.NAV_WAYPOINT] * 6 + [Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TURNS,
-                                                    Cmd.NAV_LOITER_TIME, Cmd.NAV_RETURN_TO_LAUNCH, Cmd.DO_JUMP,
-                                                    Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED, 999])
+commands = st.sampled_from(
+    [Cmd.NAV_WAYPOINT] * 6
+    + [
+        Cmd.NAV_LOITER_UNLIM,
+        Cmd.NAV_LOITER_TURNS,
+        Cmd.NAV_LOITER_TIME,
+        Cmd.NAV_RETURN_TO_LAUNCH,
+        Cmd.DO_JUMP,
+        Cmd.DO_JUMP,
+        Cmd.DO_CHANGE_SPEED,
+        999,
+    ]
+)
 pulses = st.one_of(st.integers(900, 2100), st.sampled_from([0, 800, 1000, 1500, 2000, 2200, 65535]))
 
 
 @st.composite
 def items(draw, seq: int, count: int) -> MissionItem:
     command = draw(commands)
-    hostile = draw(st.integers(0, 9)) == 0       # one item in ten is hostile in every field
-    frame = draw(st.sampled_from([Frame.GLOBAL_RELATIVE_ALT_INT, Frame.GLOBAL_INT, Frame.MISSION, 1])) \
-        if hostile else Frame.GLOBAL_RELATIVE_ALT_INT
+    hostile = draw(st.integers(0, 9)) == 0  # one item in ten is hostile in every field
+    frame = (
+        draw(st.sampled_from([Frame.GLOBAL_RELATIVE_ALT_INT, Frame.GLOBAL_INT, Frame.MISSION, 1]))
+        if hostile
+        else Frame.GLOBAL_RELATIVE_ALT_INT
+    )
     sane = st.floats(0, 30)
     if command == Cmd.DO_JUMP:
         p1, p2 = float(draw(st.integers(-1, count))), float(draw(st.sampled_from([-1, 0, 1, 2, 1000, 1e6])))
@@ -53,14 +67,21 @@ def items(draw, seq: int, count: int) -> MissionItem:
     return MissionItem(seq, command, frame, p1, p2, radius, 0.0, round(lat * 1e7), round(lon * 1e7), alt)
 
 
-HOME_ITEM = MissionItem(0, Cmd.NAV_WAYPOINT, Frame.GLOBAL_INT, lat_e7=round(HOME[0] * 1e7),
-                        lon_e7=round(HOME[1] * 1e7), alt_m=HOME[2])
+HOME_ITEM = MissionItem(
+    0, Cmd.NAV_WAYPOINT, Frame.GLOBAL_INT, lat_e7=round(HOME[0] * 1e7), lon_e7=round(HOME[1] * 1e7), alt_m=HOME[2]
+)
 
 
 def _wp(seq: int, north_m: float, east_m: float, **kw) -> MissionItem:
-    return MissionItem(seq, Cmd.NAV_WAYPOINT, Frame.GLOBAL_RELATIVE_ALT_INT,
-                       lat_e7=round((HOME[0] + north_m / 111_320.0) * 1e7),
-                       lon_e7=round((HOME[1] + east_m / 104_950.0) * 1e7), alt_m=100.0, **kw)
+    return MissionItem(
+        seq,
+        Cmd.NAV_WAYPOINT,
+        Frame.GLOBAL_RELATIVE_ALT_INT,
+        lat_e7=round((HOME[0] + north_m / 111_320.0) * 1e7),
+        lon_e7=round((HOME[1] + east_m / 104_950.0) * 1e7),
+        alt_m=100.0,
+        **kw,
+    )
 
 
 def _jump(seq: int, target: int, repeat: float = -1.0) -> MissionItem:
@@ -69,16 +90,18 @@ def _jump(seq: int, target: int, repeat: float = -1.0) -> MissionItem:
 
 # The hostile shapes the issue names, beside random items.
 TEMPLATES = [
-    [HOME_ITEM, _wp(1, 300, 0), _jump(2, 3), _jump(3, 2)],                          # a jump cycle
-    [HOME_ITEM, _jump(1, 2), _jump(2, 1), _wp(3, 300, 0)],                           # ... at once
-    [HOME_ITEM, _wp(1, 300, 0), _jump(2, 2)],                                        # a jump to itself
-    [HOME_ITEM, _wp(1, 200, 0), _wp(2, 200, 0), _wp(3, 200, 0.2), _wp(4, 400, 0)],   # zero-length legs
-    [HOME_ITEM, _wp(1, 300, 0), _wp(2, 0, 0), _wp(3, 300, 0)],                       # reversals
-    [HOME_ITEM] + [_wp(i, 40 * i, 40 * (i % 2)) for i in range(1, 9)],               # a 40 m zig-zag
-    [HOME_ITEM, _wp(1, 300, 0, param1=math.nan)],                                    # a NaN field
-    [HOME_ITEM, MissionItem(1, Cmd.NAV_WAYPOINT, Frame.GLOBAL_RELATIVE_ALT_INT, lat_e7=91 * 10**7,
-                            lon_e7=0, alt_m=100.0)],                                 # out of range
-    [HOME_ITEM, _wp(1, 300, 0), _wp(2, 600, 0), _jump(3, 1, 2.0), _wp(4, 900, 0)],   # a loop that ends
+    [HOME_ITEM, _wp(1, 300, 0), _jump(2, 3), _jump(3, 2)],  # a jump cycle
+    [HOME_ITEM, _jump(1, 2), _jump(2, 1), _wp(3, 300, 0)],  # ... at once
+    [HOME_ITEM, _wp(1, 300, 0), _jump(2, 2)],  # a jump to itself
+    [HOME_ITEM, _wp(1, 200, 0), _wp(2, 200, 0), _wp(3, 200, 0.2), _wp(4, 400, 0)],  # zero-length legs
+    [HOME_ITEM, _wp(1, 300, 0), _wp(2, 0, 0), _wp(3, 300, 0)],  # reversals
+    [HOME_ITEM] + [_wp(i, 40 * i, 40 * (i % 2)) for i in range(1, 9)],  # a 40 m zig-zag
+    [HOME_ITEM, _wp(1, 300, 0, param1=math.nan)],  # a NaN field
+    [
+        HOME_ITEM,
+        MissionItem(1, Cmd.NAV_WAYPOINT, Frame.GLOBAL_RELATIVE_ALT_INT, lat_e7=91 * 10**7, lon_e7=0, alt_m=100.0),
+    ],  # out of range
+    [HOME_ITEM, _wp(1, 300, 0), _wp(2, 600, 0), _jump(3, 1, 2.0), _wp(4, 900, 0)],  # a loop that ends
 ]
 
 
@@ -102,6 +125,7 @@ class VehicleUnderFire(RuleBasedStateMachine):
     def _guarded(self, action) -> None:
         def expired(signum, frame):
             raise AssertionError(f"a step did not finish within {STEP_WALL_LIMIT_S} s")
+
         previous = signal.signal(signal.SIGALRM, expired)
         signal.alarm(STEP_WALL_LIMIT_S)
         try:
@@ -203,7 +227,10 @@ class VehicleUnderFire(RuleBasedStateMachine):
             assert pulses_us[2] == (throttle.max_us if throttle.reversed else throttle.min_us)
 
 
-VehicleUnderFire.TestCase.settings = settings(max_examples=100, stateful_step_count=40, deadline=None,
-                                              suppress_health_check=[HealthCheck.too_slow,
-                                                                     HealthCheck.filter_too_much])
+VehicleUnderFire.TestCase.settings = settings(
+    max_examples=100,
+    stateful_step_count=40,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
 test_vehicle_under_random_hostile_sequences = VehicleUnderFire.TestCase

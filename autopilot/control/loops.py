@@ -32,8 +32,17 @@ from dataclasses import dataclass
 
 from autopilot.params import ParamPair, ParamRegistry, ParamSpec
 
-__all__ = ["PARAMS", "PAIRS", "ControlGains", "ControlMemory", "Surfaces", "roll_to_aileron",
-           "tecs", "pitch_to_elevator", "coordinate_rudder"]
+__all__ = [
+    "PARAMS",
+    "PAIRS",
+    "ControlGains",
+    "ControlMemory",
+    "Surfaces",
+    "roll_to_aileron",
+    "tecs",
+    "pitch_to_elevator",
+    "coordinate_rudder",
+]
 
 G = 9.80665
 
@@ -63,8 +72,14 @@ PARAMS = (
     ParamSpec("THR_MAX", 1.0, 0.0, 1.0, "", "throttle limit"),
     ParamSpec("THR_MIN", 0.0, 0.0, 1.0, "", "throttle floor in flight"),
     ParamSpec("RUD_K_R", 0.3, 0.0, 5.0, "s/rad", "rudder per yaw-rate error"),
-    ParamSpec("AIRSPEED_STALL", 7.5, 4.0, 20.0, "m/s",
-              "slowest level flight (minave bench airframe); ARSPD_MIN may not go below it"),
+    ParamSpec(
+        "AIRSPEED_STALL",
+        7.5,
+        4.0,
+        20.0,
+        "m/s",
+        "slowest level flight (minave bench airframe); ARSPD_MIN may not go below it",
+    ),
 )
 PAIRS = (
     ParamPair("THR_MIN", "THR_MAX"),
@@ -104,12 +119,31 @@ class ControlGains:
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> ControlGains:
-        return cls(p["ROLL_KP"], p["ROLL_KD"], p["ROLL_KI"], p["ROLL_U_AIL"], math.radians(p["ROLL_SLEW"]),
-                   p["PTCH_KP"],
-                   p["PTCH_KQ"], p["PTCH_KI"], math.radians(p["PTCH_LIM_DEG"]), p["TRIM_ELEV"],
-                   p["TRIM_AIL"], p["TRIM_RUD"], p["TRIM_THR"], p["TRIM_ARSPD"],
-                   p["TECS_CLMB_MAX"], p["TECS_SINK_MAX"], p["TECS_TCONST"], p["TECS_THR_DAMP"],
-                   p["TECS_PTCH_DAMP"], p["TECS_INTEG"], p["THR_MAX"], p["THR_MIN"], p["RUD_K_R"])
+        return cls(
+            p["ROLL_KP"],
+            p["ROLL_KD"],
+            p["ROLL_KI"],
+            p["ROLL_U_AIL"],
+            math.radians(p["ROLL_SLEW"]),
+            p["PTCH_KP"],
+            p["PTCH_KQ"],
+            p["PTCH_KI"],
+            math.radians(p["PTCH_LIM_DEG"]),
+            p["TRIM_ELEV"],
+            p["TRIM_AIL"],
+            p["TRIM_RUD"],
+            p["TRIM_THR"],
+            p["TRIM_ARSPD"],
+            p["TECS_CLMB_MAX"],
+            p["TECS_SINK_MAX"],
+            p["TECS_TCONST"],
+            p["TECS_THR_DAMP"],
+            p["TECS_PTCH_DAMP"],
+            p["TECS_INTEG"],
+            p["THR_MAX"],
+            p["THR_MIN"],
+            p["RUD_K_R"],
+        )
 
 
 @dataclass(slots=True)
@@ -138,8 +172,7 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
-def roll_to_aileron(g: ControlGains, m: ControlMemory, roll_dem: float, roll: float, p: float,
-                    dt: float) -> float:
+def roll_to_aileron(g: ControlGains, m: ControlMemory, roll_dem: float, roll: float, p: float, dt: float) -> float:
     step = g.roll_slew_rads * dt
     roll_dem = _clip(roll_dem, m.roll_dem_prev - step, m.roll_dem_prev + step)
     roll_dem_rate = (roll_dem - m.roll_dem_prev) / dt if dt > 0 else 0.0
@@ -151,16 +184,30 @@ def roll_to_aileron(g: ControlGains, m: ControlMemory, roll_dem: float, roll: fl
     return _clip(g.trim_ail + g.roll_u_ail * u + m.roll_integ, -1.0, 1.0)
 
 
-def tecs(g: ControlGains, m: ControlMemory, h_target: float, v_target: float, h: float,
-         h_dot: float, v: float, accel_x: float, pitch: float, dt: float) -> tuple[float, float]:
+def tecs(
+    g: ControlGains,
+    m: ControlMemory,
+    h_target: float,
+    v_target: float,
+    h: float,
+    h_dot: float,
+    v: float,
+    accel_x: float,
+    pitch: float,
+    dt: float,
+) -> tuple[float, float]:
     """(throttle, pitch demand) for a height and airspeed target."""
     v = max(v, 3.0)
     m.v_dot += _clip(dt / 0.3, 0.0, 1.0) * ((accel_x - G * math.sin(pitch)) - m.v_dot)
     if m.h_dem is None:
         m.h_dem = h
     m.h_dem += _clip(h_target - m.h_dem, -g.sink_max * dt, g.climb_max * dt)
-    h_dot_dem = _clip((m.h_dem - h) / g.tconst + (g.climb_max if h_target > m.h_dem + 0.1 else
-                      -g.sink_max if h_target < m.h_dem - 0.1 else 0.0), -g.sink_max, g.climb_max)
+    h_dot_dem = _clip(
+        (m.h_dem - h) / g.tconst
+        + (g.climb_max if h_target > m.h_dem + 0.1 else -g.sink_max if h_target < m.h_dem - 0.1 else 0.0),
+        -g.sink_max,
+        g.climb_max,
+    )
     v_dot_dem = _clip((v_target - v) / g.tconst, -2.0, 2.0)
 
     spe_err = G * (m.h_dem - h)
@@ -188,8 +235,9 @@ def tecs(g: ControlGains, m: ControlMemory, h_target: float, v_target: float, h:
     return throttle, pitch_dem
 
 
-def pitch_to_elevator(g: ControlGains, m: ControlMemory, pitch_dem: float, pitch: float, roll: float,
-                      q: float, v: float, dt: float) -> float:
+def pitch_to_elevator(
+    g: ControlGains, m: ControlMemory, pitch_dem: float, pitch: float, roll: float, q: float, v: float, dt: float
+) -> float:
     v = max(v, 5.0)
     roll = _clip(roll, -1.2, 1.2)
     q_turn = G / v * math.sin(roll) * math.tan(roll)

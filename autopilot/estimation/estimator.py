@@ -49,7 +49,7 @@ __all__ = ["NavState", "Estimator", "PARAMS"]
 
 G = 9.80665
 RHO0 = 1.225
-COAST_AFTER_S = 0.05      # no IMU propagation for this long: coast the position on the velocity
+COAST_AFTER_S = 0.05  # no IMU propagation for this long: coast the position on the velocity
 
 PARAMS = (
     ParamSpec("AHRS_KP", 1.0, 0.0, 10.0, "1/s", "attitude filter proportional gain"),
@@ -118,16 +118,24 @@ class NavState:
 def _qmul(a, b):
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
 
 
 def _euler_to_quat(roll: float, pitch: float, yaw: float):
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
 
 
 class Estimator:
@@ -147,7 +155,7 @@ class Estimator:
         # the filter's own horizontal state (NavState shows it less the unreleased correction)
         self.north_m = self.east_m = 0.0
         self.vel_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self.unreleased = (0.0, 0.0, 0.0, 0.0)      # north m, east m, vn, ve m/s
+        self.unreleased = (0.0, 0.0, 0.0, 0.0)  # north m, east m, vn, ve m/s
         self.rejected_samples = 0
         self._propagated_us: int | None = None
         self._restored_yaw: float | None = None
@@ -180,8 +188,9 @@ class Estimator:
 
     def on_imu(self, m: ImuSample) -> None:
         s = self.state
-        if not self._finite(*m.accel_mps2, *m.gyro_rads) or (m.mag_gauss is not None
-                                                             and not self._finite(*m.mag_gauss)):
+        if not self._finite(*m.accel_mps2, *m.gyro_rads) or (
+            m.mag_gauss is not None and not self._finite(*m.mag_gauss)
+        ):
             self.rejected_samples += 1
             return
         s.accel_mps2 = m.accel_mps2
@@ -238,16 +247,17 @@ class Estimator:
     @staticmethod
     def _to_ned(q, bx: float, by: float, bz: float) -> tuple[float, float, float]:
         w, x, y, z = q
-        return ((1 - 2 * (y * y + z * z)) * bx + 2 * (x * y - w * z) * by + 2 * (x * z + w * y) * bz,
-                2 * (x * y + w * z) * bx + (1 - 2 * (x * x + z * z)) * by + 2 * (y * z - w * x) * bz,
-                2 * (x * z - w * y) * bx + 2 * (y * z + w * x) * by + (1 - 2 * (x * x + y * y)) * bz)
+        return (
+            (1 - 2 * (y * y + z * z)) * bx + 2 * (x * y - w * z) * by + 2 * (x * z + w * y) * bz,
+            2 * (x * y + w * z) * bx + (1 - 2 * (x * x + z * z)) * by + 2 * (y * z - w * x) * bz,
+            2 * (x * z - w * y) * bx + 2 * (y * z + w * x) * by + (1 - 2 * (x * x + y * y)) * bz,
+        )
 
     def _yaw_error(self, m: ImuSample) -> float | None:
         s = self.state
         if m.mag_gauss is not None and any(m.mag_gauss):
             bx, by, bz = m.mag_gauss
-            cr, sr, cp, sp = (math.cos(s.roll_rad), math.sin(s.roll_rad), math.cos(s.pitch_rad),
-                              math.sin(s.pitch_rad))
+            cr, sr, cp, sp = (math.cos(s.roll_rad), math.sin(s.roll_rad), math.cos(s.pitch_rad), math.sin(s.pitch_rad))
             hx = bx * cp + by * sr * sp + bz * cr * sp
             hy = by * cr - bz * sr
             heading = math.atan2(-hy, hx) + math.radians(self.p["AHRS_MAG_DECL"])
@@ -329,8 +339,11 @@ class Estimator:
 
     def on_gnss(self, g: GnssSample) -> None:
         s = self.state
-        if not (self._finite(g.lat_deg, g.lon_deg, g.alt_msl_m, *g.vel_ned_mps) and -90.0 <= g.lat_deg <= 90.0
-                and -180.0 <= g.lon_deg <= 180.0) or (g.fix_type >= 3 and g.lat_deg == 0.0 and g.lon_deg == 0.0):
+        if not (
+            self._finite(g.lat_deg, g.lon_deg, g.alt_msl_m, *g.vel_ned_mps)
+            and -90.0 <= g.lat_deg <= 90.0
+            and -180.0 <= g.lon_deg <= 180.0
+        ) or (g.fix_type >= 3 and g.lat_deg == 0.0 and g.lon_deg == 0.0):
             self.rejected_samples += 1
             return
         s.gps_fix_type, s.gps_num_sats = g.fix_type, g.num_sats
@@ -361,7 +374,7 @@ class Estimator:
             if self.glitch_since_us is None:
                 self.glitch_since_us = g.t_us
             if (g.t_us - self.glitch_since_us) * 1e-6 < self.p["EKF_GLITCH_S"]:
-                s.gps_glitch = True      # reject the fix: keep dead-reckoning on the inertial estimate
+                s.gps_glitch = True  # reject the fix: keep dead-reckoning on the inertial estimate
                 return
         self.glitch_since_us = None
         s.gps_glitch = False
@@ -383,8 +396,7 @@ class Estimator:
         self.vel_ned_mps = (vn + cvn, ve + cve, vd)
         un, ue, uvn, uve = self.unreleased
         self.unreleased = (un + kp * dn, ue + kp * de, uvn + cvn, uve + cve)
-        self.history = deque(((h[0], h[1] + kp * dn, h[2] + kp * de, h[3], h[4])
-                              for h in self.history), maxlen=64)
+        self.history = deque(((h[0], h[1] + kp * dn, h[2] + kp * de, h[3], h[4]) for h in self.history), maxlen=64)
 
     def on_baro(self, b: BaroSample) -> None:
         s = self.state
@@ -402,7 +414,7 @@ class Estimator:
         if self.use_truth:
             return
         alt = b.pressure_alt_m - self.baro_offset_m
-        if self._restored_alt:          # resumed in the air: start at the altitude, not at zero
+        if self._restored_alt:  # resumed in the air: start at the altitude, not at zero
             self._restored_alt = False
             s.down_m = -alt
         prev = -s.down_m
@@ -442,8 +454,10 @@ class Estimator:
                 wn = vn - tas * cp * math.cos(s.yaw_rad)
                 we = ve - tas * cp * math.sin(s.yaw_rad)
                 k = dt / 10.0
-                s.wind_ne_mps = (s.wind_ne_mps[0] + k * (wn - s.wind_ne_mps[0]),
-                                 s.wind_ne_mps[1] + k * (we - s.wind_ne_mps[1]))
+                s.wind_ne_mps = (
+                    s.wind_ne_mps[0] + k * (wn - s.wind_ne_mps[0]),
+                    s.wind_ne_mps[1] + k * (we - s.wind_ne_mps[1]),
+                )
         else:
             s.airspeed_mps = synthetic if s.gps_ok else s.airspeed_mps
 
@@ -452,7 +466,7 @@ class Estimator:
         s.t_us = t_us
         self._coast(t_us)
         if self.use_truth and (t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]:
-            s.gps_ok = False     # the truth switch replaces the estimate, not the GPS health
+            s.gps_ok = False  # the truth switch replaces the estimate, not the GPS health
         un, ue, uvn, uve = self.unreleased
         s.north_m, s.east_m = self.north_m - un, self.east_m - ue
         vn, ve, vd = self.vel_ned_mps

@@ -20,8 +20,7 @@ def lla_to_ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, fl
     lat, lon = math.radians(lat_deg), math.radians(lon_deg)
     s, c = math.sin(lat), math.cos(lat)
     n = WGS84_A / math.sqrt(1.0 - _E2 * s * s)
-    return ((n + alt_m) * c * math.cos(lon), (n + alt_m) * c * math.sin(lon),
-            (n * (1.0 - _E2) + alt_m) * s)
+    return ((n + alt_m) * c * math.cos(lon), (n + alt_m) * c * math.sin(lon), (n * (1.0 - _E2) + alt_m) * s)
 
 
 def ecef_to_lla(x: float, y: float, z: float) -> tuple[float, float, float]:
@@ -53,17 +52,18 @@ class LocalFrame:
         lat, lon = math.radians(self.lat0_deg), math.radians(self.lon0_deg)
         object.__setattr__(self, "_ecef0", lla_to_ecef(self.lat0_deg, self.lon0_deg, self.alt0_m))
         sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
-        object.__setattr__(self, "_rot", ((-sl * co, -sl * so, cl), (-so, co, 0.0),
-                                          (-cl * co, -cl * so, -sl)))
+        object.__setattr__(self, "_rot", ((-sl * co, -sl * so, cl), (-so, co, 0.0), (-cl * co, -cl * so, -sl)))
 
     def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
         x, y, z = lla_to_ecef(lat_deg, lon_deg, alt_m)
         x0, y0, z0 = self._ecef0
         dx, dy, dz = x - x0, y - y0, z - z0
         r = self._rot
-        return (r[0][0] * dx + r[0][1] * dy + r[0][2] * dz,
-                r[1][0] * dx + r[1][1] * dy + r[1][2] * dz,
-                r[2][0] * dx + r[2][1] * dy + r[2][2] * dz)
+        return (
+            r[0][0] * dx + r[0][1] * dy + r[0][2] * dz,
+            r[1][0] * dx + r[1][1] * dy + r[1][2] * dz,
+            r[2][0] * dx + r[2][1] * dy + r[2][2] * dz,
+        )
 
     def to_lla(self, north_m: float, east_m: float, down_m: float) -> tuple[float, float, float]:
         r = self._rot

@@ -14,8 +14,17 @@ from autopilot.guidance.common import GuidanceOutput, GuidanceState, wrap_pi
 from autopilot.guidance.paths import Path, PathSpecError, path_from_spec
 from autopilot.params import ParamRegistry
 
-__all__ = ["LAWS", "PARAMS", "PathFollower", "GuidanceState", "GuidanceOutput", "Path",
-           "PathSpecError", "path_from_spec", "wrap_pi"]
+__all__ = [
+    "LAWS",
+    "PARAMS",
+    "PathFollower",
+    "GuidanceState",
+    "GuidanceOutput",
+    "Path",
+    "PathSpecError",
+    "path_from_spec",
+    "wrap_pi",
+]
 
 LAWS: dict[str, Any] = {
     "lyapunov": (lyapunov, lyapunov.LyapunovGains),

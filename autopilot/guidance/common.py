@@ -11,8 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["GRAVITY_MPS2", "GuidanceState", "GuidanceOutput", "wrap_pi", "bank_for_course_rate",
-           "path_errors"]
+__all__ = ["GRAVITY_MPS2", "GuidanceState", "GuidanceOutput", "wrap_pi", "bank_for_course_rate", "path_errors"]
 
 GRAVITY_MPS2 = 9.80665
 
@@ -34,14 +33,14 @@ class GuidanceState:
 
 @dataclass(frozen=True, slots=True)
 class GuidanceOutput:
-    bank_rad: float              # bank demand, saturated to the law's limit
-    course_rate_rps: float       # course-rate demand before saturation
-    track_error_m: float         # signed error to the law's reference point, + = right of path
-    along_error_m: float         # along-track error to the reference point (Lyapunov: e_s)
-    course_error_rad: float      # course minus path tangent, wrapped
-    reference_t: float           # path parameter of the reference point (particle or nearest)
-    reference_rate: float        # particle arc-length rate s' (m/s); ground speed otherwise
-    curvature_1pm: float         # path curvature at the reference point
+    bank_rad: float  # bank demand, saturated to the law's limit
+    course_rate_rps: float  # course-rate demand before saturation
+    track_error_m: float  # signed error to the law's reference point, + = right of path
+    along_error_m: float  # along-track error to the reference point (Lyapunov: e_s)
+    course_error_rad: float  # course minus path tangent, wrapped
+    reference_t: float  # path parameter of the reference point (particle or nearest)
+    reference_rate: float  # particle arc-length rate s' (m/s); ground speed otherwise
+    curvature_1pm: float  # path curvature at the reference point
     airspeed_ref_mps: float = math.nan  # NaN: hold the cruise airspeed
 
 
@@ -62,8 +61,9 @@ def bank_for_course_rate(course_rate_rps: float, state: GuidanceState, bank_max_
     return max(-bank_max_rad, min(bank_max_rad, bank))
 
 
-def path_errors(north_m: float, east_m: float, ref_north_m: float, ref_east_m: float,
-                tangent_rad: float) -> tuple[float, float]:
+def path_errors(
+    north_m: float, east_m: float, ref_north_m: float, ref_east_m: float, tangent_rad: float
+) -> tuple[float, float]:
     """(along, cross) errors of a position in the path frame at a reference point:
     along = e_s, cross = e_d, positive to the right of the path direction."""
     dn, de = north_m - ref_north_m, east_m - ref_east_m

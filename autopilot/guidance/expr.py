@@ -21,17 +21,32 @@ MAX_LENGTH = 400
 MAX_DEPTH = 40
 
 _FUNCTIONS: dict[str, tuple[Callable[..., float], int]] = {
-    "sin": (math.sin, 1), "cos": (math.cos, 1), "tan": (math.tan, 1),
-    "asin": (math.asin, 1), "acos": (math.acos, 1), "atan": (math.atan, 1),
-    "atan2": (math.atan2, 2), "sinh": (math.sinh, 1), "cosh": (math.cosh, 1),
-    "tanh": (math.tanh, 1), "exp": (math.exp, 1), "log": (math.log, 1),
-    "sqrt": (math.sqrt, 1), "abs": (abs, 1), "hypot": (math.hypot, 2),
-    "min": (min, 2), "max": (max, 2),
+    "sin": (math.sin, 1),
+    "cos": (math.cos, 1),
+    "tan": (math.tan, 1),
+    "asin": (math.asin, 1),
+    "acos": (math.acos, 1),
+    "atan": (math.atan, 1),
+    "atan2": (math.atan2, 2),
+    "sinh": (math.sinh, 1),
+    "cosh": (math.cosh, 1),
+    "tanh": (math.tanh, 1),
+    "exp": (math.exp, 1),
+    "log": (math.log, 1),
+    "sqrt": (math.sqrt, 1),
+    "abs": (abs, 1),
+    "hypot": (math.hypot, 2),
+    "min": (min, 2),
+    "max": (max, 2),
 }
 _CONSTANTS = {"pi": math.pi, "e": math.e, "tau": math.tau}
 _BINARY = {
-    ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
-    ast.Div: operator.truediv, ast.Pow: operator.pow, ast.Mod: operator.mod,
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.Pow: operator.pow,
+    ast.Mod: operator.mod,
 }
 _UNARY: dict[type, Callable[[float], float]] = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 
@@ -87,11 +102,13 @@ def _build(node: ast.AST, var: str, text: str, depth: int) -> Callable[[float], 
         left = _build(node.left, var, text, depth + 1)
         right = _build(node.right, var, text, depth + 1)
         if isinstance(node.op, ast.Pow):
+
             def power(t: float) -> float:
                 exponent = right(t)
                 if abs(exponent) > 64:
                     raise ValueError("exponent larger than 64")
                 return op(left(t), exponent)
+
             return power
         return lambda t: op(left(t), right(t))
     if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
@@ -101,16 +118,12 @@ def _build(node: ast.AST, var: str, text: str, depth: int) -> Callable[[float], 
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
             name = node.func.id if isinstance(node.func, ast.Name) else ast.dump(node.func)
-            raise ExpressionError(
-                f"function {name!r} is not allowed ({where}); allowed: {', '.join(_FUNCTIONS)}"
-            )
+            raise ExpressionError(f"function {name!r} is not allowed ({where}); allowed: {', '.join(_FUNCTIONS)}")
         if node.keywords:
             raise ExpressionError(f"keyword arguments are not allowed ({where})")
         fn, arity = _FUNCTIONS[node.func.id]
         if len(node.args) != arity:
-            raise ExpressionError(
-                f"{node.func.id} takes {arity} argument(s), got {len(node.args)} ({where})"
-            )
+            raise ExpressionError(f"{node.func.id} takes {arity} argument(s), got {len(node.args)} ({where})")
         args = [_build(a, var, text, depth + 1) for a in node.args]
         if arity == 1:
             (a,) = args

@@ -63,15 +63,15 @@ def start(state: GuidanceState, path: Path) -> L1Memory:
     return L1Memory(path.nearest(state.north_m, state.east_m))
 
 
-def _output(accel: float, state: GuidanceState, g: L1Gains, ed: float, es: float, psi_e: float,
-            t: float, kappa: float) -> GuidanceOutput:
+def _output(
+    accel: float, state: GuidanceState, g: L1Gains, ed: float, es: float, psi_e: float, t: float, kappa: float
+) -> GuidanceOutput:
     vg = max(state.ground_speed_mps, 0.1)
     bank = max(-g.bank_max_rad, min(g.bank_max_rad, math.atan(accel / GRAVITY_MPS2)))
     return GuidanceOutput(bank, accel / vg, ed, es, psi_e, t, state.ground_speed_mps, kappa)
 
 
-def guide(state: GuidanceState, path: Path, g: L1Gains, mem: L1Memory,
-          dt: float) -> tuple[GuidanceOutput, L1Memory]:
+def guide(state: GuidanceState, path: Path, g: L1Gains, mem: L1Memory, dt: float) -> tuple[GuidanceOutput, L1Memory]:
     t = path.nearest(state.north_m, state.east_m, mem.t_hint)
     p = path.at(t)
     es, ed = path_errors(state.north_m, state.east_m, p.north_m, p.east_m, p.tangent_rad)
@@ -98,9 +98,18 @@ def guide(state: GuidanceState, path: Path, g: L1Gains, mem: L1Memory,
     return _output(accel, state, g, ed, es, psi_e, t, p.curvature_1pm), L1Memory(t, last_nu)
 
 
-def _loiter(state: GuidanceState, circle: Circle, g: L1Gains, t: float, kappa: float,
-            ed: float, es: float, psi_e: float, l1_dist: float,
-            k_l1: float) -> tuple[GuidanceOutput, L1Memory]:
+def _loiter(
+    state: GuidanceState,
+    circle: Circle,
+    g: L1Gains,
+    t: float,
+    kappa: float,
+    ed: float,
+    es: float,
+    psi_e: float,
+    l1_dist: float,
+    k_l1: float,
+) -> tuple[GuidanceOutput, L1Memory]:
     omega = 2.0 * math.pi / g.period_s
     kx, kv = omega * omega, 2.0 * g.damping * omega
     dn, de = state.north_m - circle.cn, state.east_m - circle.ce
@@ -120,6 +129,5 @@ def _loiter(state: GuidanceState, circle: Circle, g: L1Gains, t: float, kappa: f
     nu = max(-math.pi / 2, min(math.pi / 2, wrap_pi(to_centre - state.course_rad)))
     accel_capture = k_l1 * vg * vg / l1_dist * math.sin(nu)
     outside = radial_err > 0.0
-    accel = accel_capture if outside and accel_capture * direction < accel_circle * direction \
-        else accel_circle
+    accel = accel_capture if outside and accel_capture * direction < accel_circle * direction else accel_circle
     return _output(accel, state, g, ed, es, psi_e, t, kappa), L1Memory(t, nu)

@@ -54,8 +54,16 @@ from autopilot.guidance.common import (
 from autopilot.guidance.paths import Path
 from autopilot.params import ParamRegistry, ParamSpec
 
-__all__ = ["LyapunovGains", "ParticleMemory", "DEFAULT_GAINS", "PAPER_GAINS", "PARAMS", "guide",
-           "start", "lyapunov_value"]
+__all__ = [
+    "LyapunovGains",
+    "ParticleMemory",
+    "DEFAULT_GAINS",
+    "PAPER_GAINS",
+    "PARAMS",
+    "guide",
+    "start",
+    "lyapunov_value",
+]
 
 PARAMS = (
     ParamSpec("LYA_GAMMA", 4e-5, 1e-8, 10.0, "1/m^2", "Lyapunov weight on the angle term"),
@@ -67,8 +75,8 @@ PARAMS = (
 )
 
 
-MIN_PARAM_SPEED = 1e-9     # m per unit t below which the parameter rate s'/|q'| is not defined
-STATIONARY_STEP = 1e-6     # fraction of the domain the particle steps past a stationary point
+MIN_PARAM_SPEED = 1e-9  # m per unit t below which the parameter rate s'/|q'| is not defined
+STATIONARY_STEP = 1e-6  # fraction of the domain the particle steps past a stationary point
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,13 +90,18 @@ class LyapunovGains:
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> LyapunovGains:
-        return cls(p["LYA_GAMMA"], p["LYA_PSI_A"], p["LYA_K_DELTA"], p["LYA_K_OMEGA"],
-                   p["LYA_K_S"], math.radians(p["NAV_BANK_MAX"]))
+        return cls(
+            p["LYA_GAMMA"],
+            p["LYA_PSI_A"],
+            p["LYA_K_DELTA"],
+            p["LYA_K_OMEGA"],
+            p["LYA_K_S"],
+            math.radians(p["NAV_BANK_MAX"]),
+        )
 
 
 DEFAULT_GAINS = LyapunovGains()
-PAPER_GAINS = LyapunovGains(gamma=1.0, psi_a_rad=0.048, k_delta_1pm=0.143,
-                            k_omega_1ps=0.405, k_s_1ps=1.5)
+PAPER_GAINS = LyapunovGains(gamma=1.0, psi_a_rad=0.048, k_delta_1pm=0.143, k_omega_1ps=0.405, k_s_1ps=1.5)
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,8 +126,9 @@ def lyapunov_value(es: float, ed: float, course_err: float, g: LyapunovGains) ->
     return 0.5 * ed * ed + 0.5 * es * es + 0.5 / g.gamma * (course_err - delta) ** 2
 
 
-def guide(state: GuidanceState, path: Path, g: LyapunovGains, mem: ParticleMemory,
-          dt: float) -> tuple[GuidanceOutput, ParticleMemory]:
+def guide(
+    state: GuidanceState, path: Path, g: LyapunovGains, mem: ParticleMemory, dt: float
+) -> tuple[GuidanceOutput, ParticleMemory]:
     p = path.at(mem.t)
     c, s = math.cos(p.tangent_rad), math.sin(p.tangent_rad)
     dn, de = state.north_m - p.north_m, state.east_m - p.east_m
@@ -129,17 +143,21 @@ def guide(state: GuidanceState, path: Path, g: LyapunovGains, mem: ParticleMemor
     delta = -g.psi_a_rad * th
     d_delta = -g.psi_a_rad * g.k_delta_1pm * (1.0 - th * th)
     ed_dot = vg * math.sin(psi_e) - kappa * es * s_dot
-    beta = (-kappa * s_dot - d_delta * ed_dot
-            + g.gamma * vg * ed * _sin_ratio(psi_e, delta))
+    beta = -kappa * s_dot - d_delta * ed_dot + g.gamma * vg * ed * _sin_ratio(psi_e, delta)
     omega = -beta - g.k_omega_1ps * (psi_e - delta)
 
     if p.speed_m_per_t > MIN_PARAM_SPEED:
         t_next = path.bound(mem.t + s_dot / p.speed_m_per_t * dt)
-    else:   # a stationary point of a parametric curve (q'(t) = 0): step off it along s'
+    else:  # a stationary point of a parametric curve (q'(t) = 0): step off it along s'
         t_next = path.bound(mem.t + math.copysign(STATIONARY_STEP * (path.t_end - path.t_start), s_dot))
     out = GuidanceOutput(
         bank_rad=bank_for_course_rate(omega, state, g.bank_max_rad),
-        course_rate_rps=omega, track_error_m=ed, along_error_m=es, course_error_rad=psi_e,
-        reference_t=mem.t, reference_rate=s_dot, curvature_1pm=kappa,
+        course_rate_rps=omega,
+        track_error_m=ed,
+        along_error_m=es,
+        course_error_rad=psi_e,
+        reference_t=mem.t,
+        reference_rate=s_dot,
+        curvature_1pm=kappa,
     )
     return out, ParticleMemory(t_next)

@@ -55,8 +55,9 @@ class NpfgGains:
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> NpfgGains:
-        return cls(p["NPFG_PERIOD"], p["NPFG_DAMPING"], p["NPFG_GSP_MIN"], p["NPFG_ASP_MAX"],
-                   math.radians(p["NAV_BANK_MAX"]))
+        return cls(
+            p["NPFG_PERIOD"], p["NPFG_DAMPING"], p["NPFG_GSP_MIN"], p["NPFG_ASP_MAX"], math.radians(p["NAV_BANK_MAX"])
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,8 +83,9 @@ def bearing_feasibility(wind_cross: float, wind_along: float, airspeed: float) -
     return math.sin(0.5 * math.pi * margin / _FEAS_BUFFER_MPS) ** 2
 
 
-def guide(state: GuidanceState, path: Path, g: NpfgGains, mem: NpfgMemory,
-          dt: float) -> tuple[GuidanceOutput, NpfgMemory]:
+def guide(
+    state: GuidanceState, path: Path, g: NpfgGains, mem: NpfgMemory, dt: float
+) -> tuple[GuidanceOutput, NpfgMemory]:
     t = path.nearest(state.north_m, state.east_m, mem.t_hint)
     p = path.at(t)
     es, ed = path_errors(state.north_m, state.east_m, p.north_m, p.east_m, p.tangent_rad)
@@ -103,7 +105,7 @@ def guide(state: GuidanceState, path: Path, g: NpfgGains, mem: NpfgMemory,
 
     wn, we = state.wind_north_mps, state.wind_east_mps
     w_along = wn * bn + we * be
-    w_cross = -wn * be + we * bn           # + = wind from left (blowing right of the bearing)
+    w_cross = -wn * be + we * bn  # + = wind from left (blowing right of the bearing)
     feas = bearing_feasibility(w_cross, w_along, airspeed)
     feas_on_track = bearing_feasibility(-wn * te + we * tn, wn * tn + we * te, airspeed)
 
@@ -131,6 +133,7 @@ def guide(state: GuidanceState, path: Path, g: NpfgGains, mem: NpfgMemory,
     accel = p_gain * airspeed * math.sin(eta)
     accel += p.curvature_1pm * vg * vg * math.sin(theta) ** 2 * feas_on_track
     bank = max(-g.bank_max_rad, min(g.bank_max_rad, math.atan(accel / GRAVITY_MPS2)))
-    out = GuidanceOutput(bank, accel / max(vg, 0.1), ed, es, psi_e, t, vg, p.curvature_1pm,
-                         airspeed_ref_mps=airspeed_ref)
+    out = GuidanceOutput(
+        bank, accel / max(vg, 0.1), ed, es, psi_e, t, vg, p.curvature_1pm, airspeed_ref_mps=airspeed_ref
+    )
     return out, NpfgMemory(t)

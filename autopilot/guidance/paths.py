@@ -27,8 +27,16 @@ from typing import Any
 from autopilot.guidance.expr import ExpressionError, compile_expression
 
 __all__ = [
-    "PathPoint", "Path", "Line", "Circle", "Sinusoid", "Lemniscate", "Waypoints",
-    "Parametric", "PathSpecError", "path_from_spec",
+    "PathPoint",
+    "Path",
+    "Line",
+    "Circle",
+    "Sinusoid",
+    "Lemniscate",
+    "Waypoints",
+    "Parametric",
+    "PathSpecError",
+    "path_from_spec",
 ]
 
 _SAMPLES = 2000
@@ -130,8 +138,9 @@ def _curve_point(n: float, e: float, dn: float, de: float, ddn: float, dde: floa
 class Line(Path):
     """Straight line from an origin along a bearing; t is the distance along it in metres."""
 
-    def __init__(self, north_m: float = 0.0, east_m: float = 0.0, bearing_deg: float = 0.0,
-                 length_m: float = 10_000.0) -> None:
+    def __init__(
+        self, north_m: float = 0.0, east_m: float = 0.0, bearing_deg: float = 0.0, length_m: float = 10_000.0
+    ) -> None:
         if not length_m > 0:
             raise PathSpecError(f"line length_m must be positive, got {length_m}")
         self.n0, self.e0 = float(north_m), float(east_m)
@@ -154,8 +163,9 @@ class Circle(Path):
 
     closed = True
 
-    def __init__(self, north_m: float = 0.0, east_m: float = 0.0, radius_m: float = 200.0,
-                 clockwise: bool = True) -> None:
+    def __init__(
+        self, north_m: float = 0.0, east_m: float = 0.0, radius_m: float = 200.0, clockwise: bool = True
+    ) -> None:
         if not radius_m > 0:
             raise PathSpecError(f"circle radius_m must be positive, got {radius_m}")
         self.cn, self.ce, self.radius = float(north_m), float(east_m), float(radius_m)
@@ -188,8 +198,12 @@ class _AxisCurve(Path):
         u, v, du, dv, ddu, ddv = self._uv(t)
         c, s = self._c, self._s
         return _curve_point(
-            self.n0 + u * c - v * s, self.e0 + u * s + v * c,
-            du * c - dv * s, du * s + dv * c, ddu * c - ddv * s, ddu * s + ddv * c,
+            self.n0 + u * c - v * s,
+            self.e0 + u * s + v * c,
+            du * c - dv * s,
+            du * s + dv * c,
+            ddu * c - ddv * s,
+            ddu * s + ddv * c,
         )
 
     def position(self, t: float) -> tuple[float, float]:
@@ -200,9 +214,15 @@ class _AxisCurve(Path):
 class Sinusoid(_AxisCurve):
     """v = A sin(2 pi u / wavelength) along an axis of the given bearing; t = u in metres."""
 
-    def __init__(self, amplitude_m: float = 100.0, wavelength_m: float = 1200.0,
-                 length_m: float = 4800.0, bearing_deg: float = 0.0,
-                 north_m: float = 0.0, east_m: float = 0.0) -> None:
+    def __init__(
+        self,
+        amplitude_m: float = 100.0,
+        wavelength_m: float = 1200.0,
+        length_m: float = 4800.0,
+        bearing_deg: float = 0.0,
+        north_m: float = 0.0,
+        east_m: float = 0.0,
+    ) -> None:
         super().__init__(north_m, east_m, bearing_deg)
         if not wavelength_m > 0 or not length_m > 0:
             raise PathSpecError("sinusoid wavelength_m and length_m must be positive")
@@ -220,8 +240,9 @@ class Lemniscate(_AxisCurve):
 
     closed = True
 
-    def __init__(self, size_m: float = 400.0, bearing_deg: float = 0.0,
-                 north_m: float = 0.0, east_m: float = 0.0) -> None:
+    def __init__(
+        self, size_m: float = 400.0, bearing_deg: float = 0.0, north_m: float = 0.0, east_m: float = 0.0
+    ) -> None:
         super().__init__(north_m, east_m, bearing_deg)
         if not size_m > 0:
             raise PathSpecError(f"lemniscate size_m must be positive, got {size_m}")
@@ -237,8 +258,7 @@ class Lemniscate(_AxisCurve):
 class Parametric(Path):
     """north = x(t), east = y(t) from safe expressions; derivatives by 5-point differences."""
 
-    def __init__(self, x: str, y: str, t0: float = 0.0, t1: float = 1.0,
-                 closed: bool = False) -> None:
+    def __init__(self, x: str, y: str, t0: float = 0.0, t1: float = 1.0, closed: bool = False) -> None:
         if not t1 > t0:
             raise PathSpecError(f"parametric path needs t1 > t0, got t0={t0}, t1={t1}")
         try:
@@ -273,18 +293,19 @@ class Parametric(Path):
 
 @dataclass(frozen=True, slots=True)
 class _Segment:
-    s0: float          # arc length at the segment start
+    s0: float  # arc length at the segment start
     length: float
-    n0: float          # start point (line) or centre (arc)
+    n0: float  # start point (line) or centre (arc)
     e0: float
-    angle0: float      # bearing (line) or start angle of the radius vector (arc)
-    radius: float      # 0 for a line
-    turn: float        # +1 right, -1 left (arc only)
+    angle0: float  # bearing (line) or start angle of the radius vector (arc)
+    radius: float  # 0 for a line
+    turn: float  # +1 right, -1 left (arc only)
 
     def at(self, s: float) -> PathPoint:
         if self.radius == 0.0:
-            return PathPoint(self.n0 + s * math.cos(self.angle0), self.e0 + s * math.sin(self.angle0),
-                             self.angle0, 0.0, 1.0)
+            return PathPoint(
+                self.n0 + s * math.cos(self.angle0), self.e0 + s * math.sin(self.angle0), self.angle0, 0.0, 1.0
+            )
         a = self.angle0 + self.turn * s / self.radius
         n = self.n0 + self.radius * math.cos(a)
         e = self.e0 + self.radius * math.sin(a)
@@ -299,7 +320,7 @@ class Waypoints(Path):
         pts = [(float(p[0]), float(p[1])) for p in points]
         if len(pts) < 2:
             raise PathSpecError("a waypoint path needs at least two waypoints")
-        for (a, b) in zip(pts, pts[1:], strict=False):
+        for a, b in zip(pts, pts[1:], strict=False):
             if math.hypot(b[0] - a[0], b[1] - a[1]) < 1e-6:
                 raise PathSpecError(f"waypoints {a} and {b} coincide")
         if not radius_m > 0:
@@ -316,9 +337,7 @@ class Waypoints(Path):
             cut[i] = radius_m * math.tan(abs(turn) / 2)
         for i in range(len(lengths)):
             if cut[i] + cut[i + 1] > lengths[i] + 1e-9:
-                raise PathSpecError(
-                    f"leg {i + 1} ({lengths[i]:.1f} m) is too short for {radius_m:.0f} m turns"
-                )
+                raise PathSpecError(f"leg {i + 1} ({lengths[i]:.1f} m) is too short for {radius_m:.0f} m turns")
         s = 0.0
         for i, (a, brg, length) in enumerate(zip(pts, bearings, lengths, strict=False)):
             start_n = a[0] + cut[i] * math.cos(brg)
@@ -372,8 +391,12 @@ _OPTIONAL = {
     "parametric": {"closed"},
 }
 _BUILDERS: dict[str, Any] = {
-    "line": Line, "circle": Circle, "sinusoid": Sinusoid, "lemniscate": Lemniscate,
-    "waypoints": Waypoints, "parametric": Parametric,
+    "line": Line,
+    "circle": Circle,
+    "sinusoid": Sinusoid,
+    "lemniscate": Lemniscate,
+    "waypoints": Waypoints,
+    "parametric": Parametric,
 }
 
 
@@ -401,7 +424,8 @@ def path_from_spec(spec: Mapping[str, Any]) -> Path:
     if kind == "waypoints":
         pts = fields["points"]
         if not isinstance(pts, list) or not all(
-            isinstance(p, list | tuple) and len(p) == 2
+            isinstance(p, list | tuple)
+            and len(p) == 2
             and all(isinstance(c, int | float) and not isinstance(c, bool) for c in p)
             for p in pts
         ):

@@ -46,8 +46,13 @@ class VectorFieldGains:
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> VectorFieldGains:
-        return cls(math.radians(p["VF_CHI_INF"]), p["VF_K_PATH"], p["VF_K_ORBIT"],
-                   p["VF_K_CHI"], math.radians(p["NAV_BANK_MAX"]))
+        return cls(
+            math.radians(p["VF_CHI_INF"]),
+            p["VF_K_PATH"],
+            p["VF_K_ORBIT"],
+            p["VF_K_CHI"],
+            math.radians(p["NAV_BANK_MAX"]),
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,8 +64,9 @@ def start(state: GuidanceState, path: Path) -> VfMemory:
     return VfMemory(path.nearest(state.north_m, state.east_m))
 
 
-def guide(state: GuidanceState, path: Path, g: VectorFieldGains, mem: VfMemory,
-          dt: float) -> tuple[GuidanceOutput, VfMemory]:
+def guide(
+    state: GuidanceState, path: Path, g: VectorFieldGains, mem: VfMemory, dt: float
+) -> tuple[GuidanceOutput, VfMemory]:
     t = path.nearest(state.north_m, state.east_m, mem.t_hint)
     p = path.at(t)
     es, ed = path_errors(state.north_m, state.east_m, p.north_m, p.east_m, p.tangent_rad)

@@ -55,9 +55,19 @@ STREAM_GROUPS = {
     M.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
     M.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME",),
 }
-DEFAULT_RATES_HZ = {"SYS_STATUS": 1, "GPS_RAW_INT": 2, "NAV_CONTROLLER_OUTPUT": 2, "MISSION_CURRENT": 1,
-                    "GLOBAL_POSITION_INT": 4, "ATTITUDE": 10, "VFR_HUD": 4, "SERVO_OUTPUT_RAW": 2,
-                    "RC_CHANNELS": 2, "SCALED_PRESSURE": 1, "RAW_IMU": 1}
+DEFAULT_RATES_HZ = {
+    "SYS_STATUS": 1,
+    "GPS_RAW_INT": 2,
+    "NAV_CONTROLLER_OUTPUT": 2,
+    "MISSION_CURRENT": 1,
+    "GLOBAL_POSITION_INT": 4,
+    "ATTITUDE": 10,
+    "VFR_HUD": 4,
+    "SERVO_OUTPUT_RAW": 2,
+    "RC_CHANNELS": 2,
+    "SCALED_PRESSURE": 1,
+    "RAW_IMU": 1,
+}
 # Override channels a GCS does not set carry 0 ("no pulse"): the mode switch ignores them.
 UNSET_CHANNELS = (0, 0, 0, 0)
 UNSIGNED_ALLOWED = {M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS}
@@ -194,10 +204,17 @@ class Link:
 
 
 class MavlinkAdapter:
-    def __init__(self, vehicle: Vehicle, urls: list[str], tlog_path: str | None = None,
-                 signing_key: bytes | None = None, require_signing: bool = False,
-                 on_params_changed: Callable[[], None] | None = None, system_id: int = 1,
-                 load_report: Callable[[], dict] | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        urls: list[str],
+        tlog_path: str | None = None,
+        signing_key: bytes | None = None,
+        require_signing: bool = False,
+        on_params_changed: Callable[[], None] | None = None,
+        system_id: int = 1,
+        load_report: Callable[[], dict] | None = None,
+    ) -> None:
         self.vehicle = vehicle
         self.system_id = system_id
         self.require_signing = require_signing
@@ -272,7 +289,7 @@ class MavlinkAdapter:
         if now_us >= self.next_heartbeat_us:
             self.next_heartbeat_us = now_us + 1_000_000
             self._broadcast(self._heartbeat)
-        built: dict[str, object] = {}   # one message per stream per call, packed for each link
+        built: dict[str, object] = {}  # one message per stream per call, packed for each link
         for link in self.links:
             for name, hz in link.rates_hz.items():
                 if hz <= 0:
@@ -308,8 +325,10 @@ class MavlinkAdapter:
                 handler(link, msg, now_us)
             except Exception as err:  # a message that breaks its handler is refused, never fatal
                 self.handler_errors += 1
-                self._send(link, M.MAVLink_statustext_message(
-                    M.MAV_SEVERITY_WARNING, f"Bad {msg.get_type()}: {err}".encode()[:50]))
+                self._send(
+                    link,
+                    M.MAVLink_statustext_message(M.MAV_SEVERITY_WARNING, f"Bad {msg.get_type()}: {err}".encode()[:50]),
+                )
 
     def _drain_vehicle_messages(self) -> None:
         msgs = self.vehicle.messages
@@ -342,8 +361,9 @@ class MavlinkAdapter:
             status = M.MAV_STATE_CRITICAL
         else:
             status = M.MAV_STATE_ACTIVE if v.armed else M.MAV_STATE_STANDBY
-        return M.MAVLink_heartbeat_message(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
-                                           int(mode), status, 3)
+        return M.MAVLink_heartbeat_message(
+            M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(mode), status, 3
+        )
 
     def _sensor_bits(self) -> tuple[int, int, int]:
         v = self.vehicle
@@ -360,8 +380,10 @@ class MavlinkAdapter:
             M.MAV_SYS_STATUS_AHRS: ("imu", nav.attitude_ok and "estimate" not in faulted),
             M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL: ("imu", "control" not in faulted),
             M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION: ("imu", "control" not in faulted),
-            M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL: ("gnss", not v.failsafes.is_active("gps")
-                                                          and "navigate" not in faulted),
+            M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL: (
+                "gnss",
+                not v.failsafes.is_active("gps") and "navigate" not in faulted,
+            ),
             M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS: ("imu", "output" not in faulted),
         }
         present = enabled = health = 0
@@ -385,40 +407,72 @@ class MavlinkAdapter:
             vn, ve, vd = nav.vel_ned_mps
             hdg = int(math.degrees(nav.yaw_rad) % 360 * 100)
             return M.MAVLink_global_position_int_message(
-                t_ms, int(nav.lat_deg * 1e7), int(nav.lon_deg * 1e7), int(nav.alt_msl_m * 1000),
-                int(nav.alt_rel_m * 1000), _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), hdg)
+                t_ms,
+                int(nav.lat_deg * 1e7),
+                int(nav.lon_deg * 1e7),
+                int(nav.alt_msl_m * 1000),
+                int(nav.alt_rel_m * 1000),
+                _i16(vn * 100),
+                _i16(ve * 100),
+                _i16(vd * 100),
+                hdg,
+            )
         if name == "VFR_HUD":
             heading = int(math.degrees(nav.yaw_rad) % 360)
             throttle = int(round(v.telemetry.surfaces.throttle * 100))
-            return M.MAVLink_vfr_hud_message(nav.airspeed_mps, nav.ground_speed_mps, heading, throttle,
-                                             nav.alt_msl_m, -nav.vel_ned_mps[2])
+            return M.MAVLink_vfr_hud_message(
+                nav.airspeed_mps, nav.ground_speed_mps, heading, throttle, nav.alt_msl_m, -nav.vel_ned_mps[2]
+            )
         if name == "GPS_RAW_INT":
             fix = nav.gps_fix_type if nav.gps_ok else 1
             vn, ve, _ = nav.vel_ned_mps
             cog = int(math.degrees(nav.course_rad) % 360 * 100)
-            return M.MAVLink_gps_raw_int_message(now_us, fix, int(nav.lat_deg * 1e7), int(nav.lon_deg * 1e7),
-                                                 int(nav.alt_msl_m * 1000), 65535, 65535,
-                                                 int(nav.ground_speed_mps * 100) & 0xFFFF, cog,
-                                                 min(nav.gps_num_sats, 255))
+            return M.MAVLink_gps_raw_int_message(
+                now_us,
+                fix,
+                int(nav.lat_deg * 1e7),
+                int(nav.lon_deg * 1e7),
+                int(nav.alt_msl_m * 1000),
+                65535,
+                65535,
+                int(nav.ground_speed_mps * 100) & 0xFFFF,
+                cog,
+                min(nav.gps_num_sats, 255),
+            )
         if name == "SYS_STATUS":
             present, enabled, health = self._sensor_bits()
             load = int(min(self.load_report().get("load", 0.0), 1.0) * 1000)
             drops = sum(link.rejected for link in self.links) & 0xFFFF
             # errors_count1: contained task faults; 2: refused sensor samples; 3: messages whose
             # handler failed; 4: non-finite servo commands replaced by trim
-            return M.MAVLink_sys_status_message(present, enabled, health, load, 11100, -1, -1, drops, 0,
-                                                min(v.faults_total, 0xFFFF),
-                                                min(v.estimator.rejected_samples, 0xFFFF),
-                                                min(self.handler_errors, 0xFFFF),
-                                                min(v.nonfinite_servo_commands, 0xFFFF))
+            return M.MAVLink_sys_status_message(
+                present,
+                enabled,
+                health,
+                load,
+                11100,
+                -1,
+                -1,
+                drops,
+                0,
+                min(v.faults_total, 0xFFFF),
+                min(v.estimator.rejected_samples, 0xFFFF),
+                min(self.handler_errors, 0xFFFF),
+                min(v.nonfinite_servo_commands, 0xFFFF),
+            )
         if name == "NAV_CONTROLLER_OUTPUT":
             g = v.telemetry.guidance
             xtrack = g.track_error_m if g else 0.0
             return M.MAVLink_nav_controller_output_message(
-                math.degrees(v.demands.roll_rad), math.degrees(v.demands.pitch_rad),
-                int(math.degrees(nav.course_rad)), int(math.degrees(v.telemetry.target_bearing_rad)),
-                int(min(v.telemetry.wp_dist_m, 65535)), v.demands.alt_rel_m - nav.alt_rel_m,
-                v.demands.airspeed_mps - nav.airspeed_mps, xtrack)
+                math.degrees(v.demands.roll_rad),
+                math.degrees(v.demands.pitch_rad),
+                int(math.degrees(nav.course_rad)),
+                int(math.degrees(v.telemetry.target_bearing_rad)),
+                int(min(v.telemetry.wp_dist_m, 65535)),
+                v.demands.alt_rel_m - nav.alt_rel_m,
+                v.demands.airspeed_mps - nav.airspeed_mps,
+                xtrack,
+            )
         if name == "MISSION_CURRENT":
             return M.MAVLink_mission_current_message(v.mission_current)
         if name == "SERVO_OUTPUT_RAW":
@@ -429,9 +483,9 @@ class MavlinkAdapter:
             ch = (received + [65535] * 18)[:18]
             return M.MAVLink_rc_channels_message(t_ms, len(received), *ch, 255)
         if name == "SCALED_PRESSURE":
-            return M.MAVLink_scaled_pressure_message(t_ms, nav.pressure_pa / 100.0,
-                                                     0.5 * 1.225 * nav.airspeed_mps**2 / 100.0,
-                                                     int(nav.temp_c * 100))
+            return M.MAVLink_scaled_pressure_message(
+                t_ms, nav.pressure_pa / 100.0, 0.5 * 1.225 * nav.airspeed_mps**2 / 100.0, int(nav.temp_c * 100)
+            )
         if name in ("RAW_IMU", "SCALED_IMU"):
             ax, ay, az = (_i16(a / 9.80665 * 1000) for a in nav.accel_mps2)
             gx, gy, gz = (_i16(w * 1000) for w in nav.rates_rads)
@@ -451,15 +505,21 @@ class MavlinkAdapter:
         home = self.vehicle.nav.home
         if home is None:
             return None
-        return M.MAVLink_home_position_message(int(home.lat0_deg * 1e7), int(home.lon0_deg * 1e7),
-                                               int(home.alt0_m * 1000), 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
+        return M.MAVLink_home_position_message(
+            int(home.lat0_deg * 1e7), int(home.lon0_deg * 1e7), int(home.alt0_m * 1000), 0, 0, 0, [1, 0, 0, 0], 0, 0, 0
+        )
 
     def _autopilot_version(self):
-        caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
-        return M.MAVLink_autopilot_version_message(caps, 0x00010000, 0, 0, 0, b"\0" * 8, b"\0" * 8,
-                                                   b"\0" * 8, 0, 0, 0, b"\0" * 18)
+        caps = (
+            M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+            | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+            | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        )
+        return M.MAVLink_autopilot_version_message(
+            caps, 0x00010000, 0, 0, 0, b"\0" * 8, b"\0" * 8, b"\0" * 8, 0, 0, 0, b"\0" * 18
+        )
 
     # --- handlers: link ------------------------------------------------------------------
     def _on_heartbeat(self, link: Link, msg, now_us: int) -> None:
@@ -468,8 +528,9 @@ class MavlinkAdapter:
 
     def _on_ping(self, link: Link, msg, now_us: int) -> None:
         if msg.target_system == 0:
-            self._send(link, M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(),
-                                                    msg.get_srcComponent()))
+            self._send(
+                link, M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent())
+            )
 
     def _on_timesync(self, link: Link, msg, now_us: int) -> None:
         if msg.tc1 == 0:
@@ -478,8 +539,11 @@ class MavlinkAdapter:
     def _on_request_data_stream(self, link: Link, msg, now_us: int) -> None:
         if msg.target_system not in (0, self.system_id):
             return
-        groups = STREAM_GROUPS.values() if msg.req_stream_id == M.MAV_DATA_STREAM_ALL else \
-            [STREAM_GROUPS.get(msg.req_stream_id, ())]
+        groups = (
+            STREAM_GROUPS.values()
+            if msg.req_stream_id == M.MAV_DATA_STREAM_ALL
+            else [STREAM_GROUPS.get(msg.req_stream_id, ())]
+        )
         rate = msg.req_message_rate if msg.start_stop else 0
         for group in groups:
             for name in group:
@@ -514,15 +578,23 @@ class MavlinkAdapter:
     def _on_rc_channels_override(self, link: Link, msg, now_us: int) -> None:
         if msg.target_system not in (0, self.system_id):
             return
-        raw = [msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw, msg.chan5_raw, msg.chan6_raw,
-               msg.chan7_raw, msg.chan8_raw]
+        raw = [
+            msg.chan1_raw,
+            msg.chan2_raw,
+            msg.chan3_raw,
+            msg.chan4_raw,
+            msg.chan5_raw,
+            msg.chan6_raw,
+            msg.chan7_raw,
+            msg.chan8_raw,
+        ]
         override = self.vehicle.rc.override
         prev = override[0] if override else (1500, 1500, 1000, 1500, *UNSET_CHANNELS)
         channels = tuple(r if 800 <= r <= 2200 else p for r, p in zip(raw, prev, strict=True))
         self._override(channels, now_us)
 
     def _override(self, channels: tuple[int, ...], now_us: int) -> None:
-        self.vehicle.rc_override(channels, now_us)   # refused while a receiver with signal flies
+        self.vehicle.rc_override(channels, now_us)  # refused while a receiver with signal flies
 
     # --- handlers: modes and commands ----------------------------------------------------
     def _on_set_mode(self, link: Link, msg, now_us: int) -> None:
@@ -580,8 +652,9 @@ class MavlinkAdapter:
             result, text = M.MAV_RESULT_UNSUPPORTED, f"command {command} unsupported"
         if result is None:
             result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
-        self._send(link, M.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
-                                                       msg.get_srcComponent()))
+        self._send(
+            link, M.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        )
         for reply in after:
             self._send(link, reply)
         if text and result != M.MAV_RESULT_ACCEPTED:
@@ -678,8 +751,9 @@ class MavlinkAdapter:
 
     # --- handlers: missions --------------------------------------------------------------
     def _mission_ack(self, link: Link, msg, result: int, mission_type: int = 0) -> None:
-        self._send(link, M.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
-                                                       mission_type))
+        self._send(
+            link, M.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result, mission_type)
+        )
 
     def _on_mission_count(self, link: Link, msg, now_us: int) -> None:
         if msg.target_system != self.system_id:
@@ -736,10 +810,24 @@ class MavlinkAdapter:
                 return  # a duplicate of one we have; the pending request stands
             self._mission_ack(link, msg, M.MAV_MISSION_INVALID_SEQUENCE)
             return
-        frame = {M.MAV_FRAME_GLOBAL: M.MAV_FRAME_GLOBAL_INT,
-                 M.MAV_FRAME_GLOBAL_RELATIVE_ALT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}.get(msg.frame, msg.frame)
-        item = MissionItem(msg.seq, msg.command, frame, msg.param1, msg.param2, msg.param3, msg.param4, lat_e7,
-                           lon_e7, msg.z, msg.current, msg.autocontinue)
+        frame = {
+            M.MAV_FRAME_GLOBAL: M.MAV_FRAME_GLOBAL_INT,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        }.get(msg.frame, msg.frame)
+        item = MissionItem(
+            msg.seq,
+            msg.command,
+            frame,
+            msg.param1,
+            msg.param2,
+            msg.param3,
+            msg.param4,
+            lat_e7,
+            lon_e7,
+            msg.z,
+            msg.current,
+            msg.autocontinue,
+        )
         if msg.seq > 0:
             try:
                 item.validate(up.count)
@@ -769,8 +857,9 @@ class MavlinkAdapter:
         if msg.target_system != self.system_id:
             return
         if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
-            self._send(link, M.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0,
-                                                             msg.mission_type))
+            self._send(
+                link, M.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type)
+            )
             return
         count = len(self._mission_for_download())
         self._send(link, M.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), count, 0))
@@ -780,8 +869,9 @@ class MavlinkAdapter:
         if len(v.mission) or v.nav.home is None:
             return v.mission
         h = v.nav.home
-        return Mission((MissionItem(0, 16, 0, lat_e7=int(h.lat0_deg * 1e7), lon_e7=int(h.lon0_deg * 1e7),
-                                    alt_m=h.alt0_m),))
+        return Mission(
+            (MissionItem(0, 16, 0, lat_e7=int(h.lat0_deg * 1e7), lon_e7=int(h.lon0_deg * 1e7), alt_m=h.alt0_m),)
+        )
 
     def _on_mission_request_int(self, link: Link, msg, now_us: int) -> None:
         self._send_item(link, msg)
@@ -798,9 +888,26 @@ class MavlinkAdapter:
             return
         it = mission.items[msg.seq]
         current = 1 if msg.seq == self.vehicle.mission_current else 0
-        self._send(link, M.MAVLink_mission_item_int_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command, current, it.autocontinue,
-            it.param1, it.param2, it.param3, it.param4, it.lat_e7, it.lon_e7, it.alt_m, 0))
+        self._send(
+            link,
+            M.MAVLink_mission_item_int_message(
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
+                it.seq,
+                it.frame,
+                it.command,
+                current,
+                it.autocontinue,
+                it.param1,
+                it.param2,
+                it.param3,
+                it.param4,
+                it.lat_e7,
+                it.lon_e7,
+                it.alt_m,
+                0,
+            ),
+        )
 
     def _on_mission_ack(self, link: Link, msg, now_us: int) -> None:
         pass  # end of a download; nothing is pending on our side

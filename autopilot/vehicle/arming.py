@@ -16,13 +16,11 @@ from autopilot.params import ParamRegistry, ParamSpec
 
 __all__ = ["PARAMS", "prearm_failures", "is_flying", "home_problem", "FORCE_MAGIC"]
 
-FORCE_MAGIC = 21196        # MAV_CMD_COMPONENT_ARM_DISARM param2: force
+FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: force
 FLYING_GROUND_SPEED_MPS = 5.0
 FLYING_ALT_M = 5.0
 
-PARAMS = (
-    ParamSpec("ARMING_CHECK", 1, 0, 1, "", "run pre-arm checks", integer=True),
-)
+PARAMS = (ParamSpec("ARMING_CHECK", 1, 0, 1, "", "run pre-arm checks", integer=True),)
 
 
 def prearm_failures(nav: NavState, stale: frozenset[str], recent_faults: int) -> list[str]:

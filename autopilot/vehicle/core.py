@@ -51,9 +51,9 @@ from hal.contracts import Board
 __all__ = ["Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput", "LAW_CODES"]
 
 LAW_CODES = {0: "lyapunov", 1: "l1", 2: "npfg", 3: "vf"}
-SAFE_HOLD_S = 1.0            # wings level after a contained fault before anything else flies
-FAULT_LATCH_S = 5.0          # a fault this recent keeps the internal_fault failsafe entered
-RESUME_GPS_WAIT_S = 3.0      # a resumed daemon waits this long for a fix before deciding
+SAFE_HOLD_S = 1.0  # wings level after a contained fault before anything else flies
+FAULT_LATCH_S = 5.0  # a fault this recent keeps the internal_fault failsafe entered
+RESUME_GPS_WAIT_S = 3.0  # a resumed daemon waits this long for a fix before deciding
 
 VEHICLE_PARAMS = (
     ParamSpec("NAV_LAW", 0, 0, 3, "", "path law: 0 lyapunov, 1 L1, 2 NPFG, 3 vector field", integer=True),
@@ -70,8 +70,10 @@ VEHICLE_PARAMS = (
 
 def all_params() -> ParamRegistry:
     """Every parameter of the daemon, declared by the modules that own them."""
-    return ParamRegistry(guidance.PARAMS + loops.PARAMS + EST_PARAMS + VEHICLE_PARAMS + rc.PARAMS + mixer.PARAMS
-                         + arming.PARAMS, loops.PAIRS + mixer.PAIRS)
+    return ParamRegistry(
+        guidance.PARAMS + loops.PARAMS + EST_PARAMS + VEHICLE_PARAMS + rc.PARAMS + mixer.PARAMS + arming.PARAMS,
+        loops.PAIRS + mixer.PAIRS,
+    )
 
 
 class NonFiniteOutput(ArithmeticError):
@@ -84,7 +86,7 @@ class Demands:
     pitch_rad: float = 0.0
     airspeed_mps: float = 17.0
     alt_rel_m: float = 100.0
-    throttle: float | None = None   # None: TECS decides
+    throttle: float | None = None  # None: TECS decides
 
 
 @dataclass
@@ -99,9 +101,16 @@ class Telemetry:
 
 
 class Vehicle:
-    def __init__(self, board: Board, params: ParamRegistry, path_spec: dict | None = None,
-                 path_origin: tuple[float, float] | None = None, use_truth: bool = False,
-                 auto_arm: bool = False, initial_mode: Mode = Mode.AUTO) -> None:
+    def __init__(
+        self,
+        board: Board,
+        params: ParamRegistry,
+        path_spec: dict | None = None,
+        path_origin: tuple[float, float] | None = None,
+        use_truth: bool = False,
+        auto_arm: bool = False,
+        initial_mode: Mode = Mode.AUTO,
+    ) -> None:
         self.board = board
         self.params = params
         self.estimator = Estimator(params)
@@ -120,9 +129,9 @@ class Vehicle:
         self.telemetry = Telemetry()
         self.messages: deque[tuple[int, str]] = deque(maxlen=64)
         self.event_log: deque[tuple[int, int, str]] = deque(maxlen=10_000)
-        self.on_event: Callable[[int, Severity, str], None] | None = None   # e.g. the daemon's console
+        self.on_event: Callable[[int, Severity, str], None] | None = None  # e.g. the daemon's console
         self.missions = MissionRunner()
-        self.on_mission_loaded: Callable[[Mission], None] | None = None   # e.g. the daemon saves it
+        self.on_mission_loaded: Callable[[Mission], None] | None = None  # e.g. the daemon saves it
         self.failsafes = FailsafeMonitor()
         self.stale: frozenset[str] = frozenset()
         self.rc = rc.RcInputs()
@@ -144,7 +153,7 @@ class Vehicle:
         self.faults_total = 0
         self.nonfinite_servo_commands = 0
         self._faults_reported: set[str] = set()
-        self._fault_tasks_recent: dict[str, int] = {}    # task -> time of its last fault
+        self._fault_tasks_recent: dict[str, int] = {}  # task -> time of its last fault
         self.safe_until_us = -1
         self.fault_latched_until_us = -1
         self.resume_state: FlightState | None = None
@@ -158,8 +167,11 @@ class Vehicle:
             self.airspeed_target = value
         if self.follower is not None:
             self.follower.set_gains_from(self.params)
-        if name in ("NAV_LAW", "LOITER_RAD", "WP_RADIUS") and self.nav.home is not None \
-                and self.mode != Mode.INITIALISING:
+        if (
+            name in ("NAV_LAW", "LOITER_RAD", "WP_RADIUS")
+            and self.nav.home is not None
+            and self.mode != Mode.INITIALISING
+        ):
             self._replan()
 
     @property
@@ -171,7 +183,7 @@ class Vehicle:
         return self.modes.mode
 
     def say(self, severity: Severity, text: str) -> None:
-        text = text[:50]            # STATUSTEXT's field
+        text = text[:50]  # STATUSTEXT's field
         self.messages.append((int(severity), text))
         self.event_log.append((self.nav_t_us, int(severity), text))
         if self.on_event is not None:
@@ -191,8 +203,10 @@ class Vehicle:
             if key != self.last_imu:
                 self.imu_same_since_us = imu.t_us
             self.last_imu = key
-            frozen = (self.imu_same_since_us is not None
-                      and imu.t_us - self.imu_same_since_us > self.params["FS_STALE_S"] * 1e6)
+            frozen = (
+                self.imu_same_since_us is not None
+                and imu.t_us - self.imu_same_since_us > self.params["FS_STALE_S"] * 1e6
+            )
             if not frozen:
                 est.on_imu(imu)
         if baro is not None:
@@ -227,8 +241,11 @@ class Vehicle:
             self._safe_demands()
             return
         out = self.follower.step(self._guidance_state(), max(dt, 1e-3))
-        if not (math.isfinite(out.bank_rad) and math.isfinite(out.reference_t)
-                and (math.isnan(out.airspeed_ref_mps) or math.isfinite(out.airspeed_ref_mps))):
+        if not (
+            math.isfinite(out.bank_rad)
+            and math.isfinite(out.reference_t)
+            and (math.isnan(out.airspeed_ref_mps) or math.isfinite(out.airspeed_ref_mps))
+        ):
             raise NonFiniteOutput(f"{self.law} guidance: bank {out.bank_rad}, particle {out.reference_t}")
         self.telemetry.guidance = out
         d = self.demands
@@ -256,18 +273,30 @@ class Vehicle:
                 throttle, pitch_dem = (d.throttle or 0.0), d.pitch_rad
                 m.h_dem = None
             else:
-                throttle, pitch_dem = loops.tecs(g, m, d.alt_rel_m, d.airspeed_mps, nav.alt_rel_m,
-                                                 -nav.vel_ned_mps[2], nav.airspeed_mps,
-                                                 nav.accel_mps2[0], nav.pitch_rad, dt)
+                throttle, pitch_dem = loops.tecs(
+                    g,
+                    m,
+                    d.alt_rel_m,
+                    d.airspeed_mps,
+                    nav.alt_rel_m,
+                    -nav.vel_ned_mps[2],
+                    nav.airspeed_mps,
+                    nav.accel_mps2[0],
+                    nav.pitch_rad,
+                    dt,
+                )
             d.pitch_rad = pitch_dem
-            elevator = loops.pitch_to_elevator(g, m, pitch_dem, nav.pitch_rad, nav.roll_rad, q,
-                                               nav.airspeed_mps, dt)
+            elevator = loops.pitch_to_elevator(g, m, pitch_dem, nav.pitch_rad, nav.roll_rad, q, nav.airspeed_mps, dt)
             rudder = loops.coordinate_rudder(g, nav.roll_rad, r, nav.airspeed_mps)
             surfaces = loops.Surfaces(aileron, elevator, throttle, rudder)
         if not self.armed:
             surfaces = loops.Surfaces(surfaces.aileron, surfaces.elevator, 0.0, surfaces.rudder)
-        if not (math.isfinite(surfaces.aileron) and math.isfinite(surfaces.elevator)
-                and math.isfinite(surfaces.throttle) and math.isfinite(surfaces.rudder)):
+        if not (
+            math.isfinite(surfaces.aileron)
+            and math.isfinite(surfaces.elevator)
+            and math.isfinite(surfaces.throttle)
+            and math.isfinite(surfaces.rudder)
+        ):
             raise NonFiniteOutput(f"control output {surfaces}")
         self._write(surfaces)
 
@@ -279,7 +308,7 @@ class Vehicle:
         self.board.servos.write(pulses)
 
     def _trim_surfaces(self, throttle: float) -> loops.Surfaces:
-        p = self.params       # not the gains: this is also the fallback when control itself fails
+        p = self.params  # not the gains: this is also the fallback when control itself fails
         return loops.Surfaces(p["TRIM_AIL"], p["TRIM_ELEV"], throttle if self.armed else 0.0, p["TRIM_RUD"])
 
     # --- fault containment --------------------------------------------------------------------
@@ -316,8 +345,9 @@ class Vehicle:
         """An in-flight restart: restore home, baro and heading now; decide, once the sensors
         are in, whether the aircraft is flying (then resume armed, in the saved mode)."""
         self.resume_state = state
-        self.estimator.restore(LocalFrame(state.home_lat_deg, state.home_lon_deg, state.home_alt_m),
-                               state.baro_offset_m, state.yaw_rad)
+        self.estimator.restore(
+            LocalFrame(state.home_lat_deg, state.home_lon_deg, state.home_alt_m), state.baro_offset_m, state.yaw_rad
+        )
 
     def _initialise(self, now_us: int) -> bool:
         nav = self.nav
@@ -355,8 +385,10 @@ class Vehicle:
         if len(self.missions) > 1:
             self.missions.set_current(state.mission_index)
         self.mode_switch.take_baseline(self.rc.channels(self.nav_t_us), self.params)
-        self.say(Severity.CRITICAL, f"WDG: resumed {'armed' if state.armed else 'disarmed'} {mode.name}"
-                                    f" WP {self.missions.index}")
+        self.say(
+            Severity.CRITICAL,
+            f"WDG: resumed {'armed' if state.armed else 'disarmed'} {mode.name} WP {self.missions.index}",
+        )
         self.modes.start(mode, "watchdog resume")
 
     def flight_state(self, wall_s: float) -> FlightState | None:
@@ -364,9 +396,18 @@ class Vehicle:
         home = self.nav.home
         if home is None or self.mode == Mode.INITIALISING:
             return None
-        return FlightState(wall_s, self.armed, int(self.mode), home.lat0_deg, home.lon0_deg, home.alt0_m,
-                           self.missions.index, self.demands.alt_rel_m, self.estimator.baro_offset_m,
-                           self.nav.yaw_rad)
+        return FlightState(
+            wall_s,
+            self.armed,
+            int(self.mode),
+            home.lat0_deg,
+            home.lon0_deg,
+            home.alt0_m,
+            self.missions.index,
+            self.demands.alt_rel_m,
+            self.estimator.baro_offset_m,
+            self.nav.yaw_rad,
+        )
 
     # --- modes -------------------------------------------------------------------------------
     @property
@@ -381,7 +422,7 @@ class Vehicle:
         if mode == Mode.RTL and self.params["ALT_HOLD_RTL"] >= 0:
             self.demands.alt_rel_m = self.params["ALT_HOLD_RTL"]
         elif old in STICK_MODES and mode not in STICK_MODES:
-            self.demands.alt_rel_m = self.nav.alt_rel_m     # hold the altitude the pilot left it at
+            self.demands.alt_rel_m = self.nav.alt_rel_m  # hold the altitude the pilot left it at
         self.telemetry.guidance = None
         self._replan()
 
@@ -433,8 +474,9 @@ class Vehicle:
 
     def _mission_path(self) -> Path | None:
         p = self.params
-        leg = self.missions.next_leg(self._here_ne(), self._item_ne, p["WP_RADIUS"], p["LOITER_RAD"],
-                                     self._mission_speed)
+        leg = self.missions.next_leg(
+            self._here_ne(), self._item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._mission_speed
+        )
         if leg.kind == "rtl":
             self.modes.request(Mode.RTL, leg.reason, self.position_ok)
             return None
@@ -455,8 +497,15 @@ class Vehicle:
         nav = self.nav
         vn, ve, _ = nav.vel_ned_mps
         on, oe = self.path_offset_ne
-        return GuidanceState(nav.north_m - on, nav.east_m - oe, math.atan2(ve, vn), math.hypot(vn, ve),
-                             nav.yaw_rad, max(nav.airspeed_mps, 1.0), *nav.wind_ne_mps)
+        return GuidanceState(
+            nav.north_m - on,
+            nav.east_m - oe,
+            math.atan2(ve, vn),
+            math.hypot(vn, ve),
+            nav.yaw_rad,
+            max(nav.airspeed_mps, 1.0),
+            *nav.wind_ne_mps,
+        )
 
     def _progress(self, out: GuidanceOutput, now_us: int) -> None:
         follower = self.follower
@@ -464,8 +513,9 @@ class Vehicle:
         path = follower.path
         on, oe = self.path_offset_ne
         if self.mode == Mode.AUTO and self.missions.active:
-            if self.missions.progress(out.reference_t, out.track_error_m, now_us, self.nav.ground_speed_mps,
-                                      self.params["LOITER_RAD"]):
+            if self.missions.progress(
+                out.reference_t, out.track_error_m, now_us, self.nav.ground_speed_mps, self.params["LOITER_RAD"]
+            ):
                 self._reset_follower()
                 if self.follower is None:
                     return
@@ -616,8 +666,11 @@ class Vehicle:
     def _stale_sensors(self, now_us: int) -> frozenset[str]:
         nav = self.nav
         tmo_us = self.params["FS_STALE_S"] * 1e6
-        stale = {name for name, last in (("imu", nav.last_imu_us), ("baro", nav.last_baro_us),
-                                         ("airspeed", nav.last_airspeed_us)) if now_us - last > tmo_us}
+        stale = {
+            name
+            for name, last in (("imu", nav.last_imu_us), ("baro", nav.last_baro_us), ("airspeed", nav.last_airspeed_us))
+            if now_us - last > tmo_us
+        }
         if self.imu_same_since_us is not None and now_us - self.imu_same_since_us > tmo_us:
             stale.add("imu")
         return frozenset(stale)
@@ -625,12 +678,20 @@ class Vehicle:
     def _check_failsafes(self, now_us: int) -> None:
         p, nav = self.params, self.nav
         self.stale = self._stale_sensors(now_us)
-        gcs_lost = bool(p["FS_GCS_ENABL"] and self.last_gcs_heartbeat_us is not None
-                        and (now_us - self.last_gcs_heartbeat_us) * 1e-6 > p["FS_LONG_TMO"])
+        gcs_lost = bool(
+            p["FS_GCS_ENABL"]
+            and self.last_gcs_heartbeat_us is not None
+            and (now_us - self.last_gcs_heartbeat_us) * 1e-6 > p["FS_LONG_TMO"]
+        )
         inputs = FailsafeInputs(
-            rc_lost=self.rc.lost(now_us), gcs_lost=gcs_lost, gps_lost=nav.home is not None and not nav.gps_ok,
-            gps_glitch=nav.gps_glitch, airspeed_failed=not nav.airspeed_ok, stale=self.stale,
-            internal_fault=now_us < self.fault_latched_until_us)
+            rc_lost=self.rc.lost(now_us),
+            gcs_lost=gcs_lost,
+            gps_lost=nav.home is not None and not nav.gps_ok,
+            gps_glitch=nav.gps_glitch,
+            airspeed_failed=not nav.airspeed_ok,
+            stale=self.stale,
+            internal_fault=now_us < self.fault_latched_until_us,
+        )
         for t in self.failsafes.update(inputs, now_us, p, self.mode, self.position_ok):
             row = t.row
             if t.act and row.action is not None:
@@ -649,4 +710,3 @@ class Vehicle:
     @property
     def mission_current(self) -> int:
         return self.missions.index
-

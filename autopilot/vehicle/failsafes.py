@@ -27,13 +27,13 @@ __all__ = ["FailsafeInputs", "FailsafeRow", "Recovery", "FAILSAFES", "FailsafeMo
 
 @dataclass(frozen=True, slots=True)
 class FailsafeInputs:
-    rc_lost: bool = False            # a receiver (or a GCS joystick) was seen and is now silent
-    gcs_lost: bool = False           # no GCS heartbeat for FS_LONG_TMO, after one was seen (FS_GCS_ENABL)
-    gps_lost: bool = False           # no usable fix for EKF_GPS_TMO_S: dead reckoning
-    gps_glitch: bool = False         # fixes rejected by the innovation gate
-    airspeed_failed: bool = False    # the pitot disagrees with GPS and wind: synthetic airspeed
-    stale: frozenset[str] = frozenset()   # sensors silent or frozen for FS_STALE_S
-    internal_fault: bool = False     # a flight-critical task raised or produced a non-finite value
+    rc_lost: bool = False  # a receiver (or a GCS joystick) was seen and is now silent
+    gcs_lost: bool = False  # no GCS heartbeat for FS_LONG_TMO, after one was seen (FS_GCS_ENABL)
+    gps_lost: bool = False  # no usable fix for EKF_GPS_TMO_S: dead reckoning
+    gps_glitch: bool = False  # fixes rejected by the innovation gate
+    airspeed_failed: bool = False  # the pitot disagrees with GPS and wind: synthetic airspeed
+    stale: frozenset[str] = frozenset()  # sensors silent or frozen for FS_STALE_S
+    internal_fault: bool = False  # a flight-critical task raised or produced a non-finite value
 
 
 class Recovery(Enum):
@@ -48,49 +48,130 @@ ALL_MODES = frozenset(Mode) - {Mode.INITIALISING}
 class FailsafeRow:
     name: str
     condition: Callable[[FailsafeInputs], bool]
-    delay_param: str | None          # seconds the condition must hold; None: at once
-    action: Mode | None              # mode requested on entry (None: announce only)
-    acts_in: frozenset[Mode]         # the modes from which the action is taken
+    delay_param: str | None  # seconds the condition must hold; None: at once
+    action: Mode | None  # mode requested on entry (None: announce only)
+    acts_in: frozenset[Mode]  # the modes from which the action is taken
     message: str
     recovery: Recovery
     recovery_message: str
-    needs_position: bool = False     # the action waits for a position estimate
+    needs_position: bool = False  # the action waits for a position estimate
 
 
 FAILSAFES: tuple[FailsafeRow, ...] = (
-    FailsafeRow("rc_short", lambda i: i.rc_lost, "FS_SHORT_TMO", Mode.CIRCLE, STICK_MODES,
-                "RC short failsafe", Recovery.RESTORE, "RC short failsafe cleared"),
-    FailsafeRow("rc_long", lambda i: i.rc_lost, "FS_LONG_TMO", Mode.RTL, ALL_MODES - {Mode.AUTO, Mode.RTL},
-                "RC long failsafe", Recovery.STAY, "RC long failsafe cleared"),
-    FailsafeRow("gcs", lambda i: i.gcs_lost, None, Mode.RTL, ALL_MODES - {Mode.RTL, Mode.MANUAL},
-                "GCS failsafe: RTL", Recovery.STAY, "GCS link regained"),
-    FailsafeRow("gps", lambda i: i.gps_lost, None, None, frozenset(),
-                "GPS lost: dead reckoning", Recovery.STAY, "GPS regained"),
-    FailsafeRow("gps_dead_reckoning", lambda i: i.gps_lost, "FS_GPS_DR_S", Mode.LOITER, frozenset({Mode.AUTO}),
-                "GPS failsafe: LOITER", Recovery.RESTORE, "GPS failsafe cleared"),
-    FailsafeRow("gps_glitch", lambda i: i.gps_glitch, None, None, frozenset(),
-                "GPS glitch: fix rejected", Recovery.STAY, "GPS glitch cleared"),
-    FailsafeRow("airspeed", lambda i: i.airspeed_failed, None, None, frozenset(),
-                "Airspeed failed: synthetic", Recovery.STAY, "Airspeed recovered"),
+    FailsafeRow(
+        "rc_short",
+        lambda i: i.rc_lost,
+        "FS_SHORT_TMO",
+        Mode.CIRCLE,
+        STICK_MODES,
+        "RC short failsafe",
+        Recovery.RESTORE,
+        "RC short failsafe cleared",
+    ),
+    FailsafeRow(
+        "rc_long",
+        lambda i: i.rc_lost,
+        "FS_LONG_TMO",
+        Mode.RTL,
+        ALL_MODES - {Mode.AUTO, Mode.RTL},
+        "RC long failsafe",
+        Recovery.STAY,
+        "RC long failsafe cleared",
+    ),
+    FailsafeRow(
+        "gcs",
+        lambda i: i.gcs_lost,
+        None,
+        Mode.RTL,
+        ALL_MODES - {Mode.RTL, Mode.MANUAL},
+        "GCS failsafe: RTL",
+        Recovery.STAY,
+        "GCS link regained",
+    ),
+    FailsafeRow(
+        "gps", lambda i: i.gps_lost, None, None, frozenset(), "GPS lost: dead reckoning", Recovery.STAY, "GPS regained"
+    ),
+    FailsafeRow(
+        "gps_dead_reckoning",
+        lambda i: i.gps_lost,
+        "FS_GPS_DR_S",
+        Mode.LOITER,
+        frozenset({Mode.AUTO}),
+        "GPS failsafe: LOITER",
+        Recovery.RESTORE,
+        "GPS failsafe cleared",
+    ),
+    FailsafeRow(
+        "gps_glitch",
+        lambda i: i.gps_glitch,
+        None,
+        None,
+        frozenset(),
+        "GPS glitch: fix rejected",
+        Recovery.STAY,
+        "GPS glitch cleared",
+    ),
+    FailsafeRow(
+        "airspeed",
+        lambda i: i.airspeed_failed,
+        None,
+        None,
+        frozenset(),
+        "Airspeed failed: synthetic",
+        Recovery.STAY,
+        "Airspeed recovered",
+    ),
     # A stale IMU is not integrated and the surfaces go to trim until it is fresh (vehicle.control).
-    FailsafeRow("stale_imu", lambda i: "imu" in i.stale, None, None, frozenset(),
-                "Stale sensor: imu", Recovery.STAY, "Sensor fresh: imu"),
-    FailsafeRow("stale_baro", lambda i: "baro" in i.stale, None, None, frozenset(),
-                "Stale sensor: baro", Recovery.STAY, "Sensor fresh: baro"),
-    FailsafeRow("stale_airspeed", lambda i: "airspeed" in i.stale, None, None, frozenset(),
-                "Stale sensor: airspeed", Recovery.STAY, "Sensor fresh: airspeed"),
-    FailsafeRow("internal_fault", lambda i: i.internal_fault, None, Mode.RTL,
-                ALL_MODES - {Mode.RTL, Mode.MANUAL}, "Internal fault: wings level, RTL", Recovery.STAY,
-                "Internal fault cleared", needs_position=True),
+    FailsafeRow(
+        "stale_imu",
+        lambda i: "imu" in i.stale,
+        None,
+        None,
+        frozenset(),
+        "Stale sensor: imu",
+        Recovery.STAY,
+        "Sensor fresh: imu",
+    ),
+    FailsafeRow(
+        "stale_baro",
+        lambda i: "baro" in i.stale,
+        None,
+        None,
+        frozenset(),
+        "Stale sensor: baro",
+        Recovery.STAY,
+        "Sensor fresh: baro",
+    ),
+    FailsafeRow(
+        "stale_airspeed",
+        lambda i: "airspeed" in i.stale,
+        None,
+        None,
+        frozenset(),
+        "Stale sensor: airspeed",
+        Recovery.STAY,
+        "Sensor fresh: airspeed",
+    ),
+    FailsafeRow(
+        "internal_fault",
+        lambda i: i.internal_fault,
+        None,
+        Mode.RTL,
+        ALL_MODES - {Mode.RTL, Mode.MANUAL},
+        "Internal fault: wings level, RTL",
+        Recovery.STAY,
+        "Internal fault cleared",
+        needs_position=True,
+    ),
 )
 
 
 @dataclass(frozen=True, slots=True)
 class Transition:
     row: FailsafeRow
-    entered: bool                    # False: recovered
-    act: bool = False                # take the row's action now
-    restore: Mode | None = None      # on recovery: the mode to give back
+    entered: bool  # False: recovered
+    act: bool = False  # take the row's action now
+    restore: Mode | None = None  # on recovery: the mode to give back
 
 
 class FailsafeMonitor:
@@ -101,8 +182,9 @@ class FailsafeMonitor:
         self._pending_action: set[str] = set()
         self._interrupted: dict[str, Mode] = {}
 
-    def update(self, inputs: FailsafeInputs, now_us: int, params: ParamRegistry, mode: Mode,
-               position_ok: bool) -> list[Transition]:
+    def update(
+        self, inputs: FailsafeInputs, now_us: int, params: ParamRegistry, mode: Mode, position_ok: bool
+    ) -> list[Transition]:
         out: list[Transition] = []
         for row in self.rows:
             name = row.name

@@ -37,8 +37,8 @@ from autopilot.mission import Cmd, Mission, MissionItem
 
 __all__ = ["MissionRunner", "Leg", "MissionWalkError", "MAX_RUN", "MIN_LEG_M"]
 
-MAX_RUN = 16            # waypoints per path
-MIN_LEG_M = 1.0         # a waypoint this close to the previous point is reached with it
+MAX_RUN = 16  # waypoints per path
+MIN_LEG_M = 1.0  # a waypoint this close to the previous point is reached with it
 LOITER_CAPTURE_M = 30.0
 MIN_LOITER_RADIUS_M = 50.0
 
@@ -49,12 +49,12 @@ class MissionWalkError(RuntimeError):
 
 @dataclass
 class Leg:
-    kind: str                            # "waypoints", "loiter", "rtl"
+    kind: str  # "waypoints", "loiter", "rtl"
     path: Path | None = None
     alt_rel_m: float | None = None
-    seqs: list[int] = field(default_factory=list)      # waypoints on the path, in order
-    marks: list[float] = field(default_factory=list)   # path parameter at which each is reached
-    item: MissionItem | None = None                    # the loiter item
+    seqs: list[int] = field(default_factory=list)  # waypoints on the path, in order
+    marks: list[float] = field(default_factory=list)  # path parameter at which each is reached
+    item: MissionItem | None = None  # the loiter item
     reason: str = ""
 
 
@@ -66,8 +66,8 @@ class MissionRunner:
         self.mission = Mission()
         self.index = 0
         self.jump_counts: dict[int, int] = {}
-        self.reached: deque[int] = deque(maxlen=64)       # outbox: the link reports and drains it
-        self.history: deque[int] = deque(maxlen=512)      # every item reached, for logs and tests
+        self.reached: deque[int] = deque(maxlen=64)  # outbox: the link reports and drains it
+        self.history: deque[int] = deque(maxlen=512)  # every item reached, for logs and tests
         self.leg: Leg | None = None
         self._loiter_started_us: int | None = None
 
@@ -97,8 +97,14 @@ class MissionRunner:
         return True
 
     # --- items to paths ----------------------------------------------------------------------
-    def next_leg(self, here_ne: tuple[float, float], item_ne: NeFn, wp_radius_m: float, loiter_radius_m: float,
-                 change_speed: Callable[[float], None]) -> Leg:
+    def next_leg(
+        self,
+        here_ne: tuple[float, float],
+        item_ne: NeFn,
+        wp_radius_m: float,
+        loiter_radius_m: float,
+        change_speed: Callable[[float], None],
+    ) -> Leg:
         items = self.mission.items
         for _ in range(len(items) + 1):
             if self.index >= len(items):
@@ -145,7 +151,7 @@ class MissionRunner:
         coincides with the point before it (all reached at once: the walk goes on)."""
         items = self.mission.items
         points = [self._previous_point(here_ne, item_ne)]
-        seq_points: list[tuple[int, int]] = []          # (seq, index into points)
+        seq_points: list[tuple[int, int]] = []  # (seq, index into points)
         j = self.index
         while j < len(items) and items[j].command == Cmd.NAV_WAYPOINT and len(points) <= MAX_RUN:
             p = item_ne(items[j])
@@ -158,7 +164,7 @@ class MissionRunner:
                 try:
                     Waypoints(candidate, radius_m)
                 except PathSpecError:
-                    break     # the leg into p is too short for the turns: the path ends at points[-1]
+                    break  # the leg into p is too short for the turns: the path ends at points[-1]
             points = candidate
             seq_points.append((j, len(points) - 1))
             j += 1
@@ -168,13 +174,16 @@ class MissionRunner:
             self.index = j
             return None
         path = Waypoints(points, radius_m)
-        marks = [path.t_start if k == 0 else path.t_end if k == len(points) - 1 else path.nearest(*points[k])
-                 for _, k in seq_points]
+        marks = [
+            path.t_start if k == 0 else path.t_end if k == len(points) - 1 else path.nearest(*points[k])
+            for _, k in seq_points
+        ]
         return Leg("waypoints", path, items[self.index].alt_m, [s for s, _ in seq_points], marks)
 
     # --- progress ------------------------------------------------------------------------------
-    def progress(self, reference_t: float, track_error_m: float, now_us: int, ground_speed_mps: float,
-                 loiter_radius_m: float) -> bool:
+    def progress(
+        self, reference_t: float, track_error_m: float, now_us: int, ground_speed_mps: float, loiter_radius_m: float
+    ) -> bool:
         """Account for the flight along the current leg; True when the leg is done (build the next)."""
         leg = self.leg
         if leg is None:

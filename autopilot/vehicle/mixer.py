@@ -20,16 +20,29 @@ OUTPUTS = ("aileron", "elevator", "throttle", "rudder")
 THROTTLE_INDEX = 2
 
 PARAMS = (
-    *(ParamSpec(f"SERVO{i}_{kind}", default, lo, hi, "us", f"output {i} ({OUTPUTS[i - 1]}) {kind.lower()} pulse")
-      for i in range(1, 5)
-      for kind, default, lo, hi in (("MIN", 1000.0, 800.0, 2200.0), ("MAX", 2000.0, 800.0, 2200.0),
-                                    ("TRIM", 1500.0, 800.0, 2200.0))),
-    *(ParamSpec(f"SERVO{i}_REVERSED", 0, 0, 1, "", f"output {i} ({OUTPUTS[i - 1]}) reversed", integer=True)
-      for i in range(1, 5)),
+    *(
+        ParamSpec(f"SERVO{i}_{kind}", default, lo, hi, "us", f"output {i} ({OUTPUTS[i - 1]}) {kind.lower()} pulse")
+        for i in range(1, 5)
+        for kind, default, lo, hi in (
+            ("MIN", 1000.0, 800.0, 2200.0),
+            ("MAX", 2000.0, 800.0, 2200.0),
+            ("TRIM", 1500.0, 800.0, 2200.0),
+        )
+    ),
+    *(
+        ParamSpec(f"SERVO{i}_REVERSED", 0, 0, 1, "", f"output {i} ({OUTPUTS[i - 1]}) reversed", integer=True)
+        for i in range(1, 5)
+    ),
 )
-PAIRS = tuple(pair for i in range(1, 5) for pair in (ParamPair(f"SERVO{i}_MIN", f"SERVO{i}_TRIM"),
-                                                      ParamPair(f"SERVO{i}_TRIM", f"SERVO{i}_MAX"),
-                                                      ParamPair(f"SERVO{i}_MIN", f"SERVO{i}_MAX", 1.0)))
+PAIRS = tuple(
+    pair
+    for i in range(1, 5)
+    for pair in (
+        ParamPair(f"SERVO{i}_MIN", f"SERVO{i}_TRIM"),
+        ParamPair(f"SERVO{i}_TRIM", f"SERVO{i}_MAX"),
+        ParamPair(f"SERVO{i}_MIN", f"SERVO{i}_MAX", 1.0),
+    )
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,8 +54,10 @@ class ServoChannel:
 
 
 def channels_from_params(p: ParamRegistry) -> tuple[ServoChannel, ...]:
-    return tuple(ServoChannel(p[f"SERVO{i}_MIN"], p[f"SERVO{i}_MAX"], p[f"SERVO{i}_TRIM"],
-                              bool(p[f"SERVO{i}_REVERSED"])) for i in range(1, 5))
+    return tuple(
+        ServoChannel(p[f"SERVO{i}_MIN"], p[f"SERVO{i}_MAX"], p[f"SERVO{i}_TRIM"], bool(p[f"SERVO{i}_REVERSED"]))
+        for i in range(1, 5)
+    )
 
 
 def mix(s: Surfaces, channels: tuple[ServoChannel, ...]) -> tuple[tuple[float, ...], int]:
@@ -57,7 +72,10 @@ def mix(s: Surfaces, channels: tuple[ServoChannel, ...]) -> tuple[tuple[float, .
             continue
         if ch.reversed:
             value = 1.0 - value if throttle else -value
-        pulse = ch.min_us + value * (ch.max_us - ch.min_us) if throttle else ch.trim_us + value * (ch.max_us -
-                                                                                               ch.min_us) / 2.0
+        pulse = (
+            ch.min_us + value * (ch.max_us - ch.min_us)
+            if throttle
+            else ch.trim_us + value * (ch.max_us - ch.min_us) / 2.0
+        )
         out.append(min(max(pulse, ch.min_us), ch.max_us))
     return tuple(out), bad

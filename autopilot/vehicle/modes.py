@@ -38,16 +38,16 @@ class Severity(IntEnum):
     INFO = 6
 
 
-STICK_MODES = frozenset({Mode.MANUAL, Mode.STABILIZE, Mode.FBWA})      # the pilot's sticks fly
+STICK_MODES = frozenset({Mode.MANUAL, Mode.STABILIZE, Mode.FBWA})  # the pilot's sticks fly
 POSITION_MODES = frozenset({Mode.CIRCLE, Mode.AUTO, Mode.RTL, Mode.LOITER, Mode.GUIDED})
 
 
 class ModeMachine:
     def __init__(self, initial: Mode, enter: Callable[[Mode, Mode, str], None]) -> None:
         self.mode = Mode.INITIALISING
-        self.queued = initial          # what INITIALISING becomes
+        self.queued = initial  # what INITIALISING becomes
         self.previous = Mode.INITIALISING
-        self._enter = enter            # (new, old, reason)
+        self._enter = enter  # (new, old, reason)
 
     def request(self, target: int, reason: str, position_ok: bool) -> tuple[bool, str]:
         """Change to ``target`` (a custom_mode number); (accepted, why) with the refusal's reason."""

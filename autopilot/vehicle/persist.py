@@ -62,8 +62,14 @@ def load_fresh_state(path: Path, max_age_s: float, now_wall_s: float | None = No
         state = FlightState(**raw)
     except (OSError, ValueError, TypeError) as err:
         raise StateFileError(f"{path}: unreadable state file ({err})") from None
-    numbers = (state.saved_wall_s, state.home_lat_deg, state.home_lon_deg, state.home_alt_m, state.alt_demand_m,
-               state.yaw_rad)
+    numbers = (
+        state.saved_wall_s,
+        state.home_lat_deg,
+        state.home_lon_deg,
+        state.home_alt_m,
+        state.alt_demand_m,
+        state.yaw_rad,
+    )
     if not all(isinstance(x, int | float) and math.isfinite(x) for x in numbers):
         raise StateFileError(f"{path}: state file holds a non-finite value")
     age = (time.time() if now_wall_s is None else now_wall_s) - state.saved_wall_s

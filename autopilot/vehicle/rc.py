@@ -23,18 +23,27 @@ import math
 from autopilot.control.loops import Surfaces
 from autopilot.params import ParamRegistry, ParamSpec
 
-__all__ = ["PARAMS", "RcInputs", "ModeSwitch", "switch_position", "stick_demands", "manual_surfaces",
-           "OVERRIDE_TIMEOUT_US"]
+__all__ = [
+    "PARAMS",
+    "RcInputs",
+    "ModeSwitch",
+    "switch_position",
+    "stick_demands",
+    "manual_surfaces",
+    "OVERRIDE_TIMEOUT_US",
+]
 
 OVERRIDE_TIMEOUT_US = 1_000_000
 SWITCH_HOLD_US = 200_000
-SWITCH_BANDS_US = (1231, 1361, 1491, 1621, 1750)     # upper edges of positions 1..5
-_MODE_DEFAULTS = (11, 11, 5, 5, 0, 0)                # ArduPlane: RTL, RTL, FBWA, FBWA, MANUAL, MANUAL
+SWITCH_BANDS_US = (1231, 1361, 1491, 1621, 1750)  # upper edges of positions 1..5
+_MODE_DEFAULTS = (11, 11, 5, 5, 0, 0)  # ArduPlane: RTL, RTL, FBWA, FBWA, MANUAL, MANUAL
 
 PARAMS = (
     ParamSpec("FLTMODE_CH", 8, 0, 8, "", "RC channel of the flight-mode switch (0: none)", integer=True),
-    *(ParamSpec(f"FLTMODE{i}", float(default), 0, 15, "", f"mode (custom_mode) at switch position {i}",
-                integer=True) for i, default in enumerate(_MODE_DEFAULTS, 1)),
+    *(
+        ParamSpec(f"FLTMODE{i}", float(default), 0, 15, "", f"mode (custom_mode) at switch position {i}", integer=True)
+        for i, default in enumerate(_MODE_DEFAULTS, 1)
+    ),
     ParamSpec("FBWA_PITCH_MAX", 20.0, 5.0, 45.0, "deg", "FBWA pitch at full stick"),
 )
 
@@ -51,8 +60,8 @@ def switch_position(pulse_us: int) -> int | None:
 
 class RcInputs:
     def __init__(self) -> None:
-        self.receiver: tuple[tuple[int, ...], int, bool] | None = None   # (channels, t_us, signal)
-        self.override: tuple[tuple[int, ...], int] | None = None        # (channels, t_us)
+        self.receiver: tuple[tuple[int, ...], int, bool] | None = None  # (channels, t_us, signal)
+        self.override: tuple[tuple[int, ...], int] | None = None  # (channels, t_us)
         self.seen = False
 
     def on_sample(self, channels_us: tuple[int, ...], t_us: int, signal: bool) -> None:
@@ -90,12 +99,13 @@ class RcInputs:
 
 class ModeSwitch:
     def __init__(self) -> None:
-        self.position: int | None = None       # the applied (or baseline) position
+        self.position: int | None = None  # the applied (or baseline) position
         self._candidate: int | None = None
         self._candidate_since_us = 0
 
-    def update(self, channels: tuple[int, ...] | None, now_us: int, params: ParamRegistry,
-               in_rc_failsafe: bool) -> int | None:
+    def update(
+        self, channels: tuple[int, ...] | None, now_us: int, params: ParamRegistry, in_rc_failsafe: bool
+    ) -> int | None:
         """The custom_mode to request when the switch has moved to a new position, else None."""
         ch = int(params["FLTMODE_CH"])
         if ch == 0 or channels is None or ch > len(channels):
@@ -135,8 +145,11 @@ def _throttle(pulse_us: float) -> float:
 
 def stick_demands(channels: tuple[int, ...], params: ParamRegistry) -> tuple[float, float, float]:
     """FBWA: (bank rad, pitch rad, throttle) from roll, pitch and throttle sticks."""
-    return (_unit(channels[0]) * math.radians(params["NAV_BANK_MAX"]),
-            -_unit(channels[1]) * math.radians(params["FBWA_PITCH_MAX"]), _throttle(channels[2]))
+    return (
+        _unit(channels[0]) * math.radians(params["NAV_BANK_MAX"]),
+        -_unit(channels[1]) * math.radians(params["FBWA_PITCH_MAX"]),
+        _throttle(channels[2]),
+    )
 
 
 def manual_surfaces(channels: tuple[int, ...]) -> Surfaces:

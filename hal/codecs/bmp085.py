@@ -10,8 +10,17 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-__all__ = ["ADDRESS", "CHIP_ID", "Calibration", "compensate", "altitude_m", "CMD_TEMPERATURE",
-           "pressure_command", "CONVERSION_S", "Bmp085Error"]
+__all__ = [
+    "ADDRESS",
+    "CHIP_ID",
+    "Calibration",
+    "compensate",
+    "altitude_m",
+    "CMD_TEMPERATURE",
+    "pressure_command",
+    "CONVERSION_S",
+    "Bmp085Error",
+]
 
 ADDRESS = 0x77
 CHIP_ID = 0x55

@@ -19,23 +19,50 @@ from dataclasses import dataclass, field
 
 from hal.codecs._resync import align_to_header
 
-__all__ = ["HEADER", "PACKET_IDS", "SCALES", "Chr6dPacket", "Chr6dSensors", "Chr6dError", "encode_packet",
-           "decode_sensor_data", "Chr6dStreamParser", "set_active_channels", "set_broadcast_mode",
-           "CHANNEL_ORDER", "broadcast_code"]
+__all__ = [
+    "HEADER",
+    "PACKET_IDS",
+    "SCALES",
+    "Chr6dPacket",
+    "Chr6dSensors",
+    "Chr6dError",
+    "encode_packet",
+    "decode_sensor_data",
+    "Chr6dStreamParser",
+    "set_active_channels",
+    "set_broadcast_mode",
+    "CHANNEL_ORDER",
+    "broadcast_code",
+]
 
 HEADER = b"snp"
 PACKET_IDS = {
-    "SET_ACTIVE_CHANNELS": 0x80, "SET_SILENT_MODE": 0x81, "SET_BROADCAST_MODE": 0x82,
-    "ZERO_RATE_GYROS": 0x87, "EKF_RESET": 0x95, "GET_DATA": 0x01,
-    "COMMAND_COMPLETE": 0xB0, "COMMAND_FAILED": 0xB1, "BAD_CHECKSUM": 0xB2, "BAD_DATA_LENGTH": 0xB3,
-    "UNRECOGNIZED_PACKET": 0xB4, "BUFFER_OVERFLOW": 0xB5, "STATUS_REPORT": 0xB6, "SENSOR_DATA": 0xB7,
+    "SET_ACTIVE_CHANNELS": 0x80,
+    "SET_SILENT_MODE": 0x81,
+    "SET_BROADCAST_MODE": 0x82,
+    "ZERO_RATE_GYROS": 0x87,
+    "EKF_RESET": 0x95,
+    "GET_DATA": 0x01,
+    "COMMAND_COMPLETE": 0xB0,
+    "COMMAND_FAILED": 0xB1,
+    "BAD_CHECKSUM": 0xB2,
+    "BAD_DATA_LENGTH": 0xB3,
+    "UNRECOGNIZED_PACKET": 0xB4,
+    "BUFFER_OVERFLOW": 0xB5,
+    "STATUS_REPORT": 0xB6,
+    "SENSOR_DATA": 0xB7,
 }
 MASK_BYTES = 1
 CHANNEL_ORDER = ("pitch", "roll", "gyro_z", "gyro_y", "gyro_x", "accel_z", "accel_y", "accel_x")
 SCALES = {  # per LSB; doubt: CHR-6dm values, see module docstring
-    "pitch": 0.0109863, "roll": 0.0109863,                       # degrees
-    "gyro_z": 0.01812, "gyro_y": 0.01812, "gyro_x": 0.01812,     # degrees / s
-    "accel_z": 0.106812e-3, "accel_y": 0.106812e-3, "accel_x": 0.106812e-3,   # g
+    "pitch": 0.0109863,
+    "roll": 0.0109863,  # degrees
+    "gyro_z": 0.01812,
+    "gyro_y": 0.01812,
+    "gyro_x": 0.01812,  # degrees / s
+    "accel_z": 0.106812e-3,
+    "accel_y": 0.106812e-3,
+    "accel_x": 0.106812e-3,  # g
 }
 MAX_DATA = 64
 
@@ -148,7 +175,7 @@ class Chr6dStreamParser:
                 self.stats.bytes_discarded += 1
                 del buf[:1]
                 continue
-            out.append(Chr6dPacket(frame[3], frame[5:5 + n]))
+            out.append(Chr6dPacket(frame[3], frame[5 : 5 + n]))
             self.stats.packets += 1
             del buf[:total]
         return out

@@ -41,11 +41,33 @@ from typing import NamedTuple
 from hal.codecs._resync import align_to_header
 
 __all__ = [
-    "HEADER", "SENSOR_LEN", "GPS_LEN", "SERVO_LEN", "SCALES", "MnavSensors", "MnavGps",
-    "MnavPacket", "MnavServo", "MnavError", "checksum", "encode", "decode",
-    "DeviceStreamParser", "HostStreamParser", "pulse_to_counts", "counts_to_pulse",
-    "PPM_STATUS_SIGNAL_BIT", "MAG_SCALE", "SERVO_CHANNELS", "sensors_from_engineering",
-    "to_engineering", "Engineering", "SERVO_COUNTS_PER_US", "decode_device", "decode_host", "GPS_MARKER",
+    "HEADER",
+    "SENSOR_LEN",
+    "GPS_LEN",
+    "SERVO_LEN",
+    "SCALES",
+    "MnavSensors",
+    "MnavGps",
+    "MnavPacket",
+    "MnavServo",
+    "MnavError",
+    "checksum",
+    "encode",
+    "decode",
+    "DeviceStreamParser",
+    "HostStreamParser",
+    "pulse_to_counts",
+    "counts_to_pulse",
+    "PPM_STATUS_SIGNAL_BIT",
+    "MAG_SCALE",
+    "SERVO_CHANNELS",
+    "sensors_from_engineering",
+    "to_engineering",
+    "Engineering",
+    "SERVO_COUNTS_PER_US",
+    "decode_device",
+    "decode_host",
+    "GPS_MARKER",
 ]
 
 HEADER = b"\x55\x55"
@@ -55,7 +77,7 @@ SERVO_LEN = 24
 _MAX_BUFFER = 4096
 
 G_MPS2 = 9.80665
-MAG_SCALE = 2.0 / 32768.0            # Gauss per count (doubt: see module docstring)
+MAG_SCALE = 2.0 / 32768.0  # Gauss per count (doubt: see module docstring)
 SCALES = {
     "accel_g": 2.0 / 32768.0,
     "gyro_dps": 200.0 / 32768.0,
@@ -64,11 +86,11 @@ SCALES = {
     "pressure_alt_m": 10000.0 / 32768.0,
     "airspeed_mps": 80.0 / 32768.0,
 }
-SERVO_COUNTS_PER_US = 65.536         # doubt: see module docstring
+SERVO_COUNTS_PER_US = 65.536  # doubt: see module docstring
 SERVO_CHANNELS = {"aileron": 0, "elevator": 1, "throttle": 2, "rudder": 3}  # ugear's wiring
-PPM_STATUS_SIGNAL_BIT = 0x01         # doubt: see module docstring
+PPM_STATUS_SIGNAL_BIT = 0x01  # doubt: see module docstring
 
-GPS_MARKER = 0x47                    # 'G' at byte 33 of an 'N' packet
+GPS_MARKER = 0x47  # 'G' at byte 33 of an 'N' packet
 _IMU = struct.Struct(">14h")
 _GPS = struct.Struct("<6iI")
 _CHANNELS = struct.Struct(">8H")
@@ -115,7 +137,7 @@ class MnavPacket(NamedTuple):
     channels: tuple[int, ...]
     gps: MnavGps | None = None
     unknown: bytes = b""
-    gps_marker: int = GPS_MARKER     # byte 33 of an 'N' packet as received
+    gps_marker: int = GPS_MARKER  # byte 33 of an 'N' packet as received
 
     @property
     def kind(self) -> str:
@@ -125,8 +147,11 @@ class MnavPacket(NamedTuple):
     def gps_valid(self) -> bool:
         """The GPS block can be used: marked 'G' and not all zero (no fix)."""
         g = self.gps
-        return (g is not None and self.gps_marker == GPS_MARKER
-                and not (g.lat_e7 == 0 and g.lon_e7 == 0 and g.alt_mm == 0 and not any(g.vel_ned_cmps)))
+        return (
+            g is not None
+            and self.gps_marker == GPS_MARKER
+            and not (g.lat_e7 == 0 and g.lon_e7 == 0 and g.alt_mm == 0 and not any(g.vel_ned_cmps))
+        )
 
 
 class MnavServo(NamedTuple):
@@ -135,7 +160,7 @@ class MnavServo(NamedTuple):
     channels: tuple[int, ...]
 
 
-_ACCEL = SCALES["accel_g"] * G_MPS2            # m/s^2 per count
+_ACCEL = SCALES["accel_g"] * G_MPS2  # m/s^2 per count
 _GYRO = SCALES["gyro_dps"] * 0.017453292519943295  # rad/s per count
 _MAG, _TEMP, _ALT, _SPEED = SCALES["mag_gauss"], SCALES["temp_c"], SCALES["pressure_alt_m"], SCALES["airspeed_mps"]
 
@@ -156,25 +181,42 @@ class Engineering(NamedTuple):
 
 def to_engineering(s: MnavSensors) -> Engineering:
     (ax, ay, az), (gx, gy, gz), (mx, my, mz), (t1, t2, t3) = s.accel, s.gyro, s.mag, s.temp
-    return Engineering((ax * _ACCEL, ay * _ACCEL, az * _ACCEL), (gx * _GYRO, gy * _GYRO, gz * _GYRO),
-                       (mx * _MAG, my * _MAG, mz * _MAG), (t1 * _TEMP, t2 * _TEMP, t3 * _TEMP),
-                       s.pressure_alt * _ALT, s.airspeed * _SPEED)
+    return Engineering(
+        (ax * _ACCEL, ay * _ACCEL, az * _ACCEL),
+        (gx * _GYRO, gy * _GYRO, gz * _GYRO),
+        (mx * _MAG, my * _MAG, mz * _MAG),
+        (t1 * _TEMP, t2 * _TEMP, t3 * _TEMP),
+        s.pressure_alt * _ALT,
+        s.airspeed * _SPEED,
+    )
 
 
 def _saturate16(n: int) -> int:
     return n if -32768 <= n <= 32767 else (32767 if n > 0 else -32768)
 
 
-def sensors_from_engineering(accel_mps2, gyro_rads, mag_gauss, temp_c, pressure_alt_m: float,
-                             airspeed_mps: float) -> MnavSensors:
+def sensors_from_engineering(
+    accel_mps2, gyro_rads, mag_gauss, temp_c, pressure_alt_m: float, airspeed_mps: float
+) -> MnavSensors:
     """Quantise engineering values to the nearest count (ties up), saturating at the int16 limits."""
     f = math.floor
     (ax, ay, az), (gx, gy, gz), (mx, my, mz), (t1, t2, t3) = accel_mps2, gyro_rads, mag_gauss, temp_c
-    c: tuple[int, ...] = (f(ax / _ACCEL + 0.5), f(ay / _ACCEL + 0.5), f(az / _ACCEL + 0.5),
-         f(gx / _GYRO + 0.5), f(gy / _GYRO + 0.5), f(gz / _GYRO + 0.5),
-         f(mx / _MAG + 0.5), f(my / _MAG + 0.5), f(mz / _MAG + 0.5),
-         f(t1 / _TEMP + 0.5), f(t2 / _TEMP + 0.5), f(t3 / _TEMP + 0.5),
-         f(pressure_alt_m / _ALT + 0.5), f(max(airspeed_mps, 0.0) / _SPEED + 0.5))
+    c: tuple[int, ...] = (
+        f(ax / _ACCEL + 0.5),
+        f(ay / _ACCEL + 0.5),
+        f(az / _ACCEL + 0.5),
+        f(gx / _GYRO + 0.5),
+        f(gy / _GYRO + 0.5),
+        f(gz / _GYRO + 0.5),
+        f(mx / _MAG + 0.5),
+        f(my / _MAG + 0.5),
+        f(mz / _MAG + 0.5),
+        f(t1 / _TEMP + 0.5),
+        f(t2 / _TEMP + 0.5),
+        f(t3 / _TEMP + 0.5),
+        f(pressure_alt_m / _ALT + 0.5),
+        f(max(airspeed_mps, 0.0) / _SPEED + 0.5),
+    )
     if min(c) < -32768 or max(c) > 32767:
         c = tuple(map(_saturate16, c))
     return MnavSensors((c[0], c[1], c[2]), (c[3], c[4], c[5]), (c[6], c[7], c[8]), (c[9], c[10], c[11]), c[12], c[13])
@@ -229,8 +271,16 @@ def encode(packet: MnavPacket | MnavServo) -> bytes:
             raise MnavError("N packet: unknown bytes 31-32 and 62-66 must be 7 bytes")
         gp = packet.gps
         gps = _GPS.pack(*gp.vel_ned_cmps, gp.lon_e7, gp.lat_e7, gp.alt_mm, gp.tow_ms & 0xFFFFFFFF)
-        body = (b"N" + imu + unknown[:2] + _BYTE[packet.gps_marker & 0xFF] + gps + unknown[2:]
-                + _BYTE[packet.status & 0xFF] + _CHANNELS.pack(*packet.channels))
+        body = (
+            b"N"
+            + imu
+            + unknown[:2]
+            + _BYTE[packet.gps_marker & 0xFF]
+            + gps
+            + unknown[2:]
+            + _BYTE[packet.status & 0xFF]
+            + _CHANNELS.pack(*packet.channels)
+        )
     return HEADER + body + _CK.pack(sum(body) & 0xFFFF)
 
 
@@ -238,7 +288,7 @@ def _checked(frame: bytes, kind: str, expected: int) -> None:
     if len(frame) != expected:
         raise MnavError(f"{kind} packet must be {expected} bytes, got {len(frame)}")
     (received,) = _CK.unpack_from(frame, expected - 2)
-    computed = sum(frame[2:expected - 2]) & 0xFFFF
+    computed = sum(frame[2 : expected - 2]) & 0xFFFF
     if received != computed:
         raise MnavError(f"{kind} packet checksum 0x{received:04x} != computed 0x{computed:04x}")
 
@@ -265,12 +315,19 @@ def decode_device(frame: bytes) -> MnavPacket:
     sensors = MnavSensors(v[0:3], v[3:6], v[6:9], v[9:12], v[12], v[13])
     if expected == SENSOR_LEN:
         unknown = frame[31:32]
-        return MnavPacket(sensors, frame[32], _CHANNELS.unpack_from(frame, 33), None,
-                          b"" if unknown == _S_UNKNOWN_ZERO else unknown)
+        return MnavPacket(
+            sensors, frame[32], _CHANNELS.unpack_from(frame, 33), None, b"" if unknown == _S_UNKNOWN_ZERO else unknown
+        )
     g = _GPS.unpack_from(frame, 34)
     unknown = frame[31:33] + frame[62:67]
-    return MnavPacket(sensors, frame[67], _CHANNELS.unpack_from(frame, 68), MnavGps(g[0:3], g[3], g[4], g[5], g[6]),
-                      b"" if unknown == _N_UNKNOWN_ZERO else unknown, frame[33])
+    return MnavPacket(
+        sensors,
+        frame[67],
+        _CHANNELS.unpack_from(frame, 68),
+        MnavGps(g[0:3], g[3], g[4], g[5], g[6]),
+        b"" if unknown == _N_UNKNOWN_ZERO else unknown,
+        frame[33],
+    )
 
 
 def decode(frame: bytes) -> MnavPacket | MnavServo:
@@ -307,7 +364,7 @@ class _StreamParser:
         """Add bytes; return every complete valid packet found, in order."""
         buf = self._buf
         if not buf and self._length_at(data) == len(data):
-            try:   # the common case on a datagram bus: exactly one whole packet
+            try:  # the common case on a datagram bus: exactly one whole packet
                 packet = self._decode(data)
                 self.stats.packets += 1
                 return [packet]

@@ -79,7 +79,7 @@ class PpmStreamParser:
             total = 2 + 2 + 2 * n + 1 + 2
             if len(buf) < total:
                 break
-            body = bytes(buf[2:total - 2])
+            body = bytes(buf[2 : total - 2])
             if crc16_ccitt_false(body) != struct.unpack_from("<H", buf, total - 2)[0]:
                 self.bad_crc += 1
                 self.bytes_discarded += 1

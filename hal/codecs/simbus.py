@@ -22,8 +22,20 @@ from __future__ import annotations
 import struct
 from typing import NamedTuple
 
-__all__ = ["MAGIC", "VERSION", "FLAG_END", "FLAG_LOCKSTEP", "FLAG_TRUTH", "Envelope",
-           "EnvelopeError", "pack_envelope", "unpack_envelope", "HEADER_LEN", "split_truth", "TRUTH"]
+__all__ = [
+    "MAGIC",
+    "VERSION",
+    "FLAG_END",
+    "FLAG_LOCKSTEP",
+    "FLAG_TRUTH",
+    "Envelope",
+    "EnvelopeError",
+    "pack_envelope",
+    "unpack_envelope",
+    "HEADER_LEN",
+    "split_truth",
+    "TRUTH",
+]
 
 MAGIC = b"MNVB"
 VERSION = 1
@@ -50,8 +62,9 @@ class Envelope(NamedTuple):
 def pack_envelope(env: Envelope) -> bytes:
     if len(env.payload) > MAX_PAYLOAD:
         raise EnvelopeError(f"payload of {len(env.payload)} bytes exceeds {MAX_PAYLOAD}")
-    return _HEAD.pack(MAGIC, VERSION, env.flags, len(env.payload), env.frame & 0xFFFFFFFF,
-                      env.sim_time_us) + env.payload
+    return (
+        _HEAD.pack(MAGIC, VERSION, env.flags, len(env.payload), env.frame & 0xFFFFFFFF, env.sim_time_us) + env.payload
+    )
 
 
 def unpack_envelope(datagram: bytes) -> Envelope:

@@ -26,8 +26,15 @@ class PitotError(RuntimeError):
 
 
 class Mpxv7002Airspeed:
-    def __init__(self, device_dir: str | Path, channel: int, clock, divider: float = 1.5,
-                 vs_channel: int | None = None, zero_samples: int = 50) -> None:
+    def __init__(
+        self,
+        device_dir: str | Path,
+        channel: int,
+        clock,
+        divider: float = 1.5,
+        vs_channel: int | None = None,
+        zero_samples: int = 50,
+    ) -> None:
         self.dir = Path(device_dir)
         self.raw_path = self.dir / f"in_voltage{channel}_raw"
         self.scale = self._read_float(self.dir / f"in_voltage{channel}_scale", default=None)

@@ -20,14 +20,12 @@ __all__ = ["Bmp085Baro"]
 class Bmp085Baro:
     """Implements hal.contracts.Baro. ``bus`` is an smbus2.SMBus (or a test double)."""
 
-    def __init__(self, bus, clock, oss: int = 1, address: int = bmp085.ADDRESS,
-                 now_s=time.monotonic) -> None:
+    def __init__(self, bus, clock, oss: int = 1, address: int = bmp085.ADDRESS, now_s=time.monotonic) -> None:
         self.bus, self.clock, self.oss, self.address, self.now_s = bus, clock, oss, address, now_s
         chip = bus.read_byte_data(address, bmp085.REG_CHIP_ID)
         if chip != bmp085.CHIP_ID:
             raise bmp085.Bmp085Error(f"I2C 0x{address:02x}: chip id 0x{chip:02x}, expected 0x55 (BMP085)")
-        self.cal = bmp085.Calibration.from_bytes(bytes(bus.read_i2c_block_data(address, bmp085.REG_CALIBRATION,
-                                                                                22)))
+        self.cal = bmp085.Calibration.from_bytes(bytes(bus.read_i2c_block_data(address, bmp085.REG_CALIBRATION, 22)))
         self.state, self.ready_at, self.ut = "idle", 0.0, 0
         self._sample: Latest[BaroSample] = Latest()
 

@@ -47,11 +47,18 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
     except (OSError, FileNotFoundError) as err:
         raise BoardError(f"I2C bus {cfg.get('i2c_bus', 3)}: {err}") from None
     baro = Bmp085Baro(bus, clock)
-    airspeed = Mpxv7002Airspeed(cfg.get("adc_device", "/sys/bus/iio/devices/iio:device0"),
-                                int(cfg.get("adc_channel", 2)), clock, float(cfg.get("pitot_divider", 1.5)),
-                                cfg.get("adc_vs_channel"))
-    servos = SysfsPwmServos(cfg.get("pwm_chip", "/sys/class/pwm/pwmchip0"), list(cfg.get("pwm_channels", [0, 1, 2, 3])),
-                            [1500.0, 1500.0, 1000.0, 1500.0])
+    airspeed = Mpxv7002Airspeed(
+        cfg.get("adc_device", "/sys/bus/iio/devices/iio:device0"),
+        int(cfg.get("adc_channel", 2)),
+        clock,
+        float(cfg.get("pitot_divider", 1.5)),
+        cfg.get("adc_vs_channel"),
+    )
+    servos = SysfsPwmServos(
+        cfg.get("pwm_chip", "/sys/class/pwm/pwmchip0"),
+        list(cfg.get("pwm_channels", [0, 1, 2, 3])),
+        [1500.0, 1500.0, 1000.0, 1500.0],
+    )
     rc = PpmSerialRc(_serial(cfg.get("ppm_port", "/dev/ttyO2"), 115200, "PPM decoder"), clock)
     drivers = (imu, gnss, baro, airspeed, rc)
 
@@ -68,5 +75,16 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
         def read(self):
             return imu.read_ahrs()
 
-    return Board(name="linux", clock=clock, imu=imu, gnss=gnss, baro=baro, airspeed=airspeed, servos=servos,
-                 rc=rc, ahrs=_Ahrs(), poll=poll, close=servos.close)
+    return Board(
+        name="linux",
+        clock=clock,
+        imu=imu,
+        gnss=gnss,
+        baro=baro,
+        airspeed=airspeed,
+        servos=servos,
+        rc=rc,
+        ahrs=_Ahrs(),
+        poll=poll,
+        close=servos.close,
+    )

@@ -25,14 +25,35 @@ class GnssConfigError(RuntimeError):
 
 
 def config_steps(baud: int = 115200, rate_hz: float = 5.0) -> list[tuple[str, UBXMessage]]:
-    steps = [("CFG-PRT UART1 UBX-only", UBXMessage("CFG", "CFG-PRT", SET, portID=1, reserved2=16, charLen=3,
-                                                   parity=4, nStopBits=0, baudRate=baud, inUBX=1, outUBX=1))]
+    steps = [
+        (
+            "CFG-PRT UART1 UBX-only",
+            UBXMessage(
+                "CFG",
+                "CFG-PRT",
+                SET,
+                portID=1,
+                reserved2=16,
+                charLen=3,
+                parity=4,
+                nStopBits=0,
+                baudRate=baud,
+                inUBX=1,
+                outUBX=1,
+            ),
+        )
+    ]
     for name in ("NAV-POSLLH", "NAV-VELNED", "NAV-SOL", "NAV-STATUS"):
         msg_id = {"NAV-POSLLH": 0x02, "NAV-VELNED": 0x12, "NAV-SOL": 0x06, "NAV-STATUS": 0x03}[name]
-        steps.append((f"CFG-MSG {name} every epoch",
-                      UBXMessage("CFG", "CFG-MSG", SET, msgClass=0x01, msgID=msg_id, rateUART1=1)))
-    steps.append((f"CFG-RATE {rate_hz:g} Hz", UBXMessage("CFG", "CFG-RATE", SET, measRate=int(1000 / rate_hz),
-                                                         navRate=1, timeRef=1)))
+        steps.append(
+            (f"CFG-MSG {name} every epoch", UBXMessage("CFG", "CFG-MSG", SET, msgClass=0x01, msgID=msg_id, rateUART1=1))
+        )
+    steps.append(
+        (
+            f"CFG-RATE {rate_hz:g} Hz",
+            UBXMessage("CFG", "CFG-RATE", SET, measRate=int(1000 / rate_hz), navRate=1, timeRef=1),
+        )
+    )
     steps.append(("CFG-NAV5 airborne <4g", UBXMessage("CFG", "CFG-NAV5", SET, dyn=1, dynModel=8)))
     return steps
 
@@ -41,11 +62,12 @@ class UbloxGnss:
     """Implements hal.contracts.Gnss. ``port`` is a pyserial Serial (or a test double) with
     read/write/baudrate; ``clock`` the board clock."""
 
-    def __init__(self, port, clock, baud: int = 115200, rate_hz: float = 5.0, ack_timeout_s: float = 1.0,
-                 configure: bool = True) -> None:
+    def __init__(
+        self, port, clock, baud: int = 115200, rate_hz: float = 5.0, ack_timeout_s: float = 1.0, configure: bool = True
+    ) -> None:
         self.port, self.clock = port, clock
         self._buffer = bytearray()
-        self._epoch: dict[str, Any] = {}   # pyubx2 messages of one epoch, by identity
+        self._epoch: dict[str, Any] = {}  # pyubx2 messages of one epoch, by identity
         self._sample: Latest[GnssSample] = Latest()
         self.bad_messages = 0
         if configure:
@@ -55,15 +77,18 @@ class UbloxGnss:
         for i, (step, msg) in enumerate(config_steps(baud, rate_hz)):
             self.port.write(msg.serialize())
             if i == 0 and hasattr(self.port, "baudrate"):
-                self.port.baudrate = baud     # CFG-PRT: the receiver answers at the new baud
+                self.port.baudrate = baud  # CFG-PRT: the receiver answers at the new baud
             self._await_ack(step, msg.msg_cls, msg.msg_id, ack_timeout_s)
 
     def _await_ack(self, step: str, cls: bytes, msg_id: bytes, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             for parsed in self._parse(self.port.read(1024)):
-                if parsed.identity in ("ACK-ACK", "ACK-NAK") and \
-                        bytes([parsed.clsID]) == cls and bytes([parsed.msgID]) == msg_id:
+                if (
+                    parsed.identity in ("ACK-ACK", "ACK-NAK")
+                    and bytes([parsed.clsID]) == cls
+                    and bytes([parsed.msgID]) == msg_id
+                ):
                     if parsed.identity == "ACK-NAK":
                         raise GnssConfigError(f"u-blox refused step '{step}' (ACK-NAK)")
                     return
@@ -88,8 +113,8 @@ class UbloxGnss:
                 continue
             if len(self._buffer) < 8 + length:
                 return out
-            frame = bytes(self._buffer[:8 + length])
-            del self._buffer[:8 + length]
+            frame = bytes(self._buffer[: 8 + length])
+            del self._buffer[: 8 + length]
             try:
                 out.append(UBXReader.parse(frame))
             except Exception:  # pyubx2 raises its own UBX*Error family for a bad checksum or layout
@@ -106,9 +131,19 @@ class UbloxGnss:
                 if all(k in self._epoch for k in ("NAV-POSLLH", "NAV-VELNED", "NAV-SOL")):
                     pos, vel, sol = self._epoch["NAV-POSLLH"], self._epoch["NAV-VELNED"], self._epoch["NAV-SOL"]
                     fix = sol.gpsFix if sol.gpsfixOK else 0
-                    self._sample.put(GnssSample(now, pos.lat, pos.lon, pos.hMSL / 1000.0,
-                                                  (vel.velN / 100.0, vel.velE / 100.0, vel.velD / 100.0),
-                                                  fix, sol.numSV, pos.iTOW, pos.hAcc / 1000.0))
+                    self._sample.put(
+                        GnssSample(
+                            now,
+                            pos.lat,
+                            pos.lon,
+                            pos.hMSL / 1000.0,
+                            (vel.velN / 100.0, vel.velE / 100.0, vel.velD / 100.0),
+                            fix,
+                            sol.numSV,
+                            pos.iTOW,
+                            pos.hAcc / 1000.0,
+                        )
+                    )
                     self._epoch = {}
 
     def read(self) -> GnssSample | None:

@@ -41,14 +41,19 @@ class Chr6dImu:
                     self.failures.append(str(err))
                     continue
                 if all(k in v for k in ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")):
-                    self._imu.put(ImuSample(now, (v["accel_x"] * G, v["accel_y"] * G, v["accel_z"] * G),
-                                              (math.radians(v["gyro_x"]), math.radians(v["gyro_y"]),
-                                               math.radians(v["gyro_z"]))))
+                    self._imu.put(
+                        ImuSample(
+                            now,
+                            (v["accel_x"] * G, v["accel_y"] * G, v["accel_z"] * G),
+                            (math.radians(v["gyro_x"]), math.radians(v["gyro_y"]), math.radians(v["gyro_z"])),
+                        )
+                    )
                 if "roll" in v and "pitch" in v:
                     self._ahrs.put(AhrsSample(now, math.radians(v["roll"]), math.radians(v["pitch"])))
             elif packet.packet_type == chr6d.PACKET_IDS["COMMAND_FAILED"]:
-                self.failures.append(f"CHR-6d refused command 0x{packet.data[0]:02x}" if packet.data
-                                     else "CHR-6d refused a command")
+                self.failures.append(
+                    f"CHR-6d refused command 0x{packet.data[0]:02x}" if packet.data else "CHR-6d refused a command"
+                )
 
     def read(self) -> ImuSample | None:
         return self._imu.read()

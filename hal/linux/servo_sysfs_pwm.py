@@ -31,7 +31,7 @@ class SysfsPwmServos:
             pwm = self.chip / f"pwm{ch}"
             if not pwm.exists():
                 (self.chip / "export").write_text(str(ch))
-                for _ in range(100):          # udev may take a moment to create the files
+                for _ in range(100):  # udev may take a moment to create the files
                     if (pwm / "period").exists():
                         break
                     time.sleep(0.01)
