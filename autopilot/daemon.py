@@ -31,6 +31,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from minave_data import BOARD_CONFIG, data_path
+
 from autopilot.link.mavlink_adapter import MavlinkAdapter, load_key
 from autopilot.mission import Mission, MissionError
 from autopilot.params import ParamError
@@ -482,6 +484,10 @@ class SystemdNotifier:
 
 
 def run_daemon(board: str, config_path: Path | None, overrides: list[str]) -> int:
+    if config_path is None and board == "linux":
+        config_path = data_path(BOARD_CONFIG)
+        print(f"minave: using the shipped board configuration {config_path} (minave config init writes one to edit)",
+              flush=True)
     try:
         cfg = load_config(config_path, overrides)
         board_type = cfg.get("board", {}).get("type", board) if board == "linux" and config_path else board

@@ -257,12 +257,44 @@ def build_parser() -> argparse.ArgumentParser:
     mission.add_argument("--out")
     mission.set_defaults(func=_mission)
 
+    config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")
+    config.add_argument("what", choices=["init", "unit"], help="init: the MINAVE I board config; unit: the service")
+    config.add_argument("--out", help="file to write (default ./minave1.toml or ./minave.service)")
+    config.add_argument("--force", action="store_true", help="overwrite an existing file")
+    config.set_defaults(func=_config)
+
     check = sub.add_parser("check", help="what CI runs: lint, format, types, layering, then the test suite")
     check.add_argument(
         "--only", action="append", choices=[name for name, _ in CHECKS], help="run only this check (repeatable)"
     )
     check.set_defaults(func=_check)
     return parser
+
+
+def _config(args: argparse.Namespace) -> int:
+    """Write a shipped file for a user to edit: the board configuration or the systemd unit
+    (its ExecStart pointed at this installation's ``minave``)."""
+    import shutil
+
+    from minave_data import BOARD_CONFIG, SYSTEMD_UNIT, data_path
+
+    source = data_path(BOARD_CONFIG if args.what == "init" else SYSTEMD_UNIT)
+    out = Path(args.out or ("minave1.toml" if args.what == "init" else "minave.service"))
+    if out.exists() and not args.force:
+        print(f"minave config: {out} exists; use --force to overwrite", file=sys.stderr)
+        return 2
+    text = source.read_text()
+    if args.what == "unit":
+        exe = shutil.which("minave") or str(Path(sys.executable).parent / "minave")
+        text = text.replace("/usr/local/bin/minave", exe)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
+    except OSError as err:
+        print(f"minave config: cannot write {out}: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {out} (from {source})")
+    return 0
 
 
 # What CI checks, in order (``minave check``, the README's second quick-start line): each a

@@ -28,6 +28,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from minave_data import SYSTEMD_UNIT, data_path
+
 from autopilot.guidance.common import GRAVITY_MPS2, path_errors
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
@@ -87,7 +89,7 @@ def _daemon_config(
     return "\n".join(parts)
 
 
-UNIT_FILE = Path(__file__).resolve().parent.parent / "config" / "systemd" / "minave.service"
+UNIT_FILE = data_path(SYSTEMD_UNIT)
 
 
 def unit_restart_delay_s(unit: Path = UNIT_FILE) -> float:

@@ -21,11 +21,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from minave_data import SCENARIOS, data_path
+
 from autopilot.guidance.paths import PathSpecError, path_from_spec
 
 __all__ = ["Scenario", "ScenarioError", "Fault", "load_scenario", "parse_scenario", "SCENARIO_DIR", "FAULT_KINDS"]
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "config" / "scenarios"
+SCENARIO_DIR = data_path(SCENARIOS)
 
 # kind -> {extra key: (type, min, max, default)}
 FAULT_KINDS: dict[str, dict[str, tuple[type, float, float, Any]]] = {
@@ -237,7 +239,7 @@ def _parse_fault(source: str, index: int, table: Any) -> Fault:
 
 
 def load_scenario(name_or_path: str) -> Scenario:
-    """Load ``config/scenarios/NAME.toml`` or a file path."""
+    """Load a shipped scenario by name (``config/scenarios/NAME.toml``) or a file path."""
     path = Path(name_or_path)
     if not path.suffix:
         path = SCENARIO_DIR / f"{name_or_path}.toml"

@@ -1,5 +1,7 @@
 """What the board gets: the daemon's import graph, its config, its systemd unit."""
 
+import os
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -112,3 +114,80 @@ def test_servo_commands_leave_right_after_control_before_telemetry():
     daemon.scheduler.run_due(10_000)
     assert calls == ["control", "servo output", "telemetry"]
     daemon.adapter.close()
+
+
+DIST_OF_IMPORT = {"pymavlink": "pymavlink", "serial": "pyserial", "pyubx2": "pyubx2", "smbus2": "smbus2"}
+
+
+def test_core_dependencies_are_exactly_what_the_daemon_imports():
+    """hal and autopilot (every import, function-local ones too) and the CLI's module level:
+    their third-party imports are the core dependencies, nothing more (numpy, jsbsim... are sitl's)."""
+    import ast
+    import re
+
+    first_party = {"hal", "autopilot", "sitl", "minave", "minave_data"}
+    imported = set()
+    files = [*(ROOT / "hal").rglob("*.py"), *(ROOT / "autopilot").rglob("*.py"), *(ROOT / "config").glob("*.py")]
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split(".")[0])
+    cli = ast.parse((ROOT / "minave" / "cli.py").read_text())
+    for node in cli.body:
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+            imported |= {n.split(".")[0] for n in names}
+    third_party = {m for m in imported - first_party if m not in sys.stdlib_module_names and m != "__future__"}
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = {re.split(r"[<>=\[ ]", d)[0] for d in meta["dependencies"]}
+    assert {DIST_OF_IMPORT.get(m, m) for m in third_party} == declared
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze is not installed here")
+def test_the_systemd_unit_passes_systemd_analyze_verify(tmp_path):
+    unit = tmp_path / "minave.service"
+    subprocess.run([sys.executable, "-m", "minave", "config", "unit", "--out", str(unit)], check=True,
+                   capture_output=True)
+    result = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    text = unit.read_text()
+    assert "Restart=on-failure" in text and "StartLimitIntervalSec=0" in text and "RuntimeDirectoryPreserve=yes" in text
+
+
+def test_config_init_writes_the_board_configuration_and_never_overwrites(tmp_path):
+    out = tmp_path / "etc" / "minave1.toml"
+    run = [sys.executable, "-m", "minave", "config", "init", "--out", str(out)]
+    assert subprocess.run(run, capture_output=True).returncode == 0
+    assert load_config(out)["board"]["type"] == "linux"
+    again = subprocess.run(run, capture_output=True, text=True)
+    assert again.returncode == 2 and "exists" in again.stderr
+
+
+def test_a_built_wheel_flies_sitl_from_a_fresh_venv_outside_the_checkout(tmp_path):
+    """pip install minave-<version>.whl, then minave sitl and minave fly --board linux from
+    another folder: scenarios, the board configuration and the unit come from the package."""
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)],
+                   check=True, capture_output=True, timeout=300)
+    (wheel,) = wheels.glob("minave-*.whl")
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", f"{wheel}[sitl]"], check=True, capture_output=True,
+                   timeout=600)
+    away = tmp_path / "elsewhere"
+    away.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    minave = str(venv / "bin" / "minave")
+    flight = subprocess.run([minave, "sitl", "--lockstep", "--scenario", "quick_line", "--duration", "20",
+                             "--no-report", "--gcs", "", "--out", str(away / "run")], cwd=away, env=env,
+                            capture_output=True, text=True, timeout=300)
+    assert flight.returncode == 0, flight.stdout[-2000:] + flight.stderr[-2000:]
+    assert "site-packages" in subprocess.run([str(py), "-c", "import sitl; print(sitl.__file__)"], cwd=away,
+                                             capture_output=True, text=True, env=env).stdout
+    board = subprocess.run([minave, "fly", "--board", "linux"], cwd=away, env=env, capture_output=True, text=True,
+                           timeout=60)
+    assert "shipped board configuration" in board.stdout and board.returncode == 2
+    assert "CHR-6d serial port" in board.stderr     # it got as far as opening the board's devices
