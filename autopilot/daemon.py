@@ -486,8 +486,10 @@ class SystemdNotifier:
 def run_daemon(board: str, config_path: Path | None, overrides: list[str]) -> int:
     if config_path is None and board == "linux":
         config_path = data_path(BOARD_CONFIG)
-        print(f"minave: using the shipped board configuration {config_path} (minave config init writes one to edit)",
-              flush=True)
+        print(
+            f"minave: using the shipped board configuration {config_path} (minave config init writes one to edit)",
+            flush=True,
+        )
     try:
         cfg = load_config(config_path, overrides)
         board_type = cfg.get("board", {}).get("type", board) if board == "linux" and config_path else board

@@ -19,6 +19,7 @@ with the next task. A fault in ``on_fault`` itself is counted and dropped.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -54,6 +55,7 @@ class Scheduler:
     load: float = 0.0
     on_fault: Callable[[Task, Exception, int], None] | None = None
     handler_faults: int = 0
+    cycle_us: deque[float] = field(default_factory=lambda: deque(maxlen=60_000))  # busy time per call
     _last_now_us: int | None = None
 
     def add(
@@ -105,6 +107,8 @@ class Scheduler:
             self.load += 0.05 * (min(busy / elapsed, 1.0) - self.load)
         self._last_now_us = now_us
         self.busy_us += busy
+        if ran:
+            self.cycle_us.append(busy)
         return ran
 
     def next_deadline_us(self) -> int:
@@ -119,7 +123,15 @@ class Scheduler:
         return sum(t.faults for t in self.tasks)
 
     def report(self) -> dict:
-        return {
+        cycles = sorted(self.cycle_us)
+        if cycles:
+            stats = {
+                "cycle_us_median": round(cycles[len(cycles) // 2], 1),
+                "cycle_us_p99": round(cycles[int(0.99 * (len(cycles) - 1))], 1),
+            }
+        else:
+            stats = {}
+        return stats | {
             "load": self.load,
             "overruns": self.overruns,
             "faults": self.faults,

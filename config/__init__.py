@@ -10,8 +10,8 @@ from pathlib import Path
 
 __all__ = ["data_path", "BOARD_CONFIG", "SCENARIOS", "SYSTEMD_UNIT"]
 
-BOARD_CONFIG = "minave1.toml"          # the MINAVE I on its Gumstix Overo
-SCENARIOS = "scenarios"                # SITL scenarios, one TOML each
+BOARD_CONFIG = "minave1.toml"  # the MINAVE I on its Gumstix Overo
+SCENARIOS = "scenarios"  # SITL scenarios, one TOML each
 SYSTEMD_UNIT = "systemd/minave.service"
 
 

@@ -44,6 +44,19 @@ def _bench_loop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_armhf(args: argparse.Namespace) -> int:
+    from sitl.bench_armhf import ArmCheckError, bench_armhf
+
+    try:
+        result = bench_armhf(Path(args.root), seconds=args.seconds)
+    except ArmCheckError as err:
+        print(f"minave bench armhf: {err}", file=sys.stderr)
+        return 2
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0 if result["completed"] else 1
+
+
 def _bench_link(args: argparse.Namespace) -> int:
     from sitl.bench import bench_link
 
@@ -244,6 +257,13 @@ def build_parser() -> argparse.ArgumentParser:
     bk = bsub.add_parser("link", help="parameter list and mission upload times")
     bk.add_argument("--json")
     bk.set_defaults(func=_bench_link)
+
+    from_root = str(Path.home() / ".cache" / "minave" / "armhf-bookworm")
+    barm = bsub.add_parser("armhf", help="install on Debian armhf from wheels; fly SITL under qemu-arm-static")
+    barm.add_argument("--root", default=from_root, help="the cached armhf root file system (built when absent)")
+    barm.add_argument("--seconds", type=float, default=60.0, help="sim seconds of the paper scenario")
+    barm.add_argument("--json")
+    barm.set_defaults(func=_bench_armhf)
 
     fuzz = sub.add_parser("fuzz", help="long fuzz runs over every parser")
     fuzz.add_argument("--cases", type=int, default=100_000)

@@ -223,8 +223,13 @@ def run_sitl(
     progress: bool = True,
     overrides: dict[str, Any] | None = None,
     spin_us: int | None = None,
+    daemon_prefix: list[str] | None = None,
+    daemon_env: dict[str, str] | None = None,
 ) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
+
+    ``daemon_prefix`` replaces ``[sys.executable]`` in the daemon's command (the ARM check runs
+    an armhf Python under qemu-arm-static); ``daemon_env`` adds to its environment.
 
     ``spin_us``: how long each side of the lockstep bus polls for the other's datagram before
     it blocks (``hal.udp``); by default ``LOCKSTEP_SPIN_S`` in lockstep and 0 otherwise. Runs
@@ -251,8 +256,17 @@ def run_sitl(
     sim = None
     wall0 = time.perf_counter()
     daemon = DaemonSupervisor(
-        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(out / "daemon.toml")],
-        env,
+        [
+            *(daemon_prefix or [sys.executable]),
+            "-m",
+            "minave",
+            "fly",
+            "--board",
+            "sitl-udp",
+            "--config",
+            str(out / "daemon.toml"),
+        ],
+        env | (daemon_env or {}),
         out,
         echo=progress,
     )

@@ -148,8 +148,9 @@ def test_core_dependencies_are_exactly_what_the_daemon_imports():
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze is not installed here")
 def test_the_systemd_unit_passes_systemd_analyze_verify(tmp_path):
     unit = tmp_path / "minave.service"
-    subprocess.run([sys.executable, "-m", "minave", "config", "unit", "--out", str(unit)], check=True,
-                   capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "minave", "config", "unit", "--out", str(unit)], check=True, capture_output=True
+    )
     result = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
     text = unit.read_text()
@@ -169,25 +170,53 @@ def test_a_built_wheel_flies_sitl_from_a_fresh_venv_outside_the_checkout(tmp_pat
     """pip install minave-<version>.whl, then minave sitl and minave fly --board linux from
     another folder: scenarios, the board configuration and the unit come from the package."""
     wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)],
-                   check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     (wheel,) = wheels.glob("minave-*.whl")
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     py = venv / "bin" / "python"
-    subprocess.run([str(py), "-m", "pip", "install", "-q", f"{wheel}[sitl]"], check=True, capture_output=True,
-                   timeout=600)
+    subprocess.run(
+        [str(py), "-m", "pip", "install", "-q", f"{wheel}[sitl]"], check=True, capture_output=True, timeout=600
+    )
     away = tmp_path / "elsewhere"
     away.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     minave = str(venv / "bin" / "minave")
-    flight = subprocess.run([minave, "sitl", "--lockstep", "--scenario", "quick_line", "--duration", "20",
-                             "--no-report", "--gcs", "", "--out", str(away / "run")], cwd=away, env=env,
-                            capture_output=True, text=True, timeout=300)
+    flight = subprocess.run(
+        [
+            minave,
+            "sitl",
+            "--lockstep",
+            "--scenario",
+            "quick_line",
+            "--duration",
+            "20",
+            "--no-report",
+            "--gcs",
+            "",
+            "--out",
+            str(away / "run"),
+        ],
+        cwd=away,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert flight.returncode == 0, flight.stdout[-2000:] + flight.stderr[-2000:]
-    assert "site-packages" in subprocess.run([str(py), "-c", "import sitl; print(sitl.__file__)"], cwd=away,
-                                             capture_output=True, text=True, env=env).stdout
-    board = subprocess.run([minave, "fly", "--board", "linux"], cwd=away, env=env, capture_output=True, text=True,
-                           timeout=60)
+    assert (
+        "site-packages"
+        in subprocess.run(
+            [str(py), "-c", "import sitl; print(sitl.__file__)"], cwd=away, capture_output=True, text=True, env=env
+        ).stdout
+    )
+    board = subprocess.run(
+        [minave, "fly", "--board", "linux"], cwd=away, env=env, capture_output=True, text=True, timeout=60
+    )
     assert "shipped board configuration" in board.stdout and board.returncode == 2
-    assert "CHR-6d serial port" in board.stderr     # it got as far as opening the board's devices
+    assert "CHR-6d serial port" in board.stderr  # it got as far as opening the board's devices
