@@ -19,6 +19,7 @@ import socket
 import time
 from dataclasses import dataclass
 
+from hal.atmosphere import isa_pressure_pa
 from hal.codecs import mnav
 from hal.codecs.simbus import (
     FLAG_END,
@@ -61,10 +62,6 @@ class _SimClock:
 
 
 _NEUTRAL_COUNTS = (32768,) * 9
-
-
-def _isa_pressure_pa(pressure_alt_m: float) -> float:
-    return 101325.0 * (1.0 - pressure_alt_m / 44330.0) ** 5.255
 
 
 @dataclass
@@ -119,7 +116,7 @@ class MnavBackend:
         temp = eng.temp_c[0]
         self.imu.put(ImuSample(t_us, eng.accel_mps2, eng.gyro_rads, eng.mag_gauss, temp))
         alt = eng.pressure_alt_m
-        self.baro.put(BaroSample(t_us, _isa_pressure_pa(alt), temp, alt))
+        self.baro.put(BaroSample(t_us, isa_pressure_pa(alt), temp, alt))
         self.airspeed.put(AirspeedSample(t_us, eng.airspeed_mps))
         signal = bool(p.status & mnav.PPM_STATUS_SIGNAL_BIT)
         if p.channels != self._rc_counts:  # sticks usually hold still between frames

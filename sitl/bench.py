@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 from hal.codecs import mnav
 from hal.codecs.simbus import FLAG_END, Envelope, pack_envelope, unpack_envelope
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
+from sitl.launch import daemon_command, daemon_env
 from sitl.scenario import load_scenario
 
 if TYPE_CHECKING:
@@ -240,9 +241,9 @@ def bench_link() -> dict:
     import subprocess
     import sys
 
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env = daemon_env()
     daemon = subprocess.Popen(
-        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(folder / "daemon.toml")],
+        daemon_command(folder / "daemon.toml"),
         stdout=subprocess.PIPE,
         text=True,
         env=env,
@@ -334,7 +335,6 @@ def bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None, tlo
     """The daemon in real time with no simulator: it serves MAVLink while it initialises.
     Its report lands in ``folder/log/daemon.json``, its tlog (when asked) in ``folder/bare.tlog``."""
     import subprocess
-    import sys
 
     from sitl.orchestrate import free_udp_port
 
@@ -348,10 +348,10 @@ def bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None, tlo
         f'[log]\ndir = "{folder / "log"}"\n'
     )
     proc = subprocess.Popen(
-        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(cfg)],
+        daemon_command(cfg),
         stdout=subprocess.PIPE,
         text=True,
-        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        env=daemon_env(),
     )
     if "ready" not in proc.stdout.readline():
         raise RuntimeError("the daemon did not start")

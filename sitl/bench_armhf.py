@@ -187,7 +187,7 @@ def bench_armhf(root: Path = DEFAULT_ROOT, seconds: float = 60.0, scenario: str 
             report=False,
             progress=False,
             daemon_prefix=["qemu-arm-static", "-L", str(root), str(python)],
-            daemon_env={"PYTHONPATH": str(target), "PYTHONDONTWRITEBYTECODE": "1"},
+            daemon_extra_env={"PYTHONPATH": str(target), "PYTHONDONTWRITEBYTECODE": "1"},
         )
         arm_wall = time.perf_counter() - t0
         arm_daemon = json.loads((folder / "arm" / "daemon.json").read_text())

@@ -272,8 +272,3 @@ class JsbsimAircraft:
             rpm,
             amps,
         )
-
-
-def pressure_altitude_m(pressure_pa: float) -> float:
-    """ISA pressure altitude (the BMP085 formula, p0 = 101325 Pa)."""
-    return 44330.0 * (1.0 - (pressure_pa / 101325.0) ** (1.0 / 5.255))

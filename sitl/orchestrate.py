@@ -35,6 +35,7 @@ from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
 from sitl.dubins import join_lower_bound
 from sitl.kinematic import join_time
+from sitl.launch import daemon_command, daemon_env
 from sitl.scenario import Scenario, ScenarioError, _toml_table, _toml_value, load_scenario
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
@@ -224,12 +225,12 @@ def run_sitl(
     overrides: dict[str, Any] | None = None,
     spin_us: int | None = None,
     daemon_prefix: list[str] | None = None,
-    daemon_env: dict[str, str] | None = None,
+    daemon_extra_env: dict[str, str] | None = None,
 ) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
 
     ``daemon_prefix`` replaces ``[sys.executable]`` in the daemon's command (the ARM check runs
-    an armhf Python under qemu-arm-static); ``daemon_env`` adds to its environment.
+    an armhf Python under qemu-arm-static); ``daemon_extra_env`` adds to its environment.
 
     ``spin_us``: how long each side of the lockstep bus polls for the other's datagram before
     it blocks (``hal.udp``); by default ``LOCKSTEP_SPIN_S`` in lockstep and 0 otherwise. Runs
@@ -252,21 +253,12 @@ def run_sitl(
             "[params]\nset = {" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in overrides.items()) + ", ",
         )
     (out / "daemon.toml").write_text(config)
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env = daemon_env()
     sim = None
     wall0 = time.perf_counter()
     daemon = DaemonSupervisor(
-        [
-            *(daemon_prefix or [sys.executable]),
-            "-m",
-            "minave",
-            "fly",
-            "--board",
-            "sitl-udp",
-            "--config",
-            str(out / "daemon.toml"),
-        ],
-        env | (daemon_env or {}),
+        daemon_command(out / "daemon.toml", python=daemon_prefix),
+        daemon_env(daemon_extra_env),
         out,
         echo=progress,
     )

@@ -22,7 +22,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sitl.jsbsim_model import Truth, pressure_altitude_m
+from hal.atmosphere import pressure_altitude_m
+from sitl.jsbsim_model import Truth
 
 __all__ = ["SensorConfig", "ImuReading", "GpsReading", "SensorSuite"]
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from sitl.launch import daemon_command, daemon_env
 from sitl.orchestrate import _daemon_config, free_udp_port, state_file_for
 from sitl.scenario import load_scenario
 
@@ -52,9 +53,9 @@ def start_session(
     bus_port = free_udp_port()
     config = _daemon_config(sc, sc.law, tmp, bus_port, gcs_url or f"udpout:127.0.0.1:{gcs_port}", False, False)
     (tmp / "daemon.toml").write_text(config + extra_config)
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env = daemon_env()
     daemon = subprocess.Popen(
-        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(tmp / "daemon.toml")],
+        daemon_command(tmp / "daemon.toml"),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

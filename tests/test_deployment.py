@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from autopilot.daemon import ConfigError, load_config
+from sitl.launch import daemon_command
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -63,7 +64,7 @@ def test_fly_reports_a_missing_device_and_exits_2(tmp_path):
     text = (ROOT / "config" / "minave1.toml").read_text().replace("/dev/ttyO0", str(tmp_path / "no_tty"))
     cfg.write_text(text)
     result = subprocess.run(
-        [sys.executable, "-m", "minave", "fly", "--board", "linux", "--config", str(cfg)],
+        daemon_command(cfg, board="linux"),
         capture_output=True,
         text=True,
         timeout=60,

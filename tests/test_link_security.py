@@ -13,6 +13,7 @@ from pymavlink import mavutil
 
 from autopilot.vehicle import all_params
 from sitl.bench import bare_daemon
+from sitl.launch import daemon_command, daemon_env
 from sitl.orchestrate import free_udp_port
 from tests.conftest import start_session, stop_session
 
@@ -30,9 +31,9 @@ def signing(tmp_path):
         .replace("[link]\n", '[link]\nsigning_key = "minave test passphrase"\nrequire_signing = true\n')
     )
     (tmp_path / "signed.toml").write_text(cfg)
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env = daemon_env()
     daemon = subprocess.Popen(
-        [sys.executable, "-m", "minave", "fly", "--board", "sitl-udp", "--config", str(tmp_path / "signed.toml")],
+        daemon_command(tmp_path / "signed.toml"),
         stdout=subprocess.PIPE,
         text=True,
         env=env,

@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 from autopilot.params import ParamPair, ParamRegistry, ParamSpec
+from hal.atmosphere import GRAVITY_MPS2
 
 __all__ = [
     "PARAMS",
@@ -44,7 +45,6 @@ __all__ = [
     "coordinate_rudder",
 ]
 
-G = 9.80665
 
 PARAMS = (
     ParamSpec("ROLL_KP", 0.868, 0.0, 10.0, "1/s^2", "roll loop proportional gain (paper k_p)"),
@@ -198,7 +198,7 @@ def tecs(
 ) -> tuple[float, float]:
     """(throttle, pitch demand) for a height and airspeed target."""
     v = max(v, 3.0)
-    m.v_dot += _clip(dt / 0.3, 0.0, 1.0) * ((accel_x - G * math.sin(pitch)) - m.v_dot)
+    m.v_dot += _clip(dt / 0.3, 0.0, 1.0) * ((accel_x - GRAVITY_MPS2 * math.sin(pitch)) - m.v_dot)
     if m.h_dem is None:
         m.h_dem = h
     m.h_dem += _clip(h_target - m.h_dem, -g.sink_max * dt, g.climb_max * dt)
@@ -210,15 +210,15 @@ def tecs(
     )
     v_dot_dem = _clip((v_target - v) / g.tconst, -2.0, 2.0)
 
-    spe_err = G * (m.h_dem - h)
+    spe_err = GRAVITY_MPS2 * (m.h_dem - h)
     ske_err = 0.5 * (v_target * v_target - v * v)
-    spe_dot_err = G * (h_dot_dem - h_dot)
+    spe_dot_err = GRAVITY_MPS2 * (h_dot_dem - h_dot)
     ske_dot_dem = v * v_dot_dem
     ske_dot_err = ske_dot_dem - v * m.v_dot
 
-    ste_dot_range = G * (g.climb_max + g.sink_max)
+    ste_dot_range = GRAVITY_MPS2 * (g.climb_max + g.sink_max)
     k_thr = 1.0 / (g.tconst * ste_dot_range)
-    ste_dot_dem = G * h_dot_dem + ske_dot_dem
+    ste_dot_dem = GRAVITY_MPS2 * h_dot_dem + ske_dot_dem
     throttle_ff = g.trim_thr + ste_dot_dem / ste_dot_range * (g.thr_max - g.thr_min)
     ste_err = spe_err + ske_err
     m.thr_integ = _clip(m.thr_integ + ste_err * g.integ * k_thr * dt, -0.3, 0.3)
@@ -227,9 +227,9 @@ def tecs(
 
     seb_err = spe_err - ske_err
     seb_dot_err = spe_dot_err - ske_dot_err
-    gain_inv = v * g.tconst * G
+    gain_inv = v * g.tconst * GRAVITY_MPS2
     m.seb_integ = _clip(m.seb_integ + seb_err * g.integ * dt / gain_inv, -g.pitch_lim_rad, g.pitch_lim_rad)
-    seb_dot_dem = G * h_dot_dem - ske_dot_dem
+    seb_dot_dem = GRAVITY_MPS2 * h_dot_dem - ske_dot_dem
     pitch_dem = (seb_err + (seb_dot_err * g.pitch_damp + seb_dot_dem) * g.tconst) / gain_inv
     pitch_dem = _clip(pitch_dem + m.seb_integ, -g.pitch_lim_rad, g.pitch_lim_rad)
     return throttle, pitch_dem
@@ -240,12 +240,12 @@ def pitch_to_elevator(
 ) -> float:
     v = max(v, 5.0)
     roll = _clip(roll, -1.2, 1.2)
-    q_turn = G / v * math.sin(roll) * math.tan(roll)
+    q_turn = GRAVITY_MPS2 / v * math.sin(roll) * math.tan(roll)
     err = pitch_dem - pitch
     m.pitch_integ = _clip(m.pitch_integ + g.pitch_ki * err * dt, -0.3, 0.3)
     return _clip(g.trim_elev - g.pitch_kp * err + g.pitch_kq * (q - q_turn) - m.pitch_integ, -1.0, 1.0)
 
 
 def coordinate_rudder(g: ControlGains, roll: float, r: float, v: float) -> float:
-    r_turn = G / max(v, 5.0) * math.sin(roll)
+    r_turn = GRAVITY_MPS2 / max(v, 5.0) * math.sin(roll)
     return _clip(g.trim_rud + g.rud_k_r * (r - r_turn), -1.0, 1.0)

@@ -43,12 +43,11 @@ from dataclasses import dataclass
 
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.params import ParamRegistry, ParamSpec
+from hal.atmosphere import GRAVITY_MPS2, P0_PA, RHO0_KGPM3
 from hal.contracts import AirspeedSample, BaroSample, GnssSample, ImuSample, TruthSample
 
 __all__ = ["NavState", "Estimator", "PARAMS"]
 
-G = 9.80665
-RHO0 = 1.225
 COAST_AFTER_S = 0.05  # no IMU propagation for this long: coast the position on the velocity
 
 PARAMS = (
@@ -96,8 +95,8 @@ class NavState:
     last_airspeed_us: int = -(10**12)
     gps_fix_type: int = 0
     gps_num_sats: int = 0
-    accel_mps2: tuple[float, float, float] = (0.0, 0.0, -G)
-    pressure_pa: float = 101325.0
+    accel_mps2: tuple[float, float, float] = (0.0, 0.0, -GRAVITY_MPS2)
+    pressure_pa: float = P0_PA
     temp_c: float = 15.0
     mag_gauss: tuple[float, float, float] | None = None
 
@@ -223,7 +222,7 @@ class Estimator:
         mx, my, mz = -fx, gz * tas - fy, -gy * tas - fz
         norm = math.sqrt(mx * mx + my * my + mz * mz)
         ex = ey = ez = 0.0
-        if 0.5 * G < norm < 1.5 * G:
+        if 0.5 * GRAVITY_MPS2 < norm < 1.5 * GRAVITY_MPS2:
             mx, my, mz = mx / norm, my / norm, mz / norm
             ex, ey, ez = my * dz - mz * dy, mz * dx - mx * dz, mx * dy - my * dx
         yaw_err = self._yaw_error(m)
@@ -433,8 +432,8 @@ class Estimator:
         if self.use_truth:
             return
         t_k = s.temp_c + 273.15
-        rho = s.pressure_pa / (287.05 * t_k) if t_k > 150 else RHO0
-        tas = a.airspeed_mps * math.sqrt(RHO0 / rho)
+        rho = s.pressure_pa / (287.05 * t_k) if t_k > 150 else RHO0_KGPM3
+        tas = a.airspeed_mps * math.sqrt(RHO0_KGPM3 / rho)
         self.airspeed_raw = tas
         vn, ve, _ = self.vel_ned_mps
         synthetic = math.hypot(vn - s.wind_ne_mps[0], ve - s.wind_ne_mps[1])

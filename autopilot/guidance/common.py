@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["GRAVITY_MPS2", "GuidanceState", "GuidanceOutput", "wrap_pi", "bank_for_course_rate", "path_errors"]
+from hal.atmosphere import GRAVITY_MPS2
 
-GRAVITY_MPS2 = 9.80665
+__all__ = ["GRAVITY_MPS2", "GuidanceState", "GuidanceOutput", "wrap_pi", "bank_for_course_rate", "path_errors"]
 
 
 @dataclass(frozen=True, slots=True)

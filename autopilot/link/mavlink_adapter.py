@@ -36,6 +36,7 @@ from autopilot.mission import Mission, MissionError, MissionItem
 from autopilot.params import ParamError
 from autopilot.vehicle import Mode, Vehicle
 from autopilot.vehicle.arming import FORCE_MAGIC
+from hal.atmosphere import GRAVITY_MPS2, RHO0_KGPM3
 
 __all__ = ["MavlinkAdapter", "Link", "UdpTransport", "SerialTransport", "parse_link_url"]
 
@@ -484,10 +485,10 @@ class MavlinkAdapter:
             return M.MAVLink_rc_channels_message(t_ms, len(received), *ch, 255)
         if name == "SCALED_PRESSURE":
             return M.MAVLink_scaled_pressure_message(
-                t_ms, nav.pressure_pa / 100.0, 0.5 * 1.225 * nav.airspeed_mps**2 / 100.0, int(nav.temp_c * 100)
+                t_ms, nav.pressure_pa / 100.0, 0.5 * RHO0_KGPM3 * nav.airspeed_mps**2 / 100.0, int(nav.temp_c * 100)
             )
         if name in ("RAW_IMU", "SCALED_IMU"):
-            ax, ay, az = (_i16(a / 9.80665 * 1000) for a in nav.accel_mps2)
+            ax, ay, az = (_i16(a / GRAVITY_MPS2 * 1000) for a in nav.accel_mps2)
             gx, gy, gz = (_i16(w * 1000) for w in nav.rates_rads)
             mx, my, mz = (_i16(m * 1000) for m in (nav.mag_gauss or (0.0, 0.0, 0.0)))
             if name == "RAW_IMU":

@@ -10,6 +10,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
+from hal.atmosphere import P0_PA, pressure_altitude_m
+
 __all__ = [
     "ADDRESS",
     "CHIP_ID",
@@ -91,5 +93,5 @@ def compensate(cal: Calibration, ut: int, up: int, oss: int) -> tuple[int, int]:
     return temperature, p + ((x1 + x2 + 3791) >> 4)
 
 
-def altitude_m(pressure_pa: float, sea_level_pa: float = 101325.0) -> float:
-    return 44330.0 * (1.0 - (pressure_pa / sea_level_pa) ** (1.0 / 5.255))
+def altitude_m(pressure_pa: float, sea_level_pa: float = P0_PA) -> float:
+    return pressure_altitude_m(pressure_pa, sea_level_pa)

@@ -38,6 +38,7 @@ import struct
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from hal.atmosphere import GRAVITY_MPS2
 from hal.codecs._resync import align_to_header
 
 __all__ = [
@@ -76,7 +77,6 @@ GPS_LEN = 86
 SERVO_LEN = 24
 _MAX_BUFFER = 4096
 
-G_MPS2 = 9.80665
 MAG_SCALE = 2.0 / 32768.0  # Gauss per count (doubt: see module docstring)
 SCALES = {
     "accel_g": 2.0 / 32768.0,
@@ -160,7 +160,7 @@ class MnavServo(NamedTuple):
     channels: tuple[int, ...]
 
 
-_ACCEL = SCALES["accel_g"] * G_MPS2  # m/s^2 per count
+_ACCEL = SCALES["accel_g"] * GRAVITY_MPS2  # m/s^2 per count
 _GYRO = SCALES["gyro_dps"] * 0.017453292519943295  # rad/s per count
 _MAG, _TEMP, _ALT, _SPEED = SCALES["mag_gauss"], SCALES["temp_c"], SCALES["pressure_alt_m"], SCALES["airspeed_mps"]
 

@@ -13,12 +13,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from hal.atmosphere import RHO0_KGPM3
 from hal.contracts import AirspeedSample
 from hal.mailbox import Latest
 
 __all__ = ["Mpxv7002Airspeed", "PitotError"]
-
-RHO0 = 1.225
 
 
 class PitotError(RuntimeError):
@@ -70,7 +69,7 @@ class Mpxv7002Airspeed:
                 self.zero_pa = sum(self._zero) / len(self._zero)
             return
         dp = dp_pa - self.zero_pa
-        self._sample.put(AirspeedSample(self.clock.now_us(), math.sqrt(2.0 * abs(dp) / RHO0), dp))
+        self._sample.put(AirspeedSample(self.clock.now_us(), math.sqrt(2.0 * abs(dp) / RHO0_KGPM3), dp))
 
     def read(self) -> AirspeedSample | None:
         return self._sample.read()

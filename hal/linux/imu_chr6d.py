@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 
+from hal.atmosphere import GRAVITY_MPS2
 from hal.codecs import chr6d
 from hal.contracts import AhrsSample, ImuSample
 from hal.mailbox import Latest
 
 __all__ = ["Chr6dImu"]
 
-G = 9.80665
 CHANNELS = chr6d.CHANNEL_ORDER
 
 
@@ -44,7 +44,7 @@ class Chr6dImu:
                     self._imu.put(
                         ImuSample(
                             now,
-                            (v["accel_x"] * G, v["accel_y"] * G, v["accel_z"] * G),
+                            (v["accel_x"] * GRAVITY_MPS2, v["accel_y"] * GRAVITY_MPS2, v["accel_z"] * GRAVITY_MPS2),
                             (math.radians(v["gyro_x"]), math.radians(v["gyro_y"]), math.radians(v["gyro_z"])),
                         )
                     )

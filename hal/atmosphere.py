@@ -1,0 +1,24 @@
+"""Physical constants and the standard atmosphere, written once for every floor.
+
+The ISA pressure-altitude relation is the troposphere form the BMP085 datasheet gives,
+h = 44330 (1 - (p / p0)^(1/5.255)), and its inverse; the MNAV reports pressure altitude with
+the same relation, and the simulator's barometer model uses it too.
+"""
+
+from __future__ import annotations
+
+__all__ = ["GRAVITY_MPS2", "RHO0_KGPM3", "P0_PA", "pressure_altitude_m", "isa_pressure_pa"]
+
+GRAVITY_MPS2 = 9.80665  # standard gravity
+RHO0_KGPM3 = 1.225  # ISA sea-level air density
+P0_PA = 101325.0  # ISA sea-level pressure
+_H_SCALE_M = 44330.0
+_EXPONENT = 5.255
+
+
+def pressure_altitude_m(pressure_pa: float, sea_level_pa: float = P0_PA) -> float:
+    return _H_SCALE_M * (1.0 - (pressure_pa / sea_level_pa) ** (1.0 / _EXPONENT))
+
+
+def isa_pressure_pa(pressure_alt_m: float, sea_level_pa: float = P0_PA) -> float:
+    return sea_level_pa * (1.0 - pressure_alt_m / _H_SCALE_M) ** _EXPONENT
