@@ -11,6 +11,8 @@ import json
 import sys
 from pathlib import Path
 
+from autopilot.guidance import LAWS
+
 
 def _bench_guidance(args: argparse.Namespace) -> int:
     from sitl import bench_guidance as bg
@@ -189,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sitl = sub.add_parser("sitl", help="fly a scenario in SITL under the real daemon")
     sitl.add_argument("--scenario", default="paper_sinusoid", help="name in config/scenarios or a file")
-    sitl.add_argument("--law", choices=["lyapunov", "l1", "npfg", "vf"])
+    sitl.add_argument("--law", choices=list(LAWS))
     mode = sitl.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="deterministic, as fast as possible")
     mode.add_argument("--speedup", type=float, help="real time x this factor")
@@ -204,7 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare = sub.add_parser("compare", help="one scenario under each law (and wind)")
     compare.add_argument("--scenario", default="paper_sinusoid")
     compare.add_argument("--wind", action="append", type=float, help="crosswind m/s (repeatable)")
-    compare.add_argument("--laws", default="lyapunov,l1,npfg,vf")
+    compare.add_argument("--laws", default=",".join(LAWS))
     compare.add_argument("--out", default="runs/compare")
     compare.add_argument("--truth", action="store_true")
     compare.add_argument("--duration", type=float)

@@ -17,6 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path as FsPath
 
+from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import Circle, Lemniscate, Line, Path, Sinusoid
 from sitl.dubins import join_lower_bound
@@ -24,7 +25,7 @@ from sitl.kinematic import KinematicConfig, fly, join_time
 
 __all__ = ["bench_paths", "bench_starts", "run_bench", "flight_metrics"]
 
-LAWS = ("lyapunov", "l1", "npfg", "vf")
+LAW_NAMES = tuple(LAWS)
 OFFSETS_M = (0.0, 100.0, 300.0, 1000.0)
 HEADINGS_DEG = (0.0, 90.0, 180.0, 270.0)
 WINDS_MPS = (0.0, 5.0, 10.0, 18.0)
@@ -111,7 +112,7 @@ def _dubins(args) -> float:
 
 
 def run_bench(
-    laws=LAWS, winds=WINDS_MPS, offsets=OFFSETS_M, duration_s: float = 400.0, workers: int = 2, progress=None
+    laws=LAW_NAMES, winds=WINDS_MPS, offsets=OFFSETS_M, duration_s: float = 400.0, workers: int = 2, progress=None
 ) -> list[dict]:
     starts = [(pn, sn, st) for pn, (p, t_ref) in bench_paths().items() for sn, st in bench_starts(p, t_ref, offsets)]
     with ProcessPoolExecutor(workers) as pool:

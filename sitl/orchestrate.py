@@ -30,6 +30,7 @@ from typing import Any
 
 from minave_data import SYSTEMD_UNIT, data_path
 
+from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2, path_errors
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
@@ -40,7 +41,6 @@ from sitl.scenario import Scenario, ScenarioError, _toml_table, _toml_value, loa
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
 
-LAW_CODES = {"lyapunov": 0, "l1": 1, "npfg": 2, "vf": 3}
 # The MNAV's (ugear's) two-position CH5 switch, as config/minave1.toml sets it: low selects the
 # autopilot (the simulator's receiver sends it low), high gives the pilot MANUAL.
 MODE_SWITCH_PARAMS = {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}
@@ -82,7 +82,7 @@ def _daemon_config(
         _toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
         sc.to_toml_path(),
         _toml_table("log", {"dir": str(out)}),
-        "[params]\n" + f"set = {{ NAV_LAW = {LAW_CODES[law]}, ALT_HOLD_RTL = -1.0, "
+        "[params]\n" + f"set = {{ NAV_LAW = {LAWS[law].code}, ALT_HOLD_RTL = -1.0, "
         f"TRIM_ARSPD = {_toml_value(float(sc.airspeed_mps))}, "
         + ", ".join(f"{k} = {v}" for k, v in MODE_SWITCH_PARAMS.items())
         + " }\n",
@@ -427,8 +427,8 @@ def run_compare(args) -> int:
     winds = args.wind or [sc.wind_speed_mps]
     laws = [x.strip() for x in args.laws.split(",") if x.strip()]
     for law in laws:
-        if law not in LAW_CODES:
-            print(f"minave compare: error: law {law!r} unknown; expected {', '.join(LAW_CODES)}", file=sys.stderr)
+        if law not in LAWS:
+            print(f"minave compare: error: law {law!r} unknown; expected {', '.join(LAWS)}", file=sys.stderr)
             return 2
     rows = []
     out = Path(args.out)

@@ -23,6 +23,7 @@ from typing import Any
 
 from minave_data import SCENARIOS, data_path
 
+from autopilot.guidance import LAWS
 from autopilot.guidance.paths import PathSpecError, path_from_spec
 
 __all__ = ["Scenario", "ScenarioError", "Fault", "load_scenario", "parse_scenario", "SCENARIO_DIR", "FAULT_KINDS"]
@@ -128,7 +129,6 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
     "run": {"duration_s": (float, 1.0, 7200.0), "seed": (int, 0, 2**31 - 1), "law": (str, None, None)},
     "sensors": {"noise": (bool, None, None), "rc_receiver": (bool, None, None)},
 }
-_LAWS = ("lyapunov", "l1", "npfg", "vf")
 _TURBULENCE = ("none", "light", "moderate", "severe")
 
 
@@ -179,8 +179,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
     except PathSpecError as err:
         raise ScenarioError(f"{source}: {err}") from None
     law = values.get(("run", "law"), "lyapunov")
-    if law not in _LAWS:
-        raise ScenarioError(f"{source}: [run] law {law!r} unknown; expected one of {', '.join(_LAWS)}")
+    if law not in LAWS:
+        raise ScenarioError(f"{source}: [run] law {law!r} unknown; expected one of {', '.join(LAWS)}")
     turbulence = values.get(("wind", "turbulence"), "none")
     if turbulence not in _TURBULENCE:
         raise ScenarioError(

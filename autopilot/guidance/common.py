@@ -11,9 +11,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from autopilot.params import ParamSpec
 from hal.atmosphere import GRAVITY_MPS2
 
-__all__ = ["GRAVITY_MPS2", "GuidanceState", "GuidanceOutput", "wrap_pi", "bank_for_course_rate", "path_errors"]
+__all__ = [
+    "COMMON_PARAMS",
+    "GRAVITY_MPS2",
+    "GuidanceState",
+    "GuidanceOutput",
+    "wrap_pi",
+    "bank_for_course_rate",
+    "path_errors",
+]
+
+
+COMMON_PARAMS = (ParamSpec("NAV_BANK_MAX", 17.0, 5.0, 45.0, "deg", "bank limit of every law"),)
 
 
 @dataclass(frozen=True, slots=True)

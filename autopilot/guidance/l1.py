@@ -44,9 +44,9 @@ _INDECISION_NU = 0.9 * math.pi
 
 @dataclass(frozen=True, slots=True)
 class L1Gains:
-    period_s: float = 17.0
-    damping: float = 0.75
-    bank_max_rad: float = math.radians(17.0)
+    period_s: float
+    damping: float
+    bank_max_rad: float
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> L1Gains:

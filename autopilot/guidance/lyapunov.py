@@ -43,9 +43,10 @@ a regression test shows that it does not converge in SI units.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from autopilot.guidance.common import (
+    COMMON_PARAMS,
     GuidanceOutput,
     GuidanceState,
     bank_for_course_rate,
@@ -71,7 +72,6 @@ PARAMS = (
     ParamSpec("LYA_K_DELTA", 0.04, 1e-4, 10.0, "1/m", "approach-angle slope"),
     ParamSpec("LYA_K_OMEGA", 1.0, 0.01, 10.0, "1/s", "course-error gain"),
     ParamSpec("LYA_K_S", 1.5, 0.01, 20.0, "1/s", "particle along-track gain"),
-    ParamSpec("NAV_BANK_MAX", 17.0, 5.0, 45.0, "deg", "bank limit of every law"),
 )
 
 
@@ -81,12 +81,12 @@ STATIONARY_STEP = 1e-6  # fraction of the domain the particle steps past a stati
 
 @dataclass(frozen=True, slots=True)
 class LyapunovGains:
-    gamma: float = 4e-5
-    psi_a_rad: float = 1.0
-    k_delta_1pm: float = 0.04
-    k_omega_1ps: float = 1.0
-    k_s_1ps: float = 1.5
-    bank_max_rad: float = math.radians(17.0)
+    gamma: float
+    psi_a_rad: float
+    k_delta_1pm: float
+    k_omega_1ps: float
+    k_s_1ps: float
+    bank_max_rad: float
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> LyapunovGains:
@@ -100,8 +100,8 @@ class LyapunovGains:
         )
 
 
-DEFAULT_GAINS = LyapunovGains()
-PAPER_GAINS = LyapunovGains(gamma=1.0, psi_a_rad=0.048, k_delta_1pm=0.143, k_omega_1ps=0.405, k_s_1ps=1.5)
+DEFAULT_GAINS = LyapunovGains.from_params(ParamRegistry(COMMON_PARAMS + PARAMS))  # the specs' defaults
+PAPER_GAINS = replace(DEFAULT_GAINS, gamma=1.0, psi_a_rad=0.048, k_delta_1pm=0.143, k_omega_1ps=0.405, k_s_1ps=1.5)
 
 
 @dataclass(frozen=True, slots=True)

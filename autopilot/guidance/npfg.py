@@ -47,11 +47,11 @@ _FEAS_BUFFER_MPS = 1.5
 
 @dataclass(frozen=True, slots=True)
 class NpfgGains:
-    period_s: float = 10.0
-    damping: float = 0.7071
-    min_ground_speed_mps: float = 3.0
-    airspeed_max_mps: float = 24.0
-    bank_max_rad: float = math.radians(17.0)
+    period_s: float
+    damping: float
+    min_ground_speed_mps: float
+    airspeed_max_mps: float
+    bank_max_rad: float
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> NpfgGains:

@@ -38,11 +38,11 @@ PARAMS = (
 
 @dataclass(frozen=True, slots=True)
 class VectorFieldGains:
-    chi_inf_rad: float = math.radians(60.0)
-    k_path_1pm: float = 0.025
-    k_orbit: float = 4.0
-    k_chi_1ps: float = 0.6
-    bank_max_rad: float = math.radians(17.0)
+    chi_inf_rad: float
+    k_path_1pm: float
+    k_orbit: float
+    k_chi_1ps: float
+    bank_max_rad: float
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> VectorFieldGains:

@@ -3,7 +3,7 @@ progress), ``failsafes`` (the table), ``mixer``, ``rc`` (sticks and the mode swi
 ``arming`` (arming and home), ``persist`` (in-flight restart) and ``core`` (the wiring,
 :class:`Vehicle`)."""
 
-from autopilot.vehicle.core import LAW_CODES, VEHICLE_PARAMS, NonFiniteOutput, Vehicle, all_params
+from autopilot.vehicle.core import VEHICLE_PARAMS, NonFiniteOutput, Vehicle, all_params
 from autopilot.vehicle.modes import Mode, Severity
 
-__all__ = ["Mode", "Severity", "Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput", "LAW_CODES"]
+__all__ = ["Mode", "Severity", "Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput"]

@@ -48,15 +48,13 @@ from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, Severity
 from autopilot.vehicle.persist import FlightState
 from hal.contracts import Board
 
-__all__ = ["Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput", "LAW_CODES"]
+__all__ = ["Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput"]
 
-LAW_CODES = {0: "lyapunov", 1: "l1", 2: "npfg", 3: "vf"}
 SAFE_HOLD_S = 1.0  # wings level after a contained fault before anything else flies
 FAULT_LATCH_S = 5.0  # a fault this recent keeps the internal_fault failsafe entered
 RESUME_GPS_WAIT_S = 3.0  # a resumed daemon waits this long for a fix before deciding
 
 VEHICLE_PARAMS = (
-    ParamSpec("NAV_LAW", 0, 0, 3, "", "path law: 0 lyapunov, 1 L1, 2 NPFG, 3 vector field", integer=True),
     ParamSpec("LOITER_RAD", 120.0, 50.0, 2000.0, "m", "loiter and RTL radius"),
     ParamSpec("WP_RADIUS", 120.0, 50.0, 1000.0, "m", "turn radius joining waypoint legs"),
     ParamSpec("ALT_HOLD_RTL", 100.0, -1.0, 1000.0, "m", "RTL altitude above home (-1: hold current)"),
@@ -176,7 +174,7 @@ class Vehicle:
 
     @property
     def law(self) -> str:
-        return LAW_CODES[int(self.params["NAV_LAW"])]
+        return guidance.LAW_BY_CODE[int(self.params["NAV_LAW"])].name
 
     @property
     def mode(self) -> Mode:
