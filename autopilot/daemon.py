@@ -13,7 +13,7 @@ state is saved at STATE_SAVE_HZ; a daemon that finds a fresh one resumes the fli
 accepted mission is saved to the mission file (QGC WPL 110) and loaded at start, as
 ArduPlane keeps its mission in storage.
 
-The daemon never imports ``sitl`` or jsbsim: the boards come from ``hal``.
+The daemon never imports ``sitl`` or jsbsim: the boards come from ``hal.boards``.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ from autopilot.params import ParamError
 from autopilot.scheduler import Scheduler, Task
 from autopilot.vehicle import Mode, Vehicle, all_params
 from autopilot.vehicle.persist import StateFileError, load_fresh_state, save_state
+from hal.boards import build_board
 from hal.contracts import Board
 
 __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
@@ -116,31 +117,6 @@ def load_config(path: Path | None, overrides: Sequence[str] = ()) -> dict[str, A
                         f"{source}: unknown key [{section}] {key}; expected one of {', '.join(sorted(allowed))}"
                     )
     return cfg
-
-
-def build_board(cfg: dict[str, Any], board_type: str) -> Board:
-    b = cfg.get("board", {})
-    if board_type == "sitl-udp":
-        from hal.mnav import build_mnav_udp_board
-
-        host, port = str(b.get("listen", "127.0.0.1:5770")).rsplit(":", 1)
-        spin_us = b.get("spin_us")
-        if spin_us is not None and not (isinstance(spin_us, int | float) and 0 <= spin_us <= 100_000):
-            raise ConfigError(f"[board] spin_us {spin_us!r} must be a number of microseconds, 0 to 100000")
-        return build_mnav_udp_board(
-            (host, int(port)),
-            lockstep=bool(b.get("lockstep", True)),
-            spin_s=None if spin_us is None else spin_us * 1e-6,
-        )
-    if board_type == "mnav-serial":
-        from hal.mnav import build_mnav_serial_board
-
-        return build_mnav_serial_board(b.get("mnav_port", "/dev/ttyS0"), int(b.get("mnav_baud", 57600)))
-    if board_type == "linux":
-        from hal.linux.board import build_linux_board
-
-        return build_linux_board(b)
-    raise ConfigError(f"board type {board_type!r} unknown; expected linux, sitl-udp or mnav-serial")
 
 
 class Daemon:
@@ -493,7 +469,7 @@ def run_daemon(board: str, config_path: Path | None, overrides: list[str]) -> in
     try:
         cfg = load_config(config_path, overrides)
         board_type = cfg.get("board", {}).get("type", board) if board == "linux" and config_path else board
-        daemon = Daemon(cfg, build_board(cfg, board_type))
+        daemon = Daemon(cfg, build_board(board_type, cfg.get("board", {})))
     except (ConfigError, ParamError, OSError, ValueError, RuntimeError) as err:  # device errors are RuntimeErrors
         print(f"minave fly: error: {err}", file=sys.stderr)
         return 2

@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass
 
 from hal.atmosphere import isa_pressure_pa
+from hal.clock import MonotonicClock, SteppedClock
 from hal.codecs import mnav
 from hal.codecs.simbus import (
     FLAG_END,
@@ -42,23 +43,7 @@ from hal.contracts import (
 from hal.mailbox import Latest
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
 
-__all__ = ["MnavBackend", "build_mnav_udp_board", "build_mnav_serial_board", "MonotonicClock"]
-
-
-class MonotonicClock:
-    def __init__(self) -> None:
-        self._t0 = time.monotonic_ns()
-
-    def now_us(self) -> int:
-        return (time.monotonic_ns() - self._t0) // 1000
-
-
-class _SimClock:
-    def __init__(self) -> None:
-        self.t_us = 0
-
-    def now_us(self) -> int:
-        return self.t_us
+__all__ = ["MnavBackend", "build_mnav_udp_board", "build_mnav_serial_board"]
 
 
 _NEUTRAL_COUNTS = (32768,) * 9
@@ -164,7 +149,7 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
     """The SITL board: the simulator sends frames to ``listen``; we answer the sender. In
     lockstep the wait for the next frame spins for up to ``spin_s`` (default
     ``hal.udp.LOCKSTEP_SPIN_S``) before it blocks; in real time it never spins."""
-    sim_clock = _SimClock()
+    sim_clock = SteppedClock()
     clock: Clock = sim_clock if lockstep else MonotonicClock()
     backend = MnavBackend(clock)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -8,6 +8,7 @@ or the wall clock, so vehicle logic runs in process, deterministically.
 
 from __future__ import annotations
 
+from hal.clock import SteppedClock
 from hal.contracts import (
     AirspeedSample,
     BaroSample,
@@ -19,19 +20,7 @@ from hal.contracts import (
 )
 from hal.mailbox import Latest
 
-__all__ = ["ManualClock", "RecordingServos", "NullBoard"]
-
-
-class ManualClock:
-    def __init__(self, t_us: int = 0) -> None:
-        self.t_us = t_us
-
-    def now_us(self) -> int:
-        return self.t_us
-
-    def advance(self, seconds: float) -> int:
-        self.t_us += round(seconds * 1e6)
-        return self.t_us
+__all__ = ["RecordingServos", "NullBoard"]
 
 
 class RecordingServos:
@@ -51,7 +40,7 @@ class NullBoard:
     contract the autopilot takes."""
 
     def __init__(self, name: str = "null", with_truth: bool = False) -> None:
-        self.clock = ManualClock()
+        self.clock = SteppedClock()
         self.imu: Latest[ImuSample] = Latest()
         self.gnss: Latest[GnssSample] = Latest()
         self.baro: Latest[BaroSample] = Latest()

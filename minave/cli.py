@@ -133,19 +133,32 @@ def _fly(args: argparse.Namespace) -> int:
 def _sitl(args: argparse.Namespace) -> int:
     from sitl.orchestrate import run_sitl_command
 
-    return run_sitl_command(args)
+    return run_sitl_command(
+        args.scenario,
+        args.out,
+        report=not args.no_report,
+        law=args.law,
+        lockstep=args.lockstep,
+        speedup=args.speedup or 1.0,
+        seed=args.seed,
+        gcs=args.gcs,
+        truth=args.truth,
+        duration_s=args.duration,
+    )
 
 
 def _compare(args: argparse.Namespace) -> int:
     from sitl.orchestrate import run_compare
 
-    return run_compare(args)
+    return run_compare(args.scenario, args.laws, args.wind, args.out, args.truth, args.duration)
 
 
 def _campaign(args: argparse.Namespace) -> int:
     from sitl.campaign import run_campaign
 
-    return run_campaign(args)
+    return run_campaign(
+        args.scenario, args.runs, args.vary, args.out, args.dask, args.workers, args.seed, args.duration
+    )
 
 
 def _fuzz(args: argparse.Namespace) -> int:

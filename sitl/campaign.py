@@ -146,35 +146,45 @@ def histograms(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def run_campaign(args) -> int:
+def run_campaign(
+    scenario: str,
+    runs: int,
+    vary_csv: str,
+    out: str | Path,
+    dask: str | None,
+    workers: int,
+    seed: int,
+    duration_s: float | None,
+) -> int:
+    """``minave campaign``: Monte-Carlo flights on a process pool or Dask; summary and histograms."""
     from sitl.progress import progress
 
-    what = {w.strip() for w in args.vary.split(",") if w.strip()}
+    what = {w.strip() for w in vary_csv.split(",") if w.strip()}
     if not what <= {"start", "wind"}:
-        print(f"minave campaign: error: --vary takes start and/or wind, got {args.vary!r}", file=sys.stderr)
+        print(f"minave campaign: error: --vary takes start and/or wind, got {vary_csv!r}", file=sys.stderr)
         return 2
-    out = Path(args.out)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cluster = client = None
-    if args.dask:
+    if dask:
         from dask.distributed import Client, LocalCluster
 
-        if args.dask == "local":
-            cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        if dask == "local":
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
         else:
-            client = Client(args.dask)
+            client = Client(dask)
         executor = client.get_executor()
     else:
-        executor = ProcessPoolExecutor(args.workers)
+        executor = ProcessPoolExecutor(workers)
     try:
-        rows = campaign(args.scenario, args.runs, what, executor, out, args.seed, args.duration, progress)
+        rows = campaign(scenario, runs, what, executor, out, seed, duration_s, progress)
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
-        if not args.dask:
+        if not dask:
             executor.shutdown()
     (out / "campaign.json").write_text(json.dumps(rows, indent=1))
     histograms(rows, out / "campaign.png")

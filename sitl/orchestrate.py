@@ -389,49 +389,41 @@ def _print_metrics(m: dict) -> None:
         print(f"  {key:22} {shown}")
 
 
-def run_sitl_command(args) -> int:
+def run_sitl_command(scenario: str, out: str | Path, report: bool = True, **flight: Any) -> int:
+    """``minave sitl``: one flight with its console output; the exit status (0 completed)."""
     try:
-        sc = load_scenario(args.scenario)
+        sc = load_scenario(scenario)
     except ScenarioError as err:
         print(f"minave sitl: error: {err}", file=sys.stderr)
         return 2
-    lockstep = args.lockstep
     try:
-        metrics = run_sitl(
-            sc,
-            law=args.law,
-            lockstep=lockstep,
-            speedup=args.speedup or 1.0,
-            seed=args.seed,
-            out=args.out,
-            gcs=args.gcs,
-            truth=args.truth,
-            duration_s=args.duration,
-            report=not args.no_report,
-        )
+        metrics = run_sitl(sc, out=out, report=report, **flight)
     except KeyboardInterrupt:
         print("\nminave sitl: interrupted; simulator and daemon stopped", file=sys.stderr)
         return 130
     except RuntimeError as err:
         print(f"minave sitl: error: {err}", file=sys.stderr)
         return 1
-    print(f"flight finished: {args.out}/metrics.json, {args.out}/flight.tlog, {args.out}/report/")
+    print(f"flight finished: {out}/metrics.json, {out}/flight.tlog, {out}/report/")
     _print_metrics(metrics)
     return 0 if metrics["completed"] else 1
 
 
-def run_compare(args) -> int:
+def run_compare(
+    scenario: str, laws_csv: str, winds_mps: list[float] | None, out: str | Path, truth: bool, duration_s: float | None
+) -> int:
+    """``minave compare``: the scenario under each law and wind; a table and compare.png."""
     from sitl.report import draw_compare
 
-    sc = load_scenario(args.scenario)
-    winds = args.wind or [sc.wind_speed_mps]
-    laws = [x.strip() for x in args.laws.split(",") if x.strip()]
+    sc = load_scenario(scenario)
+    winds = winds_mps or [sc.wind_speed_mps]
+    laws = [x.strip() for x in laws_csv.split(",") if x.strip()]
     for law in laws:
         if law not in LAWS:
             print(f"minave compare: error: law {law!r} unknown; expected {', '.join(LAWS)}", file=sys.stderr)
             return 2
     rows = []
-    out = Path(args.out)
+    out = Path(out)
     for wind in winds:
         variant = Scenario(
             **{**sc.__dict__, "wind_speed_mps": wind, "wind_from_deg": sc.wind_from_deg if sc.wind_speed_mps else 270.0}
@@ -444,8 +436,8 @@ def run_compare(args) -> int:
                 lockstep=True,
                 out=folder,
                 gcs=None,
-                truth=args.truth,
-                duration_s=args.duration,
+                truth=truth,
+                duration_s=duration_s,
                 report=False,
                 progress=False,
             )

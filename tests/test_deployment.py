@@ -84,16 +84,19 @@ def test_pyproject_keeps_jsbsim_out_of_the_board_install():
 
 
 def test_bad_bus_spin_time_is_a_clear_error():
-    from autopilot.daemon import build_board
+    from hal.boards import BoardConfigError, build_board
 
-    with pytest.raises(ConfigError, match="spin_us"):
-        build_board({"board": {"listen": "127.0.0.1:0", "spin_us": -5}}, "sitl-udp")
+    with pytest.raises(BoardConfigError, match="spin_us"):
+        build_board("sitl-udp", {"listen": "127.0.0.1:0", "spin_us": -5})
+    with pytest.raises(BoardConfigError, match="unknown; expected linux, sitl-udp, mnav-serial"):
+        build_board("pixhawk", {})
 
 
 def test_servo_commands_leave_right_after_control_before_telemetry():
     from autopilot.daemon import Daemon
+    from hal.clock import MonotonicClock
     from hal.contracts import Board
-    from hal.mnav import MnavBackend, MonotonicClock
+    from hal.mnav import MnavBackend
 
     calls = []
     backend = MnavBackend(MonotonicClock())

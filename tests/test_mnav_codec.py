@@ -145,19 +145,19 @@ def test_an_n_packet_without_the_g_marker_keeps_its_imu_and_drops_its_gps():
     packet = mnav.decode(data)
     assert packet.sensors == SENSORS and not packet.gps_valid
     assert mnav.encode(packet) == data  # still byte-exact
+    from hal.clock import SteppedClock
     from hal.mnav import MnavBackend
-    from hal.null import ManualClock
 
-    backend = MnavBackend(ManualClock())
+    backend = MnavBackend(SteppedClock())
     backend.ingest(data, 10)
     assert backend.imu.read() is not None and backend.gnss.read().fix_type == 0
 
 
 def test_an_all_zero_gps_block_is_no_fix():
     packet = mnav.MnavPacket(SENSORS, 1, CH8, mnav.MnavGps((0, 0, 0), 0, 0, 0, 0))
+    from hal.clock import SteppedClock
     from hal.mnav import MnavBackend
-    from hal.null import ManualClock
 
-    backend = MnavBackend(ManualClock())
+    backend = MnavBackend(SteppedClock())
     backend.ingest(mnav.encode(packet), 10)
     assert not packet.gps_valid and backend.gnss.read().fix_type == 0

@@ -9,8 +9,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from hal.clock import MonotonicClock
 from hal.contracts import Board
-from hal.mnav import MonotonicClock
 
 __all__ = ["build_linux_board", "BoardError"]
 
