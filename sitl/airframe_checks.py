@@ -43,9 +43,9 @@ def level_turn_hold(bank_deg: float = 17.0, seconds: float = 30.0) -> dict:
     ac.fdm["ic/phi-deg"] = bank_deg
     ac.fdm.run_ic()
     ac.fdm["fcs/throttle-cmd-norm"] = 0.65
-    from sitl.jsbsim_model import _quiet_stdout
+    from sitl.jsbsim_model import quiet_stdout
 
-    with _quiet_stdout():
+    with quiet_stdout():
         ac.fdm["simulation/do_simple_trim"] = 5
     elevator = ac.fdm["fcs/elevator-cmd-norm"] + ac.fdm["fcs/pitch-trim-cmd-norm"]
     h0 = ac.truth().alt_msl_m

@@ -229,14 +229,14 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
 def bench_link() -> dict:
     from pymavlink import mavutil
 
-    from sitl.orchestrate import _daemon_config, free_udp_port, state_file_for
+    from sitl.orchestrate import daemon_config, free_udp_port, state_file_for
 
     m = mavutil.mavlink
     folder = Path(tempfile.mkdtemp(prefix="minave-link-"))
     sc = load_scenario("quick_line")
     gcs_port, bus_port = free_udp_port(), free_udp_port()
     (folder / "daemon.toml").write_text(
-        _daemon_config(sc, "lyapunov", folder, bus_port, f"udpout:127.0.0.1:{gcs_port}", False, False)
+        daemon_config(sc, "lyapunov", folder, bus_port, f"udpout:127.0.0.1:{gcs_port}", False, False)
     )
     import subprocess
     import sys

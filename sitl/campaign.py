@@ -81,11 +81,11 @@ def campaign(
 
 
 def _scenario_toml(sc: Scenario) -> str:
-    from sitl.scenario import _toml_table
+    from sitl.scenario import toml_table
 
     return "\n".join(
         [
-            _toml_table(
+            toml_table(
                 "start",
                 {
                     "lat_deg": sc.lat_deg,
@@ -98,11 +98,11 @@ def _scenario_toml(sc: Scenario) -> str:
                 },
             ),
             sc.to_toml_path(),
-            _toml_table(
+            toml_table(
                 "wind", {"speed_mps": sc.wind_speed_mps, "from_deg": sc.wind_from_deg, "turbulence": sc.turbulence}
             ),
-            _toml_table("run", {"duration_s": sc.duration_s, "seed": sc.seed, "law": sc.law}),
-            _toml_table("sensors", {"noise": sc.noise}),
+            toml_table("run", {"duration_s": sc.duration_s, "seed": sc.seed, "law": sc.law}),
+            toml_table("sensors", {"noise": sc.noise}),
         ]
     )
 

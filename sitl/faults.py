@@ -16,7 +16,7 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sitl.scenario import _toml_table, _toml_value
+from sitl.scenario import toml_table, toml_value
 
 __all__ = ["FAULT_CASES", "FaultCase", "run_fault_case", "fault_table"]
 
@@ -53,13 +53,13 @@ def _scenario_text(case: FaultCase) -> str:
     fault = {**case.fault, "start_s": START_S, "duration_s": case.duration_s}
     return "\n".join(
         [
-            _toml_table(
+            toml_table(
                 "start", {"lat_deg": 19.51, "lon_deg": -99.13, "alt_m": 120.0, "heading_deg": 10.0, "east_m": -40.0}
             ),
-            _toml_table("path", {"type": "line", "bearing_deg": 0.0, "length_m": 8000.0}),
-            _toml_table("run", {"duration_s": case.flight_s, "seed": 7}),
-            _toml_table("sensors", {"noise": True, **case.sensors}),
-            "[[faults]]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in fault.items()),
+            toml_table("path", {"type": "line", "bearing_deg": 0.0, "length_m": 8000.0}),
+            toml_table("run", {"duration_s": case.flight_s, "seed": 7}),
+            toml_table("sensors", {"noise": True, **case.sensors}),
+            "[[faults]]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in fault.items()),
         ]
     )
 

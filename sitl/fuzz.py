@@ -139,7 +139,7 @@ def _mavlink_target():
 
     vehicle = Vehicle(NullBoard("fuzz").board, all_params())
     adapter = MavlinkAdapter(vehicle, [])
-    link = adapter._make_link(TlogTransport())
+    link = adapter.make_link(TlogTransport())
     adapter.links.append(link)
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     seeds = [
@@ -159,7 +159,7 @@ def _mavlink_target():
     ]
 
     def run(data: bytes) -> None:
-        adapter._receive(link, data, 0)
+        adapter.receive(link, data, 0)
         link.upload = None
         link.param_queue.clear()
 

@@ -45,7 +45,7 @@ TURBULENCE_LEVELS = {"none": (0.0, 0), "light": (15.0, 1), "moderate": (30.0, 3)
 
 
 @contextlib.contextmanager
-def _quiet_stdout():
+def quiet_stdout():
     """Silence C-level stdout (JSBSim's banner and trim messages) for the block."""
     sys.stdout.flush()
     devnull = os.open(os.devnull, os.O_WRONLY)
@@ -128,7 +128,7 @@ _CONTROL_PROPERTIES = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rud
 
 class JsbsimAircraft:
     def __init__(self, dt_s: float = 1.0 / 100.0, seed: int = 0) -> None:
-        with _quiet_stdout():  # JSBSim prints a banner on stdout while loading
+        with quiet_stdout():  # JSBSim prints a banner on stdout while loading
             self.fdm = jsbsim.FGFDMExec(str(AIRCRAFT_ROOT))
             self.fdm.set_debug_level(0)
             # Before loading: the FCS filters (the servo lags) take their coefficients from the
@@ -173,7 +173,7 @@ class JsbsimAircraft:
         fdm["fcs/throttle-cmd-norm"] = 0.65
         if trim:
             try:
-                with _quiet_stdout():
+                with quiet_stdout():
                     fdm["simulation/do_simple_trim"] = 1
             except Exception as err:  # jsbsim.TrimFailureError and friends
                 raise TrimError(f"trim failed at {airspeed_mps} m/s, {alt_agl_m} m: {err}") from None

@@ -37,7 +37,7 @@ from hal.udp import LOCKSTEP_SPIN_S
 from sitl.dubins import join_lower_bound
 from sitl.kinematic import join_time
 from sitl.launch import daemon_command, daemon_env
-from sitl.scenario import Scenario, ScenarioError, _toml_table, _toml_value, load_scenario
+from sitl.scenario import Scenario, ScenarioError, load_scenario, toml_table, toml_value
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
 
@@ -60,16 +60,16 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def _daemon_config(
+def daemon_config(
     sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | None, truth: bool, lockstep: bool, spin_us: int = 0
 ) -> str:
     urls = [gcs] if gcs else []
     parts = [
-        _toml_table(
+        toml_table(
             "board", {"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep, "spin_us": spin_us}
         ),
-        _toml_table("link", {"urls": urls, "tlog": str(out / "flight.tlog")}),
-        _toml_table(
+        toml_table("link", {"urls": urls, "tlog": str(out / "flight.tlog")}),
+        toml_table(
             "vehicle",
             {
                 "initial_mode": "AUTO",
@@ -79,11 +79,11 @@ def _daemon_config(
                 "mission_file": str(out / MISSION_FILE),
             },
         ),
-        _toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
+        toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
         sc.to_toml_path(),
-        _toml_table("log", {"dir": str(out)}),
+        toml_table("log", {"dir": str(out)}),
         "[params]\n" + f"set = {{ NAV_LAW = {LAWS[law].code}, ALT_HOLD_RTL = -1.0, "
-        f"TRIM_ARSPD = {_toml_value(float(sc.airspeed_mps))}, "
+        f"TRIM_ARSPD = {toml_value(float(sc.airspeed_mps))}, "
         + ", ".join(f"{k} = {v}" for k, v in MODE_SWITCH_PARAMS.items())
         + " }\n",
     ]
@@ -246,11 +246,11 @@ def run_sitl(
     paced = not lockstep and speedup not in (None, 1.0)
     if spin_us is None:
         spin_us = round(LOCKSTEP_SPIN_S * 1e6) if lockstep else 0
-    config = _daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us)
+    config = daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us)
     if overrides:
         config = config.replace(
             "[params]\nset = {",
-            "[params]\nset = {" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in overrides.items()) + ", ",
+            "[params]\nset = {" + ", ".join(f"{k} = {toml_value(v)}" for k, v in overrides.items()) + ", ",
         )
     (out / "daemon.toml").write_text(config)
     env = daemon_env()

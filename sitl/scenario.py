@@ -92,21 +92,21 @@ class Scenario:
 
     def to_toml_path(self) -> str:
         """The ``[path]`` table as TOML, for the daemon's config."""
-        return _toml_table("path", self.path)
+        return toml_table("path", self.path)
 
 
-def _toml_value(v: Any) -> str:
+def toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     return repr(float(v)) if isinstance(v, float) else str(v)
 
 
-def _toml_table(name: str, table: dict[str, Any]) -> str:
-    return f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in table.items())
+def toml_table(name: str, table: dict[str, Any]) -> str:
+    return f"[{name}]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in table.items())
 
 
 _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from sitl.launch import daemon_command, daemon_env
-from sitl.orchestrate import _daemon_config, free_udp_port, state_file_for
+from sitl.orchestrate import daemon_config, free_udp_port, state_file_for
 from sitl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -51,7 +51,7 @@ def start_session(
     sc = load_scenario(scenario)
     gcs_port = free_udp_port()
     bus_port = free_udp_port()
-    config = _daemon_config(sc, sc.law, tmp, bus_port, gcs_url or f"udpout:127.0.0.1:{gcs_port}", False, False)
+    config = daemon_config(sc, sc.law, tmp, bus_port, gcs_url or f"udpout:127.0.0.1:{gcs_port}", False, False)
     (tmp / "daemon.toml").write_text(config + extra_config)
     env = daemon_env()
     daemon = subprocess.Popen(

@@ -224,3 +224,17 @@ def test_a_built_wheel_flies_sitl_from_a_fresh_venv_outside_the_checkout(tmp_pat
     )
     assert "shipped board configuration" in board.stdout and board.returncode == 2
     assert "CHR-6d serial port" in board.stderr  # it got as far as opening the board's devices
+
+
+def test_no_module_imports_a_private_name_from_another_module():
+    import ast
+
+    offences = []
+    for floor in (*FLOORS, "tests"):
+        for path in (ROOT / floor).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    private = [a.name for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+                    if private:
+                        offences.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.module} {private}")
+    assert offences == []

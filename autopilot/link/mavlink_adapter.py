@@ -223,9 +223,9 @@ class MavlinkAdapter:
         self.on_params_changed = on_params_changed
         self.load_report = load_report or (lambda: {})
         self.tlog = TlogWriter(tlog_path) if tlog_path else None
-        self.links = [self._make_link(parse_link_url(u)) for u in urls]
+        self.links = [self.make_link(parse_link_url(u)) for u in urls]
         if self.tlog:
-            self.links.insert(0, self._make_link(TlogTransport()))
+            self.links.insert(0, self.make_link(TlogTransport()))
         self.boot_s = time.monotonic()
         self.next_heartbeat_us = 0
         self.last_status_index = 0
@@ -233,7 +233,7 @@ class MavlinkAdapter:
         self.statustext_sent = 0
         self.handler_errors = 0
 
-    def _make_link(self, transport) -> Link:
+    def make_link(self, transport) -> Link:
         mav = mavlink.MAVLink(None, srcSystem=self.system_id, srcComponent=M.MAV_COMP_ID_AUTOPILOT1)
         mav.robust_parsing = True
         link = Link(transport, mav)
@@ -282,7 +282,7 @@ class MavlinkAdapter:
             if data:
                 if self.tlog:
                     self.tlog.write(data)
-                self._receive(link, data, now_us)
+                self.receive(link, data, now_us)
         self._drain_vehicle_messages()
         for link in self.links:
             self._service_params(link)
@@ -305,7 +305,7 @@ class MavlinkAdapter:
         if self.tlog:
             self.tlog.maybe_flush()
 
-    def _receive(self, link: Link, data: bytes, now_us: int) -> None:
+    def receive(self, link: Link, data: bytes, now_us: int) -> None:
         mav = link.mav
         before = mav.signing.reject_count + mav.signing.badsig_count
         try:
