@@ -68,8 +68,8 @@ def campaign(
         # a scenario file per run: the simulator process reads the scenario from disk
         folder = out / f"run{i:04d}"
         folder.mkdir(parents=True, exist_ok=True)
-        path = folder / "scenario.toml"
-        path.write_text(_scenario_toml(variant))
+        path = folder / f"{sc.name}.toml"
+        path.write_text(variant.to_toml())
         jobs.append((load_scenario(str(path)), str(folder), duration))
     futures = [executor.submit(_fly, job) for job in jobs]
     rows = []
@@ -78,33 +78,6 @@ def campaign(
         if progress:
             progress(done, runs)
     return sorted(rows, key=lambda r: r["seed"])
-
-
-def _scenario_toml(sc: Scenario) -> str:
-    from sitl.scenario import toml_table
-
-    return "\n".join(
-        [
-            toml_table(
-                "start",
-                {
-                    "lat_deg": sc.lat_deg,
-                    "lon_deg": sc.lon_deg,
-                    "alt_m": sc.alt_m,
-                    "heading_deg": sc.heading_deg,
-                    "airspeed_mps": sc.airspeed_mps,
-                    "north_m": sc.north_m,
-                    "east_m": sc.east_m,
-                },
-            ),
-            sc.to_toml_path(),
-            toml_table(
-                "wind", {"speed_mps": sc.wind_speed_mps, "from_deg": sc.wind_from_deg, "turbulence": sc.turbulence}
-            ),
-            toml_table("run", {"duration_s": sc.duration_s, "seed": sc.seed, "law": sc.law}),
-            toml_table("sensors", {"noise": sc.noise}),
-        ]
-    )
 
 
 def summary(rows: list[dict]) -> str:

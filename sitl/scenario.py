@@ -62,15 +62,17 @@ class Fault:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A parsed scenario; every optional key's default is the field's default, here only."""
+
     name: str
     lat_deg: float
     lon_deg: float
-    alt_m: float
-    heading_deg: float
-    airspeed_mps: float
-    north_m: float
-    east_m: float
     path: dict[str, Any]
+    alt_m: float = 100.0
+    heading_deg: float = 0.0
+    airspeed_mps: float = 17.0
+    north_m: float = 0.0
+    east_m: float = 0.0
     wind_speed_mps: float = 0.0
     wind_from_deg: float = 0.0
     turbulence: str = "none"
@@ -93,6 +95,20 @@ class Scenario:
     def to_toml_path(self) -> str:
         """The ``[path]`` table as TOML, for the daemon's config."""
         return toml_table("path", self.path)
+
+    def to_toml(self) -> str:
+        """The scenario as a file that parses back to an equal Scenario (name and source aside)."""
+        tables = {
+            section: {key: getattr(self, name) for key, name in keys.items()} for section, keys in _FIELD_OF.items()
+        }
+        text = "\n".join(
+            [toml_table(section, table) for section, table in tables.items() if section != "path"]
+            + [self.to_toml_path()]
+        )
+        for fault in self.faults:
+            entry = {"kind": fault.kind, "start_s": fault.start_s, "duration_s": fault.duration_s, **fault.options}
+            text += "\n[[faults]]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in entry.items())
+        return text
 
 
 def toml_value(v: Any) -> str:
@@ -130,6 +146,27 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
     "sensors": {"noise": (bool, None, None), "rc_receiver": (bool, None, None)},
 }
 _TURBULENCE = ("none", "light", "moderate", "severe")
+# [section] key -> the Scenario field it fills
+_FIELD_OF: dict[str, dict[str, str]] = {
+    "start": {
+        "lat_deg": "lat_deg",
+        "lon_deg": "lon_deg",
+        "alt_m": "alt_m",
+        "heading_deg": "heading_deg",
+        "airspeed_mps": "airspeed_mps",
+        "north_m": "north_m",
+        "east_m": "east_m",
+    },
+    "wind": {
+        "speed_mps": "wind_speed_mps",
+        "from_deg": "wind_from_deg",
+        "turbulence": "turbulence",
+        "gust_mps": "gust_mps",
+        "gust_every_s": "gust_every_s",
+    },
+    "run": {"duration_s": "duration_s", "seed": "seed", "law": "law"},
+    "sensors": {"noise": "noise", "rc_receiver": "rc_receiver"},
+}
 
 
 def _check(source: str, section: str, key: str, value: Any, kind: type, lo, hi) -> Any:
@@ -178,39 +215,17 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
         path_from_spec(data["path"])
     except PathSpecError as err:
         raise ScenarioError(f"{source}: {err}") from None
-    law = values.get(("run", "law"), "lyapunov")
+    law = values.get(("run", "law"), Scenario.law)
     if law not in LAWS:
         raise ScenarioError(f"{source}: [run] law {law!r} unknown; expected one of {', '.join(LAWS)}")
-    turbulence = values.get(("wind", "turbulence"), "none")
+    turbulence = values.get(("wind", "turbulence"), Scenario.turbulence)
     if turbulence not in _TURBULENCE:
         raise ScenarioError(
             f"{source}: [wind] turbulence {turbulence!r} unknown; expected one of {', '.join(_TURBULENCE)}"
         )
     faults = tuple(_parse_fault(source, i, f) for i, f in enumerate(data.get("faults", [])))
-    g = values.get
-    return Scenario(
-        name=name,
-        lat_deg=g(("start", "lat_deg")),
-        lon_deg=g(("start", "lon_deg")),
-        alt_m=g(("start", "alt_m"), 100.0),
-        heading_deg=g(("start", "heading_deg"), 0.0),
-        airspeed_mps=g(("start", "airspeed_mps"), 17.0),
-        north_m=g(("start", "north_m"), 0.0),
-        east_m=g(("start", "east_m"), 0.0),
-        path=dict(data["path"]),
-        wind_speed_mps=g(("wind", "speed_mps"), 0.0),
-        wind_from_deg=g(("wind", "from_deg"), 0.0),
-        turbulence=turbulence,
-        gust_mps=g(("wind", "gust_mps"), 0.0),
-        gust_every_s=g(("wind", "gust_every_s"), 20.0),
-        duration_s=g(("run", "duration_s"), 300.0),
-        seed=g(("run", "seed"), 1),
-        law=law,
-        noise=g(("sensors", "noise"), True),
-        rc_receiver=g(("sensors", "rc_receiver"), False),
-        faults=faults,
-        source=source,
-    )
+    given = {_FIELD_OF[section][key]: value for (section, key), value in values.items()}
+    return Scenario(name=name, path=dict(data["path"]), faults=faults, source=source, **given)
 
 
 def _parse_fault(source: str, index: int, table: Any) -> Fault:

@@ -2,7 +2,7 @@
 
 import pytest
 
-from sitl.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario
+from sitl.scenario import SCENARIO_DIR, Fault, ScenarioError, load_scenario, parse_scenario
 
 BASE = {"start": {"lat_deg": 10.0, "lon_deg": 20.0}, "path": {"type": "line", "bearing_deg": 0.0}}
 
@@ -42,3 +42,17 @@ def test_wind_from_west_blows_east():
     sc = parse_scenario({**BASE, "wind": {"speed_mps": 5.0, "from_deg": 270.0}})
     n, e = sc.wind_ned_mps
     assert e == pytest.approx(5.0) and abs(n) < 1e-9
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
+def test_every_shipped_scenario_writes_itself_back_without_losing_a_field(name):
+    import dataclasses
+    import tomllib
+
+    sc = load_scenario(name)
+    with_faults = dataclasses.replace(
+        sc, gust_mps=1.5, rc_receiver=True, faults=(Fault("bus_delay", 5.0, 2.0, {"frames": 4, "reorder": False}),)
+    )
+    for original in (sc, with_faults):
+        again = parse_scenario(tomllib.loads(original.to_toml()), "<again>", original.name)
+        assert dataclasses.replace(again, source=original.source) == original
