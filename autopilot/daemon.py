@@ -33,6 +33,7 @@ from typing import Any
 
 from minave_data import BOARD_CONFIG, data_path
 
+from autopilot.config import ConfigError, DaemonConfig
 from autopilot.link.mavlink_adapter import MavlinkAdapter, load_key
 from autopilot.mission import Mission, MissionError
 from autopilot.params import ParamError
@@ -44,47 +45,11 @@ from hal.contracts import Board
 
 __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
 
-SCHEMA: dict[str, set[str] | None] = {
-    "board": {
-        "type",
-        "listen",
-        "lockstep",
-        "mnav_port",
-        "mnav_baud",
-        "chr6d_port",
-        "gps_port",
-        "gps_baud",
-        "i2c_bus",
-        "pwm_chip",
-        "pwm_channels",
-        "adc_device",
-        "adc_channel",
-        "adc_vs_channel",
-        "ppm_port",
-        "sysfs_root",
-        "pitot_divider",
-        "realtime",
-        "spin_us",
-    },
-    "link": {"urls", "tlog", "signing_key", "require_signing", "system_id"},
-    "params": {"file", "set"},
-    "vehicle": {"initial_mode", "auto_arm", "truth", "state_file", "resume_max_age_s", "mission_file"},
-    "path": None,  # validated by the guidance path builder
-    "path_origin": {"lat_deg", "lon_deg"},
-    "log": {"dir", "rate_hz"},
-    "scheduler": {"loop_hz", "nav_hz", "fifo_priority"},
-}
-
-
 STATE_SAVE_HZ = 2.0
-RESUME_MAX_AGE_S = 10.0
 
 
-class ConfigError(ValueError):
-    """The daemon's configuration is invalid; the message names the file, section and key."""
-
-
-def load_config(path: Path | None, overrides: Sequence[str] = ()) -> dict[str, Any]:
+def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfig:
+    """A TOML file plus SECTION.KEY=VALUE overrides, checked into a DaemonConfig."""
     cfg: dict[str, Any] = {}
     source = str(path) if path else "<defaults>"
     if path is not None:
@@ -105,29 +70,20 @@ def load_config(path: Path | None, overrides: Sequence[str] = ()) -> dict[str, A
             parsed = value
         cfg.setdefault(section, {})[name] = parsed
     for section, table in cfg.items():
-        if section not in SCHEMA:
-            raise ConfigError(f"{source}: unknown section [{section}]; expected {', '.join(SCHEMA)}")
         if not isinstance(table, dict):
             raise ConfigError(f"{source}: [{section}] must be a table")
-        allowed = SCHEMA[section]
-        if allowed is not None:
-            for key in table:
-                if key not in allowed:
-                    raise ConfigError(
-                        f"{source}: unknown key [{section}] {key}; expected one of {', '.join(sorted(allowed))}"
-                    )
-    return cfg
+    return DaemonConfig.from_dict(cfg, source)
 
 
 class Daemon:
     """The running autopilot: owns the board, vehicle, links and scheduler."""
 
-    def __init__(self, cfg: dict[str, Any], board: Board) -> None:
+    def __init__(self, config: DaemonConfig | dict[str, Any], board: Board) -> None:
+        cfg = config if isinstance(config, DaemonConfig) else DaemonConfig.from_dict(config)
         self.cfg = cfg
         self.board = board
         params = all_params()
-        pcfg = cfg.get("params", {})
-        self.param_file = Path(pcfg["file"]) if pcfg.get("file") else None
+        self.param_file = Path(cfg.params.file) if cfg.params.file else None
         if self.param_file and self.param_file.exists():
             unknown = params.load_file(self.param_file, strict=False)
             if unknown:
@@ -135,42 +91,42 @@ class Daemon:
                     f"minave: ignoring unknown parameters in {self.param_file}: {', '.join(unknown)}", file=sys.stderr
                 )
         try:
-            params.update(pcfg.get("set", {}))
+            params.update(cfg.params.set)
         except ParamError as err:
             raise ConfigError(f"[params] set: {err}") from None
-        vcfg = cfg.get("vehicle", {})
-        mode_name = str(vcfg.get("initial_mode", "AUTO")).upper()
+        vcfg = cfg.vehicle
+        mode_name = vcfg.initial_mode.upper()
         if mode_name not in Mode.__members__:
             raise ConfigError(
                 f"[vehicle] initial_mode {mode_name!r} unknown; expected one of {', '.join(Mode.__members__)}"
             )
-        origin = cfg.get("path_origin")
+        origin = cfg.path_origin
         self.vehicle = Vehicle(
             board,
             params,
-            path_spec=cfg.get("path"),
-            path_origin=(origin["lat_deg"], origin["lon_deg"]) if origin else None,
-            use_truth=bool(vcfg.get("truth", False)),
-            auto_arm=bool(vcfg.get("auto_arm", False)),
+            path_spec=cfg.path,
+            path_origin=(origin.lat_deg, origin.lon_deg) if origin else None,
+            use_truth=vcfg.truth,
+            auto_arm=vcfg.auto_arm,
             initial_mode=Mode[mode_name],
         )
-        if cfg.get("path"):
+        if cfg.path:
             from autopilot.guidance.paths import PathSpecError, path_from_spec
 
             try:
-                path_from_spec(cfg["path"])
+                path_from_spec(cfg.path)
             except PathSpecError as err:
                 raise ConfigError(str(err)) from None
-        self.mission_file = Path(vcfg["mission_file"]) if vcfg.get("mission_file") else None
+        self.mission_file = Path(vcfg.mission_file) if vcfg.mission_file else None
         if self.mission_file and self.mission_file.exists():
             try:
                 self.vehicle.load_mission(Mission.load_wpl(self.mission_file))
             except (MissionError, OSError) as err:
                 print(f"minave: mission file not loaded: {err}", file=sys.stderr)
         self.vehicle.on_mission_loaded = self._save_mission
-        self.state_file = Path(vcfg["state_file"]) if vcfg.get("state_file") else None
-        max_age = vcfg.get("resume_max_age_s", RESUME_MAX_AGE_S)
-        if not (isinstance(max_age, int | float) and 0 <= max_age <= 3600):
+        self.state_file = Path(vcfg.state_file) if vcfg.state_file else None
+        max_age = vcfg.resume_max_age_s
+        if not 0 <= max_age <= 3600:
             raise ConfigError(f"[vehicle] resume_max_age_s {max_age!r} must be a number of seconds, 0 to 3600")
         if self.state_file:
             try:
@@ -185,22 +141,20 @@ class Daemon:
                     flush=True,
                 )
                 self.vehicle.resume(state)
-        lcfg = cfg.get("link", {})
-        key = load_key(lcfg["signing_key"]) if lcfg.get("signing_key") else None
+        lcfg = cfg.link
+        key = load_key(lcfg.signing_key) if lcfg.signing_key else None
         self.scheduler = Scheduler(on_fault=self._on_task_fault)
         self.adapter = MavlinkAdapter(
             self.vehicle,
-            list(lcfg.get("urls", ["udpout:127.0.0.1:14550"])),
-            tlog_path=lcfg.get("tlog"),
+            list(lcfg.urls),
+            tlog_path=lcfg.tlog,
             signing_key=key,
-            require_signing=bool(lcfg.get("require_signing", False)),
+            require_signing=lcfg.require_signing,
             on_params_changed=self._save_params,
-            system_id=int(lcfg.get("system_id", 1)),
+            system_id=lcfg.system_id,
             load_report=lambda: {"load": self.scheduler.load},
         )
-        scfg = cfg.get("scheduler", {})
-        loop_hz = float(scfg.get("loop_hz", 100.0))
-        nav_hz = float(scfg.get("nav_hz", 50.0))
+        loop_hz, nav_hz = cfg.scheduler.loop_hz, cfg.scheduler.nav_hz
         v = self.vehicle
         self.scheduler.add("estimate", v.estimate, loop_hz, 400, critical=True)
         self.scheduler.add("navigate", v.navigate, nav_hz, 400, critical=True)
@@ -211,10 +165,9 @@ class Daemon:
         self.scheduler.add("telemetry", self.adapter.service, loop_hz, 1000)
         if self.state_file:
             self.scheduler.add("persist", self._save_state, STATE_SAVE_HZ, 2000)
-        log_cfg = cfg.get("log", {})
-        self.log = OnboardLog(Path(log_cfg["dir"]), v) if log_cfg.get("dir") else None
+        self.log = OnboardLog(Path(cfg.log.dir), v) if cfg.log.dir else None
         if self.log:
-            self.scheduler.add("log", self.log.write, float(log_cfg.get("rate_hz", 10.0)), 300)
+            self.scheduler.add("log", self.log.write, cfg.log.rate_hz, 300)
         v.on_event = _print_event
         self.stop = False
         self.watchdog = SystemdNotifier()
@@ -270,7 +223,7 @@ class Daemon:
 
     def _realtime_priority(self) -> None:
         """SCHED_FIFO and locked memory, as ArduPilot's Linux HAL runs; reported when refused."""
-        prio = self.cfg.get("scheduler", {}).get("fifo_priority")
+        prio = self.cfg.scheduler.fifo_priority
         if not prio:
             return
         try:
@@ -468,8 +421,8 @@ def run_daemon(board: str, config_path: Path | None, overrides: list[str]) -> in
         )
     try:
         cfg = load_config(config_path, overrides)
-        board_type = cfg.get("board", {}).get("type", board) if board == "linux" and config_path else board
-        daemon = Daemon(cfg, build_board(board_type, cfg.get("board", {})))
+        board_type = cfg.board.get("type", board) if board == "linux" and config_path else board
+        daemon = Daemon(cfg, build_board(board_type, cfg.board))
     except (ConfigError, ParamError, OSError, ValueError, RuntimeError) as err:  # device errors are RuntimeErrors
         print(f"minave fly: error: {err}", file=sys.stderr)
         return 2

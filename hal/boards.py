@@ -14,8 +14,32 @@ from typing import Any
 
 from hal.contracts import Board
 
-__all__ = ["BOARDS", "BoardConfigError", "build_board"]
+__all__ = ["BOARDS", "BOARD_KEYS", "BoardConfigError", "build_board"]
 
+# every key a [board] table may hold, across the board types
+BOARD_KEYS = frozenset(
+    {
+        "type",
+        "listen",
+        "lockstep",
+        "spin_us",
+        "mnav_port",
+        "mnav_baud",
+        "chr6d_port",
+        "gps_port",
+        "gps_baud",
+        "i2c_bus",
+        "pwm_chip",
+        "pwm_channels",
+        "adc_device",
+        "adc_channel",
+        "adc_vs_channel",
+        "ppm_port",
+        "sysfs_root",
+        "pitot_divider",
+        "realtime",
+    }
+)
 SITL_LISTEN = "127.0.0.1:5770"
 MNAV_PORT, MNAV_BAUD = "/dev/ttyS0", 57600
 

@@ -236,7 +236,7 @@ def bench_link() -> dict:
     sc = load_scenario("quick_line")
     gcs_port, bus_port = free_udp_port(), free_udp_port()
     (folder / "daemon.toml").write_text(
-        daemon_config(sc, "lyapunov", folder, bus_port, f"udpout:127.0.0.1:{gcs_port}", False, False)
+        daemon_config(sc, "lyapunov", folder, bus_port, f"udpout:127.0.0.1:{gcs_port}", False, False).to_toml()
     )
     import subprocess
     import sys
@@ -339,14 +339,16 @@ def bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None, tlo
     from sitl.orchestrate import free_udp_port
 
     folder.mkdir(parents=True, exist_ok=True)
+    from autopilot.config import DaemonConfig, LinkConfig, LogConfig, ParamsConfig
+
     cfg = folder / "bare.toml"
-    params = f'[params]\nfile = "{param_file}"\n' if param_file else ""
-    tlog_line = f'tlog = "{folder / "bare.tlog"}"\n' if tlog else ""
-    cfg.write_text(
-        f'[board]\ntype = "sitl-udp"\nlisten = "127.0.0.1:{free_udp_port()}"\nlockstep = false\n'
-        f'[link]\nurls = ["udpin:127.0.0.1:{gcs_port}"]\n{tlog_line}{params}'
-        f'[log]\ndir = "{folder / "log"}"\n'
+    config = DaemonConfig(
+        board={"type": "sitl-udp", "listen": f"127.0.0.1:{free_udp_port()}", "lockstep": False},
+        link=LinkConfig(urls=(f"udpin:127.0.0.1:{gcs_port}",), tlog=str(folder / "bare.tlog") if tlog else None),
+        params=ParamsConfig(file=str(param_file) if param_file else None),
+        log=LogConfig(dir=str(folder / "log")),
     )
+    cfg.write_text(config.to_toml())
     proc = subprocess.Popen(
         daemon_command(cfg),
         stdout=subprocess.PIPE,

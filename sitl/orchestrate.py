@@ -30,6 +30,7 @@ from typing import Any
 
 from minave_data import SYSTEMD_UNIT, data_path
 
+from autopilot.config import DaemonConfig, LinkConfig, LogConfig, ParamsConfig, PathOrigin, VehicleConfig
 from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2, path_errors
 from autopilot.guidance.paths import path_from_spec
@@ -37,7 +38,7 @@ from hal.udp import LOCKSTEP_SPIN_S
 from sitl.dubins import join_lower_bound
 from sitl.kinematic import join_time
 from sitl.launch import daemon_command, daemon_env
-from sitl.scenario import Scenario, ScenarioError, load_scenario, toml_table, toml_value
+from sitl.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
 
@@ -61,33 +62,39 @@ def free_udp_port() -> int:
 
 
 def daemon_config(
-    sc: Scenario, law: str, out: Path, bus_port: int, gcs: str | None, truth: bool, lockstep: bool, spin_us: int = 0
-) -> str:
-    urls = [gcs] if gcs else []
-    parts = [
-        toml_table(
-            "board", {"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep, "spin_us": spin_us}
+    sc: Scenario,
+    law: str,
+    out: Path,
+    bus_port: int,
+    gcs: str | None,
+    truth: bool,
+    lockstep: bool,
+    spin_us: int = 0,
+    overrides: dict[str, float] | None = None,
+) -> DaemonConfig:
+    """The daemon's configuration for one SITL flight of ``sc``."""
+    params = {
+        "NAV_LAW": LAWS[law].code,
+        "ALT_HOLD_RTL": -1.0,
+        "TRIM_ARSPD": float(sc.airspeed_mps),
+        **MODE_SWITCH_PARAMS,
+        **(overrides or {}),
+    }
+    return DaemonConfig(
+        board={"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep, "spin_us": spin_us},
+        link=LinkConfig(urls=(gcs,) if gcs else (), tlog=str(out / "flight.tlog")),
+        params=ParamsConfig(set=params),
+        vehicle=VehicleConfig(
+            initial_mode="AUTO",
+            auto_arm=True,
+            truth=truth,
+            state_file=str(state_file_for(out, bus_port)),
+            mission_file=str(out / MISSION_FILE),
         ),
-        toml_table("link", {"urls": urls, "tlog": str(out / "flight.tlog")}),
-        toml_table(
-            "vehicle",
-            {
-                "initial_mode": "AUTO",
-                "auto_arm": True,
-                "truth": truth,
-                "state_file": str(state_file_for(out, bus_port)),
-                "mission_file": str(out / MISSION_FILE),
-            },
-        ),
-        toml_table("path_origin", {"lat_deg": sc.lat_deg, "lon_deg": sc.lon_deg}),
-        sc.to_toml_path(),
-        toml_table("log", {"dir": str(out)}),
-        "[params]\n" + f"set = {{ NAV_LAW = {LAWS[law].code}, ALT_HOLD_RTL = -1.0, "
-        f"TRIM_ARSPD = {toml_value(float(sc.airspeed_mps))}, "
-        + ", ".join(f"{k} = {v}" for k, v in MODE_SWITCH_PARAMS.items())
-        + " }\n",
-    ]
-    return "\n".join(parts)
+        path=dict(sc.path),
+        path_origin=PathOrigin(sc.lat_deg, sc.lon_deg),
+        log=LogConfig(dir=str(out)),
+    )
 
 
 UNIT_FILE = data_path(SYSTEMD_UNIT)
@@ -246,13 +253,8 @@ def run_sitl(
     paced = not lockstep and speedup not in (None, 1.0)
     if spin_us is None:
         spin_us = round(LOCKSTEP_SPIN_S * 1e6) if lockstep else 0
-    config = daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us)
-    if overrides:
-        config = config.replace(
-            "[params]\nset = {",
-            "[params]\nset = {" + ", ".join(f"{k} = {toml_value(v)}" for k, v in overrides.items()) + ", ",
-        )
-    (out / "daemon.toml").write_text(config)
+    config = daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us, overrides)
+    (out / "daemon.toml").write_text(config.to_toml())
     env = daemon_env()
     sim = None
     wall0 = time.perf_counter()

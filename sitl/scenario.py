@@ -23,6 +23,7 @@ from typing import Any
 
 from minave_data import SCENARIOS, data_path
 
+from autopilot.config import toml_table, toml_value
 from autopilot.guidance import LAWS
 from autopilot.guidance.paths import PathSpecError, path_from_spec
 
@@ -109,20 +110,6 @@ class Scenario:
             entry = {"kind": fault.kind, "start_s": fault.start_s, "duration_s": fault.duration_s, **fault.options}
             text += "\n[[faults]]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in entry.items())
         return text
-
-
-def toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    return repr(float(v)) if isinstance(v, float) else str(v)
-
-
-def toml_table(name: str, table: dict[str, Any]) -> str:
-    return f"[{name}]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in table.items())
 
 
 _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {

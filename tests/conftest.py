@@ -45,14 +45,13 @@ def start_session(
     scenario: str = "quick_line",
     duration_s: float = 600.0,
     speedup: float = 1.0,
-    extra_config: str = "",
     gcs_url: str | None = None,
 ) -> SitlSession:
     sc = load_scenario(scenario)
     gcs_port = free_udp_port()
     bus_port = free_udp_port()
     config = daemon_config(sc, sc.law, tmp, bus_port, gcs_url or f"udpout:127.0.0.1:{gcs_port}", False, False)
-    (tmp / "daemon.toml").write_text(config + extra_config)
+    (tmp / "daemon.toml").write_text(config.to_toml())
     env = daemon_env()
     daemon = subprocess.Popen(
         daemon_command(tmp / "daemon.toml"),

@@ -11,7 +11,7 @@ def test_small_campaign_on_a_local_pool(tmp_path):
     assert len(rows) == 2 and all(r["completed"] for r in rows)
     assert rows[0]["start_east_m"] != rows[1]["start_east_m"]
     assert "runs 2" in summary(rows)
-    assert {r["scenario"] for r in rows} == {"quick_line"}      # each run keeps the scenario's name
+    assert {r["scenario"] for r in rows} == {"quick_line"}  # each run keeps the scenario's name
 
 
 def test_small_campaign_on_a_local_dask_cluster(tmp_path):

@@ -43,12 +43,15 @@ def test_no_module_imports_an_upper_floor_even_inside_a_function(floor):
 
 def test_board_config_is_valid_and_complete():
     cfg = load_config(ROOT / "config" / "minave1.toml")
-    assert cfg["board"]["type"] == "linux" and cfg["link"]["urls"][0].startswith("serial:")
+    assert cfg.board["type"] == "linux" and cfg.link.urls[0].startswith("serial:")
 
 
 @pytest.mark.parametrize(
     "override, message",
     [
+        (["link.system_id='one'"], "system_id"),
+        (["vehicle.auto_arm=3"], "auto_arm"),
+        (["path_origin.lat_deg=10.0"], "needs lon_deg"),
         (["colour.red=1"], "unknown section"),
         (["board.bogus=1"], "unknown key"),
         (["nodot"], "SECTION.KEY"),
@@ -165,7 +168,7 @@ def test_config_init_writes_the_board_configuration_and_never_overwrites(tmp_pat
     out = tmp_path / "etc" / "minave1.toml"
     run = [sys.executable, "-m", "minave", "config", "init", "--out", str(out)]
     assert subprocess.run(run, capture_output=True).returncode == 0
-    assert load_config(out)["board"]["type"] == "linux"
+    assert load_config(out).board["type"] == "linux"
     again = subprocess.run(run, capture_output=True, text=True)
     assert again.returncode == 2 and "exists" in again.stderr
 
@@ -238,3 +241,16 @@ def test_no_module_imports_a_private_name_from_another_module():
                     if private:
                         offences.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.module} {private}")
     assert offences == []
+
+
+def test_the_typed_daemon_config_writes_itself_back_the_one_way():
+    from autopilot.config import DaemonConfig
+    from sitl.orchestrate import daemon_config
+    from sitl.scenario import load_scenario
+
+    cfg = daemon_config(
+        load_scenario("sinusoid_crosswind"), "npfg", Path("/tmp/x"), 5000, None, True, True, 200, {"LYA_K_S": 2.0}
+    )
+    assert DaemonConfig.from_dict(tomllib.loads(cfg.to_toml())) == cfg
+    board = load_config(ROOT / "config" / "minave1.toml")
+    assert DaemonConfig.from_dict(tomllib.loads(board.to_toml())) == board

@@ -451,8 +451,8 @@ def test_the_minave1_two_position_switch_engages_the_autopilot_from_manual():
 
     board_cfg = load_config(Path(__file__).resolve().parent.parent / "config" / "minave1.toml")
     cfg = {
-        "params": {"set": board_cfg["params"]["set"]},
-        "vehicle": {k: board_cfg["vehicle"][k] for k in ("initial_mode", "auto_arm")},
+        "params": {"set": board_cfg.params.set},
+        "vehicle": {"initial_mode": board_cfg.vehicle.initial_mode, "auto_arm": board_cfg.vehicle.auto_arm},
     }
     assert cfg["vehicle"]["initial_mode"] == "MANUAL"
     h = flying(cfg, World(rc=(RC_AUTO[:4] + (2000,) + RC_AUTO[5:], True)))
