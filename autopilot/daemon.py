@@ -5,7 +5,9 @@ own). Sections: [board] (type and the target's devices), [link] (MAVLink endpoin
 signing), [params] (persisted parameter file and overrides), [vehicle] (initial mode,
 auto-arm, the SITL truth switch, the in-flight restart state file and its maximum age, the
 mission file), [path] and [path_origin] (the path AUTO flies without a mission), [log]
-(onboard log folder). An unknown section or key is an error naming it.
+(onboard log folder), [scheduler] (rates, SCHED_FIFO priority): the typed
+``autopilot.config.DaemonConfig``, where an unknown section or key, or a wrong type, is an
+error naming it.
 
 The scheduler contains every task's exceptions and hands them to the vehicle; the flight
 tasks (estimate, navigate, control, output) are marked critical. The vehicle's restart

@@ -1,5 +1,6 @@
 """MAVLink 2 signing, parameter durability under kill -9, the tlog's flush, and a flood."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -11,6 +12,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
+from autopilot.daemon import load_config
 from autopilot.vehicle import all_params
 from sitl.bench import bare_daemon
 from sitl.launch import daemon_command, daemon_env
@@ -25,12 +27,11 @@ def signing(tmp_path):
     port = free_udp_port()
     s = start_session(tmp_path, gcs_url=f"udpout:127.0.0.1:{port}")
     stop_session(s)
-    cfg = (
-        (tmp_path / "daemon.toml")
-        .read_text()
-        .replace("[link]\n", '[link]\nsigning_key = "minave test passphrase"\nrequire_signing = true\n')
+    cfg = load_config(tmp_path / "daemon.toml")
+    signed = dataclasses.replace(
+        cfg, link=dataclasses.replace(cfg.link, signing_key="minave test passphrase", require_signing=True)
     )
-    (tmp_path / "signed.toml").write_text(cfg)
+    (tmp_path / "signed.toml").write_text(signed.to_toml())
     env = daemon_env()
     daemon = subprocess.Popen(
         daemon_command(tmp_path / "signed.toml"),
@@ -39,7 +40,7 @@ def signing(tmp_path):
         env=env,
     )
     assert "ready" in daemon.stdout.readline()
-    bus_port = int(cfg.split('listen = "127.0.0.1:')[1].split('"')[0])
+    bus_port = int(cfg.board["listen"].rsplit(":", 1)[1])
     sim = subprocess.Popen(
         [
             sys.executable,
