@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 from hal.codecs import mnav
 from hal.codecs.simbus import FLAG_END, Envelope, pack_envelope, unpack_envelope
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
-from sitl.launch import daemon_command, daemon_env
+from sitl.launch import daemon_command, daemon_env, simulator_command
 from sitl.scenario import load_scenario
 
 if TYPE_CHECKING:
@@ -239,7 +239,6 @@ def bench_link() -> dict:
         daemon_config(sc, "lyapunov", folder, bus_port, f"udpout:127.0.0.1:{gcs_port}", False, False).to_toml()
     )
     import subprocess
-    import sys
 
     env = daemon_env()
     daemon = subprocess.Popen(
@@ -249,23 +248,7 @@ def bench_link() -> dict:
         env=env,
     )
     daemon.stdout.readline()
-    sim = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "sitl.simulator",
-            "--scenario",
-            sc.source,
-            "--autopilot",
-            f"127.0.0.1:{bus_port}",
-            "--out",
-            str(folder),
-            "--duration",
-            "120",
-        ],
-        stdout=subprocess.DEVNULL,
-        env=env,
-    )
+    sim = subprocess.Popen(simulator_command(sc.source, bus_port, folder, 120.0), stdout=subprocess.DEVNULL, env=env)
     try:
         conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
         conn.wait_heartbeat(timeout=20)

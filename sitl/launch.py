@@ -1,5 +1,6 @@
-"""The one way the bench starts a daemon: ``minave fly`` as its own process, unbuffered so its
-"ready" line and console reach the bench as they are printed."""
+"""The one way the bench starts its processes: the daemon (``minave fly``) and the simulator
+(``python -m sitl.simulator``), each its own process, unbuffered so the daemon's "ready" line
+and console and the simulator's progress reach the bench as they are printed."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["daemon_command", "daemon_env"]
+__all__ = ["daemon_command", "daemon_env", "simulator_command"]
 
 
 def daemon_command(config: Path | str, board: str = "sitl-udp", python: list[str] | None = None) -> list[str]:
@@ -17,3 +18,46 @@ def daemon_command(config: Path | str, board: str = "sitl-udp", python: list[str
 
 def daemon_env(extra: dict[str, str] | None = None) -> dict[str, str]:
     return dict(os.environ, PYTHONUNBUFFERED="1") | (extra or {})
+
+
+def simulator_command(
+    scenario: str,
+    bus_port: int,
+    out: Path | str,
+    duration_s: float,
+    *,
+    seed: int | None = None,
+    spin_us: int | None = None,
+    lockstep: bool = False,
+    paced: bool = False,
+    speedup: float | None = None,
+    truth: bool = False,
+) -> list[str]:
+    """The simulator flying ``scenario`` (a name or file) against the daemon on ``bus_port``:
+    real time unless ``lockstep`` (``paced`` with ``speedup``: lockstep held to that rate)."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "sitl.simulator",
+        "--scenario",
+        scenario,
+        "--autopilot",
+        f"127.0.0.1:{bus_port}",
+        "--out",
+        str(out),
+        "--duration",
+        str(duration_s),
+    ]
+    if seed is not None:
+        cmd += ["--seed", str(seed)]
+    if spin_us is not None:
+        cmd += ["--spin-us", str(spin_us)]
+    if lockstep:
+        cmd.append("--lockstep")
+        if paced:
+            cmd.append("--paced")
+    if speedup is not None:
+        cmd += ["--speedup", str(speedup)]
+    if truth:
+        cmd.append("--truth")
+    return cmd

@@ -37,7 +37,7 @@ from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
 from sitl.dubins import join_lower_bound
 from sitl.kinematic import join_time
-from sitl.launch import daemon_command, daemon_env
+from sitl.launch import daemon_command, daemon_env, simulator_command
 from sitl.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
@@ -273,30 +273,18 @@ def run_sitl(
                     f"ground station: the daemon sends MAVLink to {gcs.split(':', 1)[1]} "
                     "(mavproxy.py --master=udpin:127.0.0.1:14550, or QGroundControl's default UDP link)"
                 )
-        cmd = [
-            sys.executable,
-            "-m",
-            "sitl.simulator",
-            "--scenario",
+        cmd = simulator_command(
             sc.source,
-            "--autopilot",
-            f"127.0.0.1:{bus_port}",
-            "--out",
-            str(out),
-            "--duration",
-            str(duration_s or sc.duration_s),
-        ]
-        if seed is not None:
-            cmd += ["--seed", str(seed)]
-        cmd += ["--spin-us", str(spin_us)]
-        if lockstep:
-            cmd.append("--lockstep")
-        elif paced:
-            cmd += ["--lockstep", "--paced", "--speedup", str(speedup)]
-        else:
-            cmd += ["--speedup", "1.0"]
-        if truth:
-            cmd.append("--truth")
+            bus_port,
+            out,
+            duration_s or sc.duration_s,
+            seed=seed,
+            spin_us=spin_us,
+            lockstep=lockstep or paced,
+            paced=paced,
+            speedup=speedup if paced else (None if lockstep else 1.0),
+            truth=truth,
+        )
         sim = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         for raw in sim.stdout:
             if progress:

@@ -8,14 +8,13 @@ import os
 # which drops a signing setup; our clients speak MAVLink 2 from the start, like MAVProxy does.
 os.environ.setdefault("MAVLINK20", "1")
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-from sitl.launch import daemon_command, daemon_env
+from sitl.launch import daemon_command, daemon_env, simulator_command
 from sitl.orchestrate import daemon_config, free_udp_port, state_file_for
 from sitl.scenario import load_scenario
 
@@ -63,21 +62,7 @@ def start_session(
     line = daemon.stdout.readline()
     assert "ready" in line, line + (daemon.stdout.read() if daemon.poll() is not None else "")
     sim = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "sitl.simulator",
-            "--scenario",
-            sc.source,
-            "--autopilot",
-            f"127.0.0.1:{bus_port}",
-            "--out",
-            str(tmp),
-            "--duration",
-            str(duration_s),
-            "--speedup",
-            str(speedup),
-        ],
+        simulator_command(sc.source, bus_port, tmp, duration_s, speedup=speedup),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         env=env,

@@ -15,7 +15,7 @@ from pymavlink import mavutil
 from autopilot.daemon import load_config
 from autopilot.vehicle import all_params
 from sitl.bench import bare_daemon
-from sitl.launch import daemon_command, daemon_env
+from sitl.launch import daemon_command, daemon_env, simulator_command
 from sitl.orchestrate import free_udp_port
 from tests.conftest import start_session, stop_session
 
@@ -42,21 +42,7 @@ def signing(tmp_path):
     assert "ready" in daemon.stdout.readline()
     bus_port = int(cfg.board["listen"].rsplit(":", 1)[1])
     sim = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "sitl.simulator",
-            "--scenario",
-            "quick_line",
-            "--autopilot",
-            f"127.0.0.1:{bus_port}",
-            "--out",
-            str(tmp_path),
-            "--duration",
-            "300",
-        ],
-        stdout=subprocess.DEVNULL,
-        env=env,
+        simulator_command("quick_line", bus_port, tmp_path, 300.0), stdout=subprocess.DEVNULL, env=env
     )
     yield port
     for proc in (sim, daemon):
