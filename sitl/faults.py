@@ -1,9 +1,9 @@
 """Fault by fault in SITL (ArduPlane autotest style): inject, check the failsafe, see recovery.
 
-Each case flies a short lockstep line scenario with one ``[[faults]]`` entry, injected by
-the simulator or the bus (the daemon has no fault code of its own). GCS link loss needs a
-ground station: a pymavlink GCS answers every daemon heartbeat (so its cadence follows sim
-time) and falls silent during the fault window. The figures: time from fault start to the
+Each case flies a short lockstep line scenario with one ``[[faults]]`` entry through
+``run_sitl``, which applies every fault the way ``minave sitl`` does: the simulator or the bus
+injects it, and GCS link loss is a ground station of its own that falls silent in the window
+(``sitl.gcs_fault``); the daemon has no fault code of its own. The figures: time from fault start to the
 named failsafe's STATUSTEXT, the worst cross-track during the fault, the time after the
 fault until the aircraft is back within 5 m of the path (or in its failsafe mode's orbit),
 and whether it stayed airborne.
@@ -12,7 +12,6 @@ and whether it stayed airborne.
 from __future__ import annotations
 
 import json
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,40 +63,10 @@ def _scenario_text(case: FaultCase) -> str:
     )
 
 
-class _HeartbeatGcs:
-    """Answers each daemon heartbeat with a GCS heartbeat, except inside the fault window."""
-
-    def __init__(self, port: int, start_s: float, end_s: float) -> None:
-        from pymavlink import mavutil
-
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
-        self.window = (start_s, end_s)
-        self.sim_s = 0.0
-        self.stop = False
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        m = self.conn.mav
-        while not self.stop:
-            msg = self.conn.recv_match(blocking=True, timeout=0.2)
-            if msg is None:
-                continue
-            if msg.get_type() == "ATTITUDE":
-                self.sim_s = msg.time_boot_ms / 1000.0
-            if msg.get_type() == "HEARTBEAT" and not self.window[0] <= self.sim_s < self.window[1]:
-                m.heartbeat_send(6, 8, 0, 0, 0)
-
-    def close(self) -> None:
-        self.stop = True
-        self.thread.join(timeout=2)
-        self.conn.close()
-
-
 def run_fault_case(case: FaultCase, out: Path) -> dict:
     from autopilot.guidance.common import path_errors
     from autopilot.guidance.paths import Line
-    from sitl.orchestrate import free_udp_port, run_sitl
+    from sitl.orchestrate import run_sitl
     from sitl.scenario import load_scenario
 
     out = Path(out)
@@ -105,17 +74,7 @@ def run_fault_case(case: FaultCase, out: Path) -> dict:
     scenario_file = out / f"{case.name}.toml"
     scenario_file.write_text(_scenario_text(case))
     sc = load_scenario(str(scenario_file))
-    gcs = None
-    gcs_url = None
-    if case.fault["kind"] == "gcs_link_loss":
-        port = free_udp_port()
-        gcs = _HeartbeatGcs(port, START_S, START_S + case.duration_s)
-        gcs_url = f"udpout:127.0.0.1:{port}"
-    try:
-        metrics = run_sitl(sc, lockstep=True, out=out / case.name, gcs=gcs_url, report=False, progress=False)
-    finally:
-        if gcs is not None:
-            gcs.close()
+    metrics = run_sitl(sc, lockstep=True, out=out / case.name, gcs=None, report=False, progress=False)
     folder = out / case.name
     truth = json.loads((folder / "truth.json").read_text())
     events = json.loads((folder / "events.json").read_text())

@@ -71,6 +71,7 @@ def daemon_config(
     lockstep: bool,
     spin_us: int = 0,
     overrides: dict[str, float] | None = None,
+    extra_urls: tuple[str, ...] = (),
 ) -> DaemonConfig:
     """The daemon's configuration for one SITL flight of ``sc``."""
     params = {
@@ -82,7 +83,7 @@ def daemon_config(
     }
     return DaemonConfig(
         board={"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep, "spin_us": spin_us},
-        link=LinkConfig(urls=(gcs,) if gcs else (), tlog=str(out / "flight.tlog")),
+        link=LinkConfig(urls=((gcs,) if gcs else ()) + extra_urls, tlog=str(out / "flight.tlog")),
         params=ParamsConfig(set=params),
         vehicle=VehicleConfig(
             initial_mode="AUTO",
@@ -253,7 +254,17 @@ def run_sitl(
     paced = not lockstep and speedup not in (None, 1.0)
     if spin_us is None:
         spin_us = round(LOCKSTEP_SPIN_S * 1e6) if lockstep else 0
-    config = daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us, overrides)
+    # the gcs_link_loss fault is a GCS of its own, silent in the fault windows (sitl.gcs_fault)
+    gcs_windows = [(f.start_s, f.start_s + f.duration_s) for f in sc.faults if f.kind == "gcs_link_loss"]
+    fault_gcs = None
+    extra_urls: tuple[str, ...] = ()
+    if gcs_windows:
+        from sitl.gcs_fault import HeartbeatGcs
+
+        fault_port = free_udp_port()
+        fault_gcs = HeartbeatGcs(fault_port, gcs_windows)
+        extra_urls = (f"udpout:127.0.0.1:{fault_port}",)
+    config = daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us, overrides, extra_urls)
     (out / "daemon.toml").write_text(config.to_toml())
     env = daemon_env()
     sim = None
@@ -314,6 +325,8 @@ def run_sitl(
     finally:
         _stop(sim)
         daemon.stop()
+        if fault_gcs is not None:
+            fault_gcs.close()
         state_file_for(out, bus_port).unlink(missing_ok=True)
     wall = time.perf_counter() - wall0
     metrics = compute_metrics(sc, law, out, wall, duration_s or sc.duration_s)
