@@ -3,7 +3,7 @@
 Theory of operation
 -------------------
 A module declares a tuple of :class:`ParamSpec` (name <= 16 characters, default, range,
-SI unit, description; ``reboot_required`` marks the few that are read only at start). A
+SI unit, description; every parameter acts live, no restart needed). A
 module may also declare :class:`ParamPair` limits that must stay ordered (THR_MIN below
 THR_MAX, ARSPD_MIN below TRIM_ARSPD...): a set that would cross a pair is refused with a
 message naming both parameters and the old value is kept. The daemon gathers every module's
@@ -39,7 +39,6 @@ class ParamSpec:
     unit: str
     description: str
     integer: bool = False
-    reboot_required: bool = False  # read once at start: a change takes effect at restart
 
     def __post_init__(self) -> None:
         if not 0 < len(self.name) <= 16 or not self.name.isascii():

@@ -135,6 +135,7 @@ class Scheduler:
             "load": self.load,
             "overruns": self.overruns,
             "faults": self.faults,
+            "fault_handler_faults": self.handler_faults,
             "tasks": {
                 t.name: {
                     "runs": t.runs,

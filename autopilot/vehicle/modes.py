@@ -3,9 +3,9 @@
 Mode numbers are ArduPlane's custom_mode values, so every ground station names them. Every
 change — from a ground station, the RC switch, a failsafe, the mission's end, a contained
 fault — goes through :meth:`ModeMachine.request`, which refuses a mode that needs a position
-before there is one, queues a request made while the vehicle initialises, and remembers the
-mode it left (a short failsafe gives it back). The vehicle's ``enter`` callback does what
-entering a mode means (announce it, build the mode's path, set the RTL altitude).
+before there is one and queues a request made while the vehicle initialises. The vehicle's
+``enter`` callback does what entering a mode means (announce it, build the mode's path, set
+the RTL altitude); the failsafe table remembers the modes its rows interrupted.
 """
 
 from __future__ import annotations
@@ -46,7 +46,6 @@ class ModeMachine:
     def __init__(self, initial: Mode, enter: Callable[[Mode, Mode, str], None]) -> None:
         self.mode = Mode.INITIALISING
         self.queued = initial  # what INITIALISING becomes
-        self.previous = Mode.INITIALISING
         self._enter = enter  # (new, old, reason)
 
     def request(self, target: int, reason: str, position_ok: bool) -> tuple[bool, str]:
@@ -63,13 +62,11 @@ class ModeMachine:
         if mode in POSITION_MODES and not position_ok:
             return False, f"{mode.name} needs a position estimate"
         if mode != self.mode:
-            old, self.previous, self.mode = self.mode, self.mode, mode
+            old, self.mode = self.mode, mode
             self._enter(mode, old, reason)
         return True, f"mode {mode.name}"
 
     def start(self, mode: Mode, reason: str) -> None:
         """Leave INITIALISING (the vehicle has a home and an attitude)."""
-        self.mode = Mode.INITIALISING
-        self.previous = Mode.INITIALISING
         old, self.mode = self.mode, mode
         self._enter(mode, old, reason)
