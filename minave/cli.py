@@ -338,7 +338,7 @@ CHECKS = (
     ("lint", ["ruff", "check", "."]),
     ("format", ["ruff", "format", "--check", "."]),
     ("types", ["mypy"]),  # hal and autopilot, as pyproject's [tool.mypy] says
-    ("layering", ["pytest", "-q", "tests/test_deployment.py", "-k", "upper_floor"]),
+    ("layering", ["pytest", "-q", "tests/unit/test_layering.py"]),
     ("suite", ["pytest"]),
 )
 

@@ -13,7 +13,7 @@ SI in ``truth`` and ``set_wind`` and nowhere else.
 Physics step: 100 Hz by default (two steps per 50 Hz bus frame). The step is set before the
 model loads, because the FCS filters (the servo lags) take their coefficients from the step
 at load time. With that, an aileron step's roll-rate response at 100 Hz matches 400 Hz to
-within 0.01 rad/s (``tests/test_airframe.py``), and JSBSim's own default is 120 Hz. Trim, on
+within 0.01 rad/s (``tests/unit/test_airframe.py``), and JSBSim's own default is 120 Hz. Trim, on
 the other hand, depends on the load-time step: in a probe it converged at 100-125, 140 and
 150 Hz and failed at 130 and at 160-300 Hz (the brushless motor's steady-state search,
 airframe.md pitfall 1).

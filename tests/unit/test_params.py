@@ -87,11 +87,11 @@ def test_every_parameter_is_read_by_some_code_besides_its_declaration():
     """A parameter that nothing reads does nothing: every name is looked up outside its ParamSpec
     (the SERVOn_ and FLTMODEn families are looked up by f-string)."""
     import re
-    from pathlib import Path
 
     from autopilot.vehicle import all_params
+    from tests.conftest import ROOT
 
-    root = Path(__file__).resolve().parent.parent / "autopilot"
+    root = ROOT / "autopilot"
     uses = "\n".join(
         line for path in root.rglob("*.py") for line in path.read_text().splitlines() if "ParamSpec(" not in line
     )

@@ -11,34 +11,7 @@ import pytest
 
 from autopilot.daemon import ConfigError, load_config
 from sitl.launch import daemon_command
-
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def test_the_daemon_import_graph_never_reaches_sitl_or_jsbsim():
-    code = (
-        "import sys; import minave.cli, autopilot.daemon, hal.mnav, hal.linux.board; "
-        "import autopilot.link.mavlink_adapter; "
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('sitl', 'jsbsim', 'matplotlib', 'dask')]; "
-        "print(bad); sys.exit(1 if bad else 0)"
-    )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0, result.stdout + result.stderr
-
-
-FLOORS = ("hal", "autopilot", "sitl", "minave")  # each may import only the floors below it
-
-
-@pytest.mark.parametrize("floor", FLOORS[:-1])
-def test_no_module_imports_an_upper_floor_even_inside_a_function(floor):
-    forbidden = FLOORS[FLOORS.index(floor) + 1 :]
-    offences = []
-    for path in (ROOT / floor).rglob("*.py"):
-        for lineno, line in enumerate(path.read_text().splitlines(), 1):
-            words = line.split()
-            if len(words) >= 2 and words[0] in ("import", "from") and words[1].split(".")[0] in forbidden:
-                offences.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
-    assert offences == []
+from tests.conftest import ROOT
 
 
 def test_board_config_is_valid_and_complete():
@@ -123,35 +96,6 @@ def test_servo_commands_leave_right_after_control_before_telemetry():
     daemon.adapter.close()
 
 
-DIST_OF_IMPORT = {"pymavlink": "pymavlink", "serial": "pyserial", "pyubx2": "pyubx2", "smbus2": "smbus2"}
-
-
-def test_core_dependencies_are_exactly_what_the_daemon_imports():
-    """hal and autopilot (every import, function-local ones too) and the CLI's module level:
-    their third-party imports are the core dependencies, nothing more (numpy, jsbsim... are sitl's)."""
-    import ast
-    import re
-
-    first_party = {"hal", "autopilot", "sitl", "minave", "minave_data"}
-    imported = set()
-    files = [*(ROOT / "hal").rglob("*.py"), *(ROOT / "autopilot").rglob("*.py"), *(ROOT / "config").glob("*.py")]
-    for path in files:
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                imported |= {a.name.split(".")[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                imported.add(node.module.split(".")[0])
-    cli = ast.parse((ROOT / "minave" / "cli.py").read_text())
-    for node in cli.body:
-        if isinstance(node, ast.Import | ast.ImportFrom):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
-            imported |= {n.split(".")[0] for n in names}
-    third_party = {m for m in imported - first_party if m not in sys.stdlib_module_names and m != "__future__"}
-    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    declared = {re.split(r"[<>=\[ ]", d)[0] for d in meta["dependencies"]}
-    assert {DIST_OF_IMPORT.get(m, m) for m in third_party} == declared
-
-
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze is not installed here")
 def test_the_systemd_unit_passes_systemd_analyze_verify(tmp_path):
     unit = tmp_path / "minave.service"
@@ -227,20 +171,6 @@ def test_a_built_wheel_flies_sitl_from_a_fresh_venv_outside_the_checkout(tmp_pat
     )
     assert "shipped board configuration" in board.stdout and board.returncode == 2
     assert "CHR-6d serial port" in board.stderr  # it got as far as opening the board's devices
-
-
-def test_no_module_imports_a_private_name_from_another_module():
-    import ast
-
-    offences = []
-    for floor in (*FLOORS, "tests"):
-        for path in (ROOT / floor).rglob("*.py"):
-            for node in ast.walk(ast.parse(path.read_text())):
-                if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                    private = [a.name for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
-                    if private:
-                        offences.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.module} {private}")
-    assert offences == []
 
 
 def test_the_typed_daemon_config_writes_itself_back_the_one_way():

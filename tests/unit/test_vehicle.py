@@ -445,11 +445,10 @@ def test_a_switch_change_applies_after_200_ms_even_after_a_gcs_mode_change():
 
 
 def test_the_minave1_two_position_switch_engages_the_autopilot_from_manual():
-    from pathlib import Path
-
     from autopilot.daemon import load_config
+    from tests.conftest import ROOT
 
-    board_cfg = load_config(Path(__file__).resolve().parent.parent / "config" / "minave1.toml")
+    board_cfg = load_config(ROOT / "config" / "minave1.toml")
     cfg = {
         "params": {"set": board_cfg.params.set},
         "vehicle": {"initial_mode": board_cfg.vehicle.initial_mode, "auto_arm": board_cfg.vehicle.auto_arm},
