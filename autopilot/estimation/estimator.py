@@ -49,6 +49,23 @@ from hal.contracts import AirspeedSample, BaroSample, GnssSample, ImuSample, Tru
 __all__ = ["NavState", "Estimator", "PARAMS"]
 
 COAST_AFTER_S = 0.05  # no IMU propagation for this long: coast the position on the velocity
+MAX_SAMPLE_GAP_S = 0.5  # a longer gap between two samples is not integrated
+CENTRIPETAL_MIN_TAS_MPS = 3.0  # below it the turn's centripetal term is not taken out
+ACCEL_TRUST_BAND_G = (0.5, 1.5)  # the accelerometer levels the attitude only within this band
+GPS_COURSE_MIN_SPEED2 = 25.0  # (5 m/s)^2: above it, without a compass, heading follows the course
+HISTORY_LEN = 64  # filter states kept to compare a lagged GPS fix with
+BARO_TRIM_GAIN = 0.002  # per fix: how fast the baro offset trims toward the GPS altitude
+GLITCH_GATE_GROWTH_MPS = 3.0  # the glitch gate widens this fast while dead reckoning...
+GLITCH_GATE_GRACE_S = 1.0  # ...after this long without a fix
+POSITION_TO_VELOCITY_K = 0.05  # the share of a position innovation fed to the velocity
+BARO_LPF_K = 0.2  # per sample: barometric altitude filter
+CLIMB_LPF_K = 0.1  # per sample: climb-rate filter
+AIR_GAS_CONSTANT = 287.05  # J/(kg K), dry air
+MIN_PLAUSIBLE_TEMP_K = 150.0  # a colder reading is not used for the density
+MAX_PLAUSIBLE_AIRSPEED_MPS = 200.0
+AIRSPEED_LPF_K = 0.5  # per sample: airspeed filter
+WIND_MIN_TAS_MPS = 5.0  # the wind is learnt only above this airspeed
+WIND_TAU_S = 10.0  # time constant of the wind estimate
 
 PARAMS = (
     ParamSpec("AHRS_KP", 1.0, 0.0, 10.0, "1/s", "attitude filter proportional gain"),
@@ -144,7 +161,7 @@ class Estimator:
         self.q = (1.0, 0.0, 0.0, 0.0)
         self.bias = [0.0, 0.0, 0.0]
         self.last_imu_us: int | None = None
-        self.history: deque[tuple[int, float, float, float, float]] = deque(maxlen=64)
+        self.history: deque[tuple[int, float, float, float, float]] = deque(maxlen=HISTORY_LEN)
         self.baro_offset_m: float | None = None
         self.vz_filtered = 0.0
         self.airspeed_raw = 0.0
@@ -204,7 +221,7 @@ class Estimator:
         dt = (m.t_us - self.last_imu_us) * 1e-6
         self.last_imu_us = m.t_us
         s.last_imu_us = m.t_us
-        if not 0.0 < dt < 0.5:
+        if not 0.0 < dt < MAX_SAMPLE_GAP_S:
             return
         gx, gy, gz = (m.gyro_rads[i] - self.bias[i] for i in range(3))
         s.rates_rads = (gx, gy, gz)
@@ -215,14 +232,14 @@ class Estimator:
         w, x, y, z = q
         # gravity ("down") direction in body from the current attitude
         dx, dy, dz = 2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z
-        tas = s.airspeed_mps if s.airspeed_mps > 3.0 else 0.0
+        tas = s.airspeed_mps if s.airspeed_mps > CENTRIPETAL_MIN_TAS_MPS else 0.0
         fx, fy, fz = m.accel_mps2
         # gravity in body = kinematic acceleration - specific force, with the kinematic
         # acceleration of steady flight along the body x axis: omega x (tas, 0, 0)
         mx, my, mz = -fx, gz * tas - fy, -gy * tas - fz
         norm = math.sqrt(mx * mx + my * my + mz * mz)
         ex = ey = ez = 0.0
-        if 0.5 * GRAVITY_MPS2 < norm < 1.5 * GRAVITY_MPS2:
+        if ACCEL_TRUST_BAND_G[0] * GRAVITY_MPS2 < norm < ACCEL_TRUST_BAND_G[1] * GRAVITY_MPS2:
             mx, my, mz = mx / norm, my / norm, mz / norm
             ex, ey, ez = my * dz - mz * dy, mz * dx - mx * dz, mx * dy - my * dx
         yaw_err = self._yaw_error(m)
@@ -262,7 +279,7 @@ class Estimator:
             heading = math.atan2(-hy, hx) + math.radians(self.p["AHRS_MAG_DECL"])
             return math.remainder(heading - s.yaw_rad, math.tau)
         vn, ve, _ = self.vel_ned_mps
-        if s.gps_ok and vn * vn + ve * ve > 25.0:
+        if s.gps_ok and vn * vn + ve * ve > GPS_COURSE_MIN_SPEED2:
             return math.remainder(math.atan2(ve, vn) - s.yaw_rad, math.tau)
         return None
 
@@ -357,7 +374,7 @@ class Estimator:
             return
         if self.baro_offset_m is not None:
             # pull the barometric altitude slowly toward GPS: a larger offset lowers the estimate
-            self.baro_offset_m -= 0.002 * ((-d) - (-s.down_m))
+            self.baro_offset_m -= BARO_TRIM_GAIN * ((-d) - (-s.down_m))
         lag_us = self.p["GPS_LAG_S"] * 1e6
         ref = None
         for h in self.history:
@@ -368,7 +385,9 @@ class Estimator:
         kp, kv = self.p["EKF_POS_K"], self.p["EKF_VEL_K"]
         innovation = math.hypot(n - ref[1], e - ref[2])
         # dead reckoning drifts: the gate widens by 3 m per second without a fix
-        gate = self.p["EKF_GLITCH_M"] + 3.0 * max(0.0, (g.t_us - s.last_gps_us) * 1e-6 - 1.0)
+        gate = self.p["EKF_GLITCH_M"] + GLITCH_GATE_GROWTH_MPS * max(
+            0.0, (g.t_us - s.last_gps_us) * 1e-6 - GLITCH_GATE_GRACE_S
+        )
         if innovation > gate:
             if self.glitch_since_us is None:
                 self.glitch_since_us = g.t_us
@@ -388,7 +407,7 @@ class Estimator:
             return
         dn, de = n - ref[1], e - ref[2]
         dvn, dve = g.vel_ned_mps[0] - ref[3], g.vel_ned_mps[1] - ref[4]
-        cvn, cve = kv * dvn + 0.05 * dn, kv * dve + 0.05 * de
+        cvn, cve = kv * dvn + POSITION_TO_VELOCITY_K * dn, kv * dve + POSITION_TO_VELOCITY_K * de
         self.north_m += kp * dn
         self.east_m += kp * de
         vn, ve, vd = self.vel_ned_mps
@@ -417,14 +436,14 @@ class Estimator:
             self._restored_alt = False
             s.down_m = -alt
         prev = -s.down_m
-        s.down_m = -(prev + 0.2 * (alt - prev))
-        if 0.0 < dt < 0.5:
+        s.down_m = -(prev + BARO_LPF_K * (alt - prev))
+        if 0.0 < dt < MAX_SAMPLE_GAP_S:
             climb = (-s.down_m - prev) / dt
-            self.vz_filtered += 0.1 * (-climb - self.vz_filtered)
+            self.vz_filtered += CLIMB_LPF_K * (-climb - self.vz_filtered)
 
     def on_airspeed(self, a: AirspeedSample) -> None:
         s = self.state
-        if not (math.isfinite(a.airspeed_mps) and 0.0 <= a.airspeed_mps < 200.0):
+        if not (math.isfinite(a.airspeed_mps) and 0.0 <= a.airspeed_mps < MAX_PLAUSIBLE_AIRSPEED_MPS):
             self.rejected_samples += 1
             return
         dt = (a.t_us - s.last_airspeed_us) * 1e-6
@@ -432,12 +451,12 @@ class Estimator:
         if self.use_truth:
             return
         t_k = s.temp_c + 273.15
-        rho = s.pressure_pa / (287.05 * t_k) if t_k > 150 else RHO0_KGPM3
+        rho = s.pressure_pa / (AIR_GAS_CONSTANT * t_k) if t_k > MIN_PLAUSIBLE_TEMP_K else RHO0_KGPM3
         tas = a.airspeed_mps * math.sqrt(RHO0_KGPM3 / rho)
         self.airspeed_raw = tas
         vn, ve, _ = self.vel_ned_mps
         synthetic = math.hypot(vn - s.wind_ne_mps[0], ve - s.wind_ne_mps[1])
-        if s.gps_ok and 0.0 < dt < 0.5:
+        if s.gps_ok and 0.0 < dt < MAX_SAMPLE_GAP_S:
             if abs(tas - synthetic) > self.p["ARSPD_FAIL_MPS"]:
                 self.airspeed_disagree_s += dt
             else:
@@ -447,12 +466,12 @@ class Estimator:
             elif self.airspeed_disagree_s == 0.0:
                 s.airspeed_ok = True
         if s.airspeed_ok:
-            s.airspeed_mps += 0.5 * (tas - s.airspeed_mps)
-            if s.gps_ok and tas > 5.0 and 0.0 < dt < 0.5:
+            s.airspeed_mps += AIRSPEED_LPF_K * (tas - s.airspeed_mps)
+            if s.gps_ok and tas > WIND_MIN_TAS_MPS and 0.0 < dt < MAX_SAMPLE_GAP_S:
                 cp = math.cos(s.pitch_rad)
                 wn = vn - tas * cp * math.cos(s.yaw_rad)
                 we = ve - tas * cp * math.sin(s.yaw_rad)
-                k = dt / 10.0
+                k = dt / WIND_TAU_S
                 s.wind_ne_mps = (
                     s.wind_ne_mps[0] + k * (wn - s.wind_ne_mps[0]),
                     s.wind_ne_mps[1] + k * (we - s.wind_ne_mps[1]),
