@@ -1,10 +1,13 @@
-"""The one-slot mailbox behind every reader's ``read()``: the newest sample, returned once."""
+"""The one-slot mailbox behind every reader's ``read()``: the newest sample, returned once;
+and one mailbox per sensor reader of a Board, for the backends that fill them all."""
 
 from __future__ import annotations
 
 from typing import Generic, TypeVar
 
-__all__ = ["Latest"]
+from hal.contracts import AirspeedSample, BaroSample, GnssSample, ImuSample, RcSample, TruthSample
+
+__all__ = ["Latest", "SensorMailboxes"]
 
 T = TypeVar("T")
 
@@ -19,3 +22,15 @@ class Latest(Generic[T]):
     def read(self) -> T | None:
         value, self._value = self._value, None
         return value
+
+
+class SensorMailboxes:
+    """A mailbox for each of a Board's sensor readers (the MNAV backend, the null board)."""
+
+    def __init__(self) -> None:
+        self.imu: Latest[ImuSample] = Latest()
+        self.gnss: Latest[GnssSample] = Latest()
+        self.baro: Latest[BaroSample] = Latest()
+        self.airspeed: Latest[AirspeedSample] = Latest()
+        self.rc: Latest[RcSample] = Latest()
+        self.truth: Latest[TruthSample] = Latest()

@@ -40,7 +40,7 @@ from hal.contracts import (
     RcSample,
     TruthSample,
 )
-from hal.mailbox import Latest
+from hal.mailbox import SensorMailboxes
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
 
 __all__ = ["MnavBackend", "build_mnav_udp_board", "build_mnav_serial_board"]
@@ -68,18 +68,13 @@ class BackendStats:
     frame_gaps: int = 0
 
 
-class MnavBackend:
+class MnavBackend(SensorMailboxes):
     """Turns MNAV packets into samples; holds the latest servo command."""
 
     def __init__(self, clock) -> None:
+        super().__init__()
         self.clock = clock
         self.parser = mnav.DeviceStreamParser()
-        self.imu: Latest[ImuSample] = Latest()
-        self.gnss: Latest[GnssSample] = Latest()
-        self.baro: Latest[BaroSample] = Latest()
-        self.airspeed: Latest[AirspeedSample] = Latest()
-        self.rc: Latest[RcSample] = Latest()
-        self.truth: Latest[TruthSample] = Latest()
         self.pulses_us: tuple[float, ...] = (1500.0, 1500.0, 1000.0, 1500.0)
         self.stats = BackendStats()
         self._rc_counts: tuple[int, ...] = ()

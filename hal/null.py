@@ -9,16 +9,8 @@ or the wall clock, so vehicle logic runs in process, deterministically.
 from __future__ import annotations
 
 from hal.clock import SteppedClock
-from hal.contracts import (
-    AirspeedSample,
-    BaroSample,
-    Board,
-    GnssSample,
-    ImuSample,
-    RcSample,
-    TruthSample,
-)
-from hal.mailbox import Latest
+from hal.contracts import Board
+from hal.mailbox import SensorMailboxes
 
 __all__ = ["RecordingServos", "NullBoard"]
 
@@ -35,18 +27,13 @@ class RecordingServos:
         self.writes += 1
 
 
-class NullBoard:
+class NullBoard(SensorMailboxes):
     """Mailboxes for every sensor, a manual clock and recording servos; ``board`` is the
     contract the autopilot takes."""
 
     def __init__(self, name: str = "null", with_truth: bool = False) -> None:
+        super().__init__()
         self.clock = SteppedClock()
-        self.imu: Latest[ImuSample] = Latest()
-        self.gnss: Latest[GnssSample] = Latest()
-        self.baro: Latest[BaroSample] = Latest()
-        self.airspeed: Latest[AirspeedSample] = Latest()
-        self.rc: Latest[RcSample] = Latest()
-        self.truth: Latest[TruthSample] = Latest()
         self.servos = RecordingServos()
         self.board = Board(
             name=name,

@@ -100,3 +100,26 @@ def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05):
             return value
         time.sleep(interval_s)
     return None
+
+
+def recv(conn, kind, timeout=5.0, condition=lambda m: True):
+    """The next message of ``kind`` (a name or a list) that meets ``condition``, or None."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(type=kind, blocking=True, timeout=0.2)
+        if msg is not None and condition(msg):
+            return msg
+    return None
+
+
+def upload(conn, items):
+    """A MISSION_INT upload of (frame, command, p1, p2, p3, p4, lat_e7, lon_e7, alt) items, as
+    a ground station makes it; returns the MISSION_ACK (early when the daemon refuses an item)."""
+    conn.mav.mission_count_send(1, 1, len(items), 0)
+    for _ in range(len(items)):
+        req = recv(conn, ["MISSION_REQUEST_INT", "MISSION_ACK"])
+        if req is None or req.get_type() == "MISSION_ACK":
+            return req
+        it = items[req.seq]
+        conn.mav.mission_item_int_send(1, 1, req.seq, it[0], it[1], 0, 1, *it[2:])
+    return recv(conn, "MISSION_ACK")

@@ -148,7 +148,6 @@ class Vehicle:
         self.control_t_us: int | None = None
         self.rtl_ne = (0.0, 0.0)
         self.fault_counts: Counter[str] = Counter()
-        self.faults_total = 0
         self.nonfinite_servo_commands = 0
         self._faults_reported: set[str] = set()
         self._fault_tasks_recent: dict[str, int] = {}  # task -> time of its last fault
@@ -201,11 +200,7 @@ class Vehicle:
             if key != self.last_imu:
                 self.imu_same_since_us = imu.t_us
             self.last_imu = key
-            frozen = (
-                self.imu_same_since_us is not None
-                and imu.t_us - self.imu_same_since_us > self.params["FS_STALE_S"] * 1e6
-            )
-            if not frozen:
+            if not self._imu_frozen(imu.t_us):
                 est.on_imu(imu)
         if baro is not None:
             est.on_baro(baro)
@@ -314,7 +309,6 @@ class Vehicle:
         """A task raised (the scheduler caught it): count, report once per kind, act."""
         kind = f"{task}: {type(err).__name__}"
         self.fault_counts[kind] += 1
-        self.faults_total += 1
         self._fault_tasks_recent[task] = now_us
         if kind not in self._faults_reported:
             self._faults_reported.add(kind)
@@ -327,6 +321,10 @@ class Vehicle:
         self._safe_demands()
         if task in ("control", "output"):
             self._write(self._trim_surfaces(self.params["TRIM_THR"]))
+
+    @property
+    def faults_total(self) -> int:
+        return sum(self.fault_counts.values())
 
     def recent_fault_tasks(self, now_us: int, window_s: float = FAULT_LATCH_S) -> set[str]:
         return {t for t, at in self._fault_tasks_recent.items() if now_us - at < window_s * 1e6}
@@ -669,9 +667,14 @@ class Vehicle:
             for name, last in (("imu", nav.last_imu_us), ("baro", nav.last_baro_us), ("airspeed", nav.last_airspeed_us))
             if now_us - last > tmo_us
         }
-        if self.imu_same_since_us is not None and now_us - self.imu_same_since_us > tmo_us:
+        if self._imu_frozen(now_us):
             stale.add("imu")
         return frozenset(stale)
+
+    def _imu_frozen(self, t_us: int) -> bool:
+        """The IMU has repeated the same sample for longer than FS_STALE_S."""
+        since = self.imu_same_since_us
+        return since is not None and t_us - since > self.params["FS_STALE_S"] * 1e6
 
     def _check_failsafes(self, now_us: int) -> None:
         p, nav = self.params, self.nav

@@ -152,6 +152,7 @@ class MissionRunner:
         items = self.mission.items
         points = [self._previous_point(here_ne, item_ne)]
         seq_points: list[tuple[int, int]] = []  # (seq, index into points)
+        path: Waypoints | None = None  # the path through points, once it has two
         j = self.index
         while j < len(items) and items[j].command == Cmd.NAV_WAYPOINT and len(points) <= MAX_RUN:
             p = item_ne(items[j])
@@ -159,21 +160,18 @@ class MissionRunner:
                 seq_points.append((j, len(points) - 1))
                 j += 1
                 continue
-            candidate = [*points, p]
-            if len(candidate) > 2:
-                try:
-                    Waypoints(candidate, radius_m)
-                except PathSpecError:
-                    break  # the leg into p is too short for the turns: the path ends at points[-1]
-            points = candidate
+            try:
+                path = Waypoints([*points, p], radius_m)
+            except PathSpecError:
+                break  # the leg into p is too short for the turns: the path ends at points[-1]
+            points.append(p)
             seq_points.append((j, len(points) - 1))
             j += 1
-        if len(points) < 2:
+        if path is None:
             for seq, _ in seq_points:
                 self._reach(seq)
             self.index = j
             return None
-        path = Waypoints(points, radius_m)
         marks = [
             path.t_start if k == 0 else path.t_end if k == len(points) - 1 else path.nearest(*points[k])
             for _, k in seq_points

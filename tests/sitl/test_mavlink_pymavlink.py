@@ -5,6 +5,8 @@ import time
 import pytest
 from pymavlink import mavutil
 
+from tests.conftest import recv, upload
+
 M = mavutil.mavlink
 
 
@@ -17,15 +19,6 @@ def gcs(sitl_session):
     assert hb is not None, "no heartbeat from the daemon"
     yield conn
     conn.close()
-
-
-def recv(conn, kind, timeout=5.0, condition=lambda m: True):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type=kind, blocking=True, timeout=0.2)
-        if msg is not None and condition(msg):
-            return msg
-    return None
 
 
 def collect(conn, kinds, seconds):
@@ -110,17 +103,6 @@ def test_param_set_takes_effect_and_out_of_range_is_refused_with_a_reason(gcs):
 def home_of(gcs):
     pos = recv(gcs, "GLOBAL_POSITION_INT")
     return pos.lat, pos.lon
-
-
-def upload(gcs, items):
-    gcs.mav.mission_count_send(1, 1, len(items), 0)
-    for _ in range(len(items)):
-        req = recv(gcs, ["MISSION_REQUEST_INT", "MISSION_ACK"])
-        if req.get_type() == "MISSION_ACK":
-            return req
-        it = items[req.seq]
-        gcs.mav.mission_item_int_send(1, 1, req.seq, it[0], it[1], 0, 1, *it[2:])
-    return recv(gcs, "MISSION_ACK")
 
 
 def waypoint(lat, lon, alt=100.0, command=M.MAV_CMD_NAV_WAYPOINT, p1=0.0):

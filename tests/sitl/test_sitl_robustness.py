@@ -16,19 +16,10 @@ from pymavlink import mavutil
 
 from autopilot.mission import Cmd
 from sitl.orchestrate import free_udp_port
-from tests.conftest import start_session, stop_session
+from tests.conftest import recv, start_session, stop_session, upload
 
 M = mavutil.mavlink
 AUTO, RTL = 10, 11
-
-
-def recv(conn, kind, timeout=5.0, condition=lambda m: True):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type=kind, blocking=True, timeout=0.1)
-        if msg is not None and condition(msg):
-            return msg
-    return None
 
 
 def drain(conn) -> None:
@@ -131,23 +122,6 @@ def heartbeat_gaps(conn, seconds: float, during) -> float:
     return max(worst, time.monotonic() - last)
 
 
-def upload(conn, items, timeout=5.0):
-    """A MISSION_INT upload; returns the final MISSION_ACK."""
-    conn.mav.mission_count_send(1, 1, len(items))
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(
-            type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=0.2
-        )
-        if msg is None:
-            continue
-        if msg.get_type() == "MISSION_ACK":
-            return msg
-        seq, command, frame, p1, p2, lat, lon, alt = items[msg.seq]
-        conn.mav.mission_item_int_send(1, 1, seq, frame, command, 0, 1, p1, p2, 0, 0, lat, lon, alt)
-    return None
-
-
 def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
     session = start_session(tmp_path, "quick_line", gcs_url=None)
     conn = None
@@ -161,19 +135,14 @@ def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
         lat0, lon0 = pos.lat, pos.lon
         G, R = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_MISSION
 
-        def point(seq, dn_m, de_m):
-            return (
-                seq,
-                Cmd.NAV_WAYPOINT,
-                G,
-                0,
-                0,
-                lat0 + round(dn_m / 111_320 * 1e7),
-                lon0 + round(de_m / 104_950 * 1e7),
-                100.0,
-            )
+        def item(command, frame=R, p1=0.0, p2=0.0, lat=0, lon=0, alt=0.0):
+            return (frame, command, p1, p2, 0.0, 0.0, lat, lon, alt)
 
-        home = (0, Cmd.NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_INT, 0, 0, lat0, lon0, 0.0)
+        def point(dn_m, de_m):
+            lat, lon = lat0 + round(dn_m / 111_320 * 1e7), lon0 + round(de_m / 104_950 * 1e7)
+            return item(Cmd.NAV_WAYPOINT, G, lat=lat, lon=lon, alt=100.0)
+
+        home = item(Cmd.NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_INT, lat=lat0, lon=lon0)
         acks = {}
 
         def send(name, items):
@@ -205,13 +174,13 @@ def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
         actions = [
             send(
                 "jump_cycle",
-                [home, point(1, 300, 0), (2, Cmd.DO_JUMP, R, 3, -1, 0, 0, 0), (3, Cmd.DO_JUMP, R, 2, -1, 0, 0, 0)],
+                [home, point(300, 0), item(Cmd.DO_JUMP, p1=3, p2=-1), item(Cmd.DO_JUMP, p1=2, p2=-1)],
             ),
-            send("jump_self", [home, (1, Cmd.DO_JUMP, R, 1, -1, 0, 0, 0)]),
-            send("nan_item", [home, (1, Cmd.NAV_WAYPOINT, G, math.nan, 0, lat0, lon0, 100.0)]),
-            send("out_of_range", [home, (1, Cmd.NAV_WAYPOINT, G, 0, 0, 95 * 10**7, lon0, 100.0)]),
-            send("zigzag", [home] + [point(i, 40 * i, 40 * (i % 2)) for i in range(1, 8)]),
-            send("reversal", [home, point(1, 200, 0), point(2, 0, 0), point(3, 200, 0)]),
+            send("jump_self", [home, item(Cmd.DO_JUMP, p1=1, p2=-1)]),
+            send("nan_item", [home, item(Cmd.NAV_WAYPOINT, G, p1=math.nan, lat=lat0, lon=lon0, alt=100.0)]),
+            send("out_of_range", [home, item(Cmd.NAV_WAYPOINT, G, lat=95 * 10**7, lon=lon0, alt=100.0)]),
+            send("zigzag", [home] + [point(40 * i, 40 * (i % 2)) for i in range(1, 8)]),
+            send("reversal", [home, point(200, 0), point(0, 0), point(200, 0)]),
             command("start", M.MAV_CMD_MISSION_START, 1),
             command(
                 "reposition_100km",
