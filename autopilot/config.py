@@ -42,6 +42,7 @@ class LinkConfig:
     signing_key: str | None = None
     require_signing: bool = False
     system_id: int = 1
+    ftp_root: str | None = None  # the folder MAVLink FTP serves (logs, tlogs); None: only @PARAM
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,8 @@ class VehicleConfig:
     state_file: str | None = None  # in-flight restart state (persist.py)
     resume_max_age_s: float = 10.0
     mission_file: str | None = None
+    fence_file: str | None = None  # QGC WPL 110, or MAVProxy's older point list
+    rally_file: str | None = None  # QGC WPL 110, or MAVProxy's older RALLY lines
 
 
 @dataclass(frozen=True)

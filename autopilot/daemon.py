@@ -36,12 +36,16 @@ from typing import Any
 from minave_data import BOARD_CONFIG, data_path
 
 from autopilot.config import ConfigError, DaemonConfig
-from autopilot.link.mavlink_adapter import MavlinkAdapter, load_key
-from autopilot.mission import Mission, MissionError
+from autopilot.link.adapter import MavlinkAdapter
+from autopilot.link.signing import load_key
+from autopilot.mission import Mission, MissionError, MissionItem, write_wpl
 from autopilot.params import ParamError
 from autopilot.scheduler import Scheduler, Task
 from autopilot.vehicle import Mode, Vehicle, all_params
+from autopilot.vehicle.fence import read_fence_file
 from autopilot.vehicle.persist import StateFileError, load_fresh_state, save_state
+from autopilot.vehicle.rally import read_rally_file
+from autopilot.vehicle.stats import STAT_SAVE_S
 from hal.boards import build_board
 from hal.contracts import Board
 
@@ -126,6 +130,21 @@ class Daemon:
             except (MissionError, OSError) as err:
                 print(f"minave: mission file not loaded: {err}", file=sys.stderr)
         self.vehicle.on_mission_loaded = self._save_mission
+        self.fence_file = Path(vcfg.fence_file) if vcfg.fence_file else None
+        self.rally_file = Path(vcfg.rally_file) if vcfg.rally_file else None
+        for path, read, install in (
+            (self.fence_file, read_fence_file, self.vehicle.load_fence),
+            (self.rally_file, read_rally_file, self.vehicle.load_rally),
+        ):
+            if path and path.exists():
+                try:
+                    install(read(path))
+                except (MissionError, OSError) as err:
+                    print(f"minave: {path} not loaded: {err}", file=sys.stderr)
+        self._stats_saved_us = 0
+        params.subscribe(self._on_param_changed)
+        self.vehicle.on_fence_loaded = lambda items: self._save_items(self.fence_file, items)
+        self.vehicle.on_rally_loaded = lambda items: self._save_items(self.rally_file, items)
         self.state_file = Path(vcfg.state_file) if vcfg.state_file else None
         max_age = vcfg.resume_max_age_s
         if not 0 <= max_age <= 3600:
@@ -155,6 +174,7 @@ class Daemon:
             on_params_changed=self._save_params,
             system_id=lcfg.system_id,
             load_report=lambda: {"load": self.scheduler.load},
+            ftp_root=Path(lcfg.ftp_root) if lcfg.ftp_root else None,
         )
         loop_hz, nav_hz = cfg.scheduler.loop_hz, cfg.scheduler.nav_hz
         v = self.vehicle
@@ -190,6 +210,18 @@ class Daemon:
         if self.mission_file:
             mission.save_wpl(self.mission_file)
 
+    @staticmethod
+    def _save_items(path: Path | None, items: tuple[MissionItem, ...]) -> None:
+        if path:
+            write_wpl(path, items)
+
+    def _on_param_changed(self, name: str, value: float) -> None:
+        """Flight statistics change by themselves: saved at most every STAT_SAVE_S."""
+        now = self.vehicle.nav_t_us
+        if name == "STAT_FLTTIME" and now - self._stats_saved_us >= STAT_SAVE_S * 1e6:
+            self._stats_saved_us = now
+            self._save_params()
+
     def _save_params(self) -> None:
         if self.param_file:
             self.vehicle.params.save_file(self.param_file)
@@ -197,7 +229,7 @@ class Daemon:
     def run(self) -> int:
         board = self.board
         self.watchdog.notify("READY=1")
-        links = ", ".join(link.transport.name for link in self.adapter.links)
+        links = ", ".join(self.adapter.names())
         print(f"minave: ready ({board.name}, MAVLink on {links})", flush=True)
         last_watchdog = time.monotonic()
         try:
@@ -288,14 +320,18 @@ class Daemon:
                 "mode": self.vehicle.mode.name,
                 "armed": self.vehicle.armed,
                 "faults": dict(self.vehicle.fault_counts),
-                "link_rejected": sum(link.rejected for link in self.adapter.links),
-                "link_received": sum(link.received for link in self.adapter.links),
+                "link_rejected": self.adapter.rejected,
+                "link_received": self.adapter.received,
             }
         )
         if self.log:
             self.log.close(report)
+        self._save_params()  # the flight statistics since the last save
         self.adapter.close()
         self.board.close()
+
+
+LOG_FLUSH_US = 1_000_000
 
 
 class OnboardLog:
@@ -341,6 +377,7 @@ class OnboardLog:
         self.file = open(path, "a", buffering=1 << 16)  # a restarted daemon goes on with the same log
         if fresh:
             self.file.write(",".join(self.FIELDS) + "\n")
+        self.flushed_us = 0
 
     def write(self, now_us: int) -> None:
         v = self.vehicle
@@ -376,6 +413,9 @@ class OnboardLog:
             *(self._path_point(g) if g and v.follower else (nan, nan)),
         )
         self.file.write(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) + "\n")
+        if now_us - self.flushed_us >= LOG_FLUSH_US:  # a kill or an FTP download sees at most 1 s less
+            self.flushed_us = now_us
+            self.file.flush()
 
     def _path_point(self, g) -> tuple[float, float]:
         follower = self.vehicle.follower

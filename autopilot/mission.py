@@ -26,6 +26,8 @@ __all__ = [
     "Result",
     "position_problem",
     "ALT_RANGE_M",
+    "read_wpl",
+    "write_wpl",
 ]
 
 
@@ -240,72 +242,82 @@ class Mission:
     def __len__(self) -> int:
         return len(self.items)
 
-    # --- QGC WPL 110 -------------------------------------------------------------------
     @classmethod
     def load_wpl(cls, path: Path) -> Mission:
-        lines = Path(path).read_text().splitlines()
-        if not lines or not lines[0].startswith("QGC WPL 110"):
-            raise MissionError(f"{path}: first line must be 'QGC WPL 110'")
-        items = []
-        for lineno, line in enumerate(lines[1:], 2):
-            if not line.strip():
-                continue
-            f = line.split("\t") if "\t" in line else line.split()
-            if len(f) != 12:
-                raise MissionError(f"{path}:{lineno}: expected 12 fields, got {len(f)}")
-            try:
-                seq, current, frame, command = int(f[0]), int(f[1]), int(f[2]), int(f[3])
-                p1, p2, p3, p4, lat, lon, alt = (float(x) for x in f[4:11])
-                autocontinue = int(float(f[11]))
-            except ValueError as err:
-                raise MissionError(f"{path}:{lineno}: {err}") from None
-            int_frame = {Frame.GLOBAL: Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT: Frame.GLOBAL_RELATIVE_ALT_INT}.get(
-                frame, frame
-            )
-            items.append(
-                MissionItem(
-                    seq,
-                    command,
-                    int_frame,
-                    p1,
-                    p2,
-                    p3,
-                    p4,
-                    int(round(lat * 1e7)),
-                    int(round(lon * 1e7)),
-                    alt,
-                    current,
-                    autocontinue,
-                )
-            )
+        items = read_wpl(path)
         try:
             return cls.from_items(items)
         except MissionError as err:
             raise MissionError(f"{path}: {err}", err.result, err.seq) from None
 
     def save_wpl(self, path: Path) -> None:
-        float_frame = {Frame.GLOBAL_INT: Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT}
-        rows = ["QGC WPL 110"]
-        for it in self.items:
-            rows.append(
-                "\t".join(
-                    [
-                        str(it.seq),
-                        str(it.current),
-                        str(float_frame.get(it.frame, it.frame)),
-                        str(it.command),
-                        *(f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4)),
-                        f"{it.lat_deg:.8f}",
-                        f"{it.lon_deg:.8f}",
-                        f"{it.alt_m:.6f}",
-                        str(it.autocontinue),
-                    ]
-                )
-            )
-        write_atomic(path, "\n".join(rows) + "\n")
+        write_wpl(path, self.items)
 
     def with_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> Mission:
         if not self.items:
             return self
         home = replace(self.items[0], lat_e7=int(round(lat_deg * 1e7)), lon_e7=int(round(lon_deg * 1e7)), alt_m=alt_m)
         return Mission((home, *self.items[1:]))
+
+
+# --- QGC WPL 110 (missions, and the fence and rally files MAVProxy writes) --------------------
+_FLOAT_FRAME = {Frame.GLOBAL_INT: Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT}
+_INT_FRAME = {v: k for k, v in _FLOAT_FRAME.items()}
+
+
+def read_wpl(path: Path) -> list[MissionItem]:
+    """The items of a QGC WPL 110 file (not validated: the store they go to checks them)."""
+    lines = Path(path).read_text().splitlines()
+    if not lines or not lines[0].startswith("QGC WPL 110"):
+        raise MissionError(f"{path}: first line must be 'QGC WPL 110'")
+    items = []
+    for lineno, line in enumerate(lines[1:], 2):
+        if not line.strip() or line.startswith("#"):
+            continue
+        f = line.split("\t") if "\t" in line else line.split()
+        if len(f) != 12:
+            raise MissionError(f"{path}:{lineno}: expected 12 fields, got {len(f)}")
+        try:
+            seq, current, frame, command = int(f[0]), int(f[1]), int(f[2]), int(f[3])
+            p1, p2, p3, p4, lat, lon, alt = (float(x) for x in f[4:11])
+            autocontinue = int(float(f[11]))
+        except ValueError as err:
+            raise MissionError(f"{path}:{lineno}: {err}") from None
+        items.append(
+            MissionItem(
+                seq,
+                command,
+                _INT_FRAME.get(frame, frame),
+                p1,
+                p2,
+                p3,
+                p4,
+                int(round(lat * 1e7)),
+                int(round(lon * 1e7)),
+                alt,
+                current,
+                autocontinue,
+            )
+        )
+    return items
+
+
+def write_wpl(path: Path, items: tuple[MissionItem, ...] | list[MissionItem]) -> None:
+    rows = ["QGC WPL 110"]
+    for it in items:
+        rows.append(
+            "\t".join(
+                [
+                    str(it.seq),
+                    str(it.current),
+                    str(_FLOAT_FRAME.get(it.frame, it.frame)),
+                    str(it.command),
+                    *(f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4)),
+                    f"{it.lat_deg:.8f}",
+                    f"{it.lon_deg:.8f}",
+                    f"{it.alt_m:.6f}",
+                    str(it.autocontinue),
+                ]
+            )
+        )
+    write_atomic(path, "\n".join(rows) + "\n")

@@ -39,12 +39,15 @@ class ParamSpec:
     unit: str
     description: str
     integer: bool = False
+    choices: tuple[float, ...] = ()  # when given, the only values allowed (an enumeration)
 
     def __post_init__(self) -> None:
         if not 0 < len(self.name) <= 16 or not self.name.isascii():
             raise ParamError(f"parameter name {self.name!r} must be 1-16 ASCII characters")
         if not self.min <= self.default <= self.max:
             raise ParamError(f"{self.name}: default {self.default} outside [{self.min}, {self.max}]")
+        if self.choices and self.default not in self.choices:
+            raise ParamError(f"{self.name}: default {self.default} is not one of its choices")
 
     def check(self, value: float) -> float:
         """Return ``value`` as this parameter's type, or raise ParamError naming the problem."""
@@ -58,7 +61,10 @@ class ParamSpec:
         if self.integer:
             if value != int(value):
                 raise ParamError(f"{self.name}: {value:g} is not an integer")
-            return float(int(value))
+            value = float(int(value))
+        if self.choices and value not in self.choices:
+            allowed = ", ".join(f"{c:g}" for c in self.choices)
+            raise ParamError(f"{self.name}: {value:g} is not one of {allowed}")
         return value
 
 

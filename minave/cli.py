@@ -269,7 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     bd.add_argument("--json")
     bd.add_argument("--trials", type=int, default=100)
     bd.set_defaults(func=_bench_durability)
-    bk = bsub.add_parser("link", help="parameter list and mission upload times")
+    bk = bsub.add_parser(
+        "link", help="QGC connect, parameters (FTP and list), mission upload, log download, loop period"
+    )
     bk.add_argument("--json")
     bk.set_defaults(func=_bench_link)
 

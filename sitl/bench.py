@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import multiprocessing as mp
 import os
@@ -18,8 +19,9 @@ import socket
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from hal.codecs import mnav
 from hal.codecs.simbus import FLAG_END, Envelope, pack_envelope, unpack_envelope
@@ -226,86 +228,159 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
     return result
 
 
-def bench_link() -> dict:
-    from pymavlink import mavutil
+LINK_TARGETS = {
+    "connect_s": 2.0,
+    "param_ftp_s": 0.5,
+    "param_list_s": 1.0,
+    "mission100_upload_s": 2.0,
+    "log_ftp_mbps": 1.0,
+    "period_dev_ms_p99": 1.0,
+}
+LOG_BYTES = 5_000_000
+
+
+def _ground_station(work: Callable[[Any, Path], dict], url: str, folder: Path, niceness: int, out: Any) -> None:
+    """The bench's ground station, in its own process at ``niceness``."""
+    from sitl.gcs_replay import UdpPeer
+
+    os.nice(niceness)
+    peer = UdpPeer(url)
+    peer.conn.wait_heartbeat(timeout=20)
+    time.sleep(1.0)  # the aircraft has a home
+    out.put(work(peer, folder))
+    peer.close()
+
+
+def _link_session(work: Callable[[Any, Path], dict], gcs_niceness: int) -> tuple[dict, dict]:
+    """Fly quick_line in real time with a ground station on UDP; ``work(peer, folder)`` runs
+    against it in a process of its own at ``gcs_niceness``; returns what it measured and the
+    daemon's own report (loop period...)."""
+    import signal
+    import subprocess
 
     from sitl.orchestrate import daemon_config, free_udp_port, state_file_for
 
-    m = mavutil.mavlink
     folder = Path(tempfile.mkdtemp(prefix="minave-link-"))
     sc = load_scenario("quick_line")
     gcs_port, bus_port = free_udp_port(), free_udp_port()
     (folder / "daemon.toml").write_text(
         daemon_config(sc, "lyapunov", folder, bus_port, f"udpout:127.0.0.1:{gcs_port}", False, False).to_toml()
     )
-    import subprocess
-
     env = daemon_env()
-    daemon = subprocess.Popen(
-        daemon_command(folder / "daemon.toml"),
-        stdout=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
+    daemon = subprocess.Popen(daemon_command(folder / "daemon.toml"), stdout=subprocess.PIPE, text=True, env=env)
+    assert daemon.stdout is not None
     daemon.stdout.readline()
     sim = subprocess.Popen(simulator_command(sc.source, bus_port, folder, 120.0), stdout=subprocess.DEVNULL, env=env)
     try:
-        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
-        conn.wait_heartbeat(timeout=20)
-        time.sleep(1.0)
-        t0 = time.perf_counter()
-        conn.mav.param_request_list_send(1, 1)
-        names, count = set(), None
-        while count is None or len(names) < count:
-            msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
-            if msg is None:
-                break
-            names.add(msg.param_id)
-            count = msg.param_count
-        param_s = time.perf_counter() - t0
-        pos = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
-        t0 = time.perf_counter()
-        n = 100
-        conn.mav.mission_count_send(1, 1, n, 0)
-        ack = None
-        while True:
-            msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=5)
-            if msg is None or msg.get_type() == "MISSION_ACK":
-                ack = msg
-                break
-            seq = msg.seq
-            lat = pos.lat + int(3000 * math.cos(seq * 0.7))
-            lon = pos.lon + int(3000 * math.sin(seq * 0.7)) + seq * 2000
-            conn.mav.mission_item_int_send(
-                1,
-                1,
-                seq,
-                m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                m.MAV_CMD_NAV_WAYPOINT,
-                0,
-                1,
-                0,
-                0,
-                0,
-                0,
-                lat,
-                lon,
-                100.0,
-            )
-        mission_s = time.perf_counter() - t0
-        conn.close()
+        ctx = mp.get_context("spawn")
+        out = ctx.Queue()
+        gcs = ctx.Process(target=_ground_station, args=(work, f"udpin:127.0.0.1:{gcs_port}", folder, gcs_niceness, out))
+        gcs.start()
+        measured = out.get(timeout=120)
+        gcs.join(timeout=10)
+        daemon.send_signal(signal.SIGTERM)
+        daemon.wait(timeout=20)
+        report = json.loads((folder / "daemon.json").read_text())
     finally:
         for proc in (sim, daemon):
-            proc.terminate()
-            proc.wait(timeout=10)
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait(timeout=10)
         state_file_for(folder, bus_port).unlink(missing_ok=True)
+    return measured, report
+
+
+def _link_work(peer: Any, folder: Path) -> dict:
+    from pymavlink.dialects.v20 import ardupilotmega as m
+
+    from sitl.gcs_replay import ftp_read, qgc_connect
+
+    conn = peer.conn
+    replay = qgc_connect(peer)
+    connect_steps = [step for step in replay.steps if step.name != "streams"]
+    time.sleep(0.5)
+    t0 = time.perf_counter()
+    conn.mav.param_request_list_send(1, 1)
+    names, count = set(), None
+    while count is None or len(names) < count:
+        msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+        if msg is None:
+            break
+        names.add(msg.param_id)
+        count = msg.param_count
+    param_s = time.perf_counter() - t0
+    pos = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
+    t0 = time.perf_counter()
+    n = 100
+    conn.mav.mission_count_send(1, 1, n, 0)
+    ack = None
+    while True:
+        msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=5)
+        if msg is None or msg.get_type() == "MISSION_ACK":
+            ack = msg
+            break
+        seq = msg.seq
+        lat = pos.lat + int(3000 * math.cos(seq * 0.7))
+        lon = pos.lon + int(3000 * math.sin(seq * 0.7)) + seq * 2000
+        conn.mav.mission_item_int_send(
+            1, 1, seq, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, lat, lon, 100.0
+        )
+    mission_s = time.perf_counter() - t0
+    payload = os.urandom(LOG_BYTES)
+    (folder / "bench-5MB.bin").write_bytes(payload)
+    t0 = time.perf_counter()
+    data, _ = ftp_read(peer, "/bench-5MB.bin", seq=100)
+    log_s = time.perf_counter() - t0
     return {
+        "connect_s": round(sum(step.seconds for step in connect_steps), 3),
+        "connect_retries": sum(step.tries - 1 for step in connect_steps),
+        "param_ftp_s": round(next(step.seconds for step in replay.steps if step.name == "parameters"), 3),
         "param_count": count,
         "params_received": len(names),
         "param_list_s": round(param_s, 3),
         "mission100_upload_s": round(mission_s, 3),
         "mission100_result": ack.type if ack is not None else "no ACK",
+        "log_ftp_bytes": len(data or b""),
+        "log_ftp_intact": data == payload,
+        "log_ftp_s": round(log_s, 3),
+        "log_ftp_mbps": round(LOG_BYTES / 1e6 / log_s, 3),
     }
+
+
+def _idle_work(peer: Any, folder: Path) -> dict:
+    time.sleep(6.0)  # about as long as _link_work
+    return {}
+
+
+# The bench's ground station stands for one on another computer (the laptop at the end of
+# the XBee link): at nice 19 it does not take the daemon's cores on this 2-core machine. The
+# same session with it at nice 0 is reported too.
+GCS_NICENESS = 19
+
+
+def bench_link() -> dict:
+    """The link as ground stations meet it, against the daemon flying SITL in real time:
+    QGroundControl's connect sequence (heartbeat to the last of the mission, fence and rally
+    lists), the parameter file over FTP, the PARAM_REQUEST_LIST, a 100-item mission upload, a
+    5 MB log over FTP (MB = 10^6 bytes), and the daemon's loop period over that session;
+    then the same session with the ground station at the daemon's priority, and one with
+    no ground-station work, so the loop period can be read against this machine's jitter."""
+    result, report = _link_session(_link_work, GCS_NICENESS)
+    _, same_priority = _link_session(_link_work, 0)
+    _, idle = _link_session(_idle_work, GCS_NICENESS)
+    result.update(
+        {
+            "period_dev_ms_p99": report.get("period_dev_ms_p99"),
+            "period_dev_ms_max": report.get("period_dev_ms_max"),
+            "loop_rate_hz": report.get("loop_rate_hz"),
+            "period_dev_ms_p99_gcs_same_priority": same_priority.get("period_dev_ms_p99"),
+            "period_dev_ms_p99_no_gcs_work": idle.get("period_dev_ms_p99"),
+        }
+    )
+    result["targets_met"] = all(
+        (result[k] >= v if k.endswith("_mbps") else result[k] <= v) for k, v in LINK_TARGETS.items()
+    )
+    return result
 
 
 def bench_airframe() -> dict:

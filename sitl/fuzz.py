@@ -133,35 +133,45 @@ def _expression_target():
 def _mavlink_target():
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    from autopilot.link.mavlink_adapter import MavlinkAdapter, TlogTransport
+    from autopilot.link.adapter import MavlinkAdapter
+    from autopilot.link.transports import SinkTransport
     from autopilot.vehicle import Vehicle, all_params
     from hal.null import NullBoard
 
     vehicle = Vehicle(NullBoard("fuzz").board, all_params())
     adapter = MavlinkAdapter(vehicle, [])
-    link = adapter.make_link(TlogTransport())
-    adapter.links.append(link)
+    channel = adapter.attach(SinkTransport())
+    core = adapter.core
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    ftp_open = bytes([1, 0, 0, 4, 18, 0, 0, 0, 0, 0, 0, 0]) + b"@PARAM/param.pck"
     seeds = [
         m.pack(mav)
         for m in (
             mavlink.MAVLink_param_set_message(1, 1, b"LYA_K_S", 2.0, 9),
             mavlink.MAVLink_mission_count_message(1, 1, 3, 0),
+            mavlink.MAVLink_mission_count_message(1, 1, 4, 1),
             mavlink.MAVLink_mission_item_int_message(1, 1, 0, 6, 16, 0, 1, 0, 0, 0, 0, 1, 1, 100, 0),
+            mavlink.MAVLink_mission_item_int_message(1, 1, 0, 5, 5001, 0, 1, 4, 0, 0, 0, 1, 1, 0, 1),
+            mavlink.MAVLink_mission_item_int_message(1, 1, 0, 6, 5100, 0, 1, 0, 0, 0, 0, 1, 1, 80, 2),
             mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 12, 0, 0, 0, 0, 0),
+            mavlink.MAVLink_command_long_message(1, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0),
             mavlink.MAVLink_command_int_message(1, 1, 6, 192, 0, 0, 0, 0, 0, 0, 1, 1, 100),
             mavlink.MAVLink_rc_channels_override_message(1, 1, 1500, 1500, 1500, 1500, 0, 0, 0, 0),
             mavlink.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0),
             mavlink.MAVLink_request_data_stream_message(1, 1, 0, 10, 1),
             mavlink.MAVLink_param_request_read_message(1, 1, b"NOPE", -1),
             mavlink.MAVLink_setup_signing_message(1, 1, bytes(32), 0),
+            mavlink.MAVLink_file_transfer_protocol_message(0, 1, 1, ftp_open.ljust(251, b"\0")),
+            mavlink.MAVLink_file_transfer_protocol_message(0, 1, 1, bytes([2, 0, 0, 15, 239]).ljust(251, b"\0")),
         )
     ]
 
     def run(data: bytes) -> None:
-        adapter.receive(link, data, 0)
-        link.upload = None
-        link.param_queue.clear()
+        core.receive_bytes(channel, data, 0)
+        core.poll(0)
+        channel.transfers.clear()
+        channel.param_queue.clear()
+        channel.outbox.clear()
 
     return run, seeds
 

@@ -46,6 +46,8 @@ __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "fr
 # autopilot (the simulator's receiver sends it low), high gives the pilot MANUAL.
 MODE_SWITCH_PARAMS = {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}
 MISSION_FILE = "mission.waypoints"
+FENCE_FILE = "fence.waypoints"
+RALLY_FILE = "rally.waypoints"
 RUNTIME_DIR = Path("/dev/shm")  # tmpfs, as /run/minave on the board: a state write costs ~10 us, not ~300
 
 
@@ -83,7 +85,7 @@ def daemon_config(
     }
     return DaemonConfig(
         board={"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep, "spin_us": spin_us},
-        link=LinkConfig(urls=((gcs,) if gcs else ()) + extra_urls, tlog=str(out / "flight.tlog")),
+        link=LinkConfig(urls=((gcs,) if gcs else ()) + extra_urls, tlog=str(out / "flight.tlog"), ftp_root=str(out)),
         params=ParamsConfig(set=params),
         vehicle=VehicleConfig(
             initial_mode="AUTO",
@@ -91,6 +93,8 @@ def daemon_config(
             truth=truth,
             state_file=str(state_file_for(out, bus_port)),
             mission_file=str(out / MISSION_FILE),
+            fence_file=str(out / FENCE_FILE),
+            rally_file=str(out / RALLY_FILE),
         ),
         path=dict(sc.path),
         path_origin=PathOrigin(sc.lat_deg, sc.lon_deg),
@@ -247,7 +251,8 @@ def run_sitl(
     law = law or sc.law
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for stale in ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog", MISSION_FILE):
+    outputs = ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog")
+    for stale in (*outputs, MISSION_FILE, FENCE_FILE, RALLY_FILE):
         (out / stale).unlink(missing_ok=True)
     bus_port = free_udp_port()
     # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.

@@ -47,6 +47,7 @@ def start_session(
     gcs_url: str | None = None,
 ) -> SitlSession:
     sc = load_scenario(scenario)
+    tmp.mkdir(parents=True, exist_ok=True)
     gcs_port = free_udp_port()
     bus_port = free_udp_port()
     config = daemon_config(sc, sc.law, tmp, bus_port, gcs_url or f"udpout:127.0.0.1:{gcs_port}", False, False)

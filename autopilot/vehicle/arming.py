@@ -1,8 +1,11 @@
 """Arming, the in-flight test, and home.
 
 Pre-arm checks (ARMING_CHECK) name every problem in one "PreArm:" STATUSTEXT, as ArduPlane
-does. The vehicle counts as flying when its airspeed is above three quarters of the stall
-speed or its GPS ground speed above 5 m/s at more than 5 m over home: it then refuses a
+does. With ARMING_REQUIRE = 0 the vehicle arms itself (after the same checks) once it has
+initialised, a home and an attitude, as ArduPlane does; ArduPlane's 2 (no throttle pulses
+while disarmed) is not offered, since the servo backends always drive a pulse. The vehicle
+counts as flying when its airspeed is above three quarters of the stall speed or its GPS
+ground speed above 5 m/s at more than 5 m over home: it then refuses a
 plain disarm, and a daemon restarted in flight resumes armed. Home is the estimator's local
 frame origin (the first 3-D fix, or the restored one); DO_SET_HOME moves the RTL point and
 mission item 0, after the same position checks as every commanded position.
@@ -20,7 +23,18 @@ FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: force
 FLYING_GROUND_SPEED_MPS = 5.0
 FLYING_ALT_M = 5.0
 
-PARAMS = (ParamSpec("ARMING_CHECK", 1, 0, 1, "", "run pre-arm checks", integer=True),)
+PARAMS = (
+    ParamSpec("ARMING_CHECK", 1, 0, 1, "", "run pre-arm checks", integer=True),
+    ParamSpec(
+        "ARMING_REQUIRE",
+        1,
+        0,
+        1,
+        "",
+        "1: arm before flight (throttle at minimum while disarmed); 0: arms itself once initialised",
+        integer=True,
+    ),
+)
 
 
 def prearm_failures(nav: NavState, stale: frozenset[str], recent_faults: int) -> list[str]:

@@ -7,7 +7,8 @@ estimator (a frozen IMU is withheld; with the SITL truth switch the simulator's 
 taken). ``navigate`` (50 Hz) runs the failsafe table (``failsafes``), the RC mode switch
 (``rc``) and the mode's guidance: AUTO flies the mission (``mission_runner``) or, without
 one, the configured path; LOITER and CIRCLE orbit where the mode was entered; RTL orbits
-home; GUIDED orbits the DO_REPOSITION target; FBWA and MANUAL take the sticks. Its outputs
+home or the nearest rally point (``rally``); GUIDED orbits the DO_REPOSITION target; FBWA
+and MANUAL take the sticks; the geofence (``fence``) is checked at 3 Hz and acts on a breach. Its outputs
 are bank, airspeed and altitude demands. ``control`` (100 Hz) closes the roll, TECS, pitch
 and rudder loops and mixes (``mixer``) to the servos. Every mode change goes through the
 mode machine (``modes``).
@@ -40,8 +41,9 @@ from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance.common import GuidanceOutput, GuidanceState
 from autopilot.guidance.paths import Circle, Path, path_from_spec
 from autopilot.mission import Mission, MissionItem, position_problem
-from autopilot.params import ParamRegistry, ParamSpec
-from autopilot.vehicle import arming, mixer, rc
+from autopilot.params import ParamError, ParamRegistry, ParamSpec
+from autopilot.vehicle import arming, fence, mixer, rally, rc, stats
+from autopilot.vehicle.battery import NO_BATTERY, BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.mission_runner import MissionRunner
 from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, Severity
@@ -69,8 +71,17 @@ VEHICLE_PARAMS = (
 def all_params() -> ParamRegistry:
     """Every parameter of the daemon, declared by the modules that own them."""
     return ParamRegistry(
-        guidance.PARAMS + loops.PARAMS + EST_PARAMS + VEHICLE_PARAMS + rc.PARAMS + mixer.PARAMS + arming.PARAMS,
-        loops.PAIRS + mixer.PAIRS,
+        guidance.PARAMS
+        + loops.PARAMS
+        + EST_PARAMS
+        + VEHICLE_PARAMS
+        + rc.PARAMS
+        + mixer.PARAMS
+        + arming.PARAMS
+        + fence.PARAMS
+        + rally.PARAMS
+        + stats.PARAMS,
+        loops.PAIRS + mixer.PAIRS + rc.PAIRS,
     )
 
 
@@ -146,7 +157,13 @@ class Vehicle:
         self.imu_same_since_us: int | None = None
         self.nav_t_us = 0
         self.control_t_us: int | None = None
-        self.rtl_ne = (0.0, 0.0)
+        self.home_ne = (0.0, 0.0)  # home (RTL's default target) in the estimator's frame
+        self.rtl_target_ne = (0.0, 0.0)
+        self.fence = fence.FenceMonitor(enabled=bool(params["FENCE_ENABLE"]))
+        self.rally = rally.RallyPoints()
+        self.flight_timer = stats.FlightTimer()
+        self.on_fence_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
+        self.on_rally_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
         self.fault_counts: Counter[str] = Counter()
         self.nonfinite_servo_commands = 0
         self._faults_reported: set[str] = set()
@@ -158,6 +175,10 @@ class Vehicle:
 
     # --- parameters ------------------------------------------------------------------------
     def _on_param(self, name: str, value: float) -> None:
+        if name == "STAT_FLTTIME":
+            return  # a statistic: nothing to rebuild
+        if name == "FENCE_ENABLE":
+            self._fence_switched(bool(value))
         self.servo_channels = mixer.channels_from_params(self.params)
         self.gains = loops.ControlGains.from_params(self.params)
         if name == "TRIM_ARSPD":
@@ -221,6 +242,8 @@ class Vehicle:
         if self.mode == Mode.INITIALISING and not self._initialise(now_us):
             return
         self._check_failsafes(now_us)
+        self._check_fence(now_us)
+        self.flight_timer.update(now_us, self.armed and arming.is_flying(self.nav, self.params), self.params)
         self._read_mode_switch(now_us)
         if now_us < self.safe_until_us:
             self._safe_demands()
@@ -255,7 +278,7 @@ class Vehicle:
         p, q, r = nav.rates_rads
         if self.mode == Mode.MANUAL:
             ch = self.rc.channels(now_us)
-            surfaces = rc.manual_surfaces(ch) if ch is not None else self._trim_surfaces(0.0)
+            surfaces = rc.manual_surfaces(ch, self.params) if ch is not None else self._trim_surfaces(0.0)
         elif "imu" in self.stale:
             # No attitude to fly on: trim surfaces and cruise throttle until the IMU is fresh.
             surfaces = self._trim_surfaces(self.params["TRIM_THR"])
@@ -366,6 +389,8 @@ class Vehicle:
         self.modes.start(self.modes.queued, "start")
         if self.auto_arm:
             self.arm(force=True)
+        elif not self.params["ARMING_REQUIRE"]:
+            self.arm()
         return True
 
     def _resume_in_flight(self, state: FlightState) -> None:
@@ -415,12 +440,27 @@ class Vehicle:
 
     def _on_enter(self, mode: Mode, old: Mode, reason: str) -> None:
         self.say(Severity.INFO, f"Mode {mode.name} ({reason})")
-        if mode == Mode.RTL and self.params["ALT_HOLD_RTL"] >= 0:
-            self.demands.alt_rel_m = self.params["ALT_HOLD_RTL"]
+        if mode == Mode.RTL:
+            self._choose_rtl_target()
         elif old in STICK_MODES and mode not in STICK_MODES:
             self.demands.alt_rel_m = self.nav.alt_rel_m  # hold the altitude the pilot left it at
         self.telemetry.guidance = None
         self._replan()
+
+    def _choose_rtl_target(self) -> None:
+        """Home at ALT_HOLD_RTL (-1: the current demand), or the nearest rally point at its own
+        altitude."""
+        home = self.nav.home
+        target = self.rally.rtl_target(home, self.home_ne, self._here_ne(), self.params) if home else None
+        if target is None:
+            self.rtl_target_ne = self.home_ne
+            if self.params["ALT_HOLD_RTL"] >= 0:
+                self.demands.alt_rel_m = self.params["ALT_HOLD_RTL"]
+            return
+        n, e, alt, seq = target
+        self.rtl_target_ne = (n, e)
+        self.demands.alt_rel_m = alt
+        self.say(Severity.INFO, f"RTL to rally point {seq + 1}")
 
     def _replan(self) -> None:
         """Drop the current path: the next navigate builds the mode's path (inside the
@@ -455,7 +495,7 @@ class Vehicle:
             course = nav.course_rad  # clockwise orbit: centre one radius to the right
             return Circle(n - radius * math.sin(course), e + radius * math.cos(course), radius, True)
         if mode == Mode.RTL:
-            return Circle(*self.rtl_ne, radius, True)
+            return Circle(*self.rtl_target_ne, radius, True)
         if mode == Mode.GUIDED:
             target = self.guided_target or self._here_ne()
             return Circle(target[0], target[1], radius, True)
@@ -592,7 +632,7 @@ class Vehicle:
         if problem:
             return False, problem
         n, e, _ = home.to_ned(lat_deg, lon_deg, alt_m)
-        self.rtl_ne = (n, e)
+        self.home_ne = (n, e)
         self.missions.mission = self.missions.mission.with_home(lat_deg, lon_deg, alt_m)
         self.say(Severity.INFO, f"Home set {lat_deg:.6f} {lon_deg:.6f}")
         if self.mode == Mode.RTL:
@@ -635,7 +675,10 @@ class Vehicle:
 
     # --- arming ---------------------------------------------------------------------------------
     def prearm_failures(self) -> list[str]:
-        return arming.prearm_failures(self.nav, self.stale, len(self.recent_fault_tasks(self.nav_t_us)))
+        problems = arming.prearm_failures(self.nav, self.stale, len(self.recent_fault_tasks(self.nav_t_us)))
+        if self.fence.enabled and self.fence.breached:
+            problems.append("vehicle outside fence")
+        return problems
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
         if self.armed:
@@ -655,6 +698,7 @@ class Vehicle:
         if not force and arming.is_flying(self.nav, self.params):
             return False, "refusing to disarm in flight (use force)"
         self.armed = False
+        self.fence.rearm()
         self.say(Severity.INFO, "Throttle disarmed")
         return True, "disarmed"
 
@@ -711,3 +755,111 @@ class Vehicle:
     @property
     def mission_current(self) -> int:
         return self.missions.index
+
+    # --- geofence and rally points ------------------------------------------------------------
+    def fence_items(self) -> tuple[MissionItem, ...]:
+        return self.fence.fence.items
+
+    def check_fence_item(self, item: MissionItem, count: int) -> None:
+        err = fence.fence_item_problem(item)
+        if err:
+            raise err
+
+    def load_fence(self, items: list[MissionItem]) -> str:
+        """Install a fence (raises MissionError and keeps the old one if it is not valid)."""
+        self.fence.fence = fence.Fence.from_items(items)
+        self.fence.rearm()
+        if self.on_fence_loaded is not None:
+            self.on_fence_loaded(self.fence.fence.items)
+        return f"Fence: {len(items)} items, {len(self.fence.fence.zones)} zones accepted"
+
+    def rally_items(self) -> tuple[MissionItem, ...]:
+        return self.rally.items
+
+    def check_rally_item(self, item: MissionItem, count: int) -> None:
+        err = rally.rally_item_problem(item)
+        if err:
+            raise err
+
+    def load_rally(self, items: list[MissionItem]) -> str:
+        self.rally = rally.RallyPoints.from_items(items)
+        if self.on_rally_loaded is not None:
+            self.on_rally_loaded(self.rally.items)
+        return f"Rally: {len(items)} points accepted"
+
+    def fence_configured(self) -> bool:
+        """A limit FENCE_TYPE selects exists (altitudes and the circle always; polygons once loaded)."""
+        kinds = int(self.params["FENCE_TYPE"])
+        return bool(kinds & (fence.TYPE_ALT_MAX | fence.TYPE_ALT_MIN | fence.TYPE_CIRCLE)) or bool(
+            kinds & fence.TYPE_POLYGON and self.fence.fence.zones
+        )
+
+    def enable_fence(self, on: bool) -> tuple[bool, str]:
+        """DO_FENCE_ENABLE: sets FENCE_ENABLE (its listeners act, as for a PARAM_SET)."""
+        try:
+            self.params.set("FENCE_ENABLE", 1.0 if on else 0.0)
+        except ParamError as err:
+            return False, str(err)
+        return True, "fence enabled" if on else "fence disabled"
+
+    def _fence_switched(self, on: bool) -> None:
+        f = self.fence
+        if on == f.enabled:
+            return
+        f.enabled = on
+        if not on:
+            action, back = f.action_mode, f.interrupted_mode
+            f.rearm()
+            if action is not None and back is not None and int(self.mode) == action:
+                self.set_mode(back, "fence disabled")
+        self.say(Severity.INFO, "Fence enabled" if on else "Fence disabled")
+
+    def _check_fence(self, now_us: int) -> None:
+        f, nav, p = self.fence, self.nav, self.params
+        event = f.update(now_us, nav.lat_deg, nav.lon_deg, nav.alt_rel_m, nav.home, p)
+        if event is None:
+            return
+        if event.kind == "cleared":
+            self.say(Severity.INFO, event.text)
+            return
+        self.say(Severity.CRITICAL, event.text)
+        action = int(p["FENCE_ACTION"])
+        if action == fence.ACTION_REPORT or not self.armed:
+            return
+        interrupted = self.mode
+        if action == fence.ACTION_GUIDED:
+            ok = self._fence_return(event.kind == "backup")
+        else:
+            ok, _ = self.set_mode(Mode.RTL, "fence breach")
+        if ok:
+            if f.interrupted_mode is None:
+                f.interrupted_mode = int(interrupted)
+            f.action_mode = int(self.mode)
+
+    def _fence_return(self, backup: bool) -> bool:
+        """GUIDED to the fence's return point (or a rally point, FENCE_RET_RALLY)."""
+        p, home = self.params, self.nav.home
+        assert home is not None
+        alt = p["FENCE_RET_ALT"] or (max(p["FENCE_ALT_MIN"], 0.0) + p["FENCE_ALT_MAX"]) / 2.0
+        target_ne = None
+        if p["FENCE_RET_RALLY"]:
+            chosen = self.rally.rtl_target(home, self.home_ne, self._here_ne(), p)
+            if chosen is not None:
+                target_ne, alt = (chosen[0], chosen[1]), chosen[2]
+        if target_ne is None:
+            ret = self.fence.fence.default_return()
+            if ret is not None:
+                n, e, _ = home.to_ned(ret[0], ret[1], home.alt0_m)
+                target_ne = (n, e)
+            else:
+                target_ne = self.home_ne
+        ok, _ = self.set_mode(Mode.GUIDED, "fence backup breach" if backup else "fence breach")
+        if ok:
+            self.guided_target = target_ne
+            self.demands.alt_rel_m = alt
+            self._replan()
+        return ok
+
+    # --- battery --------------------------------------------------------------------------------
+    def battery_reading(self) -> BatteryReading:
+        return NO_BATTERY

@@ -5,8 +5,10 @@ Theory of operation
 The receiver (the PPM decoder) has priority; while it has no signal, a GCS override
 (RC_CHANNELS_OVERRIDE or MANUAL_CONTROL) younger than one second stands in for it. RC is
 "lost" only after a receiver or an override was seen once (a bench with neither never
-failsafes). The sticks map 1000-2000 us to surfaces (MANUAL) or bank/pitch/throttle demands
-(FBWA).
+failsafes). RCMAP_ROLL/PITCH/THROTTLE/YAW say which channel carries each stick, and each
+channel's RCn_MIN/TRIM/MAX/REVERSED calibrate it, as ArduPilot's RC_Channel: a stick is -1 at
+MIN, 0 at TRIM, +1 at MAX (reversed: the other way), the throttle 0 at MIN and 1 at MAX. The
+sticks then give surfaces (MANUAL) or bank/pitch/throttle demands (FBWA).
 
 The mode switch is ArduPlane's (``ArduPlane/radio.cpp``): FLTMODE_CH selects the channel (0:
 none), FLTMODE1..6 the mode of each of six PWM bands; a pulse at or below 800 us or at or above
@@ -21,10 +23,11 @@ from __future__ import annotations
 import math
 
 from autopilot.control.loops import Surfaces
-from autopilot.params import ParamRegistry, ParamSpec
+from autopilot.params import ParamPair, ParamRegistry, ParamSpec
 
 __all__ = [
     "PARAMS",
+    "PAIRS",
     "RcInputs",
     "ModeSwitch",
     "switch_position",
@@ -37,6 +40,8 @@ OVERRIDE_TIMEOUT_US = 1_000_000
 SWITCH_HOLD_US = 200_000
 SWITCH_BANDS_US = (1231, 1361, 1491, 1621, 1750)  # upper edges of positions 1..5
 _MODE_DEFAULTS = (11, 11, 5, 5, 0, 0)  # ArduPlane: RTL, RTL, FBWA, FBWA, MANUAL, MANUAL
+RC_INPUTS = 8  # the PPM decoder's channels
+STICKS = ("ROLL", "PITCH", "THROTTLE", "YAW")
 
 PARAMS = (
     ParamSpec("FLTMODE_CH", 8, 0, 8, "", "RC channel of the flight-mode switch (0: none)", integer=True),
@@ -45,6 +50,28 @@ PARAMS = (
         for i, default in enumerate(_MODE_DEFAULTS, 1)
     ),
     ParamSpec("FBWA_PITCH_MAX", 20.0, 5.0, 45.0, "deg", "FBWA pitch at full stick"),
+    *(
+        ParamSpec(f"RCMAP_{stick}", i, 1, RC_INPUTS, "", f"RC input channel of the {stick.lower()} stick", integer=True)
+        for i, stick in enumerate(STICKS, 1)
+    ),
+    *(
+        ParamSpec(f"RC{n}_{kind}", default, 800.0, 2200.0, "us", f"RC input {n} {what}")
+        for n in range(1, RC_INPUTS + 1)
+        for kind, default, what in (("MIN", 1100.0, "minimum"), ("TRIM", 1500.0, "centre"), ("MAX", 1900.0, "maximum"))
+    ),
+    *(
+        ParamSpec(f"RC{n}_REVERSED", 0, 0, 1, "", f"RC input {n} reversed", integer=True)
+        for n in range(1, RC_INPUTS + 1)
+    ),
+)
+PAIRS = tuple(
+    pair
+    for n in range(1, RC_INPUTS + 1)
+    for pair in (
+        ParamPair(f"RC{n}_MIN", f"RC{n}_TRIM"),
+        ParamPair(f"RC{n}_TRIM", f"RC{n}_MAX"),
+        ParamPair(f"RC{n}_MIN", f"RC{n}_MAX", 100.0),
+    )
 )
 
 
@@ -135,22 +162,30 @@ class ModeSwitch:
             self.position = switch_position(channels[ch - 1])
 
 
-def _unit(pulse_us: float) -> float:
-    return min(max((pulse_us - 1500) / 500.0, -1.0), 1.0)
-
-
-def _throttle(pulse_us: float) -> float:
-    return min(max((pulse_us - 1000) / 1000.0, 0.0), 1.0)
+def _stick(channels: tuple[int, ...], params: ParamRegistry, stick: str) -> float:
+    """A calibrated stick, -1..1 (throttle 0..1); a mapped channel the receiver lacks reads centre."""
+    n = int(params[f"RCMAP_{stick}"])
+    lo, trim, hi = params[f"RC{n}_MIN"], params[f"RC{n}_TRIM"], params[f"RC{n}_MAX"]
+    if n > len(channels):
+        return 0.0
+    pulse = channels[n - 1]
+    if stick == "THROTTLE":
+        value = (pulse - lo) / (hi - lo)
+        value = 1.0 - value if params[f"RC{n}_REVERSED"] else value
+        return min(max(value, 0.0), 1.0)
+    value = (pulse - trim) / (hi - trim) if pulse >= trim else (pulse - trim) / (trim - lo)
+    value = -value if params[f"RC{n}_REVERSED"] else value
+    return min(max(value, -1.0), 1.0)
 
 
 def stick_demands(channels: tuple[int, ...], params: ParamRegistry) -> tuple[float, float, float]:
     """FBWA: (bank rad, pitch rad, throttle) from roll, pitch and throttle sticks."""
     return (
-        _unit(channels[0]) * math.radians(params["NAV_BANK_MAX"]),
-        -_unit(channels[1]) * math.radians(params["FBWA_PITCH_MAX"]),
-        _throttle(channels[2]),
+        _stick(channels, params, "ROLL") * math.radians(params["NAV_BANK_MAX"]),
+        -_stick(channels, params, "PITCH") * math.radians(params["FBWA_PITCH_MAX"]),
+        _stick(channels, params, "THROTTLE"),
     )
 
 
-def manual_surfaces(channels: tuple[int, ...]) -> Surfaces:
-    return Surfaces(_unit(channels[0]), _unit(channels[1]), _throttle(channels[2]), _unit(channels[3]))
+def manual_surfaces(channels: tuple[int, ...], params: ParamRegistry) -> Surfaces:
+    return Surfaces(*(_stick(channels, params, stick) for stick in ("ROLL", "PITCH", "THROTTLE", "YAW")))

@@ -16,7 +16,7 @@ from tests.conftest import ROOT
 def test_the_daemon_import_graph_never_reaches_sitl_or_jsbsim():
     code = (
         "import sys; import minave.cli, autopilot.daemon, hal.mnav, hal.linux.board; "
-        "import autopilot.link.mavlink_adapter; "
+        "import autopilot.link.adapter; "
         "bad = [m for m in sys.modules if m.split('.')[0] in ('sitl', 'jsbsim', 'matplotlib', 'dask')]; "
         "print(bad); sys.exit(1 if bad else 0)"
     )

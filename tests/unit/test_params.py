@@ -85,7 +85,7 @@ def test_mavproxy_param_file_import(tmp_path):
 
 def test_every_parameter_is_read_by_some_code_besides_its_declaration():
     """A parameter that nothing reads does nothing: every name is looked up outside its ParamSpec
-    (the SERVOn_ and FLTMODEn families are looked up by f-string)."""
+    (the SERVOn_, RCn_, RCMAP_ and FLTMODEn families are looked up by f-string)."""
     import re
 
     from autopilot.vehicle import all_params
@@ -98,7 +98,9 @@ def test_every_parameter_is_read_by_some_code_besides_its_declaration():
     unread = [
         n
         for n in all_params().names()
-        if f'"{n}"' not in uses and not re.fullmatch(r"SERVO\d_(MIN|MAX|TRIM|REVERSED)|FLTMODE\d", n)
+        if f'"{n}"' not in uses
+        and not re.fullmatch(r"(SERVO|RC)\d_(MIN|MAX|TRIM|REVERSED)|FLTMODE\d|RCMAP_(ROLL|PITCH|THROTTLE|YAW)", n)
     ]
     assert unread == []
     assert 'p[f"SERVO{i}_MIN"]' in uses and 'params[f"FLTMODE{position}"]' in uses
+    assert 'params[f"RCMAP_{stick}"]' in uses and 'params[f"RC{n}_REVERSED"]' in uses

@@ -1,0 +1,182 @@
+"""Commands (COMMAND_LONG and COMMAND_INT): one table, command id -> handler.
+
+A handler gets the request (its channel, seven parameters, frame, sender) and returns an
+:class:`Outcome`: the MAV_RESULT, a reason when it is not ACCEPTED (also sent as a
+STATUSTEXT), and the messages the command asked for, which follow the COMMAND_ACK. A
+command not in the table is answered UNSUPPORTED at once, so a ground station stops asking.
+COMMAND_LONG carries no frame: a position in it is relative to home, as ArduPilot reads it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.link.channel import Channel
+from autopilot.link.streams import DEFAULT_RATES_HZ, STREAM_BY_NAME
+from autopilot.vehicle import Mode
+from autopilot.vehicle.arming import FORCE_MAGIC
+from autopilot.version import banner
+
+if TYPE_CHECKING:
+    from autopilot.link.core import LinkCore
+
+__all__ = ["CommandRequest", "Outcome", "COMMANDS", "run_command"]
+
+M = mavlink
+MIN_INTERVAL_US = 1_000
+MAX_INTERVAL_US = 60_000_000
+
+
+@dataclass(frozen=True, slots=True)
+class CommandRequest:
+    channel: Channel
+    command: int
+    p: tuple[float, float, float, float, float, float, float]
+    frame: int
+    now_us: int
+
+
+@dataclass
+class Outcome:
+    result: int
+    text: str = ""
+    follow: list[Any] = field(default_factory=list)
+
+    @classmethod
+    def of(cls, ok: bool, text: str) -> Outcome:
+        return cls(M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED, "" if ok else text)
+
+
+Handler = Callable[["LinkCore", CommandRequest], Outcome]
+
+
+def _int(x: float, fallback: int = -1) -> int:
+    return int(x) if math.isfinite(x) else fallback
+
+
+def arm_disarm(core: LinkCore, r: CommandRequest) -> Outcome:
+    force = abs(r.p[1] - FORCE_MAGIC) < 0.5 or abs(r.p[1] - 2989) < 0.5
+    v = core.vehicle
+    return Outcome.of(*(v.arm(force) if r.p[0] > 0.5 else v.disarm(force)))
+
+
+def do_set_mode(core: LinkCore, r: CommandRequest) -> Outcome:
+    if not math.isfinite(r.p[1]):
+        return Outcome(M.MAV_RESULT_DENIED, "mode is not a number")
+    return Outcome.of(*core.vehicle.set_mode(int(r.p[1])))
+
+
+def return_to_launch(core: LinkCore, r: CommandRequest) -> Outcome:
+    return Outcome.of(*core.vehicle.set_mode(Mode.RTL))
+
+
+def mission_start(core: LinkCore, r: CommandRequest) -> Outcome:
+    return Outcome.of(*core.vehicle.start_mission(_int(r.p[0], 1)))
+
+
+def do_set_home(core: LinkCore, r: CommandRequest) -> Outcome:
+    v = core.vehicle
+    return Outcome.of(*(v.set_home_here() if r.p[0] > 0.5 else v.set_home(r.p[4], r.p[5], r.p[6])))
+
+
+def do_reposition(core: LinkCore, r: CommandRequest) -> Outcome:
+    """GLOBAL frames are AMSL, GLOBAL_RELATIVE_ALT relative to home; others refused."""
+    if r.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
+        relative = False
+    elif r.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+        relative = True
+    else:
+        return Outcome(M.MAV_RESULT_DENIED, f"reposition: frame {r.frame} unsupported")
+    return Outcome.of(*core.vehicle.reposition(r.p[4], r.p[5], r.p[6], relative))
+
+
+def do_change_speed(core: LinkCore, r: CommandRequest) -> Outcome:
+    return Outcome.of(*core.vehicle.change_speed(r.p[1]))
+
+
+def do_fence_enable(core: LinkCore, r: CommandRequest) -> Outcome:
+    if r.p[0] not in (0.0, 1.0):
+        return Outcome(M.MAV_RESULT_DENIED, f"fence enable {r.p[0]:g}: 0 or 1 (2, floor only, unsupported)")
+    return Outcome.of(*core.vehicle.enable_fence(bool(r.p[0])))
+
+
+def do_send_banner(core: LinkCore, r: CommandRequest) -> Outcome:
+    core.statustext(M.MAV_SEVERITY_INFO, banner())
+    core.statustext(M.MAV_SEVERITY_INFO, f"{core.vehicle.board.name} board, law {core.vehicle.law}")
+    return Outcome(M.MAV_RESULT_ACCEPTED)
+
+
+def _stream(msg_id: int) -> tuple[str | None, str]:
+    cls = mavlink.mavlink_map.get(msg_id)
+    if cls is None:
+        return None, f"message {msg_id} does not exist"
+    if cls.msgname not in STREAM_BY_NAME:
+        return None, f"message {cls.msgname} unsupported"
+    return cls.msgname, ""
+
+
+def request_message(core: LinkCore, r: CommandRequest) -> Outcome:
+    name, why = _stream(_int(r.p[0]))
+    if name is None:
+        return Outcome(M.MAV_RESULT_UNSUPPORTED, why)
+    msg = STREAM_BY_NAME[name].build(core, r.now_us)
+    if msg is None:
+        return Outcome(M.MAV_RESULT_TEMPORARILY_REJECTED, f"{name} not available yet")
+    return Outcome(M.MAV_RESULT_ACCEPTED, follow=[msg])
+
+
+def set_message_interval(core: LinkCore, r: CommandRequest) -> Outcome:
+    name, why = _stream(_int(r.p[0]))
+    if name is None:
+        return Outcome(M.MAV_RESULT_UNSUPPORTED, why)
+    interval = r.p[1]
+    rates = r.channel.rates_hz
+    if interval == -1:
+        rates[name] = 0.0
+    elif interval == 0:
+        rates[name] = DEFAULT_RATES_HZ.get(name, 0.0)
+    elif not (math.isfinite(interval) and MIN_INTERVAL_US <= interval <= MAX_INTERVAL_US):
+        return Outcome(M.MAV_RESULT_DENIED, f"interval {interval:g} us outside 1e3..6e7")
+    else:
+        rates[name] = 1e6 / interval
+    return Outcome(M.MAV_RESULT_ACCEPTED)
+
+
+def autopilot_capabilities(core: LinkCore, r: CommandRequest) -> Outcome:
+    return Outcome(M.MAV_RESULT_ACCEPTED, follow=[STREAM_BY_NAME["AUTOPILOT_VERSION"].build(core, r.now_us)])
+
+
+def get_home_position(core: LinkCore, r: CommandRequest) -> Outcome:
+    msg = STREAM_BY_NAME["HOME_POSITION"].build(core, r.now_us)
+    if msg is None:
+        return Outcome(M.MAV_RESULT_TEMPORARILY_REJECTED, "no home yet")
+    return Outcome(M.MAV_RESULT_ACCEPTED, follow=[msg])
+
+
+COMMANDS: dict[int, Handler] = {
+    M.MAV_CMD_COMPONENT_ARM_DISARM: arm_disarm,
+    M.MAV_CMD_DO_SET_MODE: do_set_mode,
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: return_to_launch,
+    M.MAV_CMD_MISSION_START: mission_start,
+    M.MAV_CMD_DO_SET_HOME: do_set_home,
+    M.MAV_CMD_DO_REPOSITION: do_reposition,
+    M.MAV_CMD_DO_CHANGE_SPEED: do_change_speed,
+    M.MAV_CMD_DO_FENCE_ENABLE: do_fence_enable,
+    M.MAV_CMD_DO_SEND_BANNER: do_send_banner,
+    M.MAV_CMD_REQUEST_MESSAGE: request_message,
+    M.MAV_CMD_SET_MESSAGE_INTERVAL: set_message_interval,
+    M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: autopilot_capabilities,
+    M.MAV_CMD_GET_HOME_POSITION: get_home_position,
+}
+
+
+def run_command(core: LinkCore, r: CommandRequest) -> Outcome:
+    handler = COMMANDS.get(r.command)
+    if handler is None:
+        return Outcome(M.MAV_RESULT_UNSUPPORTED, f"command {r.command} unsupported")
+    return handler(core, r)

@@ -1,0 +1,246 @@
+"""The mission protocol for the three stores it carries: mission (type 0), fence (1), rally (2).
+
+Theory of operation
+-------------------
+Upload: MISSION_COUNT opens a transfer of its type on its channel (a new COUNT of that type
+restarts it; the three types transfer independently, as ArduPilot's do); the vehicle
+asks for each item with MISSION_REQUEST_INT, re-asks after MISSION_TIMEOUT_S on the vehicle
+clock, and gives up after MISSION_RETRIES (OPERATION_CANCELLED, the old store kept). Each
+item is checked as it arrives and the whole set before it is installed, so a refused item
+ends the transfer with its MAV_MISSION_RESULT and a STATUSTEXT, and the store is unchanged.
+Download is stateless: MISSION_REQUEST_LIST answers a COUNT, each request its item (always
+MISSION_ITEM_INT, which QGroundControl requires). ArduPilot style: the mission's seq 0 is
+home; fence and rally start at 0 with their first item. Outside a transfer a mission item
+with current = 2 is a "fly here" (GUIDED), and seq 0 sets home, as ArduPilot does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.link.channel import Channel
+from autopilot.mission import Frame, MissionError, MissionItem, Result
+
+if TYPE_CHECKING:
+    from autopilot.link.core import LinkCore
+
+__all__ = ["MissionProtocol", "MissionStore", "MISSION_TIMEOUT_S", "MISSION_RETRIES", "MAX_TRANSFER_ITEMS"]
+
+M = mavlink
+MISSION_TIMEOUT_S = 1.5
+MISSION_RETRIES = 5
+MAX_TRANSFER_ITEMS = 500
+GUIDED_ITEM = 2  # MISSION_ITEM.current: fly to this point now
+_INT_FRAME = {Frame.GLOBAL: Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT: Frame.GLOBAL_RELATIVE_ALT_INT}
+
+
+@dataclass(frozen=True)
+class MissionStore:
+    """One store: what a download reads, how an item and a whole upload are checked and
+    installed (``install`` raises MissionError and returns the accepted summary)."""
+
+    name: str
+    items: Callable[[], tuple[MissionItem, ...]]
+    check_item: Callable[[MissionItem, int], None]
+    install: Callable[[list[MissionItem]], str]
+
+
+@dataclass
+class Upload:
+    mission_type: int
+    count: int
+    peer: tuple[int, int]
+    items: list[MissionItem] = field(default_factory=list)
+    requested_us: int = 0
+    retries: int = 0
+
+
+def item_from_message(msg: Any) -> MissionItem:
+    """MISSION_ITEM (float degrees) or MISSION_ITEM_INT (degE7) as an item with an _INT frame."""
+    if msg.get_type() == "MISSION_ITEM_INT":
+        lat_e7, lon_e7 = int(msg.x), int(msg.y)
+    else:
+        lat_e7, lon_e7 = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
+    return MissionItem(
+        msg.seq,
+        msg.command,
+        _INT_FRAME.get(msg.frame, msg.frame),
+        msg.param1,
+        msg.param2,
+        msg.param3,
+        msg.param4,
+        lat_e7,
+        lon_e7,
+        msg.z,
+        msg.current,
+        msg.autocontinue,
+    )
+
+
+class MissionProtocol:
+    def __init__(self, core: LinkCore, stores: dict[int, MissionStore]) -> None:
+        self.core = core
+        self.stores = stores
+
+    def _ack(self, ch: Channel, peer: tuple[int, int], result: int, mission_type: int) -> None:
+        ch.send(M.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type))
+
+    @staticmethod
+    def _peer(msg: Any) -> tuple[int, int]:
+        return msg.get_srcSystem(), msg.get_srcComponent()
+
+    def _refuse(self, ch: Channel, peer: tuple[int, int], mission_type: int, err: MissionError) -> None:
+        self._ack(ch, peer, err.result, mission_type)
+        self.core.statustext(M.MAV_SEVERITY_WARNING, f"{self.stores[mission_type].name} refused: {err}")
+        ch.transfers.pop(mission_type, None)
+
+    # --- upload ------------------------------------------------------------------------------
+    def on_count(self, ch: Channel, msg: Any, now_us: int) -> None:
+        kind, peer = msg.mission_type, self._peer(msg)
+        if kind not in self.stores:
+            self._ack(ch, peer, M.MAV_MISSION_UNSUPPORTED, kind)
+            return
+        if msg.count > MAX_TRANSFER_ITEMS:
+            self._ack(ch, peer, M.MAV_MISSION_NO_SPACE, kind)
+            return
+        if msg.count == 0:
+            self._install(ch, peer, kind, [])
+            return
+        up = ch.transfers[kind] = Upload(kind, msg.count, peer)
+        self._request(ch, up, now_us)
+
+    def _request(self, ch: Channel, up: Upload, now_us: int) -> None:
+        up.requested_us = now_us
+        ch.send(M.MAVLink_mission_request_int_message(up.peer[0], up.peer[1], len(up.items), up.mission_type))
+
+    def poll(self, ch: Channel, now_us: int) -> None:
+        for up in list(ch.transfers.values()):
+            if now_us - up.requested_us < MISSION_TIMEOUT_S * 1e6:
+                continue
+            if up.retries >= MISSION_RETRIES:
+                self._ack(ch, up.peer, M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
+                name = self.stores[up.mission_type].name
+                self.core.statustext(M.MAV_SEVERITY_WARNING, f"{name} upload timed out; old one kept")
+                del ch.transfers[up.mission_type]
+                continue
+            up.retries += 1
+            self._request(ch, up, now_us)
+
+    def on_item(self, ch: Channel, msg: Any, now_us: int) -> None:
+        up: Upload | None = ch.transfers.get(msg.mission_type)
+        peer = self._peer(msg)
+        if up is None:
+            self._outside_transfer(ch, msg, peer)
+            return
+        if msg.seq != len(up.items):
+            if msg.seq < len(up.items):
+                return  # a duplicate of one we have; the pending request stands
+            self._ack(ch, peer, M.MAV_MISSION_INVALID_SEQUENCE, up.mission_type)
+            return
+        item = item_from_message(msg)
+        try:
+            self.stores[up.mission_type].check_item(item, up.count)
+        except MissionError as err:
+            self._refuse(ch, peer, up.mission_type, err)
+            return
+        up.items.append(item)
+        up.retries = 0
+        if len(up.items) < up.count:
+            self._request(ch, up, now_us)
+            return
+        del ch.transfers[up.mission_type]
+        self._install(ch, peer, up.mission_type, up.items)
+
+    def _install(self, ch: Channel, peer: tuple[int, int], kind: int, items: list[MissionItem]) -> None:
+        try:
+            summary = self.stores[kind].install(items)
+        except MissionError as err:
+            self._refuse(ch, peer, kind, err)
+            return
+        self._ack(ch, peer, M.MAV_MISSION_ACCEPTED, kind)
+        self.core.statustext(M.MAV_SEVERITY_INFO, summary)
+
+    def _outside_transfer(self, ch: Channel, msg: Any, peer: tuple[int, int]) -> None:
+        kind = msg.mission_type
+        if kind == M.MAV_MISSION_TYPE_MISSION and msg.current == GUIDED_ITEM:
+            item = item_from_message(msg)
+            relative = item.frame == Frame.GLOBAL_RELATIVE_ALT_INT
+            if item.frame not in (Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT):
+                ok, text = False, f"guided item: frame {item.frame} unsupported"
+            else:
+                ok, text = self.core.vehicle.reposition(item.lat_deg, item.lon_deg, item.alt_m, relative)
+            self._ack(ch, peer, M.MAV_MISSION_ACCEPTED if ok else M.MAV_MISSION_ERROR, kind)
+            if not ok:
+                self.core.statustext(M.MAV_SEVERITY_WARNING, f"Guided point refused: {text}")
+            return
+        if kind == M.MAV_MISSION_TYPE_MISSION and msg.seq == 0:
+            item = item_from_message(msg)
+            ok, text = self.core.vehicle.set_home(item.lat_deg, item.lon_deg, item.alt_m)
+            self._ack(ch, peer, M.MAV_MISSION_ACCEPTED if ok else M.MAV_MISSION_ERROR, kind)
+            if not ok:
+                self.core.statustext(M.MAV_SEVERITY_WARNING, f"Home refused: {text}")
+            return
+        self._ack(ch, peer, M.MAV_MISSION_DENIED, kind)
+
+    # --- download ----------------------------------------------------------------------------
+    def on_request_list(self, ch: Channel, msg: Any, now_us: int) -> None:
+        kind, peer = msg.mission_type, self._peer(msg)
+        if kind not in self.stores:
+            self._ack(ch, peer, M.MAV_MISSION_UNSUPPORTED, kind)
+            return
+        ch.send(M.MAVLink_mission_count_message(peer[0], peer[1], len(self.stores[kind].items()), kind))
+
+    def on_request(self, ch: Channel, msg: Any, now_us: int) -> None:
+        kind, peer = msg.mission_type, self._peer(msg)
+        if kind not in self.stores:
+            self._ack(ch, peer, M.MAV_MISSION_UNSUPPORTED, kind)
+            return
+        items = self.stores[kind].items()
+        if not 0 <= msg.seq < len(items):
+            self._ack(ch, peer, M.MAV_MISSION_INVALID_SEQUENCE, kind)
+            return
+        it = items[msg.seq]
+        current = 1 if kind == M.MAV_MISSION_TYPE_MISSION and msg.seq == self.core.vehicle.mission_current else 0
+        ch.send(
+            M.MAVLink_mission_item_int_message(
+                peer[0],
+                peer[1],
+                it.seq,
+                it.frame,
+                it.command,
+                current,
+                it.autocontinue,
+                it.param1,
+                it.param2,
+                it.param3,
+                it.param4,
+                it.lat_e7,
+                it.lon_e7,
+                it.alt_m,
+                kind,
+            )
+        )
+
+    def on_ack(self, ch: Channel, msg: Any, now_us: int) -> None:
+        """The end of a download: nothing is pending on our side."""
+
+    def on_clear_all(self, ch: Channel, msg: Any, now_us: int) -> None:
+        kind = msg.mission_type
+        if kind not in self.stores:
+            self._ack(ch, self._peer(msg), M.MAV_MISSION_UNSUPPORTED, kind)
+            return
+        self._install(ch, self._peer(msg), kind, [])
+
+    def on_set_current(self, ch: Channel, msg: Any, now_us: int) -> None:
+        v = self.core.vehicle
+        if v.set_mission_current(msg.seq):
+            ch.send(M.MAVLink_mission_current_message(v.mission_current))
+        else:
+            self.core.statustext(M.MAV_SEVERITY_WARNING, f"Mission item {msg.seq} does not exist")
+
+
+__all__ += ["item_from_message", "Upload", "Result"]

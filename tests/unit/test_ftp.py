@@ -1,0 +1,167 @@
+"""The MAVLink FTP server, sans-IO: request payloads in, reply payloads out."""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from autopilot.link.ftp import BURST_PACKETS, MAX_DATA, MAX_SESSIONS, Err, FtpServer, Op, decode
+
+
+def req(
+    opcode: int, data: bytes = b"", session: int = 0, offset: int = 0, size: int | None = None, seq: int = 7
+) -> bytes:
+    n = len(data) if size is None else size
+    return struct.pack("<HBBBBBBI", seq, session, opcode, n, 0, 0, 0, offset) + data.ljust(239, b"\0")
+
+
+def one(server: FtpServer, payload: bytes, owner=("gcs",)):
+    replies = server.handle(payload, owner)
+    assert len(replies) == 1
+    return decode(replies[0])
+
+
+@pytest.fixture
+def server(tmp_path):
+    (tmp_path / "log").mkdir()
+    (tmp_path / "log" / "flight1.bin").write_bytes(bytes(range(256)) * 40)  # 10240 bytes
+    (tmp_path / "exact.bin").write_bytes(b"x" * (MAX_DATA * 3))
+    return FtpServer(tmp_path, {"@PARAM/param.pck": lambda query: b"PCK" + query.encode()})
+
+
+def read_all(server: FtpServer, name: str) -> bytes:
+    opened = one(server, req(Op.OPEN_FILE_RO, name.encode()))
+    assert opened.opcode == Op.ACK
+    size = struct.unpack("<I", opened.data)[0]
+    out = bytearray()
+    while True:
+        first = server.handle(req(Op.BURST_READ_FILE, session=opened.session, offset=len(out), size=MAX_DATA), ("gcs",))
+        packets = [decode(p) for p in first] + [decode(p) for p in server.pump(("gcs",), 10_000)]
+        for p in packets:
+            if p.opcode == Op.NAK:
+                assert p.data[0] == Err.EOF
+                return bytes(out)
+            assert p.offset == len(out)
+            out += p.data
+        if len(out) >= size and packets[-1].burst_complete:
+            return bytes(out)
+
+
+def test_a_reply_echoes_seq_plus_one_session_and_request_opcode(server):
+    r = one(server, req(Op.LIST_DIRECTORY, b"/", seq=41))
+    assert (r.seq, r.opcode, r.req_opcode) == (42, Op.ACK, Op.LIST_DIRECTORY)
+
+
+def test_the_root_lists_the_virtual_param_folder_and_the_files_with_sizes(server):
+    entries = one(server, req(Op.LIST_DIRECTORY, b"/")).data.split(b"\0")
+    assert b"D@PARAM" in entries and b"Dlog" in entries and b"Fexact.bin\t717" in entries
+    assert one(server, req(Op.LIST_DIRECTORY, b"/", offset=99)).data[0] == Err.EOF
+    assert one(server, req(Op.LIST_DIRECTORY, b"/nope")).data[0] == Err.FILE_NOT_FOUND
+
+
+@pytest.mark.parametrize("name", ["log/flight1.bin", "exact.bin"], ids=["uneven-end", "ends-on-a-packet"])
+def test_a_burst_read_returns_the_file_in_bounded_bursts(server, tmp_path, name):
+    assert read_all(server, name) == (tmp_path / name).read_bytes()
+
+
+def test_a_burst_ends_with_burst_complete_after_its_packet_count(server):
+    (server.root / "big.bin").write_bytes(os.urandom(MAX_DATA * (BURST_PACKETS + 5)))
+    opened = one(server, req(Op.OPEN_FILE_RO, b"big.bin"))
+    server.handle(req(Op.BURST_READ_FILE, session=opened.session, size=MAX_DATA), ("gcs",))
+    first = [decode(p) for p in server.pump(("gcs",), 10)]
+    assert len(first) == 10 and not any(p.burst_complete for p in first)
+    rest = [decode(p) for p in server.pump(("gcs",), 10_000)]
+    assert len(first) + len(rest) == BURST_PACKETS and rest[-1].burst_complete
+    assert server.pump(("other",), 100) == []
+
+
+def test_the_virtual_param_file_takes_its_query(server):
+    assert read_all(server, "@PARAM/param.pck?withdefaults=1") == b"PCKwithdefaults=1"
+
+
+def test_crc32_is_ardupilots_raw_crc(server, tmp_path):
+    r = one(server, req(Op.CALC_FILE_CRC32, b"/log/flight1.bin"))
+    data = (tmp_path / "log" / "flight1.bin").read_bytes()
+    assert struct.unpack("<I", r.data)[0] == zlib.crc32(data, 0xFFFFFFFF) ^ 0xFFFFFFFF
+
+
+def test_write_rename_truncate_and_remove_within_the_root(server, tmp_path):
+    created = one(server, req(Op.CREATE_FILE, b"/notes.txt"))
+    assert created.opcode == Op.ACK
+    assert one(server, req(Op.WRITE_FILE, b"hello", session=created.session, offset=0)).opcode == Op.ACK
+    assert one(server, req(Op.WRITE_FILE, b"!", session=created.session, offset=5)).opcode == Op.ACK
+    one(server, req(Op.TERMINATE_SESSION, session=created.session))
+    assert (tmp_path / "notes.txt").read_bytes() == b"hello!"
+    assert one(server, req(Op.RENAME, b"notes.txt\0kept.txt")).opcode == Op.ACK
+    assert one(server, req(Op.TRUNCATE_FILE, b"kept.txt", offset=4)).opcode == Op.ACK
+    assert (tmp_path / "kept.txt").read_bytes() == b"hell"
+    assert one(server, req(Op.CREATE_DIRECTORY, b"new")).opcode == Op.ACK
+    assert one(server, req(Op.CREATE_DIRECTORY, b"new")).data[0] == Err.FILE_EXISTS
+    assert one(server, req(Op.REMOVE_DIRECTORY, b"new")).opcode == Op.ACK
+    assert one(server, req(Op.REMOVE_FILE, b"kept.txt")).opcode == Op.ACK
+    assert one(server, req(Op.REMOVE_FILE, b"kept.txt")).data[0] == Err.FILE_NOT_FOUND
+
+
+@pytest.mark.parametrize(
+    "name",
+    [b"../outside.txt", b"log/../../outside.txt", b"link-out/passwd", b"a\\b", b"@PARAM/param.pck"],
+    ids=["dotdot", "nested-dotdot", "symlink-out", "backslash", "virtual-is-read-only"],
+)
+def test_names_outside_the_root_or_read_only_are_protected(server, tmp_path, name):
+    (tmp_path / "link-out").symlink_to("/etc")
+    for opcode in (Op.CREATE_FILE, Op.REMOVE_FILE, Op.OPEN_FILE_RO if not name.startswith(b"@") else Op.REMOVE_FILE):
+        r = one(server, req(opcode, name))
+        assert r.opcode == Op.NAK and r.data[0] == Err.FILE_PROTECTED, (opcode, r)
+    assert not (tmp_path.parent / "outside.txt").exists()
+
+
+def test_a_symlink_out_is_not_listed(server, tmp_path):
+    (tmp_path / "link-out").symlink_to("/etc")
+    assert b"link-out" not in one(server, req(Op.LIST_DIRECTORY, b"/")).data
+
+
+def test_sessions_are_the_clients_numbers_bounded_and_reset_closes_them_all(server):
+    for sid in range(MAX_SESSIONS):
+        opened = one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=100 + sid))
+        assert opened.opcode == Op.ACK and opened.session == 100 + sid
+    assert one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=100)).data[0] == Err.FAIL  # already open
+    assert one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=7)).data[0] == Err.NO_SESSIONS_AVAILABLE
+    assert one(server, req(Op.RESET_SESSIONS)).opcode == Op.ACK
+    assert not server.sessions
+    assert one(server, req(Op.READ_FILE, session=0, size=10)).data[0] == Err.INVALID_SESSION
+
+
+def test_an_unknown_opcode_and_a_missing_file_get_their_nak_codes(server):
+    assert one(server, req(77)).data[0] == Err.UNKNOWN_COMMAND
+    assert one(server, req(Op.OPEN_FILE_RO, b"/log/none.bin")).data[0] == Err.FILE_NOT_FOUND
+    assert one(server, req(Op.WRITE_FILE, b"abc", session=0, size=9)).data[0] == Err.INVALID_SESSION
+
+
+def test_without_a_root_only_the_virtual_files_exist():
+    s = FtpServer(None, {"@PARAM/param.pck": lambda q: b"P"})
+    assert one(s, req(Op.LIST_DIRECTORY, b"/")).data.split(b"\0")[0] == b"D@PARAM"
+    assert one(s, req(Op.OPEN_FILE_RO, b"/etc/passwd")).data[0] == Err.FILE_NOT_FOUND
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from(["..", ".", "log", "etc", "", "passwd", "x\\y", "link-out", "~"]), max_size=6))
+def test_no_name_reaches_a_file_outside_the_root(tmp_path_factory, parts):
+    root = tmp_path_factory.mktemp("ftp")
+    (root / "log").mkdir(exist_ok=True)
+    if not (root / "link-out").exists():
+        (root / "link-out").symlink_to("/etc")
+    s = FtpServer(root)
+    name = "/".join(parts).encode()
+    for opcode in (Op.OPEN_FILE_RO, Op.CREATE_FILE, Op.REMOVE_FILE, Op.LIST_DIRECTORY, Op.CALC_FILE_CRC32):
+        r = decode(s.handle(req(opcode, name), ("gcs",))[0])
+        for session in s.sessions.values():
+            target = (session.reader or session.writer).name
+            assert os.path.realpath(target).startswith(str(root.resolve())), (opcode, name, target)
+        s.close()
+        if r.opcode == Op.ACK and opcode == Op.LIST_DIRECTORY:
+            assert b"passwd" not in r.data
