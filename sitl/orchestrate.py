@@ -148,7 +148,11 @@ class DaemonSupervisor:
         assert proc.stdout is not None
         line = proc.stdout.readline()
         if "ready" not in line:
-            rest = proc.stdout.read() if proc.poll() is not None else ""
+            try:
+                proc.wait(timeout=60)  # a traceback is on its way: wait for all of it
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            rest = proc.stdout.read()
             raise RuntimeError(f"the daemon did not start: {line}{rest}")
         mode = self.console.mode if self.console else "-"
         self.console = DaemonConsole(proc.stdout, echo=self.echo)

@@ -32,6 +32,9 @@ __all__ = ["Stream", "STREAMS", "STREAM_BY_NAME", "GROUPS", "DEFAULT_RATES_HZ", 
 M = mavlink
 Builder = Callable[["LinkCore", int], Any]
 
+# MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST, by number: pymavlink 2.4.43, the newest release
+# with a wheel for the board (armv7l), does not name it.
+PARAM_ENCODE_C_CAST = 0x20000
 # What the vehicle can do, as AUTOPILOT_VERSION says it (each bit is true of this firmware).
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
@@ -42,7 +45,7 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
-    | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    | PARAM_ENCODE_C_CAST
 )
 UINT16_UNKNOWN = 0xFFFF
 INT16_UNKNOWN = 0x7FFF
