@@ -34,6 +34,8 @@ BOARD_KEYS = frozenset(
         "adc_device",
         "adc_channel",
         "adc_vs_channel",
+        "battery_voltage_channel",
+        "battery_current_channel",
         "ppm_port",
         "sysfs_root",
         "pitot_divider",

@@ -21,6 +21,9 @@ __all__ = [
     "GnssSample",
     "BaroSample",
     "AirspeedSample",
+    "BatterySample",
+    "Battery",
+    "CORE_SENSORS",
     "RcSample",
     "Clock",
     "Imu",
@@ -84,6 +87,17 @@ class AirspeedSample:
 
 
 @dataclass(frozen=True, slots=True)
+class BatterySample:
+    """The battery sense as an ADC sees it: the voltage and current monitor outputs at the
+    pins, volts; the autopilot's calibration (BATT_VOLT_MULT, BATT_AMP_PERVLT) makes them volts
+    and amperes. NaN current: no current sense."""
+
+    t_us: int
+    voltage_pin_v: float
+    current_pin_v: float = float("nan")
+
+
+@dataclass(frozen=True, slots=True)
 class RcSample:
     t_us: int
     channels_us: tuple[int, ...]  # pulse widths, 1000-2000 us
@@ -133,6 +147,10 @@ class Airspeed(Protocol):
     def read(self) -> AirspeedSample | None: ...
 
 
+class Battery(Protocol):
+    def read(self) -> BatterySample | None: ...
+
+
 class RcInput(Protocol):
     def read(self) -> RcSample | None: ...
 
@@ -158,6 +176,9 @@ class ByteLink(Protocol):
     def close(self) -> None: ...
 
 
+CORE_SENSORS = frozenset({"imu", "gnss", "baro", "airspeed", "rc"})  # every board has these; "battery" may join
+
+
 @dataclass
 class Board:
     """Everything the autopilot may touch on one target."""
@@ -172,6 +193,7 @@ class Board:
     rc: RcInput
     ahrs: Ahrs | None = None
     truth: TruthSource | None = None
+    battery: Battery | None = None
     # Pump the backends: blocks at most ``timeout_s`` for new input; returns True if the
     # board's clock advanced (lockstep) or new data arrived.
     poll: Callable[[float], bool] = field(default=lambda timeout_s: False)
@@ -182,4 +204,4 @@ class Board:
     finished: Callable[[], bool] = field(default=lambda: False)
     close: Callable[[], None] = field(default=lambda: None)
     stats: Callable[[], dict] = field(default=lambda: {})
-    sensors_present: frozenset[str] = frozenset({"imu", "gnss", "baro", "airspeed", "rc"})
+    sensors_present: frozenset[str] = CORE_SENSORS

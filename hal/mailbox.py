@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Generic, TypeVar
 
-from hal.contracts import AirspeedSample, BaroSample, GnssSample, ImuSample, RcSample, TruthSample
+from hal.contracts import AirspeedSample, BaroSample, BatterySample, GnssSample, ImuSample, RcSample, TruthSample
 
 __all__ = ["Latest", "SensorMailboxes"]
 
@@ -34,3 +34,4 @@ class SensorMailboxes:
         self.airspeed: Latest[AirspeedSample] = Latest()
         self.rc: Latest[RcSample] = Latest()
         self.truth: Latest[TruthSample] = Latest()
+        self.battery: Latest[BatterySample] = Latest()

@@ -27,12 +27,14 @@ from hal.codecs.simbus import (
     Envelope,
     EnvelopeError,
     pack_envelope,
-    split_truth,
+    split_records,
     unpack_envelope,
 )
 from hal.contracts import (
+    CORE_SENSORS,
     AirspeedSample,
     BaroSample,
+    BatterySample,
     Board,
     Clock,
     GnssSample,
@@ -163,7 +165,7 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
             backend.stats.datagrams += 1
             try:
                 env = unpack_envelope(data)
-                payload, truth = split_truth(env)
+                payload, battery, truth = split_records(env)
             except EnvelopeError:
                 backend.stats.bad_datagrams += 1
                 timeout_s = 0.0
@@ -179,6 +181,8 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
             backend.ingest(payload, t_us)
             if truth is not None:
                 backend.ingest_truth(truth, t_us)
+            if battery is not None:
+                backend.battery.put(BatterySample(t_us, *battery))
             advanced = True
             if lockstep:
                 return True
@@ -210,6 +214,8 @@ def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s:
     return _board(
         "sitl-udp",
         backend,
+        battery=backend.battery,  # SITL's battery record (a real MNAV100CA has no battery sense)
+        sensors_present=CORE_SENSORS | {"battery"},
         poll=poll,
         end_cycle=end_cycle,
         lockstep=lockstep,

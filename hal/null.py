@@ -9,7 +9,7 @@ or the wall clock, so vehicle logic runs in process, deterministically.
 from __future__ import annotations
 
 from hal.clock import SteppedClock
-from hal.contracts import Board
+from hal.contracts import CORE_SENSORS, Board
 from hal.mailbox import SensorMailboxes
 
 __all__ = ["RecordingServos", "NullBoard"]
@@ -31,7 +31,7 @@ class NullBoard(SensorMailboxes):
     """Mailboxes for every sensor, a manual clock and recording servos; ``board`` is the
     contract the autopilot takes."""
 
-    def __init__(self, name: str = "null", with_truth: bool = False) -> None:
+    def __init__(self, name: str = "null", with_truth: bool = False, with_battery: bool = False) -> None:
         super().__init__()
         self.clock = SteppedClock()
         self.servos = RecordingServos()
@@ -45,4 +45,6 @@ class NullBoard(SensorMailboxes):
             servos=self.servos,
             rc=self.rc,
             truth=self.truth if with_truth else None,
+            battery=self.battery if with_battery else None,
+            sensors_present=CORE_SENSORS | ({"battery"} if with_battery else set()),
         )

@@ -80,7 +80,10 @@ def daemon_config(
         "NAV_LAW": LAWS[law].code,
         "ALT_HOLD_RTL": -1.0,
         "TRIM_ARSPD": float(sc.airspeed_mps),
+        "BATT_MONITOR": 4,  # the simulator's battery, through its power module
+        "BATT_CAPACITY": round(sc.battery_capacity_mah),
         **MODE_SWITCH_PARAMS,
+        **sc.params,
         **(overrides or {}),
     }
     return DaemonConfig(
@@ -392,6 +395,7 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
         "trajectory_sha256": bus["trajectory_sha256"],
         "x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
         "final_mode": daemon.get("mode"),
+        "battery_used_mah": bus.get("battery_used_mah"),
     }
 
 

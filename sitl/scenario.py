@@ -84,7 +84,12 @@ class Scenario:
     law: str = "lyapunov"
     noise: bool = True
     rc_receiver: bool = False
+    battery_capacity_mah: float = 2200.0
+    battery_cells: int = 3
+    battery_resistance_ohm: float = 0.05
+    battery_avionics_a: float = 0.4
     faults: tuple[Fault, ...] = ()
+    params: dict[str, float] = field(default_factory=dict)  # daemon parameters for this flight
     source: str = "<scenario>"
 
     @property
@@ -105,6 +110,7 @@ class Scenario:
         text = "\n".join(
             [toml_table(section, table) for section, table in tables.items() if section != "path"]
             + [self.to_toml_path()]
+            + ([toml_table("params", self.params)] if self.params else [])
         )
         for fault in self.faults:
             entry = {"kind": fault.kind, "start_s": fault.start_s, "duration_s": fault.duration_s, **fault.options}
@@ -131,6 +137,12 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
     },
     "run": {"duration_s": (float, 1.0, 7200.0), "seed": (int, 0, 2**31 - 1), "law": (str, None, None)},
     "sensors": {"noise": (bool, None, None), "rc_receiver": (bool, None, None)},
+    "battery": {
+        "capacity_mah": (float, 10.0, 50_000.0),
+        "cells": (int, 1, 12),
+        "resistance_ohm": (float, 0.0, 2.0),
+        "avionics_a": (float, 0.0, 20.0),
+    },
 }
 _TURBULENCE = ("none", "light", "moderate", "severe")
 # [section] key -> the Scenario field it fills
@@ -153,6 +165,12 @@ _FIELD_OF: dict[str, dict[str, str]] = {
     },
     "run": {"duration_s": "duration_s", "seed": "seed", "law": "law"},
     "sensors": {"noise": "noise", "rc_receiver": "rc_receiver"},
+    "battery": {
+        "capacity_mah": "battery_capacity_mah",
+        "cells": "battery_cells",
+        "resistance_ohm": "battery_resistance_ohm",
+        "avionics_a": "battery_avionics_a",
+    },
 }
 
 
@@ -176,7 +194,7 @@ def _check(source: str, section: str, key: str, value: Any, kind: type, lo, hi) 
 
 
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str = "scenario") -> Scenario:
-    known = set(_SCHEMA) | {"path", "faults"}
+    known = set(_SCHEMA) | {"path", "faults", "params"}
     unknown = set(data) - known
     if unknown:
         raise ScenarioError(
@@ -212,7 +230,12 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
         )
     faults = tuple(_parse_fault(source, i, f) for i, f in enumerate(data.get("faults", [])))
     given = {_FIELD_OF[section][key]: value for (section, key), value in values.items()}
-    return Scenario(name=name, path=dict(data["path"]), faults=faults, source=source, **given)
+    params = data.get("params", {})
+    if not isinstance(params, dict) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in params.values()
+    ):
+        raise ScenarioError(f"{source}: [params] must map parameter names to numbers")
+    return Scenario(name=name, path=dict(data["path"]), faults=faults, params=dict(params), source=source, **given)
 
 
 def _parse_fault(source: str, index: int, table: Any) -> Fault:

@@ -33,6 +33,8 @@ from autopilot.guidance.common import path_errors
 from autopilot.guidance.paths import path_from_spec
 from hal.codecs import mnav
 from hal.codecs.simbus import (
+    BATTERY,
+    FLAG_BATTERY,
     FLAG_END,
     FLAG_LOCKSTEP,
     FLAG_TRUTH,
@@ -43,6 +45,7 @@ from hal.codecs.simbus import (
     unpack_envelope,
 )
 from hal.udp import DatagramReceiver
+from sitl.battery_model import BatteryModel
 from sitl.jsbsim_model import JsbsimAircraft, Truth
 from sitl.scenario import Fault, Scenario, load_scenario
 from sitl.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
@@ -147,6 +150,12 @@ class Simulation:
         self._rows: list[tuple[Truth, tuple[float, float, float, float]]] = []
         self._log: dict[str, list[float]] = {}
         self._log_rows = -1
+        self.battery = BatteryModel(
+            scenario.battery_capacity_mah,
+            scenario.battery_cells,
+            scenario.battery_resistance_ohm,
+            scenario.battery_avionics_a,
+        )
         self.faults = _FaultState()
         self._fault_kinds = frozenset(f.kind for f in scenario.faults)
         self.next_gust_s = scenario.gust_every_s
@@ -275,6 +284,7 @@ class Simulation:
         self.aircraft.step(self.substeps)
         self.frame += 1
         self.truth = self.aircraft.truth()
+        self.battery.step(1.0 / self.frame_hz, self.truth.motor_current_a)
         self._record()
 
     def _record(self) -> None:
@@ -371,11 +381,11 @@ def run_bus(
     clock = time.perf_counter
     wall0 = clock()
     deadline = wall0
-    flags = (FLAG_LOCKSTEP if lockstep else 0) | (FLAG_TRUTH if send_truth else 0)
+    flags = (FLAG_LOCKSTEP if lockstep else 0) | (FLAG_TRUTH if send_truth else 0) | FLAG_BATTERY
     receiver = DatagramReceiver(sock, spin_s if lockstep else 0.0, 2048)
     for k in range(frames + 1):
         last = k == frames or (stop_when is not None and k % stop_every == 0 and stop_when())
-        payload = sim.sensor_payload()
+        payload = sim.sensor_payload() + BATTERY.pack(*sim.battery.pins())
         if send_truth:
             payload += sim.truth_record()
         sock.sendto(
@@ -500,6 +510,7 @@ def main(argv: list[str] | None = None) -> int:
     sock.close()
     (out / "truth.json").write_text(json.dumps(sim.log))
     result = asdict(stats) | {
+        "battery_used_mah": round(sim.battery.used_mah, 1),
         "trajectory_sha256": sim.trajectory_sha256(),
         "seed": sim.seed,
         "frame_hz": sim.frame_hz,

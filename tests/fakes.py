@@ -10,10 +10,11 @@ from dataclasses import dataclass, field
 from autopilot.daemon import Daemon
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.vehicle import Vehicle
-from hal.contracts import AirspeedSample, BaroSample, GnssSample, ImuSample, RcSample, TruthSample
+from hal.contracts import AirspeedSample, BaroSample, BatterySample, GnssSample, ImuSample, RcSample, TruthSample
 from hal.null import NullBoard
 
 G = 9.80665
+BATT_VOLT_MULT, BATT_AMP_PERVLT = 10.1, 17.0  # the parameters' defaults
 HOME = (19.5, -99.1, 2240.0)
 GPS_PERIOD_US = 250_000
 
@@ -37,6 +38,7 @@ class World:
     pitot: bool = True
     freeze_imu: bool = False
     rc: tuple[tuple[int, ...], bool] | None = None  # (channels, signal) or no receiver
+    battery: tuple[float, float] | None = None  # (pack volts, amperes) through the default calibration
     _n: int = 0
     _last_gps_us: int = -GPS_PERIOD_US
     _frozen: ImuSample | None = None
@@ -83,6 +85,9 @@ class World:
             board.airspeed.put(AirspeedSample(t, self.airspeed_mps + dither))
         if self.rc is not None:
             board.rc.put(RcSample(t, self.rc[0], self.rc[1]))
+        if self.battery is not None:
+            volts, amps = self.battery
+            board.battery.put(BatterySample(t, volts / BATT_VOLT_MULT, amps / BATT_AMP_PERVLT))
         board.truth.put(
             TruthSample(
                 t,
@@ -102,12 +107,14 @@ class World:
 class Harness:
     """The daemon's wiring on a null board; ``run(seconds)`` flies it at 100 Hz."""
 
-    def __init__(self, cfg: dict | None = None, world: World | None = None, truth: bool = True) -> None:
+    def __init__(
+        self, cfg: dict | None = None, world: World | None = None, truth: bool = True, battery: bool = False
+    ) -> None:
         cfg = dict(cfg or {})
         cfg.setdefault("link", {"urls": []})
         vehicle_cfg = {"initial_mode": "AUTO", "auto_arm": True, "truth": truth} | cfg.get("vehicle", {})
         cfg["vehicle"] = vehicle_cfg
-        self.null = NullBoard(with_truth=True)
+        self.null = NullBoard(with_truth=True, with_battery=battery)
         self.world = world or World()
         self.daemon = Daemon(cfg, self.null.board)
         self.vehicle = self.daemon.vehicle

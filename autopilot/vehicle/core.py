@@ -42,8 +42,8 @@ from autopilot.guidance.common import GuidanceOutput, GuidanceState
 from autopilot.guidance.paths import Circle, Path, path_from_spec
 from autopilot.mission import Mission, MissionItem, position_problem
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
-from autopilot.vehicle import arming, fence, mixer, rally, rc, stats
-from autopilot.vehicle.battery import NO_BATTERY, BatteryReading
+from autopilot.vehicle import arming, battery, fence, mixer, rally, rc, stats
+from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.mission_runner import MissionRunner
 from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, Severity
@@ -80,7 +80,8 @@ def all_params() -> ParamRegistry:
         + arming.PARAMS
         + fence.PARAMS
         + rally.PARAMS
-        + stats.PARAMS,
+        + stats.PARAMS
+        + battery.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS,
     )
 
@@ -162,6 +163,7 @@ class Vehicle:
         self.fence = fence.FenceMonitor(enabled=bool(params["FENCE_ENABLE"]))
         self.rally = rally.RallyPoints()
         self.flight_timer = stats.FlightTimer()
+        self.battery = battery.BatteryMonitor()
         self.on_fence_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
         self.on_rally_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
         self.fault_counts: Counter[str] = Counter()
@@ -234,6 +236,10 @@ class Vehicle:
         sample = b.rc.read()
         if sample is not None:
             self.rc.on_sample(sample.channels_us, sample.t_us, sample.signal)
+        if b.battery is not None:
+            power = b.battery.read()
+            if power is not None:
+                self.battery.on_sample(power, self.params)
         self.nav = est.finish(now_us)
 
     def navigate(self, now_us: int) -> None:
@@ -243,6 +249,7 @@ class Vehicle:
             return
         self._check_failsafes(now_us)
         self._check_fence(now_us)
+        self._check_battery(now_us)
         self.flight_timer.update(now_us, self.armed and arming.is_flying(self.nav, self.params), self.params)
         self._read_mode_switch(now_us)
         if now_us < self.safe_until_us:
@@ -678,6 +685,8 @@ class Vehicle:
         problems = arming.prearm_failures(self.nav, self.stale, len(self.recent_fault_tasks(self.nav_t_us)))
         if self.fence.enabled and self.fence.breached:
             problems.append("vehicle outside fence")
+        if self.params["BATT_MONITOR"] and not self.battery.healthy(self.nav_t_us, self.params):
+            problems.append("battery monitor has no data")
         return problems
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
@@ -862,4 +871,12 @@ class Vehicle:
 
     # --- battery --------------------------------------------------------------------------------
     def battery_reading(self) -> BatteryReading:
-        return NO_BATTERY
+        return self.battery.reading(self.nav_t_us, self.params)
+
+    def _check_battery(self, now_us: int) -> None:
+        event = self.battery.check(now_us, self.armed, self.params)
+        if event is None:
+            return
+        self.say(Severity.CRITICAL, event.text)
+        if event.action in (battery.ACTION_RTL, battery.ACTION_LAND) and self.mode != Mode.RTL:
+            self.set_mode(Mode.RTL, f"battery {battery.Level.NAMES[event.level]} failsafe")

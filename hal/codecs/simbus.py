@@ -3,13 +3,16 @@
     offset size  field
     0      4     magic b"MNVB"
     4      1     version (1)
-    5      1     flags: bit0 END (last frame of the run), bit1 LOCKSTEP, bit2 TRUTH
+    5      1     flags: bit0 END (last frame of the run), bit1 LOCKSTEP, bit2 TRUTH, bit3 BATTERY
     6      2     payload length, big-endian
     8      4     frame counter, big-endian (the reply echoes the frame it answers)
     12     8     sim time, microseconds, big-endian
     20     n     payload: concatenated MNAV packets ('S'/'N' from the sim, 'SS' back)
 
-With TRUTH set, the payload ends with a truth record (12 big-endian doubles: latitude,
+With BATTERY set, a battery record follows the MNAV bytes (2 big-endian doubles: the voltage
+and current monitor outputs at the ADC pins, V; the MNAV100CA has no battery sense of its own,
+so SITL carries it beside the packets, as the MINAVE I's ADC would). With TRUTH set, the
+payload ends with a truth record (12 big-endian doubles: latitude,
 longitude deg, altitude MSL m; vel N/E/D m/s; roll, pitch, yaw rad; airspeed m/s; wind N/E m/s) for the SITL switch
 that feeds truth to the law; the MNAV bytes before it stay byte-exact.
 
@@ -34,7 +37,10 @@ __all__ = [
     "unpack_envelope",
     "HEADER_LEN",
     "split_truth",
+    "split_records",
     "TRUTH",
+    "BATTERY",
+    "FLAG_BATTERY",
 ]
 
 MAGIC = b"MNVB"
@@ -42,7 +48,9 @@ VERSION = 1
 FLAG_END = 0x01
 FLAG_LOCKSTEP = 0x02
 FLAG_TRUTH = 0x04
+FLAG_BATTERY = 0x08
 TRUTH = struct.Struct(">12d")
+BATTERY = struct.Struct(">2d")
 _HEAD = struct.Struct(">4sBBHIQ")
 HEADER_LEN = _HEAD.size
 MAX_PAYLOAD = 1024
@@ -88,3 +96,15 @@ def split_truth(env: Envelope) -> tuple[bytes, tuple[float, ...] | None]:
         raise EnvelopeError("TRUTH flag set but the payload is shorter than a truth record")
     cut = len(env.payload) - TRUTH.size
     return env.payload[:cut], TRUTH.unpack_from(env.payload, cut)
+
+
+def split_records(env: Envelope) -> tuple[bytes, tuple[float, float] | None, tuple[float, ...] | None]:
+    """(MNAV bytes, battery record or None, truth record or None) of an envelope's payload."""
+    payload, truth = split_truth(env)
+    if not env.flags & FLAG_BATTERY:
+        return payload, None, truth
+    if len(payload) < BATTERY.size:
+        raise EnvelopeError("BATTERY flag set but the payload is shorter than a battery record")
+    cut = len(payload) - BATTERY.size
+    volts, amps = BATTERY.unpack_from(payload, cut)
+    return payload[:cut], (volts, amps), truth

@@ -1,7 +1,8 @@
 """The MINAVE I board (Gumstix Overo): build every driver from the [board] config.
 
 Serial ports via pyserial, the BMP085 on I2C via smbus2, the pitot through the IIO ADC,
-servos via sysfs PWM, RC from the PPM decoder. A missing device is an error that names it.
+servos via sysfs PWM, RC from the PPM decoder, the battery sense (when ``battery_voltage_channel``
+is set) on the same ADC. A missing device is an error that names it.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import time
 from typing import Any
 
 from hal.clock import MonotonicClock
-from hal.contracts import Board
+from hal.contracts import CORE_SENSORS, Board
 
 __all__ = ["build_linux_board", "BoardError"]
 
@@ -31,7 +32,9 @@ def _serial(path: str, baud: int, what: str):
 def build_linux_board(cfg: dict[str, Any]) -> Board:
     from hal.linux.airspeed_mpxv7002 import Mpxv7002Airspeed
     from hal.linux.baro_bmp085 import Bmp085Baro
+    from hal.linux.battery_adc import AdcBattery
     from hal.linux.gnss_ublox import UbloxGnss
+    from hal.linux.iio import AdcError
     from hal.linux.imu_chr6d import Chr6dImu
     from hal.linux.rcin_ppm_serial import PpmSerialRc
     from hal.linux.servo_sysfs_pwm import SysfsPwmServos
@@ -47,20 +50,26 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
     except (OSError, FileNotFoundError) as err:
         raise BoardError(f"I2C bus {cfg.get('i2c_bus', 3)}: {err}") from None
     baro = Bmp085Baro(bus, clock)
-    airspeed = Mpxv7002Airspeed(
-        cfg.get("adc_device", "/sys/bus/iio/devices/iio:device0"),
-        int(cfg.get("adc_channel", 2)),
-        clock,
-        float(cfg.get("pitot_divider", 1.5)),
-        cfg.get("adc_vs_channel"),
-    )
+    adc = cfg.get("adc_device", "/sys/bus/iio/devices/iio:device0")
+    battery = None
+    try:
+        airspeed = Mpxv7002Airspeed(
+            adc, int(cfg.get("adc_channel", 2)), clock, float(cfg.get("pitot_divider", 1.5)), cfg.get("adc_vs_channel")
+        )
+        if cfg.get("battery_voltage_channel") is not None:
+            current = cfg.get("battery_current_channel")
+            battery = AdcBattery(
+                adc, int(cfg["battery_voltage_channel"]), int(current) if current is not None else None, clock
+            )
+    except AdcError as err:
+        raise BoardError(f"ADC ([board] adc_device, the channels): {err}") from None
     servos = SysfsPwmServos(
         cfg.get("pwm_chip", "/sys/class/pwm/pwmchip0"),
         list(cfg.get("pwm_channels", [0, 1, 2, 3])),
         [1500.0, 1500.0, 1000.0, 1500.0],
     )
     rc = PpmSerialRc(_serial(cfg.get("ppm_port", "/dev/ttyO2"), 115200, "PPM decoder"), clock)
-    drivers = (imu, gnss, baro, airspeed, rc)
+    drivers = (imu, gnss, baro, airspeed, rc, *((battery,) if battery else ()))
 
     def poll(timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
@@ -85,6 +94,8 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
         servos=servos,
         rc=rc,
         ahrs=_Ahrs(),
+        battery=battery,
+        sensors_present=CORE_SENSORS | ({"battery"} if battery else set()),
         poll=poll,
         close=servos.close,
     )

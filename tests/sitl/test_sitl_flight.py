@@ -170,3 +170,16 @@ def test_ctrl_c_stops_simulator_and_daemon_and_frees_the_bus_port(tmp_path, ctrl
     bus_port = int(tomllib.loads((tmp_path / "daemon.toml").read_text())["board"]["listen"].rsplit(":", 1)[1])
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", bus_port))
+
+
+def test_a_pack_too_small_for_the_flight_ends_in_the_low_battery_rtl(tmp_path):
+    """battery_low: 120 mAh drained by the JSBSim motor's current; BATT_LOW_MAH = 40 -> RTL."""
+    m = run_sitl("battery_low", lockstep=True, out=tmp_path, gcs=None, progress=False, report=False)
+    events = json.loads((tmp_path / "events.json").read_text())
+    low = next(e for e in events if e["text"].startswith("Battery low"))
+    rtl = next(e for e in events if e["text"] == "Mode RTL (battery low failsafe)")
+    assert 20.0 < low["t_s"] < 60.0 and rtl["t_s"] == low["t_s"]
+    assert m["completed"] and m["final_mode"] == "RTL" and m["battery_used_mah"] > 80.0
+    with open(tmp_path / "onboard.csv") as f:
+        rows = [r for r in csv.DictReader(f) if float(r["t_s"]) > low["t_s"] + 40.0]
+    assert max(abs(float(r["north_m"])) for r in rows) < 400.0  # turned back: circling home

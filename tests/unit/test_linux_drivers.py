@@ -7,9 +7,10 @@ import pytest
 from pyubx2 import GET, UBXMessage
 
 from hal.codecs import bmp085, chr6d, ppm
-from hal.linux.airspeed_mpxv7002 import Mpxv7002Airspeed, PitotError
+from hal.linux.airspeed_mpxv7002 import Mpxv7002Airspeed
 from hal.linux.baro_bmp085 import Bmp085Baro
 from hal.linux.gnss_ublox import GnssConfigError, UbloxGnss, config_steps
+from hal.linux.iio import AdcError
 from hal.linux.imu_chr6d import Chr6dImu
 from hal.linux.rcin_ppm_serial import PpmSerialRc
 from hal.linux.servo_sysfs_pwm import PwmError, SysfsPwmServos
@@ -227,7 +228,7 @@ def test_pitot_zeroes_at_boot_then_reports_airspeed(tmp_path):
 
 
 def test_pitot_without_adc_is_a_clear_error(tmp_path):
-    with pytest.raises(PitotError, match="in_voltage2_scale not found"):
+    with pytest.raises(AdcError, match="in_voltage2_scale not found"):
         Mpxv7002Airspeed(tmp_path, 2, Clock())
 
 
