@@ -366,6 +366,8 @@ class OnboardLog:
         "wind_e_mps",
         "path_north_m",
         "path_east_m",
+        "lat_deg",
+        "lon_deg",
     )
 
     def __init__(self, folder: Path, vehicle: Vehicle) -> None:
@@ -378,6 +380,7 @@ class OnboardLog:
         if fresh:
             self.file.write(",".join(self.FIELDS) + "\n")
         self.flushed_us = 0
+        self.precise_from = self.FIELDS.index("lat_deg")  # latitude and longitude: 9 digits (0.1 m)
 
     def write(self, now_us: int) -> None:
         v = self.vehicle
@@ -411,8 +414,16 @@ class OnboardLog:
             v.demands.alt_rel_m,
             *nav.wind_ne_mps,
             *(self._path_point(g) if g and v.follower else (nan, nan)),
+            nav.lat_deg,
+            nav.lon_deg,
         )
-        self.file.write(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) + "\n")
+        self.file.write(
+            ",".join(
+                f"{x:.9g}" if i >= self.precise_from else f"{x:.6g}" if isinstance(x, float) else str(x)
+                for i, x in enumerate(row)
+            )
+            + "\n"
+        )
         if now_us - self.flushed_us >= LOG_FLUSH_US:  # a kill or an FTP download sees at most 1 s less
             self.flushed_us = now_us
             self.file.flush()

@@ -40,6 +40,7 @@ BOARD_KEYS = frozenset(
         "sysfs_root",
         "pitot_divider",
         "realtime",
+        "magnetometer",
     }
 )
 SITL_LISTEN = "127.0.0.1:5770"
@@ -60,8 +61,14 @@ def _sitl_udp(b: Mapping[str, Any]) -> Board:
     spin_us = b.get("spin_us")
     if spin_us is not None and not (isinstance(spin_us, int | float) and 0 <= spin_us <= 100_000):
         raise BoardConfigError(f"[board] spin_us {spin_us!r} must be a number of microseconds, 0 to 100000")
+    magnetometer = b.get("magnetometer", True)
+    if not isinstance(magnetometer, bool):
+        raise BoardConfigError(f"[board] magnetometer {magnetometer!r} must be true or false")
     return build_mnav_udp_board(
-        (host, int(port)), lockstep=bool(b.get("lockstep", True)), spin_s=None if spin_us is None else spin_us * 1e-6
+        (host, int(port)),
+        lockstep=bool(b.get("lockstep", True)),
+        spin_s=None if spin_us is None else spin_us * 1e-6,
+        magnetometer=magnetometer,
     )
 
 

@@ -73,9 +73,10 @@ class BackendStats:
 class MnavBackend(SensorMailboxes):
     """Turns MNAV packets into samples; holds the latest servo command."""
 
-    def __init__(self, clock) -> None:
+    def __init__(self, clock, magnetometer: bool = True) -> None:
         super().__init__()
         self.clock = clock
+        self.magnetometer = magnetometer  # False: drop it, flying the CHR-6d's 6-DOF sensor set
         self.parser = mnav.DeviceStreamParser()
         self.pulses_us: tuple[float, ...] = (1500.0, 1500.0, 1000.0, 1500.0)
         self.stats = BackendStats()
@@ -96,7 +97,8 @@ class MnavBackend(SensorMailboxes):
     def _dispatch(self, p: mnav.MnavPacket, t_us: int) -> None:
         eng = mnav.to_engineering(p.sensors)
         temp = eng.temp_c[0]
-        self.imu.put(ImuSample(t_us, eng.accel_mps2, eng.gyro_rads, eng.mag_gauss, temp))
+        mag = eng.mag_gauss if self.magnetometer else None
+        self.imu.put(ImuSample(t_us, eng.accel_mps2, eng.gyro_rads, mag, temp))
         alt = eng.pressure_alt_m
         self.baro.put(BaroSample(t_us, isa_pressure_pa(alt), temp, alt))
         self.airspeed.put(AirspeedSample(t_us, eng.airspeed_mps))
@@ -142,13 +144,16 @@ def _board(name: str, backend: MnavBackend, **kwargs) -> Board:
     )
 
 
-def build_mnav_udp_board(listen: tuple[str, int], lockstep: bool = True, spin_s: float | None = None) -> Board:
+def build_mnav_udp_board(
+    listen: tuple[str, int], lockstep: bool = True, spin_s: float | None = None, magnetometer: bool = True
+) -> Board:
     """The SITL board: the simulator sends frames to ``listen``; we answer the sender. In
     lockstep the wait for the next frame spins for up to ``spin_s`` (default
-    ``hal.udp.LOCKSTEP_SPIN_S``) before it blocks; in real time it never spins."""
+    ``hal.udp.LOCKSTEP_SPIN_S``) before it blocks; in real time it never spins. Without
+    ``magnetometer`` the MNAV's magnetometer is dropped (the MINAVE I's CHR-6d has none)."""
     sim_clock = SteppedClock()
     clock: Clock = sim_clock if lockstep else MonotonicClock()
-    backend = MnavBackend(clock)
+    backend = MnavBackend(clock, magnetometer)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.bind(listen)

@@ -144,6 +144,7 @@ def _sitl(args: argparse.Namespace) -> int:
         gcs=args.gcs,
         truth=args.truth,
         duration_s=args.duration,
+        compass=not args.no_compass,
     )
 
 
@@ -214,6 +215,11 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="where the daemon sends MAVLink")
     sitl.add_argument("--truth", action="store_true", help="feed truth to the law, not estimates")
     sitl.add_argument("--no-report", action="store_true", help="skip the PNG report")
+    sitl.add_argument(
+        "--no-compass",
+        action="store_true",
+        help="drop the MNAV's magnetometer: the estimator flies the MINAVE I's compass-free sensor set",
+    )
     sitl.set_defaults(func=_sitl)
 
     compare = sub.add_parser("compare", help="one scenario under each law (and wind)")

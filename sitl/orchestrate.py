@@ -16,6 +16,8 @@ or port is left behind. Then it computes metrics.json from the truth log and dra
 
 from __future__ import annotations
 
+import bisect
+import csv
 import json
 import math
 import os
@@ -31,6 +33,7 @@ from typing import Any
 from minave_data import SYSTEMD_UNIT, data_path
 
 from autopilot.config import DaemonConfig, LinkConfig, LogConfig, ParamsConfig, PathOrigin, VehicleConfig
+from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2, path_errors
 from autopilot.guidance.paths import path_from_spec
@@ -74,8 +77,10 @@ def daemon_config(
     spin_us: int = 0,
     overrides: dict[str, float] | None = None,
     extra_urls: tuple[str, ...] = (),
+    compass: bool = True,
 ) -> DaemonConfig:
-    """The daemon's configuration for one SITL flight of ``sc``."""
+    """The daemon's configuration for one SITL flight of ``sc`` (``compass`` False: the MNAV's
+    magnetometer is dropped, so the estimator flies the MINAVE I's compass-free sensor set)."""
     params = {
         "NAV_LAW": LAWS[law].code,
         "ALT_HOLD_RTL": -1.0,
@@ -87,7 +92,13 @@ def daemon_config(
         **(overrides or {}),
     }
     return DaemonConfig(
-        board={"type": "sitl-udp", "listen": f"127.0.0.1:{bus_port}", "lockstep": lockstep, "spin_us": spin_us},
+        board={
+            "type": "sitl-udp",
+            "listen": f"127.0.0.1:{bus_port}",
+            "lockstep": lockstep,
+            "spin_us": spin_us,
+            "magnetometer": compass,
+        },
         link=LinkConfig(urls=((gcs,) if gcs else ()) + extra_urls, tlog=str(out / "flight.tlog"), ftp_root=str(out)),
         params=ParamsConfig(set=params),
         vehicle=VehicleConfig(
@@ -245,6 +256,7 @@ def run_sitl(
     spin_us: int | None = None,
     daemon_prefix: list[str] | None = None,
     daemon_extra_env: dict[str, str] | None = None,
+    compass: bool = True,
 ) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
 
@@ -276,7 +288,9 @@ def run_sitl(
         fault_port = free_udp_port()
         fault_gcs = HeartbeatGcs(fault_port, gcs_windows)
         extra_urls = (f"udpout:127.0.0.1:{fault_port}",)
-    config = daemon_config(sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us, overrides, extra_urls)
+    config = daemon_config(
+        sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us, overrides, extra_urls, compass
+    )
     (out / "daemon.toml").write_text(config.to_toml())
     env = daemon_env()
     sim = None
@@ -396,6 +410,91 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
         "x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
         "final_mode": daemon.get("mode"),
         "battery_used_mah": bus.get("battery_used_mah"),
+        **estimate_errors(truth, out / "onboard.csv"),
+        "gps_loss_position_err_m": gps_loss_position_error(sc, truth, out / "onboard.csv"),
+    }
+
+
+def gps_loss_position_error(sc: Scenario, truth: dict, onboard_csv: Path) -> float | None:
+    """The worst estimated-position error at the end of a ``gps_loss`` window (the moment the
+    fix returns), from the estimate's latitude and longitude; None without such a fault. The
+    two logs share the simulator's clock in lockstep (in real time they differ by the
+    daemon's start, well under a second)."""
+    windows = [f.start_s + f.duration_s for f in sc.faults if f.kind == "gps_loss"]
+    if not windows or not onboard_csv.exists():
+        return None
+    frame = LocalFrame(sc.lat_deg, sc.lon_deg, 0.0)  # the simulator's: truth's north/east
+    with open(onboard_csv) as f:
+        rows = list(csv.DictReader(f))
+    worst = None
+    for end in windows:
+        before = [r for r in rows if float(r["t_s"]) < end]
+        if not before:
+            continue
+        r = before[-1]
+        i = min(bisect.bisect_left(truth["t_s"], float(r["t_s"])), len(truth["t_s"]) - 1)
+        n, e, _ = frame.to_ned(float(r["lat_deg"]), float(r["lon_deg"]), 0.0)
+        err = math.hypot(n - truth["north_m"][i], e - truth["east_m"][i])
+        worst = err if worst is None else max(worst, err)
+    return round(worst, 2) if worst is not None else None
+
+
+ESTIMATE_SETTLE_S = 30.0
+ALIGN_SEARCH_S = 3.0
+
+
+def estimate_errors(truth: dict, onboard_csv: Path) -> dict:
+    """``heading_err_rms_deg`` and ``wind_err_rms_mps``: the daemon's estimate (its onboard
+    log) against the simulator's truth after the first ESTIMATE_SETTLE_S; the wind against
+    the total wind the aircraft flies in, turbulence included (``wind_err_steady_rms_mps``
+    against the steady wind and gusts the scenario prescribes). The two logs run on
+    different clocks in real time (the simulator's and the daemon's), so the onboard log is
+    first aligned to the truth by the lag that best matches the two roll traces."""
+    if not onboard_csv.exists():
+        return {"heading_err_rms_deg": None, "wind_err_rms_mps": None, "wind_err_steady_rms_mps": None}
+    with open(onboard_csv) as f:
+        rows = list(csv.DictReader(f))
+    if len(rows) < 20:
+        return {"heading_err_rms_deg": None, "wind_err_rms_mps": None, "wind_err_steady_rms_mps": None}
+    t_est = [float(r["t_s"]) for r in rows]
+    t_true = truth["t_s"]
+
+    def truth_at(key: str, t: float) -> float:
+        i = min(max(bisect.bisect_left(t_true, t), 1), len(t_true) - 1)
+        t0, t1 = t_true[i - 1], t_true[i]
+        a, b = truth[key][i - 1], truth[key][i]
+        w = 0.0 if t1 == t0 else min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+        if key == "yaw_rad":
+            return a + w * math.remainder(b - a, math.tau)
+        return a + w * (b - a)
+
+    roll = [float(r["roll_rad"]) for r in rows]
+    sample = range(0, len(rows), max(1, len(rows) // 400))
+
+    def misfit(lag: float) -> float:
+        return sum((roll[i] - truth_at("roll_rad", t_est[i] + lag)) ** 2 for i in sample)
+
+    lag = min((k * 0.02 for k in range(-int(ALIGN_SEARCH_S / 0.02), int(ALIGN_SEARCH_S / 0.02) + 1)), key=misfit)
+    heading, wind, wind_steady = [], [], []
+    for r, t in zip(rows, t_est, strict=True):
+        ts = t + lag
+        if ts < ESTIMATE_SETTLE_S or ts > t_true[-1]:
+            continue
+        heading.append(math.degrees(math.remainder(float(r["yaw_rad"]) - truth_at("yaw_rad", ts), math.tau)))
+        wn, we = float(r["wind_n_mps"]), float(r["wind_e_mps"])
+        wind.append(math.hypot(wn - truth_at("wind_north_mps", ts), we - truth_at("wind_east_mps", ts)))
+        wind_steady.append(
+            math.hypot(wn - truth_at("wind_mean_north_mps", ts), we - truth_at("wind_mean_east_mps", ts))
+        )
+
+    def rms(values: list[float]) -> float | None:
+        return round(math.sqrt(sum(v * v for v in values) / len(values)), 3) if values else None
+
+    return {
+        "heading_err_rms_deg": rms(heading),
+        "wind_err_rms_mps": rms(wind),
+        "wind_err_steady_rms_mps": rms(wind_steady),
+        "estimate_log_lag_s": round(lag, 2),
     }
 
 

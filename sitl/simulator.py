@@ -70,6 +70,8 @@ TRUTH_FIELDS = (
     "rudder",
     "wind_north_mps",
     "wind_east_mps",
+    "wind_mean_north_mps",
+    "wind_mean_east_mps",
     "lat_deg",
     "lon_deg",
 )
@@ -136,6 +138,7 @@ class Simulation:
         self.aircraft.set_turbulence(scenario.turbulence)
         self.wind_ned = scenario.wind_ned_mps
         self.aircraft.set_wind(*self.wind_ned)
+        self.mean_wind_ne = self.wind_ned  # steady wind and gusts: the air mass without turbulence
         use_noise = scenario.noise if noise is None else noise
         self.sensors = SensorSuite(SensorConfig(noise=use_noise), seed=self.seed)
         self.rng = random.Random(self.seed * 7919 + 1)
@@ -147,7 +150,7 @@ class Simulation:
             self.trim["throttle"],
         )
         self.frame = 0
-        self._rows: list[tuple[Truth, tuple[float, float, float, float]]] = []
+        self._rows: list[tuple[Truth, tuple[float, float, float, float], tuple[float, float]]] = []
         self._log: dict[str, list[float]] = {}
         self._log_rows = -1
         self.battery = BatteryModel(
@@ -188,7 +191,8 @@ class Simulation:
             else:
                 shape = 0.5 * (1.0 - math.cos(math.tau * phase))
                 dn, de = gn * shape, ge * shape
-        self.aircraft.set_wind(self.wind_ned[0] + dn, self.wind_ned[1] + de)
+        self.mean_wind_ne = (self.wind_ned[0] + dn, self.wind_ned[1] + de)
+        self.aircraft.set_wind(*self.mean_wind_ne)
 
     # --- one frame -----------------------------------------------------------------------
     def sensor_payload(self) -> bytes:
@@ -288,7 +292,7 @@ class Simulation:
         self._record()
 
     def _record(self) -> None:
-        self._rows.append((self.truth, self.controls))
+        self._rows.append((self.truth, self.controls, self.mean_wind_ne))
 
     @property
     def log(self) -> dict[str, list[float]]:
@@ -296,7 +300,7 @@ class Simulation:
         demand so the per-frame cost is one append."""
         if self._log_rows != len(self._rows):
             columns: dict[str, list[float]] = {k: [] for k in TRUTH_FIELDS}
-            for t, (aileron, elevator, rudder, throttle) in self._rows:
+            for t, (aileron, elevator, rudder, throttle), (mean_wn, mean_we) in self._rows:
                 n, e, d = self.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
                 vn, ve, vd = t.vel_ned_mps
                 row = (
@@ -317,6 +321,8 @@ class Simulation:
                     rudder,
                     t.wind_ned_mps[0],
                     t.wind_ned_mps[1],
+                    mean_wn,
+                    mean_we,
                     t.lat_deg,
                     t.lon_deg,
                 )

@@ -8,9 +8,26 @@ acceleration is taken out: in a coordinated turn the specific force is tilted wi
 aircraft, and a plain levelling filter would read near-zero bank. The expected kinematic
 acceleration in the body is the centripetal term omega x v_body with v_body = (TAS, 0, 0)
 from the pitot (the along-track acceleration of cruise is small and is left out; adding the
-GPS acceleration too would count the centripetal term twice). Heading is corrected by the tilt-compensated magnetometer
-where present (declination AHRS_MAG_DECL), else by the GPS course above 5 m/s. Gyro biases
-are integrated from the same error (the filter's integral term).
+GPS acceleration too would count the centripetal term twice). With GPS, roll and pitch are
+instead corrected by the GPS acceleration (AHRS_GPS_GAIN, as ArduPilot's DCM does): the
+specific force integrated in NED between two fixes must equal the change of GPS velocity less
+gravity over the same interval (the fixes' latency allowed for); the rotation between the two
+vectors, less its part about the vertical, is the tilt error. This sees every acceleration
+the aircraft really has (a gust's push as well as the turn), which the centripetal model
+cannot, and it is what keeps the tilt, and so a compass-free heading, right in turbulence.
+Known limit (measured, see the README): without a compass, for any one acceleration a heading
+error can be partly explained by a tilt error, so in long, smooth turns some heading error
+hides in the tilt; the compass-free yaw filter estimates the tilt's effect beside the yaw to
+separate them (3.9 deg RMS in the calm paper flight, 1.6 deg in moderate turbulence, where the
+accelerations change direction quickly). A single error-state filter over attitude, velocity
+and wind would do better still; it is not built.
+Heading is corrected by the
+tilt-compensated magnetometer where present (declination AHRS_MAG_DECL). Without one (the
+MINAVE I's CHR-6d) it is corrected toward the compass-free yaw filter (``yaw_estimator``: an
+EKF on [v_n, v_e, yaw] driven by the accelerometer and corrected by GPS velocity, seeded by a
+Gaussian-sum yaw bank, as ArduPilot's EKF-GSF); until that filter has a heading, toward the
+GPS course above 5 m/s.
+Gyro biases are integrated from the same error (the filter's integral term).
 
 Position and velocity are propagated in the local NED frame about home (the first 3-D
 fix) with the accelerometer rotated to NED, and pulled toward each GPS fix by a second-
@@ -42,6 +59,8 @@ from collections import deque
 from dataclasses import dataclass
 
 from autopilot.estimation.geodesy import LocalFrame
+from autopilot.estimation.yaw_estimator import PARAMS as YAW_PARAMS
+from autopilot.estimation.yaw_estimator import YawEstimator
 from autopilot.params import ParamRegistry, ParamSpec
 from hal.atmosphere import GRAVITY_MPS2, P0_PA, RHO0_KGPM3
 from hal.contracts import AirspeedSample, BaroSample, GnssSample, ImuSample, TruthSample
@@ -66,10 +85,16 @@ MAX_PLAUSIBLE_AIRSPEED_MPS = 200.0
 AIRSPEED_LPF_K = 0.5  # per sample: airspeed filter
 WIND_MIN_TAS_MPS = 5.0  # the wind is learnt only above this airspeed
 WIND_TAU_S = 10.0  # time constant of the wind estimate
+DV_LOG_LEN = 128  # IMU samples of integrated specific force kept (1.28 s at 100 Hz)
+GPS_TILT_INTERVAL_S = (0.1, 1.0)  # fixes this far apart give a GPS acceleration
+GPS_TILT_HOLD_US = 500_000  # a GPS tilt error older than this is not used
 
 PARAMS = (
     ParamSpec("AHRS_KP", 1.0, 0.0, 10.0, "1/s", "attitude filter proportional gain"),
     ParamSpec("AHRS_KI", 0.05, 0.0, 1.0, "1/s^2", "attitude filter gyro-bias gain"),
+    ParamSpec(
+        "AHRS_GPS_GAIN", 1.0, 0.0, 10.0, "", "GPS acceleration's weight in the roll and pitch correction (0: off)"
+    ),
     ParamSpec("AHRS_MAG_DECL", 4.24, -180.0, 180.0, "deg", "magnetic declination (east +)"),
     ParamSpec("AHRS_YAW_KP", 0.3, 0.0, 5.0, "1/s", "heading correction gain"),
     ParamSpec("EKF_POS_K", 0.25, 0.0, 1.0, "", "position correction per GPS fix"),
@@ -81,6 +106,7 @@ PARAMS = (
     ParamSpec("EKF_TAU_OUT_S", 0.25, 0.0, 2.0, "s", "time constant over which GPS corrections reach the output"),
     ParamSpec("ARSPD_FAIL_S", 2.0, 0.5, 20.0, "s", "pitot disagreement before failure"),
     ParamSpec("ARSPD_FAIL_MPS", 5.0, 1.0, 20.0, "m/s", "pitot disagreement threshold"),
+    *YAW_PARAMS,
 )
 
 
@@ -176,6 +202,14 @@ class Estimator:
         self._propagated_us: int | None = None
         self._restored_yaw: float | None = None
         self._restored_alt = False
+        self.heading = YawEstimator()  # used when the IMU has no magnetometer
+        # GPS-aided tilt: the specific force integrated in NED, its recent history, the last fix
+        self._dv_sum = (0.0, 0.0, 0.0)
+        self._dv_log: deque[tuple[int, float, float, float]] = deque(maxlen=DV_LOG_LEN)
+        self._last_fix: tuple[int, float, float, float] | None = None  # (t_us less lag, vn, ve, vd)
+        self._gps_tilt: tuple[float, float, float] | None = None
+        self._gps_tilt_until_us = 0
+        self.has_compass = False
 
     def restore(self, home: LocalFrame, baro_offset_m: float | None, yaw_rad: float) -> None:
         """Resume after an in-flight restart: the saved home (so the first fix lands in the
@@ -225,6 +259,9 @@ class Estimator:
             return
         gx, gy, gz = (m.gyro_rads[i] - self.bias[i] for i in range(3))
         s.rates_rads = (gx, gy, gz)
+        self.has_compass = m.mag_gauss is not None and any(m.mag_gauss)
+        if not self.has_compass and not self.use_truth:
+            self._predict_yaw(m, gy, gz, dt)
         if self.use_truth:
             self._propagate_position(m, dt)
             return
@@ -239,7 +276,14 @@ class Estimator:
         mx, my, mz = -fx, gz * tas - fy, -gy * tas - fz
         norm = math.sqrt(mx * mx + my * my + mz * mz)
         ex = ey = ez = 0.0
-        if ACCEL_TRUST_BAND_G[0] * GRAVITY_MPS2 < norm < ACCEL_TRUST_BAND_G[1] * GRAVITY_MPS2:
+        fn, fe, fd = self._to_ned(q, fx, fy, fz)
+        sx, sy, sz = self._dv_sum
+        self._dv_sum = (sx + fn * dt, sy + fe * dt, sz + fd * dt)
+        self._dv_log.append((m.t_us, *self._dv_sum))
+        gain = self.p["AHRS_GPS_GAIN"]
+        if self._gps_tilt is not None and m.t_us < self._gps_tilt_until_us and gain > 0:
+            ex, ey, ez = (gain * e for e in self._gps_tilt)
+        elif ACCEL_TRUST_BAND_G[0] * GRAVITY_MPS2 < norm < ACCEL_TRUST_BAND_G[1] * GRAVITY_MPS2:
             mx, my, mz = mx / norm, my / norm, mz / norm
             ex, ey, ez = my * dz - mz * dy, mz * dx - mx * dz, mx * dy - my * dx
         yaw_err = self._yaw_error(m)
@@ -260,6 +304,57 @@ class Estimator:
         self._update_euler()
         self._propagate_position(m, dt)
 
+    def _dv_at(self, t_us: int) -> tuple[float, float, float] | None:
+        """The integrated NED specific force at ``t_us`` (the newest entry not after it)."""
+        found = None
+        for entry in self._dv_log:
+            if entry[0] > t_us:
+                break
+            found = entry
+        return found[1:] if found is not None else None
+
+    def _gps_tilt_error(self, g: GnssSample) -> None:
+        """Compare the specific force integrated since the last fix with what the GPS velocity
+        change says it was; keep the tilt error (body axes) until the next fix."""
+        lag_us = int(self.p["GPS_LAG_S"] * 1e6)
+        t_fix = g.t_us - lag_us
+        vn, ve, vd = g.vel_ned_mps
+        last, self._last_fix = self._last_fix, (t_fix, vn, ve, vd)
+        if last is None:
+            return
+        interval = (t_fix - last[0]) * 1e-6
+        if not GPS_TILT_INTERVAL_S[0] <= interval <= GPS_TILT_INTERVAL_S[1]:
+            return
+        a, b = self._dv_at(t_fix), self._dv_at(last[0])
+        if a is None or b is None:
+            return
+        meas = (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+        expect = (vn - last[1], ve - last[2], vd - last[3] - GRAVITY_MPS2 * interval)
+        norm_m = math.sqrt(sum(x * x for x in meas))
+        norm_e = math.sqrt(sum(x * x for x in expect))
+        lo, hi = (k * GRAVITY_MPS2 * interval for k in ACCEL_TRUST_BAND_G)
+        if not (lo < norm_m < hi and lo < norm_e < hi):
+            return
+        # the rotation taking the measured vector to the expected one, without its vertical part
+        cn = (meas[1] * expect[2] - meas[2] * expect[1]) / (norm_m * norm_e)
+        ce = (meas[2] * expect[0] - meas[0] * expect[2]) / (norm_m * norm_e)
+        w, x, y, z = self.q
+        conj = (w, -x, -y, -z)
+        self._gps_tilt = self._to_ned(conj, cn, ce, 0.0)
+        self._gps_tilt_until_us = g.t_us + GPS_TILT_HOLD_US
+
+    def _predict_yaw(self, m: ImuSample, gy: float, gz: float, dt: float) -> None:
+        """The compass-free yaw filter's step: the specific force levelled by roll and pitch
+        (forward, right) and the Euler yaw rate."""
+        s = self.state
+        cr, sr, cp, sp = math.cos(s.roll_rad), math.sin(s.roll_rad), math.cos(s.pitch_rad), math.sin(s.pitch_rad)
+        if cp < 1e-3:
+            return
+        fx, fy, fz = m.accel_mps2
+        level = (cp * fx + sp * sr * fy + sp * cr * fz, cr * fy - sr * fz)
+        p = self.p
+        self.heading.predict(level, (gy * sr + gz * cr) / cp, dt, p["YAW_ACC_NSE"], p["YAW_RATE_NSE"])
+
     @staticmethod
     def _to_ned(q, bx: float, by: float, bz: float) -> tuple[float, float, float]:
         w, x, y, z = q
@@ -278,6 +373,8 @@ class Estimator:
             hy = by * cr - bz * sr
             heading = math.atan2(-hy, hx) + math.radians(self.p["AHRS_MAG_DECL"])
             return math.remainder(heading - s.yaw_rad, math.tau)
+        if self.heading.yaw is not None:
+            return math.remainder(self.heading.yaw - s.yaw_rad, math.tau)
         vn, ve, _ = self.vel_ned_mps
         if s.gps_ok and vn * vn + ve * ve > GPS_COURSE_MIN_SPEED2:
             return math.remainder(math.atan2(ve, vn) - s.yaw_rad, math.tau)
@@ -398,6 +495,17 @@ class Estimator:
         s.gps_glitch = False
         s.last_gps_us = g.t_us
         s.gps_ok = True
+        self._gps_tilt_error(g)
+        if not self.has_compass:
+            p = self.p
+            self.heading.fuse(
+                g.vel_ned_mps[0],
+                g.vel_ned_mps[1],
+                p["GPS_LAG_S"],
+                p["YAW_VEL_NSE"],
+                int(p["YAW_RESET_REJ"]),
+                int(p["YAW_RESET_MAX"]),
+            )
         if s.dead_reckoning or innovation > gate:
             self.north_m, self.east_m = n, e
             self.vel_ned_mps = g.vel_ned_mps

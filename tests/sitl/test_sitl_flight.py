@@ -183,3 +183,22 @@ def test_a_pack_too_small_for_the_flight_ends_in_the_low_battery_rtl(tmp_path):
     with open(tmp_path / "onboard.csv") as f:
         rows = [r for r in csv.DictReader(f) if float(r["t_s"]) > low["t_s"] + 40.0]
     assert max(abs(float(r["north_m"])) for r in rows) < 400.0  # turned back: circling home
+
+
+@pytest.mark.parametrize(
+    ("scenario", "xtrack_m", "heading_deg", "gps_loss_m"),
+    [
+        ("paper_sinusoid", 1.5, 5.0, None),
+        ("sinusoid_crosswind", 1.2, 3.0, None),  # 5 m/s crosswind, moderate turbulence
+        ("gps_loss_wind", None, None, 40.0),  # 30 s without GPS in a 6 m/s crosswind
+    ],
+    ids=["calm", "crosswind-turbulence", "gps-loss-in-wind"],
+)
+def test_without_a_compass_heading_crab_and_dead_reckoning_hold(tmp_path, scenario, xtrack_m, heading_deg, gps_loss_m):
+    """The MNAV bus without its magnetometer: the CHR-6d's sensor set, the compass-free yaw filter."""
+    m = run_sitl(scenario, lockstep=True, out=tmp_path, gcs=None, progress=False, report=False, compass=False)
+    assert m["completed"]
+    if xtrack_m is not None:
+        assert m["xtrack_rms_m"] < xtrack_m and m["heading_err_rms_deg"] < heading_deg
+    if gps_loss_m is not None:
+        assert m["gps_loss_position_err_m"] < gps_loss_m

@@ -161,3 +161,22 @@ def test_an_all_zero_gps_block_is_no_fix():
     backend = MnavBackend(SteppedClock())
     backend.ingest(mnav.encode(packet), 10)
     assert not packet.gps_valid and backend.gnss.read().fix_type == 0
+
+
+def test_the_sitl_board_without_its_magnetometer_reports_a_6_dof_imu():
+    from hal.clock import SteppedClock
+    from hal.codecs import mnav
+    from hal.mnav import MnavBackend
+
+    packet = mnav.encode(
+        mnav.MnavPacket(
+            mnav.sensors_from_engineering((0.0, 0.0, -9.8), (0.0, 0.0, 0.0), (0.3, 0.0, 0.4), (20.0,) * 3, 100.0, 17.0),
+            0,
+            (32768,) * 8,
+            None,
+        )
+    )
+    with_mag, without = MnavBackend(SteppedClock()), MnavBackend(SteppedClock(), magnetometer=False)
+    for backend in (with_mag, without):
+        backend.ingest(packet, 0)
+    assert with_mag.imu.read().mag_gauss is not None and without.imu.read().mag_gauss is None
