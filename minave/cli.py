@@ -145,6 +145,7 @@ def _sitl(args: argparse.Namespace) -> int:
         truth=args.truth,
         duration_s=args.duration,
         compass=not args.no_compass,
+        board=args.board,
     )
 
 
@@ -215,6 +216,12 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="where the daemon sends MAVLink")
     sitl.add_argument("--truth", action="store_true", help="feed truth to the law, not estimates")
     sitl.add_argument("--no-report", action="store_true", help="skip the PNG report")
+    sitl.add_argument(
+        "--board",
+        choices=("mnav", "linux"),
+        default="mnav",
+        help="mnav: the MNAV100CA bus; linux: the MINAVE I's own drivers against emulated devices (real time)",
+    )
     sitl.add_argument(
         "--no-compass",
         action="store_true",

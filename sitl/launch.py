@@ -32,6 +32,7 @@ def simulator_command(
     paced: bool = False,
     speedup: float | None = None,
     truth: bool = False,
+    devices: Path | str | None = None,
 ) -> list[str]:
     """The simulator flying ``scenario`` (a name or file) against the daemon on ``bus_port``:
     real time unless ``lockstep`` (``paced`` with ``speedup``: lockstep held to that rate)."""
@@ -60,4 +61,6 @@ def simulator_command(
         cmd += ["--speedup", str(speedup)]
     if truth:
         cmd.append("--truth")
+    if devices is not None:
+        cmd += ["--devices", str(devices)]
     return cmd

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import bisect
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -257,6 +258,7 @@ def run_sitl(
     daemon_prefix: list[str] | None = None,
     daemon_extra_env: dict[str, str] | None = None,
     compass: bool = True,
+    board: str = "mnav",
 ) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
 
@@ -265,7 +267,15 @@ def run_sitl(
 
     ``spin_us``: how long each side of the lockstep bus polls for the other's datagram before
     it blocks (``hal.udp``); by default ``LOCKSTEP_SPIN_S`` in lockstep and 0 otherwise. Runs
-    that share the cores with other flights (a campaign) pass 0."""
+    that share the cores with other flights (a campaign) pass 0.
+
+    ``board``: "mnav" flies the MNAV100CA bus (lockstep possible); "linux" the MINAVE I's own
+    drivers against emulated devices (``sitl.devices``), in real time: the simulator starts
+    first, so the devices answer while the daemon configures them."""
+    if board not in ("mnav", "linux"):
+        raise ValueError(f"board {board!r} unknown; expected mnav or linux")
+    if board == "linux" and (lockstep or speedup not in (None, 1.0)):
+        raise ValueError("--board linux flies in real time: its devices cannot be held in lockstep")
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     law = law or sc.law
     out = Path(out)
@@ -291,12 +301,36 @@ def run_sitl(
     config = daemon_config(
         sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us, overrides, extra_urls, compass
     )
-    (out / "daemon.toml").write_text(config.to_toml())
     env = daemon_env()
     sim = None
     wall0 = time.perf_counter()
+    sim_cmd = simulator_command(
+        sc.source,
+        bus_port,
+        out,
+        duration_s or sc.duration_s,
+        seed=seed,
+        spin_us=spin_us,
+        lockstep=lockstep or paced,
+        paced=paced,
+        speedup=speedup if paced else (None if lockstep else 1.0),
+        truth=truth,
+        devices=out / "devices" if board == "linux" else None,
+    )
+    if board == "linux":
+        (out / "devices" / "devices.json").unlink(missing_ok=True)
+        sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        manifest = out / "devices" / "devices.json"
+        deadline = time.monotonic() + 60.0
+        while not manifest.exists():
+            if sim.poll() is not None or time.monotonic() > deadline:
+                _stop(sim)
+                raise RuntimeError(f"the device simulator did not start: {sim.stderr.read()[-2000:]}")
+            time.sleep(0.05)
+        config = dataclasses.replace(config, board=json.loads(manifest.read_text()))
+    (out / "daemon.toml").write_text(config.to_toml())
     daemon = DaemonSupervisor(
-        daemon_command(out / "daemon.toml", python=daemon_prefix),
+        daemon_command(out / "daemon.toml", board="linux" if board == "linux" else "sitl-udp", python=daemon_prefix),
         daemon_env(daemon_extra_env),
         out,
         echo=progress,
@@ -310,19 +344,9 @@ def run_sitl(
                     f"ground station: the daemon sends MAVLink to {gcs.split(':', 1)[1]} "
                     "(mavproxy.py --master=udpin:127.0.0.1:14550, or QGroundControl's default UDP link)"
                 )
-        cmd = simulator_command(
-            sc.source,
-            bus_port,
-            out,
-            duration_s or sc.duration_s,
-            seed=seed,
-            spin_us=spin_us,
-            lockstep=lockstep or paced,
-            paced=paced,
-            speedup=speedup if paced else (None if lockstep else 1.0),
-            truth=truth,
-        )
-        sim = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        if sim is None:
+            sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        assert sim.stdout is not None
         for raw in sim.stdout:
             if progress:
                 try:
@@ -339,7 +363,7 @@ def run_sitl(
             sys.stderr.write("\n")
         if sim.returncode != 0:
             raise RuntimeError(f"the simulator failed: {sim.stderr.read()[-2000:]}")
-        daemon.wait(timeout=10)
+        daemon.wait(timeout=10 if board == "mnav" else 0)  # the linux board has no end-of-run flag
     except KeyboardInterrupt:
         (out / "stop").touch()
         if sim is not None:
@@ -357,6 +381,7 @@ def run_sitl(
     wall = time.perf_counter() - wall0
     metrics = compute_metrics(sc, law, out, wall, duration_s or sc.duration_s)
     metrics["daemon_restarts"] = daemon.restarts
+    metrics["board"] = board
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     if report:
         from sitl.report import draw_report
@@ -516,7 +541,7 @@ def run_sitl_command(scenario: str, out: str | Path, report: bool = True, **flig
     except KeyboardInterrupt:
         print("\nminave sitl: interrupted; simulator and daemon stopped", file=sys.stderr)
         return 130
-    except RuntimeError as err:
+    except (RuntimeError, ValueError) as err:
         print(f"minave sitl: error: {err}", file=sys.stderr)
         return 1
     print(f"flight finished: {out}/metrics.json, {out}/flight.tlog, {out}/report/")

@@ -31,6 +31,7 @@ from pathlib import Path
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance.common import path_errors
 from autopilot.guidance.paths import path_from_spec
+from hal.atmosphere import isa_pressure_pa
 from hal.codecs import mnav
 from hal.codecs.simbus import (
     BATTERY,
@@ -195,13 +196,13 @@ class Simulation:
         self.aircraft.set_wind(*self.mean_wind_ne)
 
     # --- one frame -----------------------------------------------------------------------
-    def sensor_payload(self) -> bytes:
-        """The MNAV packet bytes for this frame, with sensor and bus faults applied."""
+    def sensor_readings(self) -> tuple[ImuReading, GpsReading | None]:
+        """This frame's sensor readings with the sensor faults applied (the bus's come after)."""
         truth = self.truth
         imu = self.sensors.imu(truth)
         gps = self.sensors.gps(truth)
         if not self._fault_kinds:
-            return self._encode(imu, gps)
+            return imu, gps
         if self.active("sensor_freeze"):
             imu = self.faults.frozen_imu or imu
             self.faults.frozen_imu = imu
@@ -219,7 +220,14 @@ class Simulation:
         glitch = self.active("gps_glitch")
         if gps is not None and glitch:
             gps = gps._replace(lat_deg=gps.lat_deg + glitch.options["jump_m"] / 111_320.0)
+        return imu, gps
+
+    def sensor_payload(self) -> bytes:
+        """The MNAV packet bytes for this frame, with sensor and bus faults applied."""
+        imu, gps = self.sensor_readings()
         packet = self._encode(imu, gps)
+        if not self._fault_kinds:
+            return packet
         loss = self.active("imu_loss")
         if loss and self.rng.uniform(0, 100) < loss.options["percent"]:
             packet = b""
@@ -265,6 +273,22 @@ class Simulation:
                 gps.tow_ms,
             )
         return mnav.encode(mnav.MnavPacket(sensors, status, channels, gps_block))
+
+    def rc_pulses(self) -> tuple[tuple[int, ...], bool]:
+        """The receiver's channels (us) and signal as the scenario has them (no receiver: empty)."""
+        if not self.scenario.rc_receiver:
+            return (), False
+        counts = RC_LOST if self.active("rc_loss") else RC_AUTOPILOT_SELECTED
+        return tuple(round(mnav.counts_to_pulse(c)) for c in counts), not self.active("rc_loss")
+
+    def apply_pulses(self, pulses_us: tuple[float, ...]) -> None:
+        """Servo pulses (aileron, elevator, throttle, rudder; NaN: not yet driven) as commands."""
+        if any(math.isnan(p) for p in pulses_us):
+            return
+        counts = [RC_NEUTRAL] * 9
+        for index, pulse in zip((SERVO_AILERON, SERVO_ELEVATOR, SERVO_THROTTLE, SERVO_RUDDER), pulses_us, strict=True):
+            counts[index] = mnav.pulse_to_counts(pulse)
+        self.apply_servo(mnav.MnavServo(tuple(counts)))
 
     def apply_servo(self, servo: mnav.MnavServo) -> None:
         """Servo counts to normalised commands: surfaces -1..1 and throttle 0..1 over 1000..2000 us."""
@@ -438,6 +462,78 @@ def run_bus(
     return stats
 
 
+BOOT_HOLD_S = 1.5  # after the devices are configured: the daemon zeroes its pitot, initialises
+
+
+class DevicesNotConfigured(RuntimeError):
+    """The daemon never set its devices up; the message says which were waiting."""
+
+
+def run_devices(
+    sim: Simulation, rig, duration_s: float, progress=None, stop_when=None, configure_timeout_s: float = 60.0
+) -> BusStats:
+    """Fly ``duration_s`` in real time with the MINAVE I's devices emulated (``sitl.devices``).
+    The aircraft holds its trim until the daemon has configured every device and then for
+    BOOT_HOLD_S more with the pitot reading zero, as on the ground at boot (the driver zeroes
+    the pitot on its first samples); then each 50 Hz frame is two 100 Hz device ticks (a
+    CHR-6d packet each) and one physics frame."""
+    stats = BusStats()
+    tick = 0.5 / sim.frame_hz
+    clock = time.perf_counter
+    deadline = clock() + configure_timeout_s
+    hold_until = None
+    while hold_until is None or clock() < hold_until:
+        if hold_until is None and rig.configured:
+            hold_until = clock() + BOOT_HOLD_S
+        rig.pump(clock())
+        imu, _ = sim.sensor_readings()
+        rig.publish_imu(imu.accel_mps2, imu.gyro_rads, imu.ahrs_roll_rad, imu.ahrs_pitch_rad)
+        rig.publish_air(isa_pressure_pa(imu.pressure_alt_m), imu.temp_c[0], 0.0)
+        rig.publish_battery(sim.battery.pins())
+        if hold_until is None and clock() > deadline:
+            raise DevicesNotConfigured(
+                f"after {configure_timeout_s:g} s: CHR-6d broadcasting {rig.imu_dev.broadcasting}, "
+                f"u-blox steps {rig.gps_dev.configured}, "
+                f"servos {rig.servo_pulses()}"
+            )
+        time.sleep(tick)
+    frames = int(round(duration_s * sim.frame_hz))
+    wall0 = next_tick = clock()
+    gps_fix = None
+    for k in range(frames + 1):
+        if stop_when is not None and k % 5 == 0 and stop_when():
+            break
+        imu, gps = sim.sensor_readings()
+        for half in range(2):
+            rig.pump(clock())
+            rig.publish_imu(imu.accel_mps2, imu.gyro_rads, imu.ahrs_roll_rad, imu.ahrs_pitch_rad)
+            if half == 0:
+                rig.publish_air(isa_pressure_pa(imu.pressure_alt_m), imu.temp_c[0], imu.airspeed_mps)
+                rig.publish_battery(sim.battery.pins())
+                channels, signal = sim.rc_pulses()
+                if channels:
+                    rig.publish_rc(channels, signal)
+                if gps is not None:
+                    gps_fix = gps
+                    rig.publish_gps(gps.tow_ms, gps.lat_deg, gps.lon_deg, gps.alt_m, gps.vel_ned_mps, True)
+                elif gps_fix is not None and sim.active("gps_loss") and k % int(sim.frame_hz / 4) == 0:
+                    t = gps_fix  # tracking nothing: epochs go on, with no fix
+                    rig.publish_gps(t.tow_ms, t.lat_deg, t.lon_deg, t.alt_m, t.vel_ned_mps, False)
+            next_tick += tick
+            pause = next_tick - clock()
+            if pause > 0:
+                time.sleep(pause)
+        sim.apply_pulses(rig.servo_pulses())
+        stats.frames_sent += 1
+        stats.replies += 1
+        sim.advance()
+        if progress is not None and k % int(sim.frame_hz) == 0:
+            progress(sim)
+    stats.wall_time_s = clock() - wall0
+    stats.sim_time_s = sim.truth.t_s
+    return stats
+
+
 def _apply_reply(sim: Simulation, data: bytes, parser: mnav.HostStreamParser, stats: BusStats) -> int | None:
     try:
         env = unpack_envelope(data)
@@ -468,6 +564,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
     ap.add_argument("--out", required=True, help="folder for truth.json and bus.json")
     ap.add_argument("--status-every", type=float, default=1.0, help="print status every N sim s")
+    ap.add_argument("--devices", help="emulate the MINAVE I's devices in this folder instead of the MNAV bus")
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
     sim = Simulation(scenario, seed=args.seed, noise=False if args.no_noise else None)
@@ -500,19 +597,29 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
 
-    stats = run_bus(
-        sim,
-        sock,
-        (host, int(port)),
-        args.duration or scenario.duration_s,
-        lockstep=args.lockstep,
-        speedup=args.speedup,
-        progress=progress,
-        stop_when=stop_file.exists,
-        send_truth=args.truth,
-        paced=args.lockstep and args.speedup != 1.0 and args.paced,
-        spin_s=max(args.spin_us, 0.0) * 1e-6,
-    )
+    if args.devices:
+        from sitl.devices.rig import DeviceRig
+
+        rig = DeviceRig(Path(args.devices))
+        rig.write_manifest()
+        try:
+            stats = run_devices(sim, rig, args.duration or scenario.duration_s, progress, stop_file.exists)
+        finally:
+            rig.close()
+    else:
+        stats = run_bus(
+            sim,
+            sock,
+            (host, int(port)),
+            args.duration or scenario.duration_s,
+            lockstep=args.lockstep,
+            speedup=args.speedup,
+            progress=progress,
+            stop_when=stop_file.exists,
+            send_truth=args.truth,
+            paced=args.lockstep and args.speedup != 1.0 and args.paced,
+            spin_s=max(args.spin_us, 0.0) * 1e-6,
+        )
     sock.close()
     (out / "truth.json").write_text(json.dumps(sim.log))
     result = asdict(stats) | {

@@ -43,13 +43,19 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
     imu = Chr6dImu(_serial(cfg.get("chr6d_port", "/dev/ttyO0"), 115200, "CHR-6d"), clock)
     gps_port = _serial(cfg.get("gps_port", "/dev/ttyO1"), 9600, "u-blox")
     gnss = UbloxGnss(gps_port, clock, baud=int(cfg.get("gps_baud", 115200)))
+    i2c = cfg.get("i2c_bus", 3)
     try:
-        from smbus2 import SMBus
+        if isinstance(i2c, str) and i2c.startswith("unix:"):
+            from hal.linux.i2c_socket import SocketSMBus
 
-        bus = SMBus(int(cfg.get("i2c_bus", 3)))
-    except (OSError, FileNotFoundError) as err:
-        raise BoardError(f"I2C bus {cfg.get('i2c_bus', 3)}: {err}") from None
-    baro = Bmp085Baro(bus, clock)
+            bus = SocketSMBus(i2c[len("unix:") :])  # an emulated bus (SITL)
+        else:
+            from smbus2 import SMBus
+
+            bus = SMBus(int(i2c))
+        baro = Bmp085Baro(bus, clock)
+    except (OSError, ValueError) as err:
+        raise BoardError(f"BMP085 on I2C bus {i2c!r} ([board] i2c_bus): {err}") from None
     adc = cfg.get("adc_device", "/sys/bus/iio/devices/iio:device0")
     battery = None
     try:
