@@ -44,6 +44,7 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
     gps_port = _serial(cfg.get("gps_port", "/dev/ttyO1"), 9600, "u-blox")
     gnss = UbloxGnss(gps_port, clock, baud=int(cfg.get("gps_baud", 115200)))
     i2c = cfg.get("i2c_bus", 3)
+    bus: Any
     try:
         if isinstance(i2c, str) and i2c.startswith("unix:"):
             from hal.linux.i2c_socket import SocketSMBus
