@@ -435,16 +435,18 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
         "x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
         "final_mode": daemon.get("mode"),
         "battery_used_mah": bus.get("battery_used_mah"),
-        **estimate_errors(truth, out / "onboard.csv"),
-        "gps_loss_position_err_m": gps_loss_position_error(sc, truth, out / "onboard.csv"),
+        **(errors := estimate_errors(truth, out / "onboard.csv")),
+        "gps_loss_position_err_m": gps_loss_position_error(
+            sc, truth, out / "onboard.csv", errors.get("estimate_log_lag_s") or 0.0
+        ),
     }
 
 
-def gps_loss_position_error(sc: Scenario, truth: dict, onboard_csv: Path) -> float | None:
+def gps_loss_position_error(sc: Scenario, truth: dict, onboard_csv: Path, lag_s: float = 0.0) -> float | None:
     """The worst estimated-position error at the end of a ``gps_loss`` window (the moment the
     fix returns), from the estimate's latitude and longitude; None without such a fault. The
-    two logs share the simulator's clock in lockstep (in real time they differ by the
-    daemon's start, well under a second)."""
+    onboard log's clock is brought to the simulator's by ``lag_s`` (zero in lockstep; in real
+    time the lag ``estimate_errors`` finds)."""
     windows = [f.start_s + f.duration_s for f in sc.faults if f.kind == "gps_loss"]
     if not windows or not onboard_csv.exists():
         return None
@@ -453,11 +455,11 @@ def gps_loss_position_error(sc: Scenario, truth: dict, onboard_csv: Path) -> flo
         rows = list(csv.DictReader(f))
     worst = None
     for end in windows:
-        before = [r for r in rows if float(r["t_s"]) < end]
+        before = [r for r in rows if float(r["t_s"]) + lag_s < end]
         if not before:
             continue
         r = before[-1]
-        i = min(bisect.bisect_left(truth["t_s"], float(r["t_s"])), len(truth["t_s"]) - 1)
+        i = min(bisect.bisect_left(truth["t_s"], float(r["t_s"]) + lag_s), len(truth["t_s"]) - 1)
         n, e, _ = frame.to_ned(float(r["lat_deg"]), float(r["lon_deg"]), 0.0)
         err = math.hypot(n - truth["north_m"][i], e - truth["east_m"][i])
         worst = err if worst is None else max(worst, err)

@@ -8,6 +8,7 @@ is set) on the same ADC. A missing device is an error that names it.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from typing import Any
 
 from hal.clock import MonotonicClock
@@ -78,11 +79,16 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
     rc = PpmSerialRc(_serial(cfg.get("ppm_port", "/dev/ttyO2"), 115200, "PPM decoder"), clock)
     drivers = (imu, gnss, baro, airspeed, rc, *((battery,) if battery else ()))
 
+    errors: Counter[str] = Counter()
+
     def poll(timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
         while True:
             for d in drivers:
-                d.poll()
+                try:
+                    d.poll()
+                except Exception as err:  # a device that fails is counted; its samples stop (stale)
+                    errors[f"{type(d).__name__}: {type(err).__name__}"] += 1
             if time.monotonic() >= deadline:
                 return True
             time.sleep(min(0.001, max(deadline - time.monotonic(), 0.0)))
@@ -105,4 +111,5 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
         sensors_present=CORE_SENSORS | ({"battery"} if battery else set()),
         poll=poll,
         close=servos.close,
+        stats=lambda: {"device_errors": dict(errors)},
     )

@@ -202,3 +202,23 @@ def test_without_a_compass_heading_crab_and_dead_reckoning_hold(tmp_path, scenar
         assert m["xtrack_rms_m"] < xtrack_m and m["heading_err_rms_deg"] < heading_deg
     if gps_loss_m is not None:
         assert m["gps_loss_position_err_m"] < gps_loss_m
+
+
+def test_the_minave_i_board_flies_its_own_drivers_against_emulated_devices(tmp_path):
+    """--board linux: the hal/linux drivers, unmodified, on pseudo-terminals, the I2C socket,
+    IIO and sysfs PWM files the simulator drives (real time, 40 s of the short line)."""
+    m = run_sitl(
+        "quick_line",
+        lockstep=False,
+        out=tmp_path,
+        gcs=None,
+        progress=False,
+        report=False,
+        board="linux",
+        duration_s=40.0,
+    )
+    assert m["completed"] and m["board"] == "linux"
+    assert m["xtrack_rms_m"] < 1.5 and m["alt_err_rms_m"] < 3.0 and m["bank_max_deg"] < 25.0
+    daemon = json.loads((tmp_path / "daemon.json").read_text())
+    assert daemon["faults"] == {}
+    assert (tmp_path / "devices" / "devices.json").exists()
