@@ -18,6 +18,15 @@ the other hand, depends on the load-time step: in a probe it converged at 100-12
 150 Hz and failed at 130 and at 160-300 Hz (the brushless motor's steady-state search,
 airframe.md pitfall 1).
 
+Per run, as MAV3DSim let its user change the aerodynamic coefficients, an aircraft may come
+from another JSBSim root (``AircraftSpec.root``, holding ``aircraft/<model>/<model>.xml`` and
+``engine/``; the model must have the MINAVE I's control and sensor properties), and its named
+coefficients (``aero/coefficient/*``, declared in the model) and mass properties (the
+``mass_balance`` elements emptywt, ixx, iyy, izz) overridden: a coefficient is set as a
+property after loading, a mass property rewritten in a copy of the model before it; an unknown
+name is an AircraftError that lists the known ones, and a condition that no longer trims is a
+TrimError naming the overrides.
+
 Turbulence uses JSBSim's MIL-F-8785C (Dryden) model, ``atmosphere/turb-type`` 3, with the
 standard's wind speed at 20 ft for light / moderate / severe and its probability-of-
 exceedance index; the simulator's random seed makes it repeatable.
@@ -33,7 +42,16 @@ from typing import NamedTuple
 
 import jsbsim
 
-__all__ = ["Truth", "JsbsimAircraft", "TURBULENCE_LEVELS", "TrimError", "AIRCRAFT_ROOT"]
+__all__ = [
+    "Truth",
+    "JsbsimAircraft",
+    "TURBULENCE_LEVELS",
+    "TrimError",
+    "AIRCRAFT_ROOT",
+    "AircraftSpec",
+    "AircraftError",
+    "PACKAGED",
+]
 
 FT = 0.3048
 KT = 0.514444
@@ -61,6 +79,56 @@ def quiet_stdout():
 
 class TrimError(RuntimeError):
     """JSBSim could not trim the aircraft at the requested condition."""
+
+
+class AircraftError(ValueError):
+    """An aircraft root, coefficient or mass property a scenario names does not exist."""
+
+
+MASS_ELEMENTS = {"emptywt": "KG", "ixx": "KG*M2", "iyy": "KG*M2", "izz": "KG*M2"}
+COEFFICIENT_PREFIX = "aero/coefficient/"
+
+
+class AircraftSpec(NamedTuple):
+    model: str = "minave"
+    root: str | None = None  # a JSBSim root (aircraft/<model>/, engine/); None: the packaged MINAVE I
+    coefficients: tuple[tuple[str, float], ...] = ()
+    mass: tuple[tuple[str, float], ...] = ()
+
+    def describe(self) -> str:
+        parts = [self.model if self.root is None else f"{self.model} from {self.root}"]
+        parts += [f"{k} = {v:g}" for k, v in self.coefficients + self.mass]
+        return ", ".join(parts)
+
+
+PACKAGED = AircraftSpec()
+
+
+def _prepared_root(spec: AircraftSpec) -> Path:
+    """The root JSBSim loads from: the packaged one or the scenario's, or a copy of it with
+    the mass properties rewritten."""
+    import re
+    import shutil
+    import tempfile
+
+    root = Path(spec.root) if spec.root else AIRCRAFT_ROOT
+    if not (root / "aircraft" / spec.model / f"{spec.model}.xml").exists():
+        raise AircraftError(f"[aircraft] no aircraft/{spec.model}/{spec.model}.xml under {root}")
+    if not spec.mass:
+        return root
+    copy = Path(tempfile.mkdtemp(prefix="minave-aircraft-"))
+    shutil.copytree(root, copy, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+    xml = copy / "aircraft" / spec.model / f"{spec.model}.xml"
+    text = xml.read_text()
+    for name, value in spec.mass:
+        if name not in MASS_ELEMENTS:
+            raise AircraftError(f"[aircraft.mass] {name!r} unknown; expected one of {', '.join(MASS_ELEMENTS)}")
+        pattern = re.compile(rf"<{name} unit=\"[^\"]*\">\s*[-0-9.eE]+\s*</{name}>")
+        if not pattern.search(text):
+            raise AircraftError(f"[aircraft.mass] {name}: the model has no <{name}> element")
+        text = pattern.sub(f'<{name} unit="{MASS_ELEMENTS[name]}"> {value!r} </{name}>', text, count=1)
+    xml.write_text(text)
+    return copy
 
 
 class Truth(NamedTuple):
@@ -127,16 +195,27 @@ _CONTROL_PROPERTIES = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rud
 
 
 class JsbsimAircraft:
-    def __init__(self, dt_s: float = 1.0 / 100.0, seed: int = 0) -> None:
+    def __init__(self, dt_s: float = 1.0 / 100.0, seed: int = 0, spec: AircraftSpec = PACKAGED) -> None:
+        root = _prepared_root(spec)
         with quiet_stdout():  # JSBSim prints a banner on stdout while loading
-            self.fdm = jsbsim.FGFDMExec(str(AIRCRAFT_ROOT))
+            self.fdm = jsbsim.FGFDMExec(str(root))
             self.fdm.set_debug_level(0)
             # Before loading: the FCS filters (the servo lags) take their coefficients from the
             # step at load time; set after, they would keep JSBSim's default 1/120 s.
             self.fdm.set_dt(dt_s)
-            loaded = self.fdm.load_model("minave")
+            loaded = self.fdm.load_model(spec.model)
         if not loaded:
-            raise RuntimeError(f"JSBSim could not load the MINAVE model from {AIRCRAFT_ROOT}")
+            raise AircraftError(f"JSBSim could not load the {spec.model} model from {root}")
+        self.spec = spec
+        manager = self.fdm.get_property_manager()
+        for name, value in spec.coefficients:
+            if manager.get_node(COEFFICIENT_PREFIX + name) is None:
+                catalog = self.fdm.query_property_catalog(COEFFICIENT_PREFIX).splitlines()
+                known = sorted(line.split()[0].split("/")[-1] for line in catalog if line.strip())
+                raise AircraftError(
+                    f"[aircraft.coefficients] {name!r} is not a coefficient of {spec.model}; known: {', '.join(known)}"
+                )
+            self.fdm[COEFFICIENT_PREFIX + name] = value
         self.dt_s = dt_s
         self._truth_readers = [self._node(name).get_double_value for name in _TRUTH_PROPERTIES]
         self._control_writers = [self._node(name).set_double_value for name in _CONTROL_PROPERTIES]
@@ -176,7 +255,8 @@ class JsbsimAircraft:
                 with quiet_stdout():
                     fdm["simulation/do_simple_trim"] = 1
             except Exception as err:  # jsbsim.TrimFailureError and friends
-                raise TrimError(f"trim failed at {airspeed_mps} m/s, {alt_agl_m} m: {err}") from None
+                overrides = f" with {self.spec.describe()}" if self.spec.coefficients or self.spec.mass else ""
+                raise TrimError(f"trim failed at {airspeed_mps} m/s, {alt_agl_m} m{overrides}: {err}") from None
         self.trim_controls = {
             "aileron": fdm["fcs/aileron-cmd-norm"] + fdm["fcs/roll-trim-cmd-norm"],
             "elevator": fdm["fcs/elevator-cmd-norm"] + fdm["fcs/pitch-trim-cmd-norm"],

@@ -435,6 +435,7 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
         "x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
         "final_mode": daemon.get("mode"),
         "battery_used_mah": bus.get("battery_used_mah"),
+        "aircraft": bus.get("aircraft"),
         **(errors := estimate_errors(truth, out / "onboard.csv")),
         "gps_loss_position_err_m": gps_loss_position_error(
             sc, truth, out / "onboard.csv", errors.get("estimate_log_lag_s") or 0.0

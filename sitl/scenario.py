@@ -90,6 +90,7 @@ class Scenario:
     battery_avionics_a: float = 0.4
     faults: tuple[Fault, ...] = ()
     params: dict[str, float] = field(default_factory=dict)  # daemon parameters for this flight
+    aircraft: dict[str, Any] = field(default_factory=dict)  # [aircraft]: model, root, coefficients, mass
     source: str = "<scenario>"
 
     @property
@@ -97,6 +98,26 @@ class Scenario:
         """Velocity of the air mass (toward), from the meteorological 'from' direction."""
         to = math.radians(self.wind_from_deg + 180.0)
         return self.wind_speed_mps * math.cos(to), self.wind_speed_mps * math.sin(to)
+
+    def aircraft_spec(self) -> Any:  # sitl.jsbsim_model.AircraftSpec
+        from sitl.jsbsim_model import AircraftSpec
+
+        a = self.aircraft
+        return AircraftSpec(
+            a.get("model", "minave"),
+            a.get("root"),
+            tuple((k, float(v)) for k, v in a.get("coefficients", {}).items()),
+            tuple((k, float(v)) for k, v in a.get("mass", {}).items()),
+        )
+
+    def _aircraft_toml(self) -> list[str]:
+        a = self.aircraft
+        if not a:
+            return []
+        plain = {k: v for k, v in a.items() if not isinstance(v, dict)}
+        out = [toml_table("aircraft", plain)]
+        out += [toml_table(f"aircraft.{k}", v) for k, v in a.items() if isinstance(v, dict)]
+        return out
 
     def to_toml_path(self) -> str:
         """The ``[path]`` table as TOML, for the daemon's config."""
@@ -111,6 +132,7 @@ class Scenario:
             [toml_table(section, table) for section, table in tables.items() if section != "path"]
             + [self.to_toml_path()]
             + ([toml_table("params", self.params)] if self.params else [])
+            + self._aircraft_toml()
         )
         for fault in self.faults:
             entry = {"kind": fault.kind, "start_s": fault.start_s, "duration_s": fault.duration_s, **fault.options}
@@ -194,7 +216,7 @@ def _check(source: str, section: str, key: str, value: Any, kind: type, lo, hi) 
 
 
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str = "scenario") -> Scenario:
-    known = set(_SCHEMA) | {"path", "faults", "params"}
+    known = set(_SCHEMA) | {"path", "faults", "params", "aircraft"}
     unknown = set(data) - known
     if unknown:
         raise ScenarioError(
@@ -235,7 +257,36 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
         isinstance(v, int | float) and not isinstance(v, bool) for v in params.values()
     ):
         raise ScenarioError(f"{source}: [params] must map parameter names to numbers")
-    return Scenario(name=name, path=dict(data["path"]), faults=faults, params=dict(params), source=source, **given)
+    return Scenario(
+        name=name,
+        path=dict(data["path"]),
+        faults=faults,
+        params=dict(params),
+        aircraft=_parse_aircraft(source, data.get("aircraft", {})),
+        source=source,
+        **given,
+    )
+
+
+_AIRCRAFT_KEYS = {"model": str, "root": str, "coefficients": dict, "mass": dict}
+
+
+def _parse_aircraft(source: str, table: Any) -> dict[str, Any]:
+    """[aircraft]: which JSBSim aircraft and what of it to override (checked against the model
+    when the simulator loads it: sitl.jsbsim_model.AircraftSpec)."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{source}: [aircraft] must be a table")
+    for key, value in table.items():
+        kind = _AIRCRAFT_KEYS.get(key)
+        if kind is None:
+            raise ScenarioError(f"{source}: unknown key [aircraft] {key}; expected one of {', '.join(_AIRCRAFT_KEYS)}")
+        if not isinstance(value, kind):
+            raise ScenarioError(f"{source}: [aircraft] {key} must be a {kind.__name__}")
+        if kind is dict and not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value.values()
+        ):
+            raise ScenarioError(f"{source}: [aircraft.{key}] must map names to finite numbers")
+    return dict(table)
 
 
 def _parse_fault(source: str, index: int, table: Any) -> Fault:

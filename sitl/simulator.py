@@ -47,7 +47,7 @@ from hal.codecs.simbus import (
 )
 from hal.udp import DatagramReceiver
 from sitl.battery_model import BatteryModel
-from sitl.jsbsim_model import JsbsimAircraft, Truth
+from sitl.jsbsim_model import AircraftError, JsbsimAircraft, TrimError, Truth
 from sitl.scenario import Fault, Scenario, load_scenario
 from sitl.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
 
@@ -132,7 +132,7 @@ class Simulation:
         self.seed = scenario.seed if seed is None else seed
         self.frame_hz = frame_hz
         self.substeps = max(1, int(round(physics_hz / frame_hz)))
-        self.aircraft = JsbsimAircraft(1.0 / (frame_hz * self.substeps), seed=self.seed)
+        self.aircraft = JsbsimAircraft(1.0 / (frame_hz * self.substeps), seed=self.seed, spec=scenario.aircraft_spec())
         self.home = LocalFrame(scenario.lat_deg, scenario.lon_deg, 0.0)
         lat, lon, _ = self.home.to_lla(scenario.north_m, scenario.east_m, 0.0)
         self.trim = self.aircraft.reset(lat, lon, scenario.alt_m, scenario.heading_deg, scenario.airspeed_mps)
@@ -567,7 +567,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--devices", help="emulate the MINAVE I's devices in this folder instead of the MNAV bus")
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
-    sim = Simulation(scenario, seed=args.seed, noise=False if args.no_noise else None)
+    try:
+        sim = Simulation(scenario, seed=args.seed, noise=False if args.no_noise else None)
+    except (AircraftError, TrimError) as err:
+        print(f"sitl.simulator: {scenario.name}: {err}", file=sys.stderr)
+        return 2
     host, port = args.autopilot.rsplit(":", 1)
     bhost, bport = args.bind.rsplit(":", 1)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -624,6 +628,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "truth.json").write_text(json.dumps(sim.log))
     result = asdict(stats) | {
         "battery_used_mah": round(sim.battery.used_mah, 1),
+        "aircraft": sim.aircraft.spec.describe(),
         "trajectory_sha256": sim.trajectory_sha256(),
         "seed": sim.seed,
         "frame_hz": sim.frame_hz,

@@ -222,3 +222,16 @@ def test_the_minave_i_board_flies_its_own_drivers_against_emulated_devices(tmp_p
     daemon = json.loads((tmp_path / "daemon.json").read_text())
     assert daemon["faults"] == {}
     assert (tmp_path / "devices" / "devices.json").exists()
+
+
+def test_an_airframe_changed_for_one_run_flies_and_the_metrics_say_what_changed(tmp_path):
+    scenario = tmp_path / "heavier.toml"
+    scenario.write_text(
+        '[start]\nlat_deg = 19.51\nlon_deg = -99.13\n[path]\ntype = "line"\nbearing_deg = 0.0\nlength_m = 4000.0\n'
+        "[run]\nduration_s = 40.0\n[aircraft.coefficients]\nCmq = -30.0\nClp = -0.45\n[aircraft.mass]\nemptywt = 1.05\n"
+    )
+    m = run_sitl(str(scenario), lockstep=True, out=tmp_path / "run", gcs=None, progress=False, report=False)
+    assert m["completed"] and m["aircraft"] == "minave, Cmq = -30, Clp = -0.45, emptywt = 1.05"
+    scenario.write_text(scenario.read_text().replace("Cmq =", "Cmqq ="))
+    with pytest.raises(RuntimeError, match="'Cmqq' is not a coefficient of minave"):
+        run_sitl(str(scenario), lockstep=True, out=tmp_path / "bad", gcs=None, progress=False, report=False)

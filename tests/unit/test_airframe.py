@@ -64,3 +64,36 @@ def test_roll_rate_response_at_100_hz_matches_400_hz():
         return out
 
     assert response(100) == pytest.approx(response(400), abs=0.01)
+
+
+def test_a_named_coefficient_and_a_mass_property_are_overridden_for_one_run():
+    from sitl.jsbsim_model import AircraftSpec, JsbsimAircraft
+
+    a = JsbsimAircraft(spec=AircraftSpec(coefficients=(("Cmq", -30.0),), mass=(("emptywt", 1.2),)))
+    assert a.fdm["aero/coefficient/Cmq"] == -30.0
+    assert a.fdm["inertia/weight-lbs"] * 0.45359237 == pytest.approx(1.2, abs=0.01)
+    assert JsbsimAircraft().fdm["aero/coefficient/Cmq"] == -38.21  # the packaged model is untouched
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ({"coefficients": (("Cmqq", 1.0),)}, "'Cmqq' is not a coefficient of minave; known: CD0"),
+        ({"mass": (("wingspan", 1.0),)}, "'wingspan' unknown; expected one of emptywt"),
+        ({"root": "/nonexistent"}, "no aircraft/minave/minave.xml under /nonexistent"),
+    ],
+    ids=["unknown-coefficient", "unknown-mass-property", "missing-root"],
+)
+def test_an_override_the_model_does_not_have_is_an_error_naming_it(spec, message):
+    from sitl.jsbsim_model import AircraftError, AircraftSpec, JsbsimAircraft
+
+    with pytest.raises(AircraftError, match=message):
+        JsbsimAircraft(spec=AircraftSpec(**spec))
+
+
+def test_an_override_that_no_longer_trims_says_which():
+    from sitl.jsbsim_model import AircraftSpec, JsbsimAircraft, TrimError
+
+    a = JsbsimAircraft(spec=AircraftSpec(mass=(("emptywt", 6.0),)))
+    with pytest.raises(TrimError, match="emptywt = 6"):
+        a.reset(19.5, -99.1, 100.0, 0.0, 17.0)

@@ -1,5 +1,7 @@
 """Scenario files."""
 
+import tomllib
+
 import pytest
 
 from sitl.scenario import SCENARIO_DIR, Fault, ScenarioError, load_scenario, parse_scenario
@@ -56,3 +58,30 @@ def test_every_shipped_scenario_writes_itself_back_without_losing_a_field(name):
     for original in (sc, with_faults):
         again = parse_scenario(tomllib.loads(original.to_toml()), "<again>", original.name)
         assert dataclasses.replace(again, source=original.source) == original
+
+
+def test_the_aircraft_section_writes_itself_back():
+    sc = parse_scenario(
+        {
+            "start": {"lat_deg": 19.5, "lon_deg": -99.1},
+            "path": {"type": "line", "bearing_deg": 0.0, "length_m": 1000.0},
+            "aircraft": {"model": "minave", "coefficients": {"Cmq": -30.0}, "mass": {"emptywt": 1.1}},
+        }
+    )
+    back = parse_scenario(tomllib.loads(sc.to_toml()))
+    assert back.aircraft == sc.aircraft and back.aircraft_spec().coefficients == (("Cmq", -30.0),)
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [({"wing": 1}, "unknown key \\[aircraft\\] wing"), ({"coefficients": {"Cmq": "x"}}, "finite numbers")],
+)
+def test_a_bad_aircraft_section_is_a_scenario_error(table, message):
+    with pytest.raises(ScenarioError, match=message):
+        parse_scenario(
+            {
+                "start": {"lat_deg": 19.5, "lon_deg": -99.1},
+                "path": {"type": "line", "bearing_deg": 0.0, "length_m": 1000.0},
+                "aircraft": table,
+            }
+        )

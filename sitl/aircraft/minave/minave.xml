@@ -132,6 +132,30 @@
   </flight_control>
 
   <aerodynamics>
+    <!-- Named coefficients: a scenario's [aircraft.coefficients] overrides them by name. -->
+    <property value="7.95">aero/coefficient/CLq</property>
+    <property value="0.13">aero/coefficient/CLde</property>
+    <property value="0.035">aero/coefficient/CD0</property>
+    <property value="0.04664">aero/coefficient/CDi_k</property>
+    <property value="0.0135">aero/coefficient/CDde</property>
+    <property value="0.1">aero/coefficient/CDbeta</property>
+    <property value="-0.98">aero/coefficient/CYbeta</property>
+    <property value="0.075">aero/coefficient/CYda</property>
+    <property value="0.19">aero/coefficient/CYdr</property>
+    <property value="-0.13">aero/coefficient/Clbeta</property>
+    <property value="-0.51">aero/coefficient/Clp</property>
+    <property value="0.25">aero/coefficient/Clr</property>
+    <property value="0.17">aero/coefficient/Clda</property>
+    <property value="0.0024">aero/coefficient/Cldr</property>
+    <property value="0.0135">aero/coefficient/Cm0</property>
+    <property value="-2.74">aero/coefficient/Cmalpha</property>
+    <property value="-38.21">aero/coefficient/Cmq</property>
+    <property value="-0.99">aero/coefficient/Cmde</property>
+    <property value="0.073">aero/coefficient/Cnbeta</property>
+    <property value="0.069">aero/coefficient/Cnp</property>
+    <property value="-0.095">aero/coefficient/Cnr</property>
+    <property value="-0.011">aero/coefficient/Cnda</property>
+    <property value="-0.069">aero/coefficient/Cndr</property>
     <axis name="LIFT">
       <function name="aero/force/lift_alpha">
         <description>Lift from alpha with the stall break (CL0 0.23, CLalpha 5.61, CLmax 1.10)</description>
@@ -159,7 +183,7 @@
           <property>metrics/Sw-sqft</property>
           <property>aero/ci2vel</property>
           <property>velocities/q-aero-rad_sec</property>
-          <value> 7.95 </value>
+          <property>aero/coefficient/CLq</property>
         </product>
       </function>
       <function name="aero/force/lift_elevator">
@@ -168,7 +192,7 @@
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>fcs/elevator-pos-rad</property>
-          <value> 0.13 </value>
+          <property>aero/coefficient/CLde</property>
         </product>
       </function>
     </axis>
@@ -180,10 +204,10 @@
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <sum>
-            <value> 0.035 </value>
+            <property>aero/coefficient/CD0</property>
             <product>
               <property>aero/cl-squared</property>
-              <value> 0.04664 </value>
+              <property>aero/coefficient/CDi_k</property>
             </product>
           </sum>
         </product>
@@ -194,7 +218,7 @@
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <abs><property>fcs/elevator-pos-rad</property></abs>
-          <value> 0.0135 </value>
+          <property>aero/coefficient/CDde</property>
         </product>
       </function>
       <function name="aero/force/drag_beta">
@@ -203,7 +227,7 @@
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <abs><property>aero/beta-rad</property></abs>
-          <value> 0.1 </value>
+          <property>aero/coefficient/CDbeta</property>
         </product>
       </function>
     </axis>
@@ -215,7 +239,7 @@
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>aero/beta-rad</property>
-          <value> -0.98 </value>
+          <property>aero/coefficient/CYbeta</property>
         </product>
       </function>
       <function name="aero/force/side_aileron">
@@ -224,7 +248,7 @@
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>fcs/left-aileron-pos-rad</property>
-          <value> 0.075 </value>
+          <property>aero/coefficient/CYda</property>
         </product>
       </function>
       <function name="aero/force/side_rudder">
@@ -233,7 +257,7 @@
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>fcs/rudder-pos-rad</property>
-          <value> 0.19 </value>
+          <property>aero/coefficient/CYdr</property>
         </product>
       </function>
     </axis>
@@ -246,11 +270,11 @@
           <property>metrics/Sw-sqft</property>
           <property>metrics/bw-ft</property>
           <sum>
-            <product><property>aero/beta-rad</property><value> -0.13 </value></product>
-            <product><property>aero/bi2vel</property><property>velocities/p-aero-rad_sec</property><value> -0.51 </value></product>
-            <product><property>aero/bi2vel</property><property>velocities/r-aero-rad_sec</property><value> 0.25 </value></product>
-            <product><property>fcs/left-aileron-pos-rad</property><value> 0.17 </value></product>
-            <product><property>fcs/rudder-pos-rad</property><value> 0.0024 </value></product>
+            <product><property>aero/beta-rad</property><property>aero/coefficient/Clbeta</property></product>
+            <product><property>aero/bi2vel</property><property>velocities/p-aero-rad_sec</property><property>aero/coefficient/Clp</property></product>
+            <product><property>aero/bi2vel</property><property>velocities/r-aero-rad_sec</property><property>aero/coefficient/Clr</property></product>
+            <product><property>fcs/left-aileron-pos-rad</property><property>aero/coefficient/Clda</property></product>
+            <product><property>fcs/rudder-pos-rad</property><property>aero/coefficient/Cldr</property></product>
           </sum>
         </product>
       </function>
@@ -264,10 +288,10 @@
           <property>metrics/Sw-sqft</property>
           <property>metrics/cbarw-ft</property>
           <sum>
-            <value> 0.0135 </value>
-            <product><property>aero/alpha-rad</property><value> -2.74 </value></product>
-            <product><property>aero/ci2vel</property><property>velocities/q-aero-rad_sec</property><value> -38.21 </value></product>
-            <product><property>fcs/elevator-pos-rad</property><value> -0.99 </value></product>
+            <property>aero/coefficient/Cm0</property>
+            <product><property>aero/alpha-rad</property><property>aero/coefficient/Cmalpha</property></product>
+            <product><property>aero/ci2vel</property><property>velocities/q-aero-rad_sec</property><property>aero/coefficient/Cmq</property></product>
+            <product><property>fcs/elevator-pos-rad</property><property>aero/coefficient/Cmde</property></product>
           </sum>
         </product>
       </function>
@@ -281,11 +305,11 @@
           <property>metrics/Sw-sqft</property>
           <property>metrics/bw-ft</property>
           <sum>
-            <product><property>aero/beta-rad</property><value> 0.073 </value></product>
-            <product><property>aero/bi2vel</property><property>velocities/p-aero-rad_sec</property><value> 0.069 </value></product>
-            <product><property>aero/bi2vel</property><property>velocities/r-aero-rad_sec</property><value> -0.095 </value></product>
-            <product><property>fcs/left-aileron-pos-rad</property><value> -0.011 </value></product>
-            <product><property>fcs/rudder-pos-rad</property><value> -0.069 </value></product>
+            <product><property>aero/beta-rad</property><property>aero/coefficient/Cnbeta</property></product>
+            <product><property>aero/bi2vel</property><property>velocities/p-aero-rad_sec</property><property>aero/coefficient/Cnp</property></product>
+            <product><property>aero/bi2vel</property><property>velocities/r-aero-rad_sec</property><property>aero/coefficient/Cnr</property></product>
+            <product><property>fcs/left-aileron-pos-rad</property><property>aero/coefficient/Cnda</property></product>
+            <product><property>fcs/rudder-pos-rad</property><property>aero/coefficient/Cndr</property></product>
           </sum>
         </product>
       </function>
