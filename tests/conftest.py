@@ -21,13 +21,18 @@ from sitl.scenario import load_scenario
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def pytest_addoption(parser):
+    parser.addoption("--runslow", action="store_true", help="also run the full-length flights marked slow")
+
+
 def pytest_collection_modifyitems(config, items):
-    if os.environ.get("MINAVE_HARDWARE") == "1":
-        return
-    skip = pytest.mark.skip(reason="needs the MINAVE I hardware (set MINAVE_HARDWARE=1)")
+    slow = pytest.mark.skip(reason="a full-length flight: run with --runslow (its short version runs by default)")
+    hardware = pytest.mark.skip(reason="needs the MINAVE I hardware (set MINAVE_HARDWARE=1)")
     for item in items:
-        if "hardware" in item.keywords:
-            item.add_marker(skip)
+        if "slow" in item.keywords and not config.getoption("--runslow"):
+            item.add_marker(slow)
+        if "hardware" in item.keywords and os.environ.get("MINAVE_HARDWARE") != "1":
+            item.add_marker(hardware)
 
 
 @dataclass

@@ -235,3 +235,57 @@ def test_an_airframe_changed_for_one_run_flies_and_the_metrics_say_what_changed(
     scenario.write_text(scenario.read_text().replace("Cmq =", "Cmqq ="))
     with pytest.raises(RuntimeError, match="'Cmqq' is not a coefficient of minave"):
         run_sitl(str(scenario), lockstep=True, out=tmp_path / "bad", gcs=None, progress=False, report=False)
+
+
+GPS_LOSS_SHORT = """
+[start]
+lat_deg = 19.51
+lon_deg = -99.13
+east_m = -200.0
+[path]
+type = "sinusoid"
+amplitude_m = 100.0
+wavelength_m = 1200.0
+length_m = 4800.0
+[wind]
+speed_mps = 6.0
+from_deg = 270.0
+[run]
+duration_s = 95.0
+[[faults]]
+kind = "gps_loss"
+start_s = 60.0
+duration_s = 30.0
+"""
+
+
+@pytest.mark.parametrize(
+    ("scenario", "duration_s", "xtrack_m", "heading_deg", "gps_loss_m"),
+    [
+        ("sinusoid_crosswind", 90.0, 2.0, 5.0, None),  # the join and 45 s of the path, in turbulence
+        ("gps_loss_short", None, None, None, 40.0),  # 30 s without GPS in a 6 m/s crosswind
+        pytest.param("sinusoid_crosswind", None, 1.2, 3.0, None, marks=pytest.mark.slow),  # the target flight
+        pytest.param("gps_loss_wind", None, None, None, 40.0, marks=pytest.mark.slow),
+    ],
+    ids=["crosswind-short", "gps-loss-short", "crosswind-full", "gps-loss-full"],
+)
+def test_the_minave_i_board_in_wind_and_without_gps(tmp_path, scenario, duration_s, xtrack_m, heading_deg, gps_loss_m):
+    """--board linux (real time): the compass-free estimator on the board's own drivers."""
+    if scenario == "gps_loss_short":
+        (tmp_path / "gps_loss_short.toml").write_text(GPS_LOSS_SHORT)
+        scenario = str(tmp_path / "gps_loss_short.toml")
+    m = run_sitl(
+        scenario,
+        lockstep=False,
+        out=tmp_path / "run",
+        gcs=None,
+        progress=False,
+        report=False,
+        board="linux",
+        duration_s=duration_s,
+    )
+    assert m["completed"]
+    if xtrack_m is not None:
+        assert m["xtrack_rms_m"] < xtrack_m and m["heading_err_rms_deg"] < heading_deg
+    if gps_loss_m is not None:
+        assert m["gps_loss_position_err_m"] < gps_loss_m
