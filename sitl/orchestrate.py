@@ -347,19 +347,27 @@ def run_sitl(
         if sim is None:
             sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         assert sim.stdout is not None
+        terminal = sys.stderr.isatty()  # redraw on a terminal; a log gets a line every 10 %
+        tenth = max((duration_s or sc.duration_s) / 10.0, 1.0)
+        next_line_s = 0.0
         for raw in sim.stdout:
             if progress:
                 try:
                     p = json.loads(raw)
                 except json.JSONDecodeError:
                     continue
-                sys.stderr.write(
-                    f"\rt={p['t']:7.1f} s  mode={daemon.mode:<8} alt={p['alt']:6.1f} m  "
-                    f"airspeed={p['v']:5.2f} m/s  xtrack={p['xtrack']:8.2f} m   "
+                status = (
+                    f"t={p['t']:7.1f} s  mode={daemon.mode:<8} alt={p['alt']:6.1f} m  "
+                    f"airspeed={p['v']:5.2f} m/s  xtrack={p['xtrack']:8.2f} m"
                 )
+                if terminal:
+                    sys.stderr.write(f"\r{status}   ")
+                elif p["t"] >= next_line_s:
+                    sys.stderr.write(status + "\n")
+                    next_line_s += tenth
                 sys.stderr.flush()
         sim.wait()
-        if progress:
+        if progress and terminal:
             sys.stderr.write("\n")
         if sim.returncode != 0:
             raise RuntimeError(f"the simulator failed: {sim.stderr.read()[-2000:]}")
