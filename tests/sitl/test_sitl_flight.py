@@ -251,10 +251,10 @@ length_m = 4800.0
 speed_mps = 6.0
 from_deg = 270.0
 [run]
-duration_s = 95.0
+duration_s = 125.0
 [[faults]]
 kind = "gps_loss"
-start_s = 60.0
+start_s = 90.0
 duration_s = 30.0
 """
 
