@@ -14,6 +14,7 @@ from typing import Any
 
 from pyubx2 import SET, UBXMessage, UBXReader
 
+from hal.codecs.ubx_frames import UbxFrameSplitter
 from hal.contracts import GnssSample
 from hal.mailbox import Latest
 
@@ -66,10 +67,10 @@ class UbloxGnss:
         self, port, clock, baud: int = 115200, rate_hz: float = 5.0, ack_timeout_s: float = 1.0, configure: bool = True
     ) -> None:
         self.port, self.clock = port, clock
-        self._buffer = bytearray()
+        self._frames = UbxFrameSplitter()
+        self._undecodable = 0
         self._epoch: dict[str, Any] = {}  # pyubx2 messages of one epoch, by identity
         self._sample: Latest[GnssSample] = Latest()
-        self.bad_messages = 0
         if configure:
             self.configure(baud, rate_hz, ack_timeout_s)
 
@@ -95,30 +96,18 @@ class UbloxGnss:
             time.sleep(0.005)
         raise GnssConfigError(f"u-blox did not acknowledge step '{step}' within {timeout_s:g} s")
 
+    @property
+    def bad_messages(self) -> int:
+        return self._frames.oversized + self._undecodable
+
     def _parse(self, data: bytes) -> list:
-        self._buffer += data
         out: list[Any] = []
-        while True:
-            start = self._buffer.find(b"\xb5\x62")
-            if start < 0:
-                self._buffer.clear()
-                return out
-            del self._buffer[:start]
-            if len(self._buffer) < 8:
-                return out
-            length = int.from_bytes(self._buffer[4:6], "little")
-            if length > 1024:
-                del self._buffer[:2]
-                self.bad_messages += 1
-                continue
-            if len(self._buffer) < 8 + length:
-                return out
-            frame = bytes(self._buffer[: 8 + length])
-            del self._buffer[: 8 + length]
+        for frame in self._frames.feed(data):
             try:
                 out.append(UBXReader.parse(frame))
             except Exception:  # pyubx2 raises its own UBX*Error family for a bad checksum or layout
-                self.bad_messages += 1
+                self._undecodable += 1
+        return out
 
     def poll(self) -> None:
         now = self.clock.now_us()

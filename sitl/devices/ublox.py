@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pyubx2 import GET, UBXMessage, UBXReader
 
+from hal.codecs.ubx_frames import UbxFrameSplitter
+
 __all__ = ["UbloxEmulator", "EPOCH_MESSAGES"]
 
 EPOCH_MESSAGES = ("NAV-POSLLH", "NAV-VELNED", "NAV-SOL", "NAV-STATUS")
@@ -18,26 +20,13 @@ EPOCH_MESSAGES = ("NAV-POSLLH", "NAV-VELNED", "NAV-SOL", "NAV-STATUS")
 
 class UbloxEmulator:
     def __init__(self) -> None:
-        self._buffer = bytearray()
+        self._frames = UbxFrameSplitter()
         self.configured: list[str] = []
 
     def feed(self, data: bytes) -> bytes:
         """The driver's bytes in; ACK-ACKs out."""
-        self._buffer += data
         out = b""
-        while True:
-            start = self._buffer.find(b"\xb5\x62")
-            if start < 0:
-                self._buffer.clear()
-                return out
-            del self._buffer[:start]
-            if len(self._buffer) < 8:
-                return out
-            length = int.from_bytes(self._buffer[4:6], "little")
-            if len(self._buffer) < 8 + length:
-                return out
-            frame = bytes(self._buffer[: 8 + length])
-            del self._buffer[: 8 + length]
+        for frame in self._frames.feed(data):
             try:
                 msg = UBXReader.parse(frame, msgmode=1)  # SET: what a host sends
             except Exception:  # a frame the receiver cannot parse is dropped
@@ -45,6 +34,7 @@ class UbloxEmulator:
             if msg.identity.startswith("CFG-"):
                 self.configured.append(msg.identity)
                 out += UBXMessage("ACK", "ACK-ACK", GET, clsID=frame[2], msgID=frame[3]).serialize()
+        return out
 
     def emit(
         self,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 
 import pytest
@@ -39,6 +40,25 @@ class Wire:
         out = bytes(self.incoming[:n])
         del self.incoming[:n]
         return out
+
+
+def linux_board_on(rig: DeviceRig):
+    """build_board("linux") against the rig, pumped from a thread while the drivers configure
+    (the u-blox driver waits for its ACKs inside the board's construction)."""
+    stop = threading.Event()
+
+    def serve():
+        while not stop.is_set():
+            rig.pump(time.perf_counter())
+            time.sleep(0.002)
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    try:
+        return build_board("linux", rig.config())
+    finally:
+        stop.set()
+        th.join()
 
 
 def test_the_chr6d_answers_the_drivers_start_up_and_its_samples_read_back():
@@ -130,22 +150,7 @@ def test_the_rig_serves_every_driver_of_the_linux_board(tmp_path):
     try:
         rig.publish_air(90000.0, 20.0, 0.0)
         rig.publish_battery((11.5 / 10.1, 6.0 / 17.0))
-        stop = [False]
-
-        import threading
-
-        def serve():
-            while not stop[0]:
-                rig.pump(time.perf_counter())
-                time.sleep(0.002)
-
-        th = threading.Thread(target=serve, daemon=True)
-        th.start()
-        try:
-            board = build_board("linux", rig.config())
-        finally:
-            stop[0] = True
-            th.join()
+        board = linux_board_on(rig)
         assert rig.configured
         board.servos.write((1100.0, 1900.0, 1000.0, 1500.0))
         assert rig.servo_pulses() == (1100.0, 1900.0, 1000.0, 1500.0)
@@ -214,23 +219,8 @@ def test_pwm_duty_cycles_read_back_as_pulses(tmp_path):
 
 
 def test_a_device_that_fails_in_flight_is_counted_never_raised(tmp_path):
-    import threading
-
     rig = DeviceRig(tmp_path / "devices")
-    stop = [False]
-
-    def serve():
-        while not stop[0]:
-            rig.pump(time.perf_counter())
-            time.sleep(0.002)
-
-    th = threading.Thread(target=serve, daemon=True)
-    th.start()
-    try:
-        board = build_board("linux", rig.config())
-    finally:
-        stop[0] = True
-        th.join()
+    board = linux_board_on(rig)
     rig.close()  # every device goes quiet; the BMP085 stops answering
     for _ in range(3):
         assert board.poll(0.02) is True

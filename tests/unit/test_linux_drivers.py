@@ -284,3 +284,14 @@ def test_reads_the_real_bmp085_on_the_overo():
     for _ in range(100):
         baro.poll()
     assert 30000 < baro.cal.ac4
+
+
+def test_ubx_framing_skips_noise_and_a_corrupted_length_then_finds_the_next_frame():
+    from hal.codecs.ubx_frames import UbxFrameSplitter
+
+    good = UBXMessage("ACK", "ACK-ACK", GET, clsID=6, msgID=1).serialize()
+    corrupted = b"\xb5\x62\x05\x01" + (2000).to_bytes(2, "little") + b"\x00\x00"
+    splitter = UbxFrameSplitter()
+    frames = splitter.feed(b"noise" + corrupted + good[:5])
+    assert frames == [] and splitter.oversized == 1
+    assert splitter.feed(good[5:]) == [good]
