@@ -163,7 +163,8 @@ class LinkCore:
             handler(ch, msg, now_us)
         except Exception as err:  # a message that breaks its handler is refused, never fatal
             self.handler_errors += 1
-            ch.send(M.MAVLink_statustext_message(M.MAV_SEVERITY_WARNING, f"Bad {msg.get_type()}: {err}".encode()[:50]))
+            text = f"Bad {msg.get_type()}: {err}".encode()[:STATUSTEXT_LEN]
+            ch.send(M.MAVLink_statustext_message(M.MAV_SEVERITY_WARNING, text))
 
     def _for_us(self, msg: Any) -> bool:
         system = getattr(msg, "target_system", 0)

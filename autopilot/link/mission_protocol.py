@@ -23,12 +23,20 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.channel import Channel
-from autopilot.mission import Frame, MissionError, MissionItem, Result
+from autopilot.mission import Frame, MissionError, MissionItem
 
 if TYPE_CHECKING:
     from autopilot.link.core import LinkCore
 
-__all__ = ["MissionProtocol", "MissionStore", "MISSION_TIMEOUT_S", "MISSION_RETRIES", "MAX_TRANSFER_ITEMS"]
+__all__ = [
+    "MissionProtocol",
+    "MissionStore",
+    "Upload",
+    "item_from_message",
+    "MISSION_TIMEOUT_S",
+    "MISSION_RETRIES",
+    "MAX_TRANSFER_ITEMS",
+]
 
 M = mavlink
 MISSION_TIMEOUT_S = 1.5
@@ -241,6 +249,3 @@ class MissionProtocol:
             ch.send(M.MAVLink_mission_current_message(v.mission_current))
         else:
             self.core.statustext(M.MAV_SEVERITY_WARNING, f"Mission item {msg.seq} does not exist")
-
-
-__all__ += ["item_from_message", "Upload", "Result"]
