@@ -349,9 +349,12 @@ def _config(args: argparse.Namespace) -> int:
 
 # What CI checks, in order (``minave check``, the README's second quick-start line): each a
 # command run from the repository root; the first that fails ends the check with its status.
+# The project's own Python: a virtual environment made inside the checkout under any name is
+# not linted (ruff skips only the names it knows, such as .venv).
+SOURCE_TREES = ("autopilot", "hal", "sitl", "minave", "tests", "config", "setup.py")
 CHECKS = (
-    ("lint", ["ruff", "check", "."]),
-    ("format", ["ruff", "format", "--check", "."]),
+    ("lint", ["ruff", "check", *SOURCE_TREES, "pyproject.toml"]),
+    ("format", ["ruff", "format", "--check", *SOURCE_TREES]),
     ("types", ["mypy"]),  # hal and autopilot, as pyproject's [tool.mypy] says
     ("layering", ["pytest", "-q", "tests/unit/test_layering.py"]),
     ("suite", ["pytest"]),
