@@ -21,7 +21,8 @@ from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import Circle, Lemniscate, Line, Path, Sinusoid
 from sitl.dubins import join_lower_bound
-from sitl.kinematic import KinematicConfig, fly, join_time
+from sitl.kinematic import KinematicConfig, fly
+from sitl.tracking import track_figures
 
 __all__ = ["bench_paths", "bench_starts", "run_bench", "flight_metrics"]
 
@@ -55,22 +56,18 @@ def bench_starts(path: Path, t_ref: float, offsets=OFFSETS_M, headings=HEADINGS_
             yield f"{off:.0f}m/{hd:.0f}deg", (n, e, p.tangent_rad + math.radians(hd))
 
 
-def flight_metrics(t_s, xtrack_m, bank_rad, course_rate_cmd, dt_record):
-    jt = join_time(t_s, xtrack_m)
-    after = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt]
+def flight_metrics(t_s, xtrack_m, bank_cmd_rad, course_rate_cmd, dt_record, wind_mps, path_end_s=None):
+    """The tracking figures (sitl.tracking) over path-following time, plus effort and bank."""
+    n = len(t_s) if path_end_s is None else sum(1 for t in t_s if t < path_end_s)
+    t_s, xtrack_m = t_s[:n], xtrack_m[:n]
+    row = track_figures(t_s, xtrack_m, wind_mps)
+    jt = row["join_time_s"]
     settled = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt + SETTLE_S]
-
-    def rms(xs):
-        return math.sqrt(sum(x * x for x in xs) / len(xs)) if xs else None
-
-    return {
-        "join_time_s": jt,
-        "xtrack_rms_m": rms(after),
-        "xtrack_rms_settled_m": rms(settled),
-        "xtrack_max_m": max((abs(x) for x in after), default=None),
-        "effort": sum(abs(w) for w in course_rate_cmd) * dt_record,
-        "bank_max_deg": math.degrees(max(abs(b) for b in bank_rad)),
-    }
+    row["xtrack_rms_settled_m"] = math.sqrt(sum(x * x for x in settled) / len(settled)) if settled else None
+    row["effort"] = sum(abs(w) for w in course_rate_cmd[:n]) * dt_record
+    row["bank_max_deg"] = math.degrees(max(abs(b) for b in bank_cmd_rad))
+    row["path_end_s"] = path_end_s
+    return row
 
 
 @dataclass(frozen=True)
@@ -99,7 +96,18 @@ def _run(job: _Job) -> dict:
         "wind_mps": job.wind_mps,
         "dubins_time_s": job.dubins_time_s,
     }
-    row.update(flight_metrics(res.t_s, res.xtrack_m, res.bank_rad, res.course_rate_cmd_rps, 10 * cfg.dt_s))
+    row.update(
+        flight_metrics(
+            res.t_s,
+            res.xtrack_m,
+            res.bank_cmd_rad,
+            res.course_rate_cmd_rps,
+            10 * cfg.dt_s,
+            job.wind_mps,
+            res.path_end_s,
+        )
+    )
+    row["bank_flown_max_deg"] = math.degrees(max(abs(b) for b in res.bank_rad))
     row["us_per_step"] = statistics.median(res.law_call_us)
     return row
 

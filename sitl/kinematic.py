@@ -2,7 +2,7 @@
 
     north' = V cos(psi) + w_n     east' = V sin(psi) + w_e     psi' = g tan(phi) / V
     phi'   = (phi_cmd - phi) / tau_roll   (tau_roll = 0: phi = phi_cmd)
-    V'     = (V_cmd - V) / tau_speed      (only when a law asks for an airspeed, i.e. NPFG)
+    V'     = (V_cmd - V) / tau_speed      (V_cmd: cruise, or what the law asks for)
 
 Bank is limited to +-phi_max, airspeed to [v_min, v_max]. Fixed step, explicit Euler, an
 optional seeded gust process (first-order Gauss-Markov on each wind component). ``fly``
@@ -20,10 +20,7 @@ from autopilot.guidance import GuidanceState, PathFollower
 from autopilot.guidance.common import GRAVITY_MPS2, path_errors
 from autopilot.guidance.paths import Path
 
-__all__ = ["KinematicConfig", "FlightResult", "fly", "join_time"]
-
-JOIN_TOLERANCE_M = 2.0
-JOIN_HOLD_S = 10.0
+__all__ = ["KinematicConfig", "FlightResult", "fly"]
 
 
 @dataclass(frozen=True)
@@ -55,22 +52,7 @@ class FlightResult:
     law_seconds: float = 0.0
     law_calls: int = 0
     law_call_us: list[float] = field(default_factory=list)
-
-
-def join_time(
-    t_s: list[float], xtrack_m: list[float], tolerance_m: float = JOIN_TOLERANCE_M, hold_s: float = JOIN_HOLD_S
-) -> float | None:
-    """First time after which |cross-track| stays within the tolerance for ``hold_s``."""
-    candidate = None
-    for t, x in zip(t_s, xtrack_m, strict=True):
-        if abs(x) <= tolerance_m:
-            if candidate is None:
-                candidate = t
-            if t - candidate >= hold_s:
-                return candidate
-        else:
-            candidate = None
-    return None
+    path_end_s: float | None = None  # when the nearest point reached the end of an open path
 
 
 def fly(
@@ -108,6 +90,7 @@ def fly(
             airspeed,
             config.wind_north_mps,
             config.wind_east_mps,
+            config.airspeed_mps,
         )
         if time_calls:
             t0 = time.perf_counter()
@@ -121,6 +104,8 @@ def fly(
         res.law_calls += 1
         if k % record_every == 0:
             hint = path.nearest(north, east, hint)
+            if res.path_end_s is None and path.at_end(hint):
+                res.path_end_s = k * dt
             p = path.at(hint)
             res.t_s.append(k * dt)
             res.north_m.append(north)
@@ -135,10 +120,9 @@ def fly(
             phi += (bank_cmd - phi) * min(dt / config.roll_tau_s, 1.0)
         else:
             phi = bank_cmd
+        target = config.airspeed_mps  # the cruise airspeed, or what the law asks within the envelope
         if not math.isnan(out.airspeed_ref_mps):
             target = min(max(out.airspeed_ref_mps, config.airspeed_min_mps), config.airspeed_max_mps)
-        else:
-            target = config.airspeed_mps
         airspeed += (target - airspeed) * dt / config.airspeed_tau_s
         north += vn * dt
         east += ve * dt

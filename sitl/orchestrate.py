@@ -40,9 +40,9 @@ from autopilot.guidance.common import GRAVITY_MPS2, path_errors
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
 from sitl.dubins import join_lower_bound
-from sitl.kinematic import join_time
 from sitl.launch import daemon_command, daemon_env, simulator_command
 from sitl.scenario import Scenario, ScenarioError, load_scenario
+from sitl.tracking import join_time
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
 

@@ -41,6 +41,7 @@ class GuidanceState:
     airspeed_mps: float
     wind_north_mps: float = 0.0
     wind_east_mps: float = 0.0
+    cruise_airspeed_mps: float = math.nan  # the airspeed the vehicle flies unless a law asks
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,7 +54,7 @@ class GuidanceOutput:
     reference_t: float  # path parameter of the reference point (particle or nearest)
     reference_rate: float  # particle arc-length rate s' (m/s); ground speed otherwise
     curvature_1pm: float  # path curvature at the reference point
-    airspeed_ref_mps: float = math.nan  # NaN: hold the cruise airspeed
+    airspeed_ref_mps: float = math.nan  # the airspeed the law asks for; NaN: the cruise airspeed
 
 
 def wrap_pi(angle: float) -> float:

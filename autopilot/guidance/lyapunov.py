@@ -4,19 +4,64 @@ Theory of operation (guidance.md sections 2-3a; Flores et al. 2013 eqs. 14-21)
 ------------------------------------------------------------------------------
 A particle sits at parameter t on the path. In its Serret-Frenet frame the aircraft has
 along-track error e_s, cross-track error e_d (+ right) and course error psi~ = chi - psi_f.
-With the approach angle delta(e_d) = -psi_a tanh(k_delta e_d) and
+With an approach angle delta(e_d) (odd, e_d sin delta <= 0, |delta| <= psi_a) and
 
-    V = 1/2 e_d^2 + 1/2 e_s^2 + 1/(2 gamma) (psi~ - delta)^2,
+    V = 1/2 e_d^2 + 1/2 e_s^2 + 1/(2 gamma) a^2,    a = psi~ - delta - 2 pi k,
 
 the particle speed s' = Vg cos psi~ + k_s e_s and the course-rate demand
 
-    omega_d = kappa s' + delta'(e_d) e_d' - gamma Vg e_d [sin psi~ - sin delta]/(psi~ - delta)
-              - k_omega (psi~ - delta)
+    omega_d = kappa s' + delta'(e_d) e_d' - gamma Vg e_d [sin psi~ - sin delta]/a - k_omega a
 
-give V' = -k_s e_s^2 - (k_omega/gamma)(psi~ - delta)^2 + Vg e_d sin delta <= 0.
-The ratio is evaluated as cos((a+b)/2) sinc((a-b)/2), never by dividing. The particle
-parameter advances by t' = s'/|q'| and is wrapped (closed path) or clamped (open path: it
-stops at the end, e_s then grows and the mission layer takes over).
+give V' = -k_s e_s^2 - (k_omega/gamma) a^2 + Vg e_d sin delta <= 0. The ratio is evaluated
+as cos((a+b)/2) sinc((a-b)/2), never by dividing. The particle parameter advances by
+t' = s'/|q'| and is wrapped (closed path) or clamped (open path: it stops at the end, e_s
+then grows and the mission layer takes over).
+
+Turning the short way (the branch k)
+------------------------------------
+psi~ and delta are angles, so the angle term may use any branch a = psi~ - delta - 2 pi k:
+sin psi~ is the same on every branch, the law above is the same law, and V' <= 0 holds on
+each. The paper's (k = 0) can ask for a turn of up to pi + psi_a the long way round (300 m
+right of a north line on course 172 deg it turned left through 229 deg). So:
+  * at acquisition a is taken with |a| <= pi, the shorter turn; except when a full-rate
+    turn that way (radius Va^2 / (g tan phi_max)) would carry the aircraft across the path
+    by more than CROSSING_TOLERANCE_M while the other way would not (a start near the path
+    pointing back along it): then the other branch, which turns away from the path first;
+  * afterwards a is kept continuous (a wrap of psi~ from pi to -pi changes nothing), and
+    moves by one turn only when |a| grows past pi + BRANCH_HYSTERESIS_RAD, which lowers
+    |a| from pi + h to pi - h: V jumps down, never up, so V stays non-increasing. The
+    hysteresis keeps an error near pi from flipping the turn direction each step.
+
+Joining without overshoot (the shape of delta)
+----------------------------------------------
+Following delta(e_d) while approaching asks for a course rate Vg |delta'(e_d)| sin|delta|.
+The paper's tanh asks for up to 0.37 psi_a k_delta Vg, 0.25 rad/s with the default
+gains: more than the 0.18 rad/s a 17-degree bank gives at 17 m/s, so the turn onto the
+path saturates and the aircraft overshoots (17.5 m in the paper's scenario). Here delta
+is shaped so that its own demand never exceeds Vg / R_j, with the join radius
+R_j = LYA_JOIN_MARGIN (Va + |w|)^2 / (g tan phi_max), the tightest turn at the fastest
+ground speed the wind allows, times a margin:
+  * |e_d| <= e_1: delta = -k_0 e_d, k_0 = psi_a k_delta (the paper's slope at the path,
+    so the linear dynamics below are unchanged), up to |delta_1| = asin(1 / (k_0 R_j));
+  * e_1 < |e_d| <= e_2: an arc of radius R_j, cos|delta| = cos delta_1 - (|e_d| - e_1)/R_j,
+    whose demand is exactly Vg / R_j (the slope matches k_0 at e_1);
+  * beyond e_2 = e_1 + R_j (cos delta_1 - cos psi_a): delta = -psi_a sign(e_d).
+delta stays odd with e_d sin delta <= 0, so the Lyapunov argument is untouched. R_j follows
+the airspeed and the wind estimate, which change slowly; the law neglects dR_j/dt.
+
+Wind up to and beyond airspeed
+------------------------------
+The commanded course chi_d = psi_f + delta needs, with the wind w split along and across
+it, an airspeed of at least hypot(w_cross, max(LYA_GSP_MIN - w_along, 0)) to move along it
+at LYA_GSP_MIN. The law asks for that (plus FEASIBILITY_BUFFER_MPS) as ``airspeed_ref_mps``,
+the least airspeed it needs; the vehicle flies the larger of it and the cruise airspeed,
+capped at ARSPD_MAX. When the wind is faster than the airspeed the aircraft flies now,
+only courses within asin(Va / |w|) of downwind are reachable; if chi_d lies outside that
+cone, the law holds the cone's edge nearest chi_d (omega = -k_omega (chi - chi_edge)),
+the feasible course that makes the most progress toward the path, while the airspeed
+rises. If even ARSPD_MAX is below the wind, that edge is flown for as long as the wind
+lasts: the aircraft drifts downwind of the path, as every law must, and the Lyapunov
+decrease does not hold (no law can hold a path the wind makes unreachable).
 
 Why the default gains (the paper's unit weight cannot fly in SI units)
 ----------------------------------------------------------------------
@@ -27,15 +72,13 @@ With gamma = 1 the stiffness is ~Vg^2 = 289 s^-2 (17 rad/s), a heading-rate dema
 circles for ever. The default set (Vg = 17 m/s):
   * gamma = 4e-5 /m^2 keeps the cross term Vg sqrt(gamma) ~ 0.1 rad/s under the turn rate;
   * psi_a = 1.0 rad: a 57-degree approach far from the path (distance flown 1/sin(57 deg)
-    = 1.19x the perpendicular), so the join is within ~1.1x the Dubins bound, while the
-    turn onto the path at the bank limit needs R (1 - cos psi_a) = 44 m of room;
-  * k_delta = 0.04 /m: delta saturates beyond ~50 m, giving that room;
+    = 1.19x the perpendicular);
+  * k_delta = 0.04 /m: the slope at the path k_0 = 0.04 rad/m;
   * k_omega = 1.0 /s: with psi_a k_delta Vg = 0.68 /s, total damping 1.68 /s;
   * k_s = 1.5 /s (the paper's): the particle closes e_s with a 0.7 s time constant;
   -> natural frequency sqrt(17 (6.8e-4 + 0.04)) = 0.83 rad/s, damping ratio 1.01, so a
      2 m error halves in about 1.2 s without overshoot. Measured on the kinematic ground
-     (``minave bench guidance``); guidance.md's 0.8 / 0.02 / 0.405 set also converges but
-     joins in ~1.29x the Dubins bound and settles 2x slower.
+     (``minave bench guidance``).
 The paper's own table (psi_a 0.048, k_delta 0.143) is kept as ``PAPER_GAINS`` with gamma=1;
 a regression test shows that it does not converge in SI units.
 """
@@ -47,6 +90,7 @@ from dataclasses import dataclass, replace
 
 from autopilot.guidance.common import (
     COMMON_PARAMS,
+    GRAVITY_MPS2,
     GuidanceOutput,
     GuidanceState,
     bank_for_course_rate,
@@ -63,20 +107,35 @@ __all__ = [
     "PARAMS",
     "guide",
     "start",
+    "approach_angle",
+    "join_radius_m",
     "lyapunov_value",
 ]
 
 PARAMS = (
     ParamSpec("LYA_GAMMA", 4e-5, 1e-8, 10.0, "1/m^2", "Lyapunov weight on the angle term"),
     ParamSpec("LYA_PSI_A", 1.0, 0.01, 1.55, "rad", "approach angle far from the path"),
-    ParamSpec("LYA_K_DELTA", 0.04, 1e-4, 10.0, "1/m", "approach-angle slope"),
+    ParamSpec("LYA_K_DELTA", 0.04, 1e-4, 10.0, "1/m", "approach-angle slope at the path (over psi_a)"),
     ParamSpec("LYA_K_OMEGA", 1.0, 0.01, 10.0, "1/s", "course-error gain"),
     ParamSpec("LYA_K_S", 1.5, 0.01, 20.0, "1/s", "particle along-track gain"),
+    ParamSpec(
+        "LYA_JOIN_MARGIN", 1.6, 1.0, 5.0, "", "join-turn radius over the tightest turn at the fastest ground speed"
+    ),
+    ParamSpec("LYA_GSP_MIN", 3.0, 0.0, 10.0, "m/s", "least ground speed along the commanded course"),
 )
 
 
 MIN_PARAM_SPEED = 1e-9  # m per unit t below which the parameter rate s'/|q'| is not defined
 STATIONARY_STEP = 1e-6  # fraction of the domain the particle steps past a stationary point
+BRANCH_HYSTERESIS_RAD = 0.2  # how far past pi the angle error goes before the branch turns
+FEASIBILITY_BUFFER_MPS = 1.5  # airspeed asked above the least that holds the course
+CROSSING_TOLERANCE_M = 2.0  # how far past the path a predicted acquisition turn may carry
+PREVIEW_S = 8.0  # how far ahead (in time at the ground speed) the path's curvature is read
+PREVIEW_POINTS = 4  # path points read over that preview, besides the particle's own
+# of the bank limit a curve may take at the airspeed asked for: in calm air most of it; in
+# wind less, since every correction of the course then swings the ground speed by up to |w|
+SPEED_BANK_FRACTION_CALM = 0.95
+SPEED_BANK_FRACTION_PER_WIND = 0.25  # removed per unit of |w| / Va
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,6 +146,8 @@ class LyapunovGains:
     k_omega_1ps: float
     k_s_1ps: float
     bank_max_rad: float
+    join_margin: float = 1.6
+    min_ground_speed_mps: float = 3.0
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> LyapunovGains:
@@ -97,6 +158,8 @@ class LyapunovGains:
             p["LYA_K_OMEGA"],
             p["LYA_K_S"],
             math.radians(p["NAV_BANK_MAX"]),
+            p["LYA_JOIN_MARGIN"],
+            p["LYA_GSP_MIN"],
         )
 
 
@@ -107,6 +170,7 @@ PAPER_GAINS = replace(DEFAULT_GAINS, gamma=1.0, psi_a_rad=0.048, k_delta_1pm=0.1
 @dataclass(frozen=True, slots=True)
 class ParticleMemory:
     t: float
+    angle_rad: float | None = None  # the angle term a on its branch; None until acquisition
 
 
 def start(state: GuidanceState, path: Path) -> ParticleMemory:
@@ -121,9 +185,104 @@ def _sin_ratio(a: float, b: float) -> float:
     return math.cos(0.5 * (a + b)) * sinc
 
 
-def lyapunov_value(es: float, ed: float, course_err: float, g: LyapunovGains) -> float:
-    delta = -g.psi_a_rad * math.tanh(g.k_delta_1pm * ed)
-    return 0.5 * ed * ed + 0.5 * es * es + 0.5 / g.gamma * (course_err - delta) ** 2
+def join_radius_m(state: GuidanceState, g: LyapunovGains) -> float:
+    """R_j: the margin times the tightest turn at the fastest ground speed (Va + |w|)."""
+    fastest = max(state.airspeed_mps, 1.0) + math.hypot(state.wind_north_mps, state.wind_east_mps)
+    return g.join_margin * fastest * fastest / (GRAVITY_MPS2 * math.tan(g.bank_max_rad))
+
+
+def approach_angle(ed: float, g: LyapunovGains, radius_m: float) -> tuple[float, float]:
+    """(delta, d delta / d e_d): linear at the path, an arc of radius_m, then psi_a."""
+    k0 = g.psi_a_rad * g.k_delta_1pm
+    sign = 1.0 if ed >= 0.0 else -1.0
+    x = abs(ed)
+    if k0 * radius_m * math.sin(g.psi_a_rad) <= 1.0:  # gentle enough: no arc needed
+        if k0 * x < g.psi_a_rad:
+            return -k0 * ed, -k0
+        return -sign * g.psi_a_rad, 0.0
+    delta1 = math.asin(1.0 / (k0 * radius_m))
+    x1 = delta1 / k0
+    if x <= x1:
+        return -k0 * ed, -k0
+    cos_delta = math.cos(delta1) - (x - x1) / radius_m
+    if cos_delta <= math.cos(g.psi_a_rad):
+        return -sign * g.psi_a_rad, 0.0
+    d = math.acos(cos_delta)
+    return -sign * d, -1.0 / (radius_m * math.sin(d))
+
+
+def lyapunov_value(es: float, ed: float, angle_rad: float, g: LyapunovGains) -> float:
+    """V for the errors and the angle term a (``ParticleMemory.angle_rad``) on its branch."""
+    return 0.5 * ed * ed + 0.5 * es * es + 0.5 / g.gamma * angle_rad * angle_rad
+
+
+def _acquire(raw: float, psi_e: float, ed: float, radius_m: float) -> float:
+    """The angle term at acquisition: the shorter turn, unless a full-rate turn that way
+    would carry the aircraft across the path (by more than CROSSING_TOLERANCE_M) and the
+    other way would not: then the longer turn, away from the path first."""
+    a = wrap_pi(raw)
+    if abs(a) < 0.5 * math.pi or abs(ed) <= CROSSING_TOLERANCE_M:
+        return a
+    # turning from psi~ to psi~ - a at radius R moves e_d by R (cos end - cos start) for a
+    # left turn (a > 0), by the opposite for a right one; the other way, the opposite again
+    shift = radius_m * (math.cos(psi_e - a) - math.cos(psi_e)) * (1.0 if a > 0 else -1.0)
+    crosses = ed * (ed + shift) < 0.0 and abs(ed + shift) > CROSSING_TOLERANCE_M
+    if crosses and ed * (ed - shift) >= 0.0:
+        return a - math.copysign(math.tau, a)
+    return a
+
+
+def _angle_term(raw: float, previous: float | None, psi_e: float, ed: float, radius_m: float) -> float:
+    """a = psi~ - delta on its branch: chosen at acquisition, then continuous (a wrap of
+    psi~ changes nothing) and moved by one turn only when |a| grows past pi + h."""
+    if previous is None:
+        return _acquire(raw, psi_e, ed, radius_m)
+    a = raw + math.tau * round((previous - raw) / math.tau)
+    if abs(a) > math.pi + BRANCH_HYSTERESIS_RAD and abs(a) > abs(previous):
+        a -= math.copysign(math.tau, a)
+    return a
+
+
+def _wind_limits(state: GuidanceState, course_rad: float, g: LyapunovGains) -> tuple[float, float | None]:
+    """(least airspeed that moves along ``course_rad`` at the minimum ground speed, the
+    nearest reachable course when ``course_rad`` is outside the downwind cone, else None)."""
+    wn, we = state.wind_north_mps, state.wind_east_mps
+    c, s = math.cos(course_rad), math.sin(course_rad)
+    w_along, w_cross = wn * c + we * s, -wn * s + we * c
+    needed = math.hypot(w_cross, max(g.min_ground_speed_mps - w_along, 0.0)) + FEASIBILITY_BUFFER_MPS
+    wind = math.hypot(wn, we)
+    airspeed = max(state.airspeed_mps, 1.0)
+    if wind <= airspeed:
+        return needed, None
+    downwind = math.atan2(we, wn)
+    half_cone = math.asin(airspeed / wind)
+    off = wrap_pi(course_rad - downwind)
+    if abs(off) <= half_cone:
+        return needed, None
+    return needed, downwind + math.copysign(half_cone, off)
+
+
+def _curvature_airspeed(state: GuidanceState, path: Path, t: float, speed_m_per_t: float, g: LyapunovGains) -> float:
+    """The fastest airspeed at which the path over the next PREVIEW_S seconds can be flown
+    at a fraction of the bank limit in the current wind (inf on a straight path).
+    On the path the ground speed is w_along + sqrt(Va^2 - w_cross^2) and the bank for a
+    curvature kappa is atan(Vg^2 kappa / g) (the crab term is left out: it lowers Va)."""
+    wind_ratio = min(math.hypot(state.wind_north_mps, state.wind_east_mps) / max(state.airspeed_mps, 1.0), 1.0)
+    fraction = SPEED_BANK_FRACTION_CALM - SPEED_BANK_FRACTION_PER_WIND * wind_ratio
+    lateral = GRAVITY_MPS2 * math.tan(fraction * g.bank_max_rad)
+    reach = max(state.ground_speed_mps, 1.0) * PREVIEW_S / max(speed_m_per_t, MIN_PARAM_SPEED)
+    fastest = math.inf
+    for i in range(PREVIEW_POINTS + 1):
+        q = path.at(path.bound(t + reach * i / PREVIEW_POINTS))
+        kappa = abs(q.curvature_1pm)
+        if kappa < 1e-9:
+            continue
+        c, s = math.cos(q.tangent_rad), math.sin(q.tangent_rad)
+        w_along = state.wind_north_mps * c + state.wind_east_mps * s
+        w_cross = -state.wind_north_mps * s + state.wind_east_mps * c
+        ground = math.sqrt(lateral / kappa)  # the fastest ground speed round this curve
+        fastest = min(fastest, math.hypot(max(ground - w_along, 0.0), w_cross))
+    return fastest
 
 
 def guide(
@@ -139,12 +298,21 @@ def guide(
     kappa = p.curvature_1pm
 
     s_dot = vg * math.cos(psi_e) + g.k_s_1ps * es
-    th = math.tanh(g.k_delta_1pm * ed)
-    delta = -g.psi_a_rad * th
-    d_delta = -g.psi_a_rad * g.k_delta_1pm * (1.0 - th * th)
-    ed_dot = vg * math.sin(psi_e) - kappa * es * s_dot
-    beta = -kappa * s_dot - d_delta * ed_dot + g.gamma * vg * ed * _sin_ratio(psi_e, delta)
-    omega = -beta - g.k_omega_1ps * (psi_e - delta)
+    radius = join_radius_m(state, g)
+    delta, d_delta = approach_angle(ed, g, radius)
+    angle = _angle_term(psi_e - delta, mem.angle_rad, psi_e, ed, radius / g.join_margin)
+    airspeed_needed, reachable = _wind_limits(state, p.tangent_rad + delta, g)
+    if reachable is None:
+        ed_dot = vg * math.sin(psi_e) - kappa * es * s_dot
+        ratio = _sin_ratio(delta + angle, delta)  # sin(delta + angle) = sin psi~ on every branch
+        beta = -kappa * s_dot - d_delta * ed_dot + g.gamma * vg * ed * ratio
+        omega = -beta - g.k_omega_1ps * angle
+    else:  # the wind makes the commanded course unreachable: hold the nearest reachable one
+        omega = -g.k_omega_1ps * wrap_pi(state.course_rad - reachable)
+
+    cruise = state.cruise_airspeed_mps if math.isfinite(state.cruise_airspeed_mps) else state.airspeed_mps
+    want = max(min(cruise, _curvature_airspeed(state, path, mem.t, p.speed_m_per_t, g)), airspeed_needed)
+    ask = want if want != cruise else math.nan
 
     if p.speed_m_per_t > MIN_PARAM_SPEED:
         t_next = path.bound(mem.t + s_dot / p.speed_m_per_t * dt)
@@ -159,5 +327,6 @@ def guide(
         reference_t=mem.t,
         reference_rate=s_dot,
         curvature_1pm=kappa,
+        airspeed_ref_mps=ask,
     )
-    return out, ParticleMemory(t_next)
+    return out, ParticleMemory(t_next, angle)

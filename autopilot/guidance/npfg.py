@@ -109,7 +109,7 @@ def guide(
     feas = bearing_feasibility(w_cross, w_along, airspeed)
     feas_on_track = bearing_feasibility(-wn * te + we * tn, wn * tn + we * te, airspeed)
 
-    airspeed_ref = airspeed
+    airspeed_ref = math.nan  # no need beyond cruise unless the bearing asks for more
     if feas > 0.0:
         along_air = math.sqrt(max(airspeed * airspeed - w_cross * w_cross, 0.0))
         ground_fwd = along_air + w_along
@@ -126,7 +126,8 @@ def guide(
         into_n, into_e = -wn / wind_speed * airspeed, -we / wind_speed * airspeed
         ref_n = feas * ref_n + (1.0 - feas) * into_n
         ref_e = feas * ref_e + (1.0 - feas) * into_e
-        airspeed_ref = feas * airspeed_ref + (1.0 - feas) * g.airspeed_max_mps
+        base = airspeed if math.isnan(airspeed_ref) else airspeed_ref
+        airspeed_ref = feas * base + (1.0 - feas) * g.airspeed_max_mps
     heading_ref = math.atan2(ref_e, ref_n)
     eta = max(-0.5 * math.pi, min(0.5 * math.pi, wrap_pi(heading_ref - state.heading_rad)))
     p_gain = 4.0 * math.pi * g.damping / g.period_s

@@ -274,7 +274,9 @@ class Vehicle:
         d = self.demands
         d.roll_rad = out.bank_rad
         d.throttle = None
-        d.airspeed_mps = self.airspeed_target if math.isnan(out.airspeed_ref_mps) else out.airspeed_ref_mps
+        d.airspeed_mps = self.airspeed_target  # cruise, or what the law asks within the envelope
+        if not math.isnan(out.airspeed_ref_mps):
+            d.airspeed_mps = min(max(out.airspeed_ref_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
         self._progress(out, now_us)
 
     def control(self, now_us: int) -> None:
@@ -548,6 +550,7 @@ class Vehicle:
             nav.yaw_rad,
             max(nav.airspeed_mps, 1.0),
             *nav.wind_ne_mps,
+            self.airspeed_target,
         )
 
     def _progress(self, out: GuidanceOutput, now_us: int) -> None:

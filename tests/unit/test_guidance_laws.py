@@ -11,7 +11,8 @@ from autopilot.guidance import lyapunov as lya
 from autopilot.guidance.common import GuidanceState, bank_for_course_rate
 from autopilot.guidance.paths import Circle, Line, Sinusoid
 from sitl.bench_guidance import bench_paths, bench_starts
-from sitl.kinematic import KinematicConfig, fly, join_time
+from sitl.kinematic import KinematicConfig, fly
+from sitl.tracking import join_time
 
 GAINS = lya.DEFAULT_GAINS
 
@@ -51,7 +52,7 @@ def test_weighted_lyapunov_function_never_increases_along_unsaturated_flight(pat
     values = []
     for _ in range(2500):
         out, mem_next = lya.guide(state_at(n, e, course), path, GAINS, mem, dt)
-        values.append(lya.lyapunov_value(out.along_error_m, out.track_error_m, out.course_error_rad, GAINS))
+        values.append(lya.lyapunov_value(out.along_error_m, out.track_error_m, mem_next.angle_rad, GAINS))
         n += v * math.cos(course) * dt
         e += v * math.sin(course) * dt
         course += out.course_rate_rps * dt
@@ -111,7 +112,8 @@ def test_joins_every_path_from_every_start_within_the_bank_limit(law, path_name,
     res = fly(law, path, start, duration, cfg, record_every=2)
     joined = join_time(res.t_s, res.xtrack_m)
     assert joined is not None, f"{law} never joined {path_name} from {start_name}"
-    assert max(abs(b) for b in res.bank_rad) <= math.radians(17.0) + 1e-9
+    # the law's own demand (the model would clip anything above it, so read the demand)
+    assert max(abs(b) for b in res.bank_cmd_rad) <= math.radians(17.0) + 1e-9
 
 
 @pytest.mark.parametrize(
@@ -152,3 +154,99 @@ def test_a_parametric_path_with_a_stationary_point_does_not_divide_by_zero():
     outs = [follower.step(state, 0.02) for _ in range(50)]
     assert all(_m.isfinite(o.bank_rad) and _m.isfinite(o.reference_t) for o in outs)
     assert outs[-1].reference_t > 0.0
+
+
+def _net_turn_rad(res, until_s: float) -> float:
+    """Signed, unwrapped heading change flown before ``until_s`` (+ = right)."""
+    total = 0.0
+    for t, a, b in zip(res.t_s[1:], res.heading_rad, res.heading_rad[1:], strict=False):
+        if t > until_s:
+            break
+        total += math.remainder(b - a, math.tau)
+    return total
+
+
+@pytest.mark.parametrize("offset_m", [300.0, 1000.0])
+@pytest.mark.parametrize("heading_deg", range(0, 360, 15))
+def test_lyapunov_turns_the_short_way_onto_a_line_from_every_heading(offset_m, heading_deg):
+    # GIVEN an aircraft right of a north line, far enough that no turn can cross it, on any
+    # course; THEN it turns the short way to the approach course -psi_a (the angle term's
+    # zero) and, by the time it has joined, has turned no more than that turn plus the
+    # approach angle taken off again (and the weighted cross term's lead, under 0.6 rad).
+    line = Line(0.0, 0.0, 0.0, 20_000.0)
+    course = math.radians(heading_deg)
+    res = fly("lyapunov", line, (1000.0, offset_m, course), 200, KinematicConfig(dt_s=0.02), record_every=5)
+    joined = join_time(res.t_s, res.xtrack_m)
+    assert joined is not None
+    turn = _net_turn_rad(res, joined)
+    to_approach = math.remainder(-GAINS.psi_a_rad - course, math.tau)  # the short way, signed
+    if 0.1 < abs(to_approach) < math.pi - 0.05:
+        first = next(t for t in res.t_s if abs(_net_turn_rad(res, t)) > 0.05)
+        assert _net_turn_rad(res, first) * to_approach > 0.0, "turned the long way"
+    assert abs(turn) <= abs(to_approach) + GAINS.psi_a_rad + 0.6
+
+
+def test_the_case_the_paper_law_got_wrong_now_turns_right():
+    # 300 m right of a north line on course 172 deg: right through 131 deg, not left through 229
+    out, _ = lya.guide(
+        state_at(1000.0, 300.0, math.radians(172)), Line(0, 0, 0, 5000), GAINS, lya.ParticleMemory(1000.0), 0.01
+    )
+    assert out.course_rate_rps > 0.0 and out.bank_rad > 0.0
+
+
+@pytest.mark.parametrize("path_name", ["line", "sinusoid", "circle"])
+@pytest.mark.parametrize("offset_m", [100.0, 300.0, 1000.0])
+@pytest.mark.parametrize("heading_deg", [0.0, 90.0, 180.0, 270.0])
+def test_lyapunov_joins_without_crossing_the_path_by_more_than_5_m(path_name, offset_m, heading_deg):
+    from sitl.tracking import overshoot_m
+
+    path, t_ref = bench_paths()[path_name]
+    start = dict(bench_starts(path, t_ref, offsets=(offset_m,), headings=(heading_deg,)))
+    (start_pose,) = start.values()
+    res = fly("lyapunov", path, start_pose, 60 + offset_m / 12.0, KinematicConfig(dt_s=0.02), record_every=5)
+    assert join_time(res.t_s, res.xtrack_m) is not None
+    assert overshoot_m(res.xtrack_m) <= 5.0
+
+
+@pytest.mark.parametrize("wind_mps", [14.0, 17.0, 20.0])
+def test_lyapunov_raises_airspeed_and_holds_a_line_in_a_crosswind_up_to_and_beyond_airspeed(wind_mps):
+    # GIVEN a north line and a wind from the west at up to 20 m/s (cruise 17 m/s, envelope
+    # 11..25 m/s); THEN the law asks for the airspeed that keeps the course reachable, joins
+    # from 300 m and holds within the strong-wind bound.
+    from sitl.tracking import held_bound_m
+
+    cfg = KinematicConfig(wind_east_mps=wind_mps, dt_s=0.02)
+    res = fly("lyapunov", Line(0.0, 0.0, 0.0, 20_000.0), (500.0, -300.0, 0.0), 300, cfg, record_every=5)
+    joined = join_time(res.t_s, res.xtrack_m)
+    assert joined is not None
+    after = [abs(x) for t, x in zip(res.t_s, res.xtrack_m, strict=True) if t >= joined]
+    assert max(after) <= held_bound_m(wind_mps)
+    out, _ = lya.guide(
+        GuidanceState(0.0, 0.0, 0.0, 17.0, -0.9, 20.0, 0.0, wind_mps, 17.0),
+        Line(0, 0, 0, 5000),
+        GAINS,
+        lya.ParticleMemory(0.0),
+        0.01,
+    )
+    needed = math.hypot(wind_mps, lya.DEFAULT_GAINS.min_ground_speed_mps) + lya.FEASIBILITY_BUFFER_MPS
+    if needed > 17.0:  # the course along the line needs more than the cruise airspeed
+        assert out.airspeed_ref_mps == pytest.approx(needed)
+    else:
+        assert math.isnan(out.airspeed_ref_mps)
+
+
+def test_lyapunov_holds_the_reachable_course_nearest_the_path_when_the_wind_beats_every_airspeed():
+    # 30 m/s from the west, envelope up to 25 m/s: no course toward the path (west) is
+    # reachable; the aircraft keeps a course inside the downwind cone, bounded and finite.
+    cfg = KinematicConfig(wind_east_mps=30.0, dt_s=0.02)
+    res = fly("lyapunov", Line(0.0, 0.0, 0.0, 20_000.0), (500.0, 200.0, 0.0), 120, cfg, record_every=5)
+    assert all(math.isfinite(x) for x in res.xtrack_m)
+    assert max(abs(b) for b in res.bank_cmd_rad) <= math.radians(17.0) + 1e-9
+
+
+def test_lyapunov_slows_down_for_a_tight_curve_flown_downwind():
+    # a 120 m circle with 10 m/s of wind: at cruise the downwind side needs a 30-degree bank
+    circle = Circle(0.0, 0.0, 120.0, True)
+    state = GuidanceState(120.0, 0.0, math.pi / 2, 27.0, math.pi / 2, 17.0, 0.0, 10.0, 17.0)
+    out, _ = lya.guide(state, circle, GAINS, lya.start(state, circle), 0.01)
+    assert out.airspeed_ref_mps < 17.0

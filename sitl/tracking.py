@@ -1,0 +1,100 @@
+"""What "joined", "held" and "overshoot" mean, once, for the kinematic and the 6-DoF grounds.
+
+Every figure is computed from a sampled cross-track error x(t) (+ right of the path) over
+path-following time only: the caller cuts the series at ``path_end_s`` (the end of an open
+path, after which the mission layer loiters) before asking.
+
+* joined: the first time after which |x| stays within ``JOIN_TOLERANCE_M`` for
+  ``JOIN_HOLD_S`` (``join_time``).
+* held: joined, and after the join |x| never exceeds the bound for the wind the flight had
+  (``held_bound_m``: 5 m up to 5 m/s, 10 m at 10 m/s and above, linear between).
+* overshoot: the largest excursion past the path on the first crossing. The starting side
+  is the side of the first sample more than the join tolerance off the path; the first
+  crossing is the first later sample on the other side; the overshoot is the largest
+  distance reached on that other side before the aircraft is back on the starting side by
+  more than the tolerance (or the series ends). A flight that never crosses has none.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+__all__ = [
+    "JOIN_TOLERANCE_M",
+    "JOIN_HOLD_S",
+    "join_time",
+    "held_bound_m",
+    "overshoot_m",
+    "track_figures",
+]
+
+JOIN_TOLERANCE_M = 2.0
+JOIN_HOLD_S = 10.0
+HELD_BOUND_CALM_M = 5.0  # up to HELD_CALM_WIND_MPS
+HELD_BOUND_WINDY_M = 10.0  # from HELD_WINDY_WIND_MPS
+HELD_CALM_WIND_MPS = 5.0
+HELD_WINDY_WIND_MPS = 10.0
+
+
+def join_time(
+    t_s: Sequence[float],
+    xtrack_m: Sequence[float],
+    tolerance_m: float = JOIN_TOLERANCE_M,
+    hold_s: float = JOIN_HOLD_S,
+) -> float | None:
+    """First time after which |cross-track| stays within the tolerance for ``hold_s``."""
+    candidate = None
+    for t, x in zip(t_s, xtrack_m, strict=True):
+        if abs(x) <= tolerance_m:
+            if candidate is None:
+                candidate = t
+            if t - candidate >= hold_s:
+                return candidate
+        else:
+            candidate = None
+    return None
+
+
+def held_bound_m(wind_mps: float) -> float:
+    """The cross-track bound a joined flight must keep in this wind."""
+    if wind_mps <= HELD_CALM_WIND_MPS:
+        return HELD_BOUND_CALM_M
+    if wind_mps >= HELD_WINDY_WIND_MPS:
+        return HELD_BOUND_WINDY_M
+    frac = (wind_mps - HELD_CALM_WIND_MPS) / (HELD_WINDY_WIND_MPS - HELD_CALM_WIND_MPS)
+    return HELD_BOUND_CALM_M + frac * (HELD_BOUND_WINDY_M - HELD_BOUND_CALM_M)
+
+
+def overshoot_m(xtrack_m: Sequence[float], tolerance_m: float = JOIN_TOLERANCE_M) -> float:
+    """The largest excursion past the path on the first crossing (0.0 when none)."""
+    side = 0.0
+    crossed = False
+    worst = 0.0
+    for x in xtrack_m:
+        if side == 0.0:
+            if abs(x) > tolerance_m:
+                side = math.copysign(1.0, x)
+            continue
+        past = -side * x  # > 0 on the far side
+        if not crossed:
+            crossed = past > 0.0
+        if crossed:
+            if past < -tolerance_m:
+                break
+            worst = max(worst, past)
+    return worst
+
+
+def track_figures(t_s: Sequence[float], xtrack_m: Sequence[float], wind_mps: float) -> dict:
+    """join time, held, RMS / max after the join and overshoot of one path-following series."""
+    jt = join_time(t_s, xtrack_m)
+    after = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt]
+    max_after = max((abs(x) for x in after), default=None)
+    return {
+        "join_time_s": jt,
+        "held": max_after is not None and max_after <= held_bound_m(wind_mps),
+        "xtrack_rms_m": math.sqrt(sum(x * x for x in after) / len(after)) if after else None,
+        "xtrack_max_after_join_m": max_after,
+        "overshoot_m": overshoot_m(xtrack_m),
+    }
