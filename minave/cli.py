@@ -159,7 +159,15 @@ def _campaign(args: argparse.Namespace) -> int:
     from sitl.campaign import run_campaign
 
     return run_campaign(
-        args.scenario, args.runs, args.vary, args.out, args.dask, args.workers, args.seed, args.duration
+        args.scenario,
+        args.runs,
+        args.vary,
+        args.out,
+        args.dask,
+        args.workers,
+        args.seed,
+        args.duration,
+        args.wind_max,
     )
 
 
@@ -247,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--out", default="runs/campaign")
     campaign.add_argument("--duration", type=float)
     campaign.add_argument("--seed", type=int, default=1)
+    campaign.add_argument("--wind-max", type=float, default=10.0, help="strongest steady wind drawn, m/s")
     campaign.set_defaults(func=_campaign)
 
     bench = sub.add_parser("bench", help="benchmarks: print a table and write JSON")

@@ -15,6 +15,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import shutil
 import socket
 import statistics
 import tempfile
@@ -70,15 +71,31 @@ def _udp_x_realtime(sc, sim_seconds: float, spin_s: float) -> tuple[float, BusSt
 
 
 def bench_sitl(sim_seconds: float = 60.0) -> dict:
-    """Sim seconds per wall second: bare JSBSim, + sensors and codec, + the UDP bus in lockstep
-    against the echo peer (both ends waiting as ``minave sitl`` does, and both always blocking)."""
+    """Start-up stage by stage (JSBSim load, trim, the whole Simulation built, the daemon from
+    spawn to its ready line), then sim seconds per wall second: bare JSBSim, + sensors and
+    codec, + the UDP bus in lockstep against the echo peer (both ends waiting as ``minave
+    sitl`` does, and both always blocking)."""
     from sitl.jsbsim_model import JsbsimAircraft
     from sitl.simulator import Simulation
 
     sc = load_scenario("paper_sinusoid")
-    sim = Simulation(sc)
-    ac = JsbsimAircraft(sim.aircraft.dt_s)
+    t0 = time.perf_counter()
+    ac = JsbsimAircraft(1.0 / 100.0)
+    load_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
     ac.reset(sc.lat_deg, sc.lon_deg, 100.0, 0.0, 17.0)
+    trim_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim = Simulation(sc)
+    simulation_s = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory(prefix="minave-bench-sitl-") as folder:
+        from sitl.orchestrate import free_udp_port
+
+        t0 = time.perf_counter()
+        proc = bare_daemon(Path(folder), free_udp_port())
+        daemon_start_s = time.perf_counter() - t0
+        proc.terminate()
+        proc.wait(timeout=10)
     steps = int(sim_seconds / ac.dt_s)
     t0 = time.perf_counter()
     ac.step(steps)
@@ -94,6 +111,10 @@ def bench_sitl(sim_seconds: float = 60.0) -> dict:
     udp, stats = _udp_x_realtime(sc, sim_seconds, LOCKSTEP_SPIN_S)
     blocking, _ = _udp_x_realtime(sc, sim_seconds, 0.0)
     return {
+        "jsbsim_load_s": round(load_s, 3),
+        "trim_s": round(trim_s, 3),
+        "simulation_start_s": round(simulation_s, 3),
+        "daemon_start_s": round(daemon_start_s, 3),
         "sim_seconds": sim_seconds,
         "physics_hz": round(1.0 / ac.dt_s, 1),
         "frame_hz": sim.frame_hz,
@@ -193,7 +214,7 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
         loader.start()
     period = 0.01
     deadline = time.monotonic() + period
-    periods, overruns = [], 0
+    periods, cycles_over_period = [], 0
     last = time.monotonic()
     end = last + realtime_s
     while last < end:
@@ -207,7 +228,7 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
         feeder.next_frame()
         daemon.scheduler.run_due(feeder.clock.now_us())
         if time.perf_counter() - t0 > period:
-            overruns += 1
+            cycles_over_period += 1
         deadline += period
         if deadline < now:
             deadline = now + period
@@ -222,7 +243,8 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
             "rate_hz": round(len(periods) / realtime_s, 2),
             "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
             "period_dev_ms_max": round(devs[-1], 3),
-            "overruns": overruns,
+            "overruns": daemon.scheduler.overruns,  # task-budget misses, as metrics.json counts them
+            "cycles_over_period": cycles_over_period,  # cycles whose work took longer than 10 ms
         }
     )
     return result
@@ -468,8 +490,13 @@ def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
     return result
 
 
-def bench_durability(trials: int = 100) -> dict:
-    """kill -9 the daemon in a burst of PARAM_SETs; the file must parse and hold old or new values."""
+def bench_durability(trials: int = 100, sets_per_trial: int = 2000) -> dict:
+    """kill -9 the daemon while it is writing its parameter file; the file must parse and hold
+    the old or a new value. Each trial has its own folder: a first PARAM_SET is written and
+    seen on disk (the old file), then PARAM_SETs stream until a write is caught in progress
+    (the atomic writer's temporary file exists) and the daemon is killed at that moment.
+    ``killed_mid_write`` counts the trials that caught one (the others ran out of sets and
+    were killed anyway); ``files_missing`` counts trials whose completed first write was gone."""
     import random
     import signal
 
@@ -480,35 +507,46 @@ def bench_durability(trials: int = 100) -> dict:
     from sitl.orchestrate import free_udp_port
 
     rng = random.Random(1)
-    corrupt = missing = 0
-    folder = Path(tempfile.mkdtemp(prefix="minave-durability-"))
-    param_file = folder / "minave.param"
-    allowed = {name: {all_params()[name]} for name in ("LYA_K_S", "LYA_GAMMA")}
-    for _ in range(trials):
-        port = free_udp_port()
-        proc = bare_daemon(folder, port, param_file)
-        conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
-        kill_at = rng.randrange(20, 300)
-        for _ in range(kill_at + 1):
-            k_s, gamma = 1.0 + 0.001 * rng.randrange(4000), 1e-6 * rng.randrange(1, 100)
-            allowed["LYA_K_S"].add(k_s)
-            allowed["LYA_GAMMA"].add(gamma)
-            conn.mav.param_set_send(1, 1, b"LYA_K_S", k_s, 9)
-            conn.mav.param_set_send(1, 1, b"LYA_GAMMA", gamma, 9)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-        conn.close()
-        if not param_file.exists():
-            missing += 1
-            continue
-        reg = all_params()
-        try:
-            reg.load_file(param_file)
-        except (ParamError, ValueError):
-            corrupt += 1
-            continue
-        for name, values in allowed.items():
-            if not any(abs(reg[name] - v) <= 1e-6 * max(1.0, abs(v)) for v in values):
+    corrupt = missing = mid_write = 0
+    root = Path(tempfile.mkdtemp(prefix="minave-durability-"))
+    try:
+        for trial in range(trials):
+            folder = root / f"trial{trial:03d}"
+            folder.mkdir()
+            param_file = folder / "minave.param"
+            port = free_udp_port()
+            proc = bare_daemon(folder, port, param_file)
+            conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
+            allowed = {"LYA_K_S": {1.25}}
+            conn.mav.param_set_send(1, 1, b"LYA_K_S", 1.25, 9)
+            for _ in range(500):  # the first write completes: the old file
+                if param_file.exists():
+                    break
+                time.sleep(0.01)
+                conn.mav.param_set_send(1, 1, b"LYA_K_S", 1.25, 9)
+            caught = False
+            for _ in range(sets_per_trial):
+                k_s = 1.0 + 0.001 * rng.randrange(4000)
+                allowed["LYA_K_S"].add(k_s)
+                conn.mav.param_set_send(1, 1, b"LYA_K_S", k_s, 9)
+                if any(folder.glob(".minave.param.*")):
+                    caught = True
+                    break
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait()
+            conn.close()
+            mid_write += caught
+            if not param_file.exists():
+                missing += 1
+                continue
+            reg = all_params()
+            try:
+                reg.load_file(param_file)
+            except (ParamError, ValueError):
                 corrupt += 1
-                break
-    return {"trials": trials, "corrupt_files": corrupt, "files_never_written": missing}
+                continue
+            if not any(abs(reg["LYA_K_S"] - v) <= 1e-6 * max(1.0, v) for v in allowed["LYA_K_S"]):
+                corrupt += 1
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    return {"trials": trials, "killed_mid_write": mid_write, "corrupt_files": corrupt, "files_missing": missing}

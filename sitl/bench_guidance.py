@@ -141,8 +141,8 @@ def run_bench(
 
 def summarise(rows: list[dict]) -> str:
     lines = [
-        f"{'law':9} {'wind':>5} {'joined':>8} {'join/dubins':>11} {'rms m':>7} "
-        f"{'settled':>8} {'max m':>7} {'bank':>5} {'us/step':>8}"
+        f"{'law':9} {'wind':>5} {'joined':>8} {'held':>6} {'join/dubins':>11} {'worst':>6} {'rms m':>7} "
+        f"{'settled':>8} {'max m':>7} {'overshoot':>9} {'bank':>5} {'us/step':>8}"
     ]
     for law in dict.fromkeys(r["law"] for r in rows):
         for wind in dict.fromkeys(r["wind_mps"] for r in rows):
@@ -151,20 +151,25 @@ def summarise(rows: list[dict]) -> str:
             ratios = [r["join_time_s"] / r["dubins_time_s"] for r in joined if r["dubins_time_s"] > 1.0]
             rms = [r["xtrack_rms_m"] for r in joined]
             settled = [r["xtrack_rms_settled_m"] for r in joined if r["xtrack_rms_settled_m"] is not None]
-            xmax = [r["xtrack_max_m"] for r in joined]
+            xmax = [r["xtrack_max_after_join_m"] for r in joined]
 
             def fmt(xs, f="{:.3f}", agg=statistics.median):
                 return f.format(agg(xs)) if xs else "-"
 
             lines.append(
-                f"{law:9} {wind:5.0f} {len(joined):>3}/{len(sel):<4} {fmt(ratios, '{:.2f}'):>11} "
+                f"{law:9} {wind:5.0f} {len(joined):>3}/{len(sel):<4} {sum(r['held'] for r in sel):>6} "
+                f"{fmt(ratios, '{:.2f}'):>11} {fmt(ratios, '{:.2f}', max):>6} "
                 f"{fmt(rms):>7} {fmt(settled):>8} {fmt(xmax, '{:.2f}', max):>7} "
+                f"{max(r['overshoot_m'] for r in sel):9.1f} "
                 f"{max(r['bank_max_deg'] for r in sel):5.1f} "
                 f"{statistics.median(r['us_per_step'] for r in sel):8.1f}"
             )
     lines.append(
-        "join/dubins: median over starts with a bound > 1 s; rms: median over joined "
-        "flights of the RMS after joining; settled: from 20 s after joining; max: worst."
+        "joined: within 2 m for 10 s; held: joined and never beyond the wind's bound after (5 m to "
+        "5 m/s, 10 m from 10 m/s); join/dubins: median and worst over starts with a bound > 1 s; "
+        "rms: median over joined flights of the RMS after joining; settled: from 20 s after joining; "
+        "max: worst |xtrack| after joining; overshoot: worst excursion past the path on the first "
+        "crossing; bank: the law's largest demand."
     )
     return "\n".join(lines)
 
@@ -178,11 +183,15 @@ def write_json(rows: list[dict], path: FsPath) -> None:
         "join_time_s",
         "dubins_time_s",
         "xtrack_rms_m",
-        "xtrack_max_m",
         "effort",
         "bank_max_deg",
         "us_per_step",
         "xtrack_rms_settled_m",
+        "held",
+        "xtrack_max_after_join_m",
+        "overshoot_m",
+        "path_end_s",
+        "bank_flown_max_deg",
     )
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps([{k: r[k] for k in keys} for r in rows], indent=1))

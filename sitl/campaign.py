@@ -22,7 +22,10 @@ from sitl.scenario import Scenario, load_scenario
 __all__ = ["run_campaign", "campaign", "vary"]
 
 
-def vary(sc: Scenario, seed: int, what: set[str]) -> Scenario:
+WIND_MAX_MPS = 10.0  # the strongest steady wind a varied run draws by default
+
+
+def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX_MPS) -> Scenario:
     rng = random.Random(seed)
     changes: dict = {"seed": seed}
     if "start" in what:
@@ -32,7 +35,7 @@ def vary(sc: Scenario, seed: int, what: set[str]) -> Scenario:
             heading_deg=rng.uniform(-180, 180),
         )
     if "wind" in what:
-        changes.update(wind_speed_mps=rng.uniform(0.0, 6.0), wind_from_deg=rng.uniform(0, 360))
+        changes.update(wind_speed_mps=rng.uniform(0.0, wind_max_mps), wind_from_deg=rng.uniform(0, 360))
     return replace(sc, **changes)
 
 
@@ -60,11 +63,12 @@ def campaign(
     seed: int = 1,
     duration: float | None = None,
     progress=None,
+    wind_max_mps: float = WIND_MAX_MPS,
 ) -> list[dict]:
     sc = load_scenario(scenario)
     jobs = []
     for i in range(runs):
-        variant = vary(sc, seed + i, what)
+        variant = vary(sc, seed + i, what, wind_max_mps)
         # a scenario file per run: the simulator process reads the scenario from disk
         folder = out / f"run{i:04d}"
         folder.mkdir(parents=True, exist_ok=True)
@@ -128,6 +132,7 @@ def run_campaign(
     workers: int,
     seed: int,
     duration_s: float | None,
+    wind_max_mps: float = WIND_MAX_MPS,
 ) -> int:
     """``minave campaign``: Monte-Carlo flights on a process pool or Dask; summary and histograms."""
     from sitl.progress import progress
@@ -151,7 +156,7 @@ def run_campaign(
     else:
         executor = ProcessPoolExecutor(workers)
     try:
-        rows = campaign(scenario, runs, what, executor, out, seed, duration_s, progress)
+        rows = campaign(scenario, runs, what, executor, out, seed, duration_s, progress, wind_max_mps)
     finally:
         if client is not None:
             client.close()

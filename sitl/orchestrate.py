@@ -36,13 +36,13 @@ from minave_data import SYSTEMD_UNIT, data_path
 from autopilot.config import DaemonConfig, LinkConfig, LogConfig, ParamsConfig, PathOrigin, VehicleConfig
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance import LAWS
-from autopilot.guidance.common import GRAVITY_MPS2, path_errors
+from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
 from sitl.dubins import join_lower_bound
 from sitl.launch import daemon_command, daemon_env, simulator_command
 from sitl.scenario import Scenario, ScenarioError, load_scenario
-from sitl.tracking import join_time
+from sitl.tracking import cross_track, track_figures
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
 
@@ -259,9 +259,13 @@ def run_sitl(
     daemon_extra_env: dict[str, str] | None = None,
     compass: bool = True,
     board: str = "mnav",
+    startup_s: float = 0.0,
 ) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
 
+    ``startup_s``: how long the command ran before this call (``x_realtime`` in the metrics is
+    end to end: sim time over that plus the flight's wall time, the report drawn after not
+    included; ``loop_x_realtime`` is the simulator's frame loop alone).
     ``daemon_prefix`` replaces ``[sys.executable]`` in the daemon's command (the ARM check runs
     an armhf Python under qemu-arm-static); ``daemon_extra_env`` adds to its environment.
 
@@ -386,7 +390,7 @@ def run_sitl(
         if fault_gcs is not None:
             fault_gcs.close()
         state_file_for(out, bus_port).unlink(missing_ok=True)
-    wall = time.perf_counter() - wall0
+    wall = time.perf_counter() - wall0 + startup_s  # the command's, its start-up included
     metrics = compute_metrics(sc, law, out, wall, duration_s or sc.duration_s)
     metrics["daemon_restarts"] = daemon.restarts
     metrics["board"] = board
@@ -398,19 +402,27 @@ def run_sitl(
     return metrics
 
 
+def process_age_s() -> float:
+    """Seconds since this process started (interpreter start-up and imports), from
+    /proc/self/stat; 0.0 where there is no /proc."""
+    try:
+        start_ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        uptime_s = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+    return max(uptime_s - start_ticks / os.sysconf("SC_CLK_TCK"), 0.0)
+
+
 def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, duration_s: float) -> dict:
     truth = json.loads((out / "truth.json").read_text())
     bus = json.loads((out / "bus.json").read_text())
     daemon = json.loads((out / "daemon.json").read_text()) if (out / "daemon.json").exists() else {}
     path = path_from_spec(sc.path)
     t, n, e = truth["t_s"], truth["north_m"], truth["east_m"]
-    xtrack, hint = [], None
-    for ni, ei in zip(n, e, strict=True):
-        hint = path.nearest(ni, ei, hint)
-        p = path.at(hint)
-        xtrack.append(path_errors(ni, ei, p.north_m, p.east_m, p.tangent_rad)[1])
-    jt = join_time(t, xtrack)
-    after = [i for i, ti in enumerate(t) if jt is not None and ti >= jt]
+    xtrack, hints = cross_track(path, n, e)
+    path_end_s = next((ti for ti, hint in zip(t, hints, strict=True) if path.at_end(hint)), None)
+    following = sum(1 for ti in t if path_end_s is None or ti < path_end_s)  # then the LOITER
+    track = track_figures(t[:following], xtrack[:following], math.hypot(*sc.wind_ned_mps[:2]))
     start = (sc.north_m, sc.east_m, math.radians(sc.heading_deg))
     radius = sc.airspeed_mps**2 / (GRAVITY_MPS2 * math.tan(math.radians(17.0)))
     dubins = join_lower_bound(start, path, radius, samples=1000) / sc.airspeed_mps
@@ -427,10 +439,13 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
         "sim_time_s": bus["sim_time_s"],
         "wall_time_s": round(wall_time_s, 3),
         "bus_wall_time_s": round(bus["wall_time_s"], 3),
-        "join_time_s": jt,
+        "path_end_s": path_end_s,
+        "join_time_s": track["join_time_s"],
         "dubins_time_s": round(dubins, 2),
-        "xtrack_rms_m": rms([xtrack[i] for i in after]),
-        "xtrack_max_m": max((abs(xtrack[i]) for i in after), default=None),
+        "xtrack_rms_m": track["xtrack_rms_m"],
+        "xtrack_max_after_join_m": track["xtrack_max_after_join_m"],
+        "held": track["held"],
+        "overshoot_m": track["overshoot_m"],
         "bank_max_deg": math.degrees(max(abs(r) for r in truth["roll_rad"])),
         "airspeed_err_rms_mps": rms([truth["airspeed_mps"][i] - sc.airspeed_mps for i in settle]),
         "alt_err_rms_m": rms([truth["alt_m"][i] - alt0 for i in settle]),
@@ -440,7 +455,8 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
             bus["sim_time_s"] >= duration_s - 1.0 and min(truth["alt_m"]) > 5.0 and daemon.get("armed", False)
         ),
         "trajectory_sha256": bus["trajectory_sha256"],
-        "x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
+        "x_realtime": round(bus["sim_time_s"] / max(wall_time_s, 1e-9), 1),
+        "loop_x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
         "final_mode": daemon.get("mode"),
         "battery_used_mah": bus.get("battery_used_mah"),
         "aircraft": bus.get("aircraft"),
@@ -548,7 +564,7 @@ def run_sitl_command(scenario: str, out: str | Path, report: bool = True, **flig
         print(f"minave sitl: error: {err}", file=sys.stderr)
         return 2
     try:
-        metrics = run_sitl(sc, out=out, report=report, **flight)
+        metrics = run_sitl(sc, out=out, report=report, startup_s=process_age_s(), **flight)
     except KeyboardInterrupt:
         print("\nminave sitl: interrupted; simulator and daemon stopped", file=sys.stderr)
         return 130
@@ -597,7 +613,7 @@ def run_compare(
             nan = float("nan")
             print(
                 f"{law:9} wind {wind:4.1f} m/s  join {m['join_time_s'] or nan:6.1f} s  "
-                f"xtrack rms {m['xtrack_rms_m'] or nan:6.3f} m  max {m['xtrack_max_m'] or nan:6.2f} m  "
+                f"xtrack rms {m['xtrack_rms_m'] or nan:6.3f} m  max {m['xtrack_max_after_join_m'] or nan:6.2f} m  "
                 f"bank max {m['bank_max_deg']:5.1f} deg",
                 flush=True,
             )

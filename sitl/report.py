@@ -166,11 +166,20 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
 
 
 def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
+    """The tracks over the path (they overlap at full scale), then cross-track error against
+    time per law, whole and zoomed on the join (to 20 s after the latest join, +-10 m)."""
+    from autopilot.guidance.paths import path_from_spec
+    from sitl.tracking import cross_track
+
     out = Path(out)
+    path = path_from_spec(sc.path)
     pn, pe = _path_xy(sc)
-    fig, ax = plt.subplots(figsize=(9, 7))
-    ax.plot(pe, pn, "k--", lw=1.2, label="desired path")
-    for row in rows:
+    fig = plt.figure(figsize=(14, 8))
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.3))
+    ax_map, ax_err, ax_zoom = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+    ax_map.plot(pe, pn, "k--", lw=1.2, label="desired path")
+    latest_join = 0.0
+    for i, row in enumerate(rows):
         folder = out / f"{row['law']}_wind{row['wind_mps']:g}"
         truth = json.loads((folder / "truth.json").read_text())
         rms = row["xtrack_rms_m"]
@@ -179,10 +188,26 @@ def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
             if rms is not None
             else f"{row['law']} wind {row['wind_mps']:g} m/s, never joined"
         )
-        ax.plot(truth["east_m"], truth["north_m"], lw=1.0, label=label)
-    ax.set_xlabel("east [m]")
-    ax.set_ylabel("north [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(f"laws compared on {sc.name}")
-    ax.legend(fontsize=7)
+        color = f"C{i % 10}"
+        ax_map.plot(truth["east_m"], truth["north_m"], lw=1.0, color=color, label=label)
+        xtrack, _ = cross_track(path, truth["north_m"], truth["east_m"])
+        for ax in (ax_err, ax_zoom):
+            ax.plot(truth["t_s"], xtrack, lw=0.9, color=color, label=label)
+        if row["join_time_s"] is not None:
+            latest_join = max(latest_join, row["join_time_s"])
+    ax_map.set_xlabel("east [m]")
+    ax_map.set_ylabel("north [m]")
+    ax_map.set_aspect("equal", adjustable="datalim")
+    ax_map.set_title(f"laws compared on {sc.name}")
+    ax_map.legend(fontsize=7)
+    ax_err.set_ylabel("cross-track error [m] (+ right)")
+    ax_err.set_title("cross-track error")
+    ax_zoom.set_xlim(0.0, latest_join + 20.0)
+    ax_zoom.set_ylim(-10.0, 10.0)
+    ax_zoom.set_xlabel("time [s]")
+    ax_zoom.set_ylabel("cross-track error [m]")
+    ax_zoom.set_title("the join, zoomed")
+    for ax in (ax_err, ax_zoom):
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.grid(alpha=0.3)
     _save(fig, out, "compare.png")

@@ -20,6 +20,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from autopilot.guidance.common import path_errors
+from autopilot.guidance.paths import Path
+
 __all__ = [
     "JOIN_TOLERANCE_M",
     "JOIN_HOLD_S",
@@ -27,6 +30,7 @@ __all__ = [
     "held_bound_m",
     "overshoot_m",
     "track_figures",
+    "cross_track",
 ]
 
 JOIN_TOLERANCE_M = 2.0
@@ -98,3 +102,14 @@ def track_figures(t_s: Sequence[float], xtrack_m: Sequence[float], wind_mps: flo
         "xtrack_max_after_join_m": max_after,
         "overshoot_m": overshoot_m(xtrack_m),
     }
+
+
+def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -> tuple[list[float], list[float]]:
+    """(cross-track error, nearest path parameter) at each sampled position."""
+    xtrack, hints, hint = [], [], None
+    for n, e in zip(north_m, east_m, strict=True):
+        hint = path.nearest(n, e, hint)
+        hints.append(hint)
+        p = path.at(hint)
+        xtrack.append(path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1])
+    return xtrack, hints

@@ -55,7 +55,10 @@ The commanded course chi_d = psi_f + delta needs, with the wind w split along an
 it, an airspeed of at least hypot(w_cross, max(LYA_GSP_MIN - w_along, 0)) to move along it
 at LYA_GSP_MIN. The law asks for that (plus FEASIBILITY_BUFFER_MPS) as ``airspeed_ref_mps``,
 the least airspeed it needs; the vehicle flies the larger of it and the cruise airspeed,
-capped at ARSPD_MAX. When the wind is faster than the airspeed the aircraft flies now,
+capped at ARSPD_MAX. A tight curve flown downwind asks for the opposite: the path's
+curvature over the next PREVIEW_S seconds (read every PREVIEW_PERIOD_S) caps the airspeed
+asked for at the speed whose turn takes at most a fraction of the bank limit in this wind,
+never below what the wind needs. When the wind is faster than the airspeed the aircraft flies now,
 only courses within asin(Va / |w|) of downwind are reachable; if chi_d lies outside that
 cone, the law holds the cone's edge nearest chi_d (omega = -k_omega (chi - chi_edge)),
 the feasible course that makes the most progress toward the path, while the airspeed
@@ -132,6 +135,7 @@ FEASIBILITY_BUFFER_MPS = 1.5  # airspeed asked above the least that holds the co
 CROSSING_TOLERANCE_M = 2.0  # how far past the path a predicted acquisition turn may carry
 PREVIEW_S = 8.0  # how far ahead (in time at the ground speed) the path's curvature is read
 PREVIEW_POINTS = 4  # path points read over that preview, besides the particle's own
+PREVIEW_PERIOD_S = 0.5  # how often the preview is read (the airspeed moves in seconds)
 # of the bank limit a curve may take at the airspeed asked for: in calm air most of it; in
 # wind less, since every correction of the course then swings the ground speed by up to |w|
 SPEED_BANK_FRACTION_CALM = 0.95
@@ -171,6 +175,8 @@ PAPER_GAINS = replace(DEFAULT_GAINS, gamma=1.0, psi_a_rad=0.048, k_delta_1pm=0.1
 class ParticleMemory:
     t: float
     angle_rad: float | None = None  # the angle term a on its branch; None until acquisition
+    curve_airspeed_mps: float = math.inf  # the curvature preview's airspeed limit ...
+    preview_in_s: float = 0.0  # ... read again when this runs out
 
 
 def start(state: GuidanceState, path: Path) -> ParticleMemory:
@@ -311,7 +317,10 @@ def guide(
         omega = -g.k_omega_1ps * wrap_pi(state.course_rad - reachable)
 
     cruise = state.cruise_airspeed_mps if math.isfinite(state.cruise_airspeed_mps) else state.airspeed_mps
-    want = max(min(cruise, _curvature_airspeed(state, path, mem.t, p.speed_m_per_t, g)), airspeed_needed)
+    curve_limit, preview_in = mem.curve_airspeed_mps, mem.preview_in_s - dt
+    if preview_in <= 0.0:
+        curve_limit, preview_in = _curvature_airspeed(state, path, mem.t, p.speed_m_per_t, g), PREVIEW_PERIOD_S
+    want = max(min(cruise, curve_limit), airspeed_needed)
     ask = want if want != cruise else math.nan
 
     if p.speed_m_per_t > MIN_PARAM_SPEED:
@@ -329,4 +338,4 @@ def guide(
         curvature_1pm=kappa,
         airspeed_ref_mps=ask,
     )
-    return out, ParticleMemory(t_next, angle)
+    return out, ParticleMemory(t_next, angle, curve_limit, preview_in)

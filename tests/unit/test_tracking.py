@@ -1,0 +1,55 @@
+"""What joined, held and overshoot mean (sitl/tracking.py), and that figures stop at a path's end."""
+
+import pytest
+
+from autopilot.guidance.paths import Line
+from sitl.bench_guidance import flight_metrics
+from sitl.kinematic import KinematicConfig, fly
+from sitl.tracking import held_bound_m, join_time, overshoot_m, track_figures
+
+
+@pytest.mark.parametrize(
+    "series, expected",
+    [
+        ([100.0, 50.0, 10.0, 3.0, 1.0, 0.0], 0.0),  # a join from the right that never crosses
+        ([100.0, 20.0, -4.0, -17.5, -6.0, 0.5, 0.0], 17.5),  # the first lobe past the path
+        ([-80.0, -5.0, 3.0, 1.0, -1.0, 2.5, 0.0], 3.0),  # from the left; later wiggles are not it
+        ([0.0, 1.0, 30.0, 50.0, 10.0, -8.0, 0.0], 8.0),  # a start on the path: its side is where it goes
+        ([100.0, 20.0, -4.0, 6.0, -30.0], 4.0),  # back on the start side: the first lobe ended
+    ],
+    ids=["no-crossing", "overshoot", "from-left", "on-path-start", "second-lobe-excluded"],
+)
+def test_overshoot_is_the_largest_excursion_past_the_path_on_the_first_crossing(series, expected):
+    assert overshoot_m(series) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("wind, bound", [(0.0, 5.0), (5.0, 5.0), (7.5, 7.5), (10.0, 10.0), (18.0, 10.0)])
+def test_held_bound_grows_with_the_wind(wind, bound):
+    assert held_bound_m(wind) == pytest.approx(bound)
+
+
+def test_held_means_never_beyond_the_bound_after_joining():
+    t = [0.1 * i for i in range(400)]
+    x = [0.5] * 200 + [6.0] + [0.5] * 199  # joined at 0, one excursion to 6 m at 20 s
+    calm, windy = track_figures(t, x, 0.0), track_figures(t, x, 10.0)
+    assert calm["join_time_s"] == 0.0 and not calm["held"] and calm["xtrack_max_after_join_m"] == 6.0
+    assert windy["held"]
+    assert join_time(t, [3.0] * 400) is None
+
+
+def test_the_kinematic_ground_reports_when_an_open_path_ends():
+    line = Line(0.0, 0.0, 0.0, 1500.0)
+    res = fly("lyapunov", line, (0.0, 0.0, 0.0), 120, KinematicConfig(dt_s=0.02), record_every=5)
+    assert res.path_end_s is not None and 1500.0 / 17.0 - 1.0 < res.path_end_s < 1500.0 / 17.0 + 1.0
+
+
+def test_figures_stop_at_the_end_of_an_open_path():
+    # tracked within 0.1 m for 100 s, then the loiter that follows the end (100 m off): the
+    # loiter is not path following and is left out
+    t = [0.1 * i for i in range(2000)]
+    x = [0.1] * 1000 + [100.0] * 1000
+    zeros = [0.0] * len(t)
+    cut = flight_metrics(t, x, zeros, zeros, 0.1, 0.0, path_end_s=100.0)
+    whole = flight_metrics(t, x, zeros, zeros, 0.1, 0.0, path_end_s=None)
+    assert cut["xtrack_rms_m"] == pytest.approx(0.1) and cut["held"] and cut["path_end_s"] == 100.0
+    assert whole["xtrack_rms_m"] > 50.0 and not whole["held"]
