@@ -11,13 +11,14 @@ failed. A step that needed a retry is logged with its tries, so a test can ask f
 
 from __future__ import annotations
 
-import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.link import ftp_client
 
 __all__ = [
     "Peer",
@@ -35,7 +36,6 @@ __all__ = [
 M = mavlink
 QGC_STEP_TIMEOUT_S = 5.0  # REQUEST_MESSAGE steps: 5 s and one retry
 MESSAGE_AFTER_ACK_S = 1.0
-FTP_TIMEOUT_S = 1.0
 MISSION_ACK_TIMEOUT_S = 1.5
 MISSION_ITEM_RETRY_S = 0.25
 MISSION_RETRIES = 5
@@ -197,67 +197,22 @@ def _request_message(peer: Peer, replay: Replay, name: str, msg_id: int, expect:
 
 
 # --- MAVLink FTP, as QGC's and MAVProxy's clients speak it ------------------------------------
-FTP_HEADER = struct.Struct("<HBBBBBBI")
-
-
 def ftp_request(
     peer: Peer, seq: int, session: int, opcode: int, data: bytes = b"", offset: int = 0, size: int | None = None
 ) -> Any:
-    """One FTP request, retried on FTP_TIMEOUT_S; returns the decoded reply (a dict)."""
-    payload = FTP_HEADER.pack(seq, session, opcode, len(data) if size is None else size, 0, 0, 0, offset) + data
-    for _ in range(3):
-        peer.send(M.MAVLink_file_transfer_protocol_message(0, *TARGET, payload.ljust(251, b"\0")))
-        reply = peer.recv(
-            lambda m: m.get_type() == "FILE_TRANSFER_PROTOCOL" and _ftp(m)["seq"] == (seq + 1) & 0xFFFF, FTP_TIMEOUT_S
-        )
-        if reply is not None:
-            return _ftp(reply)
-    raise ContractError(f"FTP opcode {opcode}: no reply")
-
-
-def _ftp(msg: Any) -> dict[str, Any]:
-    raw = bytes(msg.payload)
-    seq, session, opcode, size, req, burst, _pad, offset = FTP_HEADER.unpack_from(raw)
-    return {
-        "seq": seq,
-        "session": session,
-        "opcode": opcode,
-        "size": size,
-        "req": req,
-        "burst_complete": burst,
-        "offset": offset,
-        "data": raw[FTP_HEADER.size : FTP_HEADER.size + size],
-    }
+    """One FTP request as the ground stations send it (``autopilot.link.ftp_client``)."""
+    try:
+        return ftp_client.ftp_request(peer, seq, session, opcode, data, offset, size)
+    except ftp_client.FtpTimeout as err:
+        raise ContractError(str(err)) from None
 
 
 def ftp_read(peer: Peer, name: str, seq: int = 0) -> tuple[bytes | None, int]:
-    """OpenFileRO + BurstReadFile + TerminateSession: (contents or None if the file is not
-    there, NAK error of the open)."""
-    reply = ftp_request(peer, seq, 0, 4, name.encode())
-    seq += 1
-    if reply["opcode"] == 129:
-        return None, reply["data"][0]
-    session = reply["session"]
-    size = struct.unpack("<I", reply["data"][:4])[0]
-    out = bytearray()
-    while len(out) < size:
-        payload = FTP_HEADER.pack(seq, session, 15, 239, 0, 0, 0, len(out))
-        peer.send(M.MAVLink_file_transfer_protocol_message(0, *TARGET, payload.ljust(251, b"\0")))
-        done = False
-        while not done:
-            msg = peer.recv(lambda m: m.get_type() == "FILE_TRANSFER_PROTOCOL" and _ftp(m)["req"] == 15, FTP_TIMEOUT_S)
-            if msg is None:
-                raise ContractError(f"FTP burst read of {name}: silent at offset {len(out)}")
-            f = _ftp(msg)
-            if f["opcode"] == 129:
-                done = True
-                break
-            if f["offset"] == len(out):
-                out += f["data"]
-            done = bool(f["burst_complete"]) or len(out) >= size
-        seq += 1
-    ftp_request(peer, seq, session, 1)
-    return bytes(out), 0
+    """A whole file read as the ground stations read it (``autopilot.link.ftp_client``)."""
+    try:
+        return ftp_client.ftp_read(peer, name, seq)
+    except ftp_client.FtpTimeout as err:
+        raise ContractError(str(err)) from None
 
 
 def _parameters_over_ftp(peer: Peer, replay: Replay, name: str, with_defaults: bool) -> None:

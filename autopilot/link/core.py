@@ -19,6 +19,7 @@ timestamp.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -64,7 +65,7 @@ class LinkCore:
         self.channels: list[Channel] = []
         self.params = ParamProtocol(self)
         self.missions = MissionProtocol(self, self._stores())
-        self.ftp = FtpServer(ftp_root, {"@PARAM/param.pck": self._param_file})
+        self.ftp = FtpServer(ftp_root, {"@PARAM/param.pck": self._param_file, "@MINAVE/path.json": self._path_file})
         self.next_heartbeat_us = 0
         self.statustext_sent = 0
         self.handler_errors = 0
@@ -120,6 +121,10 @@ class LinkCore:
 
     def _param_file(self, query: str) -> bytes:
         return param_pck(self.vehicle.params, with_defaults="withdefaults=1" in query)
+
+    def _path_file(self, query: str) -> bytes:
+        """The path the vehicle follows now, sampled as [lat, lon] pairs (for a map)."""
+        return json.dumps({"points": self.vehicle.path_samples()}, separators=(",", ":")).encode()
 
     # --- channels ----------------------------------------------------------------------------
     def open_channel(self, name: str) -> Channel:

@@ -237,6 +237,37 @@ def nav_controller_output(core: LinkCore, now_us: int) -> Any:
     )
 
 
+def debug_vect(core: LinkCore, now_us: int) -> Any:
+    """The paper's path errors, "PATH_ERR": x = e_s (m), y = e_d (m), z = psi~ (rad)."""
+    g = core.vehicle.telemetry.guidance
+    es, ed, psi = (g.along_error_m, g.track_error_m, g.course_error_rad) if g else (0.0, 0.0, 0.0)
+    return M.MAVLink_debug_vect_message(b"PATH_ERR", now_us, es, ed, psi)
+
+
+def position_target_global_int(core: LinkCore, now_us: int) -> Any:
+    """The virtual particle (the law's reference point) as the position target."""
+    v = core.vehicle
+    where = v.particle_lla()
+    lat, lon = where if where is not None else (v.nav.lat_deg, v.nav.lon_deg)
+    ignore_all_but_position = 0b0000_1101_1111_1000  # vx..yaw_rate ignored
+    return M.MAVLink_position_target_global_int_message(
+        _t_ms(now_us),
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        ignore_all_but_position,
+        int(lat * 1e7),
+        int(lon * 1e7),
+        v.demands.alt_rel_m,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )
+
+
 def mission_current(core: LinkCore, now_us: int) -> Any:
     return M.MAVLink_mission_current_message(core.vehicle.mission_current)
 
@@ -345,6 +376,8 @@ STREAMS = (
     Stream("SYS_STATUS", sys_status, 1, M.MAV_DATA_STREAM_EXTENDED_STATUS),
     Stream("GPS_RAW_INT", gps_raw_int, 2, M.MAV_DATA_STREAM_EXTENDED_STATUS),
     Stream("NAV_CONTROLLER_OUTPUT", nav_controller_output, 2, M.MAV_DATA_STREAM_EXTENDED_STATUS),
+    Stream("POSITION_TARGET_GLOBAL_INT", position_target_global_int, 2, M.MAV_DATA_STREAM_EXTENDED_STATUS),
+    Stream("DEBUG_VECT", debug_vect, 0, M.MAV_DATA_STREAM_EXTRA1),
     Stream("MISSION_CURRENT", mission_current, 1, M.MAV_DATA_STREAM_EXTENDED_STATUS),
     Stream("FENCE_STATUS", fence_status, 1, M.MAV_DATA_STREAM_EXTENDED_STATUS),
     Stream("SERVO_OUTPUT_RAW", servo_output_raw, 2, M.MAV_DATA_STREAM_RC_CHANNELS),

@@ -86,6 +86,9 @@ def all_params() -> ParamRegistry:
     )
 
 
+PATH_SAMPLES = 400  # points of the followed path served to a map (@MINAVE/path.json)
+
+
 class NonFiniteOutput(ArithmeticError):
     """Guidance or control produced a value that is not a finite number."""
 
@@ -609,6 +612,29 @@ class Vehicle:
             return False, "no mission"
         self.set_mission_current(first if first >= 1 else 1)
         return self.set_mode(Mode.AUTO, "mission start")
+
+    def path_samples(self, count: int = PATH_SAMPLES) -> list[tuple[float, float]]:
+        """The followed path as ``count`` (lat, lon) points; [] without a path or a home."""
+        home, follower = self.nav.home, self.follower
+        if home is None or follower is None:
+            return []
+        path, (on, oe) = follower.path, self.path_offset_ne
+        points = []
+        for i in range(count):
+            p = path.at(path.t_start + (path.t_end - path.t_start) * i / (count - 1))
+            lat, lon, _ = home.to_lla(p.north_m + on, p.east_m + oe, 0.0)
+            points.append((round(lat, 7), round(lon, 7)))
+        return points
+
+    def particle_lla(self) -> tuple[float, float] | None:
+        """Where the law's reference point (the virtual particle) is, or None."""
+        home, follower, g = self.nav.home, self.follower, self.telemetry.guidance
+        if home is None or follower is None or g is None:
+            return None
+        p = follower.path.at(g.reference_t)
+        on, oe = self.path_offset_ne
+        lat, lon, _ = home.to_lla(p.north_m + on, p.east_m + oe, 0.0)
+        return lat, lon
 
     # --- commands from outside ------------------------------------------------------------------
     def reposition(self, lat_deg: float, lon_deg: float, alt_m: float, relative_alt: bool) -> tuple[bool, str]:
