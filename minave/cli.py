@@ -122,6 +122,15 @@ def _write_json(path: str | None, result: dict) -> None:
         print(f"wrote {path}")
 
 
+def _bench_view(args: argparse.Namespace) -> int:
+    from minave.bench_view import bench_view
+
+    result = bench_view(args.seconds, args.flight_seconds)
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
+
+
 def _fly(args: argparse.Namespace) -> int:
     from autopilot.daemon import run_daemon
 
@@ -130,23 +139,49 @@ def _fly(args: argparse.Namespace) -> int:
     )
 
 
+def _view(args: argparse.Namespace) -> int:
+    try:
+        from view.server import serve
+    except ImportError as err:
+        print(f"minave view: error: {err.name} is missing: pip install 'minave[view]'", file=sys.stderr)
+        return 2
+    serve(args.gcs, args.port, args.rate)
+    return 0
+
+
+def view_command(gcs_url: str, port: int) -> list[str]:
+    """The one command line that starts the view beside a flight (``minave sitl --view``)."""
+    return [sys.executable, "-m", "minave", "view", "--gcs", gcs_url, "--port", str(port)]
+
+
 def _sitl(args: argparse.Namespace) -> int:
     from sitl.orchestrate import run_sitl_command
 
-    return run_sitl_command(
-        args.scenario,
-        args.out,
-        report=not args.no_report,
-        law=args.law,
-        lockstep=args.lockstep,
-        speedup=args.speedup or 1.0,
-        seed=args.seed,
-        gcs=args.gcs,
-        truth=args.truth,
-        duration_s=args.duration,
-        compass=not args.no_compass,
-        board=args.board,
-    )
+    viewer = None
+    if args.view:
+        import subprocess
+
+        gcs_port = args.gcs.rsplit(":", 1)[1]
+        viewer = subprocess.Popen(view_command(f"udpin:127.0.0.1:{gcs_port}", args.view_port))
+    try:
+        return run_sitl_command(
+            args.scenario,
+            args.out,
+            report=not args.no_report,
+            law=args.law,
+            lockstep=args.lockstep,
+            speedup=args.speedup or 1.0,
+            seed=args.seed,
+            gcs=args.gcs,
+            truth=args.truth,
+            duration_s=args.duration,
+            compass=not args.no_compass,
+            board=args.board,
+        )
+    finally:
+        if viewer is not None:
+            viewer.terminate()
+            viewer.wait(timeout=10)
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -235,7 +270,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="drop the MNAV's magnetometer: the estimator flies the MINAVE I's compass-free sensor set",
     )
+    sitl.add_argument("--view", action="store_true", help="open the browser live view beside the flight")
+    sitl.add_argument("--view-port", type=int, default=8080, help="the live view's port (with --view)")
     sitl.set_defaults(func=_sitl)
+
+    viewer = sub.add_parser("view", help="the browser live view: map, instruments, plots, gains (a MAVLink GCS)")
+    viewer.add_argument("--gcs", default="udpin:127.0.0.1:14550", help="the vehicle's MAVLink link (pymavlink URL)")
+    viewer.add_argument("--port", type=int, default=8080, help="the page's port on 127.0.0.1")
+    viewer.add_argument("--rate", type=float, default=10.0, help="snapshots a second sent to each tab")
+    viewer.set_defaults(func=_view)
 
     compare = sub.add_parser("compare", help="one scenario under each law (and wind)")
     compare.add_argument("--scenario", default="paper_sinusoid")
@@ -291,6 +334,11 @@ def build_parser() -> argparse.ArgumentParser:
     bd.add_argument("--json")
     bd.add_argument("--trials", type=int, default=100)
     bd.set_defaults(func=_bench_durability)
+    bv = bsub.add_parser("view", help="live view: MAVLink-to-page latency, server CPU, page bytes, loop with a view")
+    bv.add_argument("--json")
+    bv.add_argument("--seconds", type=float, default=20.0, help="measured window of the latency and CPU run")
+    bv.add_argument("--flight-seconds", type=float, default=40.0, help="each real-time flight of the loop check")
+    bv.set_defaults(func=_bench_view)
     bk = bsub.add_parser(
         "link", help="QGC connect, parameters (FTP and list), mission upload, log download, loop period"
     )

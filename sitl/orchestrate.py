@@ -563,6 +563,11 @@ def run_sitl_command(scenario: str, out: str | Path, report: bool = True, **flig
     except ScenarioError as err:
         print(f"minave sitl: error: {err}", file=sys.stderr)
         return 2
+
+    def stop_on_sigterm(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt  # the same clean stop as Ctrl-C: simulator and daemon end too
+
+    signal.signal(signal.SIGTERM, stop_on_sigterm)
     try:
         metrics = run_sitl(sc, out=out, report=report, startup_s=process_age_s(), **flight)
     except KeyboardInterrupt:

@@ -25,11 +25,14 @@ def test_the_daemon_import_graph_never_reaches_sitl_or_jsbsim():
 
 
 FLOORS = ("hal", "autopilot", "sitl", "minave")  # each may import only the floors below it
+# the browser view: above autopilot, beside sitl (neither imports the other), under the CLI
+FORBIDDEN = {floor: set(FLOORS[i + 1 :]) | {"view"} for i, floor in enumerate(FLOORS[:-1])}
+FORBIDDEN["view"] = {"sitl", "minave"}
 
 
-@pytest.mark.parametrize("floor", FLOORS[:-1])
+@pytest.mark.parametrize("floor", sorted(FORBIDDEN))
 def test_no_module_imports_an_upper_floor_even_inside_a_function(floor):
-    forbidden = FLOORS[FLOORS.index(floor) + 1 :]
+    forbidden = FORBIDDEN[floor]
     offences = []
     for path in (ROOT / floor).rglob("*.py"):
         for lineno, line in enumerate(path.read_text().splitlines(), 1):
@@ -46,7 +49,7 @@ def test_core_dependencies_are_exactly_what_the_daemon_imports():
     """hal and autopilot (every import, function-local ones too) and the CLI's module level:
     their third-party imports are the core dependencies, nothing more (numpy, jsbsim... are sitl's)."""
 
-    first_party = {"hal", "autopilot", "sitl", "minave", "minave_data"}
+    first_party = {"hal", "autopilot", "sitl", "view", "minave", "minave_data"}
     imported = set()
     files = [*(ROOT / "hal").rglob("*.py"), *(ROOT / "autopilot").rglob("*.py"), *(ROOT / "config").glob("*.py")]
     for path in files:
@@ -69,7 +72,7 @@ def test_core_dependencies_are_exactly_what_the_daemon_imports():
 def test_no_module_imports_a_private_name_from_another_module():
 
     offences = []
-    for floor in (*FLOORS, "tests"):
+    for floor in (*FLOORS, "view", "tests"):
         for path in (ROOT / floor).rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text())):
                 if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:

@@ -1,0 +1,213 @@
+"""The live view in a real browser: headless Chromium (Debian's chromium and chromium-driver,
+driven by Selenium) on the page of a real ``minave view`` process watching a real-time SITL
+flight over UDP. Each test saves a screenshot under its tmp_path; without Chromium the module
+reports itself skipped with the reason."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+import pytest
+
+from sitl.orchestrate import free_udp_port
+
+CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None or CHROMEDRIVER is None,
+    reason="headless Chromium not installed (apt-get install chromium chromium-driver; .ci/run does)",
+)
+
+
+def _free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _state(port: int) -> dict:
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/state.json", timeout=5) as r:
+        return json.loads(r.read())
+
+
+def _wait(predicate, timeout_s: float, what: str):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.2)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    """A real-time SITL flight of the paper scenario and a view watching it."""
+    folder = tmp_path_factory.mktemp("view-flight")
+    gcs_port, web_port = free_udp_port(), _free_tcp_port()
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "minave", "sitl", "--speedup", "1", "--duration", "240", "--no-report"]
+        + ["--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out", str(folder / "flight")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    view = subprocess.Popen(
+        [sys.executable, "-m", "minave", "view", "--gcs", f"udpin:127.0.0.1:{gcs_port}", "--port", str(web_port)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert view.stdout is not None
+        assert f"http://127.0.0.1:{web_port}/" in view.stdout.readline()  # it prints its address
+        _wait(lambda: _state(web_port)["link_ok"] and _state(web_port)["gains"], 60, "the vehicle's link and gains")
+        yield {"sim": sim, "view": view, "port": web_port}
+    finally:
+        for proc in (view, sim):
+            proc.terminate()
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",  # software WebGL for the 3-D view
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--window-size=1400,1000",
+    ):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+
+
+@pytest.fixture(scope="module")
+def page(flight, browser):
+    browser.get(f"http://127.0.0.1:{flight['port']}/")
+    _wait(lambda: browser.execute_script("return window.minave.state() !== null"), 20, "the first snapshot")
+    return browser
+
+
+def _type_into(driver, element_id: str, text: str) -> None:
+    from selenium.webdriver.common.keys import Keys
+
+    field = driver.find_element("id", element_id)
+    field.click()  # focused, the page leaves the field to the user
+    field.send_keys(Keys.CONTROL, "a")
+    field.send_keys(text)
+
+
+def _text(driver, element_id: str) -> str:
+    return driver.find_element("id", element_id).text
+
+
+def test_the_page_loads_with_no_console_errors_and_draws_every_panel(page, tmp_path):
+    _wait(lambda: page.execute_script("return window.minave.layers().path.length > 100"), 20, "the path layer")
+    errors = [e for e in page.get_log("browser") if e["level"] == "SEVERE"]
+    page.save_screenshot(str(tmp_path / "page.png"))
+    assert errors == []
+    assert page.find_element("css selector", "#three canvas")  # WebGL came up
+    assert len(page.find_elements("css selector", "#plots .uplot")) == 6
+
+
+def test_instruments_show_the_mavlink_state_within_one_update(flight, page, tmp_path):
+    # the view's MAVLink state sampled every ~20 ms before and after the DOM is read: what the
+    # page shows lies within those values, widened by what the value moves in one update
+    # (0.1 s at 10 Hz) and the page's rounding
+    for _ in range(5):
+        window = []
+        for _ in range(10):
+            window.append(_state(flight["port"]))
+            time.sleep(0.02)
+        shown = {k: float(_text(page, k + "-value")) for k in ("airspeed", "alt", "heading", "roll")}
+        window.append(_state(flight["port"]))
+        for key, field, rounding in (
+            ("airspeed", "airspeed_mps", 0.05),
+            ("alt", "alt_m", 0.05),
+            ("heading", "heading_deg", 0.5),
+            ("roll", "roll_deg", 0.05),
+        ):
+            values = [w[field] for w in window]
+            one_update = max(abs(b - a) for a, b in zip(values, values[5:], strict=False))  # over ~0.1 s
+            lo, hi = min(values) - one_update - rounding, max(values) + one_update + rounding
+            assert lo <= shown[key] <= hi, (key, shown[key], values)
+        time.sleep(0.3)
+    t0 = float(page.execute_script("return window.minave.state().time_boot_ms"))
+    time.sleep(1.0)
+    assert float(page.execute_script("return window.minave.state().time_boot_ms")) > t0  # it moves
+    page.save_screenshot(str(tmp_path / "instruments.png"))
+
+
+def test_a_gain_changed_on_the_page_reaches_the_daemon_and_a_refused_one_shows_why(flight, page, tmp_path):
+    _type_into(page, "gain-LYA_K_S", "1.25")
+    page.find_element("id", "gain-LYA_K_S-set").click()
+    _wait(lambda: "accepted" in _text(page, "gain-LYA_K_S-status"), 10, "the PARAM_VALUE echo")
+    assert _state(flight["port"])["gains"]["LYA_K_S"] == pytest.approx(1.25)
+    _type_into(page, "gain-LYA_K_S", "500")  # LYA_K_S's range is 0.01..20
+    page.find_element("id", "gain-LYA_K_S-set").click()
+    status = _wait(lambda: (t := _text(page, "gain-LYA_K_S-status")).startswith("refused") and t, 10, "the refusal")
+    page.save_screenshot(str(tmp_path / "gains.png"))
+    assert "LYA_K_S" in status and "20" in status  # the daemon's reason names the range
+    assert _state(flight["port"])["gains"]["LYA_K_S"] == pytest.approx(1.25)
+
+
+def test_a_mode_button_changes_the_mode(flight, page, tmp_path):
+    page.find_element("id", "mode-LOITER").click()
+    _wait(lambda: _text(page, "mode") == "LOITER", 10, "LOITER on the page")
+    assert _state(flight["port"])["mode"] == "LOITER"
+    page.find_element("id", "mode-AUTO").click()
+    _wait(lambda: _text(page, "mode") == "AUTO", 10, "AUTO again")
+    page.save_screenshot(str(tmp_path / "modes.png"))
+
+
+def test_a_click_on_the_map_flies_there_in_guided(flight, page, tmp_path):
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    canvas = page.find_element("id", "map")
+    before = _state(flight["port"])
+    ActionChains(page).move_to_element_with_offset(canvas, 60, -40).click().perform()
+    _wait(lambda: _text(page, "mode") == "GUIDED", 10, "GUIDED after the click")
+    target = page.execute_script("return window.minave.layers().guided")
+    if target is None:
+        target = _wait(lambda: page.execute_script("return window.minave.layers().guided"), 5, "the target")
+    # the aircraft turns toward the point: its bearing to the target and its course converge
+    time.sleep(15)
+    after = _state(flight["port"])
+    page.save_screenshot(str(tmp_path / "guided.png"))
+    bearing = math.degrees(math.atan2(target[1] - after["east_m"], target[0] - after["north_m"])) % 360
+    distance = math.hypot(target[0] - after["north_m"], target[1] - after["east_m"])
+    off = abs((after["heading_deg"] - bearing + 180) % 360 - 180)
+    assert before["mode"] != "GUIDED" and after["mode"] == "GUIDED"
+    assert off < 60 or distance < 250  # heading for it, or already loitering round it
+
+
+def test_link_loss_shows_the_banner(flight, page, tmp_path):
+    flight["sim"].terminate()
+    flight["sim"].wait(timeout=15)
+    _wait(lambda: page.find_element("id", "banner-link").is_displayed(), 15, "the link-lost banner")
+    page.save_screenshot(str(tmp_path / "link-lost.png"))
+    assert _text(page, "link") == "LINK LOST"
