@@ -408,7 +408,7 @@ def _config(args: argparse.Namespace) -> int:
 # command run from the repository root; the first that fails ends the check with its status.
 # The project's own Python: a virtual environment made inside the checkout under any name is
 # not linted (ruff skips only the names it knows, such as .venv).
-SOURCE_TREES = ("autopilot", "hal", "sitl", "minave", "tests", "config", "setup.py")
+SOURCE_TREES = ("autopilot", "hal", "sitl", "view", "minave", "tests", "config", "setup.py")
 CHECKS = (
     ("lint", ["ruff", "check", *SOURCE_TREES, "pyproject.toml"]),
     ("format", ["ruff", "format", "--check", *SOURCE_TREES]),

@@ -205,6 +205,19 @@ def test_a_click_on_the_map_flies_there_in_guided(flight, page, tmp_path):
     assert off < 60 or distance < 250  # heading for it, or already loitering round it
 
 
+def test_the_page_stays_readable_on_a_phone(page, tmp_path):
+    page.set_window_size(390, 844)
+    try:
+        time.sleep(1.0)
+        overflow = page.execute_script("return document.documentElement.scrollWidth - window.innerWidth")
+        page.save_screenshot(str(tmp_path / "phone.png"))
+        assert overflow <= 0  # one column, nothing wider than the screen
+        width = page.execute_script("return document.getElementById('map').getBoundingClientRect().width")
+        assert width > 300
+    finally:
+        page.set_window_size(1400, 1000)
+
+
 def test_link_loss_shows_the_banner(flight, page, tmp_path):
     flight["sim"].terminate()
     flight["sim"].wait(timeout=15)
