@@ -22,7 +22,6 @@ import json
 import os
 import re
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -30,17 +29,11 @@ import time
 import urllib.request
 from pathlib import Path
 
-__all__ = ["bench_view"]
+__all__ = ["bench_view", "headless_chromium"]
 
 ATTITUDE_HZ = 20.0
 GCS_NICENESS = 19  # the view and its tab stand for a ground station on another computer
 PAGE_FILES_RE = re.compile(r'(?:src|href)="(/static/[^"]+)"')
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _cpu_s(pid: int) -> float:
@@ -48,27 +41,35 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _browser():
+CHROMIUM_FLAGS = (
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",  # software WebGL for the 3-D view
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",  # this machine's closed network refuses them
+    "--disable-component-update",
+    "--disable-sync",
+)
+
+
+def headless_chromium(width: int = 1400, height: int = 1000, console_log: bool = False):
+    """Debian's chromium under its chromedriver (Selenium), headless, for the view's bench and
+    tests; RuntimeError naming the packages when they are not installed."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
     chromium, driver = shutil.which("chromium"), shutil.which("chromedriver")
     if chromium is None or driver is None:
-        raise RuntimeError("bench view needs Debian's chromium and chromium-driver (apt-get install them)")
+        raise RuntimeError("the live view's browser checks need Debian's chromium and chromium-driver")
     options = webdriver.ChromeOptions()
     options.binary_location = chromium
-    for flag in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--no-first-run",
-        "--window-size=1280,900",
-    ):
+    for flag in (*CHROMIUM_FLAGS, f"--window-size={width},{height}"):
         options.add_argument(flag)
+    if console_log:
+        options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     return webdriver.Chrome(service=Service(driver), options=options)
 
 
@@ -94,12 +95,12 @@ def _page_bytes(port: int) -> int:
 def _latency_and_cpu(seconds: float) -> dict:
     from pymavlink import mavutil
 
-    from sitl.orchestrate import free_udp_port
+    from sitl.orchestrate import free_tcp_port, free_udp_port
 
-    udp, web = free_udp_port(), _free_tcp_port()
+    udp, web = free_udp_port(), free_tcp_port()
     view = _view(f"udpin:127.0.0.1:{udp}", web)
     vehicle = mavutil.mavlink_connection(f"udpout:127.0.0.1:{udp}", source_system=1, source_component=1)
-    browser = _browser()
+    browser = headless_chromium(1280, 900)
     sent: dict[int, float] = {}
     try:
         browser.get(f"http://127.0.0.1:{web}/")
@@ -174,7 +175,7 @@ def _renice(pids: list[int]) -> None:
 
 
 def _flight_loop(with_view: bool, seconds: float) -> dict:
-    from sitl.orchestrate import free_udp_port
+    from sitl.orchestrate import free_tcp_port, free_udp_port
 
     folder = Path(tempfile.mkdtemp(prefix="minave-bench-view-"))
     udp = free_udp_port()
@@ -187,9 +188,9 @@ def _flight_loop(with_view: bool, seconds: float) -> dict:
     view = browser = None
     try:
         if with_view:
-            web = _free_tcp_port()
+            web = free_tcp_port()
             view = _view(f"udpin:127.0.0.1:{udp}", web)
-            browser = _browser()
+            browser = headless_chromium(1280, 900)
             browser.get(f"http://127.0.0.1:{web}/")
             _renice(_descendants(view.pid) + _descendants(browser.service.process.pid))
         flight.wait(timeout=seconds + 120)

@@ -44,7 +44,7 @@ from sitl.launch import daemon_command, daemon_env, simulator_command
 from sitl.scenario import Scenario, ScenarioError, load_scenario
 from sitl.tracking import cross_track, track_figures
 
-__all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port"]
+__all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port", "free_tcp_port"]
 
 # The MNAV's (ugear's) two-position CH5 switch, as config/minave1.toml sets it: low selects the
 # autopilot (the simulator's receiver sends it low), high gives the pilot MANUAL.
@@ -63,6 +63,12 @@ def state_file_for(out: Path, bus_port: int) -> Path:
 
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def free_tcp_port() -> int:
+    with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 

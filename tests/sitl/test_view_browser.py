@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -16,19 +15,14 @@ import urllib.request
 
 import pytest
 
-from sitl.orchestrate import free_udp_port
+from minave.bench_view import headless_chromium
+from sitl.orchestrate import free_tcp_port, free_udp_port
 
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None or CHROMEDRIVER is None,
     reason="headless Chromium not installed (apt-get install chromium chromium-driver; .ci/run does)",
 )
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _state(port: int) -> dict:
@@ -50,7 +44,7 @@ def _wait(predicate, timeout_s: float, what: str):
 def flight(tmp_path_factory):
     """A real-time SITL flight of the paper scenario and a view watching it."""
     folder = tmp_path_factory.mktemp("view-flight")
-    gcs_port, web_port = free_udp_port(), _free_tcp_port()
+    gcs_port, web_port = free_udp_port(), free_tcp_port()
     sim = subprocess.Popen(
         [sys.executable, "-m", "minave", "sitl", "--speedup", "1", "--duration", "240", "--no-report"]
         + ["--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out", str(folder / "flight")],
@@ -78,27 +72,7 @@ def flight(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for flag in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",  # software WebGL for the 3-D view
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--window-size=1400,1000",
-    ):
-        options.add_argument(flag)
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    driver = headless_chromium(1400, 1000, console_log=True)
     try:
         yield driver
     finally:
