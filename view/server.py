@@ -87,7 +87,7 @@ class VehicleLink(threading.Thread):
     def _cycle(self) -> None:
         msg = self.conn.recv_match(blocking=True, timeout=0.02)
         if msg is not None:
-            self._fold(msg)
+            self.fold_in(msg)
         now = time.monotonic()
         if now >= self.next_heartbeat_s:
             self.conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE)
@@ -99,9 +99,9 @@ class VehicleLink(threading.Thread):
                 break
         if self.target is not None and now >= self.next_layers_s:
             self.next_layers_s = now + LAYERS_REFRESH_S
-            self._read_layers()
+            self.read_layers()
 
-    def _fold(self, msg: Any) -> None:
+    def fold_in(self, msg: Any) -> None:
         if msg.get_type() == "BAD_DATA":
             return
         with self.lock:
@@ -139,10 +139,11 @@ class VehicleLink(threading.Thread):
                 continue
             if accept(msg):
                 return msg
-            self._fold(msg)
+            self.fold_in(msg)
         return None
 
-    def _read_layers(self) -> None:
+    def read_layers(self) -> None:
+        """The followed path, the mission and the fence, read from the vehicle now."""
         data, _ = ftp_read(self, "@MINAVE/path.json", self.ftp_seq)
         self.ftp_seq = (self.ftp_seq + 16) & 0xFFF0
         path = json.loads(data)["points"] if data else []
