@@ -62,7 +62,7 @@ TILT_BIAS_NSE = 0.2  # m/s^2 per sqrt(s): how fast that error may wander
 
 PARAMS = (
     ParamSpec("YAW_ACC_NSE", 2.0, 0.1, 10.0, "m/s^2", "accelerometer noise of the compass-free yaw filter"),
-    ParamSpec("YAW_VEL_NSE", 0.5, 0.1, 5.0, "m/s", "GPS velocity noise of the compass-free yaw filter"),
+    ParamSpec("YAW_VEL_NSE", 0.25, 0.05, 5.0, "m/s", "GPS velocity noise of the compass-free yaw filter"),
     ParamSpec("YAW_RATE_NSE", 0.1, 0.001, 1.0, "rad/s", "gyro yaw-rate noise of the compass-free yaw filter"),
     ParamSpec("YAW_RESET_REJ", 10, 2, 100, "", "rejected fixes in a row before a reset from the bank", integer=True),
     ParamSpec("YAW_RESET_MAX", 2, 0, 10, "", "resets from the yaw bank per flight", integer=True),
