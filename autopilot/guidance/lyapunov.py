@@ -191,9 +191,17 @@ def _sin_ratio(a: float, b: float) -> float:
     return math.cos(0.5 * (a + b)) * sinc
 
 
+def flown_airspeed(state: GuidanceState) -> float:
+    """The airspeed the wind terms assume: the measured one, but never below the cruise
+    airspeed the speed loop holds. A pitot that reads nothing (blocked, or not yet sampled
+    after a restart) must not make the law think the wind beats the aircraft."""
+    cruise = state.cruise_airspeed_mps if math.isfinite(state.cruise_airspeed_mps) else 1.0
+    return max(state.airspeed_mps, cruise, 1.0)
+
+
 def join_radius_m(state: GuidanceState, g: LyapunovGains) -> float:
     """R_j: the margin times the tightest turn at the fastest ground speed (Va + |w|)."""
-    fastest = max(state.airspeed_mps, 1.0) + math.hypot(state.wind_north_mps, state.wind_east_mps)
+    fastest = flown_airspeed(state) + math.hypot(state.wind_north_mps, state.wind_east_mps)
     return g.join_margin * fastest * fastest / (GRAVITY_MPS2 * math.tan(g.bank_max_rad))
 
 
@@ -257,7 +265,7 @@ def _wind_limits(state: GuidanceState, course_rad: float, g: LyapunovGains) -> t
     w_along, w_cross = wn * c + we * s, -wn * s + we * c
     needed = math.hypot(w_cross, max(g.min_ground_speed_mps - w_along, 0.0)) + FEASIBILITY_BUFFER_MPS
     wind = math.hypot(wn, we)
-    airspeed = max(state.airspeed_mps, 1.0)
+    airspeed = flown_airspeed(state)
     if wind <= airspeed:
         return needed, None
     downwind = math.atan2(we, wn)
@@ -273,7 +281,7 @@ def _curvature_airspeed(state: GuidanceState, path: Path, t: float, speed_m_per_
     at a fraction of the bank limit in the current wind (inf on a straight path).
     On the path the ground speed is w_along + sqrt(Va^2 - w_cross^2) and the bank for a
     curvature kappa is atan(Vg^2 kappa / g) (the crab term is left out: it lowers Va)."""
-    wind_ratio = min(math.hypot(state.wind_north_mps, state.wind_east_mps) / max(state.airspeed_mps, 1.0), 1.0)
+    wind_ratio = min(math.hypot(state.wind_north_mps, state.wind_east_mps) / flown_airspeed(state), 1.0)
     fraction = SPEED_BANK_FRACTION_CALM - SPEED_BANK_FRACTION_PER_WIND * wind_ratio
     lateral = GRAVITY_MPS2 * math.tan(fraction * g.bank_max_rad)
     reach = max(state.ground_speed_mps, 1.0) * PREVIEW_S / max(speed_m_per_t, MIN_PARAM_SPEED)

@@ -4,19 +4,22 @@ heartbeat."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
 import subprocess
 import sys
 import time
+import tomllib
+from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
 
 from autopilot.mission import Cmd
 from sitl.orchestrate import free_udp_port
-from tests.conftest import recv, start_session, stop_session, upload
+from tests.conftest import recv, start_session, stop_session, upload, wait_for
 
 M = mavutil.mavlink
 AUTO, RTL = 10, 11
@@ -68,7 +71,15 @@ def test_a_kill_9_of_the_daemon_mid_flight_is_survived_armed_in_the_same_mode(si
     conn, proc, out = sitl_cli
     hb = recv(conn, "HEARTBEAT", 20, lambda m: m.custom_mode == AUTO and m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
     assert hb is not None, "never armed in AUTO"
-    time.sleep(3.0)  # in the air, restart state saved
+    time.sleep(3.0)  # in the air
+    # the restart state saved since then (not assumed from the sleep: under load the first
+    # save can come later, and a kill before it is a cold start, not the restart under test)
+    state_file = Path(tomllib.loads((out / "daemon.toml").read_text())["vehicle"]["state_file"])
+    armed_wall_s = time.time() - 3.0
+    saved = wait_for(
+        lambda: state_file.exists() and json.loads(state_file.read_text())["saved_wall_s"] > armed_wall_s + 1.0, 10.0
+    )
+    assert saved, f"no restart state saved in {state_file}"
     before = recv(conn, "GLOBAL_POSITION_INT", 3)
     old_pid = int((out / "daemon.pid").read_text())
     os.kill(old_pid, signal.SIGKILL)

@@ -250,3 +250,15 @@ def test_lyapunov_slows_down_for_a_tight_curve_flown_downwind():
     state = GuidanceState(120.0, 0.0, math.pi / 2, 27.0, math.pi / 2, 17.0, 0.0, 10.0, 17.0)
     out, _ = lya.guide(state, circle, GAINS, lya.start(state, circle), 0.01)
     assert out.airspeed_ref_mps < 17.0
+
+
+def test_a_pitot_reading_nothing_does_not_make_the_wind_look_stronger_than_the_aircraft():
+    # after a restart (no airspeed sample yet) or with a blocked pitot the measured airspeed
+    # is ~0: with 3 m/s of wind the law must still fly the path's law, not a downwind course
+    line = Line(0, 0, 0, 5000)
+    blind = GuidanceState(1000.0, 50.0, 0.0, 17.0, 0.0, 0.0, 0.0, 3.0, 17.0)
+    seeing = GuidanceState(1000.0, 50.0, 0.0, 17.0, 0.0, 17.0, 0.0, 3.0, 17.0)
+    out_blind, _ = lya.guide(blind, line, GAINS, lya.ParticleMemory(1000.0), 0.01)
+    out_seeing, _ = lya.guide(seeing, line, GAINS, lya.ParticleMemory(1000.0), 0.01)
+    assert out_blind.course_rate_rps == pytest.approx(out_seeing.course_rate_rps)
+    assert math.isnan(out_blind.airspeed_ref_mps)
