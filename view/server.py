@@ -34,7 +34,7 @@ from aiohttp import WSMsgType, web
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.link.ftp_client import FtpTimeout, ftp_read
+from autopilot.link.ftp_client import ftp_read
 from autopilot.vehicle.modes import Mode
 from view.telemetry import Telemetry
 
@@ -79,7 +79,7 @@ class VehicleLink(threading.Thread):
         while not self.stopping.is_set():
             try:
                 self._cycle()
-            except (OSError, ValueError, FtpTimeout) as err:  # contained: the next cycle retries
+            except Exception as err:  # contained, counted, shown: the next cycle retries
                 self.errors += 1
                 self._note(f"view link: {err}")
                 time.sleep(0.2)
@@ -146,7 +146,16 @@ class VehicleLink(threading.Thread):
         """The followed path, the mission and the fence, read from the vehicle now."""
         data, _ = ftp_read(self, "@MINAVE/path.json", self.ftp_seq)
         self.ftp_seq = (self.ftp_seq + 16) & 0xFFF0
-        path = json.loads(data)["points"] if data else []
+        points = json.loads(data).get("points") if data else []
+        path = (
+            [
+                (float(p[0]), float(p[1]))
+                for p in points
+                if isinstance(p, list) and len(p) == 2 and all(math.isfinite(x) for x in p)
+            ]
+            if isinstance(points, list)
+            else []
+        )
         mission = self._download(M.MAV_MISSION_TYPE_MISSION)
         fence = self._download(M.MAV_MISSION_TYPE_FENCE)
         with self.lock:
@@ -333,9 +342,16 @@ class ViewServer:
         while True:
             await asyncio.sleep(period - (time.monotonic() % period))
             now = time.monotonic()
-            with self.lock:
-                state = json.dumps({"type": "state", **self.telemetry.snapshot(now)})
-                layers = json.dumps({"type": "layers", **self.telemetry.map_layers()}) if now >= next_layers else None
+            try:
+                with self.lock:
+                    state = json.dumps({"type": "state", **self.telemetry.snapshot(now)})
+                    layers = (
+                        json.dumps({"type": "layers", **self.telemetry.map_layers()}) if now >= next_layers else None
+                    )
+            except Exception as err:  # contained and counted: the next tick tries again
+                self.link.errors += 1
+                self.link._note(f"view broadcast: {err}")
+                continue
             if layers is not None:
                 next_layers = now + 1.0
             self.broadcasts += 1

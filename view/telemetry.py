@@ -42,7 +42,6 @@ def gains_of_law(law_code: int) -> list[str]:
 class ParamChange:
     name: str
     asked: float
-    asked_s: float
     state: str = "pending"  # pending, accepted, refused
     value: float | None = None
     reason: str = ""
@@ -82,15 +81,18 @@ class Telemetry:
     console: deque = field(default_factory=lambda: deque(maxlen=CONSOLE_LINES))
     track: deque = field(default_factory=lambda: deque(maxlen=TRACK_POINTS))
     last_warning: str = ""
-    messages: int = 0
+    rejected: int = 0  # messages with a non-finite field, dropped where they enter
     console_count: int = 0
 
     # --- in ---------------------------------------------------------------------------------
     def ingest(self, msg: Any, now_s: float) -> None:
         handler = HANDLERS.get(msg.get_type())
-        if handler is not None:
-            self.messages += 1
-            handler(self, msg, now_s)
+        if handler is None:
+            return
+        if any(isinstance(v, float) and not math.isfinite(v) for v in msg.to_dict().values()):
+            self.rejected += 1  # a NaN or inf would not even encode as JSON for the page
+            return
+        handler(self, msg, now_s)
 
     def _on_heartbeat(self, m: Any, now_s: float) -> None:
         if m.type == 6:  # a ground station's heartbeat (MAV_TYPE_GCS), not the vehicle's
@@ -165,7 +167,7 @@ class Telemetry:
 
     # --- out --------------------------------------------------------------------------------
     def param_asked(self, name: str, value: float, now_s: float) -> None:
-        self.changes[name] = ParamChange(name, value, now_s)
+        self.changes[name] = ParamChange(name, value)
 
     def link_ok(self, now_s: float) -> bool:
         return self.last_heartbeat_s is not None and now_s - self.last_heartbeat_s < LINK_LOST_S

@@ -125,3 +125,12 @@ def test_a_good_command_is_queued_for_the_link():
         assert set(COMMANDS) == {"param", "mode", "arm", "goto"}
     finally:
         server.link.conn.close()
+
+
+def test_a_message_with_a_non_finite_field_is_dropped_where_it_enters():
+    t = Telemetry()
+    t.ingest(_msg(M.MAVLink_attitude_message, 1000, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0)
+    t.ingest(_msg(M.MAVLink_attitude_message, 2000, float("nan"), 0.0, 0.0, 0.0, 0.0, 0.0), 0.1)
+    s = t.snapshot(0.1)
+    assert t.rejected == 1 and s["time_boot_ms"] == 1000
+    json.dumps(s, allow_nan=False)  # the page's JSON stays valid
