@@ -118,14 +118,14 @@ def recv(conn, kind, timeout=5.0, condition=lambda m: True):
     return None
 
 
-def upload(conn, items):
+def upload(conn, items, mission_type=0):
     """A MISSION_INT upload of (frame, command, p1, p2, p3, p4, lat_e7, lon_e7, alt) items, as
     a ground station makes it; returns the MISSION_ACK (early when the daemon refuses an item)."""
-    conn.mav.mission_count_send(1, 1, len(items), 0)
+    conn.mav.mission_count_send(1, 1, len(items), mission_type)
     for _ in range(len(items)):
         req = recv(conn, ["MISSION_REQUEST_INT", "MISSION_ACK"])
         if req is None or req.get_type() == "MISSION_ACK":
             return req
         it = items[req.seq]
-        conn.mav.mission_item_int_send(1, 1, req.seq, it[0], it[1], 0, 1, *it[2:])
+        conn.mav.mission_item_int_send(1, 1, req.seq, it[0], it[1], 0, 1, *it[2:], mission_type)
     return recv(conn, "MISSION_ACK")

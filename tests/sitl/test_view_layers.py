@@ -10,25 +10,13 @@ pytest.importorskip("aiohttp")
 
 from sitl.bench import bare_daemon  # noqa: E402
 from sitl.orchestrate import free_udp_port  # noqa: E402
-from tests.conftest import recv, upload  # noqa: E402
+from tests.conftest import upload  # noqa: E402
 from view.server import VehicleLink  # noqa: E402
 from view.telemetry import Telemetry  # noqa: E402
 
 LAT, LON = 19.51, -99.13
 WAYPOINTS = [(LAT + 0.001 * i, LON + 0.0005 * i) for i in range(4)]  # item 0 is home
 FENCE = [(LAT - 0.01, LON - 0.01), (LAT - 0.01, LON + 0.01), (LAT + 0.01, LON + 0.01), (LAT + 0.01, LON - 0.01)]
-
-
-def _upload_fence(conn, vertices):
-    conn.mav.mission_count_send(1, 1, len(vertices), 1)
-    for _ in vertices:
-        req = recv(conn, ["MISSION_REQUEST_INT", "MISSION_ACK"])
-        assert req is not None and req.get_type() == "MISSION_REQUEST_INT", req
-        lat, lon = vertices[req.seq]
-        conn.mav.mission_item_int_send(
-            1, 1, req.seq, 0, 5001, 0, 1, len(vertices), 0, 0, 0, int(lat * 1e7), int(lon * 1e7), 0, 1
-        )
-    return recv(conn, "MISSION_ACK")
 
 
 def test_the_view_reads_the_mission_and_the_fence_it_draws(tmp_path):
@@ -46,7 +34,8 @@ def test_the_view_reads_the_mission_and_the_fence_it_draws(tmp_path):
         assert link.target == (1, 1)
         items = [(0, 16, 0, 0, 0, 0, int(lat * 1e7), int(lon * 1e7), 100.0) for lat, lon in WAYPOINTS]
         assert upload(link.conn, items).type == 0
-        assert _upload_fence(link.conn, FENCE).type == 0
+        fence = [(0, 5001, len(FENCE), 0, 0, 0, int(lat * 1e7), int(lon * 1e7), 0.0) for lat, lon in FENCE]
+        assert upload(link.conn, fence, mission_type=1).type == 0
         link.read_layers()
         flat = [x for point in telemetry.mission_lla for x in point]
         assert flat == pytest.approx([x for point in WAYPOINTS[1:] for x in point], abs=1e-7)
