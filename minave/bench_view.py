@@ -95,7 +95,7 @@ def _page_bytes(port: int) -> int:
 def _latency_and_cpu(seconds: float) -> dict:
     from pymavlink import mavutil
 
-    from sitl.orchestrate import free_tcp_port, free_udp_port
+    from sitl.runners.orchestrate import free_tcp_port, free_udp_port
 
     udp, web = free_udp_port(), free_tcp_port()
     view = _view(f"udpin:127.0.0.1:{udp}", web)
@@ -175,7 +175,7 @@ def _renice(pids: list[int]) -> None:
 
 
 def _flight_loop(with_view: bool, seconds: float) -> dict:
-    from sitl.orchestrate import free_tcp_port, free_udp_port
+    from sitl.runners.orchestrate import free_tcp_port, free_udp_port
 
     folder = Path(tempfile.mkdtemp(prefix="minave-bench-view-"))
     udp = free_udp_port()

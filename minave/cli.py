@@ -15,8 +15,8 @@ from autopilot.guidance import LAWS
 
 
 def _bench_guidance(args: argparse.Namespace) -> int:
-    from sitl import bench_guidance as bg
-    from sitl.progress import progress
+    from sitl.benches import guidance as bg
+    from sitl.runners.progress import progress
 
     offsets = (0.0, 1000.0) if args.quick else bg.OFFSETS_M
     winds = (0.0, 18.0) if args.quick else bg.WINDS_MPS
@@ -29,7 +29,7 @@ def _bench_guidance(args: argparse.Namespace) -> int:
 
 
 def _bench_sitl(args: argparse.Namespace) -> int:
-    from sitl.bench import bench_sitl
+    from sitl.benches.runtime import bench_sitl
 
     result = bench_sitl(sim_seconds=args.seconds)
     _print_table(result)
@@ -38,7 +38,7 @@ def _bench_sitl(args: argparse.Namespace) -> int:
 
 
 def _bench_loop(args: argparse.Namespace) -> int:
-    from sitl.bench import bench_loop
+    from sitl.benches.runtime import bench_loop
 
     result = bench_loop(realtime_s=args.seconds, load_other_core=not args.no_load)
     _print_table(result)
@@ -47,7 +47,7 @@ def _bench_loop(args: argparse.Namespace) -> int:
 
 
 def _bench_armhf(args: argparse.Namespace) -> int:
-    from sitl.bench_armhf import ArmCheckError, bench_armhf
+    from sitl.benches.armhf import ArmCheckError, bench_armhf
 
     try:
         result = bench_armhf(Path(args.root), seconds=args.seconds)
@@ -60,7 +60,7 @@ def _bench_armhf(args: argparse.Namespace) -> int:
 
 
 def _bench_link(args: argparse.Namespace) -> int:
-    from sitl.bench import bench_link
+    from sitl.benches.runtime import bench_link
 
     result = bench_link()
     _print_table(result)
@@ -69,7 +69,7 @@ def _bench_link(args: argparse.Namespace) -> int:
 
 
 def _bench_airframe(args: argparse.Namespace) -> int:
-    from sitl.bench import bench_airframe
+    from sitl.benches.runtime import bench_airframe
 
     result = bench_airframe()
     _print_table(result)
@@ -78,8 +78,8 @@ def _bench_airframe(args: argparse.Namespace) -> int:
 
 
 def _bench_faults(args: argparse.Namespace) -> int:
-    from sitl.faults import FAULT_CASES, fault_table, run_fault_case
-    from sitl.progress import progress
+    from sitl.benches.faults import FAULT_CASES, fault_table, run_fault_case
+    from sitl.runners.progress import progress
 
     rows = []
     for i, case in enumerate(FAULT_CASES):
@@ -91,7 +91,7 @@ def _bench_faults(args: argparse.Namespace) -> int:
 
 
 def _bench_flood(args: argparse.Namespace) -> int:
-    from sitl.bench import bench_flood
+    from sitl.benches.runtime import bench_flood
 
     result = bench_flood(args.seconds, args.rate)
     _print_table(result)
@@ -100,7 +100,7 @@ def _bench_flood(args: argparse.Namespace) -> int:
 
 
 def _bench_durability(args: argparse.Namespace) -> int:
-    from sitl.bench import bench_durability
+    from sitl.benches.runtime import bench_durability
 
     result = bench_durability(args.trials)
     _print_table(result)
@@ -155,7 +155,7 @@ def view_command(gcs_url: str, port: int) -> list[str]:
 
 
 def _sitl(args: argparse.Namespace) -> int:
-    from sitl.orchestrate import run_sitl_command
+    from sitl.runners.orchestrate import run_sitl_command
 
     viewer = None
     if args.view:
@@ -185,13 +185,13 @@ def _sitl(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from sitl.orchestrate import run_compare
+    from sitl.runners.orchestrate import run_compare
 
     return run_compare(args.scenario, args.laws, args.wind, args.out, args.truth, args.duration)
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from sitl.campaign import run_campaign
+    from sitl.runners.campaign import run_campaign
 
     return run_campaign(
         args.scenario,
@@ -207,7 +207,7 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _fuzz(args: argparse.Namespace) -> int:
-    from sitl.fuzz import run_fuzz
+    from sitl.benches.fuzz import run_fuzz
 
     return run_fuzz(args.cases, args.seed, args.parser)
 
@@ -352,6 +352,33 @@ def build_parser() -> argparse.ArgumentParser:
     barm.add_argument("--json")
     barm.set_defaults(func=_bench_armhf)
 
+    simulator = sub.add_parser(
+        "simulator", help="the SITL simulator process alone: JSBSim + sensors on the MNAV bus (minave sitl starts it)"
+    )
+    simulator.add_argument("--scenario", required=True, help="name in config/scenarios or a file")
+    simulator.add_argument("--out", required=True, help="folder for truth.json and bus.json")
+    simulator.add_argument("--autopilot", type=_host_port, default=("127.0.0.1", 5770), help="where the daemon listens")
+    simulator.add_argument("--bind", type=_host_port, default=("127.0.0.1", 0))
+    simulator.add_argument("--seed", type=int)
+    simulator.add_argument("--duration", type=float, help="override [run] duration_s")
+    simulator.add_argument("--lockstep", action="store_true")
+    simulator.add_argument("--speedup", type=float, default=1.0)
+    simulator.add_argument("--paced", action="store_true", help="with --lockstep: hold frames to real time x speedup")
+    simulator.add_argument(
+        "--spin-us", type=float, default=0.0, help="lockstep: poll this long for the reply before blocking"
+    )
+    simulator.add_argument("--no-noise", action="store_true")
+    simulator.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
+    simulator.add_argument("--devices", help="emulate the MINAVE I's devices in this folder instead of the MNAV bus")
+    simulator.set_defaults(func=_simulator)
+
+    flood = sub.add_parser("flood", help="a MAVLink flood on 127.0.0.1 (the robustness bench runs it)")
+    flood.add_argument("--port", type=int, required=True)
+    flood.add_argument("--seconds", type=float, default=10.0)
+    flood.add_argument("--rate", type=float, default=10_000.0, help="datagrams a second")
+    flood.add_argument("--pid", type=int, help="sample this process's resident memory once a second")
+    flood.set_defaults(func=_flood)
+
     fuzz = sub.add_parser("fuzz", help="long fuzz runs over every parser")
     fuzz.add_argument("--cases", type=int, default=100_000)
     fuzz.add_argument("--seed", type=int, default=0)
@@ -376,6 +403,41 @@ def build_parser() -> argparse.ArgumentParser:
     )
     check.set_defaults(func=_check)
     return parser
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT")
+    return host or "127.0.0.1", int(port)
+
+
+def _simulator(args: argparse.Namespace) -> int:
+    from sitl.sim.simulator import SimulatorOptions, run_simulator
+
+    return run_simulator(
+        SimulatorOptions(
+            scenario=args.scenario,
+            out=Path(args.out),
+            autopilot=args.autopilot,
+            bind=args.bind,
+            seed=args.seed,
+            duration_s=args.duration,
+            lockstep=args.lockstep,
+            speedup=args.speedup,
+            paced=args.paced,
+            spin_us=args.spin_us,
+            noise=False if args.no_noise else None,
+            truth=args.truth,
+            devices=Path(args.devices) if args.devices else None,
+        )
+    )
+
+
+def _flood(args: argparse.Namespace) -> int:
+    from sitl.benches.flood import run_flood
+
+    return run_flood(args.port, args.seconds, args.rate, args.pid)
 
 
 def _config(args: argparse.Namespace) -> int:

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from sitl.launch import daemon_command, daemon_env, simulator_command
-from sitl.orchestrate import daemon_config, free_udp_port, state_file_for
-from sitl.scenario import load_scenario
+from sitl.runners.launch import daemon_command, daemon_env, simulator_command
+from sitl.runners.orchestrate import daemon_config, free_udp_port, state_file_for
+from sitl.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,7 +1,7 @@
 """The client side of MAVLink FTP: what a ground station sends to read a vehicle's file.
 
 Sans-IO apart from a peer that can send a message and wait for one (``FtpPeer``): the ground
-station replays (``sitl/gcs_replay.py``), the link bench and the browser view all read files
+station replays (``sitl/runners/gcs_replay.py``), the link bench and the browser view all read files
 through ``ftp_read``. Requests are retried ``FTP_RETRIES`` times after ``FTP_TIMEOUT_S`` of
 silence (QGroundControl's and MAVProxy's figures), then ``FtpTimeout`` is raised.
 """

@@ -7,8 +7,8 @@ import shutil
 
 import pytest
 
-from sitl import bench_armhf
-from sitl.bench_armhf import REQUIRED_TOOLS, ArmCheckError
+from sitl.benches import armhf as bench_armhf
+from sitl.benches.armhf import REQUIRED_TOOLS, ArmCheckError
 
 MISSING = [pkg for tool, pkg in REQUIRED_TOOLS.items() if shutil.which(tool) is None]
 

@@ -1,6 +1,6 @@
 """Short runs of the benchmark commands: they measure what they say and lose nothing."""
 
-from sitl.bench import bench_sitl
+from sitl.benches.runtime import bench_sitl
 
 
 def test_bench_sitl_measures_every_stage_and_loses_no_frame():

@@ -2,7 +2,7 @@
 
 from concurrent.futures import ProcessPoolExecutor
 
-from sitl.campaign import campaign, summary
+from sitl.runners.campaign import campaign, summary
 
 
 def test_small_campaign_on_a_local_pool(tmp_path):

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from autopilot.daemon import ConfigError, load_config
-from sitl.launch import daemon_command
+from sitl.runners.launch import daemon_command
 from tests.conftest import ROOT
 
 
@@ -175,8 +175,8 @@ def test_a_built_wheel_flies_sitl_from_a_fresh_venv_outside_the_checkout(tmp_pat
 
 def test_the_typed_daemon_config_writes_itself_back_the_one_way():
     from autopilot.config import DaemonConfig
-    from sitl.orchestrate import daemon_config
-    from sitl.scenario import load_scenario
+    from sitl.runners.orchestrate import daemon_config
+    from sitl.sim.scenario import load_scenario
 
     cfg = daemon_config(
         load_scenario("sinusoid_crosswind"), "npfg", Path("/tmp/x"), 5000, None, True, True, 200, {"LYA_K_S": 2.0}

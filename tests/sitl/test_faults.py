@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from sitl.faults import FAULT_CASES, run_fault_case
+from sitl.benches.faults import FAULT_CASES, run_fault_case
 
 TRIGGER_LIMIT_S = {
     "gps_loss": 2.0,
@@ -35,8 +35,8 @@ def test_survives_fault_with_its_failsafe(case, tmp_path):
 
 def test_minave_sitl_applies_the_gcs_link_loss_of_a_scenario_file(tmp_path):
     """Not only the fault bench: a scenario's gcs_link_loss reaches the daemon through run_sitl."""
-    from sitl.orchestrate import run_sitl
-    from sitl.scenario import load_scenario
+    from sitl.runners.orchestrate import run_sitl
+    from sitl.sim.scenario import load_scenario
 
     path = tmp_path / "gcs_loss.toml"
     path.write_text(

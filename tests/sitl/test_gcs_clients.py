@@ -161,7 +161,7 @@ def test_mavsdk_connects_reads_telemetry_and_uploads_a_mission(tmp_path):
         back = await raw.download_mission()
         assert [i.command for i in back] == [16, 16, 16, 17] and back[2].y == int(-99.124 * 1e7)
 
-    from sitl.orchestrate import free_udp_port
+    from sitl.runners.orchestrate import free_udp_port
 
     port = free_udp_port()
     s = start_session(tmp_path, gcs_url=f"udpout:127.0.0.1:{port}")

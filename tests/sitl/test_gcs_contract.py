@@ -13,8 +13,8 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import read_wpl
-from sitl.gcs_replay import UdpPeer, mission_planner_connect, qgc_connect
-from sitl.orchestrate import FENCE_FILE, RALLY_FILE, free_udp_port
+from sitl.runners.gcs_replay import UdpPeer, mission_planner_connect, qgc_connect
+from sitl.runners.orchestrate import FENCE_FILE, RALLY_FILE, free_udp_port
 from tests.conftest import recv, start_session, stop_session, wait_for
 from tests.sitl.test_gcs_clients import Console
 

@@ -6,7 +6,6 @@ import os
 import signal
 import struct
 import subprocess
-import sys
 import time
 
 import pytest
@@ -14,9 +13,9 @@ from pymavlink import mavutil
 
 from autopilot.daemon import load_config
 from autopilot.vehicle import all_params
-from sitl.bench import bare_daemon
-from sitl.launch import daemon_command, daemon_env, simulator_command
-from sitl.orchestrate import free_udp_port
+from sitl.benches.runtime import bare_daemon
+from sitl.runners.launch import daemon_command, daemon_env, flood_command, simulator_command
+from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import start_session, stop_session
 
 M = mavutil.mavlink
@@ -153,19 +152,7 @@ def test_keeps_its_loop_rate_under_a_flood_of_garbage_and_hostile_messages(tmp_p
     gcs_port = free_udp_port()
     proc = start_bare_daemon(tmp_path, tmp_path / "p.param", gcs_port)
     flood = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "sitl.flood",
-            "--port",
-            str(gcs_port),
-            "--seconds",
-            "6",
-            "--rate",
-            "10000",
-            "--pid",
-            str(proc.pid),
-        ],
+        flood_command(gcs_port, 6.0, 10_000.0, proc.pid),
         stdout=subprocess.PIPE,
         text=True,
     )

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl.orchestrate import run_sitl
+from sitl.runners.orchestrate import run_sitl
 
 
 def test_flies_a_short_line_in_lockstep_and_writes_metrics_tlog_and_report(tmp_path):

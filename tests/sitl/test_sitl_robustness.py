@@ -18,7 +18,7 @@ import pytest
 from pymavlink import mavutil
 
 from autopilot.mission import Cmd
-from sitl.orchestrate import free_udp_port
+from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import recv, start_session, stop_session, upload, wait_for
 
 M = mavutil.mavlink
@@ -243,8 +243,8 @@ def test_a_30_s_gps_outage_on_a_circle_in_wind_gives_the_mission_back(tmp_path):
 
     from autopilot.guidance.common import path_errors
     from autopilot.guidance.paths import path_from_spec
-    from sitl.orchestrate import run_sitl
-    from sitl.scenario import load_scenario
+    from sitl.runners.orchestrate import run_sitl
+    from sitl.sim.scenario import load_scenario
 
     scenario = tmp_path / "circle_gps_loss.toml"
     scenario.write_text("""

@@ -16,7 +16,7 @@ import urllib.request
 import pytest
 
 from minave.bench_view import headless_chromium
-from sitl.orchestrate import free_tcp_port, free_udp_port
+from sitl.runners.orchestrate import free_tcp_port, free_udp_port
 
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(

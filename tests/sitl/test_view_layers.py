@@ -8,8 +8,8 @@ import pytest
 
 pytest.importorskip("aiohttp")
 
-from sitl.bench import bare_daemon  # noqa: E402
-from sitl.orchestrate import free_udp_port  # noqa: E402
+from sitl.benches.runtime import bare_daemon  # noqa: E402
+from sitl.runners.orchestrate import free_udp_port  # noqa: E402
 from tests.conftest import upload  # noqa: E402
 from view.server import VehicleLink  # noqa: E402
 from view.telemetry import Telemetry  # noqa: E402

@@ -2,8 +2,8 @@
 
 import pytest
 
-from sitl import airframe_checks as ac
-from sitl.jsbsim_model import JsbsimAircraft, TrimError
+from sitl.sim import airframe_checks as ac
+from sitl.sim.jsbsim_model import JsbsimAircraft, TrimError
 
 
 def test_trims_level_at_17_mps_100_m_with_throttle_well_below_full():
@@ -67,7 +67,7 @@ def test_roll_rate_response_at_100_hz_matches_400_hz():
 
 
 def test_a_named_coefficient_and_a_mass_property_are_overridden_for_one_run():
-    from sitl.jsbsim_model import AircraftSpec, JsbsimAircraft
+    from sitl.sim.jsbsim_model import AircraftSpec, JsbsimAircraft
 
     a = JsbsimAircraft(spec=AircraftSpec(coefficients=(("Cmq", -30.0),), mass=(("emptywt", 1.2),)))
     assert a.fdm["aero/coefficient/Cmq"] == -30.0
@@ -85,14 +85,14 @@ def test_a_named_coefficient_and_a_mass_property_are_overridden_for_one_run():
     ids=["unknown-coefficient", "unknown-mass-property", "missing-root"],
 )
 def test_an_override_the_model_does_not_have_is_an_error_naming_it(spec, message):
-    from sitl.jsbsim_model import AircraftError, AircraftSpec, JsbsimAircraft
+    from sitl.sim.jsbsim_model import AircraftError, AircraftSpec, JsbsimAircraft
 
     with pytest.raises(AircraftError, match=message):
         JsbsimAircraft(spec=AircraftSpec(**spec))
 
 
 def test_an_override_that_no_longer_trims_says_which():
-    from sitl.jsbsim_model import AircraftSpec, JsbsimAircraft, TrimError
+    from sitl.sim.jsbsim_model import AircraftSpec, JsbsimAircraft, TrimError
 
     a = JsbsimAircraft(spec=AircraftSpec(mass=(("emptywt", 6.0),)))
     with pytest.raises(TrimError, match="emptywt = 6"):

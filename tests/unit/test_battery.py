@@ -15,7 +15,7 @@ from hal.codecs.simbus import BATTERY, FLAG_BATTERY, FLAG_TRUTH, TRUTH, Envelope
 from hal.contracts import BatterySample
 from hal.linux.battery_adc import AdcBattery
 from hal.linux.iio import AdcError
-from sitl.battery_model import POWER_MODULE_AMP_PERVLT, POWER_MODULE_VOLT_MULT, BatteryModel, cell_ocv
+from sitl.sim.battery_model import POWER_MODULE_AMP_PERVLT, POWER_MODULE_VOLT_MULT, BatteryModel, cell_ocv
 from tests.fakes import Harness
 
 S = 1_000_000

@@ -21,10 +21,10 @@ from hal.linux.i2c_socket import SocketSMBus
 from hal.linux.imu_chr6d import Chr6dImu
 from hal.linux.rcin_ppm_serial import PpmSerialRc
 from hal.linux.servo_sysfs_pwm import SysfsPwmServos
-from sitl.devices.bmp085 import Bmp085Registers
-from sitl.devices.chr6d import Chr6dEmulator
-from sitl.devices.rig import BATTERY_CHANNELS, PITOT_CHANNEL, PITOT_DIVIDER, VS_CHANNEL, DeviceRig
-from sitl.devices.ublox import UbloxEmulator
+from sitl.sim.devices.bmp085 import Bmp085Registers
+from sitl.sim.devices.chr6d import Chr6dEmulator
+from sitl.sim.devices.rig import BATTERY_CHANNELS, PITOT_CHANNEL, PITOT_DIVIDER, VS_CHANNEL, DeviceRig
+from sitl.sim.devices.ublox import UbloxEmulator
 
 
 class Wire:

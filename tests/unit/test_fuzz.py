@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.fuzz import TARGETS, mutate, run_fuzz
+from sitl.benches.fuzz import TARGETS, mutate, run_fuzz
 
 
 @pytest.fixture(scope="module", params=sorted(TARGETS))

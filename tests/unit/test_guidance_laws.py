@@ -10,9 +10,9 @@ from autopilot.guidance import PathFollower
 from autopilot.guidance import lyapunov as lya
 from autopilot.guidance.common import GuidanceState, bank_for_course_rate
 from autopilot.guidance.paths import Circle, Line, Sinusoid
-from sitl.bench_guidance import bench_paths, bench_starts
-from sitl.kinematic import KinematicConfig, fly
-from sitl.tracking import join_time
+from sitl.benches.guidance import bench_paths, bench_starts
+from sitl.runners.tracking import join_time
+from sitl.sim.kinematic import KinematicConfig, fly
 
 GAINS = lya.DEFAULT_GAINS
 
@@ -198,7 +198,7 @@ def test_the_case_the_paper_law_got_wrong_now_turns_right():
 @pytest.mark.parametrize("offset_m", [100.0, 300.0, 1000.0])
 @pytest.mark.parametrize("heading_deg", [0.0, 90.0, 180.0, 270.0])
 def test_lyapunov_joins_without_crossing_the_path_by_more_than_5_m(path_name, offset_m, heading_deg):
-    from sitl.tracking import overshoot_m
+    from sitl.runners.tracking import overshoot_m
 
     path, t_ref = bench_paths()[path_name]
     start = dict(bench_starts(path, t_ref, offsets=(offset_m,), headings=(heading_deg,)))
@@ -213,7 +213,7 @@ def test_lyapunov_raises_airspeed_and_holds_a_line_in_a_crosswind_up_to_and_beyo
     # GIVEN a north line and a wind from the west at up to 20 m/s (cruise 17 m/s, envelope
     # 11..25 m/s); THEN the law asks for the airspeed that keeps the course reachable, joins
     # from 300 m and holds within the strong-wind bound.
-    from sitl.tracking import held_bound_m
+    from sitl.runners.tracking import held_bound_m
 
     cfg = KinematicConfig(wind_east_mps=wind_mps, dt_s=0.02)
     res = fly("lyapunov", Line(0.0, 0.0, 0.0, 20_000.0), (500.0, -300.0, 0.0), 300, cfg, record_every=5)

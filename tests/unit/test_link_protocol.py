@@ -14,7 +14,7 @@ from autopilot.link.param_protocol import param_type
 from autopilot.link.streams import STREAMS
 from autopilot.mission import Frame
 from autopilot.vehicle import Mode
-from sitl.gcs_replay import SteppedPeer, ftp_read, ftp_request, mission_planner_connect, qgc_connect
+from sitl.runners.gcs_replay import SteppedPeer, ftp_read, ftp_request, mission_planner_connect, qgc_connect
 from tests.fakes import Harness, World
 
 M = mavlink

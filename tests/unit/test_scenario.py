@@ -4,7 +4,7 @@ import tomllib
 
 import pytest
 
-from sitl.scenario import SCENARIO_DIR, Fault, ScenarioError, load_scenario, parse_scenario
+from sitl.sim.scenario import SCENARIO_DIR, Fault, ScenarioError, load_scenario, parse_scenario
 
 BASE = {"start": {"lat_deg": 10.0, "lon_deg": 20.0}, "path": {"type": "line", "bearing_deg": 0.0}}
 

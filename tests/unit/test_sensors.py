@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from sitl.scenario import load_scenario
-from sitl.sensors import SensorConfig, SensorSuite
-from sitl.simulator import Simulation
+from sitl.sim.scenario import load_scenario
+from sitl.sim.sensors import SensorConfig, SensorSuite
+from sitl.sim.simulator import Simulation
 
 
 def test_with_noise_off_sensors_equal_truth():

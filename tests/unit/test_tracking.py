@@ -1,11 +1,11 @@
-"""What joined, held and overshoot mean (sitl/tracking.py), and that figures stop at a path's end."""
+"""What joined, held and overshoot mean (sitl/runners/tracking.py), and that figures stop at a path's end."""
 
 import pytest
 
 from autopilot.guidance.paths import Line
-from sitl.bench_guidance import flight_metrics
-from sitl.kinematic import KinematicConfig, fly
-from sitl.tracking import held_bound_m, join_time, overshoot_m, track_figures
+from sitl.benches.guidance import flight_metrics
+from sitl.runners.tracking import held_bound_m, join_time, overshoot_m, track_figures
+from sitl.sim.kinematic import KinematicConfig, fly
 
 
 @pytest.mark.parametrize(

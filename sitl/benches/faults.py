@@ -3,7 +3,7 @@
 Each case flies a short lockstep line scenario with one ``[[faults]]`` entry through
 ``run_sitl``, which applies every fault the way ``minave sitl`` does: the simulator or the bus
 injects it, and GCS link loss is a ground station of its own that falls silent in the window
-(``sitl.gcs_fault``); the daemon has no fault code of its own. The figures: time from fault start to the
+(``sitl.runners.gcs_fault``); the daemon has no fault code of its own. The figures: time from fault start to the
 named failsafe's STATUSTEXT, the worst cross-track during the fault, the time after the
 fault until the aircraft is back within 5 m of the path (or in its failsafe mode's orbit),
 and whether it stayed airborne.
@@ -15,7 +15,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sitl.scenario import toml_table, toml_value
+from sitl.sim.scenario import toml_table, toml_value
 
 __all__ = ["FAULT_CASES", "FaultCase", "run_fault_case", "fault_table"]
 
@@ -66,8 +66,8 @@ def _scenario_text(case: FaultCase) -> str:
 def run_fault_case(case: FaultCase, out: Path) -> dict:
     from autopilot.guidance.common import path_errors
     from autopilot.guidance.paths import Line
-    from sitl.orchestrate import run_sitl
-    from sitl.scenario import load_scenario
+    from sitl.runners.orchestrate import run_sitl
+    from sitl.sim.scenario import load_scenario
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -27,11 +27,11 @@ from typing import TYPE_CHECKING, Any
 from hal.codecs import mnav
 from hal.codecs.simbus import FLAG_END, Envelope, pack_envelope, unpack_envelope
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
-from sitl.launch import daemon_command, daemon_env, simulator_command
-from sitl.scenario import load_scenario
+from sitl.runners.launch import daemon_command, daemon_env, flood_command, simulator_command
+from sitl.sim.scenario import load_scenario
 
 if TYPE_CHECKING:
-    from sitl.simulator import BusStats
+    from sitl.sim.simulator import BusStats
 
 __all__ = ["bench_sitl", "bench_loop", "bench_link", "bench_airframe"]
 
@@ -55,7 +55,7 @@ def _echo_peer(port_queue: mp.Queue, spin_s: float) -> None:
 
 
 def _udp_x_realtime(sc, sim_seconds: float, spin_s: float) -> tuple[float, BusStats]:
-    from sitl.simulator import Simulation, run_bus
+    from sitl.sim.simulator import Simulation, run_bus
 
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
@@ -75,8 +75,8 @@ def bench_sitl(sim_seconds: float = 60.0) -> dict:
     spawn to its ready line), then sim seconds per wall second: bare JSBSim, + sensors and
     codec, + the UDP bus in lockstep against the echo peer (both ends waiting as ``minave
     sitl`` does, and both always blocking)."""
-    from sitl.jsbsim_model import JsbsimAircraft
-    from sitl.simulator import Simulation
+    from sitl.sim.jsbsim_model import JsbsimAircraft
+    from sitl.sim.simulator import Simulation
 
     sc = load_scenario("paper_sinusoid")
     t0 = time.perf_counter()
@@ -89,7 +89,7 @@ def bench_sitl(sim_seconds: float = 60.0) -> dict:
     sim = Simulation(sc)
     simulation_s = time.perf_counter() - t0
     with tempfile.TemporaryDirectory(prefix="minave-bench-sitl-") as folder:
-        from sitl.orchestrate import free_udp_port
+        from sitl.runners.orchestrate import free_udp_port
 
         t0 = time.perf_counter()
         proc = bare_daemon(Path(folder), free_udp_port())
@@ -164,7 +164,7 @@ def _busy(seconds: float) -> None:
 
 
 def _recorded_frames(n: int) -> list[bytes]:
-    from sitl.simulator import Simulation
+    from sitl.sim.simulator import Simulation
 
     sim = Simulation(load_scenario("paper_sinusoid"))
     frames = []
@@ -263,7 +263,7 @@ LOG_BYTES = 5_000_000
 
 def _ground_station(work: Callable[[Any, Path], dict], url: str, folder: Path, niceness: int, out: Any) -> None:
     """The bench's ground station, in its own process at ``niceness``."""
-    from sitl.gcs_replay import UdpPeer
+    from sitl.runners.gcs_replay import UdpPeer
 
     os.nice(niceness)
     peer = UdpPeer(url)
@@ -280,7 +280,7 @@ def _link_session(work: Callable[[Any, Path], dict], gcs_niceness: int) -> tuple
     import signal
     import subprocess
 
-    from sitl.orchestrate import daemon_config, free_udp_port, state_file_for
+    from sitl.runners.orchestrate import daemon_config, free_udp_port, state_file_for
 
     folder = Path(tempfile.mkdtemp(prefix="minave-link-"))
     sc = load_scenario("quick_line")
@@ -315,7 +315,7 @@ def _link_session(work: Callable[[Any, Path], dict], gcs_niceness: int) -> tuple
 def _link_work(peer: Any, folder: Path) -> dict:
     from pymavlink.dialects.v20 import ardupilotmega as m
 
-    from sitl.gcs_replay import ftp_read, qgc_connect
+    from sitl.runners.gcs_replay import ftp_read, qgc_connect
 
     conn = peer.conn
     replay = qgc_connect(peer)
@@ -406,7 +406,7 @@ def bench_link() -> dict:
 
 
 def bench_airframe() -> dict:
-    from sitl.airframe_checks import airframe_report
+    from sitl.sim.airframe_checks import airframe_report
 
     return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in airframe_report().items()}
 
@@ -416,7 +416,7 @@ def bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None, tlo
     Its report lands in ``folder/log/daemon.json``, its tlog (when asked) in ``folder/bare.tlog``."""
     import subprocess
 
-    from sitl.orchestrate import free_udp_port
+    from sitl.runners.orchestrate import free_udp_port
 
     folder.mkdir(parents=True, exist_ok=True)
     from autopilot.config import DaemonConfig, LinkConfig, LogConfig, ParamsConfig
@@ -445,9 +445,8 @@ def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
     import json
     import signal
     import subprocess
-    import sys
 
-    from sitl.orchestrate import free_udp_port
+    from sitl.runners.orchestrate import free_udp_port
 
     result = {}
     for label in ("quiet", "flood"):
@@ -456,19 +455,7 @@ def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
         proc = bare_daemon(folder, port)
         if label == "flood":
             out = subprocess.run(
-                [
-                    sys.executable,
-                    "-m",
-                    "sitl.flood",
-                    "--port",
-                    str(port),
-                    "--seconds",
-                    str(seconds),
-                    "--rate",
-                    str(rate),
-                    "--pid",
-                    str(proc.pid),
-                ],
+                flood_command(port, seconds, rate, proc.pid),
                 capture_output=True,
                 text=True,
             ).stdout
@@ -504,7 +491,7 @@ def bench_durability(trials: int = 100, sets_per_trial: int = 2000) -> dict:
 
     from autopilot.params import ParamError
     from autopilot.vehicle import all_params
-    from sitl.orchestrate import free_udp_port
+    from sitl.runners.orchestrate import free_udp_port
 
     rng = random.Random(1)
     corrupt = missing = mid_write = 0

@@ -17,7 +17,6 @@ the daemon. The truth trajectory is logged per frame for the report and its SHA-
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import math
@@ -46,12 +45,12 @@ from hal.codecs.simbus import (
     unpack_envelope,
 )
 from hal.udp import DatagramReceiver
-from sitl.battery_model import BatteryModel
-from sitl.jsbsim_model import AircraftError, JsbsimAircraft, TrimError, Truth
-from sitl.scenario import Fault, Scenario, load_scenario
-from sitl.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
+from sitl.sim.battery_model import BatteryModel
+from sitl.sim.jsbsim_model import AircraftError, JsbsimAircraft, TrimError, Truth
+from sitl.sim.scenario import Fault, Scenario, load_scenario
+from sitl.sim.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
 
-__all__ = ["Simulation", "BusStats", "run_bus", "TRUTH_FIELDS"]
+__all__ = ["Simulation", "BusStats", "run_bus", "TRUTH_FIELDS", "SimulatorOptions", "run_simulator"]
 
 TRUTH_FIELDS = (
     "t_s",
@@ -475,7 +474,7 @@ class DevicesNotConfigured(RuntimeError):
 def run_devices(
     sim: Simulation, rig, duration_s: float, progress=None, stop_when=None, configure_timeout_s: float = 60.0
 ) -> BusStats:
-    """Fly ``duration_s`` in real time with the MINAVE I's devices emulated (``sitl.devices``).
+    """Fly ``duration_s`` in real time with the MINAVE I's devices emulated (``sitl.sim.devices``).
     The aircraft holds its trim until the daemon has configured every device and then for
     BOOT_HOLD_S more with the pitot reading zero, as on the ground at boot (the driver zeroes
     the pitot on its first samples); then each 50 Hz frame is two 100 Hz device ticks (a
@@ -550,36 +549,36 @@ def _apply_reply(sim: Simulation, data: bytes, parser: mnav.HostStreamParser, st
     return env.frame
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="MINAVE SITL simulator (JSBSim + MNAV bus)")
-    ap.add_argument("--scenario", required=True)
-    ap.add_argument("--seed", type=int)
-    ap.add_argument("--duration", type=float)
-    ap.add_argument("--autopilot", default="127.0.0.1:5770", help="where the daemon listens")
-    ap.add_argument("--bind", default="127.0.0.1:0")
-    ap.add_argument("--lockstep", action="store_true")
-    ap.add_argument("--speedup", type=float, default=1.0)
-    ap.add_argument("--paced", action="store_true", help="with --lockstep: hold frames to real time x speedup")
-    ap.add_argument(
-        "--spin-us", type=float, default=0.0, help="lockstep: poll this long for the reply before blocking (hal.udp)"
-    )
-    ap.add_argument("--no-noise", action="store_true")
-    ap.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
-    ap.add_argument("--out", required=True, help="folder for truth.json and bus.json")
-    ap.add_argument("--status-every", type=float, default=1.0, help="print status every N sim s")
-    ap.add_argument("--devices", help="emulate the MINAVE I's devices in this folder instead of the MNAV bus")
-    args = ap.parse_args(argv)
-    scenario = load_scenario(args.scenario)
+@dataclass(frozen=True)
+class SimulatorOptions:
+    """One simulator process's run (``minave simulator``, which ``sitl.runners.launch`` starts)."""
+
+    scenario: str  # a name in config/scenarios or a file
+    out: Path  # folder for truth.json and bus.json; a file "stop" there ends the run
+    autopilot: tuple[str, int] = ("127.0.0.1", 5770)  # where the daemon listens
+    bind: tuple[str, int] = ("127.0.0.1", 0)
+    seed: int | None = None
+    duration_s: float | None = None  # None: the scenario's
+    lockstep: bool = False
+    speedup: float = 1.0
+    paced: bool = False  # with lockstep: hold frames to real time x speedup
+    spin_us: float = 0.0  # lockstep: poll this long for the reply before blocking (hal.udp)
+    noise: bool | None = None  # None: the scenario's
+    truth: bool = False  # append the truth record for the daemon's truth switch
+    devices: Path | None = None  # emulate the MINAVE I's devices in this folder instead of the bus
+
+
+def run_simulator(opts: SimulatorOptions) -> int:
+    """Fly ``opts.scenario`` against the daemon; 2 when the aircraft cannot load or trim."""
+    scenario = load_scenario(opts.scenario)
     try:
-        sim = Simulation(scenario, seed=args.seed, noise=False if args.no_noise else None)
+        sim = Simulation(scenario, seed=opts.seed, noise=opts.noise)
     except (AircraftError, TrimError) as err:
-        print(f"sitl.simulator: {scenario.name}: {err}", file=sys.stderr)
+        print(f"minave simulator: {scenario.name}: {err}", file=sys.stderr)
         return 2
-    host, port = args.autopilot.rsplit(":", 1)
-    bhost, bport = args.bind.rsplit(":", 1)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind((bhost, int(bport)))
-    out = Path(args.out)
+    sock.bind(opts.bind)
+    out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     stop_file = out / "stop"
 
@@ -604,28 +603,29 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
 
-    if args.devices:
-        from sitl.devices.rig import DeviceRig
+    duration_s = opts.duration_s or scenario.duration_s
+    if opts.devices is not None:
+        from sitl.sim.devices.rig import DeviceRig
 
-        rig = DeviceRig(Path(args.devices))
+        rig = DeviceRig(Path(opts.devices))
         rig.write_manifest()
         try:
-            stats = run_devices(sim, rig, args.duration or scenario.duration_s, progress, stop_file.exists)
+            stats = run_devices(sim, rig, duration_s, progress, stop_file.exists)
         finally:
             rig.close()
     else:
         stats = run_bus(
             sim,
             sock,
-            (host, int(port)),
-            args.duration or scenario.duration_s,
-            lockstep=args.lockstep,
-            speedup=args.speedup,
+            opts.autopilot,
+            duration_s,
+            lockstep=opts.lockstep,
+            speedup=opts.speedup,
             progress=progress,
             stop_when=stop_file.exists,
-            send_truth=args.truth,
-            paced=args.lockstep and args.speedup != 1.0 and args.paced,
-            spin_s=max(args.spin_us, 0.0) * 1e-6,
+            send_truth=opts.truth,
+            paced=opts.lockstep and opts.speedup != 1.0 and opts.paced,
+            spin_s=max(opts.spin_us, 0.0) * 1e-6,
         )
     sock.close()
     (out / "truth.json").write_text(json.dumps(sim.log))
@@ -639,7 +639,3 @@ def main(argv: list[str] | None = None) -> int:
     }
     (out / "bus.json").write_text(json.dumps(result, indent=1))
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from sitl.jsbsim_model import JsbsimAircraft, TrimError
+from sitl.sim.jsbsim_model import JsbsimAircraft, TrimError
 
 __all__ = ["trim_point", "speed_envelope", "level_turn_hold", "roll_time_constant", "airframe_report"]
 
@@ -43,7 +43,7 @@ def level_turn_hold(bank_deg: float = 17.0, seconds: float = 30.0) -> dict:
     ac.fdm["ic/phi-deg"] = bank_deg
     ac.fdm.run_ic()
     ac.fdm["fcs/throttle-cmd-norm"] = 0.65
-    from sitl.jsbsim_model import quiet_stdout
+    from sitl.sim.jsbsim_model import quiet_stdout
 
     with quiet_stdout():
         ac.fdm["simulation/do_simple_trim"] = 5

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from autopilot.guidance.paths import path_from_spec  # noqa: E402
-from sitl.scenario import Scenario  # noqa: E402
+from sitl.sim.scenario import Scenario  # noqa: E402
 
 __all__ = ["draw_report", "draw_compare"]
 
@@ -169,7 +169,7 @@ def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
     """The tracks over the path (they overlap at full scale), then cross-track error against
     time per law, whole and zoomed on the join (to 20 s after the latest join, +-10 m)."""
     from autopilot.guidance.paths import path_from_spec
-    from sitl.tracking import cross_track
+    from sitl.runners.tracking import cross_track
 
     out = Path(out)
     path = path_from_spec(sc.path)

@@ -29,9 +29,9 @@ from pathlib import Path
 
 from hal.atmosphere import RHO0_KGPM3
 from hal.codecs import ppm
-from sitl.devices.bmp085 import Bmp085Registers
-from sitl.devices.chr6d import Chr6dEmulator
-from sitl.devices.ublox import UbloxEmulator
+from sitl.sim.devices.bmp085 import Bmp085Registers
+from sitl.sim.devices.chr6d import Chr6dEmulator
+from sitl.sim.devices.ublox import UbloxEmulator
 
 __all__ = ["DeviceRig", "ADC_SCALE_MV", "PITOT_CHANNEL", "VS_CHANNEL", "BATTERY_CHANNELS", "PITOT_DIVIDER"]
 

@@ -17,7 +17,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
 
-from sitl.scenario import Scenario, load_scenario
+from sitl.sim.scenario import Scenario, load_scenario
 
 __all__ = ["run_campaign", "campaign", "vary"]
 
@@ -40,7 +40,7 @@ def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX
 
 
 def _fly(args: tuple) -> dict:
-    from sitl.orchestrate import run_sitl
+    from sitl.runners.orchestrate import run_sitl
 
     sc, out, duration = args
     m = run_sitl(
@@ -135,7 +135,7 @@ def run_campaign(
     wind_max_mps: float = WIND_MAX_MPS,
 ) -> int:
     """``minave campaign``: Monte-Carlo flights on a process pool or Dask; summary and histograms."""
-    from sitl.progress import progress
+    from sitl.runners.progress import progress
 
     what = {w.strip() for w in vary_csv.split(",") if w.strip()}
     if not what <= {"start", "wind"}:

@@ -99,8 +99,8 @@ class Scenario:
         to = math.radians(self.wind_from_deg + 180.0)
         return self.wind_speed_mps * math.cos(to), self.wind_speed_mps * math.sin(to)
 
-    def aircraft_spec(self) -> Any:  # sitl.jsbsim_model.AircraftSpec
-        from sitl.jsbsim_model import AircraftSpec
+    def aircraft_spec(self) -> Any:  # sitl.sim.jsbsim_model.AircraftSpec
+        from sitl.sim.jsbsim_model import AircraftSpec
 
         a = self.aircraft
         return AircraftSpec(
@@ -273,7 +273,7 @@ _AIRCRAFT_KEYS = {"model": str, "root": str, "coefficients": dict, "mass": dict}
 
 def _parse_aircraft(source: str, table: Any) -> dict[str, Any]:
     """[aircraft]: which JSBSim aircraft and what of it to override (checked against the model
-    when the simulator loads it: sitl.jsbsim_model.AircraftSpec)."""
+    when the simulator loads it: sitl.sim.jsbsim_model.AircraftSpec)."""
     if not isinstance(table, dict):
         raise ScenarioError(f"{source}: [aircraft] must be a table")
     for key, value in table.items():

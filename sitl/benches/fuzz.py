@@ -102,7 +102,7 @@ def _ppm_target():
 def _scenario_target():
     import tomllib
 
-    from sitl.scenario import ScenarioError, load_scenario, parse_scenario
+    from sitl.sim.scenario import ScenarioError, load_scenario, parse_scenario
 
     seeds = [open(load_scenario("paper_sinusoid").source, "rb").read()]
 

@@ -1,8 +1,8 @@
 """A MAVLink flood for the robustness check: garbage and valid-but-hostile messages.
 
-    python -m sitl.flood --port PORT --seconds S --rate N [--pid DAEMON_PID]
+    minave flood --port PORT --seconds S --rate N [--pid DAEMON_PID]
 
-Sends N datagrams a second to 127.0.0.1:PORT for S seconds (loopback only): random bytes,
+``run_flood`` sends N datagrams a second to 127.0.0.1:PORT for S seconds (loopback only): random bytes,
 truncated frames, PARAM_REQUEST_LIST storms, oversized MISSION_COUNTs, unknown commands,
 out-of-range PARAM_SETs, RC overrides for another system. With --pid it samples the
 daemon's resident memory once a second ("rss_kb N" lines). Prints "sent N" at the end.
@@ -10,7 +10,6 @@ daemon's resident memory once a second ("rss_kb N" lines). Prints "sent N" at th
 
 from __future__ import annotations
 
-import argparse
 import random
 import socket
 import time
@@ -26,13 +25,7 @@ def _rss_kb(pid: int) -> int:
     return 0
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--port", type=int, required=True)
-    ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--rate", type=float, default=10_000.0)
-    ap.add_argument("--pid", type=int)
-    args = ap.parse_args()
+def run_flood(port: int, seconds: float, rate: float, pid: int | None = None) -> int:
     rng = random.Random(1)
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     hostile = [
@@ -48,13 +41,13 @@ def main() -> int:
         )
     ]
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    target = ("127.0.0.1", args.port)
+    target = ("127.0.0.1", port)
     sent = 0
     start = time.perf_counter()
     next_rss = start
-    period = 1.0 / args.rate
+    period = 1.0 / rate
     deadline = start
-    while time.perf_counter() - start < args.seconds:
+    while time.perf_counter() - start < seconds:
         r = rng.random()
         if r < 0.4:
             data = rng.randbytes(rng.randrange(1, 280))
@@ -69,15 +62,11 @@ def main() -> int:
         except OSError:
             pass
         deadline += period
-        if args.pid and time.perf_counter() >= next_rss:
-            print(f"rss_kb {_rss_kb(args.pid)}", flush=True)
+        if pid and time.perf_counter() >= next_rss:
+            print(f"rss_kb {_rss_kb(pid)}", flush=True)
             next_rss += 1.0
         pause = deadline - time.perf_counter()
         if pause > 0.0005:
             time.sleep(pause)
     print(f"sent {sent} in {time.perf_counter() - start:.1f} s", flush=True)
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

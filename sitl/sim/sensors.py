@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from hal.atmosphere import pressure_altitude_m
-from sitl.jsbsim_model import Truth
+from sitl.sim.jsbsim_model import Truth
 
 __all__ = ["SensorConfig", "ImuReading", "GpsReading", "SensorSuite"]
 

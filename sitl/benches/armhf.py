@@ -33,8 +33,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from sitl.orchestrate import run_sitl
-from sitl.scenario import load_scenario
+from sitl.runners.orchestrate import run_sitl
+from sitl.sim.scenario import load_scenario
 
 __all__ = ["bench_armhf", "ArmCheckError", "DEFAULT_ROOT", "A8_SCALING", "ARMV7_PLATFORMS"]
 
@@ -107,7 +107,7 @@ def _platform_args(platforms: tuple[str, ...]) -> list[str]:
 
 
 def build_wheel(folder: Path) -> Path:
-    project = Path(__file__).resolve().parent.parent
+    project = Path(__file__).resolve().parents[2]
     if not (project / "pyproject.toml").exists():
         raise ArmCheckError("the ARM check builds the wheel from a checkout of minave")
     subprocess.run(

@@ -20,9 +20,9 @@ from pathlib import Path as FsPath
 from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import Circle, Lemniscate, Line, Path, Sinusoid
-from sitl.dubins import join_lower_bound
-from sitl.kinematic import KinematicConfig, fly
-from sitl.tracking import track_figures
+from sitl.runners.dubins import join_lower_bound
+from sitl.runners.tracking import track_figures
+from sitl.sim.kinematic import KinematicConfig, fly
 
 __all__ = ["bench_paths", "bench_starts", "run_bench", "flight_metrics"]
 
@@ -57,7 +57,7 @@ def bench_starts(path: Path, t_ref: float, offsets=OFFSETS_M, headings=HEADINGS_
 
 
 def flight_metrics(t_s, xtrack_m, bank_cmd_rad, course_rate_cmd, dt_record, wind_mps, path_end_s=None):
-    """The tracking figures (sitl.tracking) over path-following time, plus effort and bank."""
+    """The tracking figures (sitl.runners.tracking) over path-following time, plus effort and bank."""
     n = len(t_s) if path_end_s is None else sum(1 for t in t_s if t < path_end_s)
     t_s, xtrack_m = t_s[:n], xtrack_m[:n]
     row = track_figures(t_s, xtrack_m, wind_mps)

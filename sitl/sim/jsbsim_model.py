@@ -2,8 +2,8 @@
 
 Theory of operation
 -------------------
-The aircraft, engine and propeller definitions live in ``sitl/aircraft/minave`` and
-``sitl/engine`` and are loaded by path, never from the jsbsim package's folders. ``reset``
+The aircraft, engine and propeller definitions live in ``sitl/sim/aircraft/minave`` and
+``sitl/sim/engine`` and are loaded by path, never from the jsbsim package's folders. ``reset``
 sets the initial conditions, runs ``run_ic``, trims straight and level (JSBSim's
 ``do_simple_trim`` 1) and then moves the trimmed pitch/roll/yaw trim into the surface
 commands, so what the autopilot's servos send is the whole command (the real MNAV has no

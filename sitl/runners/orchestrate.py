@@ -39,10 +39,10 @@ from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
-from sitl.dubins import join_lower_bound
-from sitl.launch import daemon_command, daemon_env, simulator_command
-from sitl.scenario import Scenario, ScenarioError, load_scenario
-from sitl.tracking import cross_track, track_figures
+from sitl.runners.dubins import join_lower_bound
+from sitl.runners.launch import daemon_command, daemon_env, simulator_command
+from sitl.runners.tracking import cross_track, track_figures
+from sitl.sim.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port", "free_tcp_port"]
 
@@ -280,7 +280,7 @@ def run_sitl(
     that share the cores with other flights (a campaign) pass 0.
 
     ``board``: "mnav" flies the MNAV100CA bus (lockstep possible); "linux" the MINAVE I's own
-    drivers against emulated devices (``sitl.devices``), in real time: the simulator starts
+    drivers against emulated devices (``sitl.sim.devices``), in real time: the simulator starts
     first, so the devices answer while the daemon configures them."""
     if board not in ("mnav", "linux"):
         raise ValueError(f"board {board!r} unknown; expected mnav or linux")
@@ -298,12 +298,12 @@ def run_sitl(
     paced = not lockstep and speedup not in (None, 1.0)
     if spin_us is None:
         spin_us = round(LOCKSTEP_SPIN_S * 1e6) if lockstep else 0
-    # the gcs_link_loss fault is a GCS of its own, silent in the fault windows (sitl.gcs_fault)
+    # the gcs_link_loss fault is a GCS of its own, silent in the fault windows (sitl.runners.gcs_fault)
     gcs_windows = [(f.start_s, f.start_s + f.duration_s) for f in sc.faults if f.kind == "gcs_link_loss"]
     fault_gcs = None
     extra_urls: tuple[str, ...] = ()
     if gcs_windows:
-        from sitl.gcs_fault import HeartbeatGcs
+        from sitl.runners.gcs_fault import HeartbeatGcs
 
         fault_port = free_udp_port()
         fault_gcs = HeartbeatGcs(fault_port, gcs_windows)
@@ -402,7 +402,7 @@ def run_sitl(
     metrics["board"] = board
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     if report:
-        from sitl.report import draw_report
+        from sitl.runners.report import draw_report
 
         draw_report(sc, out)
     return metrics
@@ -591,7 +591,7 @@ def run_compare(
     scenario: str, laws_csv: str, winds_mps: list[float] | None, out: str | Path, truth: bool, duration_s: float | None
 ) -> int:
     """``minave compare``: the scenario under each law and wind; a table and compare.png."""
-    from sitl.report import draw_compare
+    from sitl.runners.report import draw_compare
 
     sc = load_scenario(scenario)
     winds = winds_mps or [sc.wind_speed_mps]

@@ -1,5 +1,5 @@
 """The one way the bench starts its processes: the daemon (``minave fly``) and the simulator
-(``python -m sitl.simulator``), each its own process, unbuffered so the daemon's "ready" line
+(``minave simulator``), each its own process, unbuffered so the daemon's "ready" line
 and console and the simulator's progress reach the bench as they are printed."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["daemon_command", "daemon_env", "simulator_command"]
+__all__ = ["daemon_command", "daemon_env", "simulator_command", "flood_command"]
 
 
 def daemon_command(config: Path | str, board: str = "sitl-udp", python: list[str] | None = None) -> list[str]:
@@ -39,7 +39,8 @@ def simulator_command(
     cmd = [
         sys.executable,
         "-m",
-        "sitl.simulator",
+        "minave",
+        "simulator",
         "--scenario",
         scenario,
         "--autopilot",
@@ -64,3 +65,9 @@ def simulator_command(
     if devices is not None:
         cmd += ["--devices", str(devices)]
     return cmd
+
+
+def flood_command(port: int, seconds: float, rate: float, pid: int | None = None) -> list[str]:
+    """A MAVLink flood at ``rate`` datagrams a second on 127.0.0.1:``port`` (``minave flood``)."""
+    cmd = [sys.executable, "-m", "minave", "flood", "--port", str(port), "--seconds", str(seconds), "--rate", str(rate)]
+    return cmd + (["--pid", str(pid)] if pid is not None else [])
