@@ -23,11 +23,13 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 import urllib.request
 from pathlib import Path
+
+from minave.cli import sitl_command, view_command, view_ready
+from sitl.runners.launch import start_process, stop_process
 
 __all__ = ["bench_view", "headless_chromium"]
 
@@ -74,12 +76,7 @@ def headless_chromium(width: int = 1400, height: int = 1000, console_log: bool =
 
 
 def _view(gcs_url: str, port: int) -> subprocess.Popen:
-    from minave.cli import view_command
-
-    proc = subprocess.Popen(view_command(gcs_url, port), stdout=subprocess.PIPE, text=True)
-    assert proc.stdout is not None
-    if "http://" not in proc.stdout.readline():
-        raise RuntimeError("the view did not start")
+    proc, _ = start_process(view_command(gcs_url, port), view_ready(port))
     return proc
 
 
@@ -125,8 +122,7 @@ def _latency_and_cpu(seconds: float) -> dict:
     finally:
         browser.quit()
         vehicle.close()
-        view.terminate()
-        view.wait(timeout=10)
+        stop_process(view)
     arrivals = sorted((tbm, t_ms / 1000.0) for t_ms, tbm, _roll in received)
     latencies, j = [], 0
     first_measured = min(sent) + int(3.0 * ATTITUDE_HZ)
@@ -180,8 +176,8 @@ def _flight_loop(with_view: bool, seconds: float) -> dict:
     folder = Path(tempfile.mkdtemp(prefix="minave-bench-view-"))
     udp = free_udp_port()
     flight = subprocess.Popen(
-        [sys.executable, "-m", "minave", "sitl", "--scenario", "quick_line", "--speedup", "1", "--no-report"]
-        + ["--duration", str(seconds), "--gcs", f"udpout:127.0.0.1:{udp}", "--out", str(folder)],
+        sitl_command("--scenario", "quick_line", "--speedup", "1", "--no-report", "--duration", str(seconds))
+        + ["--gcs", f"udpout:127.0.0.1:{udp}", "--out", str(folder)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -197,11 +193,8 @@ def _flight_loop(with_view: bool, seconds: float) -> dict:
     finally:
         if browser is not None:
             browser.quit()
-        if view is not None:
-            view.terminate()
-            view.wait(timeout=10)
-        if flight.poll() is None:
-            flight.terminate()
+        stop_process(view)
+        stop_process(flight)
     report = json.loads((folder / "daemon.json").read_text())
     shutil.rmtree(folder, ignore_errors=True)
     return {key: report[key] for key in ("loop_rate_hz", "period_dev_ms_p99", "cycle_us_median", "load", "overruns")}

@@ -150,8 +150,18 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def view_command(gcs_url: str, port: int) -> list[str]:
-    """The one command line that starts the view beside a flight (``minave sitl --view``)."""
+    """The one command line that starts the view beside a flight (``minave sitl --view``); it
+    prints its address (``view_ready``) when it serves."""
     return [sys.executable, "-m", "minave", "view", "--gcs", gcs_url, "--port", str(port)]
+
+
+def view_ready(port: int) -> str:
+    return f"http://127.0.0.1:{port}/"
+
+
+def sitl_command(*options: str) -> list[str]:
+    """``minave sitl`` with ``options``, in a process of its own (the view's bench and tests)."""
+    return [sys.executable, "-m", "minave", "sitl", *options]
 
 
 def _sitl(args: argparse.Namespace) -> int:
@@ -159,10 +169,17 @@ def _sitl(args: argparse.Namespace) -> int:
 
     viewer = None
     if args.view:
-        import subprocess
+        from sitl.runners.launch import ProcessStartError, start_process
 
         gcs_port = args.gcs.rsplit(":", 1)[1]
-        viewer = subprocess.Popen(view_command(f"udpin:127.0.0.1:{gcs_port}", args.view_port))
+        try:
+            viewer, address = start_process(
+                view_command(f"udpin:127.0.0.1:{gcs_port}", args.view_port), view_ready(args.view_port)
+            )
+        except ProcessStartError as err:
+            print(f"minave sitl: the live view did not start: {err}", file=sys.stderr)
+            return 2
+        print(f"live view: {address.strip()}", flush=True)
     try:
         return run_sitl_command(
             args.scenario,
@@ -180,8 +197,9 @@ def _sitl(args: argparse.Namespace) -> int:
         )
     finally:
         if viewer is not None:
-            viewer.terminate()
-            viewer.wait(timeout=10)
+            from sitl.runners.launch import stop_process
+
+            stop_process(viewer)
 
 
 def _compare(args: argparse.Namespace) -> int:

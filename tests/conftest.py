@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl.runners.launch import daemon_command, daemon_env, simulator_command
+from sitl.runners.launch import daemon_command, daemon_env, simulator_command, start_process, stop_process
 from sitl.runners.orchestrate import daemon_config, free_udp_port, state_file_for
 from sitl.sim.scenario import load_scenario
 
@@ -58,15 +58,7 @@ def start_session(
     config = daemon_config(sc, sc.law, tmp, bus_port, gcs_url or f"udpout:127.0.0.1:{gcs_port}", False, False)
     (tmp / "daemon.toml").write_text(config.to_toml())
     env = daemon_env()
-    daemon = subprocess.Popen(
-        daemon_command(tmp / "daemon.toml"),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        env=env,
-    )
-    line = daemon.stdout.readline()
-    assert "ready" in line, line + (daemon.stdout.read() if daemon.poll() is not None else "")
+    daemon, _ = start_process(daemon_command(tmp / "daemon.toml"), env=env)
     sim = subprocess.Popen(
         simulator_command(sc.source, bus_port, tmp, duration_s, speedup=speedup),
         stdout=subprocess.DEVNULL,
@@ -77,16 +69,8 @@ def start_session(
 
 
 def stop_session(s: SitlSession) -> None:
-    for proc in (s.sim, s.daemon):
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-    if s.daemon.stdout:
-        s.daemon.stdout.close()
+    stop_process(s.sim)
+    stop_process(s.daemon)
     s.state_file.unlink(missing_ok=True)
 
 
@@ -98,13 +82,17 @@ def sitl_session(tmp_path_factory):
     stop_session(session)
 
 
-def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05):
+def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05, what: str | None = None):
+    """The predicate's first truthy value within ``timeout_s``; None after it, or with ``what``
+    an AssertionError naming what was awaited."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         value = predicate()
         if value:
             return value
         time.sleep(interval_s)
+    if what is not None:
+        raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
     return None
 
 

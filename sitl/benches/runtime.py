@@ -27,7 +27,14 @@ from typing import TYPE_CHECKING, Any
 from hal.codecs import mnav
 from hal.codecs.simbus import FLAG_END, Envelope, pack_envelope, unpack_envelope
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
-from sitl.runners.launch import daemon_command, daemon_env, flood_command, simulator_command
+from sitl.runners.launch import (
+    daemon_command,
+    daemon_env,
+    flood_command,
+    simulator_command,
+    start_process,
+    stop_process,
+)
 from sitl.sim.scenario import load_scenario
 
 if TYPE_CHECKING:
@@ -94,8 +101,7 @@ def bench_sitl(sim_seconds: float = 60.0) -> dict:
         t0 = time.perf_counter()
         proc = bare_daemon(Path(folder), free_udp_port())
         daemon_start_s = time.perf_counter() - t0
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop_process(proc, timeout_s=10)
     steps = int(sim_seconds / ac.dt_s)
     t0 = time.perf_counter()
     ac.step(steps)
@@ -277,7 +283,6 @@ def _link_session(work: Callable[[Any, Path], dict], gcs_niceness: int) -> tuple
     """Fly quick_line in real time with a ground station on UDP; ``work(peer, folder)`` runs
     against it in a process of its own at ``gcs_niceness``; returns what it measured and the
     daemon's own report (loop period...)."""
-    import signal
     import subprocess
 
     from sitl.runners.orchestrate import daemon_config, free_udp_port, state_file_for
@@ -289,9 +294,7 @@ def _link_session(work: Callable[[Any, Path], dict], gcs_niceness: int) -> tuple
         daemon_config(sc, "lyapunov", folder, bus_port, f"udpout:127.0.0.1:{gcs_port}", False, False).to_toml()
     )
     env = daemon_env()
-    daemon = subprocess.Popen(daemon_command(folder / "daemon.toml"), stdout=subprocess.PIPE, text=True, env=env)
-    assert daemon.stdout is not None
-    daemon.stdout.readline()
+    daemon, _ = start_process(daemon_command(folder / "daemon.toml"), env=env)
     sim = subprocess.Popen(simulator_command(sc.source, bus_port, folder, 120.0), stdout=subprocess.DEVNULL, env=env)
     try:
         ctx = mp.get_context("spawn")
@@ -300,14 +303,11 @@ def _link_session(work: Callable[[Any, Path], dict], gcs_niceness: int) -> tuple
         gcs.start()
         measured = out.get(timeout=120)
         gcs.join(timeout=10)
-        daemon.send_signal(signal.SIGTERM)
-        daemon.wait(timeout=20)
+        stop_process(daemon, timeout_s=20)
         report = json.loads((folder / "daemon.json").read_text())
     finally:
-        for proc in (sim, daemon):
-            if proc.poll() is None:
-                proc.terminate()
-                proc.wait(timeout=10)
+        stop_process(sim)
+        stop_process(daemon)
         state_file_for(folder, bus_port).unlink(missing_ok=True)
     return measured, report
 
@@ -414,7 +414,6 @@ def bench_airframe() -> dict:
 def bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None, tlog: bool = False):
     """The daemon in real time with no simulator: it serves MAVLink while it initialises.
     Its report lands in ``folder/log/daemon.json``, its tlog (when asked) in ``folder/bare.tlog``."""
-    import subprocess
 
     from sitl.runners.orchestrate import free_udp_port
 
@@ -429,21 +428,13 @@ def bare_daemon(folder: Path, gcs_port: int, param_file: Path | None = None, tlo
         log=LogConfig(dir=str(folder / "log")),
     )
     cfg.write_text(config.to_toml())
-    proc = subprocess.Popen(
-        daemon_command(cfg),
-        stdout=subprocess.PIPE,
-        text=True,
-        env=daemon_env(),
-    )
-    if "ready" not in proc.stdout.readline():
-        raise RuntimeError("the daemon did not start")
+    proc, _ = start_process(daemon_command(cfg))
     return proc
 
 
 def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
     """Loop period p99 of the real-time daemon, quiet and under a MAVLink flood."""
     import json
-    import signal
     import subprocess
 
     from sitl.runners.orchestrate import free_udp_port
@@ -464,8 +455,7 @@ def bench_flood(seconds: float = 15.0, rate: float = 10_000.0) -> dict:
             result["rss_growth_kb"] = max(rss) - min(rss) if rss else None
         else:
             time.sleep(seconds)
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=10)
+        stop_process(proc, timeout_s=10)
         report = json.loads((folder / "log" / "daemon.json").read_text())
         result[f"{label}_period_dev_ms_p99"] = report["period_dev_ms_p99"]
         result[f"{label}_loop_rate_hz"] = report["loop_rate_hz"]

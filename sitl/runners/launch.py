@@ -1,14 +1,92 @@
-"""The one way the bench starts its processes: the daemon (``minave fly``) and the simulator
-(``minave simulator``), each its own process, unbuffered so the daemon's "ready" line
-and console and the simulator's progress reach the bench as they are printed."""
+"""The one way the bench starts and stops its processes: the daemon (``minave fly``), the
+simulator (``minave simulator``), the flood, each its own process, unbuffered so the daemon's
+"ready" line and console and the simulator's progress reach the bench as they are printed.
+
+``start_process`` starts a command and waits (bounded) for the line that says it is ready;
+``stop_process`` asks it to stop (SIGTERM, as systemd does) and kills it if it does not."""
 
 from __future__ import annotations
 
 import os
+import select
+import signal
+import subprocess
 import sys
+import threading
 from pathlib import Path
 
-__all__ = ["daemon_command", "daemon_env", "simulator_command", "flood_command"]
+__all__ = [
+    "daemon_command",
+    "daemon_env",
+    "simulator_command",
+    "flood_command",
+    "start_process",
+    "stop_process",
+    "ProcessStartError",
+    "READY",
+]
+
+READY = "ready"  # the daemon's first line says it (autopilot.daemon prints "minave: ready (...)")
+
+
+class ProcessStartError(RuntimeError):
+    """A process exited, or said something else, before its ready line; the message has its output."""
+
+
+def start_process(
+    cmd: list[str],
+    ready: str = READY,
+    *,
+    env: dict[str, str] | None = None,
+    timeout_s: float = 60.0,
+    drain: bool = True,
+    pid_file: Path | None = None,
+) -> tuple[subprocess.Popen, str]:
+    """``cmd`` started with its output (stderr too) on a text pipe, and its first line, once that
+    line contains ``ready``. The rest of the output is read and dropped in a thread (``drain``),
+    so a chatty process never blocks on a full pipe, unless the caller reads it itself.
+    ``pid_file`` gets the pid as soon as the process exists (the daemon talks MAVLink before it
+    says it is ready). Otherwise the process is stopped and ProcessStartError says what it printed."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env or daemon_env())
+    if pid_file is not None:
+        pid_file.write_text(str(proc.pid))
+    assert proc.stdout is not None
+    readable, _, _ = select.select([proc.stdout], [], [], timeout_s)
+    line = proc.stdout.readline() if readable else ""
+    if ready in line:
+        if drain:
+            threading.Thread(target=_drain, args=(proc.stdout,), daemon=True).start()
+        return proc, line
+    if not readable:
+        stop_process(proc)
+        raise ProcessStartError(f"{' '.join(cmd)}: printed nothing for {timeout_s:g} s")
+    try:
+        proc.wait(timeout=timeout_s)  # a traceback is on its way: wait for all of it
+    except subprocess.TimeoutExpired:
+        stop_process(proc)
+    raise ProcessStartError(f"{' '.join(cmd)}: did not start: {line}{proc.stdout.read()}")
+
+
+def _drain(stream) -> None:
+    try:
+        for _ in stream:
+            pass
+    except (OSError, ValueError):
+        pass  # closed by its owner
+
+
+def stop_process(proc: subprocess.Popen | None, timeout_s: float = 5.0) -> int | None:
+    """SIGTERM, then SIGKILL after ``timeout_s``; the exit status (None: there was no process)."""
+    if proc is None:
+        return None
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
 
 
 def daemon_command(config: Path | str, board: str = "sitl-udp", python: list[str] | None = None) -> list[str]:

@@ -40,8 +40,16 @@ from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
 from sitl.runners.dubins import join_lower_bound
-from sitl.runners.launch import daemon_command, daemon_env, simulator_command
+from sitl.runners.launch import (
+    ProcessStartError,
+    daemon_command,
+    daemon_env,
+    simulator_command,
+    start_process,
+    stop_process,
+)
 from sitl.runners.tracking import cross_track, track_figures
+from sitl.sim.faults import INJECTORS, FaultKind
 from sitl.sim.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port", "free_tcp_port"]
@@ -157,24 +165,16 @@ class DaemonSupervisor:
         return self.console.mode if self.console else "-"
 
     def start(self) -> str:
+        """The daemon's ready line, once it has printed it."""
         line = self._launch()
         self._thread = threading.Thread(target=self._watch, daemon=True)
         self._thread.start()
         return line
 
     def _launch(self) -> str:
-        proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=self.env)
+        # the console reads its output
+        proc, line = start_process(self.cmd, env=self.env, drain=False, pid_file=self.out / "daemon.pid")
         self.proc = proc
-        (self.out / "daemon.pid").write_text(str(proc.pid))
-        assert proc.stdout is not None
-        line = proc.stdout.readline()
-        if "ready" not in line:
-            try:
-                proc.wait(timeout=60)  # a traceback is on its way: wait for all of it
-            except subprocess.TimeoutExpired:
-                proc.kill()
-            rest = proc.stdout.read()
-            raise RuntimeError(f"the daemon did not start: {line}{rest}")
         mode = self.console.mode if self.console else "-"
         self.console = DaemonConsole(proc.stdout, echo=self.echo)
         self.console.mode = mode
@@ -195,17 +195,17 @@ class DaemonSupervisor:
                 return
             try:
                 self._launch()
-            except (RuntimeError, OSError) as err:
+            except (ProcessStartError, OSError) as err:
                 sys.stderr.write(f"\rminave sitl: restart failed: {err}\n")
                 return
             self.restarts += 1
 
     def stop(self) -> None:
         self._stopping.set()
-        _stop(self.proc)
+        stop_process(self.proc)
         if self._thread is not None:
             self._thread.join(timeout=10)
-        _stop(self.proc)
+        stop_process(self.proc)
 
     def wait(self, timeout: float) -> None:
         """Let a daemon that is finishing its flight exit by itself, then stop supervising."""
@@ -234,17 +234,6 @@ class DaemonConsole:
                 self.mode = text.split()[0]
             if self._echo:
                 sys.stderr.write(f"\r{line:<90}\n")
-
-
-def _stop(proc: subprocess.Popen | None) -> None:
-    if proc is None or proc.poll() is not None:
-        return
-    proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def run_sitl(
@@ -298,8 +287,9 @@ def run_sitl(
     paced = not lockstep and speedup not in (None, 1.0)
     if spin_us is None:
         spin_us = round(LOCKSTEP_SPIN_S * 1e6) if lockstep else 0
-    # the gcs_link_loss fault is a GCS of its own, silent in the fault windows (sitl.runners.gcs_fault)
-    gcs_windows = [(f.start_s, f.start_s + f.duration_s) for f in sc.faults if f.kind == "gcs_link_loss"]
+    # a fault that silences the GCS (gcs_link_loss) is a GCS of its own, silent in the fault's
+    # windows (sitl.runners.gcs_fault); every other kind the simulator injects
+    gcs_windows = [(f.start_s, f.start_s + f.duration_s) for f in sc.faults if INJECTORS[f.kind].SILENCES_GCS]
     fault_gcs = None
     extra_urls: tuple[str, ...] = ()
     if gcs_windows:
@@ -334,7 +324,7 @@ def run_sitl(
         deadline = time.monotonic() + 60.0
         while not manifest.exists():
             if sim.poll() is not None or time.monotonic() > deadline:
-                _stop(sim)
+                stop_process(sim)
                 raise RuntimeError(f"the device simulator did not start: {sim.stderr.read()[-2000:]}")
             time.sleep(0.05)
         config = dataclasses.replace(config, board=json.loads(manifest.read_text()))
@@ -388,10 +378,10 @@ def run_sitl(
             try:
                 sim.wait(timeout=5)
             except subprocess.TimeoutExpired:
-                _stop(sim)
+                stop_process(sim)
         raise
     finally:
-        _stop(sim)
+        stop_process(sim)
         daemon.stop()
         if fault_gcs is not None:
             fault_gcs.close()
@@ -478,7 +468,7 @@ def gps_loss_position_error(sc: Scenario, truth: dict, onboard_csv: Path, lag_s:
     fix returns), from the estimate's latitude and longitude; None without such a fault. The
     onboard log's clock is brought to the simulator's by ``lag_s`` (zero in lockstep; in real
     time the lag ``estimate_errors`` finds)."""
-    windows = [f.start_s + f.duration_s for f in sc.faults if f.kind == "gps_loss"]
+    windows = [f.start_s + f.duration_s for f in sc.faults if f.kind == FaultKind.GPS_LOSS]
     if not windows or not onboard_csv.exists():
         return None
     frame = LocalFrame(sc.lat_deg, sc.lon_deg, 0.0)  # the simulator's: truth's north/east

@@ -26,39 +26,15 @@ from minave_data import SCENARIOS, data_path
 from autopilot.config import toml_table, toml_value
 from autopilot.guidance import LAWS
 from autopilot.guidance.paths import PathSpecError, path_from_spec
+from sitl.sim.faults import INJECTORS, Fault, FaultKind
 
-__all__ = ["Scenario", "ScenarioError", "Fault", "load_scenario", "parse_scenario", "SCENARIO_DIR", "FAULT_KINDS"]
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario", "SCENARIO_DIR"]
 
 SCENARIO_DIR = data_path(SCENARIOS)
-
-# kind -> {extra key: (type, min, max, default)}
-FAULT_KINDS: dict[str, dict[str, tuple[type, float, float, Any]]] = {
-    "gps_loss": {},
-    "gps_glitch": {"jump_m": (float, 1.0, 5000.0, 100.0)},
-    "pitot_blockage": {},
-    "imu_loss": {"percent": (float, 0.0, 100.0, 50.0)},
-    "bus_corruption": {"rate": (float, 0.0, 0.5, 0.001)},
-    "bus_delay": {"frames": (int, 1, 50, 3), "reorder": (bool, 0, 1, True)},
-    "gcs_link_loss": {},
-    "rc_loss": {},
-    "motor_failure": {},
-    "sensor_freeze": {},
-}
 
 
 class ScenarioError(ValueError):
     """A scenario file is invalid; the message names the file, section and key."""
-
-
-@dataclass(frozen=True)
-class Fault:
-    kind: str
-    start_s: float
-    duration_s: float
-    options: dict[str, Any] = field(default_factory=dict)
-
-    def active(self, t_s: float) -> bool:
-        return self.start_s <= t_s < self.start_s + self.duration_s
 
 
 @dataclass(frozen=True)
@@ -294,9 +270,10 @@ def _parse_fault(source: str, index: int, table: Any) -> Fault:
     if not isinstance(table, dict):
         raise ScenarioError(f"{where} must be a table")
     kind = table.get("kind")
-    if kind not in FAULT_KINDS:
-        raise ScenarioError(f"{where}: kind {kind!r} unknown; expected one of {', '.join(FAULT_KINDS)}")
-    extra = FAULT_KINDS[kind]
+    if kind not in INJECTORS:
+        raise ScenarioError(f"{where}: kind {kind!r} unknown; expected one of {', '.join(INJECTORS)}")
+    kind = FaultKind(kind)
+    extra = INJECTORS[kind].OPTIONS
     allowed = {"kind", "start_s", "duration_s"} | set(extra)
     unknown = set(table) - allowed
     if unknown:

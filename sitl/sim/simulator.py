@@ -24,7 +24,7 @@ import random
 import socket
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from autopilot.estimation.geodesy import LocalFrame
@@ -46,8 +46,9 @@ from hal.codecs.simbus import (
 )
 from hal.udp import DatagramReceiver
 from sitl.sim.battery_model import BatteryModel
+from sitl.sim.faults import Fault, FaultKind, make_injectors
 from sitl.sim.jsbsim_model import AircraftError, JsbsimAircraft, TrimError, Truth
-from sitl.sim.scenario import Fault, Scenario, load_scenario
+from sitl.sim.scenario import Scenario, load_scenario
 from sitl.sim.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
 
 __all__ = ["Simulation", "BusStats", "run_bus", "TRUTH_FIELDS", "SimulatorOptions", "run_simulator"]
@@ -109,13 +110,6 @@ class BusStats:
     sim_time_s: float = 0.0
 
 
-@dataclass
-class _FaultState:
-    frozen_imu: ImuReading | None = None
-    pitot_blocked_at: float | None = None
-    delayed: list[bytes] = field(default_factory=list)
-
-
 class Simulation:
     """JSBSim aircraft + sensors + faults, stepped frame by frame; no sockets."""
 
@@ -162,21 +156,20 @@ class Simulation:
             scenario.battery_resistance_ohm,
             scenario.battery_avionics_a,
         )
-        self.faults = _FaultState()
-        self._fault_kinds = frozenset(f.kind for f in scenario.faults)
+        self.injectors = make_injectors(scenario.faults, self.rng)
         self.next_gust_s = scenario.gust_every_s
         self.gust: tuple[float, float, float, float] | None = None  # start, length, dn, de
         self.truth: Truth = self.aircraft.truth()
 
     # --- faults ------------------------------------------------------------------------
-    def active(self, kind: str) -> Fault | None:
-        if kind not in self._fault_kinds:
-            return None
+    def active(self, kind: FaultKind) -> Fault | None:
+        """The fault of ``kind`` whose window holds now, if any."""
         t = self.truth.t_s
-        for f in self.scenario.faults:
-            if f.kind == kind and f.active(t):
-                return f
-        return None
+        return next((i.fault for i in self.injectors if i.fault.kind == kind and i.fault.active(t)), None)
+
+    def rc_lost(self) -> bool:
+        t = self.truth.t_s
+        return any([i.rc_lost(i.fault.active(t)) for i in self.injectors])
 
     def _update_wind(self) -> None:
         """1-cos gusts on top of the steady wind (scenarios with ``gust_mps`` > 0)."""
@@ -203,62 +196,24 @@ class Simulation:
         truth = self.truth
         imu = self.sensors.imu(truth)
         gps = self.sensors.gps(truth)
-        if not self._fault_kinds:
-            return imu, gps
-        if self.active("sensor_freeze"):
-            imu = self.faults.frozen_imu or imu
-            self.faults.frozen_imu = imu
-        else:
-            self.faults.frozen_imu = imu
-        if self.active("pitot_blockage"):
-            if self.faults.pitot_blocked_at is None:
-                self.faults.pitot_blocked_at = truth.t_s
-            leak = math.exp(-(truth.t_s - self.faults.pitot_blocked_at) / 1.0)
-            imu = imu._replace(airspeed_mps=imu.airspeed_mps * leak)
-        else:
-            self.faults.pitot_blocked_at = None
-        if gps is not None and self.active("gps_loss"):
-            gps = None
-        glitch = self.active("gps_glitch")
-        if gps is not None and glitch:
-            gps = gps._replace(lat_deg=gps.lat_deg + glitch.options["jump_m"] / 111_320.0)
+        for injector in self.injectors:
+            imu, gps = injector.sensors(imu, gps, truth.t_s, injector.fault.active(truth.t_s))
         return imu, gps
 
     def sensor_payload(self) -> bytes:
         """The MNAV packet bytes for this frame, with sensor and bus faults applied."""
         imu, gps = self.sensor_readings()
         packet = self._encode(imu, gps)
-        if not self._fault_kinds:
-            return packet
-        loss = self.active("imu_loss")
-        if loss and self.rng.uniform(0, 100) < loss.options["percent"]:
-            packet = b""
-        corrupt = self.active("bus_corruption")
-        if corrupt and packet:
-            data = bytearray(packet)
-            for i in range(len(data)):
-                if self.rng.random() < corrupt.options["rate"]:
-                    data[i] ^= 1 << self.rng.randrange(8)
-            packet = bytes(data)
-        delay = self.active("bus_delay")
-        if delay:
-            self.faults.delayed.append(packet)
-            if len(self.faults.delayed) <= delay.options["frames"]:
-                return b""
-            if delay.options["reorder"] and len(self.faults.delayed) > 1 and self.rng.random() < 0.3:
-                self.faults.delayed[0], self.faults.delayed[1] = self.faults.delayed[1], self.faults.delayed[0]
-            return self.faults.delayed.pop(0)
-        if self.faults.delayed:
-            flushed = b"".join(self.faults.delayed) + packet
-            self.faults.delayed.clear()
-            return flushed[-mnav.GPS_LEN * 4 :]
+        t = self.truth.t_s
+        for injector in self.injectors:
+            packet = injector.packet(packet, injector.fault.active(t))
         return packet
 
     def _encode(self, imu: ImuReading, gps: GpsReading | None) -> bytes:
         sensors = mnav.sensors_from_engineering(
             imu.accel_mps2, imu.gyro_rads, imu.mag_gauss, imu.temp_c, imu.pressure_alt_m, imu.airspeed_mps
         )
-        if self.active("rc_loss"):
+        if self.rc_lost():
             status, channels = 0, RC_LOST
         elif not self.scenario.rc_receiver:
             status, channels = 0, RC_ABSENT
@@ -280,8 +235,9 @@ class Simulation:
         """The receiver's channels (us) and signal as the scenario has them (no receiver: empty)."""
         if not self.scenario.rc_receiver:
             return (), False
-        counts = RC_LOST if self.active("rc_loss") else RC_AUTOPILOT_SELECTED
-        return tuple(round(mnav.counts_to_pulse(c)) for c in counts), not self.active("rc_loss")
+        lost = self.rc_lost()
+        counts = RC_LOST if lost else RC_AUTOPILOT_SELECTED
+        return tuple(round(mnav.counts_to_pulse(c)) for c in counts), not lost
 
     def apply_pulses(self, pulses_us: tuple[float, ...]) -> None:
         """Servo pulses (aileron, elevator, throttle, rudder; NaN: not yet driven) as commands."""
@@ -306,8 +262,9 @@ class Simulation:
 
     def advance(self) -> None:
         aileron, elevator, rudder, throttle = self.controls
-        if self.active("motor_failure"):
-            throttle = 0.0
+        t = self.truth.t_s
+        for injector in self.injectors:
+            throttle = injector.throttle(throttle, injector.fault.active(t))
         self.aircraft.set_controls(aileron, elevator, rudder, throttle)
         if self.scenario.gust_mps > 0:
             self._update_wind()
@@ -518,7 +475,7 @@ def run_devices(
                 if gps is not None:
                     gps_fix = gps
                     rig.publish_gps(gps.tow_ms, gps.lat_deg, gps.lon_deg, gps.alt_m, gps.vel_ned_mps, True)
-                elif gps_fix is not None and sim.active("gps_loss") and k % int(sim.frame_hz / 4) == 0:
+                elif gps_fix is not None and sim.active(FaultKind.GPS_LOSS) and k % int(sim.frame_hz / 4) == 0:
                     t = gps_fix  # tracking nothing: epochs go on, with no fix
                     rig.publish_gps(t.tow_ms, t.lat_deg, t.lon_deg, t.alt_m, t.vel_ned_mps, False)
             next_tick += tick

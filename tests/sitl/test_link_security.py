@@ -14,7 +14,14 @@ from pymavlink import mavutil
 from autopilot.daemon import load_config
 from autopilot.vehicle import all_params
 from sitl.benches.runtime import bare_daemon
-from sitl.runners.launch import daemon_command, daemon_env, flood_command, simulator_command
+from sitl.runners.launch import (
+    daemon_command,
+    daemon_env,
+    flood_command,
+    simulator_command,
+    start_process,
+    stop_process,
+)
 from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import start_session, stop_session
 
@@ -32,21 +39,14 @@ def signing(tmp_path):
     )
     (tmp_path / "signed.toml").write_text(signed.to_toml())
     env = daemon_env()
-    daemon = subprocess.Popen(
-        daemon_command(tmp_path / "signed.toml"),
-        stdout=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    assert "ready" in daemon.stdout.readline()
+    daemon, _ = start_process(daemon_command(tmp_path / "signed.toml"), env=env)
     bus_port = int(cfg.board["listen"].rsplit(":", 1)[1])
     sim = subprocess.Popen(
         simulator_command("quick_line", bus_port, tmp_path, 300.0), stdout=subprocess.DEVNULL, env=env
     )
     yield port
-    for proc in (sim, daemon):
-        proc.terminate()
-        proc.wait(timeout=10)
+    stop_process(sim)
+    stop_process(daemon)
 
 
 def connect(port, key=None):

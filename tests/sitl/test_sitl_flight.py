@@ -6,13 +6,13 @@ import os
 import signal
 import socket
 import subprocess
-import sys
 import time
 import tomllib
 from pathlib import Path
 
 import pytest
 
+from minave.cli import sitl_command
 from sitl.runners.orchestrate import run_sitl
 
 
@@ -138,11 +138,7 @@ def _running(pid: int) -> bool:
 @pytest.mark.parametrize("ctrl_c_reaches", ["the whole terminal group", "minave sitl alone"])
 def test_ctrl_c_stops_simulator_and_daemon_and_frees_the_bus_port(tmp_path, ctrl_c_reaches):
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "minave",
-            "sitl",
+        sitl_command(
             "--scenario",
             "quick_line",
             "--speedup",
@@ -152,7 +148,7 @@ def test_ctrl_c_stops_simulator_and_daemon_and_frees_the_bus_port(tmp_path, ctrl
             "--no-report",
             "--gcs",
             "",
-        ],
+        ),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         start_new_session=True,

@@ -9,7 +9,6 @@ import math
 import os
 import signal
 import subprocess
-import sys
 import time
 import tomllib
 from pathlib import Path
@@ -18,6 +17,7 @@ import pytest
 from pymavlink import mavutil
 
 from autopilot.mission import Cmd
+from minave.cli import sitl_command
 from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import recv, start_session, stop_session, upload, wait_for
 
@@ -36,11 +36,7 @@ def sitl_cli(tmp_path):
     gcs_port = free_udp_port()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "minave",
-            "sitl",
+        sitl_command(
             "--scenario",
             "quick_line",
             "--duration",
@@ -50,7 +46,7 @@ def sitl_cli(tmp_path):
             "--gcs",
             f"udpout:127.0.0.1:{gcs_port}",
             "--no-report",
-        ],
+        ),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,

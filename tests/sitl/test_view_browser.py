@@ -9,14 +9,16 @@ import json
 import math
 import shutil
 import subprocess
-import sys
 import time
 import urllib.request
 
 import pytest
 
 from minave.bench_view import headless_chromium
+from minave.cli import sitl_command, view_command, view_ready
+from sitl.runners.launch import start_process, stop_process
 from sitl.runners.orchestrate import free_tcp_port, free_udp_port
+from tests.conftest import wait_for
 
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(
@@ -30,44 +32,27 @@ def _state(port: int) -> dict:
         return json.loads(r.read())
 
 
-def _wait(predicate, timeout_s: float, what: str):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.2)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-
-
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     """A real-time SITL flight of the paper scenario and a view watching it."""
     folder = tmp_path_factory.mktemp("view-flight")
     gcs_port, web_port = free_udp_port(), free_tcp_port()
     sim = subprocess.Popen(
-        [sys.executable, "-m", "minave", "sitl", "--speedup", "1", "--duration", "240", "--no-report"]
+        sitl_command("--speedup", "1", "--duration", "240", "--no-report")
         + ["--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out", str(folder / "flight")],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    view = subprocess.Popen(
-        [sys.executable, "-m", "minave", "view", "--gcs", f"udpin:127.0.0.1:{gcs_port}", "--port", str(web_port)],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    view = None
     try:
-        assert view.stdout is not None
-        assert f"http://127.0.0.1:{web_port}/" in view.stdout.readline()  # it prints its address
-        _wait(lambda: _state(web_port)["link_ok"] and _state(web_port)["gains"], 60, "the vehicle's link and gains")
+        view, _ = start_process(view_command(f"udpin:127.0.0.1:{gcs_port}", web_port), view_ready(web_port))
+        wait_for(
+            lambda: _state(web_port)["link_ok"] and _state(web_port)["gains"], 60, 0.2, "the vehicle's link and gains"
+        )
         yield {"sim": sim, "view": view, "port": web_port}
     finally:
-        for proc in (view, sim):
-            proc.terminate()
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        stop_process(view)
+        stop_process(sim, timeout_s=15)
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +67,7 @@ def browser():
 @pytest.fixture(scope="module")
 def page(flight, browser):
     browser.get(f"http://127.0.0.1:{flight['port']}/")
-    _wait(lambda: browser.execute_script("return window.minave.state() !== null"), 20, "the first snapshot")
+    wait_for(lambda: browser.execute_script("return window.minave.state() !== null"), 20, 0.2, "the first snapshot")
     return browser
 
 
@@ -100,7 +85,7 @@ def _text(driver, element_id: str) -> str:
 
 
 def test_the_page_loads_with_no_console_errors_and_draws_every_panel(page, tmp_path):
-    _wait(lambda: page.execute_script("return window.minave.layers().path.length > 100"), 20, "the path layer")
+    wait_for(lambda: page.execute_script("return window.minave.layers().path.length > 100"), 20, 0.2, "the path layer")
     errors = [e for e in page.get_log("browser") if e["level"] == "SEVERE"]
     page.save_screenshot(str(tmp_path / "page.png"))
     assert errors == []
@@ -139,11 +124,13 @@ def test_instruments_show_the_mavlink_state_within_one_update(flight, page, tmp_
 def test_a_gain_changed_on_the_page_reaches_the_daemon_and_a_refused_one_shows_why(flight, page, tmp_path):
     _type_into(page, "gain-LYA_K_S", "1.25")
     page.find_element("id", "gain-LYA_K_S-set").click()
-    _wait(lambda: "accepted" in _text(page, "gain-LYA_K_S-status"), 10, "the PARAM_VALUE echo")
+    wait_for(lambda: "accepted" in _text(page, "gain-LYA_K_S-status"), 10, 0.2, "the PARAM_VALUE echo")
     assert _state(flight["port"])["gains"]["LYA_K_S"] == pytest.approx(1.25)
     _type_into(page, "gain-LYA_K_S", "500")  # LYA_K_S's range is 0.01..20
     page.find_element("id", "gain-LYA_K_S-set").click()
-    status = _wait(lambda: (t := _text(page, "gain-LYA_K_S-status")).startswith("refused") and t, 10, "the refusal")
+    status = wait_for(
+        lambda: (t := _text(page, "gain-LYA_K_S-status")).startswith("refused") and t, 10, 0.2, "the refusal"
+    )
     page.save_screenshot(str(tmp_path / "gains.png"))
     assert "LYA_K_S" in status and "20" in status  # the daemon's reason names the range
     assert _state(flight["port"])["gains"]["LYA_K_S"] == pytest.approx(1.25)
@@ -151,10 +138,10 @@ def test_a_gain_changed_on_the_page_reaches_the_daemon_and_a_refused_one_shows_w
 
 def test_a_mode_button_changes_the_mode(flight, page, tmp_path):
     page.find_element("id", "mode-LOITER").click()
-    _wait(lambda: _text(page, "mode") == "LOITER", 10, "LOITER on the page")
+    wait_for(lambda: _text(page, "mode") == "LOITER", 10, 0.2, "LOITER on the page")
     assert _state(flight["port"])["mode"] == "LOITER"
     page.find_element("id", "mode-AUTO").click()
-    _wait(lambda: _text(page, "mode") == "AUTO", 10, "AUTO again")
+    wait_for(lambda: _text(page, "mode") == "AUTO", 10, 0.2, "AUTO again")
     page.save_screenshot(str(tmp_path / "modes.png"))
 
 
@@ -164,10 +151,10 @@ def test_a_click_on_the_map_flies_there_in_guided(flight, page, tmp_path):
     canvas = page.find_element("id", "map")
     before = _state(flight["port"])
     ActionChains(page).move_to_element_with_offset(canvas, 60, -40).click().perform()
-    _wait(lambda: _text(page, "mode") == "GUIDED", 10, "GUIDED after the click")
+    wait_for(lambda: _text(page, "mode") == "GUIDED", 10, 0.2, "GUIDED after the click")
     target = page.execute_script("return window.minave.layers().guided")
     if target is None:
-        target = _wait(lambda: page.execute_script("return window.minave.layers().guided"), 5, "the target")
+        target = wait_for(lambda: page.execute_script("return window.minave.layers().guided"), 5, 0.2, "the target")
     # the aircraft turns toward the point: its bearing to the target and its course converge
     time.sleep(15)
     after = _state(flight["port"])
@@ -195,6 +182,6 @@ def test_the_page_stays_readable_on_a_phone(page, tmp_path):
 def test_link_loss_shows_the_banner(flight, page, tmp_path):
     flight["sim"].terminate()
     flight["sim"].wait(timeout=15)
-    _wait(lambda: page.find_element("id", "banner-link").is_displayed(), 15, "the link-lost banner")
+    wait_for(lambda: page.find_element("id", "banner-link").is_displayed(), 15, 0.2, "the link-lost banner")
     page.save_screenshot(str(tmp_path / "link-lost.png"))
     assert _text(page, "link") == "LINK LOST"

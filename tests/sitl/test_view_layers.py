@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("aiohttp")
 
 from sitl.benches.runtime import bare_daemon  # noqa: E402
+from sitl.runners.launch import stop_process  # noqa: E402
 from sitl.runners.orchestrate import free_udp_port  # noqa: E402
 from tests.conftest import upload  # noqa: E402
 from view.server import VehicleLink  # noqa: E402
@@ -44,5 +45,4 @@ def test_the_view_reads_the_mission_and_the_fence_it_draws(tmp_path):
         assert telemetry.path_lla == []  # no position yet: no home, so no path to draw
     finally:
         link.conn.close()
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop_process(proc)

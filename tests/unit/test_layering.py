@@ -30,15 +30,60 @@ FORBIDDEN = {floor: set(FLOORS[i + 1 :]) | {"view"} for i, floor in enumerate(FL
 FORBIDDEN["view"] = {"sitl", "minave"}
 
 
+def _imports(path):
+    """(line, module) of every import in ``path``, function-local ones included."""
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            yield from ((node.lineno, a.name) for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            yield node.lineno, node.module
+
+
 @pytest.mark.parametrize("floor", sorted(FORBIDDEN))
 def test_no_module_imports_an_upper_floor_even_inside_a_function(floor):
     forbidden = FORBIDDEN[floor]
-    offences = []
-    for path in (ROOT / floor).rglob("*.py"):
-        for lineno, line in enumerate(path.read_text().splitlines(), 1):
-            words = line.split()
-            if len(words) >= 2 and words[0] in ("import", "from") and words[1].split(".")[0] in forbidden:
-                offences.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
+    offences = [
+        f"{path.relative_to(ROOT)}:{lineno}: imports {module}"
+        for path in (ROOT / floor).rglob("*.py")
+        for lineno, module in _imports(path)
+        if module.split(".")[0] in forbidden
+    ]
+    assert offences == []
+
+
+# sitl's rooms, one way: the simulator proper, the runners on it, the benchmarks on both
+SITL_ROOMS = ("sim", "runners", "benches")
+
+
+@pytest.mark.parametrize("room", SITL_ROOMS[:-1])
+def test_no_sitl_room_imports_a_room_above_it(room):
+    above = {f"sitl.{r}" for r in SITL_ROOMS[SITL_ROOMS.index(room) + 1 :]}
+    offences = [
+        f"{path.relative_to(ROOT)}:{lineno}: imports {module}"
+        for path in (ROOT / "sitl" / room).rglob("*.py")
+        for lineno, module in _imports(path)
+        if ".".join(module.split(".")[:2]) in above
+    ]
+    assert offences == []
+
+
+def test_every_sitl_module_lives_in_a_room():
+    loose = [p.name for p in (ROOT / "sitl").glob("*.py") if p.name != "__init__.py"]
+    assert loose == []
+    assert sorted(p.name for p in (ROOT / "sitl").iterdir() if p.is_dir() and p.name != "__pycache__") == sorted(
+        SITL_ROOMS
+    )
+
+
+def test_command_lines_are_parsed_only_by_the_cli():
+    """argparse belongs to the top floor: every other floor takes typed arguments."""
+    offences = [
+        f"{path.relative_to(ROOT)}:{lineno}: imports {module}"
+        for floor in ("hal", "autopilot", "sitl", "view")
+        for path in (ROOT / floor).rglob("*.py")
+        for lineno, module in _imports(path)
+        if module == "argparse"
+    ]
     assert offences == []
 
 

@@ -4,7 +4,8 @@ import tomllib
 
 import pytest
 
-from sitl.sim.scenario import SCENARIO_DIR, Fault, ScenarioError, load_scenario, parse_scenario
+from sitl.sim.faults import Fault, FaultKind
+from sitl.sim.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario
 
 BASE = {"start": {"lat_deg": 10.0, "lon_deg": 20.0}, "path": {"type": "line", "bearing_deg": 0.0}}
 
@@ -53,7 +54,10 @@ def test_every_shipped_scenario_writes_itself_back_without_losing_a_field(name):
 
     sc = load_scenario(name)
     with_faults = dataclasses.replace(
-        sc, gust_mps=1.5, rc_receiver=True, faults=(Fault("bus_delay", 5.0, 2.0, {"frames": 4, "reorder": False}),)
+        sc,
+        gust_mps=1.5,
+        rc_receiver=True,
+        faults=(Fault(FaultKind.BUS_DELAY, 5.0, 2.0, {"frames": 4, "reorder": False}),),
     )
     for original in (sc, with_faults):
         again = parse_scenario(tomllib.loads(original.to_toml()), "<again>", original.name)
