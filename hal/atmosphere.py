@@ -7,11 +7,12 @@ the same relation, and the simulator's barometer model uses it too.
 
 from __future__ import annotations
 
-__all__ = ["GRAVITY_MPS2", "RHO0_KGPM3", "P0_PA", "pressure_altitude_m", "isa_pressure_pa"]
+__all__ = ["GRAVITY_MPS2", "RHO0_KGPM3", "P0_PA", "AIR_GAS_CONSTANT_J_KG_K", "pressure_altitude_m", "isa_pressure_pa"]
 
 GRAVITY_MPS2 = 9.80665  # standard gravity
 RHO0_KGPM3 = 1.225  # ISA sea-level air density
 P0_PA = 101325.0  # ISA sea-level pressure
+AIR_GAS_CONSTANT_J_KG_K = 287.05  # specific gas constant of dry air
 _H_SCALE_M = 44330.0
 _EXPONENT = 5.255
 

@@ -13,7 +13,7 @@ mission item 0, after the same position checks as every commanded position.
 
 from __future__ import annotations
 
-from autopilot.estimation.estimator import NavState
+from autopilot.estimation.state import NavState
 from autopilot.mission import position_problem
 from autopilot.params import ParamRegistry, ParamSpec
 

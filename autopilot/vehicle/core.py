@@ -36,8 +36,9 @@ from dataclasses import dataclass, field
 from autopilot import guidance
 from autopilot.control import loops
 from autopilot.estimation.estimator import PARAMS as EST_PARAMS
-from autopilot.estimation.estimator import Estimator, NavState
+from autopilot.estimation.estimator import Estimator, TruthEstimator
 from autopilot.estimation.geodesy import LocalFrame
+from autopilot.estimation.state import NavState
 from autopilot.guidance.common import GuidanceOutput, GuidanceState
 from autopilot.guidance.paths import Circle, Path, path_from_spec
 from autopilot.mission import Mission, MissionItem, position_problem
@@ -126,9 +127,7 @@ class Vehicle:
     ) -> None:
         self.board = board
         self.params = params
-        self.estimator = Estimator(params)
-        self.estimator.use_truth = use_truth
-        self.use_truth = use_truth
+        self.estimator = TruthEstimator(params) if use_truth else Estimator(params)
         self.gains = loops.ControlGains.from_params(params)
         self.memory = loops.ControlMemory()
         self.servo_channels = mixer.channels_from_params(params)
@@ -232,7 +231,7 @@ class Vehicle:
             est.on_baro(baro)
         if air is not None:
             est.on_airspeed(air)
-        if self.use_truth and b.truth is not None:
+        if isinstance(est, TruthEstimator) and b.truth is not None:
             truth = b.truth.read()
             if truth is not None:
                 est.on_truth(truth)
