@@ -386,8 +386,11 @@ def run_sitl(
         if fault_gcs is not None:
             fault_gcs.close()
         state_file_for(out, bus_port).unlink(missing_ok=True)
-    wall = time.perf_counter() - wall0 + startup_s  # the command's, its start-up included
-    metrics = compute_metrics(sc, law, out, wall, duration_s or sc.duration_s)
+    metrics = compute_metrics(sc, law, out, duration_s or sc.duration_s)
+    # the command's wall time to here, its start-up and the metrics included (not the report)
+    wall = time.perf_counter() - wall0 + startup_s
+    metrics["wall_time_s"] = round(wall, 3)
+    metrics["x_realtime"] = round(metrics["sim_time_s"] / max(wall, 1e-9), 1)
     metrics["daemon_restarts"] = daemon.restarts
     metrics["board"] = board
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
@@ -409,7 +412,8 @@ def process_age_s() -> float:
     return max(uptime_s - start_ticks / os.sysconf("SC_CLK_TCK"), 0.0)
 
 
-def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, duration_s: float) -> dict:
+def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dict:
+    """The flight's figures from its logs; the caller adds ``wall_time_s`` and ``x_realtime``."""
     truth = json.loads((out / "truth.json").read_text())
     bus = json.loads((out / "bus.json").read_text())
     daemon = json.loads((out / "daemon.json").read_text()) if (out / "daemon.json").exists() else {}
@@ -433,7 +437,6 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
         "scenario": sc.name,
         "seed": bus["seed"],
         "sim_time_s": bus["sim_time_s"],
-        "wall_time_s": round(wall_time_s, 3),
         "bus_wall_time_s": round(bus["wall_time_s"], 3),
         "path_end_s": path_end_s,
         "join_time_s": track["join_time_s"],
@@ -451,7 +454,6 @@ def compute_metrics(sc: Scenario, law: str, out: Path, wall_time_s: float, durat
             bus["sim_time_s"] >= duration_s - 1.0 and min(truth["alt_m"]) > 5.0 and daemon.get("armed", False)
         ),
         "trajectory_sha256": bus["trajectory_sha256"],
-        "x_realtime": round(bus["sim_time_s"] / max(wall_time_s, 1e-9), 1),
         "loop_x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
         "final_mode": daemon.get("mode"),
         "battery_used_mah": bus.get("battery_used_mah"),
@@ -504,39 +506,34 @@ def estimate_errors(truth: dict, onboard_csv: Path) -> dict:
         rows = list(csv.DictReader(f))
     if len(rows) < 20:
         return {"heading_err_rms_deg": None, "wind_err_rms_mps": None, "wind_err_steady_rms_mps": None}
-    t_est = [float(r["t_s"]) for r in rows]
-    t_true = truth["t_s"]
+    import numpy as np
 
-    def truth_at(key: str, t: float) -> float:
-        i = min(max(bisect.bisect_left(t_true, t), 1), len(t_true) - 1)
-        t0, t1 = t_true[i - 1], t_true[i]
-        a, b = truth[key][i - 1], truth[key][i]
-        w = 0.0 if t1 == t0 else min(max((t - t0) / (t1 - t0), 0.0), 1.0)
-        if key == "yaw_rad":
-            return a + w * math.remainder(b - a, math.tau)
-        return a + w * (b - a)
+    t_est = np.array([float(r["t_s"]) for r in rows])
+    t_true = np.asarray(truth["t_s"])
 
-    roll = [float(r["roll_rad"]) for r in rows]
-    sample = range(0, len(rows), max(1, len(rows) // 400))
+    def truth_at(key: str, t: np.ndarray) -> np.ndarray:
+        """Truth linearly interpolated at ``t`` (held at the ends); yaw through its unwrapped series."""
+        series = np.asarray(truth[key])
+        return np.interp(t, t_true, np.unwrap(series) if key == "yaw_rad" else series)
 
-    def misfit(lag: float) -> float:
-        return sum((roll[i] - truth_at("roll_rad", t_est[i] + lag)) ** 2 for i in sample)
+    roll = np.array([float(r["roll_rad"]) for r in rows])
+    sample = np.arange(0, len(rows), max(1, len(rows) // 400))
+    roll_true = np.asarray(truth["roll_rad"])
+    lags = np.arange(-int(ALIGN_SEARCH_S / 0.02), int(ALIGN_SEARCH_S / 0.02) + 1) * 0.02
+    misfit = [float(np.sum((roll[sample] - np.interp(t_est[sample] + lag, t_true, roll_true)) ** 2)) for lag in lags]
+    lag = float(lags[int(np.argmin(misfit))])
+    ts = t_est + lag
+    keep = (ts >= ESTIMATE_SETTLE_S) & (ts <= t_true[-1])
+    ts = ts[keep]
+    yaw = np.array([float(r["yaw_rad"]) for r in rows])[keep]
+    wn = np.array([float(r["wind_n_mps"]) for r in rows])[keep]
+    we = np.array([float(r["wind_e_mps"]) for r in rows])[keep]
+    heading = np.degrees(np.remainder(yaw - truth_at("yaw_rad", ts) + math.pi, math.tau) - math.pi)
+    wind = np.hypot(wn - truth_at("wind_north_mps", ts), we - truth_at("wind_east_mps", ts))
+    wind_steady = np.hypot(wn - truth_at("wind_mean_north_mps", ts), we - truth_at("wind_mean_east_mps", ts))
 
-    lag = min((k * 0.02 for k in range(-int(ALIGN_SEARCH_S / 0.02), int(ALIGN_SEARCH_S / 0.02) + 1)), key=misfit)
-    heading, wind, wind_steady = [], [], []
-    for r, t in zip(rows, t_est, strict=True):
-        ts = t + lag
-        if ts < ESTIMATE_SETTLE_S or ts > t_true[-1]:
-            continue
-        heading.append(math.degrees(math.remainder(float(r["yaw_rad"]) - truth_at("yaw_rad", ts), math.tau)))
-        wn, we = float(r["wind_n_mps"]), float(r["wind_e_mps"])
-        wind.append(math.hypot(wn - truth_at("wind_north_mps", ts), we - truth_at("wind_east_mps", ts)))
-        wind_steady.append(
-            math.hypot(wn - truth_at("wind_mean_north_mps", ts), we - truth_at("wind_mean_east_mps", ts))
-        )
-
-    def rms(values: list[float]) -> float | None:
-        return round(math.sqrt(sum(v * v for v in values) / len(values)), 3) if values else None
+    def rms(values: np.ndarray) -> float | None:
+        return round(float(np.sqrt(np.mean(values**2))), 3) if len(values) else None
 
     return {
         "heading_err_rms_deg": rms(heading),

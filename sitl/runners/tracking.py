@@ -104,12 +104,40 @@ def track_figures(t_s: Sequence[float], xtrack_m: Sequence[float], wind_mps: flo
     }
 
 
+PROJECTION_STEPS = 8  # Newton steps along the tangent from the last sample's nearest point...
+PROJECTION_TOL_M = 1e-4  # ...until the along-track residual is this small
+PROJECTION_MAX_BEND = 0.5  # |curvature x distance| above which the path's own search is used
+
+
 def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -> tuple[list[float], list[float]]:
-    """(cross-track error, nearest path parameter) at each sampled position."""
+    """(cross-track error, nearest path parameter) at each sampled position.
+
+    A flown track moves little between samples, so each nearest point is found by projecting
+    onto the path from the last one: Newton steps on the along-track residual, one path
+    evaluation each (a converging iteration while |curvature x distance| < 1). Far from a
+    curved path, where that fails, and for the first sample, the path's global-then-windowed
+    search (``Path.nearest``) is used instead."""
     xtrack, hints, hint = [], [], None
     for n, e in zip(north_m, east_m, strict=True):
-        hint = path.nearest(n, e, hint)
+        hint = path.nearest(n, e) if hint is None else _project(path, n, e, hint)
         hints.append(hint)
         p = path.at(hint)
         xtrack.append(path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1])
     return xtrack, hints
+
+
+def _project(path: Path, north_m: float, east_m: float, t: float) -> float:
+    for _ in range(PROJECTION_STEPS):
+        p = path.at(t)
+        dn, de = north_m - p.north_m, east_m - p.east_m
+        c, s = math.cos(p.tangent_rad), math.sin(p.tangent_rad)
+        along, cross = dn * c + de * s, de * c - dn * s
+        if abs(p.curvature_1pm * cross) > PROJECTION_MAX_BEND:
+            return path.nearest(north_m, east_m, t)
+        if abs(along) < PROJECTION_TOL_M:
+            return t
+        t_next = path.bound(t + along / max(p.speed_m_per_t, 1e-9))
+        if t_next == t:  # clamped at an open path's end
+            return t
+        t = t_next
+    return t

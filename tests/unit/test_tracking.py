@@ -1,10 +1,13 @@
 """What joined, held and overshoot mean (sitl/runners/tracking.py), and that figures stop at a path's end."""
 
+import math
+
 import pytest
 
-from autopilot.guidance.paths import Line
+from autopilot.guidance.common import path_errors
+from autopilot.guidance.paths import Circle, Lemniscate, Line, Sinusoid
 from sitl.benches.guidance import flight_metrics
-from sitl.runners.tracking import held_bound_m, join_time, overshoot_m, track_figures
+from sitl.runners.tracking import cross_track, held_bound_m, join_time, overshoot_m, track_figures
 from sitl.sim.kinematic import KinematicConfig, fly
 
 
@@ -53,3 +56,32 @@ def test_figures_stop_at_the_end_of_an_open_path():
     whole = flight_metrics(t, x, zeros, zeros, 0.1, 0.0, path_end_s=None)
     assert cut["xtrack_rms_m"] == pytest.approx(0.1) and cut["held"] and cut["path_end_s"] == 100.0
     assert whole["xtrack_rms_m"] > 50.0 and not whole["held"]
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        Line(0.0, 0.0, 30.0, 3000.0),
+        Circle(0.0, 0.0, 250.0, True),
+        Sinusoid(100.0, 1200.0, 3000.0, 0.0),
+        Lemniscate(500.0),
+    ],
+    ids=["line", "circle", "sinusoid", "lemniscate"],
+)
+def test_the_projected_cross_track_is_the_path_searchs_along_a_flown_track(path):
+    """A track weaving 0..40 m either side of the path, then 400 m off and back: the cheap
+    projection from the last sample agrees with the path's own nearest-point search."""
+    ts = [path.t_start + (path.t_end - path.t_start) * 0.9 * k / 2000 for k in range(2001)]
+    north, east = [], []
+    for k, t in enumerate(ts):
+        p = path.at(t)
+        off = 40.0 * math.sin(k / 50.0) + (400.0 if 900 <= k < 1000 else 0.0)
+        north.append(p.north_m - off * math.sin(p.tangent_rad))
+        east.append(p.east_m + off * math.cos(p.tangent_rad))
+    xtrack, _ = cross_track(path, north, east)
+    searched, hint = [], None
+    for n, e in zip(north, east, strict=True):
+        hint = path.nearest(n, e, hint)
+        q = path.at(hint)
+        searched.append(path_errors(n, e, q.north_m, q.east_m, q.tangent_rad)[1])
+    assert xtrack == pytest.approx(searched, abs=1e-3)
