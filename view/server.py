@@ -144,8 +144,7 @@ class VehicleLink(threading.Thread):
 
     def read_layers(self) -> None:
         """The followed path, the mission and the fence, read from the vehicle now."""
-        data, _ = ftp_read(self, "@MINAVE/path.json", self.ftp_seq)
-        self.ftp_seq = (self.ftp_seq + 16) & 0xFFF0
+        data, _, self.ftp_seq = ftp_read(self, "@MINAVE/path.json", self.ftp_seq)
         points = json.loads(data).get("points") if data else []
         path = (
             [

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-__all__ = ["FTP_HEADER", "FTP_TIMEOUT_S", "FtpPeer", "FtpTimeout", "decode_ftp", "ftp_request", "ftp_read"]
+__all__ = ["FTP_HEADER", "FTP_TIMEOUT_S", "FtpPeer", "FtpTimeout", "decode_ftp", "ftp_request", "ftp_read", "FtpRead"]
 
 M = mavlink
 FTP_HEADER = struct.Struct("<HBBBBBBI")  # seq, session, opcode, size, req_opcode, burst_complete, pad, offset
@@ -66,13 +66,18 @@ def ftp_request(
     raise FtpTimeout(f"FTP opcode {opcode}: no reply")
 
 
-def ftp_read(peer: FtpPeer, name: str, seq: int = 0) -> tuple[bytes | None, int]:
-    """OpenFileRO + BurstReadFile + TerminateSession: (contents or None if the file is not
-    there, NAK error of the open)."""
+class FtpRead(NamedTuple):
+    data: bytes | None  # the contents; None when the file is not there
+    error: int  # the open's NAK error (0: read)
+    next_seq: int  # the sequence number the peer's next request must carry
+
+
+def ftp_read(peer: FtpPeer, name: str, seq: int = 0) -> FtpRead:
+    """OpenFileRO + BurstReadFile + TerminateSession, the first request numbered ``seq``."""
     reply = ftp_request(peer, seq, 0, OPEN_FILE_RO, name.encode())
     seq += 1
     if reply["opcode"] == NAK:
-        return None, reply["data"][0]
+        return FtpRead(None, reply["data"][0], seq)
     session = reply["session"]
     size = struct.unpack("<I", reply["data"][:4])[0]
     out = bytearray()
@@ -95,4 +100,4 @@ def ftp_read(peer: FtpPeer, name: str, seq: int = 0) -> tuple[bytes | None, int]
             done = bool(f["burst_complete"]) or len(out) >= size
         seq += 1
     ftp_request(peer, seq, session, TERMINATE_SESSION)
-    return bytes(out), 0
+    return FtpRead(bytes(out), 0, (seq + 1) & 0xFFFF)

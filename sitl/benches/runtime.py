@@ -351,7 +351,7 @@ def _link_work(peer: Any, folder: Path) -> dict:
     payload = os.urandom(LOG_BYTES)
     (folder / "bench-5MB.bin").write_bytes(payload)
     t0 = time.perf_counter()
-    data, _ = ftp_read(peer, "/bench-5MB.bin", seq=100)
+    data, _, _ = ftp_read(peer, "/bench-5MB.bin", seq=100)
     log_s = time.perf_counter() - t0
     return {
         "connect_s": round(sum(step.seconds for step in connect_steps), 3),

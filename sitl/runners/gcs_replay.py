@@ -207,7 +207,7 @@ def ftp_request(
         raise ContractError(str(err)) from None
 
 
-def ftp_read(peer: Peer, name: str, seq: int = 0) -> tuple[bytes | None, int]:
+def ftp_read(peer: Peer, name: str, seq: int = 0) -> ftp_client.FtpRead:
     """A whole file read as the ground stations read it (``autopilot.link.ftp_client``)."""
     try:
         return ftp_client.ftp_read(peer, name, seq)
@@ -222,7 +222,7 @@ def _parameters_over_ftp(peer: Peer, replay: Replay, name: str, with_defaults: b
         raise ContractError("decoding param.pck needs MAVProxy (pip install -e '.[test]')") from None
 
     t0 = peer.now_s()
-    data, err = ftp_read(peer, "@PARAM/param.pck" + ("?withdefaults=1" if with_defaults else ""))
+    data, err, _ = ftp_read(peer, "@PARAM/param.pck" + ("?withdefaults=1" if with_defaults else ""))
     if data is None:
         raise ContractError(f"{name}: FTP open refused with error {err}")
     decoded = ftp_param_decode(data)

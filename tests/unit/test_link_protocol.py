@@ -196,7 +196,7 @@ def test_a_refused_set_echoes_the_kept_value_and_says_why(gcs):
 
 def test_param_pck_with_defaults_decodes_with_mavproxys_decoder(gcs):
     gcs.v.params.set("LOITER_RAD", 150.0)
-    data, _ = ftp_read(gcs.peer, "@PARAM/param.pck?withdefaults=1")
+    data, _, _ = ftp_read(gcs.peer, "@PARAM/param.pck?withdefaults=1")
     decoded = ftp_param_decode(data)
     values = {n.decode(): v for n, v, _ in decoded.params}
     defaults = {n.decode(): v for n, v, _ in decoded.defaults}
@@ -217,7 +217,7 @@ def test_ftp_lists_and_downloads_the_onboard_logs(tmp_path):
         entries = [n[1:].split(b"\t") for n in ftp_request(g.peer, 2, 0, 3, b"/log")["data"].split(b"\0") if n]
         name, size = max(((e[0].decode(), int(e[1])) for e in entries if len(e) == 2), key=lambda e: e[1])
         assert size > 0, entries
-        data, err = ftp_read(g.peer, f"/log/{name}", seq=10)
+        data, err, _ = ftp_read(g.peer, f"/log/{name}", seq=10)
         assert err == 0 and len(data) >= size and data[:size] == (tmp_path / "log" / name).read_bytes()[:size]
     finally:
         g.close()
