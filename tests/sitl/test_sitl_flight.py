@@ -270,7 +270,11 @@ duration_s = 30.0
 @pytest.mark.parametrize(
     ("scenario", "duration_s", "xtrack_m", "heading_deg", "gps_loss_m"),
     [
-        ("sinusoid_crosswind", 90.0, 2.0, 6.5, None),  # the join and 45 s of the path, in turbulence
+        # the join and 45 s of the path, in turbulence: real time, so the compass-free heading's
+        # convergence varies run to run (RMS over 30-90 s measured 1.7, 3.0, 5.3, 7.4 deg; it
+        # is still settling, 3 deg by the end of the full flight); a heading that has failed
+        # reads the crab angle, about 20 deg in this wind
+        ("sinusoid_crosswind", 90.0, 2.0, 10.0, None),
         ("gps_loss_short", None, None, None, 40.0),  # 30 s without GPS in a 6 m/s crosswind
         pytest.param("sinusoid_crosswind", None, 1.2, 3.0, None, marks=pytest.mark.slow),  # the target flight
         pytest.param("gps_loss_wind", None, None, None, 40.0, marks=pytest.mark.slow),
