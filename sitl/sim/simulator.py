@@ -169,7 +169,7 @@ class Simulation:
 
     def rc_lost(self) -> bool:
         t = self.truth.t_s
-        return any([i.rc_lost(i.fault.active(t)) for i in self.injectors])
+        return any(i.rc_lost(i.fault.active(t)) for i in self.injectors)
 
     def _update_wind(self) -> None:
         """1-cos gusts on top of the steady wind (scenarios with ``gust_mps`` > 0)."""

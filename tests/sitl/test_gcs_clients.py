@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from sitl.runners.launch import stop_process
 from tests.conftest import start_session, stop_session
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
@@ -69,11 +70,7 @@ class Console:
     def close(self) -> None:
         if self.proc.poll() is None:
             self.proc.stdin.close()
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
+            stop_process(self.proc)
 
 
 @pytest.fixture
