@@ -24,13 +24,18 @@ sin psi~ is the same on every branch, the law above is the same law, and V' <= 0
 each. The paper's (k = 0) can ask for a turn of up to pi + psi_a the long way round (300 m
 right of a north line on course 172 deg it turned left through 229 deg). So:
   * at acquisition a is taken with |a| <= pi, the shorter turn; except when a full-rate
-    turn that way (radius Va^2 / (g tan phi_max)) would carry the aircraft across the path
-    by more than CROSSING_TOLERANCE_M while the other way would not (a start near the path
-    pointing back along it): then the other branch, which turns away from the path first;
+    turn that way (radius Va^2 / (g tan phi_max) at the fastest ground speed) would carry
+    the aircraft across the path by more than CROSSING_TOLERANCE_M, or at any point of the
+    turn deeper into a curve than INSIDE_CURVE_FRACTION of its radius, while the other way
+    would not: then the other branch, which turns away first (a start near the path
+    pointing back along it; a start on a circle pointing back along it or at its centre,
+    where the inward turn would end near the centre, where no turn is tight enough);
   * afterwards a is kept continuous (a wrap of psi~ from pi to -pi changes nothing), and
-    moves by one turn only when |a| grows past pi + BRANCH_HYSTERESIS_RAD, which lowers
-    |a| from pi + h to pi - h: V jumps down, never up, so V stays non-increasing. The
-    hysteresis keeps an error near pi from flipping the turn direction each step.
+    moves by one turn only when |a| grows past pi + BRANCH_HYSTERESIS_RAD from below, which
+    lowers |a| from pi + h to pi - h: V jumps down, never up, so V stays non-increasing. The
+    hysteresis keeps an error near pi from flipping the turn direction each step. A longer
+    turn chosen at acquisition (|a| up to 3 pi / 2) is kept while the wind or the roll-in
+    widen it a little at first, and moved only past 3 pi / 2 + h.
 
 Joining without overshoot (the shape of delta)
 ----------------------------------------------
@@ -48,6 +53,24 @@ ground speed the wind allows, times a margin:
   * beyond e_2 = e_1 + R_j (cos delta_1 - cos psi_a): delta = -psi_a sign(e_d).
 delta stays odd with e_d sin delta <= 0, so the Lyapunov argument is untouched. R_j follows
 the airspeed and the wind estimate, which change slowly; the law neglects dR_j/dt.
+
+Joining from inside a curve
+---------------------------
+On the side of the path's centre of curvature the frame itself turns the same way as the
+join: the course rate is kappa s' + delta' e_d', both of one sign, and the parallel curve
+through the aircraft (curvature |kappa| / (1 - kappa e_d)) is tighter than the path. Two
+changes keep that join flyable (a lobe of the figure eight, 104 m curves against a 96 m
+tightest turn, was crossed by 40 m):
+  * the arc of delta is drawn with radius 1 / (1/R_j - |kappa|), so that arc and frame
+    together ask for Vg / R_j; where the curve is tighter than R_j the arc is capped at
+    INSIDE_JOIN_RADIUS_MAX R_j (a shallow join: the aircraft spirals out onto the path).
+    delta is then not odd (each side has its own arc), but e_d sin delta <= 0 still holds
+    and the slope at the path is k_0 on both sides, which is all the argument uses;
+  * the airspeed asked for is at most the one at which the parallel curve through the
+    aircraft takes INSIDE_BANK_FRACTION of the preview's bank fraction (the preview reads
+    the path; this reads where the aircraft is), blended in over the first
+    INSIDE_DEPTH_FULL of the curve's radius so that the demand does not step each time a
+    small tracking error changes sign.
 
 Wind up to and beyond airspeed
 ------------------------------
@@ -133,6 +156,11 @@ STATIONARY_STEP = 1e-6  # fraction of the domain the particle steps past a stati
 BRANCH_HYSTERESIS_RAD = 0.2  # how far past pi the angle error goes before the branch turns
 FEASIBILITY_BUFFER_MPS = 1.5  # airspeed asked above the least that holds the course
 CROSSING_TOLERANCE_M = 2.0  # how far past the path a predicted acquisition turn may carry
+INSIDE_CURVE_FRACTION = 0.5  # of a curve's radius a predicted acquisition turn may carry inward
+INSIDE_JOIN_RADIUS_MAX = 4.0  # the longest inside join arc, in join radii (the curve is too tight)
+MIN_PARALLEL_FRACTION = 0.05  # of the curve's radius left to the parallel one (near its centre)
+INSIDE_BANK_FRACTION = 0.8  # of the curvature preview's bank fraction, for the curve the aircraft is inside...
+INSIDE_DEPTH_FULL = 0.1  # ...from this depth (e_d over the curve's radius), blended in from the path
 PREVIEW_S = 8.0  # how far ahead (in time at the ground speed) the path's curvature is read
 PREVIEW_POINTS = 4  # path points read over that preview, besides the particle's own
 PREVIEW_PERIOD_S = 0.5  # how often the preview is read (the airspeed moves in seconds)
@@ -230,29 +258,52 @@ def lyapunov_value(es: float, ed: float, angle_rad: float, g: LyapunovGains) -> 
     return 0.5 * ed * ed + 0.5 * es * es + 0.5 / g.gamma * angle_rad * angle_rad
 
 
-def _acquire(raw: float, psi_e: float, ed: float, radius_m: float) -> float:
+def _cos_extremes(lo: float, hi: float) -> tuple[float, float]:
+    """(min, max) of cos over [lo, hi]."""
+    has_top = math.floor(hi / math.tau) >= math.ceil(lo / math.tau)
+    has_bottom = math.floor((hi - math.pi) / math.tau) >= math.ceil((lo - math.pi) / math.tau)
+    ends = (math.cos(lo), math.cos(hi))
+    return (-1.0 if has_bottom else min(ends)), (1.0 if has_top else max(ends))
+
+
+def _acquire(raw: float, psi_e: float, ed: float, radius_m: float, kappa: float) -> float:
     """The angle term at acquisition: the shorter turn, unless a full-rate turn that way
-    would carry the aircraft across the path (by more than CROSSING_TOLERANCE_M) and the
-    other way would not: then the longer turn, away from the path first."""
+    would carry the aircraft across the path (by more than CROSSING_TOLERANCE_M) or deep
+    into a curve (past INSIDE_CURVE_FRACTION of its radius, toward its centre, at any point
+    of the turn) and the other way would not: then the longer turn, away first."""
     a = wrap_pi(raw)
-    if abs(a) < 0.5 * math.pi or abs(ed) <= CROSSING_TOLERANCE_M:
+    if abs(a) < 0.5 * math.pi:
         return a
-    # turning from psi~ to psi~ - a at radius R moves e_d by R (cos end - cos start) for a
-    # left turn (a > 0), by the opposite for a right one; the other way, the opposite again
-    shift = radius_m * (math.cos(psi_e - a) - math.cos(psi_e)) * (1.0 if a > 0 else -1.0)
-    crosses = ed * (ed + shift) < 0.0 and abs(ed + shift) > CROSSING_TOLERANCE_M
-    if crosses and ed * (ed - shift) >= 0.0:
-        return a - math.copysign(math.tau, a)
+
+    # turning from psi~ to psi~ - turn at radius R moves e_d by R (cos end - cos start) for a
+    # left turn (turn > 0), by the opposite for a right one
+    def unwanted(turn: float) -> bool:
+        way = 1.0 if turn > 0 else -1.0
+        end = ed + way * radius_m * (math.cos(psi_e - turn) - math.cos(psi_e))
+        crosses = abs(ed) > CROSSING_TOLERANCE_M and ed * end < 0.0 and abs(end) > CROSSING_TOLERANCE_M
+        lowest, highest = _cos_extremes(min(psi_e - turn, psi_e), max(psi_e - turn, psi_e))
+        toward_centre = math.copysign(1.0, kappa) * way  # the sign of cos that moves e_d inward
+        swing = radius_m * ((highest if toward_centre > 0 else -lowest) - toward_centre * math.cos(psi_e))
+        deepest = math.copysign(1.0, kappa) * ed + swing  # the most inward e_d over the turn
+        return crosses or abs(kappa) * deepest > INSIDE_CURVE_FRACTION
+
+    longer = a - math.copysign(math.tau, a)
+    if unwanted(a) and not unwanted(longer):
+        return longer
     return a
 
 
-def _angle_term(raw: float, previous: float | None, psi_e: float, ed: float, radius_m: float) -> float:
+def _angle_term(raw: float, previous: float | None, psi_e: float, ed: float, radius_m: float, kappa: float) -> float:
     """a = psi~ - delta on its branch: chosen at acquisition, then continuous (a wrap of
-    psi~ changes nothing) and moved by one turn only when |a| grows past pi + h."""
+    psi~ changes nothing) and moved by one turn only when |a| grows past pi + h from below,
+    or past the longest acquisition turn (3 pi / 2) + h: a longer turn chosen at acquisition
+    is kept while wind or the roll-in delay first widen it a little."""
     if previous is None:
-        return _acquire(raw, psi_e, ed, radius_m)
+        return _acquire(raw, psi_e, ed, radius_m, kappa)
     a = raw + math.tau * round((previous - raw) / math.tau)
-    if abs(a) > math.pi + BRANCH_HYSTERESIS_RAD and abs(a) > abs(previous):
+    turn_limit = math.pi + BRANCH_HYSTERESIS_RAD
+    grew_past = abs(a) > turn_limit >= abs(previous)
+    if grew_past or abs(a) > 1.5 * math.pi + BRANCH_HYSTERESIS_RAD:
         a -= math.copysign(math.tau, a)
     return a
 
@@ -276,26 +327,31 @@ def _wind_limits(state: GuidanceState, course_rad: float, g: LyapunovGains) -> t
     return needed, downwind + math.copysign(half_cone, off)
 
 
-def _curvature_airspeed(state: GuidanceState, path: Path, t: float, speed_m_per_t: float, g: LyapunovGains) -> float:
-    """The fastest airspeed at which the path over the next PREVIEW_S seconds can be flown
-    at a fraction of the bank limit in the current wind (inf on a straight path).
-    On the path the ground speed is w_along + sqrt(Va^2 - w_cross^2) and the bank for a
-    curvature kappa is atan(Vg^2 kappa / g) (the crab term is left out: it lowers Va)."""
+def _curve_airspeed(state: GuidanceState, kappa: float, tangent_rad: float, bank_rad: float) -> float:
+    """The fastest airspeed at which a curve of curvature ``kappa`` along ``tangent_rad`` is
+    flown at a fraction of the bank limit in the current wind. On the curve the ground speed
+    is w_along + sqrt(Va^2 - w_cross^2) and the bank atan(Vg^2 kappa / g) (the crab term is
+    left out: it lowers Va)."""
     wind_ratio = min(math.hypot(state.wind_north_mps, state.wind_east_mps) / flown_airspeed(state), 1.0)
     fraction = SPEED_BANK_FRACTION_CALM - SPEED_BANK_FRACTION_PER_WIND * wind_ratio
-    lateral = GRAVITY_MPS2 * math.tan(fraction * g.bank_max_rad)
+    lateral = GRAVITY_MPS2 * math.tan(fraction * bank_rad)
+    c, s = math.cos(tangent_rad), math.sin(tangent_rad)
+    w_along = state.wind_north_mps * c + state.wind_east_mps * s
+    w_cross = -state.wind_north_mps * s + state.wind_east_mps * c
+    ground = math.sqrt(lateral / kappa)  # the fastest ground speed round this curve
+    return math.hypot(max(ground - w_along, 0.0), w_cross)
+
+
+def _curvature_airspeed(state: GuidanceState, path: Path, t: float, speed_m_per_t: float, g: LyapunovGains) -> float:
+    """The fastest airspeed at which the path over the next PREVIEW_S seconds can be flown
+    (``_curve_airspeed`` at each previewed point; inf on a straight path)."""
     reach = max(state.ground_speed_mps, 1.0) * PREVIEW_S / max(speed_m_per_t, MIN_PARAM_SPEED)
     fastest = math.inf
     for i in range(PREVIEW_POINTS + 1):
         q = path.at(path.bound(t + reach * i / PREVIEW_POINTS))
         kappa = abs(q.curvature_1pm)
-        if kappa < 1e-9:
-            continue
-        c, s = math.cos(q.tangent_rad), math.sin(q.tangent_rad)
-        w_along = state.wind_north_mps * c + state.wind_east_mps * s
-        w_cross = -state.wind_north_mps * s + state.wind_east_mps * c
-        ground = math.sqrt(lateral / kappa)  # the fastest ground speed round this curve
-        fastest = min(fastest, math.hypot(max(ground - w_along, 0.0), w_cross))
+        if kappa >= 1e-9:
+            fastest = min(fastest, _curve_airspeed(state, kappa, q.tangent_rad, g.bank_max_rad))
     return fastest
 
 
@@ -313,8 +369,10 @@ def guide(
 
     s_dot = vg * math.cos(psi_e) + g.k_s_1ps * es
     radius = join_radius_m(state, g)
-    delta, d_delta = approach_angle(ed, g, radius)
-    angle = _angle_term(psi_e - delta, mem.angle_rad, psi_e, ed, radius / g.join_margin)
+    inside = kappa * ed > 0.0  # on the side of the path's centre of curvature
+    arc_radius = radius / max(1.0 - radius * abs(kappa), 1.0 / INSIDE_JOIN_RADIUS_MAX) if inside else radius
+    delta, d_delta = approach_angle(ed, g, arc_radius)
+    angle = _angle_term(psi_e - delta, mem.angle_rad, psi_e, ed, radius / g.join_margin, kappa)
     airspeed_needed, reachable = _wind_limits(state, p.tangent_rad + delta, g)
     if reachable is None:
         ed_dot = vg * math.sin(psi_e) - kappa * es * s_dot
@@ -328,7 +386,13 @@ def guide(
     curve_limit, preview_in = mem.curve_airspeed_mps, mem.preview_in_s - dt
     if preview_in <= 0.0:
         curve_limit, preview_in = _curvature_airspeed(state, path, mem.t, p.speed_m_per_t, g), PREVIEW_PERIOD_S
-    want = max(min(cruise, curve_limit), airspeed_needed)
+    flyable = curve_limit
+    if inside:  # the curve through the aircraft, parallel to the path's, is tighter still
+        parallel_kappa = abs(kappa) / max(1.0 - kappa * ed, MIN_PARALLEL_FRACTION)
+        depth = min(kappa * ed / INSIDE_DEPTH_FULL, 1.0)  # 0 on the path: no step as e_d changes sign
+        bank = (1.0 - (1.0 - INSIDE_BANK_FRACTION) * depth) * g.bank_max_rad
+        flyable = min(flyable, _curve_airspeed(state, parallel_kappa, p.tangent_rad, bank))
+    want = max(min(cruise, flyable), airspeed_needed)
     ask = want if want != cruise else math.nan
 
     if p.speed_m_per_t > MIN_PARAM_SPEED:

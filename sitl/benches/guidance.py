@@ -21,7 +21,7 @@ from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import Circle, Lemniscate, Line, Path, Sinusoid
 from sitl.runners.dubins import join_lower_bound
-from sitl.runners.tracking import track_figures
+from sitl.runners.tracking import least_overshoot_m, track_figures
 from sitl.sim.kinematic import KinematicConfig, fly
 
 __all__ = ["bench_paths", "bench_starts", "run_bench", "flight_metrics"]
@@ -31,6 +31,8 @@ OFFSETS_M = (0.0, 100.0, 300.0, 1000.0)
 HEADINGS_DEG = (0.0, 90.0, 180.0, 270.0)
 WINDS_MPS = (0.0, 5.0, 10.0, 18.0)
 SETTLE_S = 20.0
+AIRSPEED_MPS = KinematicConfig.airspeed_mps  # the bounds' airspeed and bank: the ground's own
+BANK_MAX_DEG = KinematicConfig.bank_max_deg
 
 
 def bench_paths() -> dict[str, tuple[Path, float]]:
@@ -79,15 +81,19 @@ class _Job:
     wind_mps: float
     duration_s: float
     dubins_time_s: float
+    overshoot_least_m: float
+
+
+def _wind(path: Path, t_ref: float, wind_mps: float) -> tuple[float, float]:
+    """(north, east) of a wind across the path's reference tangent, blowing from its left."""
+    to_right = path.at(t_ref).tangent_rad + math.pi / 2
+    return wind_mps * math.cos(to_right), wind_mps * math.sin(to_right)
 
 
 def _run(job: _Job) -> dict:
     path, t_ref = bench_paths()[job.path_name]
-    tangent = path.at(t_ref).tangent_rad
-    to_right = tangent + math.pi / 2
-    cfg = KinematicConfig(
-        wind_north_mps=job.wind_mps * math.cos(to_right), wind_east_mps=job.wind_mps * math.sin(to_right)
-    )
+    wind_north, wind_east = _wind(path, t_ref, job.wind_mps)
+    cfg = KinematicConfig(wind_north_mps=wind_north, wind_east_mps=wind_east)
     res = fly(job.law, path, job.start, job.duration_s, cfg, record_every=10, time_calls=True)
     row = {
         "law": job.law,
@@ -95,6 +101,7 @@ def _run(job: _Job) -> dict:
         "start": job.start_name,
         "wind_mps": job.wind_mps,
         "dubins_time_s": job.dubins_time_s,
+        "overshoot_least_m": job.overshoot_least_m,
     }
     row.update(
         flight_metrics(
@@ -119,17 +126,24 @@ def _dubins(args) -> float:
     return join_lower_bound(start, path, radius, samples=2000) / airspeed
 
 
+def _least_overshoot(args) -> float:
+    path_name, start, wind_mps, airspeed, bank_deg = args
+    path, t_ref = bench_paths()[path_name]
+    return least_overshoot_m(path, start, airspeed, math.radians(bank_deg), *_wind(path, t_ref, wind_mps))
+
+
 def run_bench(
     laws=LAW_NAMES, winds=WINDS_MPS, offsets=OFFSETS_M, duration_s: float = 400.0, workers: int = 2, progress=None
 ) -> list[dict]:
     starts = [(pn, sn, st) for pn, (p, t_ref) in bench_paths().items() for sn, st in bench_starts(p, t_ref, offsets)]
     with ProcessPoolExecutor(workers) as pool:
-        bounds = list(pool.map(_dubins, [(pn, st, 17.0, 17.0) for pn, _, st in starts]))
+        bounds = list(pool.map(_dubins, [(pn, st, AIRSPEED_MPS, BANK_MAX_DEG) for pn, _, st in starts]))
+        cases = [(w, pn, sn, st, db) for w in winds for (pn, sn, st), db in zip(starts, bounds, strict=True)]
+        least = list(pool.map(_least_overshoot, [(pn, st, w, AIRSPEED_MPS, BANK_MAX_DEG) for w, pn, _, st, _ in cases]))
         jobs = [
-            _Job(law, pn, sn, st, w, duration_s, db)
+            _Job(law, pn, sn, st, w, duration_s, db, lo)
             for law in laws
-            for w in winds
-            for (pn, sn, st), db in zip(starts, bounds, strict=True)
+            for (w, pn, sn, st, db), lo in zip(cases, least, strict=True)
         ]
         rows = []
         for i, row in enumerate(pool.map(_run, jobs, chunksize=4)):
@@ -142,7 +156,7 @@ def run_bench(
 def summarise(rows: list[dict]) -> str:
     lines = [
         f"{'law':9} {'wind':>5} {'joined':>8} {'held':>6} {'join/dubins':>11} {'worst':>6} {'rms m':>7} "
-        f"{'settled':>8} {'max m':>7} {'overshoot':>9} {'bank':>5} {'us/step':>8}"
+        f"{'settled':>8} {'max m':>7} {'overshoot':>9} {'avoidable':>9} {'bank':>5} {'us/step':>8}"
     ]
     for law in dict.fromkeys(r["law"] for r in rows):
         for wind in dict.fromkeys(r["wind_mps"] for r in rows):
@@ -161,6 +175,7 @@ def summarise(rows: list[dict]) -> str:
                 f"{fmt(ratios, '{:.2f}'):>11} {fmt(ratios, '{:.2f}', max):>6} "
                 f"{fmt(rms):>7} {fmt(settled):>8} {fmt(xmax, '{:.2f}', max):>7} "
                 f"{max(r['overshoot_m'] for r in sel):9.1f} "
+                f"{max(_avoidable(r) for r in sel):9.1f} "
                 f"{max(r['bank_max_deg'] for r in sel):5.1f} "
                 f"{statistics.median(r['us_per_step'] for r in sel):8.1f}"
             )
@@ -168,10 +183,29 @@ def summarise(rows: list[dict]) -> str:
         "joined: within 2 m for 10 s; held: joined and never beyond the wind's bound after (5 m to "
         "5 m/s, 10 m from 10 m/s); join/dubins: median and worst over starts with a bound > 1 s; "
         "rms: median over joined flights of the RMS after joining; settled: from 20 s after joining; "
-        "max: worst |xtrack| after joining; overshoot: worst excursion past the path on the first "
-        "crossing; bank: the law's largest demand."
+        "max: worst |xtrack| after joining; overshoot: worst excursion past the path on the crossing "
+        "that ends the approach; avoidable: worst overshoot beyond the least a full-bank turn allows "
+        "from that start in that wind; bank: the law's largest demand."
     )
+    lines += ["", f"{'calm, by path':24} " + " ".join(f"{p:>17}" for p in bench_paths())]
+    lines.append(f"{'law':24} " + " ".join(f"{'median  worst':>17}" for _ in bench_paths()))
+    for law in dict.fromkeys(r["law"] for r in rows):
+        cells = []
+        for path_name in bench_paths():
+            sel = [r for r in rows if r["law"] == law and r["wind_mps"] == 0.0 and r["path"] == path_name]
+            ratios = [
+                r["join_time_s"] / r["dubins_time_s"]
+                for r in sel
+                if r["join_time_s"] is not None and r["dubins_time_s"] > 1.0
+            ]
+            cells.append(f"{statistics.median(ratios):8.2f} {max(ratios):6.2f}" if ratios else f"{'-':>17}")
+        lines.append(f"{law + ' join/dubins':24} " + " ".join(f"{c:>17}" for c in cells))
     return "\n".join(lines)
+
+
+def _avoidable(row: dict) -> float:
+    """The overshoot beyond what no law could avoid from the flight's start."""
+    return max(row["overshoot_m"] - row["overshoot_least_m"], 0.0)
 
 
 def write_json(rows: list[dict], path: FsPath) -> None:
@@ -190,6 +224,7 @@ def write_json(rows: list[dict], path: FsPath) -> None:
         "held",
         "xtrack_max_after_join_m",
         "overshoot_m",
+        "overshoot_least_m",
         "path_end_s",
         "bank_flown_max_deg",
     )

@@ -8,11 +8,12 @@ path, after which the mission layer loiters) before asking.
   ``JOIN_HOLD_S`` (``join_time``).
 * held: joined, and after the join |x| never exceeds the bound for the wind the flight had
   (``held_bound_m``: 5 m up to 5 m/s, 10 m at 10 m/s and above, linear between).
-* overshoot: the largest excursion past the path on the first crossing. The starting side
-  is the side of the first sample more than the join tolerance off the path; the first
-  crossing is the first later sample on the other side; the overshoot is the largest
-  distance reached on that other side before the aircraft is back on the starting side by
-  more than the tolerance (or the series ends). A flight that never crosses has none.
+* overshoot: the largest excursion past the path on the crossing that ends the approach.
+  The approach starts at the farthest sample from the path before the join (a start far off, or the far
+  end of an acquisition turn from a start on the path: a turn away that drifts a few
+  metres over first is not an overshoot); the overshoot is the largest distance reached on
+  the other side after it, before the aircraft is back on the approach side by more than
+  the join tolerance (or the series ends). A flight that never crosses has none.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from autopilot.guidance.common import path_errors
+from autopilot.guidance.common import GRAVITY_MPS2, path_errors, wrap_pi
 from autopilot.guidance.paths import Path
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "join_time",
     "held_bound_m",
     "overshoot_m",
+    "least_overshoot_m",
     "track_figures",
     "cross_track",
 ]
@@ -70,23 +72,25 @@ def held_bound_m(wind_mps: float) -> float:
     return HELD_BOUND_CALM_M + frac * (HELD_BOUND_WINDY_M - HELD_BOUND_CALM_M)
 
 
-def overshoot_m(xtrack_m: Sequence[float], tolerance_m: float = JOIN_TOLERANCE_M) -> float:
-    """The largest excursion past the path on the first crossing (0.0 when none)."""
-    side = 0.0
-    crossed = False
+def overshoot_m(
+    xtrack_m: Sequence[float], tolerance_m: float = JOIN_TOLERANCE_M, approach_samples: int | None = None
+) -> float:
+    """The largest excursion past the path on the crossing that ends the approach (0.0 when
+    it does not cross): from the farthest of the first ``approach_samples`` samples (those
+    before the join; all when None), on its side."""
+    searched = len(xtrack_m) if approach_samples is None else min(approach_samples, len(xtrack_m))
+    if searched == 0:
+        return 0.0
+    far = max(range(searched), key=lambda i: abs(xtrack_m[i]))
+    if abs(xtrack_m[far]) <= tolerance_m:
+        return 0.0
+    side = math.copysign(1.0, xtrack_m[far])
     worst = 0.0
-    for x in xtrack_m:
-        if side == 0.0:
-            if abs(x) > tolerance_m:
-                side = math.copysign(1.0, x)
-            continue
+    for x in xtrack_m[far + 1 :]:
         past = -side * x  # > 0 on the far side
-        if not crossed:
-            crossed = past > 0.0
-        if crossed:
-            if past < -tolerance_m:
-                break
-            worst = max(worst, past)
+        if worst > 0.0 and past < -tolerance_m:
+            break
+        worst = max(worst, past)
     return worst
 
 
@@ -94,13 +98,14 @@ def track_figures(t_s: Sequence[float], xtrack_m: Sequence[float], wind_mps: flo
     """join time, held, RMS / max after the join and overshoot of one path-following series."""
     jt = join_time(t_s, xtrack_m)
     after = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt]
+    before = len(xtrack_m) - len(after) if jt is not None else None
     max_after = max((abs(x) for x in after), default=None)
     return {
         "join_time_s": jt,
         "held": max_after is not None and max_after <= held_bound_m(wind_mps),
         "xtrack_rms_m": math.sqrt(sum(x * x for x in after) / len(after)) if after else None,
         "xtrack_max_after_join_m": max_after,
-        "overshoot_m": overshoot_m(xtrack_m),
+        "overshoot_m": overshoot_m(xtrack_m, approach_samples=before),
     }
 
 
@@ -141,3 +146,48 @@ def _project(path: Path, north_m: float, east_m: float, t: float) -> float:
             return t
         t = t_next
     return t
+
+
+LEAST_OVERSHOOT_STEP_S = 0.05  # integration step of the full-bank turns
+LEAST_OVERSHOOT_MAX_S = 120.0  # longest turn followed (a full turn takes under 40 s)
+
+
+def least_overshoot_m(
+    path: Path,
+    start: tuple[float, float, float],
+    airspeed_mps: float,
+    bank_max_rad: float,
+    wind_north_mps: float = 0.0,
+    wind_east_mps: float = 0.0,
+) -> float:
+    """The overshoot no law can avoid from ``start`` (north, east, heading): the smaller, over
+    a full-bank turn each way begun at once, of the distance the turn carries the aircraft past
+    the path before its ground course is along the path's tangent at the nearest point (from
+    there it could roll out and fly alongside). Waiting before turning only brings the
+    aircraft nearer, so a turn begun at once is the best each way (roll-in taken as
+    instantaneous, airspeed held). A start within the join tolerance has none."""
+    north, east, heading = start
+    first, _ = cross_track(path, [north], [east])
+    if abs(first[0]) <= JOIN_TOLERANCE_M:
+        return 0.0
+    side = math.copysign(1.0, first[0])
+    rate = GRAVITY_MPS2 * math.tan(bank_max_rad) / airspeed_mps
+    steps = int(LEAST_OVERSHOOT_MAX_S / LEAST_OVERSHOOT_STEP_S)
+    least = math.inf
+    for turn in (1.0, -1.0):  # right, left
+        n, e, psi, hint = north, east, heading, None
+        worst, previous_error = 0.0, None
+        for _ in range(steps):
+            vn = airspeed_mps * math.cos(psi) + wind_north_mps
+            ve = airspeed_mps * math.sin(psi) + wind_east_mps
+            hint = path.nearest(n, e) if hint is None else _project(path, n, e, hint)
+            p = path.at(hint)
+            worst = max(worst, -side * path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1])
+            course_error = wrap_pi(math.atan2(ve, vn) - p.tangent_rad)
+            if previous_error is not None and turn * previous_error < 0.0 <= turn * course_error:
+                break  # the course has turned onto the tangent
+            previous_error = course_error
+            n, e = n + vn * LEAST_OVERSHOOT_STEP_S, e + ve * LEAST_OVERSHOOT_STEP_S
+            psi += turn * rate * LEAST_OVERSHOOT_STEP_S
+        least = min(least, worst)
+    return least

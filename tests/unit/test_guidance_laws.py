@@ -11,7 +11,7 @@ from autopilot.guidance import lyapunov as lya
 from autopilot.guidance.common import GuidanceState, bank_for_course_rate
 from autopilot.guidance.paths import Circle, Line, Sinusoid
 from sitl.benches.guidance import bench_paths, bench_starts
-from sitl.runners.tracking import join_time
+from sitl.runners.tracking import join_time, least_overshoot_m, track_figures
 from sitl.sim.kinematic import KinematicConfig, fly
 
 GAINS = lya.DEFAULT_GAINS
@@ -194,18 +194,32 @@ def test_the_case_the_paper_law_got_wrong_now_turns_right():
     assert out.course_rate_rps > 0.0 and out.bank_rad > 0.0
 
 
-@pytest.mark.parametrize("path_name", ["line", "sinusoid", "circle"])
-@pytest.mark.parametrize("offset_m", [100.0, 300.0, 1000.0])
+@pytest.mark.parametrize("wind_mps", [0.0, 5.0])
+@pytest.mark.parametrize("path_name", ["line", "sinusoid", "circle", "lemniscate"])
+@pytest.mark.parametrize("offset_m", [0.0, 100.0, 300.0, 1000.0])
 @pytest.mark.parametrize("heading_deg", [0.0, 90.0, 180.0, 270.0])
-def test_lyapunov_joins_without_crossing_the_path_by_more_than_5_m(path_name, offset_m, heading_deg):
-    from sitl.runners.tracking import overshoot_m
-
+def test_lyapunov_joins_without_crossing_the_path_by_more_than_5_m_past_the_unavoidable(
+    path_name, offset_m, heading_deg, wind_mps
+):
+    # GIVEN a start on or off a path, pointing along, across or back, in calm air or a 5 m/s
+    # wind across it (the bench's grid); THEN the law joins and crosses the path by at most
+    # 5 m more than a full-bank turn begun at once must (nothing, except when the start points
+    # at a near path with the wind behind it: a circle's 100 m start in 5 m/s needs 21 m).
+    # Covers the long-way acquisition kept in a crosswind, the turn away from a curve's
+    # centre and the slower, curvature-aware join from inside a curve.
     path, t_ref = bench_paths()[path_name]
-    start = dict(bench_starts(path, t_ref, offsets=(offset_m,), headings=(heading_deg,)))
-    (start_pose,) = start.values()
-    res = fly("lyapunov", path, start_pose, 60 + offset_m / 12.0, KinematicConfig(dt_s=0.02), record_every=5)
-    assert join_time(res.t_s, res.xtrack_m) is not None
-    assert overshoot_m(res.xtrack_m) <= 5.0
+    (start_pose,) = dict(bench_starts(path, t_ref, offsets=(offset_m,), headings=(heading_deg,))).values()
+    to_right = path.at(t_ref).tangent_rad + math.pi / 2
+    cfg = KinematicConfig(
+        dt_s=0.02, wind_north_mps=wind_mps * math.cos(to_right), wind_east_mps=wind_mps * math.sin(to_right)
+    )
+    res = fly("lyapunov", path, start_pose, 90 + offset_m / 10.0, cfg, record_every=5)
+    figures = track_figures(res.t_s, res.xtrack_m, wind_mps)
+    least = least_overshoot_m(
+        path, start_pose, cfg.airspeed_mps, math.radians(cfg.bank_max_deg), cfg.wind_north_mps, cfg.wind_east_mps
+    )
+    assert figures["join_time_s"] is not None
+    assert figures["overshoot_m"] <= least + 5.0
 
 
 @pytest.mark.parametrize("wind_mps", [14.0, 17.0, 20.0])

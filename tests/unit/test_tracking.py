@@ -7,7 +7,7 @@ import pytest
 from autopilot.guidance.common import path_errors
 from autopilot.guidance.paths import Circle, Lemniscate, Line, Sinusoid
 from sitl.benches.guidance import flight_metrics
-from sitl.runners.tracking import cross_track, held_bound_m, join_time, overshoot_m, track_figures
+from sitl.runners.tracking import cross_track, held_bound_m, join_time, least_overshoot_m, overshoot_m, track_figures
 from sitl.sim.kinematic import KinematicConfig, fly
 
 
@@ -19,10 +19,12 @@ from sitl.sim.kinematic import KinematicConfig, fly
         ([-80.0, -5.0, 3.0, 1.0, -1.0, 2.5, 0.0], 3.0),  # from the left; later wiggles are not it
         ([0.0, 1.0, 30.0, 50.0, 10.0, -8.0, 0.0], 8.0),  # a start on the path: its side is where it goes
         ([100.0, 20.0, -4.0, 6.0, -30.0], 4.0),  # back on the start side: the first lobe ended
+        ([0.0, 3.4, 1.0, -50.0, -108.0, -60.0, -10.0, -1.0, 0.0], 0.0),  # drifts 3.4 m, turns away, joins
+        ([0.0, -3.0, 40.0, 217.0, 120.0, -80.0, -20.0, 0.0], 80.0),  # turns in deep, crosses on the way out
     ],
-    ids=["no-crossing", "overshoot", "from-left", "on-path-start", "second-lobe-excluded"],
+    ids=["no-crossing", "overshoot", "from-left", "on-path-start", "second-lobe-excluded", "turn-away", "turn-in"],
 )
-def test_overshoot_is_the_largest_excursion_past_the_path_on_the_first_crossing(series, expected):
+def test_overshoot_is_the_excursion_past_the_path_on_the_crossing_that_ends_the_approach(series, expected):
     assert overshoot_m(series) == pytest.approx(expected)
 
 
@@ -85,3 +87,28 @@ def test_the_projected_cross_track_is_the_path_searchs_along_a_flown_track(path)
         q = path.at(hint)
         searched.append(path_errors(n, e, q.north_m, q.east_m, q.tangent_rad)[1])
     assert xtrack == pytest.approx(searched, abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    "east_m, heading_deg, expected",
+    [
+        (60.0, 270.0, "R - 60"),  # pointing at the line from nearer than a turn's radius: unavoidable
+        (150.0, 270.0, 0.0),  # farther than the radius: a turn in time stays short of it
+        (60.0, 90.0, 0.0),  # pointing away
+        (1.0, 270.0, 0.0),  # on the path (within the join tolerance): none
+    ],
+    ids=["near-pointing-at", "far-pointing-at", "pointing-away", "on-path"],
+)
+def test_least_overshoot_is_what_a_full_bank_turn_begun_at_once_cannot_avoid(east_m, heading_deg, expected):
+    radius = 17.0**2 / (9.80665 * math.tan(math.radians(17.0)))
+    least = least_overshoot_m(
+        Line(0.0, 0.0, 0.0, 5000.0), (1000.0, east_m, math.radians(heading_deg)), 17.0, math.radians(17.0)
+    )
+    assert least == pytest.approx(radius - east_m if expected == "R - 60" else expected, abs=0.5)
+
+
+def test_least_overshoot_grows_with_a_wind_behind_the_aircraft():
+    line, start = Line(0.0, 0.0, 0.0, 5000.0), (1000.0, 120.0, math.radians(270.0))
+    calm = least_overshoot_m(line, start, 17.0, math.radians(17.0))
+    tailwind = least_overshoot_m(line, start, 17.0, math.radians(17.0), wind_east_mps=-5.0)
+    assert calm == 0.0 and tailwind > 10.0
