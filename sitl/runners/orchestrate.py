@@ -412,17 +412,26 @@ def process_age_s() -> float:
     return max(uptime_s - start_ticks / os.sysconf("SC_CLK_TCK"), 0.0)
 
 
+def path_following(sc: Scenario, truth: dict) -> tuple[float | None, list[float], list[float]]:
+    """(path_end_s, times, cross-track errors) of a flight's truth record over path-following
+    time: up to the end of an open path, after which the mission layer loiters."""
+    path = path_from_spec(sc.path)
+    t = truth["t_s"]
+    xtrack, hints = cross_track(path, truth["north_m"], truth["east_m"])
+    path_end_s = next((ti for ti, hint in zip(t, hints, strict=True) if path.at_end(hint)), None)
+    following = sum(1 for ti in t if path_end_s is None or ti < path_end_s)
+    return path_end_s, t[:following], xtrack[:following]
+
+
 def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dict:
     """The flight's figures from its logs; the caller adds ``wall_time_s`` and ``x_realtime``."""
     truth = json.loads((out / "truth.json").read_text())
     bus = json.loads((out / "bus.json").read_text())
     daemon = json.loads((out / "daemon.json").read_text()) if (out / "daemon.json").exists() else {}
     path = path_from_spec(sc.path)
-    t, n, e = truth["t_s"], truth["north_m"], truth["east_m"]
-    xtrack, hints = cross_track(path, n, e)
-    path_end_s = next((ti for ti, hint in zip(t, hints, strict=True) if path.at_end(hint)), None)
-    following = sum(1 for ti in t if path_end_s is None or ti < path_end_s)  # then the LOITER
-    track = track_figures(t[:following], xtrack[:following], math.hypot(*sc.wind_ned_mps[:2]))
+    t = truth["t_s"]
+    path_end_s, following_t, following_x = path_following(sc, truth)
+    track = track_figures(following_t, following_x, math.hypot(*sc.wind_ned_mps[:2]))
     start = (sc.north_m, sc.east_m, math.radians(sc.heading_deg))
     radius = sc.airspeed_mps**2 / (GRAVITY_MPS2 * math.tan(math.radians(17.0)))
     dubins = join_lower_bound(start, path, radius, samples=1000) / sc.airspeed_mps
@@ -574,6 +583,26 @@ def run_sitl_command(scenario: str, out: str | Path, report: bool = True, **flig
     return 0 if metrics["completed"] else 1
 
 
+def _common_window_rms(sc: Scenario, rows: list[dict], out: Path, wind: float) -> None:
+    """Each law's cross-track RMS from the latest join among them (``xtrack_rms_common_m``):
+    ``xtrack_rms_m`` starts at each law's own join, so a law that joins sooner has more of its
+    2 m -> 0 settling counted; over one window for all the laws compare like for like."""
+    joins = [r["join_time_s"] for r in rows]
+    if any(j is None for j in joins):
+        return
+    start_s = max(joins)
+    for r in rows:
+        truth = json.loads((out / f"{r['law']}_wind{wind:g}" / "truth.json").read_text())
+        _, t, x = path_following(sc, truth)
+        window = [v for ti, v in zip(t, x, strict=True) if ti >= start_s]
+        r["xtrack_rms_common_m"] = math.sqrt(sum(v * v for v in window) / len(window)) if window else None
+        r["common_from_s"] = start_s
+        print(
+            f"{r['law']:9} wind {wind:4.1f} m/s  xtrack rms from {start_s:5.1f} s (every law joined) "
+            f"{r['xtrack_rms_common_m'] or float('nan'):6.3f} m"
+        )
+
+
 def run_compare(
     scenario: str, laws_csv: str, winds_mps: list[float] | None, out: str | Path, truth: bool, duration_s: float | None
 ) -> int:
@@ -615,6 +644,7 @@ def run_compare(
                 f"bank max {m['bank_max_deg']:5.1f} deg",
                 flush=True,
             )
+        _common_window_rms(variant, rows[-len(laws) :], out, wind)
     (out / "compare.json").write_text(json.dumps(rows, indent=1))
     draw_compare(sc, rows, out)
     print(f"wrote {out}/compare.json and {out}/compare.png")

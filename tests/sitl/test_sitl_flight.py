@@ -301,3 +301,19 @@ def test_the_minave_i_board_in_wind_and_without_gps(tmp_path, scenario, duration
         assert m["xtrack_rms_m"] < xtrack_m and m["heading_err_rms_deg"] < heading_deg
     if gps_loss_m is not None:
         assert m["gps_loss_position_err_m"] < gps_loss_m
+
+
+def test_compare_scores_every_law_over_one_window_from_the_last_join(tmp_path):
+    # GIVEN two laws that join the same line at different times; THEN beside each law's own
+    # RMS (from its own join) compare reports each over the window from the later join, and
+    # for the later-joining law the two windows, and so the two figures, are the same.
+    from sitl.runners.orchestrate import run_compare
+
+    assert run_compare("quick_line", "lyapunov,l1", None, tmp_path, truth=True, duration_s=40.0) == 0
+    rows = json.loads((tmp_path / "compare.json").read_text())
+    last_join = max(r["join_time_s"] for r in rows)
+    assert all(r["common_from_s"] == last_join for r in rows)
+    later = max(rows, key=lambda r: r["join_time_s"])
+    assert later["xtrack_rms_common_m"] == pytest.approx(later["xtrack_rms_m"], rel=1e-9)
+    earlier = min(rows, key=lambda r: r["join_time_s"])
+    assert earlier["xtrack_rms_common_m"] < earlier["xtrack_rms_m"]  # its settling is no longer counted
