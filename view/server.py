@@ -35,6 +35,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.ftp_client import ftp_read
+from autopilot.link.mission_client import MissionDownloadError, mission_download
 from autopilot.vehicle.modes import Mode
 from view.telemetry import Telemetry
 
@@ -45,7 +46,6 @@ STATIC = Path(__file__).with_name("static")
 GCS_SYSTEM, GCS_COMPONENT = 255, 191
 HEARTBEAT_PERIOD_S = 1.0
 LAYERS_REFRESH_S = 5.0
-MISSION_TIMEOUT_S = 1.5
 # what the page draws, and how often it asks for it (MAVLink message id: Hz)
 STREAM_RATES_HZ = {
     M.MAVLINK_MSG_ID_ATTITUDE: 20.0,
@@ -163,27 +163,13 @@ class VehicleLink(threading.Thread):
             self.telemetry.fence_lla = fence
 
     def _download(self, mission_type: int) -> list[tuple[float, float]]:
-        """The items' positions of one mission type; [] when the vehicle does not answer."""
-        sysid, compid = self.target or (1, 1)
-        self.conn.mav.mission_request_list_send(sysid, compid, mission_type)
-        count = self.recv(
-            lambda m: m.get_type() == "MISSION_COUNT" and m.mission_type == mission_type, MISSION_TIMEOUT_S
-        )
-        if count is None:
+        """The items' positions of one mission type; [] when the vehicle does not give them
+        (the next poll asks again)."""
+        try:
+            got = mission_download(self, mission_type, self.target or (1, 1), retries=0)
+        except MissionDownloadError:
             return []
-        points = []
-        for seq in range(count.count):
-            self.conn.mav.mission_request_int_send(sysid, compid, seq, mission_type)
-            item = self.recv(
-                lambda m, s=seq: m.get_type() == "MISSION_ITEM_INT" and m.seq == s and m.mission_type == mission_type,
-                MISSION_TIMEOUT_S,
-            )
-            if item is None:
-                return points
-            if item.x or item.y:
-                points.append((item.x * 1e-7, item.y * 1e-7))
-        self.conn.mav.mission_ack_send(sysid, compid, M.MAV_MISSION_ACCEPTED, mission_type)
-        return points
+        return [(item.x * 1e-7, item.y * 1e-7) for item in got.items if item.x or item.y]
 
     # --- what the page asks for -------------------------------------------------------------
     def submit(self, send: Callable[[], None]) -> None:

@@ -19,6 +19,7 @@ from typing import Any, Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link import ftp_client
+from autopilot.link.mission_client import MissionDownloadError, mission_download
 
 __all__ = [
     "Peer",
@@ -36,9 +37,6 @@ __all__ = [
 M = mavlink
 QGC_STEP_TIMEOUT_S = 5.0  # REQUEST_MESSAGE steps: 5 s and one retry
 MESSAGE_AFTER_ACK_S = 1.0
-MISSION_ACK_TIMEOUT_S = 1.5
-MISSION_ITEM_RETRY_S = 0.25
-MISSION_RETRIES = 5
 QGC_STREAMS = {
     M.MAV_DATA_STREAM_RAW_SENSORS: 2,
     M.MAV_DATA_STREAM_EXTENDED_STATUS: 2,
@@ -234,32 +232,12 @@ def _parameters_over_ftp(peer: Peer, replay: Replay, name: str, with_defaults: b
 
 def _download(peer: Peer, replay: Replay, mission_type: int, name: str) -> None:
     t0 = peer.now_s()
-    tries = 0
-    count = None
-    while count is None and tries <= MISSION_RETRIES:
-        tries += 1
-        peer.send(M.MAVLink_mission_request_list_message(*TARGET, mission_type))
-        count = peer.recv(_is("MISSION_COUNT", mission_type=mission_type), MISSION_ACK_TIMEOUT_S)
-    if count is None:
-        raise ContractError(f"{name}: no MISSION_COUNT")
-    for seq in range(count.count):
-        for attempt in range(MISSION_RETRIES + 1):
-            peer.send(M.MAVLink_mission_request_int_message(*TARGET, seq, mission_type))
-            item = peer.recv(
-                lambda m: (
-                    m.get_type() in ("MISSION_ITEM_INT", "MISSION_ACK", "MISSION_ITEM")
-                    and getattr(m, "mission_type", 0) == mission_type
-                ),
-                MISSION_ITEM_RETRY_S if attempt < MISSION_RETRIES else MISSION_ACK_TIMEOUT_S,
-            )
-            if item is not None:
-                break
-            tries += 1
-        if item is None or item.get_type() != "MISSION_ITEM_INT" or item.seq != seq:
-            raise ContractError(f"{name}: item {seq}: got {item}")
-    peer.send(M.MAVLink_mission_ack_message(*TARGET, M.MAV_MISSION_ACCEPTED, mission_type))
-    replay.counts[mission_type] = count.count
-    replay.steps.append(StepLog(name, peer.now_s() - t0, tries, f"{count.count} items"))
+    try:
+        got = mission_download(peer, mission_type, TARGET)
+    except MissionDownloadError as err:
+        raise ContractError(f"{name}: {err}") from err
+    replay.counts[mission_type] = len(got.items)
+    replay.steps.append(StepLog(name, peer.now_s() - t0, got.tries, f"{len(got.items)} items"))
 
 
 def _streams(peer: Peer, replay: Replay) -> None:

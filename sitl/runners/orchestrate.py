@@ -317,9 +317,14 @@ def run_sitl(
         truth=truth,
         devices=out / "devices" if board == "linux" else None,
     )
+
+    def launch_simulator() -> subprocess.Popen:
+        # before the daemon for the linux board (its devices must exist first), after it otherwise
+        return subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
     if board == "linux":
         (out / "devices" / "devices.json").unlink(missing_ok=True)
-        sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        sim = launch_simulator()
         manifest = out / "devices" / "devices.json"
         deadline = time.monotonic() + 60.0
         while not manifest.exists():
@@ -345,7 +350,7 @@ def run_sitl(
                     "(mavproxy.py --master=udpin:127.0.0.1:14550, or QGroundControl's default UDP link)"
                 )
         if sim is None:
-            sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+            sim = launch_simulator()
         assert sim.stdout is not None
         terminal = sys.stderr.isatty()  # redraw on a terminal; a log gets a line every 10 %
         tenth = max((duration_s or sc.duration_s) / 10.0, 1.0)
