@@ -61,11 +61,13 @@ join: the course rate is kappa s' + delta' e_d', both of one sign, and the paral
 through the aircraft (curvature |kappa| / (1 - kappa e_d)) is tighter than the path. Two
 changes keep that join flyable (a lobe of the figure eight, 104 m curves against a 96 m
 tightest turn, was crossed by 40 m):
-  * the arc of delta is drawn with radius 1 / (1/R_j - |kappa|), so that arc and frame
+  * beyond the linear part (unchanged, so small errors are corrected alike on both sides)
+    the arc of delta is drawn with radius 1 / (1/R_j - |kappa|), so that arc and frame
     together ask for Vg / R_j; where the curve is tighter than R_j the arc is capped at
     INSIDE_JOIN_RADIUS_MAX R_j (a shallow join: the aircraft spirals out onto the path).
-    delta is then not odd (each side has its own arc), but e_d sin delta <= 0 still holds
-    and the slope at the path is k_0 on both sides, which is all the argument uses;
+    delta is then not odd (each side has its own arc, and d delta / d e_d steps down where
+    the longer one begins), but e_d sin delta <= 0 still holds and the slope at the path is
+    k_0 on both sides, which is all the argument uses;
   * the airspeed asked for is at most the one at which the parallel curve through the
     aircraft takes INSIDE_BANK_FRACTION of the preview's bank fraction (the preview reads
     the path; this reads where the aircraft is), blended in over the first
@@ -233,8 +235,12 @@ def join_radius_m(state: GuidanceState, g: LyapunovGains) -> float:
     return g.join_margin * fastest * fastest / (GRAVITY_MPS2 * math.tan(g.bank_max_rad))
 
 
-def approach_angle(ed: float, g: LyapunovGains, radius_m: float) -> tuple[float, float]:
-    """(delta, d delta / d e_d): linear at the path, an arc of radius_m, then psi_a."""
+def approach_angle(
+    ed: float, g: LyapunovGains, radius_m: float, arc_radius_m: float | None = None
+) -> tuple[float, float]:
+    """(delta, d delta / d e_d): linear at the path, an arc, then psi_a. The linear part ends
+    where its demand reaches Vg / radius_m; the arc beyond it has radius ``arc_radius_m``
+    (radius_m when None; longer on the inside of a curve)."""
     k0 = g.psi_a_rad * g.k_delta_1pm
     sign = 1.0 if ed >= 0.0 else -1.0
     x = abs(ed)
@@ -246,11 +252,12 @@ def approach_angle(ed: float, g: LyapunovGains, radius_m: float) -> tuple[float,
     x1 = delta1 / k0
     if x <= x1:
         return -k0 * ed, -k0
-    cos_delta = math.cos(delta1) - (x - x1) / radius_m
+    arc = radius_m if arc_radius_m is None else arc_radius_m
+    cos_delta = math.cos(delta1) - (x - x1) / arc
     if cos_delta <= math.cos(g.psi_a_rad):
         return -sign * g.psi_a_rad, 0.0
     d = math.acos(cos_delta)
-    return -sign * d, -1.0 / (radius_m * math.sin(d))
+    return -sign * d, -1.0 / (arc * math.sin(d))
 
 
 def lyapunov_value(es: float, ed: float, angle_rad: float, g: LyapunovGains) -> float:
@@ -371,7 +378,7 @@ def guide(
     radius = join_radius_m(state, g)
     inside = kappa * ed > 0.0  # on the side of the path's centre of curvature
     arc_radius = radius / max(1.0 - radius * abs(kappa), 1.0 / INSIDE_JOIN_RADIUS_MAX) if inside else radius
-    delta, d_delta = approach_angle(ed, g, arc_radius)
+    delta, d_delta = approach_angle(ed, g, radius, arc_radius)
     angle = _angle_term(psi_e - delta, mem.angle_rad, psi_e, ed, radius / g.join_margin, kappa)
     airspeed_needed, reachable = _wind_limits(state, p.tangent_rad + delta, g)
     if reachable is None:
