@@ -276,3 +276,13 @@ def test_a_pitot_reading_nothing_does_not_make_the_wind_look_stronger_than_the_a
     out_seeing, _ = lya.guide(seeing, line, GAINS, lya.ParticleMemory(1000.0), 0.01)
     assert out_blind.course_rate_rps == pytest.approx(out_seeing.course_rate_rps)
     assert math.isnan(out_blind.airspeed_ref_mps)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-20.0, 20.0), st.floats(0.0, 8.0))
+def test_cos_extremes_over_an_interval_match_a_dense_scan(lo, width):
+    # the acquisition's inward-swing check reads the extremes of cos over the turn's angles
+    hi = lo + width
+    scan = [math.cos(lo + width * i / 2000) for i in range(2001)]
+    low, high = lya._cos_extremes(lo, hi)
+    assert low == pytest.approx(min(scan), abs=1e-5) and high == pytest.approx(max(scan), abs=1e-5)
