@@ -24,7 +24,7 @@ from sitl.runners.dubins import join_lower_bound
 from sitl.runners.tracking import least_overshoot_m, track_figures
 from sitl.sim.kinematic import KinematicConfig, fly
 
-__all__ = ["bench_paths", "bench_starts", "run_bench", "flight_metrics"]
+__all__ = ["bench_paths", "bench_starts", "bench_wind", "run_bench", "flight_metrics"]
 
 LAW_NAMES = tuple(LAWS)
 OFFSETS_M = (0.0, 100.0, 300.0, 1000.0)
@@ -84,7 +84,7 @@ class _Job:
     overshoot_least_m: float
 
 
-def _wind(path: Path, t_ref: float, wind_mps: float) -> tuple[float, float]:
+def bench_wind(path: Path, t_ref: float, wind_mps: float) -> tuple[float, float]:
     """(north, east) of a wind across the path's reference tangent, blowing from its left."""
     to_right = path.at(t_ref).tangent_rad + math.pi / 2
     return wind_mps * math.cos(to_right), wind_mps * math.sin(to_right)
@@ -92,7 +92,7 @@ def _wind(path: Path, t_ref: float, wind_mps: float) -> tuple[float, float]:
 
 def _run(job: _Job) -> dict:
     path, t_ref = bench_paths()[job.path_name]
-    wind_north, wind_east = _wind(path, t_ref, job.wind_mps)
+    wind_north, wind_east = bench_wind(path, t_ref, job.wind_mps)
     cfg = KinematicConfig(wind_north_mps=wind_north, wind_east_mps=wind_east)
     res = fly(job.law, path, job.start, job.duration_s, cfg, record_every=10, time_calls=True)
     row = {
@@ -129,7 +129,7 @@ def _dubins(args) -> float:
 def _least_overshoot(args) -> float:
     path_name, start, wind_mps, airspeed, bank_deg = args
     path, t_ref = bench_paths()[path_name]
-    return least_overshoot_m(path, start, airspeed, math.radians(bank_deg), *_wind(path, t_ref, wind_mps))
+    return least_overshoot_m(path, start, airspeed, math.radians(bank_deg), *bench_wind(path, t_ref, wind_mps))
 
 
 def run_bench(
@@ -162,7 +162,7 @@ def summarise(rows: list[dict]) -> str:
         for wind in dict.fromkeys(r["wind_mps"] for r in rows):
             sel = [r for r in rows if r["law"] == law and r["wind_mps"] == wind]
             joined = [r for r in sel if r["join_time_s"] is not None]
-            ratios = [r["join_time_s"] / r["dubins_time_s"] for r in joined if r["dubins_time_s"] > 1.0]
+            ratios = _join_ratios(sel)
             rms = [r["xtrack_rms_m"] for r in joined]
             settled = [r["xtrack_rms_settled_m"] for r in joined if r["xtrack_rms_settled_m"] is not None]
             xmax = [r["xtrack_max_after_join_m"] for r in joined]
@@ -193,14 +193,17 @@ def summarise(rows: list[dict]) -> str:
         cells = []
         for path_name in bench_paths():
             sel = [r for r in rows if r["law"] == law and r["wind_mps"] == 0.0 and r["path"] == path_name]
-            ratios = [
-                r["join_time_s"] / r["dubins_time_s"]
-                for r in sel
-                if r["join_time_s"] is not None and r["dubins_time_s"] > 1.0
-            ]
+            ratios = _join_ratios(sel)
             cells.append(f"{statistics.median(ratios):8.2f} {max(ratios):6.2f}" if ratios else f"{'-':>17}")
         lines.append(f"{law + ' join/dubins':24} " + " ".join(f"{c:>17}" for c in cells))
     return "\n".join(lines)
+
+
+def _join_ratios(rows: list[dict]) -> list[float]:
+    """Join time over the Dubins bound, for the joined flights whose bound is over 1 s."""
+    return [
+        r["join_time_s"] / r["dubins_time_s"] for r in rows if r["join_time_s"] is not None and r["dubins_time_s"] > 1.0
+    ]
 
 
 def _avoidable(row: dict) -> float:

@@ -37,6 +37,7 @@ from autopilot.config import DaemonConfig, LinkConfig, LogConfig, ParamsConfig, 
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
+from autopilot.guidance.paths import Path as GuidancePath
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
 from sitl.runners.dubins import join_lower_bound
@@ -417,10 +418,9 @@ def process_age_s() -> float:
     return max(uptime_s - start_ticks / os.sysconf("SC_CLK_TCK"), 0.0)
 
 
-def path_following(sc: Scenario, truth: dict) -> tuple[float | None, list[float], list[float]]:
+def path_following(path: GuidancePath, truth: dict) -> tuple[float | None, list[float], list[float]]:
     """(path_end_s, times, cross-track errors) of a flight's truth record over path-following
     time: up to the end of an open path, after which the mission layer loiters."""
-    path = path_from_spec(sc.path)
     t = truth["t_s"]
     xtrack, hints = cross_track(path, truth["north_m"], truth["east_m"])
     path_end_s = next((ti for ti, hint in zip(t, hints, strict=True) if path.at_end(hint)), None)
@@ -435,7 +435,7 @@ def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dic
     daemon = json.loads((out / "daemon.json").read_text()) if (out / "daemon.json").exists() else {}
     path = path_from_spec(sc.path)
     t = truth["t_s"]
-    path_end_s, following_t, following_x = path_following(sc, truth)
+    path_end_s, following_t, following_x = path_following(path, truth)
     track = track_figures(following_t, following_x, math.hypot(*sc.wind_ned_mps[:2]))
     start = (sc.north_m, sc.east_m, math.radians(sc.heading_deg))
     radius = sc.airspeed_mps**2 / (GRAVITY_MPS2 * math.tan(math.radians(17.0)))
@@ -596,9 +596,10 @@ def _common_window_rms(sc: Scenario, rows: list[dict], out: Path, wind: float) -
     if any(j is None for j in joins):
         return
     start_s = max(joins)
+    path = path_from_spec(sc.path)
     for r in rows:
         truth = json.loads((out / f"{r['law']}_wind{wind:g}" / "truth.json").read_text())
-        _, t, x = path_following(sc, truth)
+        _, t, x = path_following(path, truth)
         window = [v for ti, v in zip(t, x, strict=True) if ti >= start_s]
         r["xtrack_rms_common_m"] = math.sqrt(sum(v * v for v in window) / len(window)) if window else None
         r["common_from_s"] = start_s

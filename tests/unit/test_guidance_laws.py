@@ -10,7 +10,7 @@ from autopilot.guidance import PathFollower
 from autopilot.guidance import lyapunov as lya
 from autopilot.guidance.common import GuidanceState, bank_for_course_rate
 from autopilot.guidance.paths import Circle, Line, Sinusoid
-from sitl.benches.guidance import bench_paths, bench_starts
+from sitl.benches.guidance import bench_paths, bench_starts, bench_wind
 from sitl.runners.tracking import join_time, least_overshoot_m, track_figures
 from sitl.sim.kinematic import KinematicConfig, fly
 
@@ -209,10 +209,8 @@ def test_lyapunov_joins_without_crossing_the_path_by_more_than_5_m_past_the_unav
     # centre and the slower, curvature-aware join from inside a curve.
     path, t_ref = bench_paths()[path_name]
     (start_pose,) = dict(bench_starts(path, t_ref, offsets=(offset_m,), headings=(heading_deg,))).values()
-    to_right = path.at(t_ref).tangent_rad + math.pi / 2
-    cfg = KinematicConfig(
-        dt_s=0.02, wind_north_mps=wind_mps * math.cos(to_right), wind_east_mps=wind_mps * math.sin(to_right)
-    )
+    wind_north, wind_east = bench_wind(path, t_ref, wind_mps)
+    cfg = KinematicConfig(dt_s=0.02, wind_north_mps=wind_north, wind_east_mps=wind_east)
     res = fly("lyapunov", path, start_pose, 90 + offset_m / 10.0, cfg, record_every=5)
     figures = track_figures(res.t_s, res.xtrack_m, wind_mps)
     least = least_overshoot_m(
