@@ -194,6 +194,7 @@ def _sitl(args: argparse.Namespace) -> int:
             duration_s=args.duration,
             compass=not args.no_compass,
             board=args.board,
+            calibrate=args.calibrate,
         )
     finally:
         if viewer is not None:
@@ -221,6 +222,7 @@ def _campaign(args: argparse.Namespace) -> int:
         args.seed,
         args.duration,
         args.wind_max,
+        calibrate=not args.no_calibrate,
     )
 
 
@@ -288,6 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="drop the MNAV's magnetometer: the estimator flies the MINAVE I's compass-free sensor set",
     )
+    sitl.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="calibrate the board's gyros and level on a stand first, as its user would (mnav board)",
+    )
     sitl.add_argument("--view", action="store_true", help="open the browser live view beside the flight")
     sitl.add_argument("--view-port", type=int, default=8080, help="the live view's port (with --view)")
     sitl.set_defaults(func=_sitl)
@@ -317,6 +324,11 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--duration", type=float)
     campaign.add_argument("--seed", type=int, default=1)
     campaign.add_argument("--wind-max", type=float, default=10.0, help="strongest steady wind drawn, m/s")
+    campaign.add_argument(
+        "--no-calibrate",
+        action="store_true",
+        help="fly each board uncalibrated (by default its gyros and level are calibrated on a stand first)",
+    )
     campaign.set_defaults(func=_campaign)
 
     bench = sub.add_parser("bench", help="benchmarks: print a table and write JSON")
@@ -388,6 +400,9 @@ def build_parser() -> argparse.ArgumentParser:
     simulator.add_argument("--no-noise", action="store_true")
     simulator.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
     simulator.add_argument("--devices", help="emulate the MINAVE I's devices in this folder instead of the MNAV bus")
+    simulator.add_argument(
+        "--stand", action="store_true", help="the aircraft held level and still at its start (ground calibration)"
+    )
     simulator.set_defaults(func=_simulator)
 
     flood = sub.add_parser("flood", help="a MAVLink flood on 127.0.0.1 (the robustness bench runs it)")
@@ -448,6 +463,7 @@ def _simulator(args: argparse.Namespace) -> int:
             noise=False if args.no_noise else None,
             truth=args.truth,
             devices=Path(args.devices) if args.devices else None,
+            stand=args.stand,
         )
     )
 

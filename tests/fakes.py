@@ -39,6 +39,8 @@ class World:
     freeze_imu: bool = False
     rc: tuple[tuple[int, ...], bool] | None = None  # (channels, signal) or no receiver
     battery: tuple[float, float] | None = None  # (pack volts, amperes) through the default calibration
+    accel_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the IMU's own errors
+    gyro_bias_rads: tuple[float, float, float] = (0.0, 0.0, 0.0)
     _n: int = 0
     _last_gps_us: int = -GPS_PERIOD_US
     _frozen: ImuSample | None = None
@@ -67,8 +69,11 @@ class World:
         vn, ve = self.ground_velocity()
         dither = 1e-3 * math.sin(self._n)  # a live sensor never repeats itself exactly
         if self.imu:
+            (bax, bay, baz), (bgx, bgy, bgz) = self.accel_bias_mps2, self.gyro_bias_rads
             sample = ImuSample(
-                t, (dither, 0.0, -G), (0.0, 0.0, G * math.tan(self.bank_rad) / self.airspeed_mps + dither)
+                t,
+                (dither + bax, bay, baz - G),
+                (bgx, bgy, G * math.tan(self.bank_rad) / self.airspeed_mps + dither + bgz),
             )
             if self.freeze_imu:
                 self._frozen = self._frozen or sample

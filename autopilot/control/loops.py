@@ -6,8 +6,13 @@ Surface commands are normalised to [-1, 1] in JSBSim's (and Beard & McLain's) se
 +aileron rolls right, +elevator is trailing edge down (nose down), +rudder yaws nose left;
 throttle is [0, 1]. The servo layer maps them to pulses with per-channel trim and reverse.
 
-Roll (paper section IV-B): u = k_p (phi_d - phi) + k_d (phi_d' - p), with phi_d slew-limited
-(ROLL_SLEW) so a step in the demand cannot kick the aileron to its stop; aileron = trim +
+Roll (paper section IV-B): u = k_p (phi_d - phi) + k_d (phi_d' - p), with phi_d shaped from
+the law's bank demand: it moves toward the demand at most at ROLL_SLEW and, within
+ROLL_SLEW x ROLL_DEM_TAU of it, as a first-order lag of ROLL_DEM_TAU. A demand that only
+slewed stopped dead on arrival, so phi_d' fell from 45 deg/s to 0 in one step while the
+aircraft still rolled at that rate: the k_d term then slammed the aileron the other way and
+the bank overshot full-bank steps by up to 0.9 degree (on the truth attitude; 0.3 with the
+lag, ``tests/sitl/test_campaign.py``). aileron = trim +
 ROLL_U_AIL u + a small integrator for the asymmetric trim the airframe needs. The
 airframe's own roll damping adds to k_d (guidance.md section 4). The paper's k_p = 0.868 is
 kept; the mapping ROLL_U_AIL = 8 and k_d = 0.15 (paper 0.041) were tuned on the JSBSim model
@@ -51,6 +56,7 @@ PARAMS = (
     ParamSpec("ROLL_KD", 0.15, 0.0, 5.0, "1/s", "roll loop derivative gain (paper k_d 0.041)"),
     ParamSpec("ROLL_KI", 0.3, 0.0, 5.0, "1/s^3", "roll loop integrator (holds bank against spiral and torque)"),
     ParamSpec("ROLL_SLEW", 45.0, 5.0, 360.0, "deg/s", "bank demand slew-rate limit"),
+    ParamSpec("ROLL_DEM_TAU", 0.2, 0.0, 2.0, "s", "bank demand time constant near its target (0: slew-limited step)"),
     ParamSpec("ROLL_U_AIL", 8.0, 0.05, 20.0, "s^2", "aileron per unit roll command u (airframe mapping)"),
     ParamSpec("PTCH_KP", 1.2, 0.0, 10.0, "1/rad", "elevator per pitch error"),
     ParamSpec("PTCH_KQ", 0.25, 0.0, 5.0, "s/rad", "elevator per pitch-rate error"),
@@ -98,6 +104,7 @@ class ControlGains:
     roll_ki: float
     roll_u_ail: float
     roll_slew_rads: float
+    roll_dem_tau: float
     pitch_kp: float
     pitch_kq: float
     pitch_ki: float
@@ -125,6 +132,7 @@ class ControlGains:
             p["ROLL_KI"],
             p["ROLL_U_AIL"],
             math.radians(p["ROLL_SLEW"]),
+            p["ROLL_DEM_TAU"],
             p["PTCH_KP"],
             p["PTCH_KQ"],
             p["PTCH_KI"],
@@ -173,8 +181,11 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 
 def roll_to_aileron(g: ControlGains, m: ControlMemory, roll_dem: float, roll: float, p: float, dt: float) -> float:
+    gap = roll_dem - m.roll_dem_prev
+    if g.roll_dem_tau > 0.0 and dt > 0:
+        gap *= min(1.0, dt / g.roll_dem_tau)
     step = g.roll_slew_rads * dt
-    roll_dem = _clip(roll_dem, m.roll_dem_prev - step, m.roll_dem_prev + step)
+    roll_dem = m.roll_dem_prev + _clip(gap, -step, step)
     roll_dem_rate = (roll_dem - m.roll_dem_prev) / dt if dt > 0 else 0.0
     m.roll_dem_prev = roll_dem
     err = roll_dem - roll

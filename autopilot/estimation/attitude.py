@@ -10,11 +10,17 @@ is the centripetal term omega x v_body with v_body = (TAS, 0, 0) from the pitot 
 along-track acceleration of cruise is small and is left out; adding the GPS acceleration too
 would count the centripetal term twice). With GPS, roll and pitch are instead corrected by the
 GPS acceleration (AHRS_GPS_GAIN, as ArduPilot's DCM does): the specific force integrated in
-NED between two fixes must equal the change of GPS velocity less gravity over the same
-interval (the fixes' latency allowed for); the rotation between the two vectors, less its part
+NED between two fixes up to a second apart must equal the change of GPS velocity less gravity
+over the same interval (the fixes' latency allowed for); the rotation between the two vectors, less its part
 about the vertical, is the tilt error. This sees every acceleration the aircraft really has (a
 gust's push as well as the turn), which the centripetal model cannot, and it is what keeps the
-tilt, and so a compass-free heading, right in turbulence.
+tilt, and so a compass-free heading, right in turbulence. The GPS velocity's noise (0.08 m/s at
+4 Hz) enters the tilt through it; with a compass, which holds the heading by itself, its weight
+is halved (``COMPASS_GPS_GAIN_SCALE``): the tilt's noise halves (0.28 to 0.15 degrees RMS over a
+64-run campaign, calibrated boards) and the bank flown stays within a degree of NAV_BANK_MAX.
+Without a compass the full weight is kept: the tilt then carries the heading too, and at half
+weight the compass-free heading through a GPS loss came back worse (3.1 to 5.7 degrees RMS,
+``gps_loss_wind``).
 Known limit (measured, see the README): without a compass, for any one acceleration a heading
 error can be partly explained by a tilt error, so in long, smooth turns some heading error
 hides in the tilt; the compass-free yaw filter estimates the tilt's effect beside the yaw to
@@ -48,9 +54,11 @@ Quaternion = tuple[float, float, float, float]
 CENTRIPETAL_MIN_TAS_MPS = 3.0  # below it the turn's centripetal term is not taken out
 ACCEL_TRUST_BAND_G = (0.5, 1.5)  # the accelerometer levels the attitude only within this band
 GPS_COURSE_MIN_SPEED2 = 25.0  # (5 m/s)^2: above it, without a compass, heading follows the course
-DV_LOG_LEN = 128  # IMU samples of integrated specific force kept (1.28 s at 100 Hz)
+DV_LOG_LEN = 192  # IMU samples of integrated specific force kept (1.92 s at 100 Hz)
 GPS_TILT_INTERVAL_S = (0.1, 1.0)  # fixes this far apart give a GPS acceleration
+GPS_TILT_FIXES_KEPT = 16  # recent fixes, the oldest within the interval is the baseline
 GPS_TILT_HOLD_US = 500_000  # a GPS tilt error older than this is not used
+COMPASS_GPS_GAIN_SCALE = 0.5  # with a compass the GPS acceleration levels only (see above)
 
 PARAMS = (
     ParamSpec("AHRS_KP", 1.0, 0.0, 10.0, "1/s", "attitude filter proportional gain"),
@@ -114,7 +122,7 @@ class AttitudeFilter:
         # GPS-aided tilt: the specific force integrated in NED, its recent history, the last fix
         self._dv_sum = (0.0, 0.0, 0.0)
         self._dv_log: deque[tuple[int, float, float, float]] = deque(maxlen=DV_LOG_LEN)
-        self._last_fix: tuple[int, float, float, float] | None = None  # (t_us less lag, vn, ve, vd)
+        self._fixes: deque[tuple[int, float, float, float]] = deque(maxlen=GPS_TILT_FIXES_KEPT)  # t less lag, v
         self._gps_tilt: tuple[float, float, float] | None = None
         self._gps_tilt_until_us = 0
 
@@ -167,7 +175,7 @@ class AttitudeFilter:
         sx, sy, sz = self._dv_sum
         self._dv_sum = (sx + fn * dt, sy + fe * dt, sz + fd * dt)
         self._dv_log.append((m.t_us, *self._dv_sum))
-        gain = self.p["AHRS_GPS_GAIN"]
+        gain = self.p["AHRS_GPS_GAIN"] * (COMPASS_GPS_GAIN_SCALE if self.has_compass else 1.0)
         if self._gps_tilt is not None and m.t_us < self._gps_tilt_until_us and gain > 0:
             ex, ey, ez = (gain * e for e in self._gps_tilt)
         elif ACCEL_TRUST_BAND_G[0] * GRAVITY_MPS2 < norm < ACCEL_TRUST_BAND_G[1] * GRAVITY_MPS2:
@@ -215,22 +223,34 @@ class AttitudeFilter:
         return found[1:] if found is not None else None
 
     def _gps_tilt_error(self, g: GnssSample) -> None:
-        """Compare the specific force integrated since the last fix with what the GPS velocity
-        change says it was; keep the tilt error (body axes) until the next fix."""
+        """Compare the specific force integrated since the oldest recent fix (up to
+        ``GPS_TILT_INTERVAL_S[1]`` back) with what the GPS velocity change says it was; keep
+        the tilt error (body axes) until the next fix. Over the longest baseline a fix's
+        velocity noise is divided by the most time (fix to fix, 4 Hz, the GPS's 0.08 m/s moved
+        the attitude about 0.4 degrees RMS); a shorter one (after start or a gap) is noisier
+        and is weighted by its length."""
         lag_us = int(self.p["GPS_LAG_S"] * 1e6)
         t_fix = g.t_us - lag_us
         vn, ve, vd = g.vel_ned_mps
-        last, self._last_fix = self._last_fix, (t_fix, vn, ve, vd)
-        if last is None:
+        lo_us, hi_us = (int(x * 1e6) for x in GPS_TILT_INTERVAL_S)
+        fixes = self._fixes
+        while fixes and t_fix - fixes[0][0] > hi_us:
+            fixes.popleft()
+        a = self._dv_at(t_fix)
+        base = b = None
+        for fix in fixes:  # the oldest with its integrated specific force still in the log
+            if t_fix - fix[0] < lo_us:
+                break
+            b = self._dv_at(fix[0])
+            if b is not None:
+                base = fix
+                break
+        fixes.append((t_fix, vn, ve, vd))
+        if a is None or b is None or base is None:
             return
-        interval = (t_fix - last[0]) * 1e-6
-        if not GPS_TILT_INTERVAL_S[0] <= interval <= GPS_TILT_INTERVAL_S[1]:
-            return
-        a, b = self._dv_at(t_fix), self._dv_at(last[0])
-        if a is None or b is None:
-            return
+        interval = (t_fix - base[0]) * 1e-6
         meas = (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-        expect = (vn - last[1], ve - last[2], vd - last[3] - GRAVITY_MPS2 * interval)
+        expect = (vn - base[1], ve - base[2], vd - base[3] - GRAVITY_MPS2 * interval)
         norm_m = math.sqrt(sum(x * x for x in meas))
         norm_e = math.sqrt(sum(x * x for x in expect))
         lo, hi = (k * GRAVITY_MPS2 * interval for k in ACCEL_TRUST_BAND_G)
@@ -241,7 +261,8 @@ class AttitudeFilter:
         ce = (meas[2] * expect[0] - meas[0] * expect[2]) / (norm_m * norm_e)
         w, x, y, z = self.q
         conj = (w, -x, -y, -z)
-        self._gps_tilt = body_to_ned(conj, cn, ce, 0.0)
+        weight = interval / GPS_TILT_INTERVAL_S[1]  # a shorter baseline, a noisier error
+        self._gps_tilt = body_to_ned(conj, weight * cn, weight * ce, 0.0)
         self._gps_tilt_until_us = g.t_us + GPS_TILT_HOLD_US
 
     def _predict_yaw(self, m: ImuSample, s: NavState, gy: float, gz: float, dt: float) -> None:

@@ -12,6 +12,10 @@ it, in the order their couplings need:
 * ``air`` (``AirDataFilter``): barometric altitude, climb rate, true airspeed, pitot health;
 * ``learn_wind`` (``wind``): ground velocity less air velocity.
 
+Before any of them, ``calibration`` (``ImuCalibration``) takes the stored gyro offsets from the
+rates and turns both IMU vectors by the level trim, and keeps the raw window its ground
+calibrations average (``calibrate``).
+
 Each filter writes its part of one ``NavState``; ``finish`` releases the navigation output and
 the geodetic position once a cycle. Every sample is checked where it enters: a non-finite
 value, a fix outside the globe or at exactly 0, 0 is refused and counted
@@ -28,9 +32,10 @@ from __future__ import annotations
 
 import math
 
-from autopilot.estimation import air_data, attitude, navigation
+from autopilot.estimation import air_data, attitude, calibration, navigation
 from autopilot.estimation.air_data import MAX_SAMPLE_GAP_S, AirDataFilter
 from autopilot.estimation.attitude import AttitudeFilter, euler_to_quat
+from autopilot.estimation.calibration import ImuCalibration
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.estimation.navigation import NavigationFilter
 from autopilot.estimation.state import NavState
@@ -42,7 +47,7 @@ __all__ = ["Estimator", "TruthEstimator", "PARAMS"]
 
 MAX_PLAUSIBLE_AIRSPEED_MPS = 200.0
 
-PARAMS = (*attitude.PARAMS, *navigation.PARAMS, *air_data.PARAMS)
+PARAMS = (*calibration.PARAMS, *attitude.PARAMS, *navigation.PARAMS, *air_data.PARAMS)
 
 
 def _finite(*values: float) -> bool:
@@ -58,6 +63,7 @@ class Estimator:
         self.attitude = AttitudeFilter(params)
         self.navigation = NavigationFilter(params)
         self.air = AirDataFilter(params)
+        self.calibration = ImuCalibration(params)
         self.last_imu_us: int | None = None
         self.rejected_samples = 0
 
@@ -74,12 +80,27 @@ class Estimator:
         self.air.restored_alt = baro_offset_m is not None
         self.attitude.restored_yaw = yaw_rad
 
+    def calibrate(self, gyro: bool, level: bool) -> list[tuple[bool, str]]:
+        """Ground calibrations (the caller checks the vehicle is disarmed): each one's outcome.
+        After any that took, the attitude starts again from the next sample, the learnt gyro
+        biases with it: they were relative to the old offsets."""
+        done = []
+        if gyro:
+            done.append(self.calibration.calibrate_gyro())
+        if level:
+            done.append(self.calibration.calibrate_level())
+        if any(ok for ok, _ in done):
+            self.attitude.bias = [0.0, 0.0, 0.0]
+            self.last_imu_us = None
+        return done
+
     # --- inputs: each checked, recorded, then filtered -------------------------------------
     def on_imu(self, m: ImuSample) -> None:
         s = self.state
         if not _finite(*m.accel_mps2, *m.gyro_rads) or (m.mag_gauss is not None and not _finite(*m.mag_gauss)):
             self.rejected_samples += 1
             return
+        m = self.calibration.correct(m)
         s.accel_mps2 = m.accel_mps2
         s.mag_gauss = m.mag_gauss
         if not math.isnan(m.temp_c):

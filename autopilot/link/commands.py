@@ -111,6 +111,36 @@ def do_send_banner(core: LinkCore, r: CommandRequest) -> Outcome:
     return Outcome(M.MAV_RESULT_ACCEPTED)
 
 
+def preflight_calibration(core: LinkCore, r: CommandRequest) -> Outcome:
+    """Gyro (param1 = 1) and board level (param5 = 2); the other calibrations are refused by name."""
+    p = r.p
+    if not all(math.isfinite(x) for x in p):
+        return Outcome(M.MAV_RESULT_DENIED, "calibration parameters are not numbers")
+    gyro, level = round(p[0]) == 1, round(p[4]) == 2
+    unbuilt = [
+        name
+        for name, asked in (
+            ("gyro temperature", round(p[0]) not in (0, 1)),
+            ("compass", round(p[1]) != 0),
+            ("pressure", round(p[2]) != 0),
+            ("radio", round(p[3]) != 0),
+            ("accel", round(p[4]) not in (0, 2)),
+            ("param6", round(p[5]) != 0),
+            ("ESC/baro temperature", round(p[6]) != 0),
+        )
+        if asked
+    ]
+    if unbuilt:
+        return Outcome(M.MAV_RESULT_UNSUPPORTED, f"Calibration of {', '.join(unbuilt)} not built (gyro, level are)")
+    if not (gyro or level):
+        return Outcome(M.MAV_RESULT_DENIED, "Calibration: none asked")
+    if core.vehicle.armed:
+        return Outcome(M.MAV_RESULT_DENIED, "Calibration refused: armed")
+    ok, text = core.vehicle.calibrate_imu(gyro, level)
+    core.params_changed()  # what took is stored as a PARAM_SET would be
+    return Outcome(M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_FAILED, text)
+
+
 def _stream(msg_id: int) -> tuple[str | None, str]:
     cls = mavlink.mavlink_map.get(msg_id)
     if cls is None:
@@ -172,6 +202,7 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_SET_MESSAGE_INTERVAL: set_message_interval,
     M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: autopilot_capabilities,
     M.MAV_CMD_GET_HOME_POSITION: get_home_position,
+    M.MAV_CMD_PREFLIGHT_CALIBRATION: preflight_calibration,
 }
 
 

@@ -739,6 +739,18 @@ class Vehicle:
         self.say(Severity.INFO, "Throttle disarmed")
         return True, "disarmed"
 
+    def calibrate_imu(self, gyro: bool, level: bool) -> tuple[bool, str]:
+        """The ground calibrations (``estimation.calibration``), disarmed only: whether all took,
+        and the refusals' reasons (the link reports those; what took is said here)."""
+        if self.armed:
+            return False, "Calibration refused: armed"
+        done = self.estimator.calibrate(gyro, level)
+        for ok, text in done:
+            if ok:
+                self.say(Severity.INFO, text)
+        refused = [text for ok, text in done if not ok]
+        return not refused, "; ".join(refused)
+
     # --- failsafes --------------------------------------------------------------------------------
     def _stale_sensors(self, now_us: int) -> frozenset[str]:
         nav = self.nav

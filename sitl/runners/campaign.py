@@ -3,7 +3,9 @@
 Both back ends are used through the same concurrent.futures interface (a
 ProcessPoolExecutor, or a Dask ``Client.get_executor()``), so the code path is one. Each
 run is a full lockstep SITL flight (simulator + daemon processes) of the scenario with
-its start and/or wind varied by the run's seed.
+its start and/or wind varied by the run's seed. Each run's board is first calibrated on a
+stand (gyros and level, ``sitl.runners.stand``), as its user would before flying, unless
+``calibrate`` is off: a flight's sensors then keep their seeded biases uncorrected.
 """
 
 from __future__ import annotations
@@ -42,10 +44,18 @@ def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX
 def _fly(args: tuple) -> dict:
     from sitl.runners.orchestrate import run_sitl
 
-    sc, out, duration = args
+    sc, out, duration, calibrate = args
     m = run_sitl(
-        sc, lockstep=True, out=out, gcs=None, report=False, progress=False, duration_s=duration, spin_us=0
-    )  # flights share the cores: a spinning wait would take one from a neighbour
+        sc,
+        lockstep=True,
+        out=out,
+        gcs=None,
+        report=False,
+        progress=False,
+        duration_s=duration,
+        spin_us=0,  # flights share the cores: a spinning wait would take one from a neighbour
+        calibrate=calibrate,
+    )
     return m | {
         "start_north_m": sc.north_m,
         "start_east_m": sc.east_m,
@@ -64,6 +74,7 @@ def campaign(
     duration: float | None = None,
     progress=None,
     wind_max_mps: float = WIND_MAX_MPS,
+    calibrate: bool = True,
 ) -> list[dict]:
     sc = load_scenario(scenario)
     jobs = []
@@ -74,7 +85,7 @@ def campaign(
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{sc.name}.toml"
         path.write_text(variant.to_toml())
-        jobs.append((load_scenario(str(path)), str(folder), duration))
+        jobs.append((load_scenario(str(path)), str(folder), duration, calibrate))
     futures = [executor.submit(_fly, job) for job in jobs]
     rows = []
     for done, fut in enumerate(as_completed(futures), 1):
@@ -133,6 +144,7 @@ def run_campaign(
     seed: int,
     duration_s: float | None,
     wind_max_mps: float = WIND_MAX_MPS,
+    calibrate: bool = True,
 ) -> int:
     """``minave campaign``: Monte-Carlo flights on a process pool or Dask; summary and histograms."""
     from sitl.runners.progress import progress
@@ -156,7 +168,7 @@ def run_campaign(
     else:
         executor = ProcessPoolExecutor(workers)
     try:
-        rows = campaign(scenario, runs, what, executor, out, seed, duration_s, progress, wind_max_mps)
+        rows = campaign(scenario, runs, what, executor, out, seed, duration_s, progress, wind_max_mps, calibrate)
     finally:
         if client is not None:
             client.close()

@@ -111,6 +111,7 @@ def simulator_command(
     speedup: float | None = None,
     truth: bool = False,
     devices: Path | str | None = None,
+    stand: bool = False,
 ) -> list[str]:
     """The simulator flying ``scenario`` (a name or file) against the daemon on ``bus_port``:
     real time unless ``lockstep`` (``paced`` with ``speedup``: lockstep held to that rate)."""
@@ -142,6 +143,8 @@ def simulator_command(
         cmd.append("--truth")
     if devices is not None:
         cmd += ["--devices", str(devices)]
+    if stand:
+        cmd.append("--stand")
     return cmd
 
 

@@ -256,6 +256,7 @@ def run_sitl(
     compass: bool = True,
     board: str = "mnav",
     startup_s: float = 0.0,
+    calibrate: bool = False,
 ) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
 
@@ -271,11 +272,16 @@ def run_sitl(
 
     ``board``: "mnav" flies the MNAV100CA bus (lockstep possible); "linux" the MINAVE I's own
     drivers against emulated devices (``sitl.sim.devices``), in real time: the simulator starts
-    first, so the devices answer while the daemon configures them."""
+    first, so the devices answer while the daemon configures them.
+
+    ``calibrate``: before the flight, the board's gyros and level are calibrated on a stand
+    (``sitl.runners.stand``) and the flight's daemon loads the parameter file that wrote."""
     if board not in ("mnav", "linux"):
         raise ValueError(f"board {board!r} unknown; expected mnav or linux")
     if board == "linux" and (lockstep or speedup not in (None, 1.0)):
         raise ValueError("--board linux flies in real time: its devices cannot be held in lockstep")
+    if calibrate and board != "mnav":
+        raise ValueError("the stand calibrates the MNAV board; the linux board's devices are not emulated on it")
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     law = law or sc.law
     out = Path(out)
@@ -305,6 +311,13 @@ def run_sitl(
     env = daemon_env()
     sim = None
     wall0 = time.perf_counter()
+    calibration = None
+    if calibrate:
+        from sitl.runners.stand import CALIBRATION_FILE, calibrate_on_stand
+
+        calibration = calibrate_on_stand(sc, law, out, seed)
+        stored = dataclasses.replace(config.params, file=str(out / CALIBRATION_FILE))
+        config = dataclasses.replace(config, params=stored)
     sim_cmd = simulator_command(
         sc.source,
         bus_port,
@@ -399,6 +412,7 @@ def run_sitl(
     metrics["x_realtime"] = round(metrics["sim_time_s"] / max(wall, 1e-9), 1)
     metrics["daemon_restarts"] = daemon.restarts
     metrics["board"] = board
+    metrics["calibration"] = calibration
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     if report:
         from sitl.runners.report import draw_report

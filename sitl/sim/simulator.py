@@ -30,7 +30,7 @@ from pathlib import Path
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance.common import path_errors
 from autopilot.guidance.paths import path_from_spec
-from hal.atmosphere import isa_pressure_pa
+from hal.atmosphere import GRAVITY_MPS2, isa_pressure_pa
 from hal.codecs import mnav
 from hal.codecs.simbus import (
     BATTERY,
@@ -120,7 +120,12 @@ class Simulation:
         noise: bool | None = None,
         frame_hz: float = 50.0,
         physics_hz: float = 100.0,
+        stand: bool = False,
     ) -> None:
+        """``stand``: the aircraft is held level and still at its start point, heading as the
+        scenario says, and JSBSim is not stepped: the sensors read gravity, the Earth's field
+        and the GPS position with their own biases and noise (the same seed, so the same
+        biases as this scenario's flight), which is what a ground calibration measures."""
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else seed
         self.frame_hz = frame_hz
@@ -160,6 +165,9 @@ class Simulation:
         self.next_gust_s = scenario.gust_every_s
         self.gust: tuple[float, float, float, float] | None = None  # start, length, dn, de
         self.truth: Truth = self.aircraft.truth()
+        self.stand = self._on_stand(self.truth) if stand else None
+        if self.stand is not None:
+            self.truth = self.stand
 
     # --- faults ------------------------------------------------------------------------
     def active(self, kind: FaultKind) -> Fault | None:
@@ -265,14 +273,37 @@ class Simulation:
         t = self.truth.t_s
         for injector in self.injectors:
             throttle = injector.throttle(throttle, injector.fault.active(t))
+        self.frame += 1
+        if self.stand is not None:
+            self.truth = self.stand._replace(t_s=self.stand.t_s + self.frame / self.frame_hz)
+            self._record()
+            return
         self.aircraft.set_controls(aileron, elevator, rudder, throttle)
         if self.scenario.gust_mps > 0:
             self._update_wind()
         self.aircraft.step(self.substeps)
-        self.frame += 1
         self.truth = self.aircraft.truth()
         self.battery.step(1.0 / self.frame_hz, self.truth.motor_current_a)
         self._record()
+
+    @staticmethod
+    def _on_stand(t: Truth) -> Truth:
+        """``t`` held level and still: no motion, no air flowing past, the motor stopped."""
+        return t._replace(
+            vel_ned_mps=(0.0, 0.0, 0.0),
+            roll_rad=0.0,
+            pitch_rad=0.0,
+            rates_rads=(0.0, 0.0, 0.0),
+            specific_force_mps2=(0.0, 0.0, -GRAVITY_MPS2),
+            airspeed_mps=0.0,
+            eas_mps=0.0,
+            alpha_rad=0.0,
+            beta_rad=0.0,
+            wind_ned_mps=(0.0, 0.0, 0.0),
+            throttle=0.0,
+            motor_rpm=0.0,
+            motor_current_a=0.0,
+        )
 
     def _record(self) -> None:
         self._rows.append((self.truth, self.controls, self.mean_wind_ne))
@@ -523,13 +554,14 @@ class SimulatorOptions:
     noise: bool | None = None  # None: the scenario's
     truth: bool = False  # append the truth record for the daemon's truth switch
     devices: Path | None = None  # emulate the MINAVE I's devices in this folder instead of the bus
+    stand: bool = False  # the aircraft held level and still at its start (ground calibration)
 
 
 def run_simulator(opts: SimulatorOptions) -> int:
     """Fly ``opts.scenario`` against the daemon; 2 when the aircraft cannot load or trim."""
     scenario = load_scenario(opts.scenario)
     try:
-        sim = Simulation(scenario, seed=opts.seed, noise=opts.noise)
+        sim = Simulation(scenario, seed=opts.seed, noise=opts.noise, stand=opts.stand)
     except (AircraftError, TrimError) as err:
         print(f"minave simulator: {scenario.name}: {err}", file=sys.stderr)
         return 2

@@ -11,7 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from autopilot.params import ParamRegistry
 from sitl.runners.launch import stop_process
+from sitl.runners.stand import CALIBRATION_FILE, on_stand
+from sitl.sim.scenario import load_scenario
 from tests.conftest import start_session, stop_session
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
@@ -20,14 +23,14 @@ MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 class Console:
     """MAVProxy headless, commands on stdin, output collected by a reader thread."""
 
-    def __init__(self, port: int, state_dir: Path) -> None:
+    def __init__(self, port: int, state_dir: Path, modules: str = "param,wp,cmdlong,mode,arm") -> None:
         self.proc = subprocess.Popen(
             [
                 sys.executable,
                 str(MAVPROXY),
                 f"--master=udpin:127.0.0.1:{port}",
                 "--default-modules=",
-                "--load-module=param,wp,cmdlong,mode,arm",
+                f"--load-module={modules}",
                 f"--state-basedir={state_dir}",
                 "--nowait",
             ],
@@ -112,6 +115,24 @@ def test_mavproxy_connects_shows_and_sets_params_loads_a_mission_and_switches_mo
         console.expect("COMPONENT_ARM_DISARM: ACCEPTED", 10)
     finally:
         console.close()
+
+
+def test_mavproxy_calibrates_the_gyros_and_the_level_of_a_board_on_the_stand(tmp_path):
+    """MAVProxy's ``gyrocal`` and ``ahrstrim`` (MAV_CMD_PREFLIGHT_CALIBRATION param1 = 1, param5
+    = 2) against the daemon, disarmed, with the simulator holding the aircraft level and still."""
+    with on_stand(load_scenario("quick_line"), "lyapunov", tmp_path) as port:
+        console = Console(port, tmp_path, modules="calibration,cmdlong")
+        try:
+            console.expect("online system 1", 30)
+            time.sleep(0.5)  # a second of samples on the daemon's clock (the stand runs at 10x)
+            console.send("gyrocal")
+            console.expect("Gyro offsets", 10)
+            console.send("ahrstrim")
+            console.expect("Level trim", 10)
+        finally:
+            console.close()
+    stored = ParamRegistry.parse_param_text((tmp_path / CALIBRATION_FILE).read_text())
+    assert stored["AHRS_TRIM_X"] != 0.0 and stored["INS_GYROFFS_X"] != 0.0  # the model's seeded biases
 
 
 def test_mavsdk_connects_reads_telemetry_and_uploads_a_mission(tmp_path):

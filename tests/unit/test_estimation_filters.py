@@ -1,6 +1,7 @@
 """The estimator's filters one by one (attitude, air data, wind) and truth as the source."""
 
 import math
+import random
 
 import pytest
 
@@ -94,3 +95,29 @@ def test_the_truth_source_takes_the_state_from_truth_and_the_gps_health_from_the
     assert s.gps_ok
     silence_us = int(params["EKF_GPS_TMO_S"] * 1e6) + 1
     assert not est.finish(silence_us).gps_ok  # truth replaces the estimate, not the GPS health
+
+
+@pytest.mark.parametrize("compass", [False, True], ids=["compass-free", "with compass"])
+def test_gps_velocity_noise_tilts_the_attitude_by_a_fraction_of_a_degree_in_level_flight(compass):
+    """Straight and level at 17 m/s with the GPS's 0.08 m/s velocity noise at 4 Hz. Compared fix
+    to fix (0.25 s apart) the noise tilted this attitude 0.62 degrees RMS either way; over a
+    baseline of up to a second 0.43 at full weight (compass-free), 0.20 at the half weight a
+    compass allows."""
+    rng = random.Random(7)
+    params = all_params()
+    f, s = AttitudeFilter(params), NavState()
+    mag = (0.27, 0.0, 0.30) if compass else None  # the field of a north-flying level aircraft
+    f.level(ImuSample(0, (0.0, 0.0, -GRAVITY_MPS2), (0.0, 0.0, 0.0), mag), s, (17.0, 0.0, 0.0))
+    lag_us = round(params["GPS_LAG_S"] * 1e6)
+    tilts = []
+    for k in range(1, 6_000):  # 60 s at 100 Hz
+        t_us = k * 10_000
+        m = ImuSample(t_us, (0.0, 0.0, -GRAVITY_MPS2), (0.0, 0.0, 0.0), mag)
+        f.update(m, 0.01, f.rates(m), s, (17.0, 0.0, 0.0))
+        if k % 25 == 0 and t_us > lag_us:
+            noise = tuple(rng.gauss(0.0, 0.08) for _ in range(3))
+            f.on_fix(GnssSample(t_us, LAT, LON, 100.0, (17.0 + noise[0], noise[1], noise[2]), 3, 10))
+        if k > 500:
+            tilts.append(math.degrees(math.hypot(s.roll_rad, s.pitch_rad)))
+    rms = math.sqrt(sum(x * x for x in tilts) / len(tilts))
+    assert rms < (0.25 if compass else 0.5)

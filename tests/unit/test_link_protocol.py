@@ -397,3 +397,46 @@ def test_a_corrupt_ftp_payload_is_refused_never_fatal(gcs):
     assert bytes(reply.payload)[3] == 129  # NAK
     gcs.h.run(0.2)
     assert gcs.v.mode == Mode.AUTO
+
+
+# --- ground calibration -----------------------------------------------------------------------
+def test_the_gyro_and_level_calibrations_store_the_boards_errors_and_say_so(tmp_path):
+    accel_bias, gyro_bias = (0.0, 0.17, 0.0), (0.005, -0.003, 0.002)  # 1 degree of false bank
+    param_file = tmp_path / "board.param"
+    g = Gcs(
+        tmp_path,
+        {"vehicle": {"auto_arm": False, "initial_mode": "MANUAL"}, "params": {"file": str(param_file)}},
+        World(accel_bias_mps2=accel_bias, gyro_bias_rads=gyro_bias),
+    )
+    try:
+        assert g.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 1).result == M.MAV_RESULT_ACCEPTED
+        assert g.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2).result == M.MAV_RESULT_ACCEPTED
+        p = g.v.params
+        assert (p["INS_GYROFFS_X"], p["INS_GYROFFS_Y"], p["INS_GYROFFS_Z"]) == pytest.approx(gyro_bias, abs=2e-4)
+        assert p["AHRS_TRIM_X"] == pytest.approx(math.atan2(-accel_bias[1], 9.80665), abs=1e-4)
+        assert p["AHRS_TRIM_Y"] == pytest.approx(0.0, abs=1e-3)
+        texts = g.texts()
+        assert any(t.startswith("Gyro offsets") for t in texts) and any(t.startswith("Level trim") for t in texts)
+        stored = param_file.read_text()
+        assert "AHRS_TRIM_X" in stored and "INS_GYROFFS_Z" in stored  # kept as a PARAM_SET would be
+    finally:
+        g.close()
+
+
+def test_a_calibration_is_refused_in_flight_and_nothing_is_changed(gcs):
+    names = ("AHRS_TRIM_X", "AHRS_TRIM_Y", "INS_GYROFFS_X", "INS_GYROFFS_Y", "INS_GYROFFS_Z")
+    before = [gcs.v.params[n] for n in names]
+    ack = gcs.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 1, 0, 0, 0, 2)
+    assert ack.result == M.MAV_RESULT_DENIED
+    assert any("armed" in t for t in gcs.texts())
+    assert [gcs.v.params[n] for n in names] == before
+
+
+@pytest.mark.parametrize(
+    "params, named",
+    [((0, 1), "compass"), ((0, 0, 1), "pressure"), ((0, 0, 0, 0, 1), "accel"), ((0, 0, 0, 1), "radio")],
+)
+def test_a_calibration_that_is_not_built_is_unsupported_by_name(gcs, params, named):
+    ack = gcs.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, *params)
+    assert ack.result == M.MAV_RESULT_UNSUPPORTED
+    assert any(named in t for t in gcs.texts())
