@@ -223,6 +223,7 @@ def _campaign(args: argparse.Namespace) -> int:
         args.duration,
         args.wind_max,
         calibrate=not args.no_calibrate,
+        truth=args.truth,
     )
 
 
@@ -329,6 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="fly each board uncalibrated (by default its gyros and level are calibrated on a stand first)",
     )
+    campaign.add_argument("--truth", action="store_true", help="the law flies the simulator's truth, not the estimate")
     campaign.set_defaults(func=_campaign)
 
     bench = sub.add_parser("bench", help="benchmarks: print a table and write JSON")

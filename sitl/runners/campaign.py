@@ -5,7 +5,8 @@ ProcessPoolExecutor, or a Dask ``Client.get_executor()``), so the code path is o
 run is a full lockstep SITL flight (simulator + daemon processes) of the scenario with
 its start and/or wind varied by the run's seed. Each run's board is first calibrated on a
 stand (gyros and level, ``sitl.runners.stand``), as its user would before flying, unless
-``calibrate`` is off: a flight's sensors then keep their seeded biases uncorrected.
+``calibrate`` is off: a flight's sensors then keep their seeded biases uncorrected. With
+``truth`` the law flies the simulator's truth (the loops alone, the estimate out of it).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX
 def _fly(args: tuple) -> dict:
     from sitl.runners.orchestrate import run_sitl
 
-    sc, out, duration, calibrate = args
+    sc, out, duration, calibrate, truth = args
     m = run_sitl(
         sc,
         lockstep=True,
@@ -55,6 +56,7 @@ def _fly(args: tuple) -> dict:
         duration_s=duration,
         spin_us=0,  # flights share the cores: a spinning wait would take one from a neighbour
         calibrate=calibrate,
+        truth=truth,
     )
     return m | {
         "start_north_m": sc.north_m,
@@ -75,6 +77,7 @@ def campaign(
     progress=None,
     wind_max_mps: float = WIND_MAX_MPS,
     calibrate: bool = True,
+    truth: bool = False,
 ) -> list[dict]:
     sc = load_scenario(scenario)
     jobs = []
@@ -85,7 +88,7 @@ def campaign(
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{sc.name}.toml"
         path.write_text(variant.to_toml())
-        jobs.append((load_scenario(str(path)), str(folder), duration, calibrate))
+        jobs.append((load_scenario(str(path)), str(folder), duration, calibrate, truth))
     futures = [executor.submit(_fly, job) for job in jobs]
     rows = []
     for done, fut in enumerate(as_completed(futures), 1):
@@ -109,8 +112,12 @@ def summary(rows: list[dict]) -> str:
         f"runs {len(rows)}, joined {joined}, completed {sum(r['completed'] for r in rows)}",
         f"{'metric':18} {'median':>9} {'p95':>9} {'max':>9}",
     ]
-    for key in ("xtrack_rms_m", "join_time_s", "bank_max_deg"):
+    for key in ("xtrack_rms_m", "join_time_s", "bank_max_deg", "roll_err_sd_deg"):
         lines.append(f"{key:18} {stat(key, statistics.median):>9} {stat(key, p95):>9} {stat(key, max):>9}")
+    biases = [r["roll_err_mean_deg"] for r in rows if r.get("roll_err_mean_deg") is not None]
+    if biases:  # each board's own roll bias: its spread over the boards, and the worst
+        spread = math.sqrt(sum(b * b for b in biases) / len(biases))
+        lines.append(f"roll_err_mean_deg  RMS over runs {spread:.3f}, largest {max(biases, key=abs):.3f}")
     return "\n".join(lines)
 
 
@@ -145,6 +152,7 @@ def run_campaign(
     duration_s: float | None,
     wind_max_mps: float = WIND_MAX_MPS,
     calibrate: bool = True,
+    truth: bool = False,
 ) -> int:
     """``minave campaign``: Monte-Carlo flights on a process pool or Dask; summary and histograms."""
     from sitl.runners.progress import progress
@@ -168,7 +176,7 @@ def run_campaign(
     else:
         executor = ProcessPoolExecutor(workers)
     try:
-        rows = campaign(scenario, runs, what, executor, out, seed, duration_s, progress, wind_max_mps, calibrate)
+        rows = campaign(scenario, runs, what, executor, out, seed, duration_s, progress, wind_max_mps, calibrate, truth)
     finally:
         if client is not None:
             client.close()

@@ -522,18 +522,23 @@ ALIGN_SEARCH_S = 3.0
 
 
 def estimate_errors(truth: dict, onboard_csv: Path) -> dict:
-    """``heading_err_rms_deg`` and ``wind_err_rms_mps``: the daemon's estimate (its onboard
+    """``heading_err_rms_deg``, ``roll_err_mean_deg`` and ``roll_err_sd_deg`` (estimate less
+    truth: its bias, which an uncalibrated accelerometer sets, and its noise) and
+    ``wind_err_rms_mps``: the daemon's estimate (its onboard
     log) against the simulator's truth after the first ESTIMATE_SETTLE_S; the wind against
     the total wind the aircraft flies in, turbulence included (``wind_err_steady_rms_mps``
     against the steady wind and gusts the scenario prescribes). The two logs run on
     different clocks in real time (the simulator's and the daemon's), so the onboard log is
     first aligned to the truth by the lag that best matches the two roll traces."""
+    nothing = dict.fromkeys(
+        ("heading_err_rms_deg", "roll_err_mean_deg", "roll_err_sd_deg", "wind_err_rms_mps", "wind_err_steady_rms_mps")
+    )
     if not onboard_csv.exists():
-        return {"heading_err_rms_deg": None, "wind_err_rms_mps": None, "wind_err_steady_rms_mps": None}
+        return nothing
     with open(onboard_csv) as f:
         rows = list(csv.DictReader(f))
     if len(rows) < 20:
-        return {"heading_err_rms_deg": None, "wind_err_rms_mps": None, "wind_err_steady_rms_mps": None}
+        return nothing
     import numpy as np
 
     t_est = np.array([float(r["t_s"]) for r in rows])
@@ -557,6 +562,7 @@ def estimate_errors(truth: dict, onboard_csv: Path) -> dict:
     wn = np.array([float(r["wind_n_mps"]) for r in rows])[keep]
     we = np.array([float(r["wind_e_mps"]) for r in rows])[keep]
     heading = np.degrees(np.remainder(yaw - truth_at("yaw_rad", ts) + math.pi, math.tau) - math.pi)
+    roll_err = np.degrees(roll[keep] - truth_at("roll_rad", ts))
     wind = np.hypot(wn - truth_at("wind_north_mps", ts), we - truth_at("wind_east_mps", ts))
     wind_steady = np.hypot(wn - truth_at("wind_mean_north_mps", ts), we - truth_at("wind_mean_east_mps", ts))
 
@@ -565,6 +571,8 @@ def estimate_errors(truth: dict, onboard_csv: Path) -> dict:
 
     return {
         "heading_err_rms_deg": rms(heading),
+        "roll_err_mean_deg": round(float(np.mean(roll_err)), 3) if len(roll_err) else None,
+        "roll_err_sd_deg": round(float(np.std(roll_err)), 3) if len(roll_err) else None,
         "wind_err_rms_mps": rms(wind),
         "wind_err_steady_rms_mps": rms(wind_steady),
         "estimate_log_lag_s": round(lag, 2),
