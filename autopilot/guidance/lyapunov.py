@@ -87,9 +87,15 @@ never below what the wind needs. When the wind is faster than the airspeed the a
 only courses within asin(Va / |w|) of downwind are reachable; if chi_d lies outside that
 cone, the law holds the cone's edge nearest chi_d (omega = -k_omega (chi - chi_edge)),
 the feasible course that makes the most progress toward the path, while the airspeed
-rises. If even ARSPD_MAX is below the wind, that edge is flown for as long as the wind
-lasts: the aircraft drifts downwind of the path, as every law must, and the Lyapunov
-decrease does not hold (no law can hold a path the wind makes unreachable).
+rises. When the ground speed is below LYA_GSP_MIN, the airspeed asked is also at least
+what brings it back along the heading (PX4's ground-speed undershoot): heading into a wind as
+fast as the airspeed, the aircraft stood still over the ground, its course (the direction of
+a vanishing ground velocity) matched the command by chance, and nothing turned it (a start
+300 m off the figure eight in 18 m/s stayed 63 m off for 400 s). LYA_GSP_MIN is 5 m/s, PX4's
+FW_GND_SPD_MIN: at 3 m/s a start 1 km downwind of the path in 18 m/s took over 400 s to come
+back. If even ARSPD_MAX is below the wind, that edge is flown for as long as the wind lasts:
+the aircraft drifts downwind of the path, as every law must, and the Lyapunov decrease does
+not hold (no law can hold a path the wind makes unreachable).
 
 Why the default gains (the paper's unit weight cannot fly in SI units)
 ----------------------------------------------------------------------
@@ -149,7 +155,7 @@ PARAMS = (
     ParamSpec(
         "LYA_JOIN_MARGIN", 1.6, 1.0, 5.0, "", "join-turn radius over the tightest turn at the fastest ground speed"
     ),
-    ParamSpec("LYA_GSP_MIN", 3.0, 0.0, 10.0, "m/s", "least ground speed along the commanded course"),
+    ParamSpec("LYA_GSP_MIN", 5.0, 0.0, 10.0, "m/s", "least ground speed along the commanded course and the heading"),
 )
 
 
@@ -399,7 +405,14 @@ def guide(
         depth = min(kappa * ed / INSIDE_DEPTH_FULL, 1.0)  # 0 on the path: no step as e_d changes sign
         bank = (1.0 - (1.0 - INSIDE_BANK_FRACTION) * depth) * g.bank_max_rad
         flyable = min(flyable, _curve_airspeed(state, parallel_kappa, p.tangent_rad, bank))
+    # and never so slow that the wind along the heading holds the aircraft still: there the
+    # course is noise, and a course that matches the command by chance turns nothing
     want = max(min(cruise, flyable), airspeed_needed)
+    if state.ground_speed_mps < g.min_ground_speed_mps:
+        headwind = -(
+            state.wind_north_mps * math.cos(state.heading_rad) + state.wind_east_mps * math.sin(state.heading_rad)
+        )
+        want = max(want, g.min_ground_speed_mps + headwind)
     ask = want if want != cruise else math.nan
 
     if p.speed_m_per_t > MIN_PARAM_SPEED:

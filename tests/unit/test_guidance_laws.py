@@ -247,6 +247,41 @@ def test_lyapunov_raises_airspeed_and_holds_a_line_in_a_crosswind_up_to_and_beyo
         assert math.isnan(out.airspeed_ref_mps)
 
 
+@pytest.mark.parametrize(
+    "path_name, start_name",
+    [
+        ("lemniscate", "300m/270deg"),  # stood still heading into the wind, 63 m off, for 400 s
+        ("line", "1000m/90deg"),  # blown 400 m further off in the turn, then 3 m/s back upwind
+        ("lemniscate", "1000m/0deg"),
+    ],
+    ids=["figure eight, into the wind", "line, far and heading away", "figure eight, far"],
+)
+def test_lyapunov_joins_and_holds_in_a_crosswind_faster_than_the_airspeed(path_name, start_name):
+    """The bench's 18 m/s crosswind (cruise 17 m/s, envelope to 25): the ground speed never
+    falls below LYA_GSP_MIN along the heading, nor along the commanded course."""
+    from sitl.runners.tracking import held_bound_m
+
+    path, t_ref = bench_paths()[path_name]
+    start = dict(bench_starts(path, t_ref))[start_name]
+    wind_north, wind_east = bench_wind(path, t_ref, 18.0)
+    res = fly("lyapunov", path, start, 400.0, KinematicConfig(wind_north_mps=wind_north, wind_east_mps=wind_east))
+    figures = track_figures(res.t_s, res.xtrack_m, 18.0)
+    assert figures["join_time_s"] is not None and figures["held"]
+    assert figures["xtrack_max_after_join_m"] <= held_bound_m(18.0)
+
+
+def test_lyapunov_never_asks_for_an_airspeed_the_wind_along_the_heading_holds_still():
+    # 60 m left of a north line, 18 m/s blowing toward the south-east across the course to the
+    # path (reachable at about 20 m/s), but heading into the wind: standing still over the
+    # ground, the course is whatever the last centimetre per second says. The law asks for
+    # at least 18 + LYA_GSP_MIN, so the ground speed (and the course) come back.
+    to = math.radians(131.0)
+    wind_n, wind_e = 18.0 * math.cos(to), 18.0 * math.sin(to)
+    state = GuidanceState(0.0, -60.0, math.radians(40.0), 0.05, to - math.pi, 18.0, wind_n, wind_e, 17.0)
+    out, _ = lya.guide(state, Line(0, 0, 0, 5000), GAINS, lya.ParticleMemory(0.0), 0.01)
+    assert out.airspeed_ref_mps >= 18.0 + GAINS.min_ground_speed_mps - 1e-9
+
+
 def test_lyapunov_holds_the_reachable_course_nearest_the_path_when_the_wind_beats_every_airspeed():
     # 30 m/s from the west, envelope up to 25 m/s: no course toward the path (west) is
     # reachable; the aircraft keeps a course inside the downwind cone, bounded and finite.
