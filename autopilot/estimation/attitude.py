@@ -237,17 +237,18 @@ class AttitudeFilter:
         while fixes and t_fix - fixes[0][0] > hi_us:
             fixes.popleft()
         a = self._dv_at(t_fix)
-        base = b = None
-        for fix in fixes:  # the oldest with its integrated specific force still in the log
+        found = None  # the oldest fix with its integrated specific force still in the log
+        for fix in fixes:
             if t_fix - fix[0] < lo_us:
                 break
-            b = self._dv_at(fix[0])
-            if b is not None:
-                base = fix
+            dv = self._dv_at(fix[0])
+            if dv is not None:
+                found = fix, dv
                 break
         fixes.append((t_fix, vn, ve, vd))
-        if a is None or b is None or base is None:
+        if a is None or found is None:
             return
+        base, b = found
         interval = (t_fix - base[0]) * 1e-6
         meas = (a[0] - b[0], a[1] - b[1], a[2] - b[2])
         expect = (vn - base[1], ve - base[2], vd - base[3] - GRAVITY_MPS2 * interval)

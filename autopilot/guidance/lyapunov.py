@@ -405,9 +405,9 @@ def guide(
         depth = min(kappa * ed / INSIDE_DEPTH_FULL, 1.0)  # 0 on the path: no step as e_d changes sign
         bank = (1.0 - (1.0 - INSIDE_BANK_FRACTION) * depth) * g.bank_max_rad
         flyable = min(flyable, _curve_airspeed(state, parallel_kappa, p.tangent_rad, bank))
+    want = max(min(cruise, flyable), airspeed_needed)
     # and never so slow that the wind along the heading holds the aircraft still: there the
     # course is noise, and a course that matches the command by chance turns nothing
-    want = max(min(cruise, flyable), airspeed_needed)
     if state.ground_speed_mps < g.min_ground_speed_mps:
         headwind = -(
             state.wind_north_mps * math.cos(state.heading_rad) + state.wind_east_mps * math.sin(state.heading_rad)

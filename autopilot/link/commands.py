@@ -134,9 +134,9 @@ def preflight_calibration(core: LinkCore, r: CommandRequest) -> Outcome:
         return Outcome(M.MAV_RESULT_UNSUPPORTED, f"Calibration of {', '.join(unbuilt)} not built (gyro, level are)")
     if not (gyro or level):
         return Outcome(M.MAV_RESULT_DENIED, "Calibration: none asked")
-    if core.vehicle.armed:
-        return Outcome(M.MAV_RESULT_DENIED, "Calibration refused: armed")
     ok, text = core.vehicle.calibrate_imu(gyro, level)
+    if core.vehicle.armed:  # the vehicle refused before measuring anything
+        return Outcome(M.MAV_RESULT_DENIED, text)
     core.params_changed()  # what took is stored as a PARAM_SET would be
     return Outcome(M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_FAILED, text)
 

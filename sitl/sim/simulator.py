@@ -269,15 +269,15 @@ class Simulation:
         )
 
     def advance(self) -> None:
-        aileron, elevator, rudder, throttle = self.controls
-        t = self.truth.t_s
-        for injector in self.injectors:
-            throttle = injector.throttle(throttle, injector.fault.active(t))
         self.frame += 1
         if self.stand is not None:
             self.truth = self.stand._replace(t_s=self.stand.t_s + self.frame / self.frame_hz)
             self._record()
             return
+        aileron, elevator, rudder, throttle = self.controls
+        t = self.truth.t_s
+        for injector in self.injectors:
+            throttle = injector.throttle(throttle, injector.fault.active(t))
         self.aircraft.set_controls(aileron, elevator, rudder, throttle)
         if self.scenario.gust_mps > 0:
             self._update_wind()
