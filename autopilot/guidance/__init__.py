@@ -39,7 +39,7 @@ __all__ = [
 class Law:
     name: str
     code: int  # the NAV_LAW value
-    module: ModuleType  # guide(state, path, gains, memory, dt), start(state, path), PARAMS
+    module: ModuleType  # guide(state, path, gains, memory, dt), start(state, path, gains), PARAMS
     gains: Any  # its gains dataclass, with from_params(registry)
 
     def default_gains(self) -> Any:
@@ -92,6 +92,6 @@ class PathFollower:
 
     def step(self, state: GuidanceState, dt: float) -> GuidanceOutput:
         if self.memory is None:
-            self.memory = self._start(state, self.path)
+            self.memory = self._start(state, self.path, self.gains)
         out, self.memory = self._guide(state, self.path, self.gains, self.memory, dt)
         return out

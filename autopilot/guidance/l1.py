@@ -59,7 +59,8 @@ class L1Memory:
     last_nu: float = 0.0
 
 
-def start(state: GuidanceState, path: Path) -> L1Memory:
+def start(state: GuidanceState, path: Path, g: L1Gains) -> L1Memory:
+    """The nearest path point (the published law tracks it from there)."""
     return L1Memory(path.nearest(state.north_m, state.east_m))
 
 

@@ -17,6 +17,22 @@ as cos((a+b)/2) sinc((a-b)/2), never by dividing. The particle parameter advance
 t' = s'/|q'| and is wrapped (closed path) or clamped (open path: it stops at the end, e_s
 then grows and the mission layer takes over).
 
+Where the particle starts (the branch of the path)
+--------------------------------------------------
+The particle closes its along-track error, so it settles on a foot point of the path (a
+local minimum of the distance) and follows the path in order from there. A path that
+crosses itself has more than one branch facing the aircraft: pointing back along one branch
+of the figure eight beside its crossing, the nearest point asks for a half turn while the
+other branch, past the crossing, runs the way the aircraft points (a join 2.84 times the
+Dubins bound became 1.16). So on a closed path (a pattern flown round and round, where
+joining it anywhere skips nothing) ``start`` reads the path's foot points; with one (a
+circle, most starts) it is the nearest point; with several it finds where the shortest
+Dubins path (the tightest turn, still air) lands among BRANCH_SEARCH_POINTS path points and
+puts the particle on the foot point below that landing, the one a particle there would slide
+down to. An open path (a mission's legs, a survey line) starts at its nearest point, as
+before, so that no leg is skipped. This runs once, at acquisition: about 100 Dubins words
+and two scans of the path's sample table (4 ms on the development laptop).
+
 Turning the short way (the branch k)
 ------------------------------------
 psi~ and delta are angles, so the angle term may use any branch a = psi~ - delta - 2 pi k:
@@ -130,6 +146,7 @@ from autopilot.guidance.common import (
     bank_for_course_rate,
     wrap_pi,
 )
+from autopilot.guidance.dubins import dubins_length
 from autopilot.guidance.paths import Path
 from autopilot.params import ParamRegistry, ParamSpec
 
@@ -160,6 +177,7 @@ PARAMS = (
 
 
 MIN_PARAM_SPEED = 1e-9  # m per unit t below which the parameter rate s'/|q'| is not defined
+BRANCH_SEARCH_POINTS = 96  # path points the acquisition's Dubins search reads (several branches)
 STATIONARY_STEP = 1e-6  # fraction of the domain the particle steps past a stationary point
 BRANCH_HYSTERESIS_RAD = 0.2  # how far past pi the angle error goes before the branch turns
 FEASIBILITY_BUFFER_MPS = 1.5  # airspeed asked above the least that holds the course
@@ -215,9 +233,26 @@ class ParticleMemory:
     preview_in_s: float = 0.0  # ... read again when this runs out
 
 
-def start(state: GuidanceState, path: Path) -> ParticleMemory:
-    """Put the particle at the path point nearest to the aircraft."""
-    return ParticleMemory(path.nearest(state.north_m, state.east_m))
+def start(state: GuidanceState, path: Path, g: LyapunovGains) -> ParticleMemory:
+    """Put the particle on the branch the aircraft can join soonest. On an open path, or
+    one with a single branch facing the aircraft: the nearest point. On a closed path with
+    several: the foot point below the point where the shortest Dubins path (tightest turn,
+    still air) lands, among BRANCH_SEARCH_POINTS path points."""
+    n, e = state.north_m, state.east_m
+    feet = path.foot_points(n, e) if path.closed else []
+    if len(feet) < 2:
+        return ParticleMemory(path.nearest(n, e))
+    airspeed = flown_airspeed(state)
+    radius = airspeed * airspeed / (GRAVITY_MPS2 * math.tan(g.bank_max_rad))
+    pose = (n, e, state.course_rad)
+    span = path.t_end - path.t_start
+    count = BRANCH_SEARCH_POINTS + (0 if path.closed else 1)
+    samples = [path.at(path.t_start + span * i / BRANCH_SEARCH_POINTS) for i in range(count)]
+    landing = min(
+        range(count),
+        key=lambda i: dubins_length(pose, (samples[i].north_m, samples[i].east_m, samples[i].tangent_rad), radius),
+    )
+    return ParticleMemory(path.foot_below(path.t_start + span * landing / BRANCH_SEARCH_POINTS, n, e))
 
 
 def _sin_ratio(a: float, b: float) -> float:

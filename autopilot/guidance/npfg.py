@@ -65,7 +65,8 @@ class NpfgMemory:
     t_hint: float
 
 
-def start(state: GuidanceState, path: Path) -> NpfgMemory:
+def start(state: GuidanceState, path: Path, g: NpfgGains) -> NpfgMemory:
+    """The nearest path point (the published law tracks it from there)."""
     return NpfgMemory(path.nearest(state.north_m, state.east_m))
 
 

@@ -80,7 +80,8 @@ class Path:
     def at_end(self, t: float) -> bool:
         return not self.closed and t >= self.t_end
 
-    def _sample_table(self) -> list[tuple[float, float, float]]:
+    def sample_table(self) -> list[tuple[float, float, float]]:
+        """(t, north, east) at _SAMPLES even steps of t (the last one too on an open path)."""
         table = getattr(self, "_table", None)
         if table is None:
             span = self.t_end - self.t_start
@@ -95,19 +96,57 @@ class Path:
     def nearest(self, north_m: float, east_m: float, t_hint: float | None = None) -> float:
         """Parameter of the closest path point: global over the sample table, or (given a
         hint) over a window around the hint that widens with the distance from the path."""
-        span = self.t_end - self.t_start
         if t_hint is None:
-            best = min(self._sample_table(), key=lambda s: (s[1] - north_m) ** 2 + (s[2] - east_m) ** 2)
-            centre, half = best[0], span / _SAMPLES
-        else:
-            hint = self.at(t_hint)
-            speed = max(hint.speed_m_per_t, 1e-9)
-            reach = max(60.0, 0.6 * math.hypot(hint.north_m - north_m, hint.east_m - east_m))
-            half = min(reach / speed, span / 4)
-            candidates = [self.bound(t_hint + half * (k / 6.0)) for k in range(-6, 7)]
-            centre = min(candidates, key=lambda t: self._dist2(t, north_m, east_m))
-            half = half / 6.0
-        return self._golden(centre - half, centre + half, north_m, east_m)
+            best = min(self.sample_table(), key=lambda s: (s[1] - north_m) ** 2 + (s[2] - east_m) ** 2)
+            return self.nearest_around(best[0], north_m, east_m)
+        hint = self.at(t_hint)
+        speed = max(hint.speed_m_per_t, 1e-9)
+        reach = max(60.0, 0.6 * math.hypot(hint.north_m - north_m, hint.east_m - east_m))
+        half = min(reach / speed, (self.t_end - self.t_start) / 4)
+        candidates = [self.bound(t_hint + half * (k / 6.0)) for k in range(-6, 7)]
+        centre = min(candidates, key=lambda t: self._dist2(t, north_m, east_m))
+        return self._golden(centre - half / 6.0, centre + half / 6.0, north_m, east_m)
+
+    def foot_points(self, north_m: float, east_m: float) -> list[float]:
+        """Parameters of every local minimum of the distance to a point (the foot of a
+        perpendicular, or an end of an open path): one per branch the point faces, the
+        global nearest among them. From the sample table, each refined like ``nearest``."""
+        d2 = self._table_dist2(north_m, east_m)
+        return [self._refine(i, north_m, east_m) for i in range(len(d2)) if self._is_table_minimum(d2, i)]
+
+    def foot_below(self, t: float, north_m: float, east_m: float) -> float:
+        """The foot point reached by walking down the distance from the point along the path
+        from ``t``: the one a particle at ``t`` that closes its along-track error settles on."""
+        d2 = self._table_dist2(north_m, east_m)
+        n = len(d2)
+        span = self.t_end - self.t_start
+        i = round((self.bound(t) - self.t_start) / span * _SAMPLES)
+        i = i % n if self.closed else min(i, n - 1)
+        for _ in range(n):
+            if self._is_table_minimum(d2, i):
+                break
+            left, right = (i - 1) % n, (i + 1) % n
+            if not self.closed:
+                left, right = max(i - 1, 0), min(i + 1, n - 1)
+            i = left if d2[left] < d2[right] else right
+        return self._refine(i, north_m, east_m)
+
+    def _table_dist2(self, north_m: float, east_m: float) -> list[float]:
+        return [(n - north_m) ** 2 + (e - east_m) ** 2 for _, n, e in self.sample_table()]
+
+    def _is_table_minimum(self, d2: list[float], i: int) -> bool:
+        last = len(d2) - 1
+        before = d2[i - 1] if i > 0 else (d2[last] if self.closed else math.inf)
+        after = d2[i + 1] if i < last else (d2[0] if self.closed else math.inf)
+        return d2[i] < before and d2[i] <= after
+
+    def _refine(self, i: int, north_m: float, east_m: float) -> float:
+        return self.nearest_around(self.sample_table()[i][0], north_m, east_m)
+
+    def nearest_around(self, t: float, north_m: float, east_m: float) -> float:
+        """The closest point within one sample-table step of ``t``."""
+        step = (self.t_end - self.t_start) / _SAMPLES
+        return self._golden(t - step, t + step, north_m, east_m)
 
     def _dist2(self, t: float, north_m: float, east_m: float) -> float:
         n, e = self.position(self.bound(t))
@@ -181,6 +220,9 @@ class Circle(Path):
 
     def nearest(self, north_m: float, east_m: float, t_hint: float | None = None) -> float:
         return self.bound(math.atan2(self.sign * (east_m - self.ce), north_m - self.cn))
+
+    def foot_points(self, north_m: float, east_m: float) -> list[float]:
+        return [self.nearest(north_m, east_m)]
 
 
 class _AxisCurve(Path):

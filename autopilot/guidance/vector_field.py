@@ -60,7 +60,8 @@ class VfMemory:
     t_hint: float
 
 
-def start(state: GuidanceState, path: Path) -> VfMemory:
+def start(state: GuidanceState, path: Path, g: VectorFieldGains) -> VfMemory:
+    """The nearest path point (the published law tracks it from there)."""
     return VfMemory(path.nearest(state.north_m, state.east_m))
 
 

@@ -9,12 +9,18 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from typing import Any
+from typing import Any, Protocol
 
 from hal.clock import MonotonicClock
 from hal.contracts import CORE_SENSORS, Board
 
 __all__ = ["build_linux_board", "BoardError"]
+
+
+class _Polled(Protocol):
+    """A device driver read by polling (each of the board's sensors and the PPM decoder)."""
+
+    def poll(self) -> None: ...
 
 
 class BoardError(RuntimeError):
@@ -77,7 +83,7 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
         [1500.0, 1500.0, 1000.0, 1500.0],
     )
     rc = PpmSerialRc(_serial(cfg.get("ppm_port", "/dev/ttyO2"), 115200, "PPM decoder"), clock)
-    drivers = (imu, gnss, baro, airspeed, rc, *((battery,) if battery else ()))
+    drivers: list[_Polled] = [imu, gnss, baro, airspeed, rc, *((battery,) if battery else ())]
 
     errors: Counter[str] = Counter()
 

@@ -19,8 +19,8 @@ from pathlib import Path as FsPath
 
 from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
+from autopilot.guidance.dubins import join_lower_bound
 from autopilot.guidance.paths import Circle, Lemniscate, Line, Path, Sinusoid
-from sitl.runners.dubins import join_lower_bound
 from sitl.runners.tracking import least_overshoot_m, track_figures
 from sitl.sim.kinematic import KinematicConfig, fly
 
@@ -58,11 +58,14 @@ def bench_starts(path: Path, t_ref: float, offsets=OFFSETS_M, headings=HEADINGS_
             yield f"{off:.0f}m/{hd:.0f}deg", (n, e, p.tangent_rad + math.radians(hd))
 
 
-def flight_metrics(t_s, xtrack_m, bank_cmd_rad, course_rate_cmd, dt_record, wind_mps, path_end_s=None):
-    """The tracking figures (sitl.runners.tracking) over path-following time, plus effort and bank."""
+def flight_metrics(t_s, xtrack_m, bank_cmd_rad, course_rate_cmd, dt_record, wind_mps, path_end_s=None, positions=None):
+    """The tracking figures (sitl.runners.tracking) over path-following time, plus effort and
+    bank; ``positions`` (path, north, east of the samples) reads the overshoot on the branch joined."""
     n = len(t_s) if path_end_s is None else sum(1 for t in t_s if t < path_end_s)
     t_s, xtrack_m = t_s[:n], xtrack_m[:n]
-    row = track_figures(t_s, xtrack_m, wind_mps)
+    if positions is not None:
+        positions = (positions[0], positions[1][:n], positions[2][:n])
+    row = track_figures(t_s, xtrack_m, wind_mps, positions)
     jt = row["join_time_s"]
     settled = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt + SETTLE_S]
     row["xtrack_rms_settled_m"] = math.sqrt(sum(x * x for x in settled) / len(settled)) if settled else None
@@ -112,6 +115,7 @@ def _run(job: _Job) -> dict:
             10 * cfg.dt_s,
             job.wind_mps,
             res.path_end_s,
+            (path, res.north_m, res.east_m),
         )
     )
     row["bank_flown_max_deg"] = math.degrees(max(abs(b) for b in res.bank_rad))

@@ -37,10 +37,10 @@ from autopilot.config import DaemonConfig, LinkConfig, LogConfig, ParamsConfig, 
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
+from autopilot.guidance.dubins import join_lower_bound
 from autopilot.guidance.paths import Path as GuidancePath
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
-from sitl.runners.dubins import join_lower_bound
 from sitl.runners.launch import (
     ProcessStartError,
     daemon_command,
@@ -450,7 +450,13 @@ def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dic
     path = path_from_spec(sc.path)
     t = truth["t_s"]
     path_end_s, following_t, following_x = path_following(path, truth)
-    track = track_figures(following_t, following_x, math.hypot(*sc.wind_ned_mps[:2]))
+    following = len(following_t)
+    track = track_figures(
+        following_t,
+        following_x,
+        math.hypot(*sc.wind_ned_mps[:2]),
+        (path, truth["north_m"][:following], truth["east_m"][:following]),
+    )
     start = (sc.north_m, sc.east_m, math.radians(sc.heading_deg))
     radius = sc.airspeed_mps**2 / (GRAVITY_MPS2 * math.tan(math.radians(17.0)))
     dubins = join_lower_bound(start, path, radius, samples=1000) / sc.airspeed_mps

@@ -2,7 +2,9 @@
 
 Every figure is computed from a sampled cross-track error x(t) (+ right of the path) over
 path-following time only: the caller cuts the series at ``path_end_s`` (the end of an open
-path, after which the mission layer loiters) before asking.
+path, after which the mission layer loiters) before asking. x is the distance from the
+nearest point of the whole path (``cross_track``, ``sitl.sim.path_distance``), so a flight
+that joins another branch of a figure eight is measured from the branch it flies.
 
 * joined: the first time after which |x| stays within ``JOIN_TOLERANCE_M`` for
   ``JOIN_HOLD_S`` (``join_time``).
@@ -13,7 +15,9 @@ path, after which the mission layer loiters) before asking.
   end of an acquisition turn from a start on the path: a turn away that drifts a few
   metres over first is not an overshoot); the overshoot is the largest distance reached on
   the other side after it, before the aircraft is back on the approach side by more than
-  the join tolerance (or the series ends). A flight that never crosses has none.
+  the join tolerance (or the series ends). A flight that never crosses has none. Read
+  against the branch joined (``branch_errors``, given the positions): the nearest point's
+  side flips where it moves to another branch, far from both, which is not a crossing.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from collections.abc import Sequence
 
 from autopilot.guidance.common import GRAVITY_MPS2, path_errors, wrap_pi
 from autopilot.guidance.paths import Path
+from sitl.sim.path_distance import PathDistance
 
 __all__ = [
     "JOIN_TOLERANCE_M",
@@ -33,6 +38,7 @@ __all__ = [
     "least_overshoot_m",
     "track_figures",
     "cross_track",
+    "branch_errors",
 ]
 
 JOIN_TOLERANCE_M = 2.0
@@ -94,18 +100,29 @@ def overshoot_m(
     return worst
 
 
-def track_figures(t_s: Sequence[float], xtrack_m: Sequence[float], wind_mps: float) -> dict:
-    """join time, held, RMS / max after the join and overshoot of one path-following series."""
+def track_figures(
+    t_s: Sequence[float],
+    xtrack_m: Sequence[float],
+    wind_mps: float,
+    positions: tuple[Path, Sequence[float], Sequence[float]] | None = None,
+) -> dict:
+    """join time, held, RMS / max after the join and overshoot of one path-following series.
+    ``positions`` (the path and the samples' north, east): the overshoot is then read against
+    the branch joined (``branch_errors``), not the nearest one, whose side flips where the
+    nearest point moves to another branch of a figure eight, far from both."""
     jt = join_time(t_s, xtrack_m)
     after = [x for t, x in zip(t_s, xtrack_m, strict=True) if jt is not None and t >= jt]
     before = len(xtrack_m) - len(after) if jt is not None else None
     max_after = max((abs(x) for x in after), default=None)
+    signed = xtrack_m
+    if positions is not None and before is not None:
+        signed = branch_errors(*positions, joined_index=before)
     return {
         "join_time_s": jt,
         "held": max_after is not None and max_after <= held_bound_m(wind_mps),
         "xtrack_rms_m": math.sqrt(sum(x * x for x in after) / len(after)) if after else None,
         "xtrack_max_after_join_m": max_after,
-        "overshoot_m": overshoot_m(xtrack_m, approach_samples=before),
+        "overshoot_m": overshoot_m(signed, approach_samples=before),
     }
 
 
@@ -115,20 +132,31 @@ PROJECTION_MAX_BEND = 0.5  # |curvature x distance| above which the path's own s
 
 
 def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -> tuple[list[float], list[float]]:
-    """(cross-track error, nearest path parameter) at each sampled position.
+    """(cross-track error, nearest path parameter) at each sampled position: from the nearest
+    point of the whole path (``PathDistance``)."""
+    distance = PathDistance(path)
+    pairs = [distance.cross_track(n, e) for n, e in zip(north_m, east_m, strict=True)]
+    return [x for x, _ in pairs], [t for _, t in pairs]
 
-    A flown track moves little between samples, so each nearest point is found by projecting
-    onto the path from the last one: Newton steps on the along-track residual, one path
-    evaluation each (a converging iteration while |curvature x distance| < 1). Far from a
-    curved path, where that fails, and for the first sample, the path's global-then-windowed
-    search (``Path.nearest``) is used instead."""
-    xtrack, hints, hint = [], [], None
-    for n, e in zip(north_m, east_m, strict=True):
-        hint = path.nearest(n, e) if hint is None else _project(path, n, e, hint)
-        hints.append(hint)
-        p = path.at(hint)
-        xtrack.append(path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1])
-    return xtrack, hints
+
+def branch_errors(path: Path, north_m: Sequence[float], east_m: Sequence[float], joined_index: int) -> list[float]:
+    """Cross-track error against one branch: the nearest point at sample ``joined_index``,
+    followed back to the first sample and on to the last. A flown track moves little between
+    samples, so each point is found by projecting onto the path from the last one: Newton
+    steps on the along-track residual, one path evaluation each (a converging iteration while
+    |curvature x distance| < 1); where that fails, the path's search around the last point."""
+    errors = [0.0] * len(north_m)
+    if not errors:
+        return errors
+    joined_index = min(joined_index, len(errors) - 1)
+    first = PathDistance(path).nearest(north_m[joined_index], east_m[joined_index])
+    for order in (range(joined_index, -1, -1), range(joined_index, len(errors))):
+        hint = first
+        for i in order:
+            hint = _project(path, north_m[i], east_m[i], hint)
+            p = path.at(hint)
+            errors[i] = path_errors(north_m[i], east_m[i], p.north_m, p.east_m, p.tangent_rad)[1]
+    return errors
 
 
 def _project(path: Path, north_m: float, east_m: float, t: float) -> float:

@@ -17,8 +17,9 @@ import time
 from dataclasses import dataclass, field
 
 from autopilot.guidance import GuidanceState, PathFollower
-from autopilot.guidance.common import GRAVITY_MPS2, path_errors
+from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import Path
+from sitl.sim.path_distance import PathDistance
 
 __all__ = ["KinematicConfig", "FlightResult", "fly"]
 
@@ -75,7 +76,7 @@ def fly(
     dt = config.dt_s
     steps = int(round(duration_s / dt))
     res = FlightResult()
-    hint = None
+    distance = PathDistance(path)
     decay = math.exp(-dt / config.gust_tau_s)
     gust_scale = config.gust_sigma_mps * math.sqrt(1.0 - decay * decay)
     for k in range(steps + 1):
@@ -103,16 +104,15 @@ def fly(
             out = follower.step(state, dt)
         res.law_calls += 1
         if k % record_every == 0:
-            hint = path.nearest(north, east, hint)
-            if res.path_end_s is None and path.at_end(hint):
+            xtrack, nearest = distance.cross_track(north, east)
+            if res.path_end_s is None and path.at_end(nearest):
                 res.path_end_s = k * dt
-            p = path.at(hint)
             res.t_s.append(k * dt)
             res.north_m.append(north)
             res.east_m.append(east)
             res.heading_rad.append(psi)
             res.bank_rad.append(phi)
-            res.xtrack_m.append(path_errors(north, east, p.north_m, p.east_m, p.tangent_rad)[1])
+            res.xtrack_m.append(xtrack)
             res.bank_cmd_rad.append(out.bank_rad)
             res.course_rate_cmd_rps.append(out.course_rate_rps)
         bank_cmd = max(-bank_max, min(bank_max, out.bank_rad))

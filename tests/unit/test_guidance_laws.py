@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from autopilot.guidance import PathFollower
 from autopilot.guidance import lyapunov as lya
 from autopilot.guidance.common import GuidanceState, bank_for_course_rate
+from autopilot.guidance.dubins import join_lower_bound
 from autopilot.guidance.paths import Circle, Line, Sinusoid
 from sitl.benches.guidance import bench_paths, bench_starts, bench_wind
 from sitl.runners.tracking import join_time, least_overshoot_m, track_figures
@@ -150,7 +151,7 @@ def test_a_parametric_path_with_a_stationary_point_does_not_divide_by_zero():
     path = Parametric("t*t*t", "0", -5.0, 5.0)
     follower = PathFollower("lyapunov", path)
     state = GuidanceState(0.0, 10.0, 0.0, 17.0, 0.0, 17.0)
-    follower.memory = type(follower._start(state, path))(0.0)
+    follower.memory = type(follower._start(state, path, follower.gains))(0.0)
     outs = [follower.step(state, 0.02) for _ in range(50)]
     assert all(_m.isfinite(o.bank_rad) and _m.isfinite(o.reference_t) for o in outs)
     assert outs[-1].reference_t > 0.0
@@ -186,6 +187,33 @@ def test_lyapunov_turns_the_short_way_onto_a_line_from_every_heading(offset_m, h
     assert abs(turn) <= abs(to_approach) + GAINS.psi_a_rad + 0.6
 
 
+LEMNISCATE, LEMNISCATE_REF = bench_paths()["lemniscate"]
+
+
+@pytest.mark.parametrize("start_name, start", list(bench_starts(LEMNISCATE, LEMNISCATE_REF)))
+def test_lyapunov_joins_a_figure_eight_within_1_6_dubins_from_every_start(start_name, start):
+    # GIVEN the bench's starts beside the figure eight near its crossing, on it and up to 1 km
+    # off, on four headings; THEN the particle starts on the branch the shortest join lands
+    # on (pointing back along one branch, that is the other, past the crossing), and the
+    # join takes at most 1.6 times the Dubins bound (it took 2.84 following the nearest)
+    radius = KinematicConfig.airspeed_mps**2 / (9.80665 * math.tan(math.radians(KinematicConfig.bank_max_deg)))
+    dubins_s = join_lower_bound(start, LEMNISCATE, radius, samples=1000) / KinematicConfig.airspeed_mps
+    res = fly("lyapunov", LEMNISCATE, start, 150.0, KinematicConfig(), record_every=10)
+    joined = join_time(res.t_s, res.xtrack_m)
+    assert joined is not None and joined <= 1.6 * dubins_s
+
+
+def test_pointing_back_along_a_branch_the_particle_starts_on_the_other():
+    on_branch = LEMNISCATE.at(0.3)
+    back = state_at(on_branch.north_m, on_branch.east_m, on_branch.tangent_rad + math.pi)
+    along = state_at(on_branch.north_m, on_branch.east_m, on_branch.tangent_rad)
+    assert lya.start(along, LEMNISCATE, GAINS).t == pytest.approx(0.3, abs=1e-3)
+    other = lya.start(back, LEMNISCATE, GAINS).t
+    assert abs(other - 0.3) > 2.0  # on the branch past the crossing (t near pi)
+    p = LEMNISCATE.at(other)
+    assert math.cos(p.tangent_rad - back.course_rad) > 0.0  # which runs the way the aircraft points
+
+
 def test_the_case_the_paper_law_got_wrong_now_turns_right():
     # 300 m right of a north line on course 172 deg: right through 131 deg, not left through 229
     out, _ = lya.guide(
@@ -212,7 +240,7 @@ def test_lyapunov_joins_without_crossing_the_path_by_more_than_5_m_past_the_unav
     wind_north, wind_east = bench_wind(path, t_ref, wind_mps)
     cfg = KinematicConfig(dt_s=0.02, wind_north_mps=wind_north, wind_east_mps=wind_east)
     res = fly("lyapunov", path, start_pose, 90 + offset_m / 10.0, cfg, record_every=5)
-    figures = track_figures(res.t_s, res.xtrack_m, wind_mps)
+    figures = track_figures(res.t_s, res.xtrack_m, wind_mps, (path, res.north_m, res.east_m))
     least = least_overshoot_m(
         path, start_pose, cfg.airspeed_mps, math.radians(cfg.bank_max_deg), cfg.wind_north_mps, cfg.wind_east_mps
     )
@@ -265,7 +293,7 @@ def test_lyapunov_joins_and_holds_in_a_crosswind_faster_than_the_airspeed(path_n
     start = dict(bench_starts(path, t_ref))[start_name]
     wind_north, wind_east = bench_wind(path, t_ref, 18.0)
     res = fly("lyapunov", path, start, 400.0, KinematicConfig(wind_north_mps=wind_north, wind_east_mps=wind_east))
-    figures = track_figures(res.t_s, res.xtrack_m, 18.0)
+    figures = track_figures(res.t_s, res.xtrack_m, 18.0, (path, res.north_m, res.east_m))
     assert figures["join_time_s"] is not None and figures["held"]
     assert figures["xtrack_max_after_join_m"] <= held_bound_m(18.0)
 
@@ -295,7 +323,7 @@ def test_lyapunov_slows_down_for_a_tight_curve_flown_downwind():
     # a 120 m circle with 10 m/s of wind: at cruise the downwind side needs a 30-degree bank
     circle = Circle(0.0, 0.0, 120.0, True)
     state = GuidanceState(120.0, 0.0, math.pi / 2, 27.0, math.pi / 2, 17.0, 0.0, 10.0, 17.0)
-    out, _ = lya.guide(state, circle, GAINS, lya.start(state, circle), 0.01)
+    out, _ = lya.guide(state, circle, GAINS, lya.start(state, circle, GAINS), 0.01)
     assert out.airspeed_ref_mps < 17.0
 
 

@@ -108,6 +108,37 @@ def test_nearest_point_is_no_farther_than_any_sample(n, e):
 
 
 @pytest.mark.parametrize(
+    "north_m, east_m, branches",
+    [
+        (148.0, 141.0, 2),  # on a figure eight's lobe near the crossing: that branch and the other
+        (0.0, 0.0, 2),  # at the crossing: both branches through it
+        (500.0, 0.0, 1),  # at a lobe's far end, alone
+        (1200.0, 0.0, 1),  # far beyond one lobe: only it faces the point
+        (0.0, 1200.0, 2),  # far to one side: both lobes' sides face it
+    ],
+    ids=["beside-the-crossing", "at-the-crossing", "lobe-end", "beyond-a-lobe", "beside-both-lobes"],
+)
+def test_foot_points_are_the_local_nearest_points_of_each_branch(north_m, east_m, branches):
+    path = Lemniscate(500.0)
+    feet = path.foot_points(north_m, east_m)
+    assert len(feet) == branches
+    assert min(path._dist2(t, north_m, east_m) for t in feet) == pytest.approx(
+        path._dist2(path.nearest(north_m, east_m), north_m, east_m), abs=1e-6
+    )
+    for t in feet:  # each a local minimum: no nearer point a little either way along the path
+        d = path._dist2(t, north_m, east_m)
+        assert d <= path._dist2(t + 1e-3, north_m, east_m) + 1e-9 and d <= path._dist2(t - 1e-3, north_m, east_m) + 1e-9
+
+
+def test_the_foot_below_a_point_is_the_one_its_branch_descends_to():
+    path = Lemniscate(500.0)
+    near, other = sorted(path.foot_points(148.0, 141.0))
+    assert path.foot_below(0.5, 148.0, 141.0) == pytest.approx(near, abs=1e-6)  # further along the same lobe
+    assert path.foot_below(3.3, 148.0, 141.0) == pytest.approx(other, abs=1e-6)  # past the crossing
+    assert Circle(0, 0, 200).foot_points(500.0, 30.0) == [pytest.approx(Circle(0, 0, 200).nearest(500.0, 30.0))]
+
+
+@pytest.mark.parametrize(
     "spec, message",
     [
         ({"type": "spiral"}, "unknown"),

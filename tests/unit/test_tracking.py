@@ -7,7 +7,15 @@ import pytest
 from autopilot.guidance.common import path_errors
 from autopilot.guidance.paths import Circle, Lemniscate, Line, Sinusoid
 from sitl.benches.guidance import flight_metrics
-from sitl.runners.tracking import cross_track, held_bound_m, join_time, least_overshoot_m, overshoot_m, track_figures
+from sitl.runners.tracking import (
+    branch_errors,
+    cross_track,
+    held_bound_m,
+    join_time,
+    least_overshoot_m,
+    overshoot_m,
+    track_figures,
+)
 from sitl.sim.kinematic import KinematicConfig, fly
 
 
@@ -60,19 +68,8 @@ def test_figures_stop_at_the_end_of_an_open_path():
     assert whole["xtrack_rms_m"] > 50.0 and not whole["held"]
 
 
-@pytest.mark.parametrize(
-    "path",
-    [
-        Line(0.0, 0.0, 30.0, 3000.0),
-        Circle(0.0, 0.0, 250.0, True),
-        Sinusoid(100.0, 1200.0, 3000.0, 0.0),
-        Lemniscate(500.0),
-    ],
-    ids=["line", "circle", "sinusoid", "lemniscate"],
-)
-def test_the_projected_cross_track_is_the_path_searchs_along_a_flown_track(path):
-    """A track weaving 0..40 m either side of the path, then 400 m off and back: the cheap
-    projection from the last sample agrees with the path's own nearest-point search."""
+def _weaving_track(path):
+    """A track weaving 0..40 m either side of the path, then 400 m off and back."""
     ts = [path.t_start + (path.t_end - path.t_start) * 0.9 * k / 2000 for k in range(2001)]
     north, east = [], []
     for k, t in enumerate(ts):
@@ -80,13 +77,56 @@ def test_the_projected_cross_track_is_the_path_searchs_along_a_flown_track(path)
         off = 40.0 * math.sin(k / 50.0) + (400.0 if 900 <= k < 1000 else 0.0)
         north.append(p.north_m - off * math.sin(p.tangent_rad))
         east.append(p.east_m + off * math.cos(p.tangent_rad))
+    return north, east
+
+
+TRACKED_PATHS = [Line(0.0, 0.0, 30.0, 3000.0), Circle(0.0, 0.0, 250.0, True), Sinusoid(100.0, 1200.0, 3000.0, 0.0)]
+
+
+@pytest.mark.parametrize("path", [*TRACKED_PATHS, Lemniscate(500.0)], ids=["line", "circle", "sinusoid", "lemniscate"])
+def test_the_cross_track_is_the_distance_to_the_nearest_point_of_the_whole_path(path):
+    north, east = _weaving_track(path)
     xtrack, _ = cross_track(path, north, east)
+    dense = [path.position(path.t_start + (path.t_end - path.t_start) * i / 40_000) for i in range(40_001)]
+    for n, e, x in list(zip(north, east, xtrack, strict=True))[::25]:
+        assert abs(x) == pytest.approx(min(math.hypot(n - pn, e - pe) for pn, pe in dense), abs=0.05)
+
+
+@pytest.mark.parametrize("path", TRACKED_PATHS, ids=["line", "circle", "sinusoid"])
+def test_branch_errors_follow_the_path_search_from_the_joined_point(path):
+    """On a path with one branch the followed cross-track (cheap projections from the last
+    sample) is the path's own nearest-point search, sign and all, and the nearest point's."""
+    north, east = _weaving_track(path)
+    followed = branch_errors(path, north, east, joined_index=0)
     searched, hint = [], None
     for n, e in zip(north, east, strict=True):
         hint = path.nearest(n, e, hint)
         q = path.at(hint)
         searched.append(path_errors(n, e, q.north_m, q.east_m, q.tangent_rad)[1])
-    assert xtrack == pytest.approx(searched, abs=1e-3)
+    assert followed == pytest.approx(searched, abs=1e-3)
+    assert followed == pytest.approx(cross_track(path, north, east)[0], abs=1e-3)
+
+
+def test_a_figure_eight_joined_on_its_other_branch_is_measured_from_that_branch():
+    # GIVEN a track that leaves one branch of the figure eight beside the crossing and flies
+    # straight onto the other branch, then along it; THEN the cross-track is the distance
+    # from the branch flown (not the one it started near), and the moment the nearest point
+    # changes branch, 100 m from both, is neither a crossing nor an overshoot
+    path = Lemniscate(500.0)
+    start, joined = path.at(0.3), path.at(3.6)
+    north = [start.north_m + (joined.north_m - start.north_m) * k / 100 for k in range(100)]
+    east = [start.east_m + (joined.east_m - start.east_m) * k / 100 for k in range(100)]
+    along = [path.position(3.6 + 0.002 * k) for k in range(400)]
+    north += [n for n, _ in along]
+    east += [e for _, e in along]
+    t = [0.1 * k for k in range(len(north))]
+    xtrack, _ = cross_track(path, north, east)
+    assert max(abs(x) for x in xtrack[100:]) < 0.05
+    figures = track_figures(t, xtrack, 0.0, (path, north, east))
+    assert figures["join_time_s"] == pytest.approx(10.0, abs=1.0)
+    assert figures["overshoot_m"] < 1.0
+    assert track_figures(t, xtrack, 0.0)["overshoot_m"] > 100.0  # read against the nearest branch
+    assert max(abs(x) for x in xtrack[:100]) > 100.0  # it did fly far from the path first
 
 
 @pytest.mark.parametrize(
