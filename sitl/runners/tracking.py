@@ -27,7 +27,7 @@ from collections.abc import Sequence
 
 from autopilot.guidance.common import GRAVITY_MPS2, path_errors, wrap_pi
 from autopilot.guidance.paths import Path
-from sitl.sim.path_distance import PathDistance
+from sitl.sim.path_distance import cross_track, project
 
 __all__ = [
     "JOIN_TOLERANCE_M",
@@ -126,54 +126,22 @@ def track_figures(
     }
 
 
-PROJECTION_STEPS = 8  # Newton steps along the tangent from the last sample's nearest point...
-PROJECTION_TOL_M = 1e-4  # ...until the along-track residual is this small
-PROJECTION_MAX_BEND = 0.5  # |curvature x distance| above which the path's own search is used
-
-
-def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -> tuple[list[float], list[float]]:
-    """(cross-track error, nearest path parameter) at each sampled position: from the nearest
-    point of the whole path (``PathDistance``)."""
-    distance = PathDistance(path)
-    pairs = [distance.cross_track(n, e) for n, e in zip(north_m, east_m, strict=True)]
-    return [x for x, _ in pairs], [t for _, t in pairs]
-
-
 def branch_errors(path: Path, north_m: Sequence[float], east_m: Sequence[float], joined_index: int) -> list[float]:
     """Cross-track error against one branch: the nearest point at sample ``joined_index``,
-    followed back to the first sample and on to the last. A flown track moves little between
-    samples, so each point is found by projecting onto the path from the last one: Newton
-    steps on the along-track residual, one path evaluation each (a converging iteration while
-    |curvature x distance| < 1); where that fails, the path's search around the last point."""
+    followed back to the first sample and on to the last by projecting from the last one
+    (``sitl.sim.path_distance.project``), never checked against the rest of the path."""
     errors = [0.0] * len(north_m)
     if not errors:
         return errors
     joined_index = min(joined_index, len(errors) - 1)
-    first = PathDistance(path).nearest(north_m[joined_index], east_m[joined_index])
+    first = cross_track(path, [north_m[joined_index]], [east_m[joined_index]])[1][0]
     for order in (range(joined_index, -1, -1), range(joined_index, len(errors))):
         hint = first
         for i in order:
-            hint = _project(path, north_m[i], east_m[i], hint)
+            hint = project(path, north_m[i], east_m[i], hint)
             p = path.at(hint)
             errors[i] = path_errors(north_m[i], east_m[i], p.north_m, p.east_m, p.tangent_rad)[1]
     return errors
-
-
-def _project(path: Path, north_m: float, east_m: float, t: float) -> float:
-    for _ in range(PROJECTION_STEPS):
-        p = path.at(t)
-        dn, de = north_m - p.north_m, east_m - p.east_m
-        c, s = math.cos(p.tangent_rad), math.sin(p.tangent_rad)
-        along, cross = dn * c + de * s, de * c - dn * s
-        if abs(p.curvature_1pm * cross) > PROJECTION_MAX_BEND:
-            return path.nearest(north_m, east_m, t)
-        if abs(along) < PROJECTION_TOL_M:
-            return t
-        t_next = path.bound(t + along / max(p.speed_m_per_t, 1e-9))
-        if t_next == t:  # clamped at an open path's end
-            return t
-        t = t_next
-    return t
 
 
 LEAST_OVERSHOOT_STEP_S = 0.05  # integration step of the full-bank turns
@@ -208,7 +176,7 @@ def least_overshoot_m(
         for _ in range(steps):
             vn = airspeed_mps * math.cos(psi) + wind_north_mps
             ve = airspeed_mps * math.sin(psi) + wind_east_mps
-            hint = path.nearest(n, e) if hint is None else _project(path, n, e, hint)
+            hint = path.nearest(n, e) if hint is None else project(path, n, e, hint)
             p = path.at(hint)
             worst = max(worst, -side * path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1])
             course_error = wrap_pi(math.atan2(ve, vn) - p.tangent_rad)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from autopilot.guidance import GuidanceState, PathFollower
 from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import Path
-from sitl.sim.path_distance import PathDistance
+from sitl.sim.path_distance import cross_track
 
 __all__ = ["KinematicConfig", "FlightResult", "fly"]
 
@@ -76,7 +76,6 @@ def fly(
     dt = config.dt_s
     steps = int(round(duration_s / dt))
     res = FlightResult()
-    distance = PathDistance(path)
     decay = math.exp(-dt / config.gust_tau_s)
     gust_scale = config.gust_sigma_mps * math.sqrt(1.0 - decay * decay)
     for k in range(steps + 1):
@@ -104,15 +103,11 @@ def fly(
             out = follower.step(state, dt)
         res.law_calls += 1
         if k % record_every == 0:
-            xtrack, nearest = distance.cross_track(north, east)
-            if res.path_end_s is None and path.at_end(nearest):
-                res.path_end_s = k * dt
             res.t_s.append(k * dt)
             res.north_m.append(north)
             res.east_m.append(east)
             res.heading_rad.append(psi)
             res.bank_rad.append(phi)
-            res.xtrack_m.append(xtrack)
             res.bank_cmd_rad.append(out.bank_rad)
             res.course_rate_cmd_rps.append(out.course_rate_rps)
         bank_cmd = max(-bank_max, min(bank_max, out.bank_rad))
@@ -130,4 +125,6 @@ def fly(
         if gust_scale > 0:
             gust_n = decay * gust_n + gust_scale * rng.gauss(0.0, 1.0)
             gust_e = decay * gust_e + gust_scale * rng.gauss(0.0, 1.0)
+    res.xtrack_m, nearest = cross_track(path, res.north_m, res.east_m)
+    res.path_end_s = next((t for t, p in zip(res.t_s, nearest, strict=True) if path.at_end(p)), None)
     return res

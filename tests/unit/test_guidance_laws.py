@@ -190,8 +190,12 @@ def test_lyapunov_turns_the_short_way_onto_a_line_from_every_heading(offset_m, h
 LEMNISCATE, LEMNISCATE_REF = bench_paths()["lemniscate"]
 
 
-@pytest.mark.parametrize("start_name, start", list(bench_starts(LEMNISCATE, LEMNISCATE_REF)))
-def test_lyapunov_joins_a_figure_eight_within_1_6_dubins_from_every_start(start_name, start):
+@pytest.mark.parametrize(
+    "start",
+    [s for _, s in bench_starts(LEMNISCATE, LEMNISCATE_REF)],
+    ids=[n for n, _ in bench_starts(LEMNISCATE, LEMNISCATE_REF)],
+)
+def test_lyapunov_joins_a_figure_eight_within_1_6_dubins_from_every_start(start):
     # GIVEN the bench's starts beside the figure eight near its crossing, on it and up to 1 km
     # off, on four headings; THEN the particle starts on the branch the shortest join lands
     # on (pointing back along one branch, that is the other, past the crossing), and the

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from autopilot.guidance.common import path_errors
@@ -87,9 +88,9 @@ TRACKED_PATHS = [Line(0.0, 0.0, 30.0, 3000.0), Circle(0.0, 0.0, 250.0, True), Si
 def test_the_cross_track_is_the_distance_to_the_nearest_point_of_the_whole_path(path):
     north, east = _weaving_track(path)
     xtrack, _ = cross_track(path, north, east)
-    dense = [path.position(path.t_start + (path.t_end - path.t_start) * i / 40_000) for i in range(40_001)]
+    dense = np.array([path.position(path.t_start + (path.t_end - path.t_start) * i / 40_000) for i in range(40_001)])
     for n, e, x in list(zip(north, east, xtrack, strict=True))[::25]:
-        assert abs(x) == pytest.approx(min(math.hypot(n - pn, e - pe) for pn, pe in dense), abs=0.05)
+        assert abs(x) == pytest.approx(np.hypot(dense[:, 0] - n, dense[:, 1] - e).min(), abs=0.05)
 
 
 @pytest.mark.parametrize("path", TRACKED_PATHS, ids=["line", "circle", "sinusoid"])
