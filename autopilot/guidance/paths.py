@@ -14,7 +14,10 @@ compares it with the analytic circle).
 Closed paths (circle, lemniscate, closed parametric) wrap t; open paths clamp it, so a
 virtual particle that reaches an end stops there and the mission layer decides what follows.
 ``nearest`` finds the closest point (global over a sample table, or locally around a hint),
-which the L1, NPFG and vector-field baselines need.
+which the L1, NPFG and vector-field baselines need. ``foot_points`` lists every local nearest
+point (one per branch facing the aircraft: a figure eight beside its crossing has two) and
+``foot_below`` the one a particle slides down to from a given t; the Lyapunov law reads them
+to choose the branch it starts on.
 """
 
 from __future__ import annotations
