@@ -99,8 +99,11 @@ the least airspeed it needs; the vehicle flies the larger of it and the cruise a
 capped at ARSPD_MAX. A tight curve flown downwind asks for the opposite: the path's
 curvature over the next PREVIEW_S seconds (read every PREVIEW_PERIOD_S) caps the airspeed
 asked for at the speed whose turn takes at most a fraction of the bank limit in this wind,
-never below what the wind needs. When the wind is faster than the airspeed the aircraft flies now,
-only courses within asin(Va / |w|) of downwind are reachable; if chi_d lies outside that
+never below what the wind needs; while the law's turn takes the whole bank a fresh preview may
+lower that cap but not raise it (speeding up mid-curve widens the turn: in the lemniscate
+scenario's gusts the aircraft sped up from 14.5 to 17 m/s in a lobe's tight end as the curve
+ahead turned upwind, and drifted 7.7 m out). When the wind is faster than the airspeed the
+aircraft flies now, only courses within asin(Va / |w|) of downwind are reachable; if chi_d lies outside that
 cone, the law holds the cone's edge nearest chi_d (omega = -k_omega (chi - chi_edge)),
 the feasible course that makes the most progress toward the path, while the airspeed
 rises. When the ground speed is below LYA_GSP_MIN, the airspeed asked is also at least
@@ -434,6 +437,9 @@ def guide(
     curve_limit, preview_in = mem.curve_airspeed_mps, mem.preview_in_s - dt
     if preview_in <= 0.0:
         curve_limit, preview_in = _curvature_airspeed(state, path, mem.t, p.speed_m_per_t, g), PREVIEW_PERIOD_S
+        # not faster while the turn already takes the whole bank: that would widen it
+        if abs(bank_for_course_rate(omega, state, math.pi / 2 - 1e-6)) >= g.bank_max_rad:
+            curve_limit = min(curve_limit, mem.curve_airspeed_mps)
     flyable = curve_limit
     if inside:  # the curve through the aircraft, parallel to the path's, is tighter still
         parallel_kappa = abs(kappa) / max(1.0 - kappa * ed, MIN_PARALLEL_FRACTION)

@@ -331,6 +331,23 @@ def test_lyapunov_slows_down_for_a_tight_curve_flown_downwind():
     assert out.airspeed_ref_mps < 17.0
 
 
+@pytest.mark.parametrize("ed_m, saturated", [(300.0, True), (0.0, False)], ids=["turning-at-full-bank", "on-the-path"])
+def test_lyapunov_does_not_speed_up_while_its_turn_takes_the_whole_bank(ed_m, saturated):
+    # GIVEN the curve just flown had the airspeed held at 13 m/s and the path ahead now allows
+    # the cruise airspeed; THEN while the law's turn takes the whole bank (300 m right of a line,
+    # heading along it: a hard left onto the approach) the airspeed asked stays at 13 m/s, since
+    # flying faster would widen the turn; on the path it returns to the cruise airspeed
+    line = Line(0.0, 0.0, 0.0, 5000.0)
+    state = GuidanceState(1000.0, ed_m, 0.0, 17.0, 0.0, 17.0, 0.0, 0.0, 17.0)
+    memory = lya.ParticleMemory(1000.0, 0.0, curve_airspeed_mps=13.0, preview_in_s=0.0)
+    out, after = lya.guide(state, line, GAINS, memory, 0.01)
+    assert (abs(out.bank_rad) >= GAINS.bank_max_rad) == saturated
+    if saturated:
+        assert out.airspeed_ref_mps == pytest.approx(13.0) and after.curve_airspeed_mps == 13.0
+    else:
+        assert math.isnan(out.airspeed_ref_mps) and after.curve_airspeed_mps == math.inf
+
+
 def test_a_pitot_reading_nothing_does_not_make_the_wind_look_stronger_than_the_aircraft():
     # after a restart (no airspeed sample yet) or with a blocked pitot the measured airspeed
     # is ~0: with 3 m/s of wind the law must still fly the path's law, not a downwind course
