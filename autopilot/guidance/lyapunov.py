@@ -249,10 +249,9 @@ def start(state: GuidanceState, path: Path, g: LyapunovGains) -> ParticleMemory:
     radius = airspeed * airspeed / (GRAVITY_MPS2 * math.tan(g.bank_max_rad))
     pose = (n, e, state.course_rad)
     span = path.t_end - path.t_start
-    count = BRANCH_SEARCH_POINTS + (0 if path.closed else 1)
-    samples = [path.at(path.t_start + span * i / BRANCH_SEARCH_POINTS) for i in range(count)]
+    samples = [path.at(path.t_start + span * i / BRANCH_SEARCH_POINTS) for i in range(BRANCH_SEARCH_POINTS)]
     landing = min(
-        range(count),
+        range(BRANCH_SEARCH_POINTS),
         key=lambda i: dubins_length(pose, (samples[i].north_m, samples[i].east_m, samples[i].tangent_rad), radius),
     )
     return ParticleMemory(path.foot_below(path.t_start + span * landing / BRANCH_SEARCH_POINTS, n, e))

@@ -107,7 +107,7 @@ class Path:
         reach = max(60.0, 0.6 * math.hypot(hint.north_m - north_m, hint.east_m - east_m))
         half = min(reach / speed, (self.t_end - self.t_start) / 4)
         candidates = [self.bound(t_hint + half * (k / 6.0)) for k in range(-6, 7)]
-        centre = min(candidates, key=lambda t: self._dist2(t, north_m, east_m))
+        centre = min(candidates, key=lambda t: self.distance2(t, north_m, east_m))
         return self._golden(centre - half / 6.0, centre + half / 6.0, north_m, east_m)
 
     def foot_points(self, north_m: float, east_m: float) -> list[float]:
@@ -151,22 +151,23 @@ class Path:
         step = (self.t_end - self.t_start) / _SAMPLES
         return self._golden(t - step, t + step, north_m, east_m)
 
-    def _dist2(self, t: float, north_m: float, east_m: float) -> float:
+    def distance2(self, t: float, north_m: float, east_m: float) -> float:
+        """Squared distance from the path point at ``t`` (wrapped or clamped) to a point."""
         n, e = self.position(self.bound(t))
         return (n - north_m) ** 2 + (e - east_m) ** 2
 
     def _golden(self, a: float, b: float, north_m: float, east_m: float) -> float:
         c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-        fc, fd = self._dist2(c, north_m, east_m), self._dist2(d, north_m, east_m)
+        fc, fd = self.distance2(c, north_m, east_m), self.distance2(d, north_m, east_m)
         for _ in range(30):
             if fc < fd:
                 b, d, fd = d, c, fc
                 c = b - _GOLDEN * (b - a)
-                fc = self._dist2(c, north_m, east_m)
+                fc = self.distance2(c, north_m, east_m)
             else:
                 a, c, fc = c, d, fd
                 d = a + _GOLDEN * (b - a)
-                fd = self._dist2(d, north_m, east_m)
+                fd = self.distance2(d, north_m, east_m)
         return self.bound(0.5 * (a + b))
 
 

@@ -70,12 +70,7 @@ class _Table:
         candidates = [
             self.path.nearest_around(float(self.t[i]), north_m, east_m) for i in np.argpartition(d2, count - 1)[:count]
         ]
-        return min(candidates, key=lambda t: _dist2(self.path, t, north_m, east_m))
-
-
-def _dist2(path: Path, t: float, north_m: float, east_m: float) -> float:
-    n, e = path.position(t)
-    return (n - north_m) ** 2 + (e - east_m) ** 2
+        return min(candidates, key=lambda t: self.path.distance2(t, north_m, east_m))
 
 
 def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -> tuple[list[float], list[float]]:
@@ -88,7 +83,7 @@ def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -
             hints.append(table.nearest(n, e))
             continue
         hint = project(path, n, e, hints[-1])
-        if i % GLOBAL_CHECK_EVERY == 0 and table.nearest_sample(n, e)[1] < _dist2(path, hint, n, e) - 1e-9:
+        if i % GLOBAL_CHECK_EVERY == 0 and table.nearest_sample(n, e)[1] < path.distance2(hint, n, e) - 1e-9:
             first = max(i - GLOBAL_CHECK_EVERY + 1, 1)
             hints[first:] = [table.nearest(north_m[j], east_m[j]) for j in range(first, i)]
             hint = table.nearest(n, e)

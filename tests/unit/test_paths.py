@@ -102,9 +102,9 @@ def test_open_path_clamps_and_closed_path_wraps():
 def test_nearest_point_is_no_farther_than_any_sample(n, e):
     path = Sinusoid(100, 1200, 4800, 15)
     t = path.nearest(n, e)
-    best = path._dist2(t, n, e)
+    best = path.distance2(t, n, e)
     for i in range(0, 481):
-        assert best <= path._dist2(i * 10.0, n, e) + 1e-6
+        assert best <= path.distance2(i * 10.0, n, e) + 1e-6
 
 
 @pytest.mark.parametrize(
@@ -122,12 +122,13 @@ def test_foot_points_are_the_local_nearest_points_of_each_branch(north_m, east_m
     path = Lemniscate(500.0)
     feet = path.foot_points(north_m, east_m)
     assert len(feet) == branches
-    assert min(path._dist2(t, north_m, east_m) for t in feet) == pytest.approx(
-        path._dist2(path.nearest(north_m, east_m), north_m, east_m), abs=1e-6
+    assert min(path.distance2(t, north_m, east_m) for t in feet) == pytest.approx(
+        path.distance2(path.nearest(north_m, east_m), north_m, east_m), abs=1e-6
     )
     for t in feet:  # each a local minimum: no nearer point a little either way along the path
-        d = path._dist2(t, north_m, east_m)
-        assert d <= path._dist2(t + 1e-3, north_m, east_m) + 1e-9 and d <= path._dist2(t - 1e-3, north_m, east_m) + 1e-9
+        d = path.distance2(t, north_m, east_m)
+        assert d <= path.distance2(t + 1e-3, north_m, east_m) + 1e-9
+        assert d <= path.distance2(t - 1e-3, north_m, east_m) + 1e-9
 
 
 def test_the_foot_below_a_point_is_the_one_its_branch_descends_to():
