@@ -505,14 +505,19 @@ def _config(args: argparse.Namespace) -> int:
 # What CI checks, in order (``minave check``, the README's second quick-start line): each a
 # command run from the repository root; the first that fails ends the check with its status.
 # The project's own Python: a virtual environment made inside the checkout under any name is
-# not linted (ruff skips only the names it knows, such as .venv).
+# not linted (ruff skips only the names it knows, such as .venv). The suite runs in two
+# parts: the tests that keep to no wall clock on two pytest-xdist workers (CI's two cores),
+# then those marked ``realtime`` (live sessions, real-time flights, the ARM emulation, waits
+# timed to the millisecond) one at a time, alone on the machine: beside a CPU-bound test the
+# real-time board flight missed 1480 of its 9000 cycles' deadlines, 83 alone.
 SOURCE_TREES = ("autopilot", "hal", "sitl", "view", "minave", "tests", "config", "setup.py")
 CHECKS = (
     ("lint", ["ruff", "check", *SOURCE_TREES, "pyproject.toml"]),
     ("format", ["ruff", "format", "--check", *SOURCE_TREES]),
     ("types", ["mypy"]),  # hal and autopilot, as pyproject's [tool.mypy] says
     ("layering", ["pytest", "-q", "tests/unit/test_layering.py"]),
-    ("suite", ["pytest"]),
+    ("suite", ["pytest", "-n", "2", "--dist", "worksteal", "-m", "not realtime"]),
+    ("realtime", ["pytest", "-m", "realtime"]),
 )
 
 

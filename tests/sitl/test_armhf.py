@@ -10,6 +10,8 @@ import pytest
 from sitl.benches import armhf as bench_armhf
 from sitl.benches.armhf import REQUIRED_TOOLS, ArmCheckError
 
+pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+
 MISSING = [pkg for tool, pkg in REQUIRED_TOOLS.items() if shutil.which(tool) is None]
 
 

@@ -25,6 +25,8 @@ from sitl.runners.launch import (
 from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import start_session, stop_session
 
+pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+
 M = mavutil.mavlink
 
 

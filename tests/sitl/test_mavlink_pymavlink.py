@@ -7,6 +7,8 @@ from pymavlink import mavutil
 
 from tests.conftest import recv, upload
 
+pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+
 M = mavutil.mavlink
 
 

@@ -209,29 +209,6 @@ def test_without_a_compass_heading_crab_and_dead_reckoning_hold(tmp_path, scenar
         assert m["gps_loss_position_err_m"] < gps_loss_m
 
 
-def test_the_minave_i_board_flies_its_own_drivers_against_emulated_devices(tmp_path):
-    """--board linux: the hal/linux drivers, unmodified, on pseudo-terminals, the I2C socket,
-    IIO and sysfs PWM files the simulator drives (real time, 40 s of the short line)."""
-    m = run_sitl(
-        "quick_line",
-        lockstep=False,
-        out=tmp_path,
-        gcs=None,
-        progress=False,
-        report=False,
-        board="linux",
-        duration_s=40.0,
-    )
-    assert m["completed"] and m["board"] == "linux"
-    # the altitude error is the last 10 s of the recovery from the start transient (the board
-    # starts airborne with no airspeed sample yet); in real time it varies run to run: 1.27,
-    # 1.50 and 3.26 m in three runs on the 2-core machine, the last under the full suite
-    assert m["xtrack_rms_m"] < 1.5 and m["alt_err_rms_m"] < 4.0 and m["bank_max_deg"] < 25.0
-    daemon = json.loads((tmp_path / "daemon.json").read_text())
-    assert daemon["faults"] == {}
-    assert (tmp_path / "devices" / "devices.json").exists()
-
-
 def test_an_airframe_changed_for_one_run_flies_and_the_metrics_say_what_changed(tmp_path):
     scenario = tmp_path / "heavier.toml"
     scenario.write_text(
@@ -267,6 +244,7 @@ duration_s = 30.0
 """
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize(
     ("scenario", "duration_s", "xtrack_m", "heading_deg", "gps_loss_m"),
     [
@@ -282,7 +260,9 @@ duration_s = 30.0
     ids=["crosswind-short", "gps-loss-short", "crosswind-full", "gps-loss-full"],
 )
 def test_the_minave_i_board_in_wind_and_without_gps(tmp_path, scenario, duration_s, xtrack_m, heading_deg, gps_loss_m):
-    """--board linux (real time): the compass-free estimator on the board's own drivers."""
+    """--board linux (real time): the hal/linux drivers, unmodified, on the pseudo-terminals,
+    the I2C socket, IIO and sysfs PWM files the simulator drives, and the compass-free
+    estimator on them."""
     if scenario == "gps_loss_short":
         (tmp_path / "gps_loss_short.toml").write_text(GPS_LOSS_SHORT)
         scenario = str(tmp_path / "gps_loss_short.toml")
@@ -296,9 +276,16 @@ def test_the_minave_i_board_in_wind_and_without_gps(tmp_path, scenario, duration
         board="linux",
         duration_s=duration_s,
     )
-    assert m["completed"]
+    assert m["completed"] and m["board"] == "linux"
+    assert json.loads((tmp_path / "run" / "daemon.json").read_text())["faults"] == {}
+    assert (tmp_path / "run" / "devices" / "devices.json").exists()
     if xtrack_m is not None:
         assert m["xtrack_rms_m"] < xtrack_m and m["heading_err_rms_deg"] < heading_deg
+        # the altitude error holds the recovery from the start transient (the board starts
+        # airborne with no airspeed sample yet) and varies run to run in real time: 1.88 m
+        # alone on the 2-core machine, 5.93 m beside the rest of the suite on two workers;
+        # the bank 20.5 deg at most in the turbulence
+        assert m["alt_err_rms_m"] < 10.0 and m["bank_max_deg"] < 25.0
     if gps_loss_m is not None:
         assert m["gps_loss_position_err_m"] < gps_loss_m
 

@@ -21,6 +21,8 @@ from minave.cli import sitl_command
 from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import recv, start_session, stop_session, upload, wait_for
 
+pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+
 M = mavutil.mavlink
 AUTO, RTL = 10, 11
 

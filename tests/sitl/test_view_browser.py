@@ -21,10 +21,13 @@ from sitl.runners.orchestrate import free_tcp_port, free_udp_port
 from tests.conftest import wait_for
 
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None or CHROMEDRIVER is None,
-    reason="headless Chromium not installed (apt-get install chromium chromium-driver; .ci/run does)",
-)
+pytestmark = [
+    pytest.mark.skipif(
+        CHROMIUM is None or CHROMEDRIVER is None,
+        reason="headless Chromium not installed (apt-get install chromium chromium-driver; .ci/run does)",
+    ),
+    pytest.mark.realtime,  # a live session against the wall clock: run alone (minave check)
+]
 
 
 def _state(port: int) -> dict:

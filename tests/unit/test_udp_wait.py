@@ -8,6 +8,8 @@ import pytest
 
 from hal.udp import DatagramReceiver
 
+pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+
 
 @pytest.fixture
 def pair():
