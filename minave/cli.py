@@ -405,6 +405,9 @@ def build_parser() -> argparse.ArgumentParser:
     simulator.add_argument(
         "--stand", action="store_true", help="the aircraft held level and still at its start (ground calibration)"
     )
+    simulator.add_argument(
+        "--start-on-stdin", action="store_true", help="load and trim, then wait for a line on stdin to fly"
+    )
     simulator.set_defaults(func=_simulator)
 
     flood = sub.add_parser("flood", help="a MAVLink flood on 127.0.0.1 (the robustness bench runs it)")
@@ -466,6 +469,7 @@ def _simulator(args: argparse.Namespace) -> int:
             truth=args.truth,
             devices=Path(args.devices) if args.devices else None,
             stand=args.stand,
+            start_on_stdin=args.start_on_stdin,
         )
     )
 

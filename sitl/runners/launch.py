@@ -112,9 +112,12 @@ def simulator_command(
     truth: bool = False,
     devices: Path | str | None = None,
     stand: bool = False,
+    start_on_stdin: bool = False,
 ) -> list[str]:
     """The simulator flying ``scenario`` (a name or file) against the daemon on ``bus_port``:
-    real time unless ``lockstep`` (``paced`` with ``speedup``: lockstep held to that rate)."""
+    real time unless ``lockstep`` (``paced`` with ``speedup``: lockstep held to that rate).
+    ``start_on_stdin``: it loads and trims the aircraft, then waits for a line on its standard
+    input before the first frame (so that it can start while the daemon does)."""
     cmd = [
         sys.executable,
         "-m",
@@ -145,6 +148,8 @@ def simulator_command(
         cmd += ["--devices", str(devices)]
     if stand:
         cmd.append("--stand")
+    if start_on_stdin:
+        cmd.append("--start-on-stdin")
     return cmd
 
 

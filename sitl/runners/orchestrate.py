@@ -309,7 +309,6 @@ def run_sitl(
         sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us, overrides, extra_urls, compass
     )
     env = daemon_env()
-    sim = None
     wall0 = time.perf_counter()
     calibration = None
     if calibrate:
@@ -330,15 +329,22 @@ def run_sitl(
         speedup=speedup if paced else (None if lockstep else 1.0),
         truth=truth,
         devices=out / "devices" if board == "linux" else None,
+        start_on_stdin=board != "linux",
     )
-
-    def launch_simulator() -> subprocess.Popen:
-        # before the daemon for the linux board (its devices must exist first), after it otherwise
-        return subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-
+    # Before the daemon: the linux board's devices must exist when it opens them; the MNAV bus
+    # simulator loads and trims while the daemon starts, and flies on the line sent once the
+    # daemon listens (0.4 s of start-up no longer waits on the daemon's).
     if board == "linux":
         (out / "devices" / "devices.json").unlink(missing_ok=True)
-        sim = launch_simulator()
+    sim = subprocess.Popen(
+        sim_cmd,
+        stdin=None if board == "linux" else subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    if board == "linux":
         manifest = out / "devices" / "devices.json"
         deadline = time.monotonic() + 60.0
         while not manifest.exists():
@@ -363,8 +369,12 @@ def run_sitl(
                     f"ground station: the daemon sends MAVLink to {gcs.split(':', 1)[1]} "
                     "(mavproxy.py --master=udpin:127.0.0.1:14550, or QGroundControl's default UDP link)"
                 )
-        if sim is None:
-            sim = launch_simulator()
+        if sim.stdin is not None:
+            try:
+                sim.stdin.write("start\n")
+                sim.stdin.close()
+            except BrokenPipeError:  # it has already failed (its status and stderr follow)
+                pass
         assert sim.stdout is not None
         terminal = sys.stderr.isatty()  # redraw on a terminal; a log gets a line every 10 %
         tenth = max((duration_s or sc.duration_s) / 10.0, 1.0)

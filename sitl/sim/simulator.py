@@ -555,6 +555,7 @@ class SimulatorOptions:
     truth: bool = False  # append the truth record for the daemon's truth switch
     devices: Path | None = None  # emulate the MINAVE I's devices in this folder instead of the bus
     stand: bool = False  # the aircraft held level and still at its start (ground calibration)
+    start_on_stdin: bool = False  # loaded and trimmed, wait for a line on stdin before the first frame
 
 
 def run_simulator(opts: SimulatorOptions) -> int:
@@ -593,6 +594,10 @@ def run_simulator(opts: SimulatorOptions) -> int:
         )
 
     duration_s = opts.duration_s or scenario.duration_s
+    if opts.start_on_stdin and not sys.stdin.readline():
+        print("minave simulator: standard input closed before the start line", file=sys.stderr)
+        sock.close()
+        return 2
     if opts.devices is not None:
         from sitl.sim.devices.rig import DeviceRig
 

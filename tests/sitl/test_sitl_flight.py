@@ -115,6 +115,23 @@ def test_same_trajectory_in_lockstep_at_any_speed_and_any_bus_wait(tmp_path):
     assert paced["x_realtime"] < 25.0
 
 
+def test_the_simulator_started_ahead_of_the_daemon_flies_only_on_its_start_line(tmp_path):
+    # minave sitl starts the MNAV bus simulator while the daemon starts; the simulator loads
+    # and trims, then waits: a parent gone before the start line (stdin closed) sends nothing
+    from sitl.runners.launch import simulator_command
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(0.5)
+    cmd = simulator_command("quick_line", listener.getsockname()[1], tmp_path, 5.0, lockstep=True, start_on_stdin=True)
+    done = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=60)
+    with pytest.raises(TimeoutError):
+        listener.recvfrom(4096)
+    listener.close()
+    assert done.returncode == 2 and "standard input closed before the start line" in done.stderr
+    assert not (tmp_path / "bus.json").exists()
+
+
 def _children(pid: int) -> list[int]:
     kids = []
     for entry in os.listdir("/proc"):
