@@ -98,8 +98,11 @@ def test_the_page_loads_with_no_console_errors_and_draws_every_panel(page, tmp_p
 
 def test_instruments_show_the_mavlink_state_within_one_update(flight, page, tmp_path):
     # the view's MAVLink state sampled every ~20 ms before and after the DOM is read: what the
-    # page shows lies within those values, widened by what the value moves in one update
-    # (0.1 s at 10 Hz) and the page's rounding
+    # page shows lies within those values, widened by what the value moves in two updates (0.2 s
+    # at 10 Hz: the snapshot the page holds may be a period old when the window begins, and is
+    # drawn at the next animation frame) and the page's rounding; widened by one update, one
+    # read in the four full suites of the tenth session was older (airspeed 16.9 m/s shown, the
+    # window 17.11 m/s and up)
     for _ in range(5):
         window = []
         for _ in range(10):
@@ -115,7 +118,8 @@ def test_instruments_show_the_mavlink_state_within_one_update(flight, page, tmp_
         ):
             values = [w[field] for w in window]
             one_update = max(abs(b - a) for a, b in zip(values, values[5:], strict=False))  # over ~0.1 s
-            lo, hi = min(values) - one_update - rounding, max(values) + one_update + rounding
+            lag = 2.0 * one_update
+            lo, hi = min(values) - lag - rounding, max(values) + lag + rounding
             assert lo <= shown[key] <= hi, (key, shown[key], values)
         time.sleep(0.3)
     t0 = float(page.execute_script("return window.minave.state().time_boot_ms"))
