@@ -42,6 +42,7 @@ class GuidanceState:
     wind_north_mps: float = 0.0
     wind_east_mps: float = 0.0
     cruise_airspeed_mps: float = math.nan  # the airspeed the vehicle flies unless a law asks
+    least_airspeed_mps: float = math.nan  # the slowest it flies whatever a law asks (ARSPD_MIN)
 
 
 @dataclass(frozen=True, slots=True)

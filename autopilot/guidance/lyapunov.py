@@ -116,6 +116,34 @@ back. If even ARSPD_MAX is below the wind, that edge is flown for as long as the
 the aircraft drifts downwind of the path, as every law must, and the Lyapunov decrease does
 not hold (no law can hold a path the wind makes unreachable).
 
+Where even the whole bank is not enough (a bank shortfall ahead)
+---------------------------------------------------------------
+A tight curve flown downwind in a strong wind may need more than the whole bank even at
+the slowest airspeed the vehicle flies (``least_airspeed_mps``, ARSPD_MIN): the bench's
+250 m circle in an 18 m/s wind needs 3.4 m/s^2 downwind at 11 m/s, the 17-degree bank gives
+3.0. Elsewhere the airspeed helps a crabbed turn (the ground velocity turns at
+g tan(phi) cos(crab) + dVa/dt sin(crab): the law slows into the downwind curve and speeds up
+out of it), but on that stretch it sits on its floor, and the aircraft is carried out (from
+on the path: 12.5 m outside, against the 10 m bound). So whenever the curvature preview's
+airspeed falls below the floor, the law walks the path ahead (SHORTFALL_STEP_S, up to
+SHORTFALL_HORIZON_S) for the first stretch where, at the floor, the lateral acceleration
+lacking D = Vg^2 |kappa| - g tan(phi_max) cos(crab) is positive, and integrates over its time
+    S = double integral of D (how far it carries an aircraft that enters it on the path),
+    c = double integral of Vg^2 kappa^2 (how much further per metre entered inside it, where
+        the parallel curve is tighter: d kappa / dX = kappa^2),
+then tracks the parallel curve X = S / max(2 - c, 1) toward the curve's centre: inward X and
+outward S + c X - X are equal, the swing centred on the path. The offset moves at
+OFFSET_RATE_MPS, from OFFSET_LEAD_S before the stretch; it is kept through the stretch (the
+one entered with) and moved back after it. The aircraft so enters still moving inward, which
+the walk leaves out, and that is why the slow move matters: on the bench's circle (16 starts)
+the worst excursion after joining is 5.7 m (12.5 m without), within 10 m for leads of 3 to
+8 s and rates of 0.5 to 1 m/s, but at 2 m/s the whole offset is reached before the stretch
+and the aircraft is 11.7 m inside when it begins. The walk's S is 0.4 to 1.2 times the swing
+flown on circles of 150 to 300 m in 12 to 20 m/s: an estimate, not a bound. While X moves,
+the curve the argument above is about moves sideways at up to 1 m/s, a disturbance it does
+not cover; with X held it is the argument for the parallel curve, with the path's curvature
+standing in for that curve's (an error of X |kappa|, 2 % on that circle).
+
 Why the default gains (the paper's unit weight cannot fly in SI units)
 ----------------------------------------------------------------------
 Near a straight path, with delta ~ -psi_a k_delta e_d and e_d' = Vg psi~, the law gives
@@ -193,6 +221,10 @@ INSIDE_DEPTH_FULL = 0.1  # ...from this depth (e_d over the curve's radius), ble
 PREVIEW_S = 8.0  # how far ahead (in time at the ground speed) the path's curvature is read
 PREVIEW_POINTS = 4  # path points read over that preview, besides the particle's own
 PREVIEW_PERIOD_S = 0.5  # how often the preview is read (the airspeed moves in seconds)
+SHORTFALL_STEP_S = 1.0  # spacing (in time at the ground speed) of the walk ahead for a bank shortfall...
+SHORTFALL_HORIZON_S = 16.0  # ...and how far it reads
+OFFSET_LEAD_S = 5.0  # how long before a shortfall stretch the inward offset starts to move
+OFFSET_RATE_MPS = 1.0  # how fast the offset moves sideways (slow against the tracking loop)
 # of the bank limit a curve may take at the airspeed asked for: in calm air most of it; in
 # wind less, since every correction of the course then swings the ground speed by up to |w|
 SPEED_BANK_FRACTION_CALM = 0.95
@@ -234,6 +266,8 @@ class ParticleMemory:
     angle_rad: float | None = None  # the angle term a on its branch; None until acquisition
     curve_airspeed_mps: float = math.inf  # the curvature preview's airspeed limit ...
     preview_in_s: float = 0.0  # ... read again when this runs out
+    offset_target_m: float = 0.0  # the parallel curve tracked for a bank shortfall ahead (+ right) ...
+    offset_m: float = 0.0  # ... and where the tracked one is now, moving toward it
 
 
 def start(state: GuidanceState, path: Path, g: LyapunovGains) -> ParticleMemory:
@@ -358,13 +392,18 @@ def _angle_term(raw: float, previous: float | None, psi_e: float, ed: float, rad
     return a
 
 
+def _course_airspeed(w_along: float, w_cross: float, g: LyapunovGains) -> float:
+    """The least airspeed the law asks for to move along a course with this wind along and
+    across it: LYA_GSP_MIN over the ground, plus FEASIBILITY_BUFFER_MPS."""
+    return math.hypot(w_cross, max(g.min_ground_speed_mps - w_along, 0.0)) + FEASIBILITY_BUFFER_MPS
+
+
 def _wind_limits(state: GuidanceState, course_rad: float, g: LyapunovGains) -> tuple[float, float | None]:
     """(least airspeed that moves along ``course_rad`` at the minimum ground speed, the
     nearest reachable course when ``course_rad`` is outside the downwind cone, else None)."""
     wn, we = state.wind_north_mps, state.wind_east_mps
     c, s = math.cos(course_rad), math.sin(course_rad)
-    w_along, w_cross = wn * c + we * s, -wn * s + we * c
-    needed = math.hypot(w_cross, max(g.min_ground_speed_mps - w_along, 0.0)) + FEASIBILITY_BUFFER_MPS
+    needed = _course_airspeed(wn * c + we * s, -wn * s + we * c, g)
     wind = math.hypot(wn, we)
     airspeed = flown_airspeed(state)
     if wind <= airspeed:
@@ -405,6 +444,52 @@ def _curvature_airspeed(state: GuidanceState, path: Path, t: float, speed_m_per_
     return fastest
 
 
+def _bank_shortfall_ahead(state: GuidanceState, path: Path, t: float, g: LyapunovGains) -> tuple[float, float] | None:
+    """The first stretch within SHORTFALL_HORIZON_S ahead that the whole bank cannot turn at
+    the least airspeed, as (seconds until it begins, 0 when the particle is in it; the offset
+    that centres the swing it causes, signed as e_d), or None. See the module docstring."""
+    least = state.least_airspeed_mps
+    wn, we = state.wind_north_mps, state.wind_east_mps
+    lateral_max = GRAVITY_MPS2 * math.tan(g.bank_max_rad)
+    ground = max(state.ground_speed_mps, 1.0)
+    begins, side = -1.0, 0.0
+    swing_rate = swing = growth_rate = growth = 0.0
+    for i in range(int(SHORTFALL_HORIZON_S / SHORTFALL_STEP_S) + 1):
+        q = path.at(t)
+        c, s = math.cos(q.tangent_rad), math.sin(q.tangent_rad)
+        w_along, w_cross = wn * c + we * s, -wn * s + we * c
+        kappa = abs(q.curvature_1pm)
+        deficit = 0.0
+        if kappa > 0.0 and least > abs(w_cross) and _course_airspeed(w_along, w_cross, g) <= least:
+            along = math.sqrt(least * least - w_cross * w_cross)  # the airspeed on its floor, along the path
+            ground = w_along + along
+            deficit = ground * ground * kappa - lateral_max * along / least
+        if deficit > 0.0:
+            if begins < 0.0:
+                begins, side = i * SHORTFALL_STEP_S, math.copysign(1.0, q.curvature_1pm)
+            swing_rate += deficit * SHORTFALL_STEP_S
+            swing += swing_rate * SHORTFALL_STEP_S
+            growth_rate += ground * ground * kappa * kappa * SHORTFALL_STEP_S
+            growth += growth_rate * SHORTFALL_STEP_S
+        elif begins >= 0.0:
+            break
+        t = path.bound(t + ground * SHORTFALL_STEP_S / max(q.speed_m_per_t, MIN_PARAM_SPEED))
+    if begins < 0.0:
+        return None
+    return begins, side * swing / max(2.0 - growth, 1.0)
+
+
+def _offset_target(shortfall: tuple[float, float] | None, previous: float) -> float:
+    """The offset to move toward: the shortfall's from OFFSET_LEAD_S before its stretch, the
+    one it entered with while in it, none otherwise."""
+    if shortfall is None:
+        return 0.0
+    begins, offset = shortfall
+    if begins <= 0.0:
+        return previous if previous != 0.0 else offset
+    return offset if begins <= OFFSET_LEAD_S else 0.0
+
+
 def guide(
     state: GuidanceState, path: Path, g: LyapunovGains, mem: ParticleMemory, dt: float
 ) -> tuple[GuidanceOutput, ParticleMemory]:
@@ -412,7 +497,10 @@ def guide(
     c, s = math.cos(p.tangent_rad), math.sin(p.tangent_rad)
     dn, de = state.north_m - p.north_m, state.east_m - p.east_m
     es = c * dn + s * de
-    ed = -s * dn + c * de
+    path_ed = -s * dn + c * de
+    step = OFFSET_RATE_MPS * dt
+    offset = mem.offset_m + max(-step, min(step, mem.offset_target_m - mem.offset_m))
+    ed = path_ed - offset  # the error to the parallel curve the law tracks
     psi_e = wrap_pi(state.course_rad - p.tangent_rad)
     vg = state.ground_speed_mps
     kappa = p.curvature_1pm
@@ -434,11 +522,16 @@ def guide(
 
     cruise = state.cruise_airspeed_mps if math.isfinite(state.cruise_airspeed_mps) else state.airspeed_mps
     curve_limit, preview_in = mem.curve_airspeed_mps, mem.preview_in_s - dt
+    offset_target = mem.offset_target_m
     if preview_in <= 0.0:
         curve_limit, preview_in = _curvature_airspeed(state, path, mem.t, p.speed_m_per_t, g), PREVIEW_PERIOD_S
         # not faster while the turn already takes the whole bank: that would widen it
         if abs(bank_for_course_rate(omega, state, math.pi / 2 - 1e-6)) >= g.bank_max_rad:
             curve_limit = min(curve_limit, mem.curve_airspeed_mps)
+        # a curve ahead flown below the least airspeed may need more than the whole bank there
+        floor = state.least_airspeed_mps
+        shortfall = _bank_shortfall_ahead(state, path, mem.t, g) if curve_limit < floor else None
+        offset_target = _offset_target(shortfall, offset_target)
     flyable = curve_limit
     if inside:  # the curve through the aircraft, parallel to the path's, is tighter still
         parallel_kappa = abs(kappa) / max(1.0 - kappa * ed, MIN_PARALLEL_FRACTION)
@@ -462,7 +555,7 @@ def guide(
     out = GuidanceOutput(
         bank_rad=bank_for_course_rate(omega, state, g.bank_max_rad),
         course_rate_rps=omega,
-        track_error_m=ed,
+        track_error_m=path_ed,
         along_error_m=es,
         course_error_rad=psi_e,
         reference_t=mem.t,
@@ -470,4 +563,4 @@ def guide(
         curvature_1pm=kappa,
         airspeed_ref_mps=ask,
     )
-    return out, ParticleMemory(t_next, angle, curve_limit, preview_in)
+    return out, ParticleMemory(t_next, angle, curve_limit, preview_in, offset_target, offset)

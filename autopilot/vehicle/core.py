@@ -553,6 +553,7 @@ class Vehicle:
             max(nav.airspeed_mps, 1.0),
             *nav.wind_ne_mps,
             self.airspeed_target,
+            self.params["ARSPD_MIN"],
         )
 
     def _progress(self, out: GuidanceOutput, now_us: int) -> None:

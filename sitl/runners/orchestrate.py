@@ -344,23 +344,25 @@ def run_sitl(
         text=True,
         env=env,
     )
-    if board == "linux":
-        manifest = out / "devices" / "devices.json"
-        deadline = time.monotonic() + 60.0
-        while not manifest.exists():
-            if sim.poll() is not None or time.monotonic() > deadline:
-                stop_process(sim)
-                raise RuntimeError(f"the device simulator did not start: {sim.stderr.read()[-2000:]}")
-            time.sleep(0.05)
-        config = dataclasses.replace(config, board=json.loads(manifest.read_text()))
-    (out / "daemon.toml").write_text(config.to_toml())
-    daemon = DaemonSupervisor(
-        daemon_command(out / "daemon.toml", board="linux" if board == "linux" else "sitl-udp", python=daemon_prefix),
-        daemon_env(daemon_extra_env),
-        out,
-        echo=progress,
-    )
-    try:
+    daemon: DaemonSupervisor | None = None
+    try:  # from here on, whatever fails stops the simulator (and the daemon, once started)
+        if board == "linux":
+            manifest = out / "devices" / "devices.json"
+            deadline = time.monotonic() + 60.0
+            while not manifest.exists():
+                if sim.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError(f"the device simulator did not start: {sim.stderr.read()[-2000:]}")
+                time.sleep(0.05)
+            config = dataclasses.replace(config, board=json.loads(manifest.read_text()))
+        (out / "daemon.toml").write_text(config.to_toml())
+        daemon = DaemonSupervisor(
+            daemon_command(
+                out / "daemon.toml", board="linux" if board == "linux" else "sitl-udp", python=daemon_prefix
+            ),
+            daemon_env(daemon_extra_env),
+            out,
+            echo=progress,
+        )
         line = daemon.start()
         if progress:
             print(line.strip())
@@ -411,7 +413,8 @@ def run_sitl(
         raise
     finally:
         stop_process(sim)
-        daemon.stop()
+        if daemon is not None:
+            daemon.stop()
         if fault_gcs is not None:
             fault_gcs.close()
         state_file_for(out, bus_port).unlink(missing_ok=True)

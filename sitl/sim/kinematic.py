@@ -91,6 +91,7 @@ def fly(
             config.wind_north_mps,
             config.wind_east_mps,
             config.airspeed_mps,
+            config.airspeed_min_mps,
         )
         if time_calls:
             t0 = time.perf_counter()

@@ -285,8 +285,16 @@ def test_lyapunov_raises_airspeed_and_holds_a_line_in_a_crosswind_up_to_and_beyo
         ("lemniscate", "300m/270deg"),  # stood still heading into the wind, 63 m off, for 400 s
         ("line", "1000m/90deg"),  # blown 400 m further off in the turn, then 3 m/s back upwind
         ("lemniscate", "1000m/0deg"),
+        ("circle", "0m/0deg"),  # swung 12.5 m out past downwind, the bank short even at ARSPD_MIN
+        ("circle", "300m/180deg"),
     ],
-    ids=["figure eight, into the wind", "line, far and heading away", "figure eight, far"],
+    ids=[
+        "figure eight, into the wind",
+        "line, far and heading away",
+        "figure eight, far",
+        "circle, from on it",
+        "circle, far and heading away",
+    ],
 )
 def test_lyapunov_joins_and_holds_in_a_crosswind_faster_than_the_airspeed(path_name, start_name):
     """The bench's 18 m/s crosswind (cruise 17 m/s, envelope to 25): the ground speed never
@@ -329,6 +337,43 @@ def test_lyapunov_slows_down_for_a_tight_curve_flown_downwind():
     state = GuidanceState(120.0, 0.0, math.pi / 2, 27.0, math.pi / 2, 17.0, 0.0, 10.0, 17.0)
     out, _ = lya.guide(state, circle, GAINS, lya.start(state, circle, GAINS), 0.01)
     assert out.airspeed_ref_mps < 17.0
+
+
+@pytest.mark.parametrize(
+    "wind_mps, floor_mps, expect_stretch",
+    [(18.0, 11.0, True), (10.0, 11.0, False), (18.0, 6.0, False)],
+    ids=["18 m/s at an 11 m/s floor", "10 m/s", "18 m/s at a 6 m/s floor"],
+)
+def test_a_bank_shortfall_ahead_is_found_and_offset_toward_the_curves_centre(wind_mps, floor_mps, expect_stretch):
+    # GIVEN the bench's 250 m clockwise circle and its crosswind, the aircraft on the path 57 deg
+    # round from the bench's starts, a few seconds before the downwind side; THEN only where the
+    # downwind curve needs more than the whole bank at the airspeed floor (11 m/s in 18 m/s:
+    # 29 m/s over the ground needs 3.4 m/s^2, the bank gives 3.0) is a stretch found, and the
+    # offset is inward (right of a right turn), of the order of the 12.5 m swing flown without
+    path, t_ref = bench_paths()["circle"]
+    wind_north, wind_east = bench_wind(path, t_ref, wind_mps)
+    t_ref = 1.0
+    p = path.at(t_ref)
+    ground = 17.0 + wind_north * math.cos(p.tangent_rad) + wind_east * math.sin(p.tangent_rad)
+    state = GuidanceState(
+        p.north_m, p.east_m, p.tangent_rad, ground, p.tangent_rad, 17.0, wind_north, wind_east, 17.0, floor_mps
+    )
+    shortfall = lya._bank_shortfall_ahead(state, path, t_ref, GAINS)
+    if not expect_stretch:
+        assert shortfall is None
+        return
+    assert shortfall is not None
+    begins_s, offset_m = shortfall
+    assert 0.0 < begins_s <= lya.OFFSET_LEAD_S
+    assert 5.0 < offset_m < 20.0
+
+
+def test_the_offset_moves_in_before_the_stretch_is_kept_through_it_and_moves_back_after():
+    lead = lya.OFFSET_LEAD_S
+    assert lya._offset_target((lead + 1.0, 6.0), 0.0) == 0.0  # too far ahead yet
+    assert lya._offset_target((lead - 1.0, 6.0), 0.0) == 6.0
+    assert lya._offset_target((0.0, 4.0), 6.0) == 6.0  # in the stretch: the one it entered with
+    assert lya._offset_target(None, 6.0) == 0.0
 
 
 @pytest.mark.parametrize("ed_m, saturated", [(300.0, True), (0.0, False)], ids=["turning-at-full-bank", "on-the-path"])
