@@ -35,6 +35,7 @@ exceedance index; the simulator's random seed makes it repeatable.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 from pathlib import Path
@@ -244,10 +245,23 @@ class JsbsimAircraft:
         fdm["ic/terrain-elevation-ft"] = 0.0
         fdm["ic/h-agl-ft"] = alt_agl_m / FT
         fdm["ic/psi-true-deg"] = heading_deg
-        fdm["ic/vt-fps"] = airspeed_mps / FT
-        fdm["ic/gamma-deg"] = 0.0
+        wind_n, wind_e, wind_d = (fdm[f"atmosphere/wind-{axis}-fps"] for axis in ("north", "east", "down"))
+        if wind_n or wind_e:
+            # run_ic sets the air mass from the initial conditions, still air unless told (the
+            # wind set_wind gave would be zeroed): the wind there, and the ground velocity that
+            # the airspeed along the heading makes in it, so that the trim is relative to the air
+            fdm["ic/vw-mag-fps"] = math.hypot(wind_n, wind_e)
+            fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(wind_e, wind_n))  # the way it blows
+            heading = math.radians(heading_deg)
+            fdm["ic/vn-fps"] = airspeed_mps / FT * math.cos(heading) + wind_n
+            fdm["ic/ve-fps"] = airspeed_mps / FT * math.sin(heading) + wind_e
+            fdm["ic/vd-fps"] = 0.0
+        else:
+            fdm["ic/vt-fps"] = airspeed_mps / FT
+            fdm["ic/gamma-deg"] = 0.0
         fdm["ic/phi-deg"] = 0.0
         fdm.run_ic()
+        fdm["atmosphere/wind-down-fps"] = wind_d  # the initial conditions carry no vertical wind
         fdm["propulsion/set-running"] = -1
         fdm["fcs/throttle-cmd-norm"] = 0.65
         if trim:

@@ -1,5 +1,6 @@
 """Sensor models and the simulator's determinism."""
 
+import dataclasses
 import math
 
 import pytest
@@ -55,3 +56,25 @@ def test_magnetometer_sees_the_earth_field_rotated_into_the_body():
     sim = Simulation(load_scenario("paper_sinusoid"), noise=False)
     imu = SensorSuite(SensorConfig(noise=False)).imu(sim.truth)
     assert math.hypot(*imu.mag_gauss) == pytest.approx(math.hypot(0.27, 0.02, 0.30), rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    ["sinusoid_crosswind", "gps_loss_wind", "lemniscate"],
+    ids=["5 m/s from the west", "6 m/s from the west", "3 m/s from 200 deg"],
+)
+def test_the_simulated_air_mass_moves_with_the_scenarios_wind_from_the_first_frame(scenario):
+    # GIVEN a scenario with a steady wind, turbulence off; THEN the air mass JSBSim flies in
+    # moves with it after the start's trim (JSBSim's run_ic once set it back to still air,
+    # and every steady wind was lost), and the ground velocity is the air velocity plus it
+    sc = dataclasses.replace(load_scenario(scenario), turbulence="none")
+    sim = Simulation(sc, noise=False)
+    for _ in range(50):
+        sim.advance()
+    t = sim.truth
+    wind_n, wind_e = sc.wind_ned_mps
+    assert t.wind_ned_mps[0] == pytest.approx(wind_n, abs=1e-6)
+    assert t.wind_ned_mps[1] == pytest.approx(wind_e, abs=1e-6)
+    air_n = t.vel_ned_mps[0] - wind_n
+    air_e = t.vel_ned_mps[1] - wind_e
+    assert math.hypot(air_n, air_e) == pytest.approx(t.airspeed_mps, abs=0.3)
