@@ -8,7 +8,11 @@ the air starts at the restored altitude rather than at zero. The climb rate is t
 altitude's derivative, low-passed again. The pitot's indicated airspeed becomes true airspeed
 with the density from the baro's pressure and temperature. When the pitot disagrees with
 ground speed minus wind by ARSPD_FAIL_MPS for ARSPD_FAIL_S, the airspeed is declared failed
-and replaced by that synthetic airspeed until it agrees again.
+and replaced by that synthetic airspeed until it agrees again. The check waits until the wind
+has been learnt for WIND_SETTLED_S: before, ground speed minus a wind not yet learnt is no
+airspeed (a start into a 9 m/s headwind failed a healthy pitot 2 s after take-off, and with
+the pitot failed the wind is not learnt, so it stayed failed). A pitot blocked in those first
+seconds is the pre-arm checks' to catch, as in ArduPlane.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import math
 
 from autopilot.estimation.state import NavState
+from autopilot.estimation.wind import WIND_SETTLED_S
 from autopilot.params import ParamRegistry, ParamSpec
 from hal.atmosphere import AIR_GAS_CONSTANT_J_KG_K, RHO0_KGPM3
 from hal.contracts import AirspeedSample, BaroSample
@@ -73,7 +78,7 @@ class AirDataFilter:
         self.airspeed_raw = tas
         vn, ve, _ = vel_ned
         synthetic = math.hypot(vn - s.wind_ne_mps[0], ve - s.wind_ne_mps[1])
-        if s.gps_ok and 0.0 < dt < MAX_SAMPLE_GAP_S:
+        if s.gps_ok and s.wind_learnt_s >= WIND_SETTLED_S and 0.0 < dt < MAX_SAMPLE_GAP_S:
             if abs(tas - synthetic) > self.p["ARSPD_FAIL_MPS"]:
                 self.airspeed_disagree_s += dt
             else:

@@ -24,6 +24,7 @@ class NavState:
     vel_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     airspeed_mps: float = 0.0
     wind_ne_mps: tuple[float, float] = (0.0, 0.0)
+    wind_learnt_s: float = 0.0  # how long the wind estimate has been learning
     lat_deg: float = 0.0
     lon_deg: float = 0.0
     alt_msl_m: float = 0.0

@@ -10,7 +10,7 @@ from autopilot.estimation.attitude import AttitudeFilter
 from autopilot.estimation.estimator import TruthEstimator
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.estimation.state import NavState
-from autopilot.estimation.wind import WIND_TAU_S, learn_wind
+from autopilot.estimation.wind import WIND_SETTLED_S, WIND_TAU_S, learn_wind
 from autopilot.vehicle import all_params
 from hal.atmosphere import GRAVITY_MPS2, P0_PA, isa_pressure_pa
 from hal.contracts import AirspeedSample, GnssSample, ImuSample, TruthSample
@@ -50,9 +50,29 @@ def test_true_airspeed_grows_with_altitude_as_the_air_thins(pressure_alt_m, temp
     assert (pressure_alt_m == 0.0 and temp_c == 15.0) == (abs(tas - 15.0) < 0.01)
 
 
+@pytest.mark.parametrize("headwind_mps", [0.0, 9.0, 15.0], ids=["calm", "9 m/s headwind", "15 m/s headwind"])
+def test_a_healthy_pitot_flying_into_a_wind_not_yet_learnt_is_not_failed(headwind_mps):
+    # GIVEN a start into a headwind stronger than ARSPD_FAIL_MPS (17 m/s airspeed, the ground
+    # speed 17 less the wind) with the wind estimate still at zero; THEN the pitot is not
+    # failed while the wind is learnt, and once it is, it agrees with ground speed less wind
+    params = all_params()
+    air = AirDataFilter(params)
+    s = NavState(pressure_pa=P0_PA, temp_c=15.0, gps_ok=True, airspeed_mps=17.0)
+    ground = (17.0 - headwind_mps, 0.0, 0.0)
+    dt, t = 0.02, 0.0
+    while t < 3.0 * WIND_SETTLED_S:
+        tas = air.on_airspeed(AirspeedSample(int(t * 1e6), 17.0), dt, s, ground)
+        if s.airspeed_ok:
+            learn_wind(s, tas, dt, ground)
+        assert s.airspeed_ok, f"failed at {t:.1f} s"
+        t += dt
+    assert s.wind_ne_mps[0] == pytest.approx(-headwind_mps, abs=0.05 * headwind_mps + 0.01)
+
+
 def test_a_pitot_that_disagrees_with_the_ground_speed_is_failed_and_replaced():
     params = all_params()
-    air, s = AirDataFilter(params), NavState(pressure_pa=P0_PA, temp_c=15.0, gps_ok=True, airspeed_mps=17.0)
+    air = AirDataFilter(params)
+    s = NavState(pressure_pa=P0_PA, temp_c=15.0, gps_ok=True, airspeed_mps=17.0, wind_learnt_s=WIND_SETTLED_S)
     ground = (17.0, 0.0, 0.0)  # calm: 17 m/s over the ground
     t = 0.0
     while s.airspeed_ok and t < 10.0:

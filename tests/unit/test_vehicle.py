@@ -361,7 +361,9 @@ def test_a_gps_jump_is_rejected_as_a_glitch_and_the_position_kept():
 
 
 def test_airspeed_failure_is_announced_and_replaced():
-    h = flying(truth=False)
+    from autopilot.estimation.wind import WIND_SETTLED_S
+
+    h = flying(truth=False, seconds=WIND_SETTLED_S + 2.0)  # the check starts once the wind is learnt
     original = h.world.airspeed_mps
 
     class Blocked:
