@@ -11,8 +11,9 @@ ground speed minus wind by ARSPD_FAIL_MPS for ARSPD_FAIL_S, the airspeed is decl
 and replaced by that synthetic airspeed until it agrees again. The check waits until the wind
 has been learnt for WIND_SETTLED_S: before, ground speed minus a wind not yet learnt is no
 airspeed (a start into a 9 m/s headwind failed a healthy pitot 2 s after take-off, and with
-the pitot failed the wind is not learnt, so it stayed failed). A pitot blocked in those first
-seconds is the pre-arm checks' to catch, as in ArduPlane.
+the pitot failed the wind is not learnt, so it stayed failed). A pitot that blocks in those
+first 20 s (or in the 20 s after an in-flight restart, which starts the wind again) is caught
+only once the check starts; the pre-arm checks catch a silent pitot, not a blocked one.
 """
 
 from __future__ import annotations
