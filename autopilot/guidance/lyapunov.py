@@ -392,6 +392,13 @@ def _angle_term(raw: float, previous: float | None, psi_e: float, ed: float, rad
     return a
 
 
+def _wind_along_across(state: GuidanceState, course_rad: float) -> tuple[float, float]:
+    """The wind along ``course_rad`` and across it (+ blowing to its right)."""
+    wn, we = state.wind_north_mps, state.wind_east_mps
+    c, s = math.cos(course_rad), math.sin(course_rad)
+    return wn * c + we * s, -wn * s + we * c
+
+
 def _course_airspeed(w_along: float, w_cross: float, g: LyapunovGains) -> float:
     """The least airspeed the law asks for to move along a course with this wind along and
     across it: LYA_GSP_MIN over the ground, plus FEASIBILITY_BUFFER_MPS."""
@@ -402,8 +409,7 @@ def _wind_limits(state: GuidanceState, course_rad: float, g: LyapunovGains) -> t
     """(least airspeed that moves along ``course_rad`` at the minimum ground speed, the
     nearest reachable course when ``course_rad`` is outside the downwind cone, else None)."""
     wn, we = state.wind_north_mps, state.wind_east_mps
-    c, s = math.cos(course_rad), math.sin(course_rad)
-    needed = _course_airspeed(wn * c + we * s, -wn * s + we * c, g)
+    needed = _course_airspeed(*_wind_along_across(state, course_rad), g)
     wind = math.hypot(wn, we)
     airspeed = flown_airspeed(state)
     if wind <= airspeed:
@@ -424,9 +430,7 @@ def _curve_airspeed(state: GuidanceState, kappa: float, tangent_rad: float, bank
     wind_ratio = min(math.hypot(state.wind_north_mps, state.wind_east_mps) / flown_airspeed(state), 1.0)
     fraction = SPEED_BANK_FRACTION_CALM - SPEED_BANK_FRACTION_PER_WIND * wind_ratio
     lateral = GRAVITY_MPS2 * math.tan(fraction * bank_rad)
-    c, s = math.cos(tangent_rad), math.sin(tangent_rad)
-    w_along = state.wind_north_mps * c + state.wind_east_mps * s
-    w_cross = -state.wind_north_mps * s + state.wind_east_mps * c
+    w_along, w_cross = _wind_along_across(state, tangent_rad)
     ground = math.sqrt(lateral / kappa)  # the fastest ground speed round this curve
     return math.hypot(max(ground - w_along, 0.0), w_cross)
 
@@ -449,15 +453,13 @@ def _bank_shortfall_ahead(state: GuidanceState, path: Path, t: float, g: Lyapuno
     the least airspeed, as (seconds until it begins, 0 when the particle is in it; the offset
     that centres the swing it causes, signed as e_d), or None. See the module docstring."""
     least = state.least_airspeed_mps
-    wn, we = state.wind_north_mps, state.wind_east_mps
     lateral_max = GRAVITY_MPS2 * math.tan(g.bank_max_rad)
     ground = max(state.ground_speed_mps, 1.0)
     begins, side = -1.0, 0.0
     swing_rate = swing = growth_rate = growth = 0.0
     for i in range(int(SHORTFALL_HORIZON_S / SHORTFALL_STEP_S) + 1):
         q = path.at(t)
-        c, s = math.cos(q.tangent_rad), math.sin(q.tangent_rad)
-        w_along, w_cross = wn * c + we * s, -wn * s + we * c
+        w_along, w_cross = _wind_along_across(state, q.tangent_rad)
         kappa = abs(q.curvature_1pm)
         deficit = 0.0
         if kappa > 0.0 and least > abs(w_cross) and _course_airspeed(w_along, w_cross, g) <= least:
