@@ -97,9 +97,13 @@ it, an airspeed of at least hypot(w_cross, max(LYA_GSP_MIN - w_along, 0)) to mov
 at LYA_GSP_MIN. The law asks for that (plus FEASIBILITY_BUFFER_MPS) as ``airspeed_ref_mps``,
 the least airspeed it needs; the vehicle flies the larger of it and the cruise airspeed,
 capped at ARSPD_MAX. A tight curve flown downwind asks for the opposite: the path's
-curvature over the next PREVIEW_S seconds (read every PREVIEW_PERIOD_S) caps the airspeed
+curvature over the next PREVIEW_S seconds (read every PREVIEW_PERIOD_S, at points a second
+of flight apart, so that a curve's tightest stretch is not stepped over) caps the airspeed
 asked for at the speed whose turn takes at most a fraction of the bank limit in this wind,
-never below what the wind needs; while the law's turn takes the whole bank a fresh preview may
+never below what the wind needs. The rest of the bank is the margin for what the plan does
+not know: the airspeed behind its demand (on the 6-DoF aircraft TECS lags about 1 m/s as it
+slows into a curve, and the bank a curve needs grows as 2 dVa / Vg of it) and the gusts in
+the wind it was planned with. While the law's turn takes the whole bank a fresh preview may
 lower that cap but not raise it (speeding up mid-curve widens the turn: in the lemniscate
 scenario's gusts the aircraft sped up from 14.5 to 17 m/s in a lobe's tight end as the curve
 ahead turned upwind, and drifted 7.7 m out). When the wind is faster than the airspeed the
@@ -219,15 +223,16 @@ MIN_PARALLEL_FRACTION = 0.05  # of the curve's radius left to the parallel one (
 INSIDE_BANK_FRACTION = 0.8  # of the curvature preview's bank fraction, for the curve the aircraft is inside...
 INSIDE_DEPTH_FULL = 0.1  # ...from this depth (e_d over the curve's radius), blended in from the path
 PREVIEW_S = 8.0  # how far ahead (in time at the ground speed) the path's curvature is read
-PREVIEW_POINTS = 4  # path points read over that preview, besides the particle's own
+PREVIEW_POINTS = 8  # path points read over that preview, besides the particle's own (a second apart)
 PREVIEW_PERIOD_S = 0.5  # how often the preview is read (the airspeed moves in seconds)
 SHORTFALL_STEP_S = 1.0  # spacing (in time at the ground speed) of the walk ahead for a bank shortfall...
 SHORTFALL_HORIZON_S = 16.0  # ...and how far it reads
 OFFSET_LEAD_S = 5.0  # how long before a shortfall stretch the inward offset starts to move
 OFFSET_RATE_MPS = 1.0  # how fast the offset moves sideways (slow against the tracking loop)
-# of the bank limit a curve may take at the airspeed asked for: in calm air most of it; in
-# wind less, since every correction of the course then swings the ground speed by up to |w|
-SPEED_BANK_FRACTION_CALM = 0.95
+# of the bank limit a curve may take at the airspeed asked for: in calm air most of it (the
+# airspeed's lag and gusts take the rest); in wind less, since every correction of the course
+# then swings the ground speed by up to |w|
+SPEED_BANK_FRACTION_CALM = 0.90
 SPEED_BANK_FRACTION_PER_WIND = 0.25  # removed per unit of |w| / Va
 
 

@@ -205,6 +205,19 @@ def test_a_pack_too_small_for_the_flight_ends_in_the_low_battery_rtl(tmp_path):
     assert max(abs(float(r["north_m"])) for r in rows) < 400.0  # turned back: circling home
 
 
+@pytest.mark.parametrize("seed", [1, 3])
+def test_the_6dof_aircraft_holds_the_figure_eight_through_its_tight_ends_in_wind(tmp_path, seed):
+    """lemniscate: 104 m curves in a 3 m/s wind and light turbulence, on the law's own state
+    (truth), so that what is measured is the guidance and the airspeed it asks for: after
+    joining never more than the held bound (5 m) from the path. With the curvature read 2 s
+    apart and 95 % of the bank planned for, the first tight end ran out of bank while TECS
+    was still slowing (5.3 and 5.5 m out on these seeds)."""
+    m = run_sitl(
+        "lemniscate", lockstep=True, out=tmp_path, gcs=None, progress=False, report=False, truth=True, seed=seed
+    )
+    assert m["completed"] and m["held"], m["xtrack_max_after_join_m"]
+
+
 @pytest.mark.parametrize(
     ("scenario", "xtrack_m", "heading_deg", "gps_loss_m"),
     [

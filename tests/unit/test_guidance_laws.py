@@ -339,6 +339,37 @@ def test_lyapunov_slows_down_for_a_tight_curve_flown_downwind():
     assert out.airspeed_ref_mps < 17.0
 
 
+@pytest.mark.parametrize("wind_mps", [0.0, 5.0], ids=["calm", "5 m/s crosswind"])
+def test_the_curvature_preview_does_not_step_over_a_curves_tightest_point(wind_mps):
+    # GIVEN the bench's figure eight, whose lobes tighten over a few seconds of flight; THEN
+    # from every particle position round it, the airspeed the preview allows is within 0.1 m/s
+    # of the one a dense scan of the same stretch allows (points 2 s apart read up to 0.28 m/s
+    # above it, enough for the 6-DoF aircraft to run out of bank in the tight end)
+    path, t_ref = bench_paths()["lemniscate"]
+    wind_north, wind_east = bench_wind(path, t_ref, wind_mps)
+    worst = 0.0
+    for k in range(200):
+        t = path.t_start + (path.t_end - path.t_start) * k / 200
+        q = path.at(t)
+        state = GuidanceState(
+            q.north_m, q.east_m, q.tangent_rad, 17.0, q.tangent_rad, 17.0, wind_north, wind_east, 17.0
+        )
+        allowed = lya._curvature_airspeed(state, path, t, q.speed_m_per_t, GAINS)
+        reach = 17.0 * lya.PREVIEW_S / q.speed_m_per_t
+        scanned = [path.at(path.bound(t + reach * i / 400)) for i in range(401)]
+        dense = min(
+            (
+                lya._curve_airspeed(state, abs(p.curvature_1pm), p.tangent_rad, GAINS.bank_max_rad)
+                for p in scanned
+                if abs(p.curvature_1pm) > 1e-9
+            ),
+            default=math.inf,
+        )
+        if dense < 17.0:  # where the curve caps the cruise airspeed
+            worst = max(worst, allowed - dense)
+    assert worst <= 0.1
+
+
 @pytest.mark.parametrize(
     "wind_mps, floor_mps, expect_stretch",
     [(18.0, 11.0, True), (10.0, 11.0, False), (18.0, 6.0, False)],
@@ -413,3 +444,12 @@ def test_cos_extremes_over_an_interval_match_a_dense_scan(lo, width):
     scan = [math.cos(lo + width * i / 2000) for i in range(2001)]
     low, high = lya._cos_extremes(lo, hi)
     assert low == pytest.approx(min(scan), abs=1e-5) and high == pytest.approx(max(scan), abs=1e-5)
+
+
+def test_the_kinematic_bench_times_every_law_call_so_periodic_work_counts_at_its_rate():
+    # the Lyapunov law reads its curvature preview every PREVIEW_PERIOD_S (25 steps here): a
+    # timing sampled every 50 steps saw only those steps, and its median was theirs
+    path, t_ref = bench_paths()["lemniscate"]
+    _, start = next(iter(bench_starts(path, t_ref)))
+    res = fly("lyapunov", path, start, 20.0, KinematicConfig(), time_calls=True)
+    assert len(res.law_call_us) == res.law_calls > 0
