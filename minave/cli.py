@@ -22,9 +22,9 @@ def _bench_guidance(args: argparse.Namespace) -> int:
     winds = (0.0, 18.0) if args.quick else bg.WINDS_MPS
     rows = bg.run_bench(winds=winds, offsets=offsets, duration_s=args.duration, workers=args.workers, progress=progress)
     print(bg.summarise(rows))
-    if args.json:
-        bg.write_json(rows, Path(args.json))
-        print(f"wrote {len(rows)} rows to {args.json}")
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    bg.write_json(rows, Path(args.json))
+    print(f"wrote {len(rows)} rows to {args.json}")
     return 0
 
 
@@ -115,11 +115,14 @@ def _print_table(result: dict) -> None:
         print(f"{key:<{width}}  {shown}")
 
 
-def _write_json(path: str | None, result: dict) -> None:
-    if path:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(result, indent=1))
-        print(f"wrote {path}")
+def _json_argument(parser: argparse.ArgumentParser, bench: str) -> None:
+    parser.add_argument("--json", default=f"bench/{bench}.json", help="where the JSON goes (default: %(default)s)")
+
+
+def _write_json(path: str, result: dict | list) -> None:
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(result, indent=1))
+    print(f"wrote {path}")
 
 
 def _bench_view(args: argparse.Namespace) -> int:
@@ -336,52 +339,52 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks: print a table and write JSON")
     bsub = bench.add_subparsers(dest="bench", required=True)
     bg = bsub.add_parser("guidance", help="laws x paths x starts x wind, kinematic")
-    bg.add_argument("--json")
+    _json_argument(bg, "guidance")
     bg.add_argument("--quick", action="store_true", help="two offsets and two winds only")
     bg.add_argument("--duration", type=float, default=400.0)
     bg.add_argument("--workers", type=int, default=2)
     bg.set_defaults(func=_bench_guidance)
     bs = bsub.add_parser("sitl", help="JSBSim, sensors + codec, UDP bus speeds")
-    bs.add_argument("--json")
+    _json_argument(bs, "sitl")
     bs.add_argument("--seconds", type=float, default=60.0, help="sim seconds per stage")
     bs.set_defaults(func=_bench_sitl)
     bl = bsub.add_parser("loop", help="daemon cycle cost and real-time period jitter")
-    bl.add_argument("--json")
+    _json_argument(bl, "loop")
     bl.add_argument("--seconds", type=float, default=30.0)
     bl.add_argument("--no-load", action="store_true", help="do not load the other core")
     bl.set_defaults(func=_bench_loop)
     ba = bsub.add_parser("airframe", help="trim, speed envelope, turn and roll mode of the JSBSim model")
-    ba.add_argument("--json")
+    _json_argument(ba, "airframe")
     ba.set_defaults(func=_bench_airframe)
     bf = bsub.add_parser("faults", help="every fault of the faults issue in SITL: failsafe, cross-track, recovery")
-    bf.add_argument("--json")
+    _json_argument(bf, "faults")
     bf.add_argument("--out", default="runs/faults")
     bf.set_defaults(func=_bench_faults)
     bfl = bsub.add_parser("flood", help="loop period p99, quiet and under 10^4 MAVLink messages/s")
-    bfl.add_argument("--json")
+    _json_argument(bfl, "flood")
     bfl.add_argument("--seconds", type=float, default=15.0)
     bfl.add_argument("--rate", type=float, default=10_000.0)
     bfl.set_defaults(func=_bench_flood)
     bd = bsub.add_parser("durability", help="kill -9 during PARAM_SET bursts; count corrupt params files")
-    bd.add_argument("--json")
+    _json_argument(bd, "durability")
     bd.add_argument("--trials", type=int, default=100)
     bd.set_defaults(func=_bench_durability)
     bv = bsub.add_parser("view", help="live view: MAVLink-to-page latency, server CPU, page bytes, loop with a view")
-    bv.add_argument("--json")
+    _json_argument(bv, "view")
     bv.add_argument("--seconds", type=float, default=20.0, help="measured window of the latency and CPU run")
     bv.add_argument("--flight-seconds", type=float, default=40.0, help="each real-time flight of the loop check")
     bv.set_defaults(func=_bench_view)
     bk = bsub.add_parser(
         "link", help="QGC connect, parameters (FTP and list), mission upload, log download, loop period"
     )
-    bk.add_argument("--json")
+    _json_argument(bk, "link")
     bk.set_defaults(func=_bench_link)
 
     from_root = str(Path.home() / ".cache" / "minave" / "armhf-bookworm")
     barm = bsub.add_parser("armhf", help="install on Debian armhf from wheels; fly SITL under qemu-arm-static")
     barm.add_argument("--root", default=from_root, help="the cached armhf root file system (built when absent)")
     barm.add_argument("--seconds", type=float, default=60.0, help="sim seconds of the paper scenario")
-    barm.add_argument("--json")
+    _json_argument(barm, "armhf")
     barm.set_defaults(func=_bench_armhf)
 
     simulator = sub.add_parser(

@@ -119,7 +119,9 @@ def _run(job: _Job) -> dict:
         )
     )
     row["bank_flown_max_deg"] = math.degrees(max(abs(b) for b in res.bank_rad))
-    row["us_per_step"] = statistics.median(res.law_call_us)
+    calls = sorted(res.law_call_us)
+    row["us_per_step"] = statistics.median(calls)
+    row["us_p99"] = calls[min(int(0.99 * len(calls)), len(calls) - 1)]
     return row
 
 
@@ -160,7 +162,7 @@ def run_bench(
 def summarise(rows: list[dict]) -> str:
     lines = [
         f"{'law':9} {'wind':>5} {'joined':>8} {'held':>6} {'join/dubins':>11} {'worst':>6} {'rms m':>7} "
-        f"{'settled':>8} {'max m':>7} {'overshoot':>9} {'avoidable':>9} {'bank':>5} {'us/step':>8}"
+        f"{'settled':>8} {'max m':>7} {'overshoot':>9} {'avoidable':>9} {'bank':>5} {'us/step':>8} {'p99 us':>7}"
     ]
     for law in dict.fromkeys(r["law"] for r in rows):
         for wind in dict.fromkeys(r["wind_mps"] for r in rows):
@@ -181,7 +183,8 @@ def summarise(rows: list[dict]) -> str:
                 f"{max(r['overshoot_m'] for r in sel):9.1f} "
                 f"{max(_avoidable(r) for r in sel):9.1f} "
                 f"{max(r['bank_max_deg'] for r in sel):5.1f} "
-                f"{statistics.median(r['us_per_step'] for r in sel):8.1f}"
+                f"{statistics.median(r['us_per_step'] for r in sel):8.1f} "
+                f"{max(r['us_p99'] for r in sel):7.1f}"
             )
     lines.append(
         "joined: within 2 m for 10 s; held: joined and never beyond the wind's bound after (5 m to "
@@ -189,7 +192,8 @@ def summarise(rows: list[dict]) -> str:
         "rms: median over joined flights of the RMS after joining; settled: from 20 s after joining; "
         "max: worst |xtrack| after joining; overshoot: worst excursion past the path on the crossing "
         "that ends the approach; avoidable: worst overshoot beyond the least a full-bank turn allows "
-        "from that start in that wind; bank: the law's largest demand."
+        "from that start in that wind; bank: the law's largest demand; us/step: the median flight's "
+        "median call; p99 us: the slowest flight's 99th percentile call."
     )
     lines += ["", f"{'calm, by path':24} " + " ".join(f"{p:>17}" for p in bench_paths())]
     lines.append(f"{'law':24} " + " ".join(f"{'median  worst':>17}" for _ in bench_paths()))
@@ -227,6 +231,7 @@ def write_json(rows: list[dict], path: FsPath) -> None:
         "effort",
         "bank_max_deg",
         "us_per_step",
+        "us_p99",
         "xtrack_rms_settled_m",
         "held",
         "xtrack_max_after_join_m",

@@ -98,8 +98,7 @@ def fly(
             out = follower.step(state, dt)
             spent = time.perf_counter() - t0
             res.law_seconds += spent
-            if k % 50 == 0:
-                res.law_call_us.append(spent * 1e6)
+            res.law_call_us.append(spent * 1e6)  # every call: a stride would alias the law's periodic work
         else:
             out = follower.step(state, dt)
         res.law_calls += 1
