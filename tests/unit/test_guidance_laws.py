@@ -344,7 +344,7 @@ def test_the_curvature_preview_does_not_step_over_a_curves_tightest_point(wind_m
     # GIVEN the bench's figure eight, whose lobes tighten over a few seconds of flight; THEN
     # from every particle position round it, the airspeed the preview allows is within 0.1 m/s
     # of the one a dense scan of the same stretch allows (points 2 s apart read up to 0.28 m/s
-    # above it, enough for the 6-DoF aircraft to run out of bank in the tight end)
+    # above it: a curve's tightest stretch fell between them)
     path, t_ref = bench_paths()["lemniscate"]
     wind_north, wind_east = bench_wind(path, t_ref, wind_mps)
     worst = 0.0
