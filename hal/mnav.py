@@ -155,8 +155,13 @@ def build_mnav_udp_board(
     clock: Clock = sim_clock if lockstep else MonotonicClock()
     backend = MnavBackend(clock, magnetometer)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.bind(listen)
+    try:  # exclusively (no SO_REUSEADDR): two daemons sharing a bus would each fly half its frames
+        sock.bind(listen)
+    except OSError as err:
+        sock.close()
+        raise OSError(
+            f"the MNAV bus {listen[0]}:{listen[1]} cannot be bound: {err.strerror} (one bus, one daemon)"
+        ) from None
     receiver = DatagramReceiver(sock, (LOCKSTEP_SPIN_S if spin_s is None else spin_s) if lockstep else 0.0)
     state = _BusState()
 

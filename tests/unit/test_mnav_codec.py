@@ -180,3 +180,21 @@ def test_the_sitl_board_without_its_magnetometer_reports_a_6_dof_imu():
     for backend in (with_mag, without):
         backend.ingest(packet, 0)
     assert with_mag.imu.read().mag_gauss is not None and without.imu.read().mag_gauss is None
+
+
+def test_a_second_daemon_on_the_same_simulated_bus_is_refused_and_says_why():
+    # two daemons bound to one bus port (a start racing another for a free port) would each
+    # receive some of the simulator's frames and answer them: the flight silently mixed
+    import socket
+
+    from hal.mnav import build_mnav_udp_board
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    first = build_mnav_udp_board(("127.0.0.1", port))
+    try:
+        with pytest.raises(OSError, match=f"MNAV bus 127.0.0.1:{port} cannot be bound.*one bus, one daemon"):
+            build_mnav_udp_board(("127.0.0.1", port))
+    finally:
+        first.close()
