@@ -160,7 +160,7 @@ def build_mnav_udp_board(
     except OSError as err:
         sock.close()
         raise OSError(
-            f"the MNAV bus {listen[0]}:{listen[1]} cannot be bound: {err.strerror} (one bus, one daemon)"
+            f"the MNAV bus {listen[0]}:{listen[1]} cannot be bound: {err.strerror or err} (one bus, one daemon)"
         ) from None
     receiver = DatagramReceiver(sock, (LOCKSTEP_SPIN_S if spin_s is None else spin_s) if lockstep else 0.0)
     state = _BusState()

@@ -22,7 +22,6 @@ def _bench_guidance(args: argparse.Namespace) -> int:
     winds = (0.0, 18.0) if args.quick else bg.WINDS_MPS
     rows = bg.run_bench(winds=winds, offsets=offsets, duration_s=args.duration, workers=args.workers, progress=progress)
     print(bg.summarise(rows))
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     bg.write_json(rows, Path(args.json))
     print(f"wrote {len(rows)} rows to {args.json}")
     return 0

@@ -97,7 +97,7 @@ it, an airspeed of at least hypot(w_cross, max(LYA_GSP_MIN - w_along, 0)) to mov
 at LYA_GSP_MIN. The law asks for that (plus FEASIBILITY_BUFFER_MPS) as ``airspeed_ref_mps``,
 the least airspeed it needs; the vehicle flies the larger of it and the cruise airspeed,
 capped at ARSPD_MAX. A tight curve flown downwind asks for the opposite: the path's
-curvature over the next PREVIEW_S seconds (read every PREVIEW_PERIOD_S, at points a second
+curvature over the next PREVIEW_S seconds (read every PREVIEW_PERIOD_S, at points PREVIEW_SPACING_S
 of flight apart, so that a curve's tightest stretch is not stepped over) caps the airspeed
 asked for at the speed whose turn takes at most a fraction of the bank limit in this wind,
 never below what the wind needs. The rest of the bank is the margin for what the plan does
@@ -223,7 +223,8 @@ MIN_PARALLEL_FRACTION = 0.05  # of the curve's radius left to the parallel one (
 INSIDE_BANK_FRACTION = 0.8  # of the curvature preview's bank fraction, for the curve the aircraft is inside...
 INSIDE_DEPTH_FULL = 0.1  # ...from this depth (e_d over the curve's radius), blended in from the path
 PREVIEW_S = 8.0  # how far ahead (in time at the ground speed) the path's curvature is read
-PREVIEW_POINTS = 8  # path points read over that preview, besides the particle's own (a second apart)
+PREVIEW_SPACING_S = 1.0  # between the path points read over that preview...
+PREVIEW_POINTS = round(PREVIEW_S / PREVIEW_SPACING_S)  # ...besides the particle's own
 PREVIEW_PERIOD_S = 0.5  # how often the preview is read (the airspeed moves in seconds)
 SHORTFALL_STEP_S = 1.0  # spacing (in time at the ground speed) of the walk ahead for a bank shortfall...
 SHORTFALL_HORIZON_S = 16.0  # ...and how far it reads

@@ -50,7 +50,6 @@ class FlightResult:
     xtrack_m: list[float] = field(default_factory=list)
     bank_cmd_rad: list[float] = field(default_factory=list)
     course_rate_cmd_rps: list[float] = field(default_factory=list)
-    law_seconds: float = 0.0
     law_calls: int = 0
     law_call_us: list[float] = field(default_factory=list)
     path_end_s: float | None = None  # when the nearest point reached the end of an open path
@@ -97,7 +96,6 @@ def fly(
             t0 = time.perf_counter()
             out = follower.step(state, dt)
             spent = time.perf_counter() - t0
-            res.law_seconds += spent
             res.law_call_us.append(spent * 1e6)  # every call: a stride would alias the law's periodic work
         else:
             out = follower.step(state, dt)
