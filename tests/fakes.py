@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from autopilot.daemon import Daemon
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.vehicle import Vehicle
+from hal.atmosphere import pressure_altitude_m
 from hal.contracts import AirspeedSample, BaroSample, BatterySample, GnssSample, ImuSample, RcSample, TruthSample
 from hal.null import NullBoard
 
@@ -35,6 +36,7 @@ class World:
     imu: bool = True
     gps: bool = True
     baro: bool = True
+    baro_glitch_pa: float | None = None  # the barometer reads this pressure instead of the air's
     pitot: bool = True
     freeze_imu: bool = False
     rc: tuple[tuple[int, ...], bool] | None = None  # (channels, signal) or no receiver
@@ -84,7 +86,10 @@ class World:
         if self.gps and t - self._last_gps_us >= GPS_PERIOD_US:
             self._last_gps_us = t
             board.gnss.put(GnssSample(t, lat, lon, alt, (vn, ve, 0.0), 3, 10))
-        if self.baro:
+        if self.baro and self.baro_glitch_pa is not None:
+            p = self.baro_glitch_pa
+            board.baro.put(BaroSample(t, p, 20.0, pressure_altitude_m(p) if p >= 0.0 else math.nan))
+        elif self.baro:
             board.baro.put(BaroSample(t, 101325.0 * (1 - alt / 44330.0) ** 5.255, 20.0, alt + dither))
         if self.pitot:
             board.airspeed.put(AirspeedSample(t, self.airspeed_mps + dither))

@@ -14,6 +14,25 @@ airspeed (a start into a 9 m/s headwind failed a healthy pitot 2 s after take-of
 the pitot failed the wind is not learnt, so it stayed failed). A pitot that blocks in those
 first 20 s (or in the 20 s after an in-flight restart, which starts the wind again) is caught
 only once the check starts; the pre-arm checks catch a silent pitot, not a blocked one.
+
+Every barometer sample is gated before it is filtered. ``baro_plausible`` refuses a pressure
+outside the atmosphere this aircraft can fly in (a BMP085 read of zeros compensates to
+256 808 Pa, 1.7 km below sea level; 0 Pa would zero the air density) and, with BARO_FLTR_RNG
+set, one further than that percentage from a running mean of the pressure (ArduPilot's
+AP_Baro mean filter: a refused sample moves the mean by at most 4 %; ArduPilot ships it off).
+``on_baro`` then gates the height innovation, as the EKF does: a sample whose altitude is more
+than EKF_HGT_GATE_M from the predicted one (the filtered altitude moved on by the climb rate)
+is refused. While GPS measures height the gate stays fixed, so a stuck or offset barometer is
+never believed over it; with neither, it widens at HGT_GATE_GROWTH_MPS so the barometer is
+taken back. The baro is healthy (``baro_ok``) while a sample passed every gate within
+BARO_TIMEOUT_S (ArduPilot's AP_Baro health timeout); a failed baro is replaced by the GPS
+altitude and climb rate, fix by fix, and its offset is left alone so that its own samples,
+not the GPS, must agree again to bring it back. ``baro_glitch`` holds for BARO_GLITCH_HOLD_S
+after a refused sample, so an episode of glitches is announced once.
+
+A pitot sample the estimator refuses (non-finite, negative, absurd) counts toward the same
+failure as a disagreement: ARSPD_FAIL_S of refused samples fails the airspeed, accepted ones
+wear the count down again.
 """
 
 from __future__ import annotations
@@ -34,60 +53,140 @@ BARO_LPF_K = 0.2  # per sample: barometric altitude filter
 CLIMB_LPF_K = 0.1  # per sample: climb-rate filter
 MIN_PLAUSIBLE_TEMP_K = 150.0  # a colder reading is not used for the density
 AIRSPEED_LPF_K = 0.5  # per sample: airspeed filter
+MIN_PLAUSIBLE_PRESSURE_PA = 30000.0  # about 9 km: far above this airframe's ceiling
+MAX_PLAUSIBLE_PRESSURE_PA = 110000.0  # above the highest sea-level pressure recorded (108.4 kPa)
+BARO_MEAN_K = 0.1  # per sample: the BARO_FLTR_RNG running mean (ArduPilot's coefficient)
+BARO_TIMEOUT_S = 0.5  # no sample through the gates for this long: the baro has failed
+BARO_GLITCH_HOLD_S = 2.0  # a refused sample this recent keeps the glitch announced
+HGT_GATE_GROWTH_MPS = 15.0  # the height gate widens this fast while nothing measures height
+GPS_HGT_K = 0.3  # per fix: with the baro failed, the altitude toward the GPS altitude
 
 PARAMS = (
     ParamSpec("ARSPD_FAIL_S", 2.0, 0.5, 20.0, "s", "pitot disagreement before failure"),
     ParamSpec("ARSPD_FAIL_MPS", 5.0, 1.0, 20.0, "m/s", "pitot disagreement threshold"),
+    ParamSpec(
+        "BARO_FLTR_RNG", 0, 0, 100, "%", "refuse a pressure this far from the running mean (0: off)", integer=True
+    ),
+    ParamSpec("EKF_HGT_GATE_M", 10.0, 1.0, 1000.0, "m", "baro height innovation above which a sample is refused"),
 )
 
 
 class AirDataFilter:
-    """Writes ``down_m``, ``airspeed_mps`` and ``airspeed_ok`` of the ``NavState``."""
+    """Writes ``down_m``, ``baro_ok``, ``baro_glitch``, ``airspeed_mps`` and ``airspeed_ok`` of
+    the ``NavState``."""
 
     def __init__(self, params: ParamRegistry) -> None:
         self.p = params
         self.baro_offset_m: float | None = None
         self.down_velocity_mps = 0.0  # the filtered climb rate, down positive
         self.restored_alt = False  # resumed in the air: the first altitude is not zero
+        self.mean_pressure_pa: float | None = None  # BARO_FLTR_RNG's running mean
+        self.baro_passed_us = -(10**12)  # the last sample through every gate
+        self.baro_refused_us = -(10**12)  # the last refused sample
         self.airspeed_raw = 0.0
         self.airspeed_disagree_s = 0.0
+        self.pitot_refused_s = 0.0  # refused pitot samples, worn down by accepted ones
+        self.pitot_seen_us: int | None = None  # the last pitot sample, refused or not
 
-    def trim_to_gps(self, gps_down_m: float, s: NavState) -> None:
-        """Pull the barometric altitude slowly toward GPS: a larger offset lowers the estimate."""
-        if self.baro_offset_m is not None:
+    def baro_plausible(self, pressure_pa: float) -> bool:
+        """A finite pressure within the atmosphere and, with BARO_FLTR_RNG, near the running mean."""
+        if not MIN_PLAUSIBLE_PRESSURE_PA <= pressure_pa <= MAX_PLAUSIBLE_PRESSURE_PA:
+            return False
+        range_pct = self.p["BARO_FLTR_RNG"]
+        if range_pct <= 0:
+            return True
+        mean = self.mean_pressure_pa
+        if mean is None:
+            self.mean_pressure_pa = pressure_pa
+            return True
+        d = abs(mean - pressure_pa) / (mean + pressure_pa)  # x 200: percent of the mean
+        k, ok = BARO_MEAN_K, d * 200.0 <= range_pct
+        if not ok:
+            k /= d * 10.0  # d > range/200: a refused sample moves the mean by at most 4 %
+        self.mean_pressure_pa = mean + k * (pressure_pa - mean)
+        return ok
+
+    def baro_passed(self, t_us: int) -> None:
+        self.baro_passed_us = t_us
+
+    def baro_refused(self, t_us: int) -> None:
+        self.baro_refused_us = t_us
+
+    def check_baro(self, t_us: int, s: NavState) -> None:
+        """The baro's health and glitch flags at ``t_us``."""
+        s.baro_ok = t_us - self.baro_passed_us <= BARO_TIMEOUT_S * 1e6
+        s.baro_glitch = t_us - self.baro_refused_us < BARO_GLITCH_HOLD_S * 1e6
+
+    def on_gps_height(self, gps_down_m: float, gps_down_velocity_mps: float, s: NavState) -> None:
+        """A fix's height: with the baro healthy, pull the barometric altitude slowly toward it
+        (a larger offset lowers the estimate); with it failed, fly on the GPS altitude."""
+        if not s.baro_ok:
+            s.down_m += GPS_HGT_K * (gps_down_m - s.down_m)
+            self.down_velocity_mps = gps_down_velocity_mps
+        elif self.baro_offset_m is not None:
             self.baro_offset_m -= BARO_TRIM_GAIN * ((-gps_down_m) - (-s.down_m))
 
-    def on_baro(self, b: BaroSample, dt: float, s: NavState) -> None:
-        if self.baro_offset_m is None:
-            self.baro_offset_m = b.pressure_alt_m
-            return
+    def on_baro(self, b: BaroSample, s: NavState) -> bool:
+        """Filter a plausible sample, or refuse it at the height gate (False)."""
+        if self.baro_offset_m is None:  # the barometric altitude starts at the estimate's
+            self.baro_offset_m = b.pressure_alt_m + s.down_m
+            return True
         alt = b.pressure_alt_m - self.baro_offset_m
         if self.restored_alt:
             self.restored_alt = False
             s.down_m = -alt
+        dt = (b.t_us - self.baro_passed_us) * 1e-6
         prev = -s.down_m
+        predicted = prev - self.down_velocity_mps * dt if 0.0 < dt < MAX_SAMPLE_GAP_S else prev
+        gate = self.p["EKF_HGT_GATE_M"]
+        if not s.gps_ok:
+            gate += HGT_GATE_GROWTH_MPS * max(0.0, dt - BARO_TIMEOUT_S)
+        if abs(alt - predicted) > gate:
+            return False
         s.down_m = -(prev + BARO_LPF_K * (alt - prev))
         if 0.0 < dt < MAX_SAMPLE_GAP_S:
             climb = (-s.down_m - prev) / dt
             self.down_velocity_mps += CLIMB_LPF_K * (-climb - self.down_velocity_mps)
+        return True
+
+    def _judge_pitot(self, s: NavState) -> None:
+        fail_s = self.p["ARSPD_FAIL_S"]
+        if self.airspeed_disagree_s > fail_s or self.pitot_refused_s > fail_s:
+            s.airspeed_ok = False
+        elif self.airspeed_disagree_s == 0.0 and self.pitot_refused_s == 0.0:
+            s.airspeed_ok = True
+
+    def _synthetic(self, s: NavState, vel_ned: tuple[float, float, float]) -> float:
+        vn, ve, _ = vel_ned
+        return math.hypot(vn - s.wind_ne_mps[0], ve - s.wind_ne_mps[1])
+
+    def pitot_refused(self, t_us: int, s: NavState, vel_ned: tuple[float, float, float]) -> None:
+        """A refused pitot sample: the time since the sample before counts toward the failure."""
+        if self.pitot_seen_us is not None:
+            dt = (t_us - self.pitot_seen_us) * 1e-6
+            if 0.0 < dt < MAX_SAMPLE_GAP_S:
+                self.pitot_refused_s += dt
+        self.pitot_seen_us = t_us
+        self._judge_pitot(s)
+        if not s.airspeed_ok and s.gps_ok:
+            s.airspeed_mps = self._synthetic(s, vel_ned)
 
     def on_airspeed(self, a: AirspeedSample, dt: float, s: NavState, vel_ned: tuple[float, float, float]) -> float:
         """The true airspeed of ``a``; the airspeed and its health updated."""
+        self.pitot_seen_us = a.t_us
         t_k = s.temp_c + 273.15
         rho = s.pressure_pa / (AIR_GAS_CONSTANT_J_KG_K * t_k) if t_k > MIN_PLAUSIBLE_TEMP_K else RHO0_KGPM3
         tas = a.airspeed_mps * math.sqrt(RHO0_KGPM3 / rho)
         self.airspeed_raw = tas
-        vn, ve, _ = vel_ned
-        synthetic = math.hypot(vn - s.wind_ne_mps[0], ve - s.wind_ne_mps[1])
+        synthetic = self._synthetic(s, vel_ned)
+        if 0.0 < dt < MAX_SAMPLE_GAP_S:
+            self.pitot_refused_s = max(0.0, self.pitot_refused_s - dt)
         if s.gps_ok and s.wind_learnt_s >= WIND_SETTLED_S and 0.0 < dt < MAX_SAMPLE_GAP_S:
             if abs(tas - synthetic) > self.p["ARSPD_FAIL_MPS"]:
                 self.airspeed_disagree_s += dt
             else:
                 self.airspeed_disagree_s = max(0.0, self.airspeed_disagree_s - dt)
-            if self.airspeed_disagree_s > self.p["ARSPD_FAIL_S"]:
-                s.airspeed_ok = False
-            elif self.airspeed_disagree_s == 0.0:
-                s.airspeed_ok = True
+        self._judge_pitot(s)
         if s.airspeed_ok:
             s.airspeed_mps += AIRSPEED_LPF_K * (tas - s.airspeed_mps)
         elif s.gps_ok:

@@ -18,8 +18,11 @@ calibrations average (``calibrate``).
 
 Each filter writes its part of one ``NavState``; ``finish`` releases the navigation output and
 the geodetic position once a cycle. Every sample is checked where it enters: a non-finite
-value, a fix outside the globe or at exactly 0, 0 is refused and counted
-(``rejected_samples``), never integrated. A daemon restarted in flight ``restore``s home, the
+value, a fix outside the globe or at exactly 0, 0, a pressure outside the atmosphere (or the
+BARO_FLTR_RNG band) or off the height gate (``air_data``), a negative or absurd airspeed is
+refused and counted (``rejected_samples``), never integrated; refused pitot samples count
+toward the pitot's failure, and a barometer with nothing through its gates for BARO_TIMEOUT_S
+is failed (``baro_ok``) and the height flown on GPS. A daemon restarted in flight ``restore``s home, the
 baro offset and the heading it saved.
 
 ``TruthEstimator`` is the SITL truth switch: the same entry checks and sensor bookkeeping
@@ -143,29 +146,32 @@ class Estimator:
 
     def _filter_fix(self, g: GnssSample, north_m: float, east_m: float, down_m: float) -> None:
         s = self.state
-        self.air.trim_to_gps(down_m, s)
+        self.air.on_gps_height(down_m, g.vel_ned_mps[2], s)
         if self.navigation.fuse(g, north_m, east_m, s):
             self.attitude.on_fix(g)
 
     def on_baro(self, b: BaroSample) -> None:
-        s = self.state
-        if not _finite(b.pressure_pa, b.pressure_alt_m):
+        s, air = self.state, self.air
+        if not (_finite(b.pressure_pa, b.pressure_alt_m) and air.baro_plausible(b.pressure_pa)):
             self.rejected_samples += 1
+            air.baro_refused(b.t_us)
             return
         s.pressure_pa = b.pressure_pa
-        dt = (b.t_us - s.last_baro_us) * 1e-6
         s.last_baro_us = b.t_us
-        if s.home is None:
-            return
-        self._filter_baro(b, dt)
+        if s.home is None or self._filter_baro(b):
+            air.baro_passed(b.t_us)
+        else:
+            self.rejected_samples += 1
+            air.baro_refused(b.t_us)
 
-    def _filter_baro(self, b: BaroSample, dt: float) -> None:
-        self.air.on_baro(b, dt, self.state)
+    def _filter_baro(self, b: BaroSample) -> bool:
+        return self.air.on_baro(b, self.state)
 
     def on_airspeed(self, a: AirspeedSample) -> None:
         s = self.state
         if not (math.isfinite(a.airspeed_mps) and 0.0 <= a.airspeed_mps < MAX_PLAUSIBLE_AIRSPEED_MPS):
             self.rejected_samples += 1
+            self._refuse_airspeed(a)
             return
         dt = (a.t_us - s.last_airspeed_us) * 1e-6
         s.last_airspeed_us = a.t_us
@@ -177,10 +183,14 @@ class Estimator:
         if s.airspeed_ok and 0.0 < dt < MAX_SAMPLE_GAP_S:
             learn_wind(s, tas, dt, vel)
 
+    def _refuse_airspeed(self, a: AirspeedSample) -> None:
+        self.air.pitot_refused(a.t_us, self.state, self.navigation.vel_ned_mps)
+
     def finish(self, t_us: int) -> NavState:
         """The cycle's estimate (the same object each time)."""
         s = self.state
         s.t_us = t_us
+        self.air.check_baro(t_us, s)
         self._before_output(t_us)
         self.navigation.output(s)
         if s.home is not None:
@@ -212,12 +222,16 @@ class TruthEstimator(Estimator):
     def _filter_fix(self, g: GnssSample, north_m: float, east_m: float, down_m: float) -> None:
         self.state.last_gps_us, self.state.gps_ok = g.t_us, True
 
-    def _filter_baro(self, b: BaroSample, dt: float) -> None:
+    def _filter_baro(self, b: BaroSample) -> bool:
         if self.air.baro_offset_m is None:
             self.air.baro_offset_m = b.pressure_alt_m
+        return True
 
     def _filter_airspeed(self, a: AirspeedSample, dt: float) -> None:
         return  # the truth record carries the airspeed
+
+    def _refuse_airspeed(self, a: AirspeedSample) -> None:
+        return  # the truth record carries the airspeed and its health
 
     def _before_output(self, t_us: int) -> None:
         s = self.state

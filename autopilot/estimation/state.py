@@ -34,6 +34,8 @@ class NavState:
     gps_glitch: bool = False
     dead_reckoning: bool = False
     airspeed_ok: bool = True
+    baro_ok: bool = False  # a baro sample passed every gate lately (air_data.BARO_TIMEOUT_S)
+    baro_glitch: bool = False  # baro samples refused lately
     last_gps_us: int = -(10**12)
     last_imu_us: int = -(10**12)
     last_baro_us: int = -(10**12)

@@ -91,7 +91,7 @@ def _sensor_bits(core: LinkCore) -> tuple[int, int, int]:
         M.MAV_SYS_STATUS_SENSOR_3D_GYRO: ("imu", "imu" not in stale),
         M.MAV_SYS_STATUS_SENSOR_3D_ACCEL: ("imu", "imu" not in stale),
         M.MAV_SYS_STATUS_SENSOR_3D_MAG: ("mag", nav.mag_gauss is not None and "imu" not in stale),
-        M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: ("baro", "baro" not in stale),
+        M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: ("baro", nav.baro_ok and "baro" not in stale),
         M.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE: ("airspeed", nav.airspeed_ok and "airspeed" not in stale),
         M.MAV_SYS_STATUS_SENSOR_GPS: ("gnss", nav.gps_ok),
         M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER: ("rc", not v.failsafes.is_active("rc_short")),

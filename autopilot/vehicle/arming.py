@@ -47,6 +47,8 @@ def prearm_failures(nav: NavState, stale: frozenset[str], recent_faults: int) ->
         problems.append("GPS not healthy")
     if stale:
         problems.append("stale " + ",".join(sorted(stale)))
+    if not nav.baro_ok and "baro" not in stale:
+        problems.append("baro not healthy")
     if recent_faults:
         problems.append(f"{recent_faults} internal fault(s)")
     return problems

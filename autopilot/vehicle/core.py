@@ -784,6 +784,8 @@ class Vehicle:
             gps_lost=nav.home is not None and not nav.gps_ok,
             gps_glitch=nav.gps_glitch,
             airspeed_failed=not nav.airspeed_ok,
+            baro_failed=not nav.baro_ok,
+            baro_glitch=nav.baro_glitch,
             stale=self.stale,
             internal_fault=now_us < self.fault_latched_until_us,
         )

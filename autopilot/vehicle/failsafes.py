@@ -32,6 +32,8 @@ class FailsafeInputs:
     gps_lost: bool = False  # no usable fix for EKF_GPS_TMO_S: dead reckoning
     gps_glitch: bool = False  # fixes rejected by the innovation gate
     airspeed_failed: bool = False  # the pitot disagrees with GPS and wind: synthetic airspeed
+    baro_failed: bool = False  # no baro sample through the estimator's gates lately: GPS altitude
+    baro_glitch: bool = False  # baro samples refused lately
     stale: frozenset[str] = frozenset()  # sensors silent or frozen for FS_STALE_S
     internal_fault: bool = False  # a flight-critical task raised or produced a non-finite value
 
@@ -120,6 +122,19 @@ FAILSAFES: tuple[FailsafeRow, ...] = (
         "Airspeed failed: synthetic",
         Recovery.STAY,
         "Airspeed recovered",
+    ),
+    FailsafeRow(
+        "baro_glitch",
+        lambda i: i.baro_glitch,
+        None,
+        None,
+        frozenset(),
+        "Baro glitch: sample rejected",
+        Recovery.STAY,
+        "Baro glitch cleared",
+    ),
+    FailsafeRow(
+        "baro", lambda i: i.baro_failed, None, None, frozenset(), "Baro failed: GPS altitude", Recovery.STAY, "Baro recovered"
     ),
     # A stale IMU is not integrated and the surfaces go to trim until it is fresh (vehicle.control).
     FailsafeRow(

@@ -3,7 +3,9 @@
 Each ``poll`` advances at most one step: start a temperature conversion, read it after
 4.5 ms, start a pressure conversion, read it after its oversampling time, compensate
 (hal.codecs.bmp085, the datasheet's integer algorithm) and publish a sample. The loop
-never sleeps on the sensor.
+never sleeps on the sensor. A reading the codec refuses (a bus error's zeros, a result outside
+the chip's range) publishes nothing: the error goes to the board's device-error count and the
+next poll starts a new conversion.
 """
 
 from __future__ import annotations
@@ -45,9 +47,9 @@ class Bmp085Baro:
         else:
             msb, lsb, xlsb = bus.read_i2c_block_data(a, bmp085.REG_RESULT, 3)
             up = ((msb << 16) | (lsb << 8) | xlsb) >> (8 - self.oss)
-            t, p = bmp085.compensate(self.cal, self.ut, up, self.oss)
-            self._sample.put(BaroSample(self.clock.now_us(), float(p), t / 10.0, bmp085.altitude_m(p)))
             self.state = "idle"
+            t, p = bmp085.measure(self.cal, self.ut, up, self.oss)
+            self._sample.put(BaroSample(self.clock.now_us(), float(p), t / 10.0, bmp085.altitude_m(p)))
 
     def read(self) -> BaroSample | None:
         return self._sample.read()
