@@ -17,17 +17,19 @@ only once the check starts; the pre-arm checks catch a silent pitot, not a block
 
 Every barometer sample is gated before it is filtered. ``baro_plausible`` refuses a pressure
 outside the atmosphere this aircraft can fly in (a BMP085 read of zeros compensates to
-256 808 Pa, 1.7 km below sea level; 0 Pa would zero the air density) and, with BARO_FLTR_RNG
-set, one further than that percentage from a running mean of the pressure (ArduPilot's
-AP_Baro mean filter: a refused sample moves the mean by at most 4 %; ArduPilot ships it off).
-``on_baro`` then gates the height innovation, as the EKF does: a sample whose altitude is more
+256 808 Pa, 1.7 km below sea level; 0 Pa would zero the air density), a reading repeated
+unchanged for BARO_FROZEN_S (a live sensor is never that still: ArduPilot's AP_Baro
+data-change timeout) and, with BARO_FLTR_RNG set, one further than that percentage from a
+running mean of the pressure (ArduPilot's AP_Baro mean filter, which ArduPilot ships off; a
+refused sample moves the mean by about 2 % at most). ``on_baro`` then gates the height innovation, as the EKF does: a sample whose altitude is more
 than EKF_HGT_GATE_M from the predicted one (the filtered altitude moved on by the climb rate)
 is refused. While GPS measures height the gate stays fixed, so a stuck or offset barometer is
 never believed over it; with neither, it widens at HGT_GATE_GROWTH_MPS so the barometer is
 taken back. The baro is healthy (``baro_ok``) while a sample passed every gate within
 BARO_TIMEOUT_S (ArduPilot's AP_Baro health timeout); a failed baro is replaced by the GPS
 altitude and climb rate, fix by fix, and its offset is left alone so that its own samples,
-not the GPS, must agree again to bring it back. ``baro_glitch`` holds for BARO_GLITCH_HOLD_S
+not the GPS, must agree again to bring it back; between fixes the altitude moves on the GPS
+climb rate (``step``). ``baro_glitch`` holds for BARO_GLITCH_HOLD_S
 after a refused sample, so an episode of glitches is announced once.
 
 A pitot sample the estimator refuses (non-finite, negative, absurd) counts toward the same
@@ -57,6 +59,7 @@ MIN_PLAUSIBLE_PRESSURE_PA = 30000.0  # about 9 km: far above this airframe's cei
 MAX_PLAUSIBLE_PRESSURE_PA = 110000.0  # above the highest sea-level pressure recorded (108.4 kPa)
 BARO_MEAN_K = 0.1  # per sample: the BARO_FLTR_RNG running mean (ArduPilot's coefficient)
 BARO_TIMEOUT_S = 0.5  # no sample through the gates for this long: the baro has failed
+BARO_FROZEN_S = 2.0  # a reading repeated unchanged this long is refused
 BARO_GLITCH_HOLD_S = 2.0  # a refused sample this recent keeps the glitch announced
 HGT_GATE_GROWTH_MPS = 15.0  # the height gate widens this fast while nothing measures height
 GPS_HGT_K = 0.3  # per fix: with the baro failed, the altitude toward the GPS altitude
@@ -83,14 +86,24 @@ class AirDataFilter:
         self.mean_pressure_pa: float | None = None  # BARO_FLTR_RNG's running mean
         self.baro_passed_us = -(10**12)  # the last sample through every gate
         self.baro_refused_us = -(10**12)  # the last refused sample
+        self.baro_reading: tuple[float, float] | None = None  # the last (pressure, altitude) read
+        self.baro_changed_us = 0  # when the reading last changed
+        self.stepped_us: int | None = None
         self.airspeed_raw = 0.0
         self.airspeed_disagree_s = 0.0
         self.pitot_refused_s = 0.0  # refused pitot samples, worn down by accepted ones
         self.pitot_seen_us: int | None = None  # the last pitot sample, refused or not
 
-    def baro_plausible(self, pressure_pa: float) -> bool:
-        """A finite pressure within the atmosphere and, with BARO_FLTR_RNG, near the running mean."""
+    def baro_plausible(self, b: BaroSample) -> bool:
+        """A finite pressure within the atmosphere, not frozen and, with BARO_FLTR_RNG, near the
+        running mean."""
+        pressure_pa = b.pressure_pa
         if not MIN_PLAUSIBLE_PRESSURE_PA <= pressure_pa <= MAX_PLAUSIBLE_PRESSURE_PA:
+            return False
+        reading = (pressure_pa, b.pressure_alt_m)
+        if reading != self.baro_reading:
+            self.baro_reading, self.baro_changed_us = reading, b.t_us
+        elif b.t_us - self.baro_changed_us > BARO_FROZEN_S * 1e6:
             return False
         range_pct = self.p["BARO_FLTR_RNG"]
         if range_pct <= 0:
@@ -102,7 +115,7 @@ class AirDataFilter:
         d = abs(mean - pressure_pa) / (mean + pressure_pa)  # x 200: percent of the mean
         k, ok = BARO_MEAN_K, d * 200.0 <= range_pct
         if not ok:
-            k /= d * 10.0  # d > range/200: a refused sample moves the mean by at most 4 %
+            k = min(BARO_MEAN_K, BARO_MEAN_K / (d * 10.0))  # the further off, the less it moves the mean
         self.mean_pressure_pa = mean + k * (pressure_pa - mean)
         return ok
 
@@ -112,10 +125,16 @@ class AirDataFilter:
     def baro_refused(self, t_us: int) -> None:
         self.baro_refused_us = t_us
 
-    def check_baro(self, t_us: int, s: NavState) -> None:
-        """The baro's health and glitch flags at ``t_us``."""
+    def step(self, t_us: int, s: NavState) -> None:
+        """Once a cycle: the baro's health and glitch flags; with the baro failed, the altitude
+        moved on the climb rate."""
         s.baro_ok = t_us - self.baro_passed_us <= BARO_TIMEOUT_S * 1e6
         s.baro_glitch = t_us - self.baro_refused_us < BARO_GLITCH_HOLD_S * 1e6
+        if self.stepped_us is not None and not s.baro_ok:
+            dt = (t_us - self.stepped_us) * 1e-6
+            if 0.0 < dt < MAX_SAMPLE_GAP_S:
+                s.down_m += self.down_velocity_mps * dt
+        self.stepped_us = t_us
 
     def on_gps_height(self, gps_down_m: float, gps_down_velocity_mps: float, s: NavState) -> None:
         """A fix's height: with the baro healthy, pull the barometric altitude slowly toward it

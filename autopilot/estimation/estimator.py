@@ -152,7 +152,7 @@ class Estimator:
 
     def on_baro(self, b: BaroSample) -> None:
         s, air = self.state, self.air
-        if not (_finite(b.pressure_pa, b.pressure_alt_m) and air.baro_plausible(b.pressure_pa)):
+        if not (_finite(b.pressure_pa, b.pressure_alt_m) and air.baro_plausible(b)):
             self.rejected_samples += 1
             air.baro_refused(b.t_us)
             return
@@ -190,7 +190,7 @@ class Estimator:
         """The cycle's estimate (the same object each time)."""
         s = self.state
         s.t_us = t_us
-        self.air.check_baro(t_us, s)
+        self.air.step(t_us, s)
         self._before_output(t_us)
         self.navigation.output(s)
         if s.home is not None:

@@ -142,6 +142,27 @@ def test_bmp085_wrong_chip_and_bus_errors_are_named():
         bmp085.Calibration.from_bytes(b"\xff\xff" * 11)
 
 
+@pytest.mark.parametrize(
+    ("ut", "up", "why"),
+    [(27898, 0, "bus error"), (0, 23843, "bus error"), (27898, 0xFFFF, "bus error"), (27898, 60000, "range")],
+    ids=["pressure zeros", "temperature zeros", "pressure ones", "out of range"],
+)
+def test_a_bmp085_reading_of_zeros_or_out_of_range_publishes_nothing_and_the_next_is_read(ut, up, why):
+    # a read of zeros went through the compensation as 256 808 Pa: 1.7 km below sea level
+    t, chip = [0.0], FakeBmp085(ut=ut, up=up)
+    baro = Bmp085Baro(chip, Clock(), oss=0, now_s=lambda: t[0])
+    with pytest.raises(bmp085.Bmp085Error, match=why):
+        for _ in range(3):
+            baro.poll()
+            t[0] += 0.005
+    assert baro.read() is None
+    chip.ut, chip.up = 27898, 23843
+    for _ in range(3):
+        baro.poll()
+        t[0] += 0.005
+    assert baro.read().pressure_pa == 69964  # the state machine started a new conversion
+
+
 # --- u-blox --------------------------------------------------------------------------------
 
 

@@ -1,10 +1,12 @@
 """Hypothesis drives random sequences of ground-station commands, hostile mission uploads,
-parameter sets, RC changes and sensor dropouts against the vehicle on the null board.
+parameter sets, RC changes, sensor dropouts and barometer glitches against the vehicle on the
+null board.
 
 Invariants after every step: no fault was contained (hostile input is refused where it
 enters, never reaches a task), every cycle finishes (an alarm guards each step), servo
 outputs are finite and within their limits, throttle sits at its minimum while disarmed,
-and the mode is always a valid mode."""
+the mode is always a valid mode, and the altitude estimate stays within ALT_BOUND_M of the
+world's."""
 
 from __future__ import annotations
 
@@ -18,10 +20,13 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, ru
 from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem
 from autopilot.params import ParamError
 from autopilot.vehicle import Mode
+from hal.atmosphere import isa_pressure_pa
 from tests.fakes import HOME, Harness
 
 LINE = {"type": "line", "bearing_deg": 0.0, "length_m": 20000.0}
 STEP_WALL_LIMIT_S = 20
+ALT_BOUND_M = 25.0  # the altitude estimate's largest distance from the world's
+PLAUSIBLE_PA = (30000.0, 110000.0)  # a pressure outside is refused wherever it comes from
 
 floats = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e4, 1e4), st.sampled_from([0.0, -1.0, 1.0, 1e9])
@@ -205,6 +210,32 @@ class VehicleUnderFire(RuleBasedStateMachine):
     @rule(sensor=st.sampled_from(["imu", "gps", "baro", "pitot", "freeze_imu"]), on=st.booleans())
     def sensor_drops_out(self, sensor: str, on: bool) -> None:
         setattr(self.h.world, sensor, on if sensor != "freeze_imu" else not on)
+
+    @rule(
+        pressure_pa=st.one_of(
+            st.sampled_from([0.0, -1.0, 256808.0, math.nan, math.inf]),  # 256 808 Pa: a BMP085 read of zeros
+            st.floats(0.0, 2e5),
+            st.floats(-200.0, 200.0).map(lambda dz: isa_pressure_pa(HOME[2] + 100.0 + dz)),  # a spike near the air's
+        ),
+        seconds=st.sampled_from([0.01, 0.05, 0.3, 1.0, 3.0]),
+    )
+    def baro_glitches(self, pressure_pa: float, seconds: float) -> None:
+        world, est = self.h.world, self.h.vehicle.estimator
+        refused = est.rejected_samples
+        world.baro_glitch_pa = pressure_pa
+        try:
+            self._guarded(lambda: self.h.run(seconds))
+        finally:
+            world.baro_glitch_pa = None
+        if world.baro and not PLAUSIBLE_PA[0] <= pressure_pa <= PLAUSIBLE_PA[1]:
+            assert est.rejected_samples > refused, f"{pressure_pa} Pa was taken"
+
+    @invariant()
+    def altitude_estimate_stays_near_the_world(self) -> None:
+        v = self.h.vehicle
+        if v.nav.home is not None:
+            true_rel_m = HOME[2] + self.h.world.alt_m - v.nav.home.alt0_m
+            assert abs(v.nav.alt_rel_m - true_rel_m) <= ALT_BOUND_M, (v.nav.alt_rel_m, true_rel_m)
 
     @invariant()
     def nothing_was_contained(self) -> None:
