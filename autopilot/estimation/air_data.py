@@ -3,10 +3,11 @@
 Theory of operation
 -------------------
 Altitude is barometric relative to home (the pressure altitude at the first sample after home
-is set), low-passed, its offset trimmed slowly toward the GPS altitude; a daemon restarted in
-the air starts at the restored altitude rather than at zero. The climb rate is the filtered
-altitude's derivative, low-passed again. The pitot's indicated airspeed becomes true airspeed
-with the density from the baro's pressure and temperature. When the pitot disagrees with
+is set; a baro that starts later starts at the estimate's altitude), low-passed, its offset
+trimmed slowly toward the GPS altitude; a daemon restarted in the air starts at the restored
+altitude rather than at zero. The climb rate is the filtered altitude's derivative, low-passed
+again. The pitot's indicated airspeed becomes true airspeed with the density from the baro's
+pressure and temperature (the pressure of the last sample that passed the gates). When the pitot disagrees with
 ground speed minus wind by ARSPD_FAIL_MPS for ARSPD_FAIL_S, the airspeed is declared failed
 and replaced by that synthetic airspeed until it agrees again. The check waits until the wind
 has been learnt for WIND_SETTLED_S: before, ground speed minus a wind not yet learnt is no
@@ -21,16 +22,18 @@ outside the atmosphere this aircraft can fly in (a BMP085 read of zeros compensa
 unchanged for BARO_FROZEN_S (a live sensor is never that still: ArduPilot's AP_Baro
 data-change timeout) and, with BARO_FLTR_RNG set, one further than that percentage from a
 running mean of the pressure (ArduPilot's AP_Baro mean filter, which ArduPilot ships off; a
-refused sample moves the mean by about 2 % at most). ``on_baro`` then gates the height innovation, as the EKF does: a sample whose altitude is more
-than EKF_HGT_GATE_M from the predicted one (the filtered altitude moved on by the climb rate)
-is refused. While GPS measures height the gate stays fixed, so a stuck or offset barometer is
-never believed over it; with neither, it widens at HGT_GATE_GROWTH_MPS so the barometer is
-taken back. The baro is healthy (``baro_ok``) while a sample passed every gate within
-BARO_TIMEOUT_S (ArduPilot's AP_Baro health timeout); a failed baro is replaced by the GPS
-altitude and climb rate, fix by fix, and its offset is left alone so that its own samples,
-not the GPS, must agree again to bring it back; between fixes the altitude moves on the GPS
-climb rate (``step``). ``baro_glitch`` holds for BARO_GLITCH_HOLD_S
-after a refused sample, so an episode of glitches is announced once.
+refused sample moves the mean by about 2 % at most). ``on_baro`` then gates the height
+innovation, as the EKF does: a sample more than EKF_HGT_GATE_M from the predicted altitude
+(the filtered one moved on by the climb rate) is refused. While GPS measures height the gate
+stays fixed, so an offset barometer is never believed over it; with neither, the gate widens
+at HGT_GATE_GROWTH_MPS so that the barometer is taken back.
+
+The baro is healthy (``baro_ok``) while a sample passed every gate within BARO_TIMEOUT_S
+(ArduPilot's AP_Baro health timeout). A failed baro is replaced by GPS: each fix pulls the
+altitude toward the GPS altitude and sets the climb rate to the GPS's, and between fixes the
+altitude moves on that climb rate (``step``). Its offset is left alone, so that its own
+samples, not the GPS, must agree again to bring it back. ``baro_glitch`` holds for
+BARO_GLITCH_HOLD_S after a refused sample, so an episode of glitches is announced once.
 
 A pitot sample the estimator refuses (non-finite, negative, absurd) counts toward the same
 failure as a disagreement: ARSPD_FAIL_S of refused samples fails the airspeed, accepted ones
@@ -84,11 +87,11 @@ class AirDataFilter:
         self.down_velocity_mps = 0.0  # the filtered climb rate, down positive
         self.restored_alt = False  # resumed in the air: the first altitude is not zero
         self.mean_pressure_pa: float | None = None  # BARO_FLTR_RNG's running mean
-        self.baro_passed_us = -(10**12)  # the last sample through every gate
-        self.baro_refused_us = -(10**12)  # the last refused sample
+        self.baro_passed_us = -(10**12)  # the last sample through every gate (the estimator's)
+        self.baro_refused_us = -(10**12)  # the last refused sample (the estimator's)
         self.baro_reading: tuple[float, float] | None = None  # the last (pressure, altitude) read
         self.baro_changed_us = 0  # when the reading last changed
-        self.stepped_us: int | None = None
+        self.stepped_us: int | None = None  # the last ``step``
         self.airspeed_raw = 0.0
         self.airspeed_disagree_s = 0.0
         self.pitot_refused_s = 0.0  # refused pitot samples, worn down by accepted ones
@@ -118,12 +121,6 @@ class AirDataFilter:
             k = min(BARO_MEAN_K, BARO_MEAN_K / (d * 10.0))  # the further off, the less it moves the mean
         self.mean_pressure_pa = mean + k * (pressure_pa - mean)
         return ok
-
-    def baro_passed(self, t_us: int) -> None:
-        self.baro_passed_us = t_us
-
-    def baro_refused(self, t_us: int) -> None:
-        self.baro_refused_us = t_us
 
     def step(self, t_us: int, s: NavState) -> None:
         """Once a cycle: the baro's health and glitch flags; with the baro failed, the altitude

@@ -154,15 +154,15 @@ class Estimator:
         s, air = self.state, self.air
         if not (_finite(b.pressure_pa, b.pressure_alt_m) and air.baro_plausible(b)):
             self.rejected_samples += 1
-            air.baro_refused(b.t_us)
+            air.baro_refused_us = b.t_us
             return
         s.pressure_pa = b.pressure_pa
         s.last_baro_us = b.t_us
         if s.home is None or self._filter_baro(b):
-            air.baro_passed(b.t_us)
+            air.baro_passed_us = b.t_us
         else:
             self.rejected_samples += 1
-            air.baro_refused(b.t_us)
+            air.baro_refused_us = b.t_us
 
     def _filter_baro(self, b: BaroSample) -> bool:
         return self.air.on_baro(b, self.state)

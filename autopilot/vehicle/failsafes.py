@@ -134,7 +134,14 @@ FAILSAFES: tuple[FailsafeRow, ...] = (
         "Baro glitch cleared",
     ),
     FailsafeRow(
-        "baro", lambda i: i.baro_failed, None, None, frozenset(), "Baro failed: GPS altitude", Recovery.STAY, "Baro recovered"
+        "baro",
+        lambda i: i.baro_failed,
+        None,
+        None,
+        frozenset(),
+        "Baro failed: GPS altitude",
+        Recovery.STAY,
+        "Baro recovered",
     ),
     # A stale IMU is not integrated and the surfaces go to trim until it is fresh (vehicle.control).
     FailsafeRow(
