@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 import pytest
 
-from autopilot.estimation.air_data import BARO_FROZEN_S, BARO_TIMEOUT_S
+from autopilot.estimation.air_data import BARO_FROZEN_S, BARO_GLITCH_HOLD_S, BARO_TIMEOUT_S
 from autopilot.estimation.estimator import Estimator
 from autopilot.vehicle import all_params
 from hal.atmosphere import isa_pressure_pa, pressure_altitude_m
@@ -84,10 +84,10 @@ def test_a_real_climb_passes_the_height_gate_sample_by_sample():
 
 def test_the_glitch_flag_holds_through_an_episode_and_clears_after_it():
     f = Flight()
-    for _ in range(5):  # five glitches half a second apart: one episode
-        f.one_baro_sample(0.0)[:50]
+    for _ in range(5):  # five glitches a second apart, closer than BARO_GLITCH_HOLD_S: one episode
+        f.one_baro_sample(0.0)
         assert f.est.state.baro_glitch
-    f.fly(2.0)
+    f.fly(BARO_GLITCH_HOLD_S)
     assert not f.est.state.baro_glitch
 
 
