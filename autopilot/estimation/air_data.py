@@ -26,12 +26,12 @@ refused sample moves the mean by about 2 % at most). ``on_baro`` then gates the 
 innovation, as the EKF does: a sample more than EKF_HGT_GATE_M from the predicted altitude
 (the filtered one moved on by the climb rate) is refused. While GPS measures height the gate
 stays fixed, so an offset barometer is never believed over it; with neither, the gate widens
-at HGT_GATE_GROWTH_MPS so that the barometer is taken back.
+at HGT_GATE_GROWTH_MPS so that the barometer is taken back, its altitude at once.
 
 The baro is healthy (``baro_ok``) while a sample passed every gate within BARO_TIMEOUT_S
 (ArduPilot's AP_Baro health timeout). A failed baro is replaced by GPS: each fix pulls the
 altitude toward the GPS altitude and sets the climb rate to the GPS's, and between fixes the
-altitude moves on that climb rate (``step``). Its offset is left alone, so that its own
+altitude moves on that climb rate (``step``); with the GPS silent too, the altitude is held. Its offset is left alone, so that its own
 samples, not the GPS, must agree again to bring it back. ``baro_glitch`` holds for
 BARO_GLITCH_HOLD_S after a refused sample, so an episode of glitches is announced once.
 
@@ -124,10 +124,10 @@ class AirDataFilter:
 
     def step(self, t_us: int, s: NavState) -> None:
         """Once a cycle: the baro's health and glitch flags; with the baro failed, the altitude
-        moved on the climb rate."""
+        moved on the GPS climb rate (held while the GPS is silent too)."""
         s.baro_ok = t_us - self.baro_passed_us <= BARO_TIMEOUT_S * 1e6
         s.baro_glitch = t_us - self.baro_refused_us < BARO_GLITCH_HOLD_S * 1e6
-        if self.stepped_us is not None and not s.baro_ok:
+        if self.stepped_us is not None and not s.baro_ok and s.gps_ok:
             dt = (t_us - self.stepped_us) * 1e-6
             if 0.0 < dt < MAX_SAMPLE_GAP_S:
                 s.down_m += self.down_velocity_mps * dt
@@ -154,11 +154,12 @@ class AirDataFilter:
         dt = (b.t_us - self.baro_passed_us) * 1e-6
         prev = -s.down_m
         predicted = prev - self.down_velocity_mps * dt if 0.0 < dt < MAX_SAMPLE_GAP_S else prev
-        gate = self.p["EKF_HGT_GATE_M"]
-        if not s.gps_ok:
-            gate += HGT_GATE_GROWTH_MPS * max(0.0, dt - BARO_TIMEOUT_S)
-        if abs(alt - predicted) > gate:
-            return False
+        innovation, gate = abs(alt - predicted), self.p["EKF_HGT_GATE_M"]
+        if innovation > gate:
+            if s.gps_ok or innovation > gate + HGT_GATE_GROWTH_MPS * max(0.0, dt - BARO_TIMEOUT_S):
+                return False
+            s.down_m = -alt  # taken back through the widened gate: believed at once
+            return True
         s.down_m = -(prev + BARO_LPF_K * (alt - prev))
         if 0.0 < dt < MAX_SAMPLE_GAP_S:
             climb = (-s.down_m - prev) / dt

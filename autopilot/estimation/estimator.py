@@ -20,10 +20,10 @@ Each filter writes its part of one ``NavState``; ``finish`` releases the navigat
 the geodetic position once a cycle. Every sample is checked where it enters: a non-finite
 value, a fix outside the globe or at exactly 0, 0, a pressure outside the atmosphere (or the
 BARO_FLTR_RNG band) or off the height gate (``air_data``), a negative or absurd airspeed is
-refused and counted (``rejected_samples``), never integrated; refused pitot samples count
-toward the pitot's failure, and a barometer with nothing through its gates for BARO_TIMEOUT_S
-is failed (``baro_ok``) and the height flown on GPS. A daemon restarted in flight ``restore``s home, the
-baro offset and the heading it saved.
+refused and counted (``rejected_samples``), never integrated. Refused pitot samples count
+toward the pitot's failure; a barometer with nothing through its gates for BARO_TIMEOUT_S is
+failed (``baro_ok``) and the height flown on GPS. A daemon restarted in flight ``restore``s
+home, the baro offset and the heading it saved.
 
 ``TruthEstimator`` is the SITL truth switch: the same entry checks and sensor bookkeeping
 (fix type, GPS health, home, the first level attitude), with the simulator's truth record as

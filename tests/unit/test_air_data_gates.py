@@ -32,6 +32,7 @@ class Flight:
         self.alt_m = 0.0
         self.baro_pa: Callable[[float], float] | None = None  # what the baro reads at an altitude
         self.airspeed_mps: float | None = 17.0
+        self.gps = True
         self.fly(1.0)
 
     def fly(self, seconds: float, climb_mps: float = 0.0) -> list[float]:
@@ -41,7 +42,7 @@ class Flight:
             self.t_us += 10_000
             t, self.alt_m = self.t_us, self.alt_m + climb_mps * 0.01
             est.on_imu(ImuSample(t, (0.0, 0.0, -G), (0.0, 0.0, 0.0)))
-            if t % 250_000 == 0:
+            if self.gps and t % 250_000 == 0:
                 est.on_gnss(GnssSample(t, LAT, LON, HOME_ALT_M + self.alt_m, (0.0, 0.0, -climb_mps), 3, 12))
             if t % 20_000 == 0:
                 noise_m = 0.05 * math.sin(t)  # a live sensor never repeats itself exactly
@@ -104,6 +105,17 @@ def test_a_dead_baro_fails_and_the_altitude_follows_gps_until_it_agrees_again(de
     f.baro_pa = None
     f.fly(0.2)
     assert f.est.state.baro_ok  # its own samples agree again
+    assert f.fly(2.0)[-1] == pytest.approx(f.alt_m, abs=1.0)
+
+
+def test_with_gps_and_baro_silent_the_height_gate_widens_until_the_baro_is_taken_back():
+    f = Flight()
+    f.gps, f.baro_pa = False, (lambda alt: 0.0)
+    held = f.fly(6.0, climb_mps=8.0)  # both lost in a climb: the altitude is held, not run away
+    assert not f.est.state.baro_ok and max(abs(a) for a in held) < 1.0
+    f.baro_pa = None  # back 48 m higher, beyond EKF_HGT_GATE_M
+    f.fly(3.0)
+    assert f.est.state.baro_ok
     assert f.fly(2.0)[-1] == pytest.approx(f.alt_m, abs=1.0)
 
 
