@@ -31,9 +31,10 @@ at HGT_GATE_GROWTH_MPS so that the barometer is taken back, its altitude at once
 The baro is healthy (``baro_ok``) while a sample passed every gate within BARO_TIMEOUT_S
 (ArduPilot's AP_Baro health timeout). A failed baro is replaced by GPS: each fix pulls the
 altitude toward the GPS altitude and sets the climb rate to the GPS's, and between fixes the
-altitude moves on that climb rate (``step``); with the GPS silent too, the altitude is held. Its offset is left alone, so that its own
-samples, not the GPS, must agree again to bring it back. ``baro_glitch`` holds for
-BARO_GLITCH_HOLD_S after a refused sample, so an episode of glitches is announced once.
+altitude moves on that climb rate (``step``); with the GPS silent too, the altitude is held.
+The baro's offset is left alone meanwhile, so that its own samples, not the GPS, must agree
+again to bring it back. ``baro_glitch`` holds for BARO_GLITCH_HOLD_S after a refused sample,
+so an episode of glitches is announced once.
 
 A pitot sample the estimator refuses (non-finite, negative, absurd) counts toward the same
 failure as a disagreement: ARSPD_FAIL_S of refused samples fails the airspeed, accepted ones
