@@ -1,37 +1,117 @@
-"""Shared fakes for in-process vehicle tests: a kinematic world that flies the vehicle's own
-bank and altitude demands and feeds the null board's mailboxes, and a harness that runs the
-daemon's real task table (scheduler, containment, adapter without links) on the manual clock."""
+"""Shared fakes for in-process vehicle tests: a point-mass world flown by the vehicle's servo
+outputs, feeding the null board's mailboxes, and a harness that runs the daemon's real task
+table (scheduler, containment, adapter without links) on the manual clock.
+
+Theory of operation (``World``)
+-------------------------------
+The world reads back the pulses the vehicle last wrote to the null board's servos and decodes
+them with the airframe's own servo calibration (1000-2000 us, centre 1500, none reversed: a
+SERVOn_* parameter that disagrees mis-drives the aircraft, as it would the real one). It then
+flies a point mass in coordinated flight through the air, in the world's own frame: north,
+east and ``alt_m`` metres above home, whose altitude is ``HOME[2]`` AMSL; the aircraft starts
+over home at home's altitude (as the SITL starts in the air where the daemon takes home), so
+the daemon's home is ``HOME`` and its home-relative altitude is ``alt_m``.
+
+* Roll: the aileron, less its trim, asks a roll rate proportional to it and to the dynamic
+  pressure's square root (airspeed); the roll rate follows with a first-order lag and is
+  limited.
+* Pitch: the elevator (+ trailing edge down, nose down) sets the angle of attack through a
+  first-order lag; lift is the trim lift scaled by the dynamic pressure and by the angle of
+  attack's excess over trim, capped at the stall. The flight-path angle turns with lift less
+  gravity, the heading with the lift's horizontal part, g n sin(bank) / (V cos(gamma)); the
+  pitch attitude is path angle plus angle of attack.
+* Energy: thrust, quadratic in throttle (rpm follows the ESC's voltage) and independent of
+  airspeed, less parasitic drag (~ V^2) and induced drag (~ n^2 / V^2), less g sin(gamma).
+* Wind is a steady horizontal air mass: it moves the aircraft over the ground, not the air.
+
+The constants are the MINAVE I's (the ``TRIM_*`` defaults come from the team's JSBSim model):
+at 17 m/s true airspeed at home's density it trims level at aileron 0.009, elevator 0.121 and
+throttle 0.68; full throttle climbs at 4 m/s there, idle glides at 1 in 4.7, full aileron rolls
+at 160 deg/s. The default gains fly it; a sign error in a loop or the mixer does not.
+
+Sensors: the IMU is the exact specific force (kinematic acceleration less gravity, in body
+axes) and the body rates of the flown attitude, so the real attitude filter (``truth=False``)
+can fly it; GPS (4 Hz, 0.1 s late as the estimator expects) and truth carry the same velocity,
+climb included; the barometer reads the ISA pressure of the AMSL altitude at 20 degC, the pitot
+the equivalent airspeed at that density.
+
+Not modelled: sideslip and the rudder, moments and inertia beyond the two lags, engine lag,
+compressibility, turbulence, sensor noise beyond a tiny dither, the ground (``on_ground``
+holds the aircraft still instead). It is a test fake, not the simulator.
+"""
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 from autopilot.daemon import Daemon
 from autopilot.estimation.geodesy import LocalFrame
-from autopilot.vehicle import Vehicle
+from hal.atmosphere import AIR_GAS_CONSTANT_J_KG_K, GRAVITY_MPS2, RHO0_KGPM3, isa_pressure_pa
 from hal.contracts import AirspeedSample, BaroSample, BatterySample, GnssSample, ImuSample, RcSample, TruthSample
 from hal.null import NullBoard
 
-G = 9.80665
+G = GRAVITY_MPS2
 BATT_VOLT_MULT, BATT_AMP_PERVLT = 10.1, 17.0  # the parameters' defaults
 HOME = (19.5, -99.1, 2240.0)
 GPS_PERIOD_US = 250_000
+GPS_LAG_US = 100_000  # the receiver's latency (GPS_LAG_S's default)
+AIR_TEMP_C = 20.0
+
+
+def air_pressure(alt_amsl_m: float) -> float:
+    return isa_pressure_pa(min(max(alt_amsl_m, -1000.0), 30_000.0))  # finite however far it flies
+
+
+def air_density(alt_amsl_m: float) -> float:
+    return air_pressure(alt_amsl_m) / (AIR_GAS_CONSTANT_J_KG_K * (AIR_TEMP_C + 273.15))
+
+
+# The airframe (MINAVE I, 0.95 kg, S 0.30 m^2): trim point, control powers, limits.
+V_TRIM_MPS = 17.0
+RHO_TRIM = air_density(HOME[2])
+AILERON_TRIM, ELEVATOR_TRIM, THROTTLE_TRIM = 0.009, 0.121, 0.68
+ROLL_RATE_PER_AILERON = math.radians(160.0)  # rad/s per unit aileron at V_TRIM
+ROLL_TAU_S = 0.3
+ROLL_RATE_MAX = math.radians(150.0)
+ALPHA_TRIM_RAD = math.radians(-0.6)
+ALPHA_PER_ELEVATOR = 0.126  # rad of angle of attack per unit elevator (20 deg throw)
+ALPHA_TAU_S = 0.2
+ALPHA_LIFT_SPAN_RAD = 0.042  # CL_trim / CL_alpha: this much more alpha doubles the lift
+LOAD_MAX = 4.7  # CL_max / CL_trim: the stall caps the lift
+DRAG_TRIM = 2.08  # m/s^2: drag over mass at the trim point (lift over drag 4.7)
+INDUCED_SHARE = 0.25  # of the trim drag
+THRUST_FULL = DRAG_TRIM / THROTTLE_TRIM**2  # m/s^2 at full throttle: thrust ~ throttle^2 (rpm ~ volts)
+V_MIN_MPS, V_MAX_MPS, GAMMA_MAX_RAD = 1.0, 60.0, 1.45  # keep the integration finite
+
+
+def decode_servos(pulses_us: tuple[float, ...] | None) -> tuple[float, float, float]:
+    """(aileron, elevator, throttle) from the pulses; before the first write: neutral, idle."""
+    if pulses_us is None:
+        return AILERON_TRIM, ELEVATOR_TRIM, 0.0
+    ail, elev, thr = pulses_us[0], pulses_us[1], pulses_us[2]
+    return (ail - 1500.0) / 500.0, (elev - 1500.0) / 500.0, min(max((thr - 1000.0) / 1000.0, 0.0), 1.0)
 
 
 @dataclass
 class World:
-    """Coordinated, kinematic flight: bank follows the demand with a 0.2 s lag, the turn rate
-    is g tan(bank)/V, the altitude follows the demand at 3 m/s at most."""
+    """A servo-driven point mass (see the module's theory of operation). ``alt_m`` is metres
+    above home (``HOME[2]`` AMSL), ``airspeed_mps`` the true airspeed, ``bank_rad`` and
+    ``heading_rad`` the attitude flown; each may be set between steps (a teleport)."""
 
     north_m: float = 0.0
     east_m: float = 0.0
-    alt_m: float = 100.0
+    alt_m: float = 0.0
     heading_rad: float = 0.0
-    airspeed_mps: float = 17.0
+    airspeed_mps: float = V_TRIM_MPS
     bank_rad: float = 0.0
+    path_angle_rad: float = 0.0
+    alpha_rad: float = ALPHA_TRIM_RAD
+    roll_rate_rads: float = 0.0
     wind_ne_mps: tuple[float, float] = (0.0, 0.0)
     frame: LocalFrame = field(default_factory=lambda: LocalFrame(*HOME))
+    on_ground: bool = False  # parked: nothing moves, the IMU reads level and at rest
     imu: bool = True
     gps: bool = True
     baro: bool = True
@@ -44,50 +124,106 @@ class World:
     _n: int = 0
     _last_gps_us: int = -GPS_PERIOD_US
     _frozen: ImuSample | None = None
+    _past: deque[tuple[int, tuple]] = field(default_factory=lambda: deque(maxlen=64))  # (t_us, fix): GPS latency
+    _specific_force: tuple[float, float, float] = (0.0, 0.0, -G)
+    _body_rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def step(self, v: Vehicle, dt: float) -> None:
-        bank_cmd = v.demands.roll_rad if math.isfinite(v.demands.roll_rad) else 0.0
-        self.bank_rad += (max(-0.8, min(0.8, bank_cmd)) - self.bank_rad) * min(1.0, dt / 0.2)
-        self.heading_rad += G * math.tan(self.bank_rad) / self.airspeed_mps * dt
+    @property
+    def pitch_rad(self) -> float:
+        return self.path_angle_rad + self.alpha_rad
+
+    def step(self, pulses_us: tuple[float, ...] | None, dt: float) -> None:
+        if self.on_ground:
+            self.airspeed_mps = self.bank_rad = self.path_angle_rad = self.roll_rate_rads = 0.0
+            self._specific_force, self._body_rates = (0.0, 0.0, -G), (0.0, 0.0, 0.0)
+            return
+        aileron, elevator, throttle = decode_servos(pulses_us)
+        v, gamma, phi = self.airspeed_mps, self.path_angle_rad, self.bank_rad
+        q_ratio = air_density(HOME[2] + self.alt_m) * v * v / (RHO_TRIM * V_TRIM_MPS * V_TRIM_MPS)
+        roll_lag = min(1.0, dt / ROLL_TAU_S)
+        rate_cmd = ROLL_RATE_PER_AILERON * (aileron - AILERON_TRIM) * math.sqrt(q_ratio)
+        roll_rate = min(
+            max(self.roll_rate_rads + roll_lag * (rate_cmd - self.roll_rate_rads), -ROLL_RATE_MAX), ROLL_RATE_MAX
+        )
+        alpha_cmd = ALPHA_TRIM_RAD + ALPHA_PER_ELEVATOR * (ELEVATOR_TRIM - elevator)
+        alpha_dot = (alpha_cmd - self.alpha_rad) * min(1.0 / ALPHA_TAU_S, 1.0 / dt)
+        load = q_ratio * (1.0 + (self.alpha_rad - ALPHA_TRIM_RAD) / ALPHA_LIFT_SPAN_RAD)
+        load = min(max(load, -0.5 * LOAD_MAX * q_ratio), LOAD_MAX * q_ratio)  # n = lift / weight
+        drag = DRAG_TRIM * ((1.0 - INDUCED_SHARE) * q_ratio + INDUCED_SHARE * load * load / max(q_ratio, 0.05))
+        thrust = THRUST_FULL * throttle * throttle
+        v_safe = max(v, 3.0)
+        v_dot = thrust - drag - G * math.sin(gamma)
+        gamma_dot = G * (load * math.cos(phi) - math.cos(gamma)) / v_safe
+        psi_dot = G * load * math.sin(phi) / (v_safe * math.cos(gamma))
+        self._imu_from(v_dot, gamma_dot, psi_dot, alpha_dot, roll_rate)
         vn, ve = self.ground_velocity()
         self.north_m += vn * dt
         self.east_m += ve * dt
-        target = v.demands.alt_rel_m if math.isfinite(v.demands.alt_rel_m) else self.alt_m
-        climb = max(-3.0, min(3.0, target - self.alt_m))
-        self.alt_m += climb * dt
+        self.alt_m += v * math.sin(gamma) * dt
+        self.airspeed_mps = min(max(v + v_dot * dt, V_MIN_MPS), V_MAX_MPS)
+        self.path_angle_rad = min(max(gamma + gamma_dot * dt, -GAMMA_MAX_RAD), GAMMA_MAX_RAD)
+        self.heading_rad = math.remainder(self.heading_rad + psi_dot * dt, math.tau)
+        self.bank_rad = math.remainder(phi + roll_rate * dt, math.tau)
+        self.roll_rate_rads = roll_rate
+        self.alpha_rad += alpha_dot * dt
+
+    def _imu_from(self, v_dot: float, gamma_dot: float, psi_dot: float, alpha_dot: float, roll_rate: float) -> None:
+        """Specific force and body rates of the attitude (bank, path angle + alpha, heading)."""
+        v, gamma, psi = self.airspeed_mps, self.path_angle_rad, self.heading_rad
+        cg, sg, cs, ss = math.cos(gamma), math.sin(gamma), math.cos(psi), math.sin(psi)
+        an = v_dot * cg * cs - v * gamma_dot * sg * cs - v * psi_dot * cg * ss
+        ae = v_dot * cg * ss - v * gamma_dot * sg * ss + v * psi_dot * cg * cs
+        ad = -v_dot * sg - v * gamma_dot * cg - G  # less gravity: the specific force
+        phi, theta = self.bank_rad, self.pitch_rad
+        cp, sp, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        self._specific_force = (
+            ct * cs * an + ct * ss * ae - st * ad,
+            (sp * st * cs - cp * ss) * an + (sp * st * ss + cp * cs) * ae + sp * ct * ad,
+            (cp * st * cs + sp * ss) * an + (cp * st * ss - sp * cs) * ae + cp * ct * ad,
+        )
+        theta_dot = gamma_dot + alpha_dot
+        self._body_rates = (
+            roll_rate - psi_dot * st,
+            theta_dot * cp + psi_dot * ct * sp,
+            -theta_dot * sp + psi_dot * ct * cp,
+        )
 
     def ground_velocity(self) -> tuple[float, float]:
+        horizontal = self.airspeed_mps * math.cos(self.path_angle_rad)
         return (
-            self.airspeed_mps * math.cos(self.heading_rad) + self.wind_ne_mps[0],
-            self.airspeed_mps * math.sin(self.heading_rad) + self.wind_ne_mps[1],
+            horizontal * math.cos(self.heading_rad) + self.wind_ne_mps[0],
+            horizontal * math.sin(self.heading_rad) + self.wind_ne_mps[1],
         )
 
     def publish(self, board: NullBoard) -> None:
         t = board.clock.now_us()
         self._n += 1
         lat, lon, alt = self.frame.to_lla(self.north_m, self.east_m, -self.alt_m)
-        vn, ve = self.ground_velocity()
+        vn, ve = self.ground_velocity() if not self.on_ground else (0.0, 0.0)
+        vd = -self.airspeed_mps * math.sin(self.path_angle_rad)
         dither = 1e-3 * math.sin(self._n)  # a live sensor never repeats itself exactly
         if self.imu:
+            (fx, fy, fz), (p, q, r) = self._specific_force, self._body_rates
             (bax, bay, baz), (bgx, bgy, bgz) = self.accel_bias_mps2, self.gyro_bias_rads
-            sample = ImuSample(
-                t,
-                (dither + bax, bay, baz - G),
-                (bgx, bgy, G * math.tan(self.bank_rad) / self.airspeed_mps + dither + bgz),
-            )
+            sample = ImuSample(t, (fx + dither + bax, fy + bay, fz + baz), (p + bgx, q + bgy, r + dither + bgz))
             if self.freeze_imu:
                 self._frozen = self._frozen or sample
                 sample = ImuSample(t, self._frozen.accel_mps2, self._frozen.gyro_rads)
             else:
                 self._frozen = None
             board.imu.put(sample)
-        if self.gps and t - self._last_gps_us >= GPS_PERIOD_US:
+        if self._past and t < self._past[-1][0]:
+            self._past.clear()  # a new board: its clock starts again
+        self._past.append((t, (lat, lon, alt, (vn, ve, vd))))
+        if self.gps and not 0 <= t - self._last_gps_us < GPS_PERIOD_US:
             self._last_gps_us = t
-            board.gnss.put(GnssSample(t, lat, lon, alt, (vn, ve, 0.0), 3, 10))
+            fix = next(f for at, f in reversed(self._past) if at <= t - GPS_LAG_US or at == self._past[0][0])
+            board.gnss.put(GnssSample(t, *fix, 3, 10))
         if self.baro:
-            board.baro.put(BaroSample(t, 101325.0 * (1 - alt / 44330.0) ** 5.255, 20.0, alt + dither))
+            board.baro.put(BaroSample(t, air_pressure(alt), AIR_TEMP_C, alt + dither))
         if self.pitot:
-            board.airspeed.put(AirspeedSample(t, self.airspeed_mps + dither))
+            eas = self.airspeed_mps * math.sqrt(air_density(alt) / RHO0_KGPM3)
+            board.airspeed.put(AirspeedSample(t, eas + dither))
         if self.rc is not None:
             board.rc.put(RcSample(t, self.rc[0], self.rc[1]))
         if self.battery is not None:
@@ -99,9 +235,9 @@ class World:
                 lat,
                 lon,
                 alt,
-                (vn, ve, 0.0),
+                (vn, ve, vd),
                 self.bank_rad,
-                0.0,
+                self.pitch_rad,
                 self.heading_rad,
                 self.airspeed_mps,
                 self.wind_ne_mps,
@@ -134,7 +270,7 @@ class Harness:
     def run(self, seconds: float, dt: float = 0.01) -> None:
         for _ in range(round(seconds / dt)):
             self.null.clock.advance(dt)
-            self.world.step(self.vehicle, dt)
+            self.world.step(self.null.servos.pulses_us, dt)
             self.world.publish(self.null)
             self.daemon.scheduler.run_due(self.now_us)
 

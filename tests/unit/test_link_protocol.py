@@ -406,7 +406,7 @@ def test_the_gyro_and_level_calibrations_store_the_boards_errors_and_say_so(tmp_
     g = Gcs(
         tmp_path,
         {"vehicle": {"auto_arm": False, "initial_mode": "MANUAL"}, "params": {"file": str(param_file)}},
-        World(accel_bias_mps2=accel_bias, gyro_bias_rads=gyro_bias),
+        World(on_ground=True, accel_bias_mps2=accel_bias, gyro_bias_rads=gyro_bias),
     )
     try:
         assert g.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 1).result == M.MAV_RESULT_ACCEPTED

@@ -81,6 +81,33 @@ def test_an_unknown_mode_is_refused_and_the_mode_kept(bad):
     assert not ok and text and h.vehicle.mode == Mode.AUTO
 
 
+# --- the loops fly the servo-driven world ----------------------------------------------------------
+def test_loiter_holds_bank_altitude_and_airspeed_through_the_estimator_roll_tecs_and_mixer():
+    h = flying(truth=False)
+    v, w = h.vehicle, h.world
+    v.set_mode(Mode.LOITER)
+    h.run(20.0)  # on the circle
+    bank_err = alt_err = speed_err = 0.0
+    for _ in range(1000):
+        h.run(0.01)
+        bank_err = max(bank_err, abs(w.bank_rad - v.demands.roll_rad))
+        alt_err = max(alt_err, abs(w.alt_m - v.demands.alt_rel_m))
+        speed_err = max(speed_err, abs(w.airspeed_mps - v.demands.airspeed_mps))
+    assert abs(v.demands.roll_rad) > math.radians(5.0)  # a real turn
+    assert math.degrees(bank_err) < 1.0 and alt_err < 1.5 and speed_err < 1.0
+
+
+def test_auto_climbs_to_the_waypoint_altitude_at_cruise_airspeed_and_holds_it():
+    h = flying(seconds=2.0)
+    h.vehicle.load_mission(Mission.from_items([home_item(), wp(h, 1, 3000, 0, alt_m=60.0)]))
+    slowest = fastest = h.world.airspeed_mps
+    for _ in range(40):
+        h.run(1.0)
+        slowest, fastest = min(slowest, h.world.airspeed_mps), max(fastest, h.world.airspeed_mps)
+    assert abs(h.world.alt_m - 60.0) < 1.0 and abs(h.world.airspeed_mps - h.vehicle.params["TRIM_ARSPD"]) < 0.5
+    assert slowest > 15.5 and fastest < 18.5  # TECS trades neither for the climb
+
+
 # --- missions ------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "jumps",
@@ -564,14 +591,13 @@ def test_a_restarted_vehicle_resumes_armed_in_its_mode_with_its_home(tmp_path):
     save_state(tmp_path / "state.json", state)
     loaded = load_fresh_state(tmp_path / "state.json", 10.0, now_wall_s=1002.0)
     assert loaded == state
-    world = World(north_m=h.world.north_m, east_m=h.world.east_m, alt_m=h.world.alt_m, heading_rad=h.world.heading_rad)
-    again = Harness({"path": LINE}, world, truth=False)
+    again = Harness({"path": LINE}, h.world, truth=False)  # the same aircraft flies on
     again.vehicle.load_mission(h.vehicle.mission)
     again.vehicle.resume(loaded)
     again.run(1.5)
     v = again.vehicle
     assert v.armed and v.mode == Mode.AUTO and v.mission_current == 1
-    assert v.nav.home == h.vehicle.nav.home and abs(v.nav.alt_rel_m - h.vehicle.nav.alt_rel_m) < 3
+    assert v.nav.home == h.vehicle.nav.home and abs(v.nav.alt_rel_m - again.world.alt_m) < 3
     assert any(e.startswith("WDG: resumed armed AUTO") for e in again.events)
 
 
@@ -585,7 +611,7 @@ def test_a_restart_on_the_ground_starts_afresh():
     h = flying(cfg={"vehicle": {"auto_arm": False}})
     h.vehicle.arm(force=True)
     state = h.vehicle.flight_state(0.0)
-    ground = World(airspeed_mps=0.01)
+    ground = World(on_ground=True)
     again = Harness({"path": LINE, "vehicle": {"auto_arm": False}}, ground)
     again.vehicle.resume(state)
     again.run(4.0)
