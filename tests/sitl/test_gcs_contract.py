@@ -147,10 +147,6 @@ def test_mavsdk_ftp_plugin_lists_and_downloads_the_tlog(tmp_path):
         stop_session(s)
 
 
-def _heartbeat_mode(conn, mode: int, timeout: float) -> bool:
-    return recv(conn, "HEARTBEAT", timeout, lambda m: m.get_srcComponent() == 1 and m.custom_mode == mode) is not None
-
-
 def test_a_flight_into_the_fence_breaches_and_returns_home(tmp_path):
     from pymavlink import mavutil
 
@@ -162,11 +158,23 @@ def test_a_flight_into_the_fence_breaches_and_returns_home(tmp_path):
         for name, value in (("FENCE_TYPE", 2), ("FENCE_RADIUS", 150.0), ("FENCE_ENABLE", 1)):
             conn.mav.param_set_send(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
             assert recv(conn, "PARAM_VALUE", 5, lambda m, n=name: m.param_id == n).param_value == value
-        status = recv(conn, "FENCE_STATUS", 60, lambda m: m.breach_status == 1)
+        texts: list[str] = []  # every STATUSTEXT on the way: the breach's may come before its FENCE_STATUS
+
+        def noting_texts(condition):
+            def check(m) -> bool:
+                if m.get_type() == "STATUSTEXT":
+                    texts.append(m.text)
+                    return False
+                return condition(m)
+
+            return check
+
+        status = recv(conn, ["FENCE_STATUS", "STATUSTEXT"], 60, noting_texts(lambda m: m.breach_status == 1))
         assert status is not None and status.breach_type == 3
-        assert _heartbeat_mode(conn, 11, 10)  # RTL
-        text = recv(conn, "STATUSTEXT", 5, lambda m: "Fence" in m.text)
-        assert text is None or "breach" in text.text
+        rtl = noting_texts(lambda m: m.get_srcComponent() == 1 and m.custom_mode == 11)
+        assert recv(conn, ["HEARTBEAT", "STATUSTEXT"], 10, rtl) is not None
+        breach = "Fence breach: boundary"
+        assert breach in texts or recv(conn, "STATUSTEXT", 3, lambda m: m.text == breach) is not None, texts
         cleared = recv(conn, "FENCE_STATUS", 90, lambda m: m.breach_status == 0)
         assert cleared is not None, "RTL never brought it back inside the fence"
     finally:

@@ -128,10 +128,11 @@ def test_params_file_survives_kill_9_during_a_burst_of_param_sets(tmp_path, tria
         time.sleep(0.002)
     proc.wait()
     conn.close()
-    if param_file.exists():
-        reg = all_params()
-        reg.load_file(param_file)  # always parses
-        assert any(abs(reg["LYA_K_S"] - v) < 1e-5 for v in values + [old])  # MAVLink carries float32
+    assert param_file.exists(), "no PARAM_SET of the burst reached the disk before the kill"
+    reg = all_params()
+    reg.load_file(param_file)  # always parses
+    sent = values[: i + 1]
+    assert reg["LYA_K_S"] != old and any(abs(reg["LYA_K_S"] - v) < 1e-5 for v in sent)  # MAVLink carries float32
 
 
 def test_tlog_loses_at_most_a_second_on_kill_9(tmp_path):

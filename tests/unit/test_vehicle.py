@@ -353,15 +353,25 @@ def test_gcs_failsafe_rtls_after_fs_long_tmo_and_stays():
 
 
 def test_gps_loss_in_auto_dead_reckons_loiters_and_resumes_the_mission():
-    h = flying(seconds=2.0)
+    h = flying(seconds=2.0, truth=False)  # the estimator's own dead reckoning, not the truth record
     items = [home_item(), wp(h, 1, 3000, 0), wp(h, 2, 6000, 0)]
     h.vehicle.load_mission(Mission.from_items(items))
     h.run(2.0)
     h.world.gps = False
-    h.run(10.0)
+    worst_m = 0.0
+
+    def fly_blind(seconds: float) -> None:
+        nonlocal worst_m
+        for _ in range(round(seconds / 0.1)):
+            h.run(0.1)
+            here = (h.world.north_m, h.world.east_m)
+            worst_m = max(worst_m, math.dist(here, (h.vehicle.nav.north_m, h.vehicle.nav.east_m)))
+
+    fly_blind(10.0)
     assert h.vehicle.mode == Mode.AUTO and "GPS lost: dead reckoning" in h.events
-    h.run(12.0)
+    fly_blind(12.0)
     assert h.vehicle.mode == Mode.LOITER and "GPS failsafe: LOITER" in h.events
+    assert worst_m < 10.0  # 370 m flown on airspeed and heading alone (calm air)
     h.world.gps = True
     h.run(1.0)
     assert h.vehicle.mode == Mode.AUTO and "GPS regained" in h.events
