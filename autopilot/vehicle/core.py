@@ -562,6 +562,8 @@ class Vehicle:
         path = follower.path
         on, oe = self.path_offset_ne
         if self.mode == Mode.AUTO and self.missions.active:
+            leg = self.missions.leg
+            alt_before = leg.alt_rel_m if leg is not None else None
             if self.missions.progress(
                 out.reference_t, out.track_error_m, now_us, self.nav.ground_speed_mps, self.params["LOITER_RAD"]
             ):
@@ -569,6 +571,8 @@ class Vehicle:
                 if self.follower is None:
                     return
                 path = self.follower.path
+            elif leg is not None and leg.alt_rel_m is not None and leg.alt_rel_m != alt_before:
+                self.demands.alt_rel_m = leg.alt_rel_m  # a waypoint of the run was reached: the next one's
         elif self.mode == Mode.AUTO and not self.path_done and path.at_end(out.reference_t):
             p = path.at(out.reference_t)
             if math.dist((self.nav.north_m - on, self.nav.east_m - oe), (p.north_m, p.east_m)) < 50:

@@ -17,7 +17,8 @@ aircraft turns round after the waypoint, as ArduPlane does). A waypoint within a
 the point before it is reached with it. Runs are capped at MAX_RUN waypoints so building one
 stays cheap inside a 50 Hz task. Each waypoint has a mark, the path parameter at which it
 is reached (``reference_t`` of the law passing it); reaching one reports MISSION_ITEM_REACHED
-and moves MISSION_CURRENT on.
+and moves MISSION_CURRENT on, and the leg's altitude to the next waypoint's (each waypoint is
+flown at its own altitude, as ArduPlane flies each NAV item's).
 
 Loiter items are circles (param3 radius, negative = counter-clockwise); LOITER_TIME and
 LOITER_TURNS count from when the aircraft is within 30 m of the circle. The end of the
@@ -51,7 +52,7 @@ class MissionWalkError(RuntimeError):
 class Leg:
     kind: str  # "waypoints", "loiter", "rtl"
     path: Path | None = None
-    alt_rel_m: float | None = None
+    alt_rel_m: float | None = None  # of the waypoint flown toward
     seqs: list[int] = field(default_factory=list)  # waypoints on the path, in order
     marks: list[float] = field(default_factory=list)  # path parameter at which each is reached
     item: MissionItem | None = None  # the loiter item
@@ -192,6 +193,8 @@ class MissionRunner:
                 leg.marks.pop(0)
                 self._reach(seq)
                 self.index = seq + 1
+                if leg.seqs:
+                    leg.alt_rel_m = self.mission.items[leg.seqs[0]].alt_m  # the next waypoint's
             return not leg.seqs
         if leg.kind != "loiter" or leg.item is None:
             return False

@@ -194,6 +194,18 @@ def test_each_waypoint_is_reached_near_it():
     assert max(closest.values()) < h.vehicle.params["WP_RADIUS"]
 
 
+def test_each_waypoint_of_a_run_is_flown_at_its_own_altitude():
+    h = flying(seconds=2.0)
+    legs = [(600, 0, 40.0), (1200, 0, 10.0), (1800, 0, 10.0)]
+    h.vehicle.load_mission(Mission.from_items([home_item()] + [wp(h, i, *leg) for i, leg in enumerate(legs, 1)]))
+    alt_at = {}
+    while len(alt_at) < 2 and h.now_us < 200e6:
+        h.run(0.1)
+        for seq in reached_all(h):
+            alt_at.setdefault(seq, h.world.alt_m)
+    assert abs(alt_at[1] - 40.0) < 3.0 and abs(alt_at[2] - 10.0) < 3.0, alt_at
+
+
 def test_loiter_time_do_change_speed_and_nav_rtl_items():
     h = flying(seconds=2.0)
     items = [
