@@ -97,8 +97,11 @@ def decode_servos(pulses_us: tuple[float, ...] | None) -> tuple[float, float, fl
 @dataclass
 class World:
     """A servo-driven point mass (see the module's theory of operation). ``alt_m`` is metres
-    above home (``HOME[2]`` AMSL), ``airspeed_mps`` the true airspeed, ``bank_rad`` and
-    ``heading_rad`` the attitude flown; each may be set between steps (a teleport)."""
+    above ``HOME`` (``HOME[2]`` AMSL), ``airspeed_mps`` the true airspeed, ``bank_rad`` and
+    ``heading_rad`` the attitude flown; each may be set between steps (a teleport). The daemon
+    takes home at its first fix: a world started elsewhere than over ``HOME`` at ``alt_m`` 0
+    (without a restored home) puts the daemon's home there. A world handed to a second Harness
+    flies on (an in-flight restart of the daemon, not of the aircraft)."""
 
     north_m: float = 0.0
     east_m: float = 0.0
@@ -205,10 +208,11 @@ class World:
         if self.imu:
             (fx, fy, fz), (p, q, r) = self._specific_force, self._body_rates
             (bax, bay, baz), (bgx, bgy, bgz) = self.accel_bias_mps2, self.gyro_bias_rads
-            sample = ImuSample(t, (fx + dither + bax, fy + bay, fz + baz), (p + bgx, q + bgy, r + dither + bgz))
+            accel, gyro = (fx + dither + bax, fy + bay, fz + baz), (p + bgx, q + bgy, r + dither + bgz)
+            sample = ImuSample(t, accel, gyro, temp_c=AIR_TEMP_C)
             if self.freeze_imu:
                 self._frozen = self._frozen or sample
-                sample = ImuSample(t, self._frozen.accel_mps2, self._frozen.gyro_rads)
+                sample = ImuSample(t, self._frozen.accel_mps2, self._frozen.gyro_rads, temp_c=AIR_TEMP_C)
             else:
                 self._frozen = None
             board.imu.put(sample)
