@@ -1,6 +1,10 @@
 """Missions: items as the MAVLink mission protocol carries them, validation, QGC WPL 110 files.
 
-An item keeps MISSION_ITEM_INT's fields (lat/lon in degE7, altitude in metres). Supported
+An item keeps MISSION_ITEM_INT's fields (lat/lon in degE7, altitude in metres, in the item's
+frame: above home in a RELATIVE_ALT frame, above mean sea level in a GLOBAL one; a terrain
+frame is refused, there is no terrain data). ``alt_above_home`` is the one conversion every
+altitude that arrives in a frame goes through (mission items, commands, rally points), against
+the home of the moment. Supported
 commands are the ones the navigator flies; anything else, an unsupported frame or an
 out-of-range value is refused with a reason and a MAV_MISSION_RESULT code, and the
 previous mission stays. Item 0 is home, as QGroundControl and MAVProxy send it.
@@ -25,6 +29,8 @@ __all__ = [
     "Frame",
     "Result",
     "position_problem",
+    "frame_problem",
+    "alt_above_home",
     "ALT_RANGE_M",
     "read_wpl",
     "write_wpl",
@@ -47,6 +53,8 @@ class Frame:
     GLOBAL_RELATIVE_ALT = 3
     GLOBAL_INT = 5
     GLOBAL_RELATIVE_ALT_INT = 6
+    GLOBAL_TERRAIN_ALT = 10
+    GLOBAL_TERRAIN_ALT_INT = 11
 
 
 class Result:
@@ -76,7 +84,10 @@ NAV_COMMANDS = {
     Cmd.NAV_RETURN_TO_LAUNCH,
 }
 SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED}
-POSITION_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT}
+AMSL_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_INT}
+RELATIVE_FRAMES = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
+TERRAIN_FRAMES = {Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
+POSITION_FRAMES = AMSL_FRAMES | RELATIVE_FRAMES
 MAX_ITEMS = 500
 ALT_RANGE_M = (-100.0, 5000.0)  # any commanded altitude, relative to home or AMSL
 _NAMES = {
@@ -104,6 +115,21 @@ def position_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None
     if not lo <= alt_m <= hi:
         return f"altitude {alt_m:g} m outside {lo:g}..{hi:g}"
     return None
+
+
+def frame_problem(frame: int) -> str | None:
+    """Why a position in ``frame`` cannot be flown, or None (GLOBAL and GLOBAL_RELATIVE_ALT,
+    float or int)."""
+    if frame in TERRAIN_FRAMES:
+        return f"frame {frame} (terrain altitude) refused: no terrain data"
+    if frame not in POSITION_FRAMES:
+        return f"frame {frame} unsupported for a position"
+    return None
+
+
+def alt_above_home(frame: int, alt_m: float, home_alt_m: float) -> float:
+    """An altitude given in a position frame (``frame_problem`` is None) as metres above home."""
+    return alt_m - home_alt_m if frame in AMSL_FRAMES else alt_m
 
 
 class MissionError(ValueError):
@@ -167,10 +193,9 @@ class MissionItem:
             if not math.isfinite(getattr(self, name)):
                 raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
         if self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH:
-            if self.frame not in POSITION_FRAMES:
-                raise MissionError(
-                    f"{where}: frame {self.frame} unsupported for a position item", Result.UNSUPPORTED_FRAME, self.seq
-                )
+            problem = frame_problem(self.frame)
+            if problem:
+                raise MissionError(f"{where}: {problem}", Result.UNSUPPORTED_FRAME, self.seq)
             if not -90e7 <= self.lat_e7 <= 90e7 or (self.lat_e7 == 0 and self.lon_e7 == 0 and self.seq > 0):
                 raise MissionError(f"{where}: latitude {self.lat_deg} invalid", Result.INVALID_PARAM5_X, self.seq)
             if not -180e7 <= self.lon_e7 <= 180e7:
@@ -261,7 +286,11 @@ class Mission:
 
 
 # --- QGC WPL 110 (missions, and the fence and rally files MAVProxy writes) --------------------
-_FLOAT_FRAME = {Frame.GLOBAL_INT: Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT}
+_FLOAT_FRAME = {
+    Frame.GLOBAL_INT: Frame.GLOBAL,
+    Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT,
+    Frame.GLOBAL_TERRAIN_ALT_INT: Frame.GLOBAL_TERRAIN_ALT,
+}
 _INT_FRAME = {v: k for k, v in _FLOAT_FRAME.items()}
 
 

@@ -22,6 +22,11 @@ value, a fix outside the globe or at exactly 0, 0 is refused and counted
 (``rejected_samples``), never integrated. A daemon restarted in flight ``restore``s home, the
 baro offset and the heading it saved.
 
+Home is the origin of the local frame: there is one, here, and everything above or about home
+reads it. ``move_home`` (DO_SET_HOME) re-centres the frame on the new home: the filters' positions
+and the baro offset move by the old origin's place in the new frame, so the aircraft stays where it
+is while every position and altitude measured from home follows the new one.
+
 ``TruthEstimator`` is the SITL truth switch: the same entry checks and sensor bookkeeping
 (fix type, GPS health, home, the first level attitude), with the simulator's truth record as
 the source of the attitude, position, velocity, altitude, airspeed and wind instead of the
@@ -79,6 +84,22 @@ class Estimator:
         self.air.baro_offset_m = baro_offset_m
         self.air.restored_alt = baro_offset_m is not None
         self.attitude.restored_yaw = yaw_rad
+
+    def move_home(self, home: LocalFrame) -> tuple[float, float, float]:
+        """Re-centre the local frame on a new home; returns the shift of every local position
+        (north, east, down m: the old origin's place in the new frame)."""
+        s, old = self.state, self.state.home
+        s.home = home
+        if old is None:
+            return 0.0, 0.0, 0.0
+        dn, de, dd = home.to_ned(old.lat0_deg, old.lon0_deg, old.alt0_m)
+        self.navigation.shift(dn, de)
+        s.north_m += dn
+        s.east_m += de
+        s.down_m += dd
+        if self.air.baro_offset_m is not None:
+            self.air.baro_offset_m += dd  # altitude above home = pressure altitude - offset
+        return dn, de, dd
 
     def calibrate(self, gyro: bool, level: bool) -> list[tuple[bool, str]]:
         """Ground calibrations (the caller checks the vehicle is disarmed): each one's outcome.

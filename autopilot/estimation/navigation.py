@@ -60,6 +60,15 @@ class NavigationFilter:
         self.glitch_since_us: int | None = None
         self._propagated_us: int | None = None
 
+    def shift(self, north_m: float, east_m: float) -> None:
+        """Home moved: the same positions in the re-centred frame (the history with them, so a
+        lagged fix is still compared with where the aircraft was)."""
+        self.north_m += north_m
+        self.east_m += east_m
+        self.history = deque(
+            ((t, n + north_m, e + east_m, vn, ve) for t, n, e, vn, ve in self.history), maxlen=HISTORY_LEN
+        )
+
     def _gps_timed_out(self, t_us: int, s: NavState) -> bool:
         return (t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]
 

@@ -4,7 +4,10 @@ A handler gets the request (its channel, seven parameters, frame, sender) and re
 :class:`Outcome`: the MAV_RESULT, a reason when it is not ACCEPTED (also sent as a
 STATUSTEXT), and the messages the command asked for, which follow the COMMAND_ACK. A
 command not in the table is answered UNSUPPORTED at once, so a ground station stops asking.
-COMMAND_LONG carries no frame: a position in it is relative to home, as ArduPilot reads it.
+COMMAND_LONG carries no frame: a position in it is relative to home, as ArduPilot reads it,
+except DO_SET_HOME's, which is AMSL (``LONG_FRAMES``). A position's frame is checked and its
+altitude converted here, where it enters (``autopilot.mission.frame_problem``): a terrain
+frame is refused, there is no terrain data.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.channel import Channel
 from autopilot.link.streams import DEFAULT_RATES_HZ, STREAM_BY_NAME
+from autopilot.mission import RELATIVE_FRAMES, frame_problem
 from autopilot.vehicle import Mode
 from autopilot.vehicle.arming import FORCE_MAGIC
 from autopilot.version import banner
@@ -25,11 +29,12 @@ from autopilot.version import banner
 if TYPE_CHECKING:
     from autopilot.link.core import LinkCore
 
-__all__ = ["CommandRequest", "Outcome", "COMMANDS", "run_command"]
+__all__ = ["CommandRequest", "Outcome", "COMMANDS", "run_command", "LONG_FRAMES"]
 
 M = mavlink
 MIN_INTERVAL_US = 1_000
 MAX_INTERVAL_US = 60_000_000
+LONG_FRAMES = {M.MAV_CMD_DO_SET_HOME: M.MAV_FRAME_GLOBAL}  # COMMAND_LONG's frame where it is not home-relative
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,19 +85,19 @@ def mission_start(core: LinkCore, r: CommandRequest) -> Outcome:
 
 
 def do_set_home(core: LinkCore, r: CommandRequest) -> Outcome:
+    """param1 = 1, or a position of 0, 0: here (as ArduPilot); else the position in its frame."""
     v = core.vehicle
-    return Outcome.of(*(v.set_home_here() if r.p[0] > 0.5 else v.set_home(r.p[4], r.p[5], r.p[6])))
+    if r.p[0] == 1.0 or (r.p[4] == 0.0 and r.p[5] == 0.0):
+        return Outcome.of(*v.set_home_here())
+    return Outcome.of(*v.set_home(r.p[4], r.p[5], r.p[6], r.frame))
 
 
 def do_reposition(core: LinkCore, r: CommandRequest) -> Outcome:
     """GLOBAL frames are AMSL, GLOBAL_RELATIVE_ALT relative to home; others refused."""
-    if r.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
-        relative = False
-    elif r.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-        relative = True
-    else:
-        return Outcome(M.MAV_RESULT_DENIED, f"reposition: frame {r.frame} unsupported")
-    return Outcome.of(*core.vehicle.reposition(r.p[4], r.p[5], r.p[6], relative))
+    problem = frame_problem(r.frame)
+    if problem:
+        return Outcome(M.MAV_RESULT_DENIED, f"reposition: {problem}")
+    return Outcome.of(*core.vehicle.reposition(r.p[4], r.p[5], r.p[6], r.frame in RELATIVE_FRAMES))
 
 
 def do_change_speed(core: LinkCore, r: CommandRequest) -> Outcome:

@@ -9,7 +9,8 @@ protocol rooms: streams (``streams.py``), commands (``commands.py``), parameters
 with the channel's codec and hands each message to ``handle``, which looks its type up in
 one explicit table (``self.handlers``) after the target check; a message that breaks its
 handler is refused with a STATUSTEXT and counted, never fatal. ``poll(now_us)`` does the
-timed work: the vehicle's STATUSTEXT and MISSION_ITEM_REACHED, queued parameters, mission
+timed work: the vehicle's STATUSTEXT and MISSION_ITEM_REACHED, HOME_POSITION whenever home
+is set or moves (as ArduPilot sends it on a change), queued parameters, mission
 retries and timeouts, FTP burst data, the 1 Hz HEARTBEAT and every stream that is due, all
 on the vehicle clock. Replies and telemetry go to each channel's outbox; the adapter (or an
 in-memory ground station in a test) encodes and carries them. Nothing here touches a
@@ -26,8 +27,9 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.estimation.geodesy import LocalFrame
 from autopilot.link.channel import Channel
-from autopilot.link.commands import CommandRequest, run_command
+from autopilot.link.commands import LONG_FRAMES, CommandRequest, run_command
 from autopilot.link.ftp import FtpServer
 from autopilot.link.mission_protocol import MissionProtocol, MissionStore
 from autopilot.link.param_protocol import ParamProtocol, param_pck
@@ -67,6 +69,7 @@ class LinkCore:
         self.missions = MissionProtocol(self, self._stores())
         self.ftp = FtpServer(ftp_root, {"@PARAM/param.pck": self._param_file, "@MINAVE/path.json": self._path_file})
         self.next_heartbeat_us = 0
+        self.home_sent: LocalFrame | None = None  # the home the last HOME_POSITION announced
         self.statustext_sent = 0
         self.handler_errors = 0
         self.handlers: dict[str, Callable[[Channel, Any, int], None]] = {
@@ -182,6 +185,11 @@ class LinkCore:
         while v.messages:
             severity, text = v.messages.popleft()
             self.statustext(severity, text)
+        if v.nav.home is not None and v.nav.home != self.home_sent:
+            self.home_sent = v.nav.home
+            home = STREAM_BY_NAME["HOME_POSITION"].build(self, now_us)
+            for ch in self.channels:
+                ch.send(home)
         reached = v.missions.reached
         while reached:
             seq = reached.popleft()
@@ -284,7 +292,7 @@ class LinkCore:
 
     def on_command_long(self, ch: Channel, msg: Any, now_us: int) -> None:
         p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        self._command(ch, msg, p, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, now_us)
+        self._command(ch, msg, p, LONG_FRAMES.get(msg.command, M.MAV_FRAME_GLOBAL_RELATIVE_ALT), now_us)
 
     def on_command_int(self, ch: Channel, msg: Any, now_us: int) -> None:
         p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x * 1e-7, msg.y * 1e-7, msg.z)

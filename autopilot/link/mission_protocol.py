@@ -3,7 +3,11 @@
 Theory of operation
 -------------------
 Upload: MISSION_COUNT opens a transfer of its type on its channel (a new COUNT of that type
-restarts it; the three types transfer independently, as ArduPilot's do); the vehicle
+from the same ground station restarts it; the three types transfer independently, as
+ArduPilot's do). One ground station uploads a type at a time, as in ArduPilot's
+MissionItemProtocol: while one sysid/compid uploads, another's MISSION_COUNT and items of
+that type are DENIED (whatever channel they come on), so two uploads never mix; a stalled
+upload frees the type when it is cancelled. The vehicle
 asks for each item with MISSION_REQUEST_INT, re-asks after MISSION_TIMEOUT_S on the vehicle
 clock, and gives up after MISSION_RETRIES (OPERATION_CANCELLED, the old store kept). Each
 item is checked as it arrives and the whole set before it is installed, so a refused item
@@ -23,7 +27,8 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.channel import Channel
-from autopilot.mission import Frame, MissionError, MissionItem
+from autopilot.link.streams import STREAM_BY_NAME
+from autopilot.mission import RELATIVE_FRAMES, Frame, MissionError, MissionItem, frame_problem
 
 if TYPE_CHECKING:
     from autopilot.link.core import LinkCore
@@ -43,7 +48,11 @@ MISSION_TIMEOUT_S = 1.5
 MISSION_RETRIES = 5
 MAX_TRANSFER_ITEMS = 500
 GUIDED_ITEM = 2  # MISSION_ITEM.current: fly to this point now
-_INT_FRAME = {Frame.GLOBAL: Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT: Frame.GLOBAL_RELATIVE_ALT_INT}
+_INT_FRAME = {
+    Frame.GLOBAL: Frame.GLOBAL_INT,
+    Frame.GLOBAL_RELATIVE_ALT: Frame.GLOBAL_RELATIVE_ALT_INT,
+    Frame.GLOBAL_TERRAIN_ALT: Frame.GLOBAL_TERRAIN_ALT_INT,
+}
 
 
 @dataclass(frozen=True)
@@ -106,15 +115,39 @@ class MissionProtocol:
         self.core.statustext(M.MAV_SEVERITY_WARNING, f"{self.stores[mission_type].name} refused: {err}")
         ch.transfers.pop(mission_type, None)
 
+    def _upload_of(self, kind: int) -> tuple[Channel, Upload] | None:
+        """The upload of this type in progress, on whichever channel it runs."""
+        for each in self.core.channels:
+            up = each.transfers.get(kind)
+            if up is not None:
+                return each, up
+        return None
+
+    def _deny_other(self, ch: Channel, peer: tuple[int, int], kind: int) -> bool:
+        """Another ground station is uploading this type: DENIED, and True."""
+        busy = self._upload_of(kind)
+        if busy is None or busy[1].peer == peer:
+            return False
+        self._ack(ch, peer, M.MAV_MISSION_DENIED, kind)
+        name = self.stores[kind].name
+        owner = busy[1].peer
+        self.core.statustext(M.MAV_SEVERITY_WARNING, f"{name} upload denied: {owner[0]}/{owner[1]} is uploading")
+        return True
+
     # --- upload ------------------------------------------------------------------------------
     def on_count(self, ch: Channel, msg: Any, now_us: int) -> None:
         kind, peer = msg.mission_type, self._peer(msg)
         if kind not in self.stores:
             self._ack(ch, peer, M.MAV_MISSION_UNSUPPORTED, kind)
             return
+        if self._deny_other(ch, peer, kind):
+            return
         if msg.count > MAX_TRANSFER_ITEMS:
             self._ack(ch, peer, M.MAV_MISSION_NO_SPACE, kind)
             return
+        busy = self._upload_of(kind)  # this ground station's own upload, perhaps on another channel
+        if busy is not None:
+            del busy[0].transfers[kind]
         if msg.count == 0:
             self._install(ch, peer, kind, [])
             return
@@ -139,9 +172,17 @@ class MissionProtocol:
             self._request(ch, up, now_us)
 
     def on_item(self, ch: Channel, msg: Any, now_us: int) -> None:
-        up: Upload | None = ch.transfers.get(msg.mission_type)
-        peer = self._peer(msg)
-        if up is None:
+        kind, peer = msg.mission_type, self._peer(msg)
+        busy = self._upload_of(kind)
+        if (
+            busy is not None
+            and busy[1].peer != peer
+            and not (kind == M.MAV_MISSION_TYPE_MISSION and msg.current == GUIDED_ITEM)
+        ):
+            self._deny_other(ch, peer, kind)
+            return
+        up: Upload | None = ch.transfers.get(kind)
+        if up is None or up.peer != peer:
             self._outside_transfer(ch, msg, peer)
             return
         if msg.seq != len(up.items):
@@ -176,10 +217,11 @@ class MissionProtocol:
         kind = msg.mission_type
         if kind == M.MAV_MISSION_TYPE_MISSION and msg.current == GUIDED_ITEM:
             item = item_from_message(msg)
-            relative = item.frame == Frame.GLOBAL_RELATIVE_ALT_INT
-            if item.frame not in (Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT):
-                ok, text = False, f"guided item: frame {item.frame} unsupported"
+            problem = frame_problem(item.frame)
+            if problem:
+                ok, text = False, f"guided item: {problem}"
             else:
+                relative = item.frame in RELATIVE_FRAMES
                 ok, text = self.core.vehicle.reposition(item.lat_deg, item.lon_deg, item.alt_m, relative)
             self._ack(ch, peer, M.MAV_MISSION_ACCEPTED if ok else M.MAV_MISSION_ERROR, kind)
             if not ok:
@@ -187,7 +229,7 @@ class MissionProtocol:
             return
         if kind == M.MAV_MISSION_TYPE_MISSION and msg.seq == 0:
             item = item_from_message(msg)
-            ok, text = self.core.vehicle.set_home(item.lat_deg, item.lon_deg, item.alt_m)
+            ok, text = self.core.vehicle.set_home(item.lat_deg, item.lon_deg, item.alt_m, item.frame)
             self._ack(ch, peer, M.MAV_MISSION_ACCEPTED if ok else M.MAV_MISSION_ERROR, kind)
             if not ok:
                 self.core.statustext(M.MAV_SEVERITY_WARNING, f"Home refused: {text}")
@@ -246,6 +288,6 @@ class MissionProtocol:
     def on_set_current(self, ch: Channel, msg: Any, now_us: int) -> None:
         v = self.core.vehicle
         if v.set_mission_current(msg.seq):
-            ch.send(M.MAVLink_mission_current_message(v.mission_current))
+            ch.send(STREAM_BY_NAME["MISSION_CURRENT"].build(self.core, now_us))
         else:
             self.core.statustext(M.MAV_SEVERITY_WARNING, f"Mission item {msg.seq} does not exist")

@@ -269,7 +269,20 @@ def position_target_global_int(core: LinkCore, now_us: int) -> Any:
 
 
 def mission_current(core: LinkCore, now_us: int) -> Any:
-    return M.MAVLink_mission_current_message(core.vehicle.mission_current)
+    """The current item, the number of items after home (UINT16_MAX without a mission), the
+    mission's state and whether the mode flies it (1) or it is suspended (2), as ArduPilot."""
+    v = core.vehicle
+    runner, auto = v.missions, v.mode == Mode.AUTO
+    if not runner.active:
+        state = M.MISSION_STATE_NO_MISSION
+    elif runner.complete:
+        state = M.MISSION_STATE_COMPLETE
+    elif not runner.started:
+        state = M.MISSION_STATE_NOT_STARTED
+    else:
+        state = M.MISSION_STATE_ACTIVE if auto else M.MISSION_STATE_PAUSED
+    total = len(runner) - 1 if runner.active else UINT16_UNKNOWN
+    return M.MAVLink_mission_current_message(v.mission_current, total, state, 1 if auto else 2)
 
 
 def servo_output_raw(core: LinkCore, now_us: int) -> Any:

@@ -22,7 +22,9 @@ demand for SAFE_HOLD_S (a control fault writes trim surfaces at once), then RTL 
 
 Commands that arrive from outside (``set_mode``, ``arm``, ``reposition``, ``set_home``,
 ``change_speed``, ``load_mission``...) validate their input and answer (accepted, reason);
-a refusal changes nothing. ``flight_state`` is what the daemon persists for an in-flight
+a refusal changes nothing. Home is the estimator's frame origin (``nav.home``, at HOME_NE):
+``set_home`` moves the frame, so HOME_POSITION, the fence circle, every altitude above home
+and the RTL target move with it at once. ``flight_state`` is what the daemon persists for an in-flight
 restart (``persist``); ``resume`` takes it back.
 """
 
@@ -41,7 +43,17 @@ from autopilot.estimation.geodesy import LocalFrame
 from autopilot.estimation.state import NavState
 from autopilot.guidance.common import GuidanceOutput, GuidanceState
 from autopilot.guidance.paths import Circle, Path, path_from_spec
-from autopilot.mission import Mission, MissionItem, position_problem
+from autopilot.mission import (
+    AMSL_FRAMES,
+    NAV_COMMANDS,
+    Cmd,
+    Frame,
+    Mission,
+    MissionItem,
+    alt_above_home,
+    frame_problem,
+    position_problem,
+)
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
 from autopilot.vehicle import arming, battery, fence, mixer, rally, rc, stats
 from autopilot.vehicle.battery import BatteryReading
@@ -56,6 +68,8 @@ __all__ = ["Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput"]
 SAFE_HOLD_S = 1.0  # wings level after a contained fault before anything else flies
 FAULT_LATCH_S = 5.0  # a fault this recent keeps the internal_fault failsafe entered
 RESUME_GPS_WAIT_S = 3.0  # a resumed daemon waits this long for a fix before deciding
+HOME_NE = (0.0, 0.0)  # home in the estimator's frame: its origin
+HOME_MAX_MOVE_M = 50_000.0  # DO_SET_HOME farther than this is refused (ArduPilot's EKF origin limit)
 
 VEHICLE_PARAMS = (
     ParamSpec("LOITER_RAD", 120.0, 50.0, 2000.0, "m", "loiter and RTL radius"),
@@ -160,7 +174,6 @@ class Vehicle:
         self.imu_same_since_us: int | None = None
         self.nav_t_us = 0
         self.control_t_us: int | None = None
-        self.home_ne = (0.0, 0.0)  # home (RTL's default target) in the estimator's frame
         self.rtl_target_ne = (0.0, 0.0)
         self.fence = fence.FenceMonitor(enabled=bool(params["FENCE_ENABLE"]))
         self.rally = rally.RallyPoints()
@@ -462,9 +475,9 @@ class Vehicle:
         """Home at ALT_HOLD_RTL (-1: the current demand), or the nearest rally point at its own
         altitude."""
         home = self.nav.home
-        target = self.rally.rtl_target(home, self.home_ne, self._here_ne(), self.params) if home else None
+        target = self.rally.rtl_target(home, HOME_NE, self._here_ne(), self.params) if home else None
         if target is None:
-            self.rtl_target_ne = self.home_ne
+            self.rtl_target_ne = HOME_NE
             if self.params["ALT_HOLD_RTL"] >= 0:
                 self.demands.alt_rel_m = self.params["ALT_HOLD_RTL"]
             return
@@ -522,7 +535,7 @@ class Vehicle:
     def _mission_path(self) -> Path | None:
         p = self.params
         leg = self.missions.next_leg(
-            self._here_ne(), self._item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._mission_speed
+            self._here_ne(), self._item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._mission_speed, self._item_alt_rel
         )
         if leg.kind == "rtl":
             self.modes.request(Mode.RTL, leg.reason, self.position_ok)
@@ -539,6 +552,28 @@ class Vehicle:
         assert home is not None
         n, e, _ = home.to_ned(item.lat_deg, item.lon_deg, home.alt0_m)
         return n, e
+
+    def _item_alt_rel(self, item: MissionItem) -> float:
+        home = self.nav.home
+        assert home is not None
+        return alt_above_home(item.frame, item.alt_m, home.alt0_m)
+
+    def _target_ne(self) -> tuple[float, float] | None:
+        """The waypoint a ground station shows: the current mission item, the RTL or guided
+        target, the orbit's centre; None on a scenario path (its reference point is shown)."""
+        if self.mode == Mode.RTL:
+            return self.rtl_target_ne
+        if self.mode == Mode.GUIDED and self.guided_target is not None:
+            return self.guided_target
+        runner = self.missions
+        if self.mode == Mode.AUTO and runner.active and runner.index < len(runner):
+            item = runner.mission.items[runner.index]
+            if item.command in NAV_COMMANDS and item.command != Cmd.NAV_RETURN_TO_LAUNCH:
+                return self._item_ne(item)
+        path = self.follower.path if self.follower is not None else None
+        if isinstance(path, Circle):
+            return path.cn + self.path_offset_ne[0], path.ce + self.path_offset_ne[1]
+        return None
 
     def _guidance_state(self) -> GuidanceState:
         nav = self.nav
@@ -575,8 +610,11 @@ class Vehicle:
                 self.path_done = True
                 self.set_mode(Mode.LOITER, "path end")
                 return
-        p = path.at(out.reference_t)
-        dn, de = p.north_m + on - self.nav.north_m, p.east_m + oe - self.nav.east_m
+        target = self._target_ne()
+        if target is None:
+            p = path.at(out.reference_t)
+            target = (p.north_m + on, p.east_m + oe)
+        dn, de = target[0] - self.nav.north_m, target[1] - self.nav.east_m
         self.telemetry.wp_dist_m = math.hypot(dn, de)
         self.telemetry.target_bearing_rad = math.atan2(de, dn)
 
@@ -585,10 +623,10 @@ class Vehicle:
         home = self.nav.home
         if home is not None and len(mission):
             mission = mission.with_home(home.lat0_deg, home.lon0_deg, home.alt0_m)
-        self.missions.load(mission)
+        changed = self.missions.load(mission)
         if self.on_mission_loaded is not None:
             self.on_mission_loaded(mission)
-        if self.mode == Mode.AUTO:
+        if self.mode == Mode.AUTO and changed:
             self._replan()
 
     @property
@@ -659,19 +697,33 @@ class Vehicle:
         self._replan()
         return True, "reposition accepted"
 
-    def set_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[bool, str]:
-        """DO_SET_HOME: RTL and mission item 0 use the new home; the estimator frame stays."""
+    def set_home(self, lat_deg: float, lon_deg: float, alt_m: float, frame: int = Frame.GLOBAL) -> tuple[bool, str]:
+        """DO_SET_HOME (``alt_m`` in ``frame``: AMSL, or above the old home): the estimator's frame
+        moves to the new home and everything measured from home with it; the path in flight
+        keeps its ground track, except RTL's and the mission's, rebuilt on the new home."""
         home = self.nav.home
         if home is None:
             return False, "no position estimate yet"
-        problem = arming.home_problem(lat_deg, lon_deg, alt_m)
+        problem = frame_problem(frame)
+        if problem:
+            return False, f"home {problem}"
+        alt_amsl = alt_m if frame in AMSL_FRAMES else alt_m + home.alt0_m
+        problem = arming.home_problem(lat_deg, lon_deg, alt_amsl)
         if problem:
             return False, problem
-        n, e, _ = home.to_ned(lat_deg, lon_deg, alt_m)
-        self.home_ne = (n, e)
-        self.missions.mission = self.missions.mission.with_home(lat_deg, lon_deg, alt_m)
-        self.say(Severity.INFO, f"Home set {lat_deg:.6f} {lon_deg:.6f}")
+        n, e, _ = home.to_ned(lat_deg, lon_deg, home.alt0_m)
+        if math.hypot(n, e) > HOME_MAX_MOVE_M:
+            return False, f"home {math.hypot(n, e) / 1000:.0f} km away (limit {HOME_MAX_MOVE_M / 1000:.0f})"
+        dn, de, _ = self.estimator.move_home(LocalFrame(lat_deg, lon_deg, alt_amsl))
+        if self.guided_target is not None:
+            self.guided_target = (self.guided_target[0] + dn, self.guided_target[1] + de)
+        self.path_offset_ne = (self.path_offset_ne[0] + dn, self.path_offset_ne[1] + de)
+        self._rebase_mission_home()
+        self.say(Severity.INFO, f"Home set {lat_deg:.6f} {lon_deg:.6f} {alt_amsl:.1f} m")
         if self.mode == Mode.RTL:
+            self._choose_rtl_target()
+            self._replan()
+        elif self.mode == Mode.AUTO and self.missions.active:
             self._replan()
         return True, "home set"
 
@@ -893,7 +945,7 @@ class Vehicle:
         alt = p["FENCE_RET_ALT"] or (max(p["FENCE_ALT_MIN"], 0.0) + p["FENCE_ALT_MAX"]) / 2.0
         target_ne = None
         if p["FENCE_RET_RALLY"]:
-            chosen = self.rally.rtl_target(home, self.home_ne, self._here_ne(), p)
+            chosen = self.rally.rtl_target(home, HOME_NE, self._here_ne(), p)
             if chosen is not None:
                 target_ne, alt = (chosen[0], chosen[1]), chosen[2]
         if target_ne is None:
@@ -902,7 +954,7 @@ class Vehicle:
                 n, e, _ = home.to_ned(ret[0], ret[1], home.alt0_m)
                 target_ne = (n, e)
             else:
-                target_ne = self.home_ne
+                target_ne = HOME_NE
         ok, _ = self.set_mode(Mode.GUIDED, "fence backup breach" if backup else "fence breach")
         if ok:
             self.guided_target = target_ne

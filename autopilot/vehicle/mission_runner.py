@@ -22,7 +22,14 @@ and moves MISSION_CURRENT on.
 Loiter items are circles (param3 radius, negative = counter-clockwise); LOITER_TIME and
 LOITER_TURNS count from when the aircraft is within 30 m of the circle. The end of the
 mission and NAV_RETURN_TO_LAUNCH return a leg of kind ``rtl``: the vehicle asks the mode
-machine for RTL, which sets the RTL altitude and announces it.
+machine for RTL, which sets the RTL altitude and announces it. An item's altitude reaches a
+leg above home, converted from the item's frame by the vehicle's ``alt_rel`` (the home of
+the moment: a relative waypoint follows a moved home, an AMSL one stays where it is).
+
+A new mission keeps the current item where it still exists, as ArduPilot keeps its current
+index when the mission is replaced: the same route uploaded again changes nothing (the
+leg in flight goes on), another route with as many items flies on from the same index,
+and a shorter one that has lost the current item starts again at item 1.
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from autopilot.guidance.paths import Circle, Path, PathSpecError, Waypoints
 from autopilot.mission import Cmd, Mission, MissionItem
@@ -59,6 +66,12 @@ class Leg:
 
 
 NeFn = Callable[[MissionItem], tuple[float, float]]
+AltFn = Callable[[MissionItem], float]
+
+
+def _route(mission: Mission) -> tuple[MissionItem, ...]:
+    """What is flown: the items after home, less the current flag a ground station sets."""
+    return tuple(replace(it, current=0) for it in mission.items[1:])
 
 
 class MissionRunner:
@@ -69,6 +82,7 @@ class MissionRunner:
         self.reached: deque[int] = deque(maxlen=64)  # outbox: the link reports and drains it
         self.history: deque[int] = deque(maxlen=512)  # every item reached, for logs and tests
         self.leg: Leg | None = None
+        self.started = False  # a leg of this mission has been flown
         self._loiter_started_us: int | None = None
 
     def _reach(self, seq: int) -> None:
@@ -83,11 +97,24 @@ class MissionRunner:
         """A mission to fly: home and at least one item."""
         return len(self.mission) > 1
 
-    def load(self, mission: Mission) -> None:
+    @property
+    def complete(self) -> bool:
+        """The mission was flown to its end."""
+        return self.active and self.index >= len(self.mission)
+
+    def load(self, mission: Mission) -> bool:
+        """Install a mission; True when the route changed (the leg in flight must be rebuilt)."""
+        if len(mission) > 1 and _route(mission) == _route(self.mission):
+            self.mission = mission  # the same route again (home may differ): fly on
+            return False
+        keep = 1 <= self.index < len(mission)
         self.mission = mission
-        self.index = 1 if len(mission) > 1 else 0
+        if not keep:
+            self.index = 1 if len(mission) > 1 else 0
+            self.started = False
         self.jump_counts.clear()
         self.leg = None
+        return True
 
     def set_current(self, seq: int) -> bool:
         if not 0 <= seq < max(len(self.mission), 1):
@@ -104,8 +131,10 @@ class MissionRunner:
         wp_radius_m: float,
         loiter_radius_m: float,
         change_speed: Callable[[float], None],
+        alt_rel: AltFn,
     ) -> Leg:
         items = self.mission.items
+        self.started = True
         for _ in range(len(items) + 1):
             if self.index >= len(items):
                 self.leg = Leg("rtl", reason="mission complete")
@@ -127,7 +156,7 @@ class MissionRunner:
                 self.leg = Leg("rtl", reason="mission RTL")
                 return self.leg
             elif item.command == Cmd.NAV_WAYPOINT:
-                leg = self._waypoint_leg(here_ne, item_ne, wp_radius_m)
+                leg = self._waypoint_leg(here_ne, item_ne, wp_radius_m, alt_rel)
                 if leg is not None:
                     self.leg = leg
                     return leg
@@ -135,7 +164,7 @@ class MissionRunner:
                 n, e = item_ne(item)
                 radius = max(abs(item.param3) or loiter_radius_m, MIN_LOITER_RADIUS_M)
                 self._loiter_started_us = None
-                self.leg = Leg("loiter", Circle(n, e, radius, item.param3 >= 0), item.alt_m, [self.index], [], item)
+                self.leg = Leg("loiter", Circle(n, e, radius, item.param3 >= 0), alt_rel(item), [self.index], [], item)
                 return self.leg
         raise MissionWalkError(f"mission walk from item {self.index} found no waypoint in {len(items) + 1} steps")
 
@@ -146,7 +175,7 @@ class MissionRunner:
                 return item_ne(it)
         return here_ne
 
-    def _waypoint_leg(self, here_ne: tuple[float, float], item_ne: NeFn, radius_m: float) -> Leg | None:
+    def _waypoint_leg(self, here_ne: tuple[float, float], item_ne: NeFn, radius_m: float, alt_rel: AltFn) -> Leg | None:
         """The run of waypoints from the current item; None when every waypoint of the run
         coincides with the point before it (all reached at once: the walk goes on)."""
         items = self.mission.items
@@ -176,7 +205,7 @@ class MissionRunner:
             path.t_start if k == 0 else path.t_end if k == len(points) - 1 else path.nearest(*points[k])
             for _, k in seq_points
         ]
-        return Leg("waypoints", path, items[self.index].alt_m, [s for s, _ in seq_points], marks)
+        return Leg("waypoints", path, alt_rel(items[self.index]), [s for s, _ in seq_points], marks)
 
     # --- progress ------------------------------------------------------------------------------
     def progress(

@@ -550,8 +550,9 @@ def test_reposition_in_either_frame_flies_guided_at_that_altitude():
 @pytest.mark.parametrize("alt", [math.nan, math.inf, 1e6])
 def test_set_home_refuses_a_bad_altitude(alt):
     h = flying()
+    before = h.vehicle.nav.home
     ok, text = h.vehicle.set_home(HOME[0], HOME[1], alt)
-    assert not ok and "home" in text and h.vehicle.home_ne == (0.0, 0.0)
+    assert not ok and "home" in text and h.vehicle.nav.home == before
 
 
 # --- in-flight restart -------------------------------------------------------------------------------
