@@ -121,7 +121,7 @@ def frame_problem(frame: int) -> str | None:
     """Why a position in ``frame`` cannot be flown, or None (GLOBAL and GLOBAL_RELATIVE_ALT,
     float or int)."""
     if frame in TERRAIN_FRAMES:
-        return f"frame {frame} (terrain altitude) refused: no terrain data"
+        return f"frame {frame}: no terrain data"
     if frame not in POSITION_FRAMES:
         return f"frame {frame} unsupported for a position"
     return None
