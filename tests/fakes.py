@@ -34,6 +34,8 @@ class World:
     frame: LocalFrame = field(default_factory=lambda: LocalFrame(*HOME))
     imu: bool = True
     gps: bool = True
+    gps_sats: int = 10  # what the receiver reports of its fix
+    gps_h_acc_m: float = 1.0
     baro: bool = True
     pitot: bool = True
     freeze_imu: bool = False
@@ -83,7 +85,7 @@ class World:
             board.imu.put(sample)
         if self.gps and t - self._last_gps_us >= GPS_PERIOD_US:
             self._last_gps_us = t
-            board.gnss.put(GnssSample(t, lat, lon, alt, (vn, ve, 0.0), 3, 10))
+            board.gnss.put(GnssSample(t, lat, lon, alt, (vn, ve, 0.0), 3, self.gps_sats, h_acc_m=self.gps_h_acc_m))
         if self.baro:
             board.baro.put(BaroSample(t, 101325.0 * (1 - alt / 44330.0) ** 5.255, 20.0, alt + dither))
         if self.pitot:

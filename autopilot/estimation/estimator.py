@@ -17,7 +17,8 @@ rates and turns both IMU vectors by the level trim, and keeps the raw window its
 calibrations average (``calibrate``).
 
 Each filter writes its part of one ``NavState``; ``finish`` releases the navigation output and
-the geodetic position once a cycle. Every sample is checked where it enters: a non-finite
+the geodetic position once a cycle. Home, the origin of the local frame, is the first fix that
+passes the GPS checks (``gps_checks``). Every sample is checked where it enters: a non-finite
 value, a fix outside the globe or at exactly 0, 0 is refused and counted
 (``rejected_samples``), never integrated. A daemon restarted in flight ``restore``s home, the
 baro offset and the heading it saved.
@@ -37,7 +38,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.estimation import air_data, attitude, calibration, navigation
+from autopilot.estimation import air_data, attitude, calibration, gps_checks, navigation
 from autopilot.estimation.air_data import MAX_SAMPLE_GAP_S, AirDataFilter
 from autopilot.estimation.attitude import AttitudeFilter, euler_to_quat
 from autopilot.estimation.calibration import ImuCalibration
@@ -52,7 +53,7 @@ __all__ = ["Estimator", "TruthEstimator", "PARAMS"]
 
 MAX_PLAUSIBLE_AIRSPEED_MPS = 200.0
 
-PARAMS = (*calibration.PARAMS, *attitude.PARAMS, *navigation.PARAMS, *air_data.PARAMS)
+PARAMS = (*calibration.PARAMS, *attitude.PARAMS, *navigation.PARAMS, *air_data.PARAMS, *gps_checks.PARAMS)
 
 
 def _finite(*values: float) -> bool:
@@ -69,6 +70,7 @@ class Estimator:
         self.navigation = NavigationFilter(params)
         self.air = AirDataFilter(params)
         self.calibration = ImuCalibration(params)
+        self.gps_checks = gps_checks.GpsChecks(params)
         self.last_imu_us: int | None = None
         self.rejected_samples = 0
 
@@ -155,9 +157,13 @@ class Estimator:
             self.rejected_samples += 1
             return
         s.gps_fix_type, s.gps_num_sats = g.fix_type, g.num_sats
+        self.gps_checks.update(g)
+        s.gps_problem = self.gps_checks.problem
         if g.fix_type < 3:
             return
         if s.home is None:
+            if s.gps_problem:
+                return  # home and the origin wait for a fix that passes the GPS checks
             s.home = LocalFrame(g.lat_deg, g.lon_deg, g.alt_msl_m)
             self.navigation.vel_ned_mps = g.vel_ned_mps
         self._filter_fix(g, *s.home.to_ned(g.lat_deg, g.lon_deg, g.alt_msl_m))

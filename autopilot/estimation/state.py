@@ -40,6 +40,7 @@ class NavState:
     last_airspeed_us: int = -(10**12)
     gps_fix_type: int = 0
     gps_num_sats: int = 0
+    gps_problem: str = "GPS: no fix"  # the failing GPS check ("" when the fixes pass them)
     accel_mps2: tuple[float, float, float] = (0.0, 0.0, -GRAVITY_MPS2)
     pressure_pa: float = P0_PA
     temp_c: float = 15.0

@@ -7,8 +7,9 @@ while disarmed) is not offered, since the servo backends always drive a pulse. T
 counts as flying when its airspeed is above three quarters of the stall speed or its GPS
 ground speed above 5 m/s at more than 5 m over home: it then refuses a
 plain disarm, and a daemon restarted in flight resumes armed. Home is the estimator's local
-frame origin (the first 3-D fix, or the restored one); DO_SET_HOME moves the RTL point and
-mission item 0, after the same position checks as every commanded position.
+frame origin (the first fix that passes the GPS checks, or the restored one); while the GPS
+fails them pre-arm names the check. DO_SET_HOME moves it, after the same position checks as
+every commanded position.
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ def prearm_failures(nav: NavState, stale: frozenset[str], recent_faults: int) ->
         problems.append("attitude not initialised")
     if not nav.gps_ok:
         problems.append("GPS not healthy")
+    if nav.gps_problem:
+        problems.append(nav.gps_problem)
     if stale:
         problems.append("stale " + ",".join(sorted(stale)))
     if recent_faults:

@@ -99,7 +99,7 @@ def test_the_wind_is_ground_velocity_less_air_velocity_learnt_over_its_time_cons
 def test_the_truth_source_takes_the_state_from_truth_and_the_gps_health_from_the_fixes():
     params = all_params()
     est = TruthEstimator(params)
-    est.on_gnss(GnssSample(0, LAT, LON, 100.0, (0.0, 0.0, 0.0), 3))
+    est.on_gnss(GnssSample(0, LAT, LON, 100.0, (17.0, 0.0, 0.0), 3))  # flying: home at once
     home = est.state.home
     assert isinstance(home, LocalFrame)
     lat, lon, alt = home.to_lla(120.0, -40.0, -30.0)

@@ -3,6 +3,7 @@
 import pytest
 
 from autopilot.estimation.estimator import Estimator
+from autopilot.estimation.gps_checks import SETTLE_S
 from autopilot.vehicle import all_params
 from hal.contracts import GnssSample, ImuSample
 
@@ -15,7 +16,7 @@ def _estimator(tau_s: float) -> tuple[Estimator, int]:
     params.update({"EKF_TAU_OUT_S": tau_s})
     est = Estimator(params)
     t = 0
-    for _ in range(20):  # parked, level, at home
+    for _ in range(int(SETTLE_S * 100) + 20):  # parked, level, at home (once the fix has settled)
         est.on_imu(ImuSample(t, (0.0, 0.0, -9.80665), (0.0, 0.0, 0.0)))
         if t % 250_000 == 0:
             est.on_gnss(GnssSample(t, LAT, LON, 100.0, (0.0, 0.0, 0.0), 3))

@@ -10,11 +10,14 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.estimation.estimator import Estimator
 from autopilot.estimation.geodesy import LocalFrame
+from autopilot.estimation.gps_checks import SETTLE_S
 from autopilot.link.loopback import GroundStation
 from autopilot.mission import Cmd, Frame, Mission, MissionItem
-from autopilot.vehicle import Mode
-from tests.fakes import HOME, Harness
+from autopilot.vehicle import Mode, all_params
+from hal.contracts import GnssSample
+from tests.fakes import HOME, Harness, World
 from tests.unit.test_link_protocol import Gcs
 
 M = mavlink
@@ -359,3 +362,34 @@ def test_mission_current_carries_the_total_and_the_mission_state(gcs):
     gcs.station.take("MISSION_CURRENT")
     msg = gcs.expect("MISSION_CURRENT", 1.5)
     assert (msg.mission_state, msg.mission_mode) == (M.MISSION_STATE_PAUSED, 2)
+
+
+# --- item 12: home waits for a fix that passes the GPS checks ---------------------------------------
+def test_a_poor_first_fix_never_becomes_home_and_pre_arm_names_why():
+    h = Harness({"path": LINE, "vehicle": {"auto_arm": False}}, World(gps_sats=4, gps_h_acc_m=80.0))
+    h.run(3.0)
+    v = h.vehicle
+    assert v.nav.home is None and v.mode == Mode.INITIALISING
+    ok, text = v.arm()
+    assert not ok and "4 satellites (need 6)" in text
+    h.world.gps_sats = 12
+    h.run(1.0)
+    ok, text = v.arm()
+    assert v.nav.home is None and not ok and "accuracy 80.0 m (need 5.0)" in text
+    h.world.gps_h_acc_m = 1.2
+    h.run(1.0)
+    assert v.nav.home is not None and v.arm()[0]
+
+
+def test_a_parked_fix_becomes_home_only_after_it_has_settled():
+    est = Estimator(all_params())
+    t, fixes = 0, 0
+    while est.state.home is None and t < 30_000_000:
+        sats = 4 if fixes == 8 else 9  # one poor fix two seconds in starts the settling again
+        est.on_gnss(GnssSample(t, HOME[0], HOME[1], HOME[2], (0.0, 0.0, 0.0), 3, sats, h_acc_m=2.0))
+        if t == 5_000_000:
+            assert "settling (3 of 10 s)" in est.state.gps_problem
+        t += 250_000
+        fixes += 1
+    assert est.state.home is not None and t - 250_000 == pytest.approx(2_250_000 + SETTLE_S * 1e6)
+    assert est.state.gps_problem == ""
