@@ -8,6 +8,7 @@ and the mode is always a valid mode."""
 
 from __future__ import annotations
 
+import inspect
 import math
 import signal
 
@@ -15,6 +16,8 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
 
+from autopilot.estimation.geodesy import LocalFrame
+from autopilot.link.streams import STREAM_BY_NAME
 from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem
 from autopilot.params import ParamError
 from autopilot.vehicle import Mode
@@ -205,6 +208,64 @@ class VehicleUnderFire(RuleBasedStateMachine):
     @rule(sensor=st.sampled_from(["imu", "gps", "baro", "pitot", "freeze_imu"]), on=st.booleans())
     def sensor_drops_out(self, sensor: str, on: bool) -> None:
         setattr(self.h.world, sensor, on if sensor != "freeze_imu" else not on)
+
+    # --- home moves (DO_SET_HOME): one home, read by everyone -----------------------------------
+    @rule(
+        dn=offsets_m,
+        de=offsets_m,
+        dalt=st.floats(-60.0, 60.0),
+        frame=st.sampled_from([Frame.GLOBAL, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT]),
+    )
+    def gcs_moves_home(self, dn: float, de: float, dalt: float, frame: int) -> None:
+        v = self.h.vehicle
+        if v.nav.home is None:
+            return
+        lat, lon = self.h.latlon(dn, de)
+        alt = dalt if frame == Frame.GLOBAL_RELATIVE_ALT_INT else v.nav.home.alt0_m + dalt
+        fence_saw: list[LocalFrame | None] = []
+        check = v.fence.update
+
+        def watched(*args, **kwargs):  # the home each fence check is given
+            fence_saw.append(inspect.signature(check).bind(*args, **kwargs).arguments["home"])
+            return check(*args, **kwargs)
+
+        v.fence.update = watched
+        try:
+            ok, text = v.set_home(lat, lon, alt, frame)
+            assert ok, text
+            self._guarded(lambda: self.h.run(0.1))
+        finally:
+            del v.fence.update
+        assert fence_saw and fence_saw[-1] == v.nav.home  # the fence's circle is about the new home
+        self.home_agrees_everywhere()
+
+    @invariant()
+    def home_agrees_everywhere(self) -> None:
+        """HOME_POSITION, what a restart restores and mission item 0 are the vehicle's home; RTL
+        (no rally points here) goes to it."""
+        v = self.h.vehicle
+        home = v.nav.home
+        if home is None:
+            return
+        sent = STREAM_BY_NAME["HOME_POSITION"].build(self.h.daemon.adapter.core, self.h.now_us)
+        assert (sent.latitude, sent.longitude) == (int(home.lat0_deg * 1e7), int(home.lon0_deg * 1e7))
+        assert sent.altitude == int(home.alt0_m * 1000)
+        state = v.flight_state(0.0)
+        assert state is None or (state.home_lat_deg, state.home_lon_deg, state.home_alt_m) == (
+            home.lat0_deg,
+            home.lon0_deg,
+            home.alt0_m,
+        )
+        if len(v.mission):
+            assert (v.mission.items[0].lat_e7, v.mission.items[0].lon_e7) == (
+                round(home.lat0_deg * 1e7),
+                round(home.lon0_deg * 1e7),
+            )
+        if v.mode == Mode.RTL:
+            assert v.rtl_target_ne == (0.0, 0.0)
+            if v.follower is not None:
+                path, (on, oe) = v.follower.path, v.path_offset_ne
+                assert math.hypot(path.cn + on, path.ce + oe) < 1e-6  # orbiting home
 
     @invariant()
     def nothing_was_contained(self) -> None:
