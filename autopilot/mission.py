@@ -45,6 +45,7 @@ class Cmd:
     NAV_RETURN_TO_LAUNCH = 20
     DO_JUMP = 177
     DO_CHANGE_SPEED = 178
+    DO_SET_HOME = 179
 
 
 class Frame:
@@ -83,7 +84,7 @@ NAV_COMMANDS = {
     Cmd.NAV_LOITER_TIME,
     Cmd.NAV_RETURN_TO_LAUNCH,
 }
-SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED}
+SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED, Cmd.DO_SET_HOME}
 AMSL_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_INT}
 RELATIVE_FRAMES = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
 TERRAIN_FRAMES = {Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
@@ -98,6 +99,7 @@ _NAMES = {
     20: "RETURN_TO_LAUNCH",
     177: "DO_JUMP",
     178: "DO_CHANGE_SPEED",
+    179: "DO_SET_HOME",
 }
 
 
@@ -164,9 +166,16 @@ class MissionItem:
     def lon_deg(self) -> float:
         return self.lon_e7 * 1e-7
 
+    @property
+    def has_position(self) -> bool:
+        """A position item: a NAV item but RTL, or a DO_SET_HOME that is not "here"."""
+        if self.command == Cmd.DO_SET_HOME:
+            return self.param1 != 1.0
+        return self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH
+
     def describe(self) -> str:
         name = _NAMES.get(self.command, str(self.command))
-        if self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH:
+        if self.has_position:
             return f"{name:16} {self.lat_deg:.7f} {self.lon_deg:.7f} {self.alt_m:.1f} m p1={self.param1:g}"
         return f"{name:16} p1={self.param1:g} p2={self.param2:g}"
 
@@ -192,7 +201,9 @@ class MissionItem:
         for name in ("param1", "param2", "param3", "param4", "alt_m"):
             if not math.isfinite(getattr(self, name)):
                 raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
-        if self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH:
+        if self.command == Cmd.DO_SET_HOME and self.param1 not in (0.0, 1.0):
+            raise MissionError(f"{where}: param1 {self.param1:g}: 1 (here) or 0", Result.INVALID_PARAM1, self.seq)
+        if self.has_position:
             problem = frame_problem(self.frame)
             if problem:
                 raise MissionError(f"{where}: {problem}", Result.UNSUPPORTED_FRAME, self.seq)

@@ -540,9 +540,20 @@ class Vehicle:
         if leg.kind == "rtl":
             self.modes.request(Mode.RTL, leg.reason, self.position_ok)
             return None
+        if leg.kind == "home" and leg.item is not None:
+            self._mission_sets_home(leg.item)
+            return None  # the next cycle walks on in the moved frame
         if leg.alt_rel_m is not None:
             self.demands.alt_rel_m = leg.alt_rel_m
         return leg.path
+
+    def _mission_sets_home(self, item: MissionItem) -> None:
+        if item.param1 == 1.0:
+            ok, text = self.set_home_here()
+        else:
+            ok, text = self.set_home(item.lat_deg, item.lon_deg, item.alt_m, item.frame)
+        if not ok:
+            self.say(Severity.WARNING, f"Mission item {item.seq}: {text}")
 
     def _mission_speed(self, speed_mps: float) -> None:
         self.airspeed_target = min(max(speed_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
@@ -717,7 +728,6 @@ class Vehicle:
         dn, de, _ = self.estimator.move_home(LocalFrame(lat_deg, lon_deg, alt_amsl))
         if self.guided_target is not None:
             self.guided_target = (self.guided_target[0] + dn, self.guided_target[1] + de)
-        self.path_offset_ne = (self.path_offset_ne[0] + dn, self.path_offset_ne[1] + de)
         self._rebase_mission_home()
         self.say(Severity.INFO, f"Home set {lat_deg:.6f} {lon_deg:.6f} {alt_amsl:.1f} m")
         if self.mode == Mode.RTL:
@@ -725,6 +735,8 @@ class Vehicle:
             self._replan()
         elif self.mode == Mode.AUTO and self.missions.active:
             self._replan()
+        else:  # the orbit or path in flight stays where it is on the ground
+            self.path_offset_ne = (self.path_offset_ne[0] + dn, self.path_offset_ne[1] + de)
         return True, "home set"
 
     def set_home_here(self) -> tuple[bool, str]:

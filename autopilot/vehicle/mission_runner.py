@@ -22,7 +22,9 @@ and moves MISSION_CURRENT on.
 Loiter items are circles (param3 radius, negative = counter-clockwise); LOITER_TIME and
 LOITER_TURNS count from when the aircraft is within 30 m of the circle. The end of the
 mission and NAV_RETURN_TO_LAUNCH return a leg of kind ``rtl``: the vehicle asks the mode
-machine for RTL, which sets the RTL altitude and announces it. An item's altitude reaches a
+machine for RTL, which sets the RTL altitude and announces it. DO_SET_HOME returns a leg of
+kind ``home`` (the item reached): the vehicle moves home, and the next walk, in the moved
+frame, goes on from the item after it. An item's altitude reaches a
 leg above home, converted from the item's frame by the vehicle's ``alt_rel`` (the home of
 the moment: a relative waypoint follows a moved home, an AMSL one stays where it is).
 
@@ -56,7 +58,7 @@ class MissionWalkError(RuntimeError):
 
 @dataclass
 class Leg:
-    kind: str  # "waypoints", "loiter", "rtl"
+    kind: str  # "waypoints", "loiter", "rtl", "home"
     path: Path | None = None
     alt_rel_m: float | None = None
     seqs: list[int] = field(default_factory=list)  # waypoints on the path, in order
@@ -152,6 +154,11 @@ class MissionRunner:
                     self.index = int(item.param1)
                 else:
                     self.index += 1
+            elif item.command == Cmd.DO_SET_HOME:
+                self._reach(self.index)
+                self.index += 1
+                self.leg = Leg("home", item=item)
+                return self.leg
             elif item.command == Cmd.NAV_RETURN_TO_LAUNCH:
                 self.leg = Leg("rtl", reason="mission RTL")
                 return self.leg

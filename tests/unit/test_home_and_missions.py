@@ -14,7 +14,7 @@ from autopilot.estimation.estimator import Estimator
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.estimation.gps_checks import SETTLE_S
 from autopilot.link.loopback import GroundStation
-from autopilot.mission import Cmd, Frame, Mission, MissionItem
+from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem
 from autopilot.vehicle import Mode, all_params
 from hal.contracts import GnssSample
 from tests.fakes import HOME, Harness, World
@@ -393,3 +393,44 @@ def test_a_parked_fix_becomes_home_only_after_it_has_settled():
         fixes += 1
     assert est.state.home is not None and t - 250_000 == pytest.approx(2_250_000 + SETTLE_S * 1e6)
     assert est.state.gps_problem == ""
+
+
+def test_a_do_set_home_mission_item_moves_home_and_the_mission_flies_on():
+    h = flying()
+    v = h.vehicle
+    h.world.north_m, h.world.east_m, h.world.heading_rad = 0.0, 0.0, 0.0
+    new_home = h.latlon(1200.0, 300.0)
+    set_home = MissionItem(
+        2,
+        Cmd.DO_SET_HOME,
+        Frame.GLOBAL_RELATIVE_ALT_INT,
+        0.0,
+        lat_e7=round(new_home[0] * 1e7),
+        lon_e7=round(new_home[1] * 1e7),
+        alt_m=-10.0,
+    )
+    old_alt = v.nav.home.alt0_m
+    v.load_mission(Mission.from_items([home_item(), item(h, 1, 600.0, 0.0), set_home, item(h, 3, 2400.0, 0.0)]))
+    assert h.run_until(lambda: v.mission_current == 3, 120.0)
+    assert metres_between((v.nav.home.lat0_deg, v.nav.home.lon0_deg), new_home) < 0.1
+    assert v.nav.home.alt0_m == pytest.approx(old_alt - 10.0)
+    assert 2 in v.missions.history
+    h.run(2.0)
+    n, e, _ = v.nav.home.to_ned(*h.latlon(2400.0, 0.0), v.nav.home.alt0_m)
+    assert v.telemetry.wp_dist_m == pytest.approx(math.hypot(n - v.nav.north_m, e - v.nav.east_m), abs=1.0)
+    assert v.faults_total == 0
+
+
+@pytest.mark.parametrize(
+    ("param1", "lat_e7", "result"),
+    [(2.0, 195_000_000, 6), (0.0, 0, 10), (1.0, 0, 0)],
+    ids=["param1", "no-position", "here"],
+)
+def test_a_do_set_home_item_is_checked_where_it_enters(param1, lat_e7, result):
+    it = MissionItem(1, Cmd.DO_SET_HOME, Frame.GLOBAL_INT, param1, lat_e7=lat_e7, lon_e7=0, alt_m=2000.0)
+    try:
+        Mission.from_items([home_item(), it])
+        got = 0
+    except MissionError as err:
+        got = err.result
+    assert got == result
