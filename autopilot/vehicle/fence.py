@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from autopilot.estimation.geodesy import LocalFrame
-from autopilot.mission import Frame, MissionError, MissionItem, Result, position_problem, read_wpl
+from autopilot.mission import Frame, MissionError, MissionItem, Result, frame_problem, position_problem, read_wpl
 from autopilot.params import ParamRegistry, ParamSpec
 
 __all__ = [
@@ -91,7 +91,6 @@ class BreachType:
     BOUNDARY = 3
 
 
-_FENCE_FRAMES = {Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT, Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT}
 _POLYGONS = (FenceCmd.POLYGON_INCLUSION, FenceCmd.POLYGON_EXCLUSION)
 _CIRCLES = (FenceCmd.CIRCLE_INCLUSION, FenceCmd.CIRCLE_EXCLUSION)
 
@@ -100,8 +99,9 @@ def fence_item_problem(item: MissionItem) -> MissionError | None:
     where = f"item {item.seq}"
     if item.command not in (FenceCmd.RETURN_POINT, *_POLYGONS, *_CIRCLES):
         return MissionError(f"{where}: command {item.command} is not a fence item", Result.UNSUPPORTED, item.seq)
-    if item.frame not in _FENCE_FRAMES:
-        return MissionError(f"{where}: frame {item.frame} unsupported", Result.UNSUPPORTED_FRAME, item.seq)
+    frame = frame_problem(item.frame)  # its altitude is not used: FENCE_ALT_MAX/MIN are above home
+    if frame:
+        return MissionError(f"{where}: {frame}", Result.UNSUPPORTED_FRAME, item.seq)
     problem = position_problem(item.lat_deg, item.lon_deg, 0.0)
     if problem:
         return MissionError(f"{where}: {problem}", Result.INVALID_PARAM5_X, item.seq)

@@ -15,15 +15,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.estimation.geodesy import LocalFrame
-from autopilot.mission import Frame, MissionError, MissionItem, Result, position_problem, read_wpl
+from autopilot.mission import (
+    Frame,
+    MissionError,
+    MissionItem,
+    Result,
+    alt_above_home,
+    frame_problem,
+    position_problem,
+    read_wpl,
+)
 from autopilot.params import ParamRegistry, ParamSpec
 
 __all__ = ["PARAMS", "RALLY_POINT", "RallyPoints", "rally_item_problem", "MAX_RALLY_POINTS", "read_rally_file"]
 
 RALLY_POINT = 5100
 MAX_RALLY_POINTS = 20
-_RELATIVE = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
-_ABSOLUTE = {Frame.GLOBAL, Frame.GLOBAL_INT}
 
 PARAMS = (
     ParamSpec("RALLY_LIMIT_KM", 5.0, 0.0, 100.0, "km", "ignore rally points farther than this from home (0: no limit)"),
@@ -35,8 +42,9 @@ def rally_item_problem(item: MissionItem) -> MissionError | None:
     where = f"item {item.seq}"
     if item.command != RALLY_POINT:
         return MissionError(f"{where}: command {item.command} is not a rally point", Result.UNSUPPORTED, item.seq)
-    if item.frame not in _RELATIVE | _ABSOLUTE:
-        return MissionError(f"{where}: frame {item.frame} unsupported", Result.UNSUPPORTED_FRAME, item.seq)
+    frame = frame_problem(item.frame)
+    if frame:
+        return MissionError(f"{where}: {frame}", Result.UNSUPPORTED_FRAME, item.seq)
     problem = position_problem(item.lat_deg, item.lon_deg, item.alt_m)
     if problem:
         return MissionError(f"{where}: {problem}", Result.INVALID, item.seq)
@@ -71,7 +79,7 @@ class RallyPoints:
             if limit_m and math.dist(home_ne, (n, e)) > limit_m:
                 continue  # too far from home to be a safe place to go
             d = math.dist(here_ne, (n, e))
-            alt = item.alt_m if item.frame in _RELATIVE else item.alt_m - home.alt0_m
+            alt = alt_above_home(item.frame, item.alt_m, home.alt0_m)
             if best is None or d < best[0]:
                 best = (d, n, e, alt, item.seq)
         if best is None:

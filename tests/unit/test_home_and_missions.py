@@ -434,3 +434,12 @@ def test_a_do_set_home_item_is_checked_where_it_enters(param1, lat_e7, result):
     except MissionError as err:
         got = err.result
     assert got == result
+
+
+@pytest.mark.parametrize("mission_type", [1, 2], ids=["fence", "rally"])
+def test_a_fence_or_rally_item_in_a_terrain_frame_is_refused_with_its_reason(gcs, mission_type):
+    command = 5001 if mission_type == 1 else 5100
+    items = [(11, command, 4.0, *gcs.h.latlon(300.0 * k, 300.0 * (k % 2)), 50.0) for k in range(4)]
+    ack = gcs.upload(mission_type, items)
+    assert ack.type == M.MAV_MISSION_UNSUPPORTED_FRAME
+    assert any("no terrain data" in t for t in gcs.texts())
