@@ -173,13 +173,8 @@ class MissionProtocol:
 
     def on_item(self, ch: Channel, msg: Any, now_us: int) -> None:
         kind, peer = msg.mission_type, self._peer(msg)
-        busy = self._upload_of(kind)
-        if (
-            busy is not None
-            and busy[1].peer != peer
-            and not (kind == M.MAV_MISSION_TYPE_MISSION and msg.current == GUIDED_ITEM)
-        ):
-            self._deny_other(ch, peer, kind)
+        guided = kind == M.MAV_MISSION_TYPE_MISSION and msg.current == GUIDED_ITEM  # not an upload's
+        if not guided and self._deny_other(ch, peer, kind):
             return
         up: Upload | None = ch.transfers.get(kind)
         if up is None or up.peer != peer:

@@ -710,8 +710,9 @@ class Vehicle:
 
     def set_home(self, lat_deg: float, lon_deg: float, alt_m: float, frame: int = Frame.GLOBAL) -> tuple[bool, str]:
         """DO_SET_HOME (``alt_m`` in ``frame``: AMSL, or above the old home): the estimator's frame
-        moves to the new home and everything measured from home with it; the path in flight
-        keeps its ground track, except RTL's and the mission's, rebuilt on the new home."""
+        moves to the new home and everything measured from home with it. RTL and the mission are
+        rebuilt on the new home (RTL at ALT_HOLD_RTL above it, relative items above it); any
+        other path in flight, and its altitude, stay where they are."""
         home = self.nav.home
         if home is None:
             return False, "no position estimate yet"
@@ -725,7 +726,7 @@ class Vehicle:
         n, e, _ = home.to_ned(lat_deg, lon_deg, home.alt0_m)
         if math.hypot(n, e) > HOME_MAX_MOVE_M:
             return False, f"home {math.hypot(n, e) / 1000:.0f} km away (limit {HOME_MAX_MOVE_M / 1000:.0f})"
-        dn, de, _ = self.estimator.move_home(LocalFrame(lat_deg, lon_deg, alt_amsl))
+        dn, de, dd = self.estimator.move_home(LocalFrame(lat_deg, lon_deg, alt_amsl))
         if self.guided_target is not None:
             self.guided_target = (self.guided_target[0] + dn, self.guided_target[1] + de)
         self._rebase_mission_home()
@@ -735,8 +736,9 @@ class Vehicle:
             self._replan()
         elif self.mode == Mode.AUTO and self.missions.active:
             self._replan()
-        else:  # the orbit or path in flight stays where it is on the ground
+        else:
             self.path_offset_ne = (self.path_offset_ne[0] + dn, self.path_offset_ne[1] + de)
+            self.demands.alt_rel_m -= dd
         return True, "home set"
 
     def set_home_here(self) -> tuple[bool, str]:

@@ -443,3 +443,15 @@ def test_a_fence_or_rally_item_in_a_terrain_frame_is_refused_with_its_reason(gcs
     ack = gcs.upload(mission_type, items)
     assert ack.type == M.MAV_MISSION_UNSUPPORTED_FRAME
     assert any("no terrain data" in t for t in gcs.texts())
+
+
+def test_a_loiter_keeps_its_orbit_and_its_altitude_when_home_moves():
+    h = flying()
+    v = h.vehicle
+    v.set_mode(Mode.LOITER)
+    h.run(1.0)
+    centre, alt_amsl = orbit_centre(h), v.demands.alt_rel_m + v.nav.home.alt0_m
+    assert v.set_home(*h.latlon(-700.0, 400.0), v.nav.home.alt0_m + 35.0)[0]
+    h.run(0.5)
+    assert metres_between(orbit_centre(h), centre) < 0.5
+    assert v.demands.alt_rel_m + v.nav.home.alt0_m == pytest.approx(alt_amsl, abs=0.5)
