@@ -117,6 +117,8 @@ class World:
     on_ground: bool = False  # parked: nothing moves, the IMU reads level and at rest
     imu: bool = True
     gps: bool = True
+    gps_sats: int = 10  # what the receiver reports of its fix
+    gps_h_acc_m: float = 1.0
     baro: bool = True
     baro_glitch_pa: float | None = None  # the barometer reads this pressure instead of the air's
     pitot: bool = True
@@ -223,7 +225,7 @@ class World:
         if self.gps and not 0 <= t - self._last_gps_us < GPS_PERIOD_US:
             self._last_gps_us = t
             fix = next(f for at, f in reversed(self._past) if at <= t - GPS_LAG_US or at == self._past[0][0])
-            board.gnss.put(GnssSample(t, *fix, 3, 10))
+            board.gnss.put(GnssSample(t, *fix, 3, self.gps_sats, h_acc_m=self.gps_h_acc_m))
         if self.baro and self.baro_glitch_pa is not None:
             p = self.baro_glitch_pa
             board.baro.put(BaroSample(t, p, AIR_TEMP_C, pressure_altitude_m(p) if p >= 0.0 else math.nan))

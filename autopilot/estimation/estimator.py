@@ -17,13 +17,19 @@ rates and turns both IMU vectors by the level trim, and keeps the raw window its
 calibrations average (``calibrate``).
 
 Each filter writes its part of one ``NavState``; ``finish`` releases the navigation output and
-the geodetic position once a cycle. Every sample is checked where it enters: a non-finite
+the geodetic position once a cycle. Home, the origin of the local frame, is the first fix that
+passes the GPS checks (``gps_checks``). Every sample is checked where it enters: a non-finite
 value, a fix outside the globe or at exactly 0, 0, a pressure outside the atmosphere (or the
 BARO_FLTR_RNG band) or off the height gate (``air_data``), a negative or absurd airspeed is
 refused and counted (``rejected_samples``), never integrated. Refused pitot samples count
 toward the pitot's failure; a barometer with nothing through its gates for BARO_TIMEOUT_S is
 failed (``baro_ok``) and the height flown on GPS. A daemon restarted in flight ``restore``s
 home, the baro offset and the heading it saved.
+
+Home is the origin of the local frame: there is one, here, and everything above or about home
+reads it. ``move_home`` (DO_SET_HOME) re-centres the frame on the new home: the filters' positions
+and the baro offset move by the old origin's place in the new frame, so the aircraft stays where it
+is while every position and altitude measured from home follows the new one.
 
 ``TruthEstimator`` is the SITL truth switch: the same entry checks and sensor bookkeeping
 (fix type, GPS health, home, the first level attitude), with the simulator's truth record as
@@ -35,7 +41,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.estimation import air_data, attitude, calibration, navigation
+from autopilot.estimation import air_data, attitude, calibration, gps_checks, navigation
 from autopilot.estimation.air_data import MAX_SAMPLE_GAP_S, AirDataFilter
 from autopilot.estimation.attitude import AttitudeFilter, euler_to_quat
 from autopilot.estimation.calibration import ImuCalibration
@@ -50,7 +56,7 @@ __all__ = ["Estimator", "TruthEstimator", "PARAMS"]
 
 MAX_PLAUSIBLE_AIRSPEED_MPS = 200.0
 
-PARAMS = (*calibration.PARAMS, *attitude.PARAMS, *navigation.PARAMS, *air_data.PARAMS)
+PARAMS = (*calibration.PARAMS, *attitude.PARAMS, *navigation.PARAMS, *air_data.PARAMS, *gps_checks.PARAMS)
 
 
 def _finite(*values: float) -> bool:
@@ -67,6 +73,7 @@ class Estimator:
         self.navigation = NavigationFilter(params)
         self.air = AirDataFilter(params)
         self.calibration = ImuCalibration(params)
+        self.gps_checks = gps_checks.GpsChecks(params)
         self.last_imu_us: int | None = None
         self.rejected_samples = 0
 
@@ -82,6 +89,22 @@ class Estimator:
         self.air.baro_offset_m = baro_offset_m
         self.air.restored_alt = baro_offset_m is not None
         self.attitude.restored_yaw = yaw_rad
+
+    def move_home(self, home: LocalFrame) -> tuple[float, float, float]:
+        """Re-centre the local frame on a new home; returns the shift of every local position
+        (north, east, down m: the old origin's place in the new frame)."""
+        s, old = self.state, self.state.home
+        s.home = home
+        if old is None:
+            return 0.0, 0.0, 0.0
+        dn, de, dd = home.to_ned(old.lat0_deg, old.lon0_deg, old.alt0_m)
+        self.navigation.shift(dn, de)
+        s.north_m += dn
+        s.east_m += de
+        s.down_m += dd
+        if self.air.baro_offset_m is not None:
+            self.air.baro_offset_m += dd  # altitude above home = pressure altitude - offset
+        return dn, de, dd
 
     def calibrate(self, gyro: bool, level: bool) -> list[tuple[bool, str]]:
         """Ground calibrations (the caller checks the vehicle is disarmed): each one's outcome.
@@ -137,9 +160,13 @@ class Estimator:
             self.rejected_samples += 1
             return
         s.gps_fix_type, s.gps_num_sats = g.fix_type, g.num_sats
+        self.gps_checks.update(g)
+        s.gps_problem = self.gps_checks.problem
         if g.fix_type < 3:
             return
         if s.home is None:
+            if s.gps_problem:
+                return  # home and the origin wait for a fix that passes the GPS checks
             s.home = LocalFrame(g.lat_deg, g.lon_deg, g.alt_msl_m)
             self.navigation.vel_ned_mps = g.vel_ned_mps
         self._filter_fix(g, *s.home.to_ned(g.lat_deg, g.lon_deg, g.alt_msl_m))
