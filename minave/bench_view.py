@@ -28,7 +28,7 @@ import time
 import urllib.request
 from pathlib import Path
 
-from minave.cli import sitl_command, view_command, view_ready
+from minave.cli import sitl_command, view_address, view_command, view_ready
 from sitl.runners.launch import start_process, stop_process
 
 __all__ = ["bench_view", "headless_chromium"]
@@ -75,9 +75,10 @@ def headless_chromium(width: int = 1400, height: int = 1000, console_log: bool =
     return webdriver.Chrome(service=Service(driver), options=options)
 
 
-def _view(gcs_url: str, port: int) -> subprocess.Popen:
-    proc, _ = start_process(view_command(gcs_url, port), view_ready(port))
-    return proc
+def _view(gcs_url: str, port: int) -> tuple[subprocess.Popen, str]:
+    """The view's process and the address it printed (with the run's token)."""
+    proc, line = start_process(view_command(gcs_url, port), view_ready(port))
+    return proc, view_address(line)
 
 
 def _page_bytes(port: int) -> int:
@@ -95,12 +96,12 @@ def _latency_and_cpu(seconds: float) -> dict:
     from sitl.runners.orchestrate import free_tcp_port, free_udp_port
 
     udp, web = free_udp_port(), free_tcp_port()
-    view = _view(f"udpin:127.0.0.1:{udp}", web)
+    view, address = _view(f"udpin:127.0.0.1:{udp}", web)
     vehicle = mavutil.mavlink_connection(f"udpout:127.0.0.1:{udp}", source_system=1, source_component=1)
     browser = headless_chromium(1280, 900)
     sent: dict[int, float] = {}
     try:
-        browser.get(f"http://127.0.0.1:{web}/")
+        browser.get(address)
         k, next_beat = 0, 0.0
         period = 1.0 / ATTITUDE_HZ
         start = time.time()
@@ -185,9 +186,9 @@ def _flight_loop(with_view: bool, seconds: float) -> dict:
     try:
         if with_view:
             web = free_tcp_port()
-            view = _view(f"udpin:127.0.0.1:{udp}", web)
+            view, address = _view(f"udpin:127.0.0.1:{udp}", web)
             browser = headless_chromium(1280, 900)
-            browser.get(f"http://127.0.0.1:{web}/")
+            browser.get(address)
             _renice(_descendants(view.pid) + _descendants(browser.service.process.pid))
         flight.wait(timeout=seconds + 120)
     finally:

@@ -16,14 +16,27 @@ Two threads of control share one ``Telemetry`` under a lock:
     snapshot (for tests and the bench).
 Nothing the page sends reaches the vehicle unchecked: a command is one of ``COMMANDS``, its
 arguments are numbers in range, and anything else is answered with an error and dropped.
+
+Only the view's own page may talk to it: every request (the page, its files, ``/state.json``,
+the WebSocket) must name the view's own address in its ``Host`` header (a page that rebinds
+its DNS name to 127.0.0.1 sends its own name there) and, when a browser sends an ``Origin``
+(it always does for a WebSocket), that origin must be the view's; anything else is refused
+with 403 and logged. Commands further need the run's token, drawn at start and printed in
+the address the view prints (``http://127.0.0.1:8080/?token=...``, as Jupyter does): the page
+hands it to the WebSocket, and a socket opened without it sees the telemetry but its commands
+are refused, logged, and never reach the link.
 """
 
 from __future__ import annotations
 
 import asyncio
+import hmac
 import json
 import math
 import queue
+import secrets
+import socket
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -39,7 +52,7 @@ from autopilot.link.mission_client import MissionDownloadError, mission_download
 from autopilot.vehicle.modes import Mode
 from view.telemetry import Telemetry
 
-__all__ = ["ViewServer", "VehicleLink", "COMMANDS", "serve", "STREAM_RATES_HZ"]
+__all__ = ["ViewServer", "VehicleLink", "COMMANDS", "serve", "STREAM_RATES_HZ", "ViewStartError"]
 
 M = mavlink
 STATIC = Path(__file__).with_name("static")
@@ -57,6 +70,11 @@ STREAM_RATES_HZ = {
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
 }
 MODE_BUTTONS = ("MANUAL", "FBWA", "AUTO", "LOITER", "RTL", "GUIDED")
+LOOPBACK_NAMES = ("127.0.0.1", "localhost")  # the names a page on this machine reaches the view by
+
+
+class ViewStartError(RuntimeError):
+    """The view cannot listen where it was asked to; the message names the option to change."""
 
 
 class VehicleLink(threading.Thread):
@@ -267,15 +285,22 @@ COMMANDS: dict[str, Callable[[VehicleLink, Telemetry, dict], str]] = {
 
 
 class ViewServer:
-    """The page, its files, the WebSocket and the broadcast of snapshots at ``rate_hz``."""
+    """The page, its files, the WebSocket and the broadcast of snapshots at ``rate_hz``, to the
+    view's own page only (see the module docstring): ``host``:``port`` is where it listens,
+    ``token`` the run's (drawn when not given)."""
 
-    def __init__(self, gcs_url: str, rate_hz: float = 10.0) -> None:
+    def __init__(
+        self, gcs_url: str, rate_hz: float = 10.0, host: str = "127.0.0.1", port: int = 8080, token: str | None = None
+    ) -> None:
         self.telemetry = Telemetry()
         self.lock = threading.Lock()
         self.link = VehicleLink(gcs_url, self.telemetry, self.lock)
         self.rate_hz = rate_hz
+        self.host, self.port = host, port
+        self.token = token or secrets.token_urlsafe(24)
+        self.refused = 0
         self.sockets: set[web.WebSocketResponse] = set()
-        self.app = web.Application()
+        self.app = web.Application(middlewares=[self._own_page_only])
         self.app.add_routes(
             [
                 web.get("/", self._index),
@@ -288,6 +313,39 @@ class ViewServer:
         self.app.on_cleanup.append(self._stop)
         self.broadcasts = 0
 
+    @property
+    def address(self) -> str:
+        """The page's address with the run's token: the one to open."""
+        return f"http://{self.host}:{self.port}/?token={self.token}"
+
+    def allowed_hosts(self) -> set[str]:
+        names = {self.host, *LOOPBACK_NAMES} if self.host in LOOPBACK_NAMES else {self.host}
+        return {f"{name}:{self.port}" for name in names}
+
+    def refusal(self, host: str | None, origin: str | None) -> str | None:
+        """Why a request with these ``Host`` and ``Origin`` headers is not the view's own page's
+        (None: it is)."""
+        hosts = self.allowed_hosts()
+        if host not in hosts:
+            return f"Host {host!r} is not the view's address"
+        if origin is not None and origin.removeprefix("http://") not in hosts:
+            return f"Origin {origin!r} is not the view's page"
+        return None
+
+    @web.middleware
+    async def _own_page_only(self, request: web.Request, handler: Callable) -> web.StreamResponse:
+        reason = self.refusal(request.headers.get("Host"), request.headers.get("Origin"))
+        if reason is not None:
+            self.log_refusal(f"{request.method} {request.path}: {reason}")
+            raise web.HTTPForbidden(text=f"minave view: {reason}\n")
+        return await handler(request)
+
+    def log_refusal(self, text: str) -> None:
+        """A refused request or command: counted, on the view's console and on the page's."""
+        self.refused += 1
+        print(f"minave view: refused {text}", file=sys.stderr, flush=True)
+        self.link._note(f"view refused {text}"[:200])
+
     async def _index(self, request: web.Request) -> web.FileResponse:
         return web.FileResponse(STATIC / "index.html")
 
@@ -296,6 +354,7 @@ class ViewServer:
             return web.json_response(self.telemetry.snapshot(time.monotonic()))
 
     async def _ws(self, request: web.Request) -> web.WebSocketResponse:
+        may_command = hmac.compare_digest(request.query.get("token", "").encode(), self.token.encode())
         ws = web.WebSocketResponse(heartbeat=10.0)
         await ws.prepare(request)
         self.sockets.add(ws)
@@ -304,8 +363,17 @@ class ViewServer:
                 layers = self.telemetry.map_layers()
             await ws.send_str(json.dumps({"type": "layers", **layers}))
             async for msg in ws:
-                if msg.type == WSMsgType.TEXT:
-                    await ws.send_str(json.dumps({"type": "reply", **self.handle_command(msg.data)}))
+                if msg.type != WSMsgType.TEXT:
+                    continue
+                if may_command:
+                    reply = self.handle_command(msg.data)
+                else:
+                    self.log_refusal("a command from a socket without the run's token")
+                    reply = {
+                        "ok": False,
+                        "error": "commands need the run's token: open the address minave view printed",
+                    }
+                await ws.send_str(json.dumps({"type": "reply", **reply}))
         finally:
             self.sockets.discard(ws)
         return ws
@@ -360,10 +428,29 @@ class ViewServer:
 
 
 def serve(gcs_url: str, port: int, rate_hz: float = 10.0, host: str = "127.0.0.1") -> None:
-    """``minave view``: run until interrupted, printing the page's address once it listens."""
-    server = ViewServer(gcs_url, rate_hz)
+    """``minave view``: run until interrupted, printing the page's address (with the run's
+    token) once it listens. ViewStartError when the vehicle link or the page cannot listen:
+    a ``udpin`` port another program holds is refused too (pymavlink would share it, and the
+    stream would go to one of the two)."""
+    try:
+        if gcs_url.startswith("udpin:"):
+            listen_host, _, listen_port = gcs_url.removeprefix("udpin:").rpartition(":")
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:  # no SO_REUSEADDR
+                probe.bind((listen_host, int(listen_port)))
+        server = ViewServer(gcs_url, rate_hz, host, port)
+    except (OSError, ValueError) as err:
+        why = getattr(err, "strerror", None) or err
+        raise ViewStartError(f"cannot listen for the vehicle on {gcs_url} ({why}); choose another --gcs") from None
+    try:
+        sock = socket.create_server((host, port))
+        server.port = sock.getsockname()[1]
+    except OSError as err:
+        server.link.conn.close()
+        raise ViewStartError(
+            f"cannot serve the page on {host}:{port} ({err.strerror or err}); choose another --port"
+        ) from None
 
     def ready(_runner: Any = None) -> None:
-        print(f"minave view: open http://{host}:{port}/ (vehicle link {gcs_url})", flush=True)
+        print(f"minave view: open {server.address} (vehicle link {gcs_url})", flush=True)
 
-    web.run_app(server.app, host=host, port=port, print=ready, handle_signals=True)
+    web.run_app(server.app, sock=sock, print=ready, handle_signals=True)

@@ -15,7 +15,7 @@ import urllib.request
 import pytest
 
 from minave.bench_view import headless_chromium
-from minave.cli import sitl_command, view_command, view_ready
+from minave.cli import sitl_command, view_address, view_command, view_ready
 from sitl.runners.launch import start_process, stop_process
 from sitl.runners.orchestrate import free_tcp_port, free_udp_port
 from tests.conftest import wait_for
@@ -48,11 +48,11 @@ def flight(tmp_path_factory):
     )
     view = None
     try:
-        view, _ = start_process(view_command(f"udpin:127.0.0.1:{gcs_port}", web_port), view_ready(web_port))
+        view, line = start_process(view_command(f"udpin:127.0.0.1:{gcs_port}", web_port), view_ready(web_port))
         wait_for(
             lambda: _state(web_port)["link_ok"] and _state(web_port)["gains"], 60, 0.2, "the vehicle's link and gains"
         )
-        yield {"sim": sim, "view": view, "port": web_port}
+        yield {"sim": sim, "view": view, "port": web_port, "address": view_address(line)}
     finally:
         stop_process(view)
         stop_process(sim, timeout_s=15)
@@ -69,7 +69,7 @@ def browser():
 
 @pytest.fixture(scope="module")
 def page(flight, browser):
-    browser.get(f"http://127.0.0.1:{flight['port']}/")
+    browser.get(flight["address"])  # with the run's token: the page may command
     wait_for(lambda: browser.execute_script("return window.minave.state() !== null"), 20, 0.2, "the first snapshot")
     return browser
 

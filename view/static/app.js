@@ -1,6 +1,8 @@
 // minave view: the page. State arrives over the WebSocket as {"type": "state"} snapshots
 // (the view's rate, 10 Hz by default) and {"type": "layers"} (path, mission, fence, track,
 // about once a second); commands go back as JSON ({"op": "param" | "mode" | "arm" | "goto"}).
+// The address the view printed carries the run's token (?token=...); the page hands it to the
+// WebSocket, without which the view refuses its commands.
 // Everything is drawn from the last snapshot: nothing here keeps vehicle state of its own but
 // the plots' 60 s window and the console lines already shown.
 "use strict";
@@ -12,6 +14,7 @@ const SERIES = [
 ];
 const params = new URLSearchParams(location.search);
 const TILE_URL = params.get("tiles"); // e.g. https://tile.openstreetmap.org/{z}/{x}/{y}.png (optional)
+const TOKEN = params.get("token") || "";
 
 let state = null, layers = { path: [], mission: [], fence: [], track: [], guided: null, home_lla: null };
 let socket = null, consoleSeen = 0;
@@ -19,7 +22,7 @@ window.minave = { received: [], state: () => state, layers: () => layers }; // r
 
 // --- the socket ---------------------------------------------------------------------------
 function connect() {
-  socket = new WebSocket(`ws://${location.host}/ws`);
+  socket = new WebSocket(`ws://${location.host}/ws?token=${encodeURIComponent(TOKEN)}`);
   socket.onmessage = (ev) => {
     const msg = JSON.parse(ev.data);
     if (msg.type === "state") {
