@@ -20,6 +20,7 @@ from hal.boards import BOARD_KEYS
 __all__ = [
     "ConfigError",
     "DaemonConfig",
+    "check_key",
     "toml_value",
     "toml_table",
     "LinkConfig",
@@ -90,6 +91,21 @@ _SECTIONS: dict[str, type] = {
     "log": LogConfig,
     "scheduler": SchedulerConfig,
 }
+
+
+def check_key(section: str, key: str) -> None:
+    """ConfigError unless ``[section] key`` is a key of the configuration (``[path]`` takes
+    any: the path builder checks it)."""
+    if section == "board":
+        keys: Any = BOARD_KEYS
+    elif section in _SECTIONS:
+        keys = {f.name for f in dataclasses.fields(_SECTIONS[section])}
+    elif section == "path":
+        return
+    else:
+        raise ConfigError(f"unknown section [{section}]; expected {', '.join(('board', *_SECTIONS, 'path'))}")
+    if key not in keys:
+        raise ConfigError(f"unknown key [{section}] {key}; expected one of {', '.join(sorted(keys))}")
 
 
 def _accepts(kind: Any, value: Any) -> bool:

@@ -63,11 +63,19 @@ def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfi
             cfg = tomllib.loads(Path(path).read_text())
         except OSError as err:
             raise ConfigError(f"cannot read config {path}: {err}") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"cannot read config {path}: not a text file") from None
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    for section, table in cfg.items():
+        if not isinstance(table, dict):
+            raise ConfigError(f"{source}: [{section}] must be a table")
+    checked = DaemonConfig.from_dict(cfg, source)  # the file's own faults are the file's
+    if not overrides:
+        return checked
     for item in overrides:
         if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise ConfigError(f"override {item!r} is not SECTION.KEY=VALUE")
+            raise ConfigError(f"--set {item!r} is not SECTION.KEY=VALUE")
         key, value = item.split("=", 1)
         section, name = key.split(".", 1)
         try:
@@ -75,10 +83,7 @@ def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfi
         except tomllib.TOMLDecodeError:
             parsed = value
         cfg.setdefault(section, {})[name] = parsed
-    for section, table in cfg.items():
-        if not isinstance(table, dict):
-            raise ConfigError(f"{source}: [{section}] must be a table")
-    return DaemonConfig.from_dict(cfg, source)
+    return DaemonConfig.from_dict(cfg, f"--set {' '.join(overrides)}")
 
 
 class Daemon:

@@ -267,7 +267,10 @@ _INT_FRAME = {v: k for k, v in _FLOAT_FRAME.items()}
 
 def read_wpl(path: Path) -> list[MissionItem]:
     """The items of a QGC WPL 110 file (not validated: the store they go to checks them)."""
-    lines = Path(path).read_text().splitlines()
+    try:
+        lines = Path(path).read_text().splitlines()
+    except UnicodeDecodeError:
+        raise MissionError(f"{path}: not a text file") from None
     if not lines or not lines[0].startswith("QGC WPL 110"):
         raise MissionError(f"{path}: first line must be 'QGC WPL 110'")
     items = []

@@ -8,10 +8,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import socket
 import sys
 from pathlib import Path
+from typing import Any, NoReturn
 
+from autopilot.config import LinkConfig
 from autopilot.guidance import LAWS
+
+DEFAULT_GCS = LinkConfig().urls[0]  # where QGroundControl and MAVProxy listen by default
 
 
 def _bench_guidance(args: argparse.Namespace) -> int:
@@ -143,11 +149,15 @@ def _fly(args: argparse.Namespace) -> int:
 
 def _view(args: argparse.Namespace) -> int:
     try:
-        from view.server import serve
+        from view.server import ViewStartError, serve
     except ImportError as err:
         print(f"minave view: error: {err.name} is missing: pip install 'minave[view]'", file=sys.stderr)
         return 2
-    serve(args.gcs, args.port, args.rate)
+    try:
+        serve(args.gcs, args.port, args.rate)
+    except ViewStartError as err:
+        print(f"minave view: error: {err}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -161,27 +171,42 @@ def view_ready(port: int) -> str:
     return f"http://127.0.0.1:{port}/"
 
 
+def view_address(line: str) -> str:
+    """The address (with the run's token) in the line the view printed when it started."""
+    return next(word for word in line.split() if word.startswith("http://"))
+
+
 def sitl_command(*options: str) -> list[str]:
     """``minave sitl`` with ``options``, in a process of its own (the view's bench and tests)."""
     return [sys.executable, "-m", "minave", "sitl", *options]
 
 
 def _sitl(args: argparse.Namespace) -> int:
-    from sitl.runners.orchestrate import run_sitl_command
+    from sitl.runners.orchestrate import free_udp_port, run_sitl_command
 
+    gcs = list(args.gcs or [DEFAULT_GCS])
     viewer = None
     if args.view:
         from sitl.runners.launch import ProcessStartError, start_process
 
-        gcs_port = args.gcs.rsplit(":", 1)[1]
+        taken = tcp_port_taken(args.view_port)
+        if taken:
+            print(
+                f"minave sitl: error: port {args.view_port} is taken ({taken}); choose another --view-port",
+                file=sys.stderr,
+            )
+            return 2
+        view_udp = free_udp_port()  # its own: a second listener on a ground station's port takes its stream
         try:
-            viewer, address = start_process(
-                view_command(f"udpin:127.0.0.1:{gcs_port}", args.view_port), view_ready(args.view_port)
+            viewer, line = start_process(
+                view_command(f"udpin:127.0.0.1:{view_udp}", args.view_port), view_ready(args.view_port)
             )
         except ProcessStartError as err:
-            print(f"minave sitl: the live view did not start: {err}", file=sys.stderr)
+            said = str(err).strip().splitlines()[-1]  # the view's own one-line error, when it gave one
+            print(f"minave sitl: error: the live view did not start: {said}", file=sys.stderr)
             return 2
-        print(f"live view: {address.strip()}", flush=True)
+        print(f"live view: {view_address(line)}", flush=True)
+        gcs.append(f"udpout:127.0.0.1:{view_udp}")
     try:
         return run_sitl_command(
             args.scenario,
@@ -191,7 +216,7 @@ def _sitl(args: argparse.Namespace) -> int:
             lockstep=args.lockstep,
             speedup=args.speedup or 1.0,
             seed=args.seed,
-            gcs=args.gcs,
+            gcs=tuple(gcs),
             truth=args.truth,
             duration_s=args.duration,
             compass=not args.no_compass,
@@ -241,45 +266,202 @@ def _mission(args: argparse.Namespace) -> int:
     try:
         mission = Mission.load_wpl(Path(args.file))
     except (OSError, MissionError) as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"minave mission: error: {err}", file=sys.stderr)
         return 2
     if args.action == "show":
         for i, item in enumerate(mission.items):
             print(f"{i:3d} {item.describe()}")
     elif args.action == "convert":
         if not args.out:
-            print("error: mission convert needs --out FILE", file=sys.stderr)
+            print("minave mission: error: convert needs --out FILE", file=sys.stderr)
             return 2
-        mission.save_wpl(Path(args.out))
+        try:
+            mission.save_wpl(Path(args.out))
+        except OSError as err:
+            print(f"minave mission: error: cannot write --out {args.out}: {err.strerror or err}", file=sys.stderr)
+            return 2
         print(f"wrote {len(mission.items)} items to {args.out}")
     return 0
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with every error one line (``minave X: error: ... (minave X --help)``, exit 2)
+    and every help text showing its default."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults shown, except where there is none to show (a switch, or an option whose help
+    says what its absence means)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default in (None, False, argparse.SUPPRESS) or action.required:
+            return action.help
+        return super()._get_help_string(action)
+
+
+# The values options take, checked where they enter: each raises ArgumentTypeError with what
+# is wrong, and argparse names the option (``argument --duration: ...``).
+def _number(text: str, kind: type = float) -> float:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive(text: str) -> float:
+    """A finite number above zero (a duration, a rate, a factor)."""
+    value = _number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text} must be above 0")
+    return value
+
+
+def non_negative(text: str) -> float:
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text} must be 0 or more")
+    return value
+
+
+def count(text: str) -> int:
+    """An integer of at least 1 (runs, workers, trials, cases)."""
+    value = int(_number(text, int))
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be 1 or more")
+    return value
+
+
+def seed(text: str) -> int:
+    value = int(_number(text, int))
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"{text} must be 0 to 2^32 - 1")
+    return value
+
+
+def port(text: str) -> int:
+    value = int(_number(text, int))
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text} is not a port (1 to 65535)")
+    return value
+
+
+def pid(text: str) -> int:
+    value = int(_number(text, int))
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} is not a process id")
+    return value
+
+
+MAVLINK_SCHEMES = ("udpout", "udpin", "udp", "tcp", "tcpin")
+
+
+def mavlink_url(text: str) -> str:
+    """A pymavlink network URL, SCHEME:HOST:PORT."""
+    scheme, _, rest = text.partition(":")
+    host, sep, number = rest.rpartition(":")
+    if scheme not in MAVLINK_SCHEMES or not sep or not host:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not SCHEME:HOST:PORT with SCHEME one of {', '.join(MAVLINK_SCHEMES)}"
+        )
+    port(number)
+    return text
+
+
+def scenario(text: str) -> str:
+    """A scenario that loads: a name in config/scenarios or a TOML file."""
+    from sitl.sim.scenario import ScenarioError, load_scenario
+
+    try:
+        load_scenario(text)
+    except (ScenarioError, OSError) as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
+
+
+def laws(text: str) -> str:
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    unknown = [n for n in names if n not in LAWS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a comma-separated list of {', '.join(LAWS)}")
+    return ",".join(names)
+
+
+def override(text: str) -> str:
+    """A daemon configuration override SECTION.KEY=VALUE whose section and key exist."""
+    from autopilot.config import ConfigError, check_key
+
+    key, sep, _ = text.partition("=")
+    section, dot, name = key.partition(".")
+    if not sep or not dot:
+        raise argparse.ArgumentTypeError(f"{text!r} is not SECTION.KEY=VALUE")
+    try:
+        check_key(section, name)
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(f"{text!r}: {err}") from None
+    return text
+
+
+def host_port(text: str) -> tuple[str, int]:
+    host, sep, number = text.rpartition(":")
+    if not sep or not number.isdigit() or not 0 <= int(number) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT")
+    return host or "127.0.0.1", int(number)
+
+
+def tcp_port_taken(number: int, host: str = "127.0.0.1") -> str | None:
+    """Why ``number`` cannot be listened on (another program holds it), or None."""
+    try:
+        with socket.create_server((host, number)):
+            return None
+    except OSError as err:
+        return err.strerror or str(err)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="minave", description=__doc__)
+    parser = Parser(prog="minave", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     fly = sub.add_parser("fly", help="run the onboard autopilot daemon")
     fly.add_argument("--board", default="linux", choices=["linux", "sitl-udp", "mnav-serial"])
-    fly.add_argument("--config", help="TOML configuration file (config/minave1.toml)")
+    fly.add_argument(
+        "--config", help="TOML configuration file (default: the shipped config/minave1.toml with --board linux)"
+    )
     fly.add_argument(
         "--set",
         action="append",
+        type=override,
         metavar="KEY=VALUE",
-        help="override a config value, e.g. --set link.gcs=udpout:127.0.0.1:14560",
+        help="override a config value (repeatable; default: the file's values), "
+        "e.g. --set 'link.urls=[\"udpout:127.0.0.1:14560\"]'",
     )
     fly.set_defaults(func=_fly)
 
     sitl = sub.add_parser("sitl", help="fly a scenario in SITL under the real daemon")
-    sitl.add_argument("--scenario", default="paper_sinusoid", help="name in config/scenarios or a file")
-    sitl.add_argument("--law", choices=list(LAWS))
+    sitl.add_argument("--scenario", type=scenario, default="paper_sinusoid", help="name in config/scenarios or a file")
+    sitl.add_argument("--law", choices=list(LAWS), help="the guidance law (default: the scenario's)")
     mode = sitl.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="deterministic, as fast as possible")
-    mode.add_argument("--speedup", type=float, help="real time x this factor")
-    sitl.add_argument("--seed", type=int)
-    sitl.add_argument("--duration", type=float, help="override [run] duration_s")
+    mode.add_argument("--speedup", type=positive, help="real time x this factor (default: 1, real time)")
+    sitl.add_argument("--seed", type=seed, help="the simulator's noise and turbulence seed (default: the scenario's)")
+    sitl.add_argument("--duration", type=positive, help="seconds of flight (default: the scenario's [run] duration_s)")
     sitl.add_argument("--out", default="runs/latest", help="folder for metrics.json, tlog, report")
-    sitl.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="where the daemon sends MAVLink")
+    sitl.add_argument(
+        "--gcs",
+        action="append",
+        type=mavlink_url,
+        help="where the daemon sends MAVLink (repeatable: one for each ground station; "
+        f"default: {DEFAULT_GCS}, where QGroundControl and MAVProxy listen)",
+    )
     sitl.add_argument("--truth", action="store_true", help="feed truth to the law, not estimates")
     sitl.add_argument("--no-report", action="store_true", help="skip the PNG report")
     sitl.add_argument(
@@ -298,35 +480,49 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="calibrate the board's gyros and level on a stand first, as its user would (mnav board)",
     )
-    sitl.add_argument("--view", action="store_true", help="open the browser live view beside the flight")
-    sitl.add_argument("--view-port", type=int, default=8080, help="the live view's port (with --view)")
+    sitl.add_argument(
+        "--view",
+        action="store_true",
+        help="open the browser live view beside the flight (on a MAVLink port of its own)",
+    )
+    sitl.add_argument("--view-port", type=port, default=8080, help="the live view's page port (with --view)")
     sitl.set_defaults(func=_sitl)
 
     viewer = sub.add_parser("view", help="the browser live view: map, instruments, plots, gains (a MAVLink GCS)")
-    viewer.add_argument("--gcs", default="udpin:127.0.0.1:14550", help="the vehicle's MAVLink link (pymavlink URL)")
-    viewer.add_argument("--port", type=int, default=8080, help="the page's port on 127.0.0.1")
-    viewer.add_argument("--rate", type=float, default=10.0, help="snapshots a second sent to each tab")
+    viewer.add_argument(
+        "--gcs", type=mavlink_url, default="udpin:127.0.0.1:14550", help="the vehicle's MAVLink link (pymavlink URL)"
+    )
+    viewer.add_argument("--port", type=port, default=8080, help="the page's port on 127.0.0.1")
+    viewer.add_argument("--rate", type=positive, default=10.0, help="snapshots a second sent to each tab")
     viewer.set_defaults(func=_view)
 
     compare = sub.add_parser("compare", help="one scenario under each law (and wind)")
-    compare.add_argument("--scenario", default="paper_sinusoid")
-    compare.add_argument("--wind", action="append", type=float, help="crosswind m/s (repeatable)")
-    compare.add_argument("--laws", default=",".join(LAWS))
-    compare.add_argument("--out", default="runs/compare")
-    compare.add_argument("--truth", action="store_true")
-    compare.add_argument("--duration", type=float)
+    compare.add_argument(
+        "--scenario", type=scenario, default="paper_sinusoid", help="name in config/scenarios or a file"
+    )
+    compare.add_argument(
+        "--wind", action="append", type=non_negative, help="crosswind m/s (repeatable; default: the scenario's wind)"
+    )
+    compare.add_argument("--laws", type=laws, default=",".join(LAWS), help="the laws to fly, comma-separated")
+    compare.add_argument("--out", default="runs/compare", help="folder for each flight, compare.json and compare.png")
+    compare.add_argument("--truth", action="store_true", help="the laws fly the simulator's truth, not the estimate")
+    compare.add_argument("--duration", type=positive, help="seconds of flight (default: the scenario's)")
     compare.set_defaults(func=_compare)
 
     campaign = sub.add_parser("campaign", help="Monte-Carlo flights, local pool or Dask")
-    campaign.add_argument("--scenario", default="paper_sinusoid")
-    campaign.add_argument("--runs", type=int, default=8)
-    campaign.add_argument("--vary", default="start,wind")
-    campaign.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address, or 'local'")
-    campaign.add_argument("--workers", type=int, default=2)
-    campaign.add_argument("--out", default="runs/campaign")
-    campaign.add_argument("--duration", type=float)
-    campaign.add_argument("--seed", type=int, default=1)
-    campaign.add_argument("--wind-max", type=float, default=10.0, help="strongest steady wind drawn, m/s")
+    campaign.add_argument(
+        "--scenario", type=scenario, default="paper_sinusoid", help="name in config/scenarios or a file"
+    )
+    campaign.add_argument("--runs", type=count, default=8, help="flights")
+    campaign.add_argument("--vary", default="start,wind", help="what each flight draws: start and/or wind")
+    campaign.add_argument(
+        "--dask", metavar="ADDRESS", help="Dask scheduler address, or 'local' (default: a local process pool)"
+    )
+    campaign.add_argument("--workers", type=count, default=2, help="flights at once")
+    campaign.add_argument("--out", default="runs/campaign", help="folder for the flights, summary and histograms")
+    campaign.add_argument("--duration", type=positive, help="seconds of each flight (default: the scenario's)")
+    campaign.add_argument("--seed", type=seed, default=1, help="the first flight's seed (the others follow it)")
+    campaign.add_argument("--wind-max", type=non_negative, default=10.0, help="strongest steady wind drawn, m/s")
     campaign.add_argument(
         "--no-calibrate",
         action="store_true",
@@ -340,16 +536,16 @@ def build_parser() -> argparse.ArgumentParser:
     bg = bsub.add_parser("guidance", help="laws x paths x starts x wind, kinematic")
     _json_argument(bg, "guidance")
     bg.add_argument("--quick", action="store_true", help="two offsets and two winds only")
-    bg.add_argument("--duration", type=float, default=400.0)
-    bg.add_argument("--workers", type=int, default=2)
+    bg.add_argument("--duration", type=positive, default=400.0, help="seconds of each kinematic flight")
+    bg.add_argument("--workers", type=count, default=2, help="processes")
     bg.set_defaults(func=_bench_guidance)
     bs = bsub.add_parser("sitl", help="JSBSim, sensors + codec, UDP bus speeds")
     _json_argument(bs, "sitl")
-    bs.add_argument("--seconds", type=float, default=60.0, help="sim seconds per stage")
+    bs.add_argument("--seconds", type=positive, default=60.0, help="sim seconds per stage")
     bs.set_defaults(func=_bench_sitl)
     bl = bsub.add_parser("loop", help="daemon cycle cost and real-time period jitter")
     _json_argument(bl, "loop")
-    bl.add_argument("--seconds", type=float, default=30.0)
+    bl.add_argument("--seconds", type=positive, default=30.0, help="real-time seconds measured")
     bl.add_argument("--no-load", action="store_true", help="do not load the other core")
     bl.set_defaults(func=_bench_loop)
     ba = bsub.add_parser("airframe", help="trim, speed envelope, turn and roll mode of the JSBSim model")
@@ -357,21 +553,21 @@ def build_parser() -> argparse.ArgumentParser:
     ba.set_defaults(func=_bench_airframe)
     bf = bsub.add_parser("faults", help="every fault of the faults issue in SITL: failsafe, cross-track, recovery")
     _json_argument(bf, "faults")
-    bf.add_argument("--out", default="runs/faults")
+    bf.add_argument("--out", default="runs/faults", help="folder for each fault's flight")
     bf.set_defaults(func=_bench_faults)
     bfl = bsub.add_parser("flood", help="loop period p99, quiet and under 10^4 MAVLink messages/s")
     _json_argument(bfl, "flood")
-    bfl.add_argument("--seconds", type=float, default=15.0)
-    bfl.add_argument("--rate", type=float, default=10_000.0)
+    bfl.add_argument("--seconds", type=positive, default=15.0, help="seconds of each phase")
+    bfl.add_argument("--rate", type=positive, default=10_000.0, help="flood datagrams a second")
     bfl.set_defaults(func=_bench_flood)
     bd = bsub.add_parser("durability", help="kill -9 during PARAM_SET bursts; count corrupt params files")
     _json_argument(bd, "durability")
-    bd.add_argument("--trials", type=int, default=100)
+    bd.add_argument("--trials", type=count, default=100, help="kills")
     bd.set_defaults(func=_bench_durability)
     bv = bsub.add_parser("view", help="live view: MAVLink-to-page latency, server CPU, page bytes, loop with a view")
     _json_argument(bv, "view")
-    bv.add_argument("--seconds", type=float, default=20.0, help="measured window of the latency and CPU run")
-    bv.add_argument("--flight-seconds", type=float, default=40.0, help="each real-time flight of the loop check")
+    bv.add_argument("--seconds", type=positive, default=20.0, help="measured window of the latency and CPU run")
+    bv.add_argument("--flight-seconds", type=positive, default=40.0, help="each real-time flight of the loop check")
     bv.set_defaults(func=_bench_view)
     bk = bsub.add_parser(
         "link", help="QGC connect, parameters (FTP and list), mission upload, log download, loop period"
@@ -382,28 +578,30 @@ def build_parser() -> argparse.ArgumentParser:
     from_root = str(Path.home() / ".cache" / "minave" / "armhf-bookworm")
     barm = bsub.add_parser("armhf", help="install on Debian armhf from wheels; fly SITL under qemu-arm-static")
     barm.add_argument("--root", default=from_root, help="the cached armhf root file system (built when absent)")
-    barm.add_argument("--seconds", type=float, default=60.0, help="sim seconds of the paper scenario")
+    barm.add_argument("--seconds", type=positive, default=60.0, help="sim seconds of the paper scenario")
     _json_argument(barm, "armhf")
     barm.set_defaults(func=_bench_armhf)
 
     simulator = sub.add_parser(
         "simulator", help="the SITL simulator process alone: JSBSim + sensors on the MNAV bus (minave sitl starts it)"
     )
-    simulator.add_argument("--scenario", required=True, help="name in config/scenarios or a file")
+    simulator.add_argument("--scenario", type=scenario, required=True, help="name in config/scenarios or a file")
     simulator.add_argument("--out", required=True, help="folder for truth.json and bus.json")
-    simulator.add_argument("--autopilot", type=_host_port, default=("127.0.0.1", 5770), help="where the daemon listens")
-    simulator.add_argument("--bind", type=_host_port, default=("127.0.0.1", 0))
-    simulator.add_argument("--seed", type=int)
-    simulator.add_argument("--duration", type=float, help="override [run] duration_s")
-    simulator.add_argument("--lockstep", action="store_true")
-    simulator.add_argument("--speedup", type=float, default=1.0)
+    simulator.add_argument("--autopilot", type=host_port, default=("127.0.0.1", 5770), help="where the daemon listens")
+    simulator.add_argument("--bind", type=host_port, default=("127.0.0.1", 0), help="the bus's own address (0: any)")
+    simulator.add_argument("--seed", type=seed, help="noise and turbulence seed (default: the scenario's)")
+    simulator.add_argument("--duration", type=positive, help="seconds of flight (default: the scenario's)")
+    simulator.add_argument("--lockstep", action="store_true", help="a frame only once the daemon answered the last")
+    simulator.add_argument("--speedup", type=positive, default=1.0, help="real time x this factor")
     simulator.add_argument("--paced", action="store_true", help="with --lockstep: hold frames to real time x speedup")
     simulator.add_argument(
-        "--spin-us", type=float, default=0.0, help="lockstep: poll this long for the reply before blocking"
+        "--spin-us", type=non_negative, default=0.0, help="lockstep: poll this long for the reply before blocking"
     )
-    simulator.add_argument("--no-noise", action="store_true")
+    simulator.add_argument("--no-noise", action="store_true", help="perfect sensors")
     simulator.add_argument("--truth", action="store_true", help="append the truth record for the daemon's truth switch")
-    simulator.add_argument("--devices", help="emulate the MINAVE I's devices in this folder instead of the MNAV bus")
+    simulator.add_argument(
+        "--devices", help="emulate the MINAVE I's devices in this folder (default: the MNAV bus, no devices)"
+    )
     simulator.add_argument(
         "--stand", action="store_true", help="the aircraft held level and still at its start (ground calibration)"
     )
@@ -413,43 +611,43 @@ def build_parser() -> argparse.ArgumentParser:
     simulator.set_defaults(func=_simulator)
 
     flood = sub.add_parser("flood", help="a MAVLink flood on 127.0.0.1 (the robustness bench runs it)")
-    flood.add_argument("--port", type=int, required=True)
-    flood.add_argument("--seconds", type=float, default=10.0)
-    flood.add_argument("--rate", type=float, default=10_000.0, help="datagrams a second")
-    flood.add_argument("--pid", type=int, help="sample this process's resident memory once a second")
+    flood.add_argument("--port", type=port, required=True, help="the UDP port flooded")
+    flood.add_argument("--seconds", type=positive, default=10.0, help="how long")
+    flood.add_argument("--rate", type=positive, default=10_000.0, help="datagrams a second")
+    flood.add_argument("--pid", type=pid, help="sample this process's resident memory once a second (default: none)")
     flood.set_defaults(func=_flood)
 
     fuzz = sub.add_parser("fuzz", help="long fuzz runs over every parser")
-    fuzz.add_argument("--cases", type=int, default=100_000)
-    fuzz.add_argument("--seed", type=int, default=0)
-    fuzz.add_argument("--parser", action="append", help="only this parser (repeatable)")
+    fuzz.add_argument("--cases", type=count, default=100_000, help="inputs per parser")
+    fuzz.add_argument("--seed", type=seed, default=0, help="the inputs' seed")
+    fuzz.add_argument("--parser", action="append", help="only this parser (repeatable; default: every parser)")
     fuzz.set_defaults(func=_fuzz)
 
     mission = sub.add_parser("mission", help="QGC WPL 110 mission files")
     mission.add_argument("action", choices=["show", "convert"])
     mission.add_argument("file")
-    mission.add_argument("--out")
+    mission.add_argument("--out", help="the file convert writes (no default: convert needs it)")
     mission.set_defaults(func=_mission)
 
     config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")
     config.add_argument("what", choices=["init", "unit"], help="init: the MINAVE I board config; unit: the service")
-    config.add_argument("--out", help="file to write (default ./minave1.toml or ./minave.service)")
+    config.add_argument("--out", help="file to write (default: ./minave1.toml or ./minave.service)")
     config.add_argument("--force", action="store_true", help="overwrite an existing file")
     config.set_defaults(func=_config)
 
-    check = sub.add_parser("check", help="what CI runs: lint, format, types, layering, then the test suite")
+    check = sub.add_parser(
+        "check",
+        help="what CI runs: lint, format, types, layering, then the test suite (in a source checkout with the "
+        "test extras: pip install -e '.[test]')",
+    )
     check.add_argument(
-        "--only", action="append", choices=[name for name, _ in CHECKS], help="run only this check (repeatable)"
+        "--only",
+        action="append",
+        choices=[name for name, _ in CHECKS],
+        help="run only this check (repeatable; default: every check)",
     )
     check.set_defaults(func=_check)
     return parser
-
-
-def _host_port(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT")
-    return host or "127.0.0.1", int(port)
 
 
 def _simulator(args: argparse.Namespace) -> int:
@@ -528,12 +726,20 @@ CHECKS = (
 
 
 def _check(args: argparse.Namespace) -> int:
+    import shutil
     import subprocess
 
     root = Path(__file__).resolve().parent.parent
-    for name, cmd in CHECKS:
-        if args.only and name not in args.only:
-            continue
+    chosen = [(name, cmd) for name, cmd in CHECKS if not args.only or name in args.only]
+    missing = sorted({cmd[0] for _, cmd in chosen if shutil.which(cmd[0]) is None})
+    if not (root / "tests").is_dir() or missing:
+        lacks = f"{', '.join(missing)} not found" if missing else f"{root} has no tests"
+        print(
+            f"minave check: error: it needs a source checkout with the test extras (pip install -e '.[test]'): {lacks}",
+            file=sys.stderr,
+        )
+        return 2
+    for name, cmd in chosen:
         print(f"minave check: {name}: {' '.join(cmd)}", flush=True)
         rc = subprocess.run(cmd, cwd=root).returncode
         if rc != 0:

@@ -1,5 +1,7 @@
 """The minave command's small paths: missions from the CLI and clear errors."""
 
+import pytest
+
 from minave.cli import main
 
 WPL = (
@@ -20,7 +22,9 @@ def test_mission_show_and_convert_round_trip(tmp_path, capsys):
 def test_missing_or_bad_inputs_exit_2_with_a_reason(tmp_path, capsys):
     assert main(["mission", "show", str(tmp_path / "none.txt")]) == 2
     assert main(["mission", "convert", str(tmp_path / "none.txt")]) == 2
-    assert main(["sitl", "--scenario", "no_such_scenario"]) == 2
+    with pytest.raises(SystemExit) as refused:  # at argument parsing
+        main(["sitl", "--scenario", "no_such_scenario"])
+    assert refused.value.code == 2
     assert main(["fuzz", "--cases", "1", "--parser", "nonsense"]) == 2
     err = capsys.readouterr().err
     assert "no_such_scenario" in err and "nonsense" in err
