@@ -61,6 +61,7 @@ MODE_SWITCH_PARAMS = {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}
 MISSION_FILE = "mission.waypoints"
 FENCE_FILE = "fence.waypoints"
 RALLY_FILE = "rally.waypoints"
+REPORT_DIR = "report"  # the report's figures, in the flight's folder (sitl.runners.report)
 RUNTIME_DIR = Path("/dev/shm")  # tmpfs, as /run/minave on the board: a state write costs ~10 us, not ~300
 
 
@@ -244,7 +245,7 @@ def run_sitl(
     speedup: float | None = None,
     seed: int | None = None,
     out: str | Path = "runs/latest",
-    gcs: str | None = "udpout:127.0.0.1:14550",
+    gcs: str | tuple[str, ...] | None = "udpout:127.0.0.1:14550",
     truth: bool = False,
     duration_s: float | None = None,
     report: bool = True,
@@ -274,6 +275,8 @@ def run_sitl(
     drivers against emulated devices (``sitl.sim.devices``), in real time: the simulator starts
     first, so the devices answer while the daemon configures them.
 
+    ``gcs``: where the daemon sends MAVLink, one URL or several (a ground station each).
+
     ``calibrate``: before the flight, the board's gyros and level are calibrated on a stand
     (``sitl.runners.stand``) and the flight's daemon loads the parameter file that wrote."""
     if board not in ("mnav", "linux"):
@@ -286,9 +289,9 @@ def run_sitl(
     law = law or sc.law
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    outputs = ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog")
-    for stale in (*outputs, MISSION_FILE, FENCE_FILE, RALLY_FILE):
-        (out / stale).unlink(missing_ok=True)
+    outputs = ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog", "metrics.json")
+    for stale in (*outputs, MISSION_FILE, FENCE_FILE, RALLY_FILE, *(out / REPORT_DIR).glob("*.png")):
+        (out / stale).unlink(missing_ok=True)  # a folder used again holds this flight's files only
     bus_port = free_udp_port()
     # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.
     paced = not lockstep and speedup not in (None, 1.0)
@@ -298,15 +301,26 @@ def run_sitl(
     # windows (sitl.runners.gcs_fault); every other kind the simulator injects
     gcs_windows = [(f.start_s, f.start_s + f.duration_s) for f in sc.faults if INJECTORS[f.kind].SILENCES_GCS]
     fault_gcs = None
-    extra_urls: tuple[str, ...] = ()
+    gcs_urls = (gcs,) if isinstance(gcs, str) else tuple(gcs or ())
+    extra_urls: tuple[str, ...] = gcs_urls[1:]
     if gcs_windows:
         from sitl.runners.gcs_fault import HeartbeatGcs
 
         fault_port = free_udp_port()
         fault_gcs = HeartbeatGcs(fault_port, gcs_windows)
-        extra_urls = (f"udpout:127.0.0.1:{fault_port}",)
+        extra_urls += (f"udpout:127.0.0.1:{fault_port}",)
     config = daemon_config(
-        sc, law, out, bus_port, gcs, truth, lockstep or paced, spin_us, overrides, extra_urls, compass
+        sc,
+        law,
+        out,
+        bus_port,
+        gcs_urls[0] if gcs_urls else None,
+        truth,
+        lockstep or paced,
+        spin_us,
+        overrides,
+        extra_urls,
+        compass,
     )
     env = daemon_env()
     wall0 = time.perf_counter()
@@ -366,11 +380,9 @@ def run_sitl(
         line = daemon.start()
         if progress:
             print(line.strip())
-            if gcs:
-                print(
-                    f"ground station: the daemon sends MAVLink to {gcs.split(':', 1)[1]} "
-                    "(mavproxy.py --master=udpin:127.0.0.1:14550, or QGroundControl's default UDP link)"
-                )
+            for url in gcs_urls:
+                where = url.split(":", 1)[1]
+                print(f"ground station: the daemon sends MAVLink to {where} (mavproxy.py --master=udpin:{where})")
         if sim.stdin is not None:
             try:
                 sim.stdin.write("start\n")
@@ -624,7 +636,8 @@ def run_sitl_command(scenario: str, out: str | Path, report: bool = True, **flig
     except (RuntimeError, ValueError) as err:
         print(f"minave sitl: error: {err}", file=sys.stderr)
         return 1
-    print(f"flight finished: {out}/metrics.json, {out}/flight.tlog, {out}/report/")
+    report_dir = f", {out}/{REPORT_DIR}/" if report else ""
+    print(f"flight finished: {out}/metrics.json, {out}/flight.tlog{report_dir}")
     _print_metrics(metrics)
     return 0 if metrics["completed"] else 1
 

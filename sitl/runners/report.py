@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from autopilot.guidance.paths import path_from_spec  # noqa: E402
+from sitl.runners.orchestrate import REPORT_DIR  # noqa: E402
 from sitl.sim.scenario import Scenario  # noqa: E402
 
 __all__ = ["draw_report", "draw_compare"]
@@ -54,7 +55,7 @@ def _save(fig, folder: Path, name: str) -> None:
 
 def draw_report(sc: Scenario, out: Path) -> list[Path]:
     out = Path(out)
-    folder = out / "report"
+    folder = out / REPORT_DIR
     folder.mkdir(parents=True, exist_ok=True)
     truth, onb = _load(out)
     metrics = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").exists() else {}
