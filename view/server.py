@@ -71,6 +71,7 @@ STREAM_RATES_HZ = {
 }
 MODE_BUTTONS = ("MANUAL", "FBWA", "AUTO", "LOITER", "RTL", "GUIDED")
 LOOPBACK_NAMES = ("127.0.0.1", "localhost")  # the names a page on this machine reaches the view by
+REFUSAL_NOTE_S = 5.0  # the page's console gets one refusal note in this long
 
 
 class ViewStartError(RuntimeError):
@@ -298,7 +299,8 @@ class ViewServer:
         self.rate_hz = rate_hz
         self.host, self.port = host, port
         self.token = token or secrets.token_urlsafe(24)
-        self.refused = 0
+        self.refused = self.refused_noted = 0
+        self.next_refusal_note_s = 0.0
         self.sockets: set[web.WebSocketResponse] = set()
         self.app = web.Application(middlewares=[self._own_page_only])
         self.app.add_routes(
@@ -341,10 +343,16 @@ class ViewServer:
         return await handler(request)
 
     def log_refusal(self, text: str) -> None:
-        """A refused request or command: counted, on the view's console and on the page's."""
+        """A refused request or command: counted and on the view's console; on the page's at
+        most once every REFUSAL_NOTE_S (with the count since), so a page that keeps knocking
+        cannot push the vehicle's messages off it."""
         self.refused += 1
         print(f"minave view: refused {text}", file=sys.stderr, flush=True)
-        self.link._note(f"view refused {text}"[:200])
+        now = time.monotonic()
+        if now >= self.next_refusal_note_s:
+            since = self.refused - self.refused_noted
+            self.link._note(f"view refused {text}" + (f" ({since} refusals since the last note)" if since > 1 else ""))
+            self.refused_noted, self.next_refusal_note_s = self.refused, now + REFUSAL_NOTE_S
 
     async def _index(self, request: web.Request) -> web.FileResponse:
         return web.FileResponse(STATIC / "index.html")

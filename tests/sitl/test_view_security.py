@@ -58,10 +58,12 @@ class Vehicle:
 @pytest.fixture(scope="module")
 def view():
     udp, web = free_udp_port(), free_tcp_port()
-    proc, line = start_process(view_command(f"udpin:127.0.0.1:{udp}", web), view_ready(web))
+    proc, line = start_process(view_command(f"udpin:127.0.0.1:{udp}", web), view_ready(web), drain=False)
+    log: list[str] = []  # what the view prints (its refusals), read as it prints it
+    threading.Thread(target=lambda: log.extend(proc.stdout), daemon=True).start()
     vehicle = Vehicle(udp)
     try:
-        yield {"port": web, "address": view_address(line), "vehicle": vehicle}
+        yield {"port": web, "address": view_address(line), "vehicle": vehicle, "log": log}
     finally:
         vehicle.close()
         stop_process(proc)
@@ -71,9 +73,20 @@ def _token(view) -> str:
     return view["address"].partition("?token=")[2]
 
 
-def _console(view) -> list[str]:
+def _console(view) -> list[dict]:
+    """The page's console lines ({"id", "severity", "text"})."""
     with urllib.request.urlopen(f"http://127.0.0.1:{view['port']}/state.json", timeout=5) as r:
-        return [line["text"] for line in json.loads(r.read())["console"]]
+        return json.loads(r.read())["console"]
+
+
+def _logged(view, text: str) -> bool:
+    """Whether the view has printed a refusal containing ``text`` (within a second)."""
+    deadline = time.monotonic() + 1.0
+    while not any("refused" in line and text in line for line in view["log"]):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
 
 
 async def _command(port: int, query: str, origin: str | None = None) -> dict:
@@ -103,7 +116,7 @@ def test_a_socket_from_another_origin_is_refused_with_403_and_logged(view):
     with pytest.raises(aiohttp.WSServerHandshakeError) as refused:
         asyncio.run(_command(view["port"], f"?token={_token(view)}", origin=EVIL))
     assert refused.value.status == 403
-    assert any("evil.example" in line for line in _console(view))
+    assert _logged(view, "GET /ws: Origin 'http://evil.example'")
     assert view["vehicle"].mode_commands() == []
 
 
@@ -116,6 +129,17 @@ def test_a_foreign_host_header_is_refused_on_every_route(view, path):
         assert asyncio.run(_get_status(port, path, {"Host": f"localhost:{port}"})) == 200
 
 
+def test_a_page_that_keeps_knocking_gets_one_note_on_the_console_in_five_seconds(view):
+    port = view["port"]
+    seen = max((line["id"] for line in _console(view)), default=0)
+    time.sleep(5.1)  # past the last note's period
+    for _ in range(40):
+        assert asyncio.run(_get_status(port, "/state.json", {"Origin": EVIL})) == 403
+    notes = [line["text"] for line in _console(view) if line["id"] > seen and "refused" in line["text"]]
+    assert len(notes) == 1, notes
+    assert sum("GET /state.json: Origin 'http://evil.example'" in line for line in view["log"]) >= 40
+
+
 def test_a_command_without_the_token_or_with_a_wrong_one_is_refused_and_never_reaches_the_vehicle(view):
     vehicle = view["vehicle"]
     wait_for(lambda: vehicle.commands, 10, 0.1, "the view's stream requests (it heard the vehicle)")
@@ -124,7 +148,7 @@ def test_a_command_without_the_token_or_with_a_wrong_one_is_refused_and_never_re
         assert not reply["ok"] and "token" in reply["error"]
     time.sleep(0.5)
     assert vehicle.mode_commands() == []
-    assert any("without the run's token" in line for line in _console(view))
+    assert _logged(view, "without the run's token")
     reply = asyncio.run(_command(view["port"], f"?token={_token(view)}", origin=f"http://127.0.0.1:{view['port']}"))
     assert reply == {"type": "reply", "ok": True, "sent": "DO_SET_MODE RTL"}
     wait_for(lambda: vehicle.mode_commands(), 5, 0.1, "the accepted command at the vehicle")
@@ -193,9 +217,8 @@ def test_a_page_from_another_origin_in_a_real_browser_can_neither_command_nor_re
         time.sleep(0.5)
         assert vehicle.mode_commands() == []
         foreign = evil_site.rstrip("/")
-        console = _console(view)
         for route in ("/ws", "/state.json"):  # the server refused both, not only the browser's CORS
-            assert any(f"GET {route}: Origin '{foreign}'" in line for line in console), (route, console)
+            assert _logged(view, f"GET {route}: Origin '{foreign}'"), (route, view["log"])
         # the view's own page, from its printed address, in the same browser: its button flies
         browser.get(view["address"])
         wait_for(lambda: browser.execute_script("return window.minave.state() !== null"), 20, 0.2, "a snapshot")
