@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import socket
 import sys
 from pathlib import Path
@@ -121,7 +122,9 @@ def _print_table(result: dict) -> None:
 
 
 def _json_argument(parser: argparse.ArgumentParser, bench: str) -> None:
-    parser.add_argument("--json", default=f"bench/{bench}.json", help="where the JSON goes (default: %(default)s)")
+    parser.add_argument(
+        "--json", type=output_file, default=f"bench/{bench}.json", help="where the JSON goes (default: %(default)s)"
+    )
 
 
 def _write_json(path: str, result: dict | list) -> None:
@@ -184,8 +187,7 @@ def sitl_command(*options: str) -> list[str]:
 def _sitl(args: argparse.Namespace) -> int:
     from sitl.runners.orchestrate import free_udp_port, run_sitl_command
 
-    gcs = list(args.gcs or [DEFAULT_GCS])
-    viewer = None
+    viewer = view_url = None
     if args.view:
         from sitl.runners.launch import ProcessStartError, start_process
 
@@ -206,7 +208,7 @@ def _sitl(args: argparse.Namespace) -> int:
             print(f"minave sitl: error: the live view did not start: {said}", file=sys.stderr)
             return 2
         print(f"live view: {view_address(line)}", flush=True)
-        gcs.append(f"udpout:127.0.0.1:{view_udp}")
+        view_url = f"udpout:127.0.0.1:{view_udp}"
     try:
         return run_sitl_command(
             args.scenario,
@@ -216,7 +218,8 @@ def _sitl(args: argparse.Namespace) -> int:
             lockstep=args.lockstep,
             speedup=args.speedup or 1.0,
             seed=args.seed,
-            gcs=tuple(gcs),
+            gcs=tuple(args.gcs or [DEFAULT_GCS]),
+            view_url=view_url,
             truth=args.truth,
             duration_s=args.duration,
             compass=not args.no_compass,
@@ -362,19 +365,30 @@ def pid(text: str) -> int:
     return value
 
 
-MAVLINK_SCHEMES = ("udpout", "udpin", "udp", "tcp", "tcpin")
+MAVLINK_SCHEMES = ("udpout", "udpin", "udp", "udpbcast", "tcp", "tcpin")
 
 
 def mavlink_url(text: str) -> str:
-    """A pymavlink network URL, SCHEME:HOST:PORT."""
+    """A pymavlink link: SCHEME:HOST:PORT on the network, or a serial device DEVICE[,BAUD] (the
+    XBee's /dev/ttyUSB0,57600)."""
+    if text.startswith("/") or text.upper().startswith("COM"):
+        _, sep, baud = text.partition(",")
+        if sep and not (baud.isdigit() and int(baud) > 0):
+            raise argparse.ArgumentTypeError(f"{text!r}: the baud rate after the comma must be a positive integer")
+        return text
     scheme, _, rest = text.partition(":")
     host, sep, number = rest.rpartition(":")
     if scheme not in MAVLINK_SCHEMES or not sep or not host:
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not SCHEME:HOST:PORT with SCHEME one of {', '.join(MAVLINK_SCHEMES)}"
+            f"{text!r} is not SCHEME:HOST:PORT (SCHEME one of {', '.join(MAVLINK_SCHEMES)}) nor a serial DEVICE,BAUD"
         )
     port(number)
     return text
+
+
+def ground_station(text: str) -> str:
+    """Where the daemon sends MAVLink: a pymavlink link, or '' for none."""
+    return mavlink_url(text) if text else text
 
 
 def scenario(text: str) -> str:
@@ -418,6 +432,32 @@ def host_port(text: str) -> tuple[str, int]:
     return host or "127.0.0.1", int(number)
 
 
+def _writable(path: Path, text: str) -> None:
+    """ArgumentTypeError unless ``path`` can be made: its nearest existing folder is writable."""
+    above = path
+    while not above.exists():
+        above = above.parent
+    if not above.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: {above} is a file, not a folder")
+    if not os.access(above, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{text!r}: {above} is not writable")
+
+
+def folder(text: str) -> str:
+    """An output folder: one that exists, or can be made."""
+    _writable(Path(text), text)
+    return text
+
+
+def output_file(text: str) -> str:
+    """A file to write: not a folder, in a folder that exists or can be made."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder, not a file")
+    _writable(path.parent, text)
+    return text
+
+
 def tcp_port_taken(number: int, host: str = "127.0.0.1") -> str | None:
     """Why ``number`` cannot be listened on (another program holds it), or None."""
     try:
@@ -454,12 +494,12 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--speedup", type=positive, help="real time x this factor (default: 1, real time)")
     sitl.add_argument("--seed", type=seed, help="the simulator's noise and turbulence seed (default: the scenario's)")
     sitl.add_argument("--duration", type=positive, help="seconds of flight (default: the scenario's [run] duration_s)")
-    sitl.add_argument("--out", default="runs/latest", help="folder for metrics.json, tlog, report")
+    sitl.add_argument("--out", type=folder, default="runs/latest", help="folder for metrics.json, tlog, report")
     sitl.add_argument(
         "--gcs",
         action="append",
-        type=mavlink_url,
-        help="where the daemon sends MAVLink (repeatable: one for each ground station; "
+        type=ground_station,
+        help="where the daemon sends MAVLink (repeatable: one for each ground station; '' for none; "
         f"default: {DEFAULT_GCS}, where QGroundControl and MAVProxy listen)",
     )
     sitl.add_argument("--truth", action="store_true", help="feed truth to the law, not estimates")
@@ -504,7 +544,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--wind", action="append", type=non_negative, help="crosswind m/s (repeatable; default: the scenario's wind)"
     )
     compare.add_argument("--laws", type=laws, default=",".join(LAWS), help="the laws to fly, comma-separated")
-    compare.add_argument("--out", default="runs/compare", help="folder for each flight, compare.json and compare.png")
+    compare.add_argument(
+        "--out", type=folder, default="runs/compare", help="folder for each flight, compare.json and compare.png"
+    )
     compare.add_argument("--truth", action="store_true", help="the laws fly the simulator's truth, not the estimate")
     compare.add_argument("--duration", type=positive, help="seconds of flight (default: the scenario's)")
     compare.set_defaults(func=_compare)
@@ -519,7 +561,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--dask", metavar="ADDRESS", help="Dask scheduler address, or 'local' (default: a local process pool)"
     )
     campaign.add_argument("--workers", type=count, default=2, help="flights at once")
-    campaign.add_argument("--out", default="runs/campaign", help="folder for the flights, summary and histograms")
+    campaign.add_argument(
+        "--out", type=folder, default="runs/campaign", help="folder for the flights, summary and histograms"
+    )
     campaign.add_argument("--duration", type=positive, help="seconds of each flight (default: the scenario's)")
     campaign.add_argument("--seed", type=seed, default=1, help="the first flight's seed (the others follow it)")
     campaign.add_argument("--wind-max", type=non_negative, default=10.0, help="strongest steady wind drawn, m/s")
@@ -553,7 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
     ba.set_defaults(func=_bench_airframe)
     bf = bsub.add_parser("faults", help="every fault of the faults issue in SITL: failsafe, cross-track, recovery")
     _json_argument(bf, "faults")
-    bf.add_argument("--out", default="runs/faults", help="folder for each fault's flight")
+    bf.add_argument("--out", type=folder, default="runs/faults", help="folder for each fault's flight")
     bf.set_defaults(func=_bench_faults)
     bfl = bsub.add_parser("flood", help="loop period p99, quiet and under 10^4 MAVLink messages/s")
     _json_argument(bfl, "flood")
@@ -586,7 +630,7 @@ def build_parser() -> argparse.ArgumentParser:
         "simulator", help="the SITL simulator process alone: JSBSim + sensors on the MNAV bus (minave sitl starts it)"
     )
     simulator.add_argument("--scenario", type=scenario, required=True, help="name in config/scenarios or a file")
-    simulator.add_argument("--out", required=True, help="folder for truth.json and bus.json")
+    simulator.add_argument("--out", type=folder, required=True, help="folder for truth.json and bus.json")
     simulator.add_argument("--autopilot", type=host_port, default=("127.0.0.1", 5770), help="where the daemon listens")
     simulator.add_argument("--bind", type=host_port, default=("127.0.0.1", 0), help="the bus's own address (0: any)")
     simulator.add_argument("--seed", type=seed, help="noise and turbulence seed (default: the scenario's)")
@@ -626,12 +670,12 @@ def build_parser() -> argparse.ArgumentParser:
     mission = sub.add_parser("mission", help="QGC WPL 110 mission files")
     mission.add_argument("action", choices=["show", "convert"])
     mission.add_argument("file")
-    mission.add_argument("--out", help="the file convert writes (no default: convert needs it)")
+    mission.add_argument("--out", type=output_file, help="the file convert writes (no default: convert needs it)")
     mission.set_defaults(func=_mission)
 
     config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")
     config.add_argument("what", choices=["init", "unit"], help="init: the MINAVE I board config; unit: the service")
-    config.add_argument("--out", help="file to write (default: ./minave1.toml or ./minave.service)")
+    config.add_argument("--out", type=output_file, help="file to write (default: ./minave1.toml or ./minave.service)")
     config.add_argument("--force", action="store_true", help="overwrite an existing file")
     config.set_defaults(func=_config)
 

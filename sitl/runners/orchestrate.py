@@ -258,6 +258,7 @@ def run_sitl(
     board: str = "mnav",
     startup_s: float = 0.0,
     calibrate: bool = False,
+    view_url: str | None = None,
 ) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
 
@@ -275,7 +276,8 @@ def run_sitl(
     drivers against emulated devices (``sitl.sim.devices``), in real time: the simulator starts
     first, so the devices answer while the daemon configures them.
 
-    ``gcs``: where the daemon sends MAVLink, one URL or several (a ground station each).
+    ``gcs``: where the daemon sends MAVLink, one URL or several (a ground station each);
+    ``view_url``: where it sends it to the live view as well (a port of the view's own).
 
     ``calibrate``: before the flight, the board's gyros and level are calibrated on a stand
     (``sitl.runners.stand``) and the flight's daemon loads the parameter file that wrote."""
@@ -290,8 +292,10 @@ def run_sitl(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     outputs = ("stop", "truth.json", "bus.json", "onboard.csv", "daemon.json", "flight.tlog", "metrics.json")
-    for stale in (*outputs, MISSION_FILE, FENCE_FILE, RALLY_FILE, *(out / REPORT_DIR).glob("*.png")):
-        (out / stale).unlink(missing_ok=True)  # a folder used again holds this flight's files only
+    for stale in (*outputs, MISSION_FILE, FENCE_FILE, RALLY_FILE):  # a folder used again holds this flight's only
+        (out / stale).unlink(missing_ok=True)
+    for figure in (out / REPORT_DIR).glob("*.png"):
+        figure.unlink()
     bus_port = free_udp_port()
     # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.
     paced = not lockstep and speedup not in (None, 1.0)
@@ -301,8 +305,8 @@ def run_sitl(
     # windows (sitl.runners.gcs_fault); every other kind the simulator injects
     gcs_windows = [(f.start_s, f.start_s + f.duration_s) for f in sc.faults if INJECTORS[f.kind].SILENCES_GCS]
     fault_gcs = None
-    gcs_urls = (gcs,) if isinstance(gcs, str) else tuple(gcs or ())
-    extra_urls: tuple[str, ...] = gcs_urls[1:]
+    gcs_urls = tuple(url for url in ((gcs,) if isinstance(gcs, str) else gcs or ()) if url)
+    extra_urls: tuple[str, ...] = gcs_urls[1:] + ((view_url,) if view_url else ())
     if gcs_windows:
         from sitl.runners.gcs_fault import HeartbeatGcs
 
@@ -633,7 +637,7 @@ def run_sitl_command(scenario: str, out: str | Path, report: bool = True, **flig
     except KeyboardInterrupt:
         print("\nminave sitl: interrupted; simulator and daemon stopped", file=sys.stderr)
         return 130
-    except (RuntimeError, ValueError) as err:
+    except (RuntimeError, ValueError, OSError) as err:
         print(f"minave sitl: error: {err}", file=sys.stderr)
         return 1
     report_dir = f", {out}/{REPORT_DIR}/" if report else ""

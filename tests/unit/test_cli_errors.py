@@ -60,9 +60,20 @@ BAD = [
     (["sitl", "--gcs", "udpout:127.0.0.1:99999"], "--gcs"),
     (["sitl", "--view-port", "0"], "--view-port"),
     (["sitl", "--view", "--view-port", "{taken_tcp}"], "--view-port"),
+    (["sitl", "--out", "{noise}"], "--out"),
+    (["sitl", "--out", "{noise}/flight"], "not a folder"),
+    (["compare", "--out", "{noise}"], "--out"),
+    (["campaign", "--out", "{noise}"], "--out"),
+    (["bench", "faults", "--out", "{noise}"], "--out"),
+    (["bench", "guidance", "--json", "{noise}/x.json"], "--json"),
+    (["mission", "convert", "{missing}", "--out", "{noise}/m.txt"], "--out"),
+    (["config", "init", "--out", "{noise}/minave1.toml"], "--out"),
+    (["simulator", "--scenario", "quick_line", "--out", "{noise}"], "--out"),
     (["view", "--port", "-1"], "--port"),
     (["view", "--rate", "0"], "--rate"),
     (["view", "--gcs", "nowhere"], "--gcs"),
+    (["view", "--gcs", "/dev/ttyUSB0,fast"], "baud"),
+    (["view", "--gcs", "/dev/no_such_xbee,57600", "--port", "{free_tcp}"], "--gcs"),
     (["view", "--gcs", "udpin:127.0.0.1:{free_udp}", "--port", "{taken_tcp}"], "--port"),
     (["view", "--gcs", "udpin:127.0.0.1:{taken_udp}"], "--gcs"),
     (["compare", "--laws", "lyapunov,nope"], "--laws"),
@@ -105,9 +116,9 @@ BAD = [
 
 @pytest.mark.parametrize("argv, says", BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_a_bad_value_is_refused_in_one_line_with_exit_status_2(argv, says, files, taken_tcp, taken_udp, capsys):
-    from sitl.runners.orchestrate import free_udp_port
+    from sitl.runners.orchestrate import free_tcp_port, free_udp_port
 
-    values = {**files, "taken_tcp": taken_tcp, "taken_udp": taken_udp, "free_udp": free_udp_port()}
+    values = {**files, "taken_tcp": taken_tcp, "taken_udp": taken_udp, "free_udp": free_udp_port(), "free_tcp": free_tcp_port()}
     argv = [a.format(**values) for a in argv]
     try:
         status = main(argv)
