@@ -387,8 +387,16 @@ def mavlink_url(text: str) -> str:
 
 
 def ground_station(text: str) -> str:
-    """Where the daemon sends MAVLink: a pymavlink link, or '' for none."""
-    return mavlink_url(text) if text else text
+    """Where the daemon sends MAVLink: one of its links (udpout:HOST:PORT, udpin:HOST:PORT,
+    serial:DEVICE:BAUD), or '' for none."""
+    from autopilot.link.transports import split_link_url
+
+    if text:
+        try:
+            split_link_url(text)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+    return text
 
 
 def scenario(text: str) -> str:

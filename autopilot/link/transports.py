@@ -143,16 +143,28 @@ class MemoryTransport:
         self._inbox.clear()
 
 
-def parse_link_url(url: str) -> Transport:
-    """udpout:HOST:PORT, udpin:HOST:PORT or serial:DEVICE:BAUD -> a transport."""
+LINK_KINDS = ("udpin", "udpout", "serial")
+
+
+def split_link_url(url: str) -> tuple[str, str, int]:
+    """(kind, host or device, port or baud) of udpout:HOST:PORT, udpin:HOST:PORT or
+    serial:DEVICE:BAUD; ValueError saying what is wrong."""
     try:
         kind, rest = url.split(":", 1)
         host, port = rest.rsplit(":", 1)
         number = int(port)
     except ValueError:
-        raise ValueError(f"link {url!r} is not KIND:HOST:PORT (udpin, udpout, serial)") from None
-    if kind in ("udpin", "udpout"):
-        return UdpTransport(kind, host, number)
+        raise ValueError(f"link {url!r} is not KIND:HOST:PORT ({', '.join(LINK_KINDS)})") from None
+    if kind not in LINK_KINDS:
+        raise ValueError(f"link {url!r}: kind {kind!r} unknown; expected {', '.join(LINK_KINDS)}")
+    if not (0 <= number <= 65535 if kind != "serial" else number > 0):
+        raise ValueError(f"link {url!r}: {number} is not a {'baud rate' if kind == 'serial' else 'port'}")
+    return kind, host, number
+
+
+def parse_link_url(url: str) -> Transport:
+    """udpout:HOST:PORT, udpin:HOST:PORT or serial:DEVICE:BAUD -> a transport."""
+    kind, host, number = split_link_url(url)
     if kind == "serial":
         return SerialTransport(host, number)
-    raise ValueError(f"link {url!r}: kind {kind!r} unknown; expected udpin, udpout or serial")
+    return UdpTransport(kind, host, number)

@@ -58,6 +58,8 @@ BAD = [
     (["sitl", "--scenario", "{noise}"], "--scenario"),
     (["sitl", "--gcs", "127.0.0.1:14550"], "--gcs"),
     (["sitl", "--gcs", "udpout:127.0.0.1:99999"], "--gcs"),
+    (["sitl", "--gcs", "tcp:127.0.0.1:5760"], "--gcs"),
+    (["sitl", "--gcs", "serial:/dev/ttyUSB0:fast"], "--gcs"),
     (["sitl", "--view-port", "0"], "--view-port"),
     (["sitl", "--view", "--view-port", "{taken_tcp}"], "--view-port"),
     (["sitl", "--out", "{noise}"], "--out"),
@@ -118,7 +120,13 @@ BAD = [
 def test_a_bad_value_is_refused_in_one_line_with_exit_status_2(argv, says, files, taken_tcp, taken_udp, capsys):
     from sitl.runners.orchestrate import free_tcp_port, free_udp_port
 
-    values = {**files, "taken_tcp": taken_tcp, "taken_udp": taken_udp, "free_udp": free_udp_port(), "free_tcp": free_tcp_port()}
+    values = {
+        **files,
+        "taken_tcp": taken_tcp,
+        "taken_udp": taken_udp,
+        "free_udp": free_udp_port(),
+        "free_tcp": free_tcp_port(),
+    }
     argv = [a.format(**values) for a in argv]
     try:
         status = main(argv)
