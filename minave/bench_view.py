@@ -57,9 +57,10 @@ CHROMIUM_FLAGS = (
 )
 
 
-def headless_chromium(width: int = 1400, height: int = 1000, console_log: bool = False):
+def headless_chromium(width: int = 1400, height: int = 1000, console_log: bool = False, flags: tuple[str, ...] = ()):
     """Debian's chromium under its chromedriver (Selenium), headless, for the view's bench and
-    tests; RuntimeError naming the packages when they are not installed."""
+    tests (``flags`` added to CHROMIUM_FLAGS); RuntimeError naming the packages when they are
+    not installed."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -68,7 +69,7 @@ def headless_chromium(width: int = 1400, height: int = 1000, console_log: bool =
         raise RuntimeError("the live view's browser checks need Debian's chromium and chromium-driver")
     options = webdriver.ChromeOptions()
     options.binary_location = chromium
-    for flag in (*CHROMIUM_FLAGS, f"--window-size={width},{height}"):
+    for flag in (*CHROMIUM_FLAGS, *flags, f"--window-size={width},{height}"):
         options.add_argument(flag)
     if console_log:
         options.set_capability("goog:loggingPrefs", {"browser": "ALL"})

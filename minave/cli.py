@@ -784,8 +784,9 @@ def _check(args: argparse.Namespace) -> int:
     root = Path(__file__).resolve().parent.parent
     chosen = [(name, cmd) for name, cmd in CHECKS if not args.only or name in args.only]
     missing = sorted({cmd[0] for _, cmd in chosen if shutil.which(cmd[0]) is None})
-    if not (root / "tests").is_dir() or missing:
-        lacks = f"{', '.join(missing)} not found" if missing else f"{root} has no tests"
+    checkout = (root / "pyproject.toml").is_file() and (root / "tests").is_dir()
+    if not checkout or missing:
+        lacks = f"{', '.join(missing)} not found" if missing else f"{root} is no source checkout"
         print(
             f"minave check: error: it needs a source checkout with the test extras (pip install -e '.[test]'): {lacks}",
             file=sys.stderr,

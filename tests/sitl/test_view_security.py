@@ -228,3 +228,23 @@ def test_a_page_from_another_origin_in_a_real_browser_can_neither_command_nor_re
     finally:
         browser.quit()
         vehicle.commands.clear()
+
+
+@pytest.mark.skipif(
+    shutil.which("chromium") is None or shutil.which("chromedriver") is None,
+    reason="headless Chromium not installed (apt-get install chromium chromium-driver; .ci/run does)",
+)
+def test_a_name_rebound_to_the_view_in_a_real_browser_reads_nothing(view):
+    """DNS rebinding: a site's own name resolved to 127.0.0.1 makes the view same-origin with
+    it; its Host header still names the site."""
+    from minave.bench_view import headless_chromium
+
+    browser = headless_chromium(800, 600, flags=("--host-resolver-rules=MAP evil.example 127.0.0.1",))
+    try:
+        for path in ("/state.json", f"/?token={_token(view)}"):
+            browser.get(f"http://evil.example:{view['port']}{path}")
+            text = browser.find_element("tag name", "body").text
+            assert f"Host 'evil.example:{view['port']}' is not the view's address" in text
+        assert _logged(view, f"GET /state.json: Host 'evil.example:{view['port']}'")
+    finally:
+        browser.quit()
