@@ -11,6 +11,7 @@ import pytest
 
 from autopilot.estimation.air_data import BARO_FROZEN_S, BARO_GLITCH_HOLD_S, BARO_TIMEOUT_S
 from autopilot.estimation.estimator import Estimator
+from autopilot.estimation.gps_checks import SETTLE_S
 from autopilot.vehicle import all_params
 from hal.atmosphere import isa_pressure_pa, pressure_altitude_m
 from hal.contracts import AirspeedSample, BaroSample, GnssSample, ImuSample
@@ -22,7 +23,8 @@ ZEROS_READ_PA = 256808.0  # a BMP085 read of zeros through the datasheet's compe
 
 class Flight:
     """The estimator on the bench: level, at rest horizontally, at ``alt_m`` over home, with
-    the IMU at 100 Hz, the baro and pitot at 50 Hz and GPS at 4 Hz."""
+    the IMU at 100 Hz, the baro and pitot at 50 Hz and GPS at 4 Hz; parked until the GPS
+    checks have settled and home is set."""
 
     def __init__(self, **params: float) -> None:
         p = all_params()
@@ -33,7 +35,8 @@ class Flight:
         self.baro_pa: Callable[[float], float] | None = None  # what the baro reads at an altitude
         self.airspeed_mps: float | None = 17.0
         self.gps = True
-        self.fly(1.0)
+        self.fly(SETTLE_S + 1.0)
+        assert self.est.state.home is not None
 
     def fly(self, seconds: float, climb_mps: float = 0.0) -> list[float]:
         """The estimated altitude over home after each 10 ms."""
