@@ -70,15 +70,18 @@ class ParamSpec:
 
 @dataclass(frozen=True, slots=True)
 class ParamPair:
-    """Two parameters that must stay ordered: ``lower + margin <= upper``."""
+    """Two parameters that must stay ordered: ``lower + margin <= upper``. With ``zero_is_off``
+    a value of 0 switches its parameter off and the pair holds whatever the other is
+    (BATT_CRT_VOLT below BATT_LOW_VOLT only while both thresholds are on)."""
 
     lower: str
     upper: str
     margin: float = 0.0
+    zero_is_off: bool = False
 
     def problem(self, values: dict[str, float]) -> str | None:
         lo, hi = values[self.lower], values[self.upper]
-        if lo + self.margin <= hi:
+        if lo + self.margin <= hi or (self.zero_is_off and 0.0 in (lo, hi)):
             return None
         gap = f" by at least {self.margin:g}" if self.margin else ""
         return f"{self.lower} {lo:g} must stay below {self.upper} {hi:g}{gap}"

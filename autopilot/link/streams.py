@@ -122,6 +122,11 @@ def _sensor_bits(core: LinkCore) -> tuple[int, int, int]:
         enabled |= M.MAV_SYS_STATUS_GEOFENCE
     if not (fence.enabled and fence.breached):
         health |= M.MAV_SYS_STATUS_GEOFENCE
+    if v.params["BATT_MONITOR"]:  # a configured monitor, healthy while it reports
+        present |= M.MAV_SYS_STATUS_SENSOR_BATTERY
+        enabled |= M.MAV_SYS_STATUS_SENSOR_BATTERY
+        if v.battery.healthy(v.nav_t_us, v.params):
+            health |= M.MAV_SYS_STATUS_SENSOR_BATTERY
     return present, enabled, health
 
 

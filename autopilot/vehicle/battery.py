@@ -19,6 +19,15 @@ BATT_FS_LOW_ACT / BATT_FS_CRT_ACT: 0 report only, 1 RTL, 2 land, which on this a
 landing sequence yet) is RTL, as ArduPlane does without one. Without a monitor every field
 reads as unknown (voltage UINT16_MAX, current and remaining -1), which is what SYS_STATUS and
 BATTERY_STATUS carry.
+
+A critical threshold above its low one (BATT_CRT_VOLT over BATT_LOW_VOLT, BATT_CRT_MAH over
+BATT_LOW_MAH, both on) is a refused parameter pair. The arming checks are ArduPilot's
+(``AP_BattMonitor_Backend::arming_checks``): a configured monitor without data, a voltage
+below BATT_ARM_VOLT or the low or critical voltage, a remaining capacity below BATT_ARM_MAH or
+at the low or critical capacity each refuse arming, naming the figures (the thresholds act at
+once here, without BATT_LOW_TIMER). A monitor that had data and falls silent for
+BATT_TIMEOUT_S is a failure: said once (CRITICAL), shown as unhealthy in SYS_STATUS, and said
+again when its data returns; the failsafe levels wait, neither firing nor clearing on no data.
 """
 
 from __future__ import annotations
@@ -26,10 +35,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.params import ParamRegistry, ParamSpec
+from autopilot.params import ParamPair, ParamRegistry, ParamSpec
 from hal.contracts import BatterySample
 
-__all__ = ["PARAMS", "BatteryReading", "NO_BATTERY", "BatteryMonitor", "BatteryEvent", "Level"]
+__all__ = ["PARAMS", "PAIRS", "BatteryReading", "NO_BATTERY", "BatteryMonitor", "BatteryEvent", "Level"]
 
 BATT_TIMEOUT_S = 3.0
 MONITOR_OFF, MONITOR_VOLTAGE, MONITOR_VOLTAGE_CURRENT = 0, 3, 4
@@ -58,6 +67,14 @@ PARAMS = (
     ParamSpec("BATT_LOW_TIMER", 10.0, 0.0, 120.0, "s", "a voltage below its threshold this long triggers"),
     ParamSpec("BATT_FS_LOW_ACT", 0, 0, 2, "", "low battery: 0 report, 1 RTL, 2 land (RTL here)", integer=True),
     ParamSpec("BATT_FS_CRT_ACT", 0, 0, 2, "", "critical battery: 0 report, 1 RTL, 2 land (RTL here)", integer=True),
+    ParamSpec("BATT_ARM_VOLT", 0.0, 0.0, 100.0, "V", "arming refused below this voltage (0: off)"),
+    ParamSpec(
+        "BATT_ARM_MAH", 0, 0, 100_000, "mAh", "arming refused below this remaining capacity (0: off)", integer=True
+    ),
+)
+PAIRS = (
+    ParamPair("BATT_CRT_VOLT", "BATT_LOW_VOLT", zero_is_off=True),
+    ParamPair("BATT_CRT_MAH", "BATT_LOW_MAH", zero_is_off=True),
 )
 
 
@@ -93,6 +110,7 @@ class BatteryMonitor:
         self.level = Level.NONE
         self._low_since_us: int | None = None
         self._crt_since_us: int | None = None
+        self.silent = False  # had data, has had none for BATT_TIMEOUT_S (reported)
 
     def on_sample(self, s: BatterySample, p: ParamRegistry) -> None:
         volts = s.voltage_pin_v * p["BATT_VOLT_MULT"]
@@ -124,6 +142,39 @@ class BatteryMonitor:
         capacity = p["BATT_CAPACITY"]
         percent = int(max(0.0, min(100.0, 100.0 * remaining / capacity))) if capacity > 0 else -1
         return BatteryReading(millivolts, int(round(self.current_a * 100)), int(round(self.consumed_mah)), percent)
+
+    def arming_failures(self, now_us: int, p: ParamRegistry) -> list[str]:
+        """Why a configured monitor refuses arming; [] without a monitor or when all is well."""
+        if not p["BATT_MONITOR"]:
+            return []
+        if not self.healthy(now_us, p):
+            return ["battery monitor has no data"]
+        problems = []
+        volts = self.voltage_v
+        for name, what in (("BATT_ARM_VOLT", "arming"), ("BATT_LOW_VOLT", "low"), ("BATT_CRT_VOLT", "critical")):
+            if p[name] and volts < p[name]:
+                problems.append(f"battery {volts:.2f} V below {what} voltage {p[name]:.2f} V ({name})")
+        remaining = self.remaining_mah(p)
+        if remaining is not None:
+            if p["BATT_ARM_MAH"] and remaining < p["BATT_ARM_MAH"]:
+                problems.append(f"battery {remaining:.0f} mAh left, below arming capacity {p['BATT_ARM_MAH']:.0f}")
+            for name, what in (("BATT_LOW_MAH", "low"), ("BATT_CRT_MAH", "critical")):
+                if p[name] and remaining <= p[name]:
+                    problems.append(f"battery {remaining:.0f} mAh left, at {what} capacity {p[name]:.0f} ({name})")
+        return problems
+
+    def health_change(self, now_us: int, p: ParamRegistry) -> tuple[bool, str] | None:
+        """(healthy, what to say) when a monitor that had data falls silent or speaks again."""
+        if not p["BATT_MONITOR"] or self.last_us is None:
+            self.silent = False
+            return None
+        healthy = self.healthy(now_us, p)
+        if healthy == (not self.silent):
+            return None
+        self.silent = not healthy
+        if healthy:
+            return True, "Battery monitor: data again"
+        return False, f"Battery monitor failed: no data for {BATT_TIMEOUT_S:g} s"
 
     def _below(self, volts: float, since: int | None, now_us: int, timer_s: float) -> tuple[bool, int | None]:
         if not volts or not self.voltage_v < volts:

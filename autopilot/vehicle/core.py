@@ -47,7 +47,7 @@ from autopilot.vehicle import arming, battery, fence, mixer, rally, rc, stats
 from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.mission_runner import MissionRunner
-from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, Severity
+from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, ModeReason, Severity
 from autopilot.vehicle.persist import FlightState
 from hal.contracts import Board
 
@@ -83,7 +83,7 @@ def all_params() -> ParamRegistry:
         + rally.PARAMS
         + stats.PARAMS
         + battery.PARAMS,
-        loops.PAIRS + mixer.PAIRS + rc.PAIRS,
+        loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 
 
@@ -446,8 +446,8 @@ class Vehicle:
     def position_ok(self) -> bool:
         return self.nav.home is not None
 
-    def set_mode(self, mode: int, reason: str = "GCS") -> tuple[bool, str]:
-        return self.modes.request(mode, reason, self.position_ok)
+    def set_mode(self, mode: int, text: str = "GCS", reason: ModeReason = ModeReason.GCS_COMMAND) -> tuple[bool, str]:
+        return self.modes.request(mode, text, self.position_ok, reason)
 
     def _on_enter(self, mode: Mode, old: Mode, reason: str) -> None:
         self.say(Severity.INFO, f"Mode {mode.name} ({reason})")
@@ -525,7 +525,7 @@ class Vehicle:
             self._here_ne(), self._item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._mission_speed
         )
         if leg.kind == "rtl":
-            self.modes.request(Mode.RTL, leg.reason, self.position_ok)
+            self.modes.request(Mode.RTL, leg.reason, self.position_ok, ModeReason.MISSION_END)
             return None
         if leg.alt_rel_m is not None:
             self.demands.alt_rel_m = leg.alt_rel_m
@@ -573,7 +573,7 @@ class Vehicle:
             p = path.at(out.reference_t)
             if math.dist((self.nav.north_m - on, self.nav.east_m - oe), (p.north_m, p.east_m)) < 50:
                 self.path_done = True
-                self.set_mode(Mode.LOITER, "path end")
+                self.set_mode(Mode.LOITER, "path end", ModeReason.MISSION_END)
                 return
         p = path.at(out.reference_t)
         dn, de = p.north_m + on - self.nav.north_m, p.east_m + oe - self.nav.east_m
@@ -705,7 +705,7 @@ class Vehicle:
         in_failsafe = self.failsafes.is_active("rc_short") or self.failsafes.is_active("rc_long")
         target = self.mode_switch.update(self.rc.channels(now_us), now_us, self.params, in_failsafe)
         if target is not None:
-            ok, text = self.set_mode(target, "RC switch")
+            ok, text = self.set_mode(target, "RC switch", ModeReason.RC_COMMAND)
             if not ok:
                 self.say(Severity.WARNING, f"RC switch: {text}")
 
@@ -714,8 +714,7 @@ class Vehicle:
         problems = arming.prearm_failures(self.nav, self.stale, len(self.recent_fault_tasks(self.nav_t_us)))
         if self.fence.enabled and self.fence.breached:
             problems.append("vehicle outside fence")
-        if self.params["BATT_MONITOR"] and not self.battery.healthy(self.nav_t_us, self.params):
-            problems.append("battery monitor has no data")
+        problems += self.battery.arming_failures(self.nav_t_us, self.params)
         return problems
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
@@ -787,16 +786,16 @@ class Vehicle:
             stale=self.stale,
             internal_fault=now_us < self.fault_latched_until_us,
         )
-        for t in self.failsafes.update(inputs, now_us, p, self.mode, self.position_ok):
-            row = t.row
+        for t in self.failsafes.update(inputs, now_us, p, self.modes, self.position_ok):
+            row = t.row  # each transition is applied before the next row is decided
             if t.act and row.action is not None:
-                self.set_mode(row.action, row.name.replace("_", " ") + " failsafe")
+                self.set_mode(row.action, row.name.replace("_", " ") + " failsafe", row.reason)
             elif t.entered:
                 self.say(Severity.CRITICAL, row.message)
             else:
                 self.say(Severity.INFO, row.recovery_message)
                 if t.restore is not None:
-                    self.set_mode(t.restore, f"{row.name.replace('_', ' ')} cleared")
+                    self.set_mode(t.restore, f"{row.name.replace('_', ' ')} cleared", row.recovery_reason)
 
     @property
     def in_failsafe(self) -> bool:
@@ -817,8 +816,7 @@ class Vehicle:
 
     def load_fence(self, items: list[MissionItem]) -> str:
         """Install a fence (raises MissionError and keeps the old one if it is not valid)."""
-        self.fence.fence = fence.Fence.from_items(items)
-        self.fence.rearm()
+        self.fence.fence = fence.Fence.from_items(items)  # a breach in progress stays: the next check judges it
         if self.on_fence_loaded is not None:
             self.on_fence_loaded(self.fence.fence.items)
         return f"Fence: {len(items)} items, {len(self.fence.fence.zones)} zones accepted"
@@ -858,10 +856,10 @@ class Vehicle:
             return
         f.enabled = on
         if not on:
-            action, back = f.action_mode, f.interrupted_mode
             f.rearm()
-            if action is not None and back is not None and int(self.mode) == action:
-                self.set_mode(back, "fence disabled")
+            modes = self.modes
+            if modes.reason == ModeReason.FENCE_BREACHED and modes.previous != Mode.INITIALISING:
+                self.set_mode(modes.previous, "fence disabled", ModeReason.FENCE_RETURN_PREVIOUS_MODE)
         self.say(Severity.INFO, "Fence enabled" if on else "Fence disabled")
 
     def _check_fence(self, now_us: int) -> None:
@@ -869,24 +867,19 @@ class Vehicle:
         event = f.update(now_us, nav.lat_deg, nav.lon_deg, nav.alt_rel_m, nav.home, p)
         if event is None:
             return
-        if event.kind == "cleared":
-            self.say(Severity.INFO, event.text)
-            return
-        self.say(Severity.CRITICAL, event.text)
+        if event.text:
+            self.say(Severity.INFO if event.kind == "cleared" else Severity.CRITICAL, event.text)
         action = int(p["FENCE_ACTION"])
-        if action == fence.ACTION_REPORT or not self.armed:
+        if not self.armed or not fence.takes_action(event.kind, action, self.mode, self.modes.reason):
             return
-        interrupted = self.mode
         if action == fence.ACTION_GUIDED:
-            ok = self._fence_return(event.kind == "backup")
+            self._fence_return(event.kind == "backup")
         else:
-            ok, _ = self.set_mode(Mode.RTL, "fence breach")
-        if ok:
-            if f.interrupted_mode is None:
-                f.interrupted_mode = int(interrupted)
-            f.action_mode = int(self.mode)
+            self.set_mode(
+                Mode.RTL, "fence backup breach" if event.kind == "backup" else "fence breach", ModeReason.FENCE_BREACHED
+            )
 
-    def _fence_return(self, backup: bool) -> bool:
+    def _fence_return(self, backup: bool) -> None:
         """GUIDED to the fence's return point (or a rally point, FENCE_RET_RALLY)."""
         p, home = self.params, self.nav.home
         assert home is not None
@@ -903,21 +896,25 @@ class Vehicle:
                 target_ne = (n, e)
             else:
                 target_ne = self.home_ne
-        ok, _ = self.set_mode(Mode.GUIDED, "fence backup breach" if backup else "fence breach")
+        ok, _ = self.set_mode(
+            Mode.GUIDED, "fence backup breach" if backup else "fence breach", ModeReason.FENCE_BREACHED
+        )
         if ok:
             self.guided_target = target_ne
             self.demands.alt_rel_m = alt
             self._replan()
-        return ok
 
     # --- battery --------------------------------------------------------------------------------
     def battery_reading(self) -> BatteryReading:
         return self.battery.reading(self.nav_t_us, self.params)
 
     def _check_battery(self, now_us: int) -> None:
+        health = self.battery.health_change(now_us, self.params)
+        if health is not None:
+            self.say(Severity.INFO if health[0] else Severity.CRITICAL, health[1])
         event = self.battery.check(now_us, self.armed, self.params)
         if event is None:
             return
         self.say(Severity.CRITICAL, event.text)
-        if event.action in (battery.ACTION_RTL, battery.ACTION_LAND) and self.mode != Mode.RTL:
-            self.set_mode(Mode.RTL, f"battery {battery.Level.NAMES[event.level]} failsafe")
+        if event.action in (battery.ACTION_RTL, battery.ACTION_LAND):  # an RTL already flown becomes the failsafe's
+            self.set_mode(Mode.RTL, f"battery {battery.Level.NAMES[event.level]} failsafe", ModeReason.BATTERY_FAILSAFE)

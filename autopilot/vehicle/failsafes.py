@@ -10,17 +10,25 @@ mode (ArduPlane after a long RC or GCS failsafe: the pilot or the GCS must chang
 failsafe's mode (ArduPlane's short failsafe). A row with ``needs_position`` takes its action
 only once navigation is healthy; until then it stays entered and waits. The
 :class:`FailsafeMonitor` turns snapshots into transitions; the vehicle announces them and
-asks the mode machine for the modes, so a failsafe changes mode the same way as anything else.
+asks the mode machine for the modes (with the row's :class:`ModeReason`), so a failsafe
+changes mode the same way as anything else.
+
+The rows act on the live mode: :meth:`FailsafeMonitor.update` yields each transition as its
+row is decided and reads the mode machine again for the next row, so when two rows enter in
+one cycle the second sees the mode the first chose (GCS loss and the dead-reckoning timer
+together end in RTL, in either order). A ``RESTORE`` gives the interrupted mode back only
+while the row's own action still made the current mode (same mode, same reason): a row that
+ends never undoes what another row, the battery failsafe, the fence or the pilot chose since.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from enum import Enum
 
 from autopilot.params import ParamRegistry
-from autopilot.vehicle.modes import STICK_MODES, Mode
+from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, ModeReason
 
 __all__ = ["FailsafeInputs", "FailsafeRow", "Recovery", "FAILSAFES", "FailsafeMonitor", "Transition"]
 
@@ -55,6 +63,8 @@ class FailsafeRow:
     recovery: Recovery
     recovery_message: str
     needs_position: bool = False  # the action waits for a position estimate
+    reason: ModeReason = ModeReason.FAILSAFE  # the mode change's reason on entry
+    recovery_reason: ModeReason = ModeReason.UNKNOWN  # ... on a RESTORE
 
 
 FAILSAFES: tuple[FailsafeRow, ...] = (
@@ -67,6 +77,8 @@ FAILSAFES: tuple[FailsafeRow, ...] = (
         "RC short failsafe",
         Recovery.RESTORE,
         "RC short failsafe cleared",
+        reason=ModeReason.RADIO_FAILSAFE,
+        recovery_reason=ModeReason.RADIO_FAILSAFE_RECOVERY,
     ),
     FailsafeRow(
         "rc_long",
@@ -77,6 +89,7 @@ FAILSAFES: tuple[FailsafeRow, ...] = (
         "RC long failsafe",
         Recovery.STAY,
         "RC long failsafe cleared",
+        reason=ModeReason.RADIO_FAILSAFE,
     ),
     FailsafeRow(
         "gcs",
@@ -87,6 +100,7 @@ FAILSAFES: tuple[FailsafeRow, ...] = (
         "GCS failsafe: RTL",
         Recovery.STAY,
         "GCS link regained",
+        reason=ModeReason.GCS_FAILSAFE,
     ),
     FailsafeRow(
         "gps", lambda i: i.gps_lost, None, None, frozenset(), "GPS lost: dead reckoning", Recovery.STAY, "GPS regained"
@@ -100,6 +114,7 @@ FAILSAFES: tuple[FailsafeRow, ...] = (
         "GPS failsafe: LOITER",
         Recovery.RESTORE,
         "GPS failsafe cleared",
+        reason=ModeReason.DEADRECKON_FAILSAFE,
     ),
     FailsafeRow(
         "gps_glitch",
@@ -183,9 +198,10 @@ class FailsafeMonitor:
         self._interrupted: dict[str, Mode] = {}
 
     def update(
-        self, inputs: FailsafeInputs, now_us: int, params: ParamRegistry, mode: Mode, position_ok: bool
-    ) -> list[Transition]:
-        out: list[Transition] = []
+        self, inputs: FailsafeInputs, now_us: int, params: ParamRegistry, modes: ModeMachine, position_ok: bool
+    ) -> Iterator[Transition]:
+        """The transitions of this cycle, row by row. Apply each before taking the next: the
+        next row reads the mode it left."""
         for row in self.rows:
             name = row.name
             if row.condition(inputs):
@@ -195,14 +211,14 @@ class FailsafeMonitor:
                     if row.delay_param is not None and held_s <= params[row.delay_param]:
                         continue
                     self.active.add(name)
-                    if row.action is not None and mode in row.acts_in:
+                    if row.action is not None and modes.mode in row.acts_in:
                         self._pending_action.add(name)
-                    out.append(Transition(row, True))
+                    yield Transition(row, True)
                 if name in self._pending_action and (position_ok or not row.needs_position):
                     self._pending_action.discard(name)
-                    if mode in row.acts_in:
-                        self._interrupted[name] = mode
-                        out.append(Transition(row, True, act=True))
+                    if modes.mode in row.acts_in:
+                        self._interrupted[name] = modes.mode
+                        yield Transition(row, True, act=True)
                 continue
             self._since_us.pop(name, None)
             if name in self.active:
@@ -210,10 +226,10 @@ class FailsafeMonitor:
                 self._pending_action.discard(name)
                 interrupted = self._interrupted.pop(name, None)
                 restore = None
-                if row.recovery is Recovery.RESTORE and interrupted is not None and mode == row.action:
+                still_ours = modes.mode == row.action and modes.reason == row.reason
+                if row.recovery is Recovery.RESTORE and interrupted is not None and still_ours:
                     restore = interrupted
-                out.append(Transition(row, False, restore=restore))
-        return out
+                yield Transition(row, False, restore=restore)
 
     def is_active(self, name: str) -> bool:
         return name in self.active

@@ -12,16 +12,26 @@ report only, 1 RTL, 6 GUIDED to the return point, 8 RTL, as ArduPlane falls back
 cannot land).
 
 The monitor checks at 3 Hz while the fence is enabled (FENCE_ENABLE or DO_FENCE_ENABLE) and
-a position exists. Only a new breach acts; while it lasts nothing re-triggers, except the
-backup fence: a circle FENCE_BACKUP_M beyond FENCE_RADIUS and altitude limits
-FENCE_BACKUP_ALT_M beyond FENCE_ALT_MIN/MAX catch a recovery that is failing and act again.
+a position exists; each check while breached is an event the vehicle acts on, as ArduPlane's
+``fence_check``. A new breach takes the action from any mode but RTL (a return already under
+way, a battery failsafe's among them, is never replaced). While the breach lasts the action is
+re-applied at every check unless the vehicle already flies the action's mode or RTL, or the
+fence only reports, so a mode change alone never leaves the aircraft flying on outside. The
+one exception is the pilot taking over (ArduPilot's manual recovery): a stick mode chosen by
+the RC switch or a ground station is left to fly. The backup fence catches a recovery that is
+failing, the pilot's included: per limit kind (the boundary of the circle and the polygons,
+the maximum and the minimum altitude) it lies FENCE_BACKUP_M (FENCE_BACKUP_ALT_M) beyond the
+depth of the breach, and when the aircraft gets there the action is taken again from any mode
+but RTL and the backup moves out by as much again, as AC_Fence does.
+
 A breach clears when the aircraft is back inside every limit by FENCE_MARGIN (a hysteresis
-band, so flying along the fence does not chatter); the mode the breach chose stays. The
-fence re-arms on disarm and when it is disabled; disabling it while in the mode a breach
-chose returns to the mode the breach interrupted. The return point is the nearest rally
-point with FENCE_RET_RALLY = 1, else the fence's return point, else the centre of the
-first inclusion polygon's bounding box, else home; it is flown at FENCE_RET_ALT, or, when
-that is 0, the middle of the altitude band.
+band, so flying along the fence does not chatter); the mode the breach chose stays. The breach
+survives a re-upload of the fence (the next check judges it on the new geometry) and ends on
+disarm and when the fence is disabled; disabling it returns to the mode before the current
+one only if a fence breach made the current one (the mode machine's reason). The return point
+is the nearest rally point with FENCE_RET_RALLY = 1, else the fence's return point, else the
+centre of the first inclusion polygon's bounding box, else home; it is flown at FENCE_RET_ALT,
+or, when that is 0, the middle of the altitude band.
 """
 
 from __future__ import annotations
@@ -34,6 +44,7 @@ from pathlib import Path
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.mission import Frame, MissionError, MissionItem, Result, position_problem, read_wpl
 from autopilot.params import ParamRegistry, ParamSpec
+from autopilot.vehicle.modes import STICK_MODES, Mode, ModeReason
 
 __all__ = [
     "PARAMS",
@@ -45,6 +56,8 @@ __all__ = [
     "fence_item_problem",
     "CHECK_PERIOD_US",
     "read_fence_file",
+    "action_mode",
+    "takes_action",
 ]
 
 CHECK_PERIOD_US = 333_333  # 3 Hz, as ArduPlane
@@ -211,9 +224,17 @@ class Fence:
 
 @dataclass(frozen=True)
 class FenceEvent:
-    kind: str  # "breach", "backup", "cleared"
+    kind: str  # "breach" (new), "backup", "breached" (still, no news), "cleared"
     breach_type: int
     text: str
+
+
+_BACKUP_M = {
+    BreachType.BOUNDARY: FENCE_BACKUP_M,
+    BreachType.MAX_ALT: FENCE_BACKUP_ALT_M,
+    BreachType.MIN_ALT: FENCE_BACKUP_ALT_M,
+}
+_PILOT = frozenset({ModeReason.RC_COMMAND, ModeReason.GCS_COMMAND})  # a stick mode these chose: manual recovery
 
 
 @dataclass
@@ -223,59 +244,86 @@ class FenceMonitor:
     breach_count: int = 0
     breach_type: int = BreachType.NONE
     breach_time_ms: int = 0
-    backup_fired: bool = False
-    interrupted_mode: int | None = None  # the mode the breach's action replaced
-    action_mode: int | None = None  # the mode the breach chose
     enabled: bool = False
-    _last_check_us: int = -(10**12)
+    backup_depth_m: dict[int, float] = field(default_factory=dict)  # per breached kind: where the backup lies
+    last_check_us: int = -(10**12)
 
     def rearm(self) -> None:
-        self.breached, self.backup_fired = False, False
+        self.breached = False
         self.breach_type = BreachType.NONE
-        self.interrupted_mode = self.action_mode = None
+        self.backup_depth_m.clear()
 
-    def _limits(self, lat: float, lon: float, alt_rel: float, home: LocalFrame, p: ParamRegistry, extra: float):
-        """(clearance in metres, breach type) per active limit; negative clearance = breach."""
+    def _depths(self, lat: float, lon: float, alt_rel: float, home: LocalFrame, p: ParamRegistry) -> dict[int, float]:
+        """Metres outside (positive) or inside (negative) per limit kind; only active kinds."""
         kinds = int(p["FENCE_TYPE"])
-        out = []
+        depth: dict[int, float] = {}
+
+        def worst(kind: int, metres: float) -> None:
+            depth[kind] = max(depth.get(kind, -math.inf), metres)
+
         if kinds & TYPE_ALT_MAX:
-            out.append((p["FENCE_ALT_MAX"] + extra * FENCE_BACKUP_ALT_M - alt_rel, BreachType.MAX_ALT))
+            worst(BreachType.MAX_ALT, alt_rel - p["FENCE_ALT_MAX"])
         if kinds & TYPE_ALT_MIN:
-            out.append((alt_rel - (p["FENCE_ALT_MIN"] - extra * FENCE_BACKUP_ALT_M), BreachType.MIN_ALT))
+            worst(BreachType.MIN_ALT, p["FENCE_ALT_MIN"] - alt_rel)
         if kinds & TYPE_CIRCLE:
             n, e, _ = home.to_ned(lat, lon, home.alt0_m)
-            out.append((p["FENCE_RADIUS"] + extra * FENCE_BACKUP_M - math.hypot(n, e), BreachType.BOUNDARY))
-        if kinds & TYPE_POLYGON and extra == 0:
+            worst(BreachType.BOUNDARY, math.hypot(n, e) - p["FENCE_RADIUS"])
+        if kinds & TYPE_POLYGON:
             for zone in self.fence.zones:
-                out.append((zone.clearance(lat, lon), BreachType.BOUNDARY))
-        return out
+                worst(BreachType.BOUNDARY, -zone.clearance(lat, lon))
+        return depth
 
     def update(
         self, now_us: int, lat: float, lon: float, alt_rel: float, home: LocalFrame | None, p: ParamRegistry
     ) -> FenceEvent | None:
-        if not self.enabled or home is None or now_us - self._last_check_us < CHECK_PERIOD_US:
+        if not self.enabled or home is None or now_us - self.last_check_us < CHECK_PERIOD_US:
             return None
-        self._last_check_us = now_us
-        limits = self._limits(lat, lon, alt_rel, home, p, 0.0)
-        worst = min(limits, default=(math.inf, BreachType.NONE))
-        if not self.breached:
-            if worst[0] >= 0:
-                return None
-            self.breached, self.backup_fired = True, False
-            self.breach_count += 1
-            self.breach_type = worst[1]
-            self.breach_time_ms = now_us // 1000
-            return FenceEvent("breach", worst[1], f"Fence breach: {_describe(worst[1])}")
-        if worst[0] >= p["FENCE_MARGIN"]:
-            self.breached = False
-            self.breach_type = BreachType.NONE
+        self.last_check_us = now_us
+        depths = self._depths(lat, lon, alt_rel, home, p)
+        outside = {kind: d for kind, d in depths.items() if d > 0}
+        if not self.breached and not outside:
+            return None
+        if self.breached and max(depths.values(), default=-math.inf) <= -p["FENCE_MARGIN"]:
+            self.rearm()
             return FenceEvent("cleared", BreachType.NONE, "Fence breach cleared")
-        backup = min(self._limits(lat, lon, alt_rel, home, p, 1.0), default=(math.inf, BreachType.NONE))
-        if backup[0] < 0 and not self.backup_fired:
-            self.backup_fired = True
+        for kind in [k for k in self.backup_depth_m if depths.get(k, -math.inf) <= -p["FENCE_MARGIN"]]:
+            del self.backup_depth_m[kind]  # this kind is back inside: it may breach anew
+        new = [kind for kind in outside if kind not in self.backup_depth_m]
+        if new:
+            kind = max(new, key=lambda k: outside[k])
+            for k in new:
+                self.backup_depth_m[k] = outside[k] + _BACKUP_M[k]
+            self.breached = True
             self.breach_count += 1
-            return FenceEvent("backup", backup[1], f"Fence backup breach: {_describe(backup[1])}")
+            self.breach_type = kind
+            self.breach_time_ms = now_us // 1000
+            return FenceEvent("breach", kind, f"Fence breach: {_describe(kind)}")
+        beyond = [kind for kind, d in outside.items() if d >= self.backup_depth_m[kind]]
+        if beyond:
+            kind = max(beyond, key=lambda k: outside[k])
+            for k in beyond:
+                self.backup_depth_m[k] = outside[k] + _BACKUP_M[k]
+            self.breach_count += 1
+            return FenceEvent("backup", kind, f"Fence backup breach: {_describe(kind)}")
+        return FenceEvent("breached", self.breach_type, "")
+
+
+def action_mode(action: int) -> Mode | None:
+    """The mode FENCE_ACTION flies (None: report only)."""
+    if action == ACTION_REPORT:
         return None
+    return Mode.GUIDED if action == ACTION_GUIDED else Mode.RTL
+
+
+def takes_action(kind: str, action: int, mode: Mode, reason: ModeReason) -> bool:
+    """Whether a check's event (re)takes the breach action, given the mode flown and who chose it."""
+    target = action_mode(action)
+    if target is None or kind == "cleared" or mode == Mode.RTL:
+        return False
+    if kind in ("breach", "backup"):
+        return True
+    pilot_recovering = mode in STICK_MODES and reason in _PILOT
+    return mode != target and not pilot_recovering
 
 
 def _describe(kind: int) -> str:
