@@ -6,8 +6,10 @@ from __future__ import annotations
 import math
 
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.loopback import GroundStation
+from autopilot.params import ParamError
 from autopilot.vehicle import Mode, all_params
 from autopilot.vehicle.battery import BatteryMonitor, Level
 from hal.clock import SteppedClock
@@ -154,5 +156,81 @@ def test_a_monitor_without_data_fails_the_prearm_checks():
         h.run(3.0)
         ok, text = h.vehicle.arm()
         assert not ok and "battery monitor has no data" in text
+    finally:
+        h.close()
+
+
+# --- arming checks, threshold pairs and a silent monitor -----------------------------------------
+def test_a_flat_battery_refuses_to_arm_and_names_the_voltage():
+    h = Harness(
+        {"vehicle": {"auto_arm": False}, "params": {"set": {"BATT_MONITOR": 4, "BATT_CRT_VOLT": 10.0}}}, battery=True
+    )
+    try:
+        h.world.battery = (9.6, 1.0)
+        h.run(3.0)
+        ok, text = h.vehicle.arm()
+        assert not ok and "battery 9.60 V below critical voltage 10.00 V (BATT_CRT_VOLT)" in text
+        h.world.battery = (12.4, 1.0)
+        h.run(0.5)
+        assert h.vehicle.arm() == (True, "armed")
+    finally:
+        h.close()
+
+
+@pytest.mark.parametrize(
+    ("values", "volts", "used_mah", "problem"),
+    [
+        ({"BATT_ARM_VOLT": 11.1}, 11.0, 0, "below arming voltage 11.10 V (BATT_ARM_VOLT)"),
+        ({"BATT_LOW_VOLT": 11.5}, 11.0, 0, "below low voltage 11.50 V (BATT_LOW_VOLT)"),
+        ({"BATT_ARM_MAH": 600}, 12.0, 500, "500 mAh left, below arming capacity 600"),
+        ({"BATT_LOW_MAH": 500}, 12.0, 500, "500 mAh left, at low capacity 500 (BATT_LOW_MAH)"),
+        ({"BATT_CRT_MAH": 300, "BATT_LOW_MAH": 400}, 12.0, 750, "at critical capacity 300 (BATT_CRT_MAH)"),
+    ],
+    ids=["arm-volt", "low-volt", "arm-mah", "low-mah", "critical-mah"],
+)
+def test_the_battery_arming_checks_are_ardupilots(values, volts, used_mah, problem):
+    p, m = params(**values), BatteryMonitor()
+    feed(m, p, volts, 0.0, 0.0)
+    feed(m, p, volts, used_mah * 3.6, 1.0)  # used_mah in one second
+    assert any(problem in text for text in m.arming_failures(S, p)), m.arming_failures(S, p)
+    assert m.arming_failures(5 * S, p) == ["battery monitor has no data"]
+    assert BatteryMonitor().arming_failures(S, params(BATT_MONITOR=0)) == []
+
+
+@pytest.mark.parametrize(
+    ("low", "critical"), [("BATT_LOW_VOLT", "BATT_CRT_VOLT"), ("BATT_LOW_MAH", "BATT_CRT_MAH")], ids=["volt", "mah"]
+)
+def test_a_critical_threshold_above_its_low_one_is_refused(low, critical):
+    p = all_params()
+    p.set(critical, 10.0)  # the low threshold off: critical alone is allowed
+    p.set(low, 10.0)
+    with pytest.raises(ParamError, match=f"{critical} 10 must stay below {low} 9"):
+        p.set(low, 9.0)
+    with pytest.raises(ParamError, match=f"{critical} 11 must stay below {low} 10"):
+        p.set(critical, 11.0)
+    assert (p[low], p[critical]) == (10.0, 10.0)
+    p.set(low, 0.0)  # switched off again
+    p.set(critical, 11.0)
+
+
+def test_a_monitor_that_falls_silent_in_flight_is_reported_and_unhealthy():
+    h = Harness({"params": {"set": {"BATT_MONITOR": 4}}}, battery=True)
+    gcs = GroundStation.attach(h.daemon.adapter)
+    try:
+        h.world.battery = (11.7, 6.0)
+        h.run(3.0)
+        bit = mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+        status = gcs.take("SYS_STATUS")[-1]
+        assert status.onboard_control_sensors_present & bit and status.onboard_control_sensors_health & bit
+        h.world.battery = None
+        h.run(4.0)
+        assert "Battery monitor failed: no data for 3 s" in h.events
+        assert any("Battery monitor failed" in m.text for m in gcs.take("STATUSTEXT"))
+        status = gcs.take("SYS_STATUS")[-1]
+        assert status.onboard_control_sensors_present & bit and not status.onboard_control_sensors_health & bit
+        h.world.battery = (11.7, 6.0)
+        h.run(1.0)
+        assert "Battery monitor: data again" in h.events
+        assert h.events.count("Battery monitor failed: no data for 3 s") == 1
     finally:
         h.close()
