@@ -1,10 +1,13 @@
 """Hypothesis drives random sequences of ground-station commands, hostile mission uploads,
-parameter sets, RC changes and sensor dropouts against the vehicle on the null board.
+parameter sets, RC changes, sensor dropouts, fence uploads and enables and battery levels
+against the vehicle on the null board.
 
 Invariants after every step: no fault was contained (hostile input is refused where it
 enters, never reaches a task), every cycle finishes (an alarm guards each step), servo
 outputs are finite and within their limits, throttle sits at its minimum while disarmed,
-and the mode is always a valid mode."""
+the mode is always a valid mode, after every fence check that found a breach the vehicle
+flies the fence action's mode or returns (RTL), unless the pilot took over in a stick mode,
+and a battery failsafe's RTL is left only by a pilot or ground-station command."""
 
 from __future__ import annotations
 
@@ -13,11 +16,13 @@ import signal
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
 from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem
 from autopilot.params import ParamError
-from autopilot.vehicle import Mode
+from autopilot.vehicle import Mode, fence
+from autopilot.vehicle.fence import FenceCmd
+from autopilot.vehicle.modes import STICK_MODES, ModeReason
 from tests.fakes import HOME, Harness
 
 LINE = {"type": "line", "bearing_deg": 0.0, "length_m": 20000.0}
@@ -116,7 +121,9 @@ def missions(draw) -> list[MissionItem]:
 class VehicleUnderFire(RuleBasedStateMachine):
     @initialize()
     def start(self) -> None:
-        self.h = Harness({"path": LINE, "params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}}})
+        self.h = Harness(
+            {"path": LINE, "params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}}}, battery=True
+        )
         self.h.run(1.0)
 
     def teardown(self) -> None:
@@ -206,6 +213,126 @@ class VehicleUnderFire(RuleBasedStateMachine):
     def sensor_drops_out(self, sensor: str, on: bool) -> None:
         setattr(self.h.world, sensor, on if sensor != "freeze_imu" else not on)
 
+    # --- fence and battery: rules, and the spies their invariants read -------------------------
+    @rule(
+        half_m=st.floats(30.0, 3000.0),
+        north_m=offsets_m,
+        kind=st.sampled_from([FenceCmd.POLYGON_INCLUSION, FenceCmd.POLYGON_EXCLUSION, FenceCmd.CIRCLE_INCLUSION]),
+        hostile=st.booleans(),
+    )
+    def gcs_uploads_a_fence(self, half_m: float, north_m: float, kind: int, hostile: bool) -> None:
+        v = self.h.vehicle
+        corners = [(half_m, -half_m), (half_m, half_m), (-half_m, half_m), (-half_m, -half_m)]
+        if kind == FenceCmd.CIRCLE_INCLUSION:
+            corners = corners[:1]
+        items = []
+        for seq, (n, e) in enumerate(corners):
+            lat, lon = self.h.latlon(north_m + n, e)
+            count = 4.0 if kind != FenceCmd.CIRCLE_INCLUSION else half_m
+            items.append(
+                MissionItem(seq, kind, Frame.GLOBAL_INT, count, lat_e7=round(lat * 1e7), lon_e7=round(lon * 1e7))
+            )
+        if hostile:
+            items = items[:-1] if len(items) > 1 else [MissionItem(0, kind, Frame.GLOBAL_INT, math.nan)]
+        before = v.fence_items()
+        try:
+            v.load_fence(items)
+        except MissionError as err:
+            assert str(err) and v.fence_items() == before
+
+    @rule(on=st.booleans(), action=st.sampled_from([0, 1, 6, 8]), kinds=st.integers(0, 15))
+    def gcs_enables_the_fence(self, on: bool, action: int, kinds: int) -> None:
+        v = self.h.vehicle
+        v.params.update({"FENCE_ACTION": action, "FENCE_TYPE": kinds})
+        ok, text = v.enable_fence(on)
+        assert ok and v.fence.enabled == on, text
+
+    @precondition(lambda self: self.h.vehicle.fence.enabled)
+    @rule(
+        mode=st.sampled_from([Mode.AUTO, Mode.LOITER, Mode.CIRCLE, Mode.GUIDED, Mode.FBWA, Mode.MANUAL]),
+        out_m=st.floats(4000.0, 8000.0),
+    )
+    def gcs_changes_mode_outside_the_fence(self, mode: Mode, out_m: float) -> None:
+        """Carried beyond every fence drawn here, the breach acted on, then a ground station's mode."""
+        self.h.world.north_m += out_m
+        self._guarded(lambda: self.h.run(0.4))
+        self.h.vehicle.set_mode(mode)
+
+    @rule(dn=offsets_m, de=offsets_m)
+    def the_aircraft_is_carried_off(self, dn: float, de: float) -> None:
+        """A gust, or a position fix that jumps: the aircraft is elsewhere, perhaps outside."""
+        self.h.world.north_m += dn
+        self.h.world.east_m += de
+
+    @rule(
+        volts=st.one_of(st.floats(9.0, 12.6), st.sampled_from([0.0, math.nan, 100.0])),
+        amps=st.floats(0.0, 40.0),
+        present=st.booleans(),
+    )
+    def battery_level(self, volts: float, amps: float, present: bool) -> None:
+        self.h.world.battery = (volts, amps) if present else None
+
+    @rule(low=st.floats(0.0, 12.0), critical=st.floats(0.0, 12.0), low_act=st.integers(0, 2), crt_act=st.integers(0, 2))
+    def gcs_sets_battery_failsafes(self, low: float, critical: float, low_act: int, crt_act: int) -> None:
+        p = self.h.vehicle.params
+        values = {"BATT_MONITOR": 4, "BATT_LOW_VOLT": low, "BATT_CRT_VOLT": critical, "BATT_LOW_TIMER": 1.0}
+        values |= {"BATT_FS_LOW_ACT": low_act, "BATT_FS_CRT_ACT": crt_act}
+        before = p.values()
+        try:
+            p.update(values)
+        except ParamError as err:
+            assert "must stay below" in str(err) and p.values() == before
+
+    @rule(action=st.sampled_from([1, 2]))
+    def the_battery_runs_flat(self, action: int) -> None:
+        """Below a critical threshold whose action returns, for longer than BATT_LOW_TIMER."""
+        p = self.h.vehicle.params
+        p.update({"BATT_MONITOR": 4, "BATT_LOW_VOLT": 0.0, "BATT_LOW_TIMER": 1.0})
+        p.update({"BATT_CRT_VOLT": 10.5, "BATT_FS_CRT_ACT": action})
+        self.h.world.battery = (9.9, 20.0)
+        self._guarded(lambda: self.h.run(1.5))
+
+    def _watch(self) -> None:
+        """Spy on the fence checks and the mode changes of the vehicle flown now (once per vehicle)."""
+        v = self.h.vehicle
+        if getattr(v, "watched_by_the_stateful_test", False):
+            return
+        v.watched_by_the_stateful_test = True
+        self.fence_ignored: list[str] = []
+        self.battery_undone: list[str] = []
+        pilot = (ModeReason.RC_COMMAND, ModeReason.GCS_COMMAND)
+        check_fence, enter = v._check_fence, v.modes._enter
+
+        def checked(now_us: int) -> None:
+            check_fence(now_us)
+            f = v.fence
+            if f.last_check_us != now_us or not (f.enabled and f.breached and v.armed):
+                return
+            wanted = fence.action_mode(int(v.params["FENCE_ACTION"]))
+            pilot_flies = v.mode in STICK_MODES and v.modes.reason in pilot
+            if wanted is not None and v.mode not in (wanted, Mode.RTL) and not pilot_flies:
+                self.fence_ignored.append(f"{v.mode.name} ({v.modes.reason.name}) outside the fence at {now_us}")
+
+        def entered(new: Mode, old: Mode, text: str) -> None:
+            m = v.modes
+            if m.previous_reason == ModeReason.BATTERY_FAILSAFE and m.reason not in pilot:
+                self.battery_undone.append(f"{old.name} -> {new.name} ({m.reason.name}: {text})")
+            enter(new, old, text)
+
+        v._check_fence = checked
+        v.modes._enter = entered
+
+    @invariant()
+    def a_fence_breach_is_acted_on(self) -> None:
+        self._watch()
+        assert not self.fence_ignored, self.fence_ignored
+
+    @invariant()
+    def a_battery_failsafe_is_never_undone_by_another_row(self) -> None:
+        self._watch()
+        assert not self.battery_undone, self.battery_undone
+
+    # --- invariants of the whole vehicle -----------------------------------------------------
     @invariant()
     def nothing_was_contained(self) -> None:
         v = self.h.vehicle
