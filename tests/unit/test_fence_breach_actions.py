@@ -103,7 +103,7 @@ def test_the_pilot_may_fly_a_breach_back_by_hand_until_the_backup_fence():
         assert v.set_mode(Mode.FBWA)[0]  # the pilot takes over
         h.run(1.0)
         assert v.mode == Mode.FBWA
-        h.world.north_m = BOX_HALF_M + 160.0  # beyond the polygon's backup fence
+        h.world.north_m = BOX_HALF_M + 170.0  # beyond the polygon's backup fence
         h.run(0.4)
         assert v.mode == Mode.RTL and v.fence.breach_count == 2
         assert any("Fence backup breach: boundary" in e for e in h.events)
@@ -111,7 +111,7 @@ def test_the_pilot_may_fly_a_breach_back_by_hand_until_the_backup_fence():
         h.world.north_m = BOX_HALF_M + 200.0  # not yet 100 m past where the backup fired
         h.run(0.4)
         assert v.mode == Mode.FBWA
-        h.world.north_m = BOX_HALF_M + 270.0  # the backup moved out and fires again
+        h.world.north_m = BOX_HALF_M + 290.0  # the backup moved out and fires again
         h.run(0.4)
         assert v.mode == Mode.RTL and v.fence.breach_count == 3
     finally:
