@@ -43,7 +43,7 @@ from autopilot.params import ParamError
 from autopilot.scheduler import Scheduler, Task
 from autopilot.vehicle import Mode, Vehicle, all_params
 from autopilot.vehicle.fence import read_fence_file
-from autopilot.vehicle.persist import StateFileError, load_fresh_state, save_state
+from autopilot.vehicle.persist import BootTime, StateFileError, load_fresh_state, save_state
 from autopilot.vehicle.rally import read_rally_file
 from autopilot.vehicle.stats import STAT_SAVE_S
 from hal.boards import build_board
@@ -156,9 +156,9 @@ class Daemon:
                 print(f"minave: {err}; starting afresh", file=sys.stderr)
                 state = None
             if state is not None:
+                age_s = BootTime.now().seconds - state.saved_boot_s
                 print(
-                    f"minave: restart state from {self.state_file} ({time.time() - state.saved_wall_s:.1f} s old):"
-                    " resuming if flying",
+                    f"minave: restart state from {self.state_file} ({age_s:.1f} s old): resuming if flying",
                     flush=True,
                 )
                 self.vehicle.resume(state)
@@ -202,7 +202,7 @@ class Daemon:
         self.vehicle.on_task_fault(task.name, err, now_us, task.critical)
 
     def _save_state(self, now_us: int) -> None:
-        state = self.vehicle.flight_state(time.time())
+        state = self.vehicle.flight_state(BootTime.now())
         if state is not None and self.state_file is not None:
             save_state(self.state_file, state)
 

@@ -20,7 +20,8 @@ Each filter writes its part of one ``NavState``; ``finish`` releases the navigat
 the geodetic position once a cycle. Every sample is checked where it enters: a non-finite
 value, a fix outside the globe or at exactly 0, 0 is refused and counted
 (``rejected_samples``), never integrated. A daemon restarted in flight ``restore``s home, the
-baro offset and the heading it saved.
+baro offset and the heading it saved; its navigation filter takes its position from the first
+fix, as at any start.
 
 ``TruthEstimator`` is the SITL truth switch: the same entry checks and sensor bookkeeping
 (fix type, GPS health, home, the first level attitude), with the simulator's truth record as

@@ -15,6 +15,12 @@ EK3_TAU_OUTPUT, does the same), so a 4 Hz fix does not step the position and vel
 guidance differentiates into a bank command. Resets pass through at once. Without IMU samples
 (lost or frozen) the position coasts on the velocity, so GPS fixes are still compared with a
 moving prediction. The vertical velocity is the air-data filter's climb rate.
+
+The filter's first fix resets it (position and velocity taken from the fix, as ArduPilot's
+EKF resets to the GPS when it starts using it). At a cold start that is home itself; after an
+in-flight restart home is restored from the state file, possibly kilometres away, and until
+that first fix the filter has no position: the GPS counts as timed out, so nothing reads the
+placeholder north = east = 0 as a fix-backed estimate.
 """
 
 from __future__ import annotations
@@ -59,9 +65,10 @@ class NavigationFilter:
         self.history: deque[tuple[int, float, float, float, float]] = deque(maxlen=HISTORY_LEN)
         self.glitch_since_us: int | None = None
         self._propagated_us: int | None = None
+        self.has_fix = False  # the first fix resets the filter (the placeholder 0, 0 is no position)
 
     def _gps_timed_out(self, t_us: int, s: NavState) -> bool:
-        return (t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]
+        return not self.has_fix or (t_us - s.last_gps_us) * 1e-6 > self.p["EKF_GPS_TMO_S"]
 
     @staticmethod
     def _dead_reckoned(s: NavState) -> tuple[float, float]:
@@ -113,8 +120,11 @@ class NavigationFilter:
         self._propagated_us = t_us
 
     def fuse(self, g: GnssSample, north_m: float, east_m: float, s: NavState) -> bool:
-        """A 3-D fix at (``north_m``, ``east_m``) about home: corrected toward, reset to after a
-        long glitch or dead reckoning, or rejected as a glitch (False)."""
+        """A 3-D fix at (``north_m``, ``east_m``) about home: corrected toward, reset to when it
+        is the first or after a long glitch or dead reckoning, or rejected as a glitch (False)."""
+        if not self.has_fix:
+            self._reset_to(g, north_m, east_m, s)
+            return True
         lag_us = self.p["GPS_LAG_S"] * 1e6
         ref = None
         for h in self.history:
@@ -134,17 +144,13 @@ class NavigationFilter:
             if (g.t_us - self.glitch_since_us) * 1e-6 < self.p["EKF_GLITCH_S"]:
                 s.gps_glitch = True  # reject the fix: keep dead-reckoning on the inertial estimate
                 return False
+        if s.dead_reckoning or innovation > gate:
+            self._reset_to(g, north_m, east_m, s)
+            return True
         self.glitch_since_us = None
         s.gps_glitch = False
         s.last_gps_us = g.t_us
         s.gps_ok = True
-        if s.dead_reckoning or innovation > gate:
-            self.north_m, self.east_m = north_m, east_m
-            self.vel_ned_mps = g.vel_ned_mps
-            self.unreleased = (0.0, 0.0, 0.0, 0.0)
-            self.history.clear()
-            s.dead_reckoning = False
-            return True
         dn, de = north_m - ref[1], east_m - ref[2]
         dvn, dve = g.vel_ned_mps[0] - ref[3], g.vel_ned_mps[1] - ref[4]
         cvn, cve = kv * dvn + POSITION_TO_VELOCITY_K * dn, kv * dve + POSITION_TO_VELOCITY_K * de
@@ -158,6 +164,18 @@ class NavigationFilter:
             ((h[0], h[1] + kp * dn, h[2] + kp * de, h[3], h[4]) for h in self.history), maxlen=HISTORY_LEN
         )
         return True
+
+    def _reset_to(self, g: GnssSample, north_m: float, east_m: float, s: NavState) -> None:
+        """Position and velocity taken from the fix, nothing left to release, no history."""
+        self.north_m, self.east_m = north_m, east_m
+        self.vel_ned_mps = g.vel_ned_mps
+        self.unreleased = (0.0, 0.0, 0.0, 0.0)
+        self.history.clear()
+        self.glitch_since_us = None
+        self.has_fix = True
+        s.gps_glitch = s.dead_reckoning = False
+        s.last_gps_us = g.t_us
+        s.gps_ok = True
 
     def output(self, s: NavState) -> None:
         """The released state: the filter's less the corrections not yet passed on."""

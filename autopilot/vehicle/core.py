@@ -48,7 +48,7 @@ from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.mission_runner import MissionRunner
 from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, Severity
-from autopilot.vehicle.persist import FlightState
+from autopilot.vehicle.persist import BootTime, FlightState
 from hal.contracts import Board
 
 __all__ = ["Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput"]
@@ -405,13 +405,11 @@ class Vehicle:
         return True
 
     def _resume_in_flight(self, state: FlightState) -> None:
-        try:
-            mode = Mode(state.mode)
-        except ValueError:
-            mode = Mode.RTL
-        if mode == Mode.INITIALISING:
-            mode = Mode.RTL
+        mode = Mode(state.mode)  # persist checked it is a flight mode
         self.armed = state.armed
+        home = self.nav.home
+        if state.guided_lat_deg is not None and state.guided_lon_deg is not None and home is not None:
+            self.guided_target = home.to_ned(state.guided_lat_deg, state.guided_lon_deg, home.alt0_m)[:2]
         self.demands.alt_rel_m = state.alt_demand_m
         self._rebase_mission_home()
         if len(self.missions) > 1:
@@ -423,13 +421,15 @@ class Vehicle:
         )
         self.modes.start(mode, "watchdog resume")
 
-    def flight_state(self, wall_s: float) -> FlightState | None:
+    def flight_state(self, saved: BootTime) -> FlightState | None:
         """What an in-flight restart needs (None before there is a home)."""
         home = self.nav.home
         if home is None or self.mode == Mode.INITIALISING:
             return None
+        guided = home.to_lla(*self.guided_target, 0.0)[:2] if self.guided_target is not None else (None, None)
         return FlightState(
-            wall_s,
+            saved.boot_id,
+            saved.seconds,
             self.armed,
             int(self.mode),
             home.lat0_deg,
@@ -439,6 +439,7 @@ class Vehicle:
             self.demands.alt_rel_m,
             self.estimator.baro_offset_m,
             self.nav.yaw_rad,
+            *guided,
         )
 
     # --- modes -------------------------------------------------------------------------------

@@ -4,14 +4,16 @@ fault containment and in-flight restart, each against the daemon's real task tab
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import time
 
 import pytest
 
 from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem, Result
 from autopilot.params import ParamError
 from autopilot.vehicle import Mode
-from autopilot.vehicle.persist import load_fresh_state, save_state
+from autopilot.vehicle.persist import BootTime, StateFileError, load_fresh_state, save_state
 from tests.fakes import HOME, Harness, World
 
 LINE = {"type": "line", "bearing_deg": 0.0, "length_m": 20000.0}
@@ -555,36 +557,136 @@ def test_set_home_refuses_a_bad_altitude(alt):
 
 
 # --- in-flight restart -------------------------------------------------------------------------------
-def test_a_restarted_vehicle_resumes_armed_in_its_mode_with_its_home(tmp_path):
-    h = flying(seconds=2.0, truth=False)
+def restarted(h: Harness, cfg: dict) -> Harness:
+    """A new daemon on the same restart state file, the aircraft flying on where ``h`` left it."""
+    w = h.world
+    world = World(north_m=w.north_m, east_m=w.east_m, alt_m=w.alt_m, heading_rad=w.heading_rad)
+    return Harness(cfg, world, truth=False)
+
+
+def position_error_m(h: Harness) -> float:
+    """The estimate's horizontal distance from the aircraft (both as latitude and longitude)."""
+    n, e, _ = h.world.frame.to_ned(h.vehicle.nav.lat_deg, h.vehicle.nav.lon_deg, 0.0)
+    return math.hypot(n - h.world.north_m, e - h.world.east_m)
+
+
+def test_a_restarted_vehicle_resumes_armed_in_its_mode_with_its_home_and_position(tmp_path):
+    cfg = {"path": LINE, "vehicle": {"state_file": str(tmp_path / "state.json")}}
+    h = flying(cfg, seconds=2.0, truth=False)
     items = [home_item(), wp(h, 1, 2000, 0), wp(h, 2, 4000, 0)]
     h.vehicle.load_mission(Mission.from_items(items))
     h.run(5.0)
-    state = h.vehicle.flight_state(1000.0)
-    save_state(tmp_path / "state.json", state)
-    loaded = load_fresh_state(tmp_path / "state.json", 10.0, now_wall_s=1002.0)
-    assert loaded == state
-    world = World(north_m=h.world.north_m, east_m=h.world.east_m, alt_m=h.world.alt_m, heading_rad=h.world.heading_rad)
-    again = Harness({"path": LINE}, world, truth=False)
+    h.daemon._save_state(h.now_us)
+    again = restarted(h, cfg)
     again.vehicle.load_mission(h.vehicle.mission)
-    again.vehicle.resume(loaded)
     again.run(1.5)
     v = again.vehicle
     assert v.armed and v.mode == Mode.AUTO and v.mission_current == 1
     assert v.nav.home == h.vehicle.nav.home and abs(v.nav.alt_rel_m - h.vehicle.nav.alt_rel_m) < 3
+    assert position_error_m(again) < 10.0
     assert any(e.startswith("WDG: resumed armed AUTO") for e in again.events)
 
 
-def test_a_stale_restart_state_is_ignored(tmp_path):
+def test_a_restart_650_m_from_home_navigates_on_the_first_fix_within_10_m(tmp_path):
+    """The filter is reset to the restarted daemon's first fix, not blended toward it from
+    home (where the restored home alone puts it) and then glitch-rejected."""
+    cfg = {"path": LINE, "vehicle": {"state_file": str(tmp_path / "state.json")}}
+    h = Harness(cfg, truth=False)
+    assert h.run_until(lambda: math.hypot(h.world.north_m, h.world.east_m) >= 650.0, 60.0)
+    h.daemon._save_state(h.now_us)
+    again = restarted(h, cfg)
+    again.run(0.01)  # the world publishes its first fix at once
+    assert again.vehicle.nav.gps_ok
+    again.run(1.0)
+    assert position_error_m(again) <= 10.0, "more than 10 m off 1 s after the first fix"
+    worst = 0.0
+    for _ in range(150):  # the glitch window (EKF_GLITCH_S) and beyond
+        again.run(0.1)
+        worst = max(worst, position_error_m(again))
+    v = again.vehicle
+    assert worst <= 10.0 and not v.nav.gps_glitch
+    assert v.armed and v.mode == Mode.AUTO
+
+
+@pytest.mark.parametrize("step_s", [3600.0, -120.0])
+def test_a_wall_clock_step_between_save_and_restart_still_resumes(tmp_path, monkeypatch, step_s):
+    cfg = {"path": LINE, "vehicle": {"state_file": str(tmp_path / "state.json")}}
+    h = flying(cfg, seconds=5.0, truth=False)
+    h.daemon._save_state(h.now_us)
+    wall = time.time
+    monkeypatch.setattr(time, "time", lambda: wall() + step_s)
+    again = restarted(h, cfg)
+    again.run(1.5)
+    assert again.vehicle.armed and again.vehicle.mode == Mode.AUTO
+    assert any(e.startswith("WDG: resumed armed AUTO") for e in again.events), again.events
+    assert position_error_m(again) < 10.0
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("baro_offset_m", math.nan),
+        ("armed", "false"),
+        ("armed", 1),
+        ("home_lat_deg", 400.0),
+        ("home_alt_m", math.inf),
+        ("mission_index", "1"),
+        ("mission_index", -1),
+        ("mode", 99),
+        ("mode", int(Mode.INITIALISING)),
+        ("alt_demand_m", None),
+        ("yaw_rad", 1e9),
+    ],
+)
+def test_a_restart_state_with_a_bad_field_is_refused_with_its_reason(tmp_path, capsys, field, value):
+    cfg = {"path": LINE, "vehicle": {"state_file": str(tmp_path / "state.json")}}
+    h = flying(cfg, seconds=5.0, truth=False)
+    h.daemon._save_state(h.now_us)
+    path = tmp_path / "state.json"
+    path.write_text(json.dumps(json.loads(path.read_text()) | {field: value}))
+    again = restarted(h, cfg)
+    lines = [line for line in capsys.readouterr().err.splitlines() if "restart state" in line]
+    assert len(lines) == 1 and field in lines[0] and "starting afresh" in lines[0], lines
+    assert again.vehicle.resume_state is None
+    again.run(3.0)
+    assert not any(e.startswith("WDG") for e in again.events) and not again.vehicle.fault_counts
+
+
+def test_a_restart_state_from_another_boot_or_too_old_is_refused(tmp_path):
     h = flying()
-    save_state(tmp_path / "state.json", h.vehicle.flight_state(1000.0))
-    assert load_fresh_state(tmp_path / "state.json", 10.0, now_wall_s=1011.0) is None
+    path = tmp_path / "state.json"
+    state = h.vehicle.flight_state(BootTime("boot-a", 1000.0))
+    save_state(path, state)
+    assert load_fresh_state(path, 10.0, BootTime("boot-a", 1009.0)) == state
+    with pytest.raises(StateFileError, match="another boot"):
+        load_fresh_state(path, 10.0, BootTime("boot-b", 1001.0))
+    with pytest.raises(StateFileError, match="old"):
+        load_fresh_state(path, 10.0, BootTime("boot-a", 1011.0))
+    assert load_fresh_state(tmp_path / "none.json", 10.0) is None
+
+
+def test_a_resumed_guided_flies_to_its_saved_target(tmp_path):
+    cfg = {"path": LINE, "vehicle": {"state_file": str(tmp_path / "state.json")}}
+    h = flying(cfg, seconds=5.0, truth=False)
+    target_ne = (h.world.north_m + 300.0, h.world.east_m + 600.0)
+    assert h.vehicle.reposition(*h.latlon(*target_ne), 100.0, relative_alt=True)[0]
+    h.run(2.0)
+    h.daemon._save_state(h.now_us)
+    again = restarted(h, cfg)
+    again.run(60.0)
+    distances = []
+    for _ in range(200):
+        again.run(0.1)
+        distances.append(math.dist((again.world.north_m, again.world.east_m), target_ne))
+    radius = again.vehicle.params["LOITER_RAD"]
+    assert again.vehicle.mode == Mode.GUIDED and again.vehicle.armed
+    assert max(distances) < radius + 60.0, f"orbits {min(distances):.0f}..{max(distances):.0f} m from the target"
 
 
 def test_a_restart_on_the_ground_starts_afresh():
     h = flying(cfg={"vehicle": {"auto_arm": False}})
     h.vehicle.arm(force=True)
-    state = h.vehicle.flight_state(0.0)
+    state = h.vehicle.flight_state(BootTime.now())
     ground = World(airspeed_mps=0.01)
     again = Harness({"path": LINE, "vehicle": {"auto_arm": False}}, ground)
     again.vehicle.resume(state)
