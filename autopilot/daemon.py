@@ -49,9 +49,10 @@ from autopilot.vehicle.stats import STAT_SAVE_S
 from hal.boards import build_board
 from hal.contracts import Board
 
-__all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
+__all__ = ["run_daemon", "ConfigError", "load_config", "Daemon", "RUN_ENDED"]
 
 STATE_SAVE_HZ = 2.0
+RUN_ENDED = "the board ended the run"  # said when the board (the simulator) finished it, not a stop
 
 
 def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfig:
@@ -252,6 +253,8 @@ class Daemon:
             else:
                 self._run_realtime()
         finally:
+            if board.finished():
+                print(f"minave: {RUN_ENDED}", flush=True)
             self.finish()
         return 0
 

@@ -2,17 +2,20 @@
 simulator (``minave simulator``), the flood, each its own process, unbuffered so the daemon's
 "ready" line and console and the simulator's progress reach the bench as they are printed.
 
-``start_process`` starts a command and waits (bounded) for the line that says it is ready;
-``stop_process`` asks it to stop (SIGTERM, as systemd does) and kills it if it does not."""
+``start_process`` starts a command and waits (bounded) for the line that says it is ready,
+among whatever the process prints before it (a resuming daemon first says where its restart
+state is from); ``stop_process`` asks it to stop (SIGTERM, as systemd does) and kills it if it
+does not."""
 
 from __future__ import annotations
 
 import os
-import select
+import queue
 import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 __all__ = [
@@ -26,7 +29,7 @@ __all__ = [
     "READY",
 ]
 
-READY = "ready"  # the daemon's first line says it (autopilot.daemon prints "minave: ready (...)")
+READY = "ready"  # the daemon says it once it runs (autopilot.daemon prints "minave: ready (...)")
 
 
 class ProcessStartError(RuntimeError):
@@ -42,29 +45,53 @@ def start_process(
     drain: bool = True,
     pid_file: Path | None = None,
 ) -> tuple[subprocess.Popen, str]:
-    """``cmd`` started with its output (stderr too) on a text pipe, and its first line, once that
-    line contains ``ready``. The rest of the output is read and dropped in a thread (``drain``),
-    so a chatty process never blocks on a full pipe, unless the caller reads it itself.
+    """``cmd`` started with its output (stderr too) on a text pipe, and what it printed up to and
+    including the first line that contains ``ready``, once that line came (within ``timeout_s``
+    of the start). The rest of the output is read and dropped in a thread (``drain``), so a
+    chatty process never blocks on a full pipe, unless the caller reads it itself.
     ``pid_file`` gets the pid as soon as the process exists (the daemon talks MAVLink before it
     says it is ready). Otherwise the process is stopped and ProcessStartError says what it printed."""
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env or daemon_env())
     if pid_file is not None:
         pid_file.write_text(str(proc.pid))
     assert proc.stdout is not None
-    readable, _, _ = select.select([proc.stdout], [], [], timeout_s)
-    line = proc.stdout.readline() if readable else ""
-    if ready in line:
-        if drain:
-            threading.Thread(target=_drain, args=(proc.stdout,), daemon=True).start()
-        return proc, line
-    if not readable:
-        stop_process(proc)
-        raise ProcessStartError(f"{' '.join(cmd)}: printed nothing for {timeout_s:g} s")
+    lines: queue.Queue[str] = queue.Queue()
+    reader = threading.Thread(target=_read_until, args=(proc.stdout, ready, lines), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + timeout_s
+    said: list[str] = []
+    while True:
+        try:
+            line = lines.get(timeout=max(deadline - time.monotonic(), 0.0))
+        except queue.Empty:
+            stop_process(proc)
+            raise ProcessStartError(
+                f"{' '.join(cmd)}: no {ready!r} line in {timeout_s:g} s: {''.join(said)[-2000:]}"
+            ) from None
+        if not line:  # the output ended: it exited
+            try:
+                proc.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                stop_process(proc)
+            raise ProcessStartError(f"{' '.join(cmd)}: did not start ({proc.returncode}): {''.join(said)[-2000:]}")
+        said.append(line)
+        if ready in line:
+            reader.join()  # it stops after this line: the caller (or the drain) reads on
+            if drain:
+                threading.Thread(target=_drain, args=(proc.stdout,), daemon=True).start()
+            return proc, "".join(said)
+
+
+def _read_until(stream, ready: str, lines: queue.Queue[str]) -> None:
+    """Hand the stream's lines over up to the one that contains ``ready``; "" at its end."""
     try:
-        proc.wait(timeout=timeout_s)  # a traceback is on its way: wait for all of it
-    except subprocess.TimeoutExpired:
-        stop_process(proc)
-    raise ProcessStartError(f"{' '.join(cmd)}: did not start: {line}{proc.stdout.read()}")
+        for line in iter(stream.readline, ""):
+            lines.put(line)
+            if ready in line:
+                return
+    except (OSError, ValueError):
+        pass  # closed under it: the process is being stopped
+    lines.put("")
 
 
 def _drain(stream) -> None:

@@ -7,9 +7,12 @@ MAVLink endpoint, tlog and onboard-log paths), picks a free UDP port for the bus
 ``minave fly --board sitl-udp`` and waits for its "ready" line, then starts the simulator
 process pointed at it. While they fly it prints the simulator's progress (sim time,
 altitude, airspeed, cross-track). The daemon is supervised as the shipped systemd unit
-runs it on the board (``config/systemd/minave.service``: Restart=on-failure after
-RestartSec): a daemon that dies mid-flight (a crash, kill -9) is started again with the same
-configuration and resumes the flight from its restart state file. At the end, or on Ctrl-C
+runs it on the board (``config/systemd/minave.service``: Restart=always after RestartSec): a
+daemon that exits mid-flight for any reason (a crash, kill -9, a clean exit after SIGINT) is
+started again with the same configuration, said in one line and counted
+(``daemon_restarts``), and resumes the flight from its restart state file; only the exit that
+follows the simulator's end of the run (the daemon says so) and the orchestrator's own stop
+are not restarted. At the end, or on Ctrl-C
 or an error, both processes are terminated (SIGTERM, then SIGKILL after 5 s) so no process
 or port is left behind. Then it computes metrics.json from the truth log and draws the report.
 """
@@ -34,6 +37,7 @@ from typing import Any
 from minave_data import SYSTEMD_UNIT, data_path
 
 from autopilot.config import DaemonConfig, LinkConfig, LogConfig, ParamsConfig, PathOrigin, VehicleConfig
+from autopilot.daemon import RUN_ENDED
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance import LAWS
 from autopilot.guidance.common import GRAVITY_MPS2
@@ -148,9 +152,10 @@ def unit_restart_delay_s(unit: Path = UNIT_FILE) -> float:
 
 
 class DaemonSupervisor:
-    """Starts the daemon, waits for its "ready" line, and restarts it after RestartSec when it
-    exits with a failure (a signal or a non-zero status) until ``stop``. Each start writes the
-    daemon's pid to ``out/daemon.pid``."""
+    """Starts the daemon, waits for its "ready" line, and restarts it after RestartSec whenever
+    it exits (as Restart=always) until ``stop``, or until the daemon says the board ended the
+    run. Each start writes the daemon's pid to ``out/daemon.pid``; ``restarts`` counts the
+    restarts begun."""
 
     def __init__(self, cmd: list[str], env: dict, out: Path, echo: bool) -> None:
         self.cmd, self.env, self.out, self.echo = cmd, env, out, echo
@@ -183,23 +188,40 @@ class DaemonSupervisor:
 
     def _watch(self) -> None:
         while not self._stopping.is_set():
-            proc = self.proc
-            assert proc is not None
+            proc, console = self.proc, self.console
+            assert proc is not None and console is not None
             rc = proc.wait()
-            if self._stopping.is_set() or rc == 0:
+            console.join(timeout=CONSOLE_DRAIN_S)  # its last lines: did the board end the run?
+            if self._stopping.is_set() or console.run_ended:
                 return
-            if self.echo:
-                sys.stderr.write(
-                    f"\rminave sitl: daemon exited ({rc}); restarting in {self.restart_delay_s:g} s as systemd would\n"
-                )
-            if self._stopping.wait(self.restart_delay_s):
+            sys.stderr.write(
+                f"\rminave sitl: daemon exited ({rc}) mid-flight; restarting in {self.restart_delay_s:g} s"
+                " as systemd would\n"
+            )
+            if not self._restart():
                 return
+
+    def _restart(self) -> bool:
+        """Start the daemon again after RestartSec, as often as it takes (the unit's
+        StartLimitIntervalSec=0), until ``stop``: whether it runs again."""
+        while not self._stopping.wait(self.restart_delay_s):
+            self.restarts += 1
             try:
-                self._launch()
+                said = self._launch()
             except (ProcessStartError, OSError) as err:
                 sys.stderr.write(f"\rminave sitl: restart failed: {err}\n")
-                return
-            self.restarts += 1
+                continue
+            if self._stopping.is_set():  # stopped while it started: not left behind
+                stop_process(self.proc)
+                return False
+            if self.echo:
+                sys.stderr.writelines(f"\r{line:<90}\n" for line in said.splitlines())
+            return True
+        return False
+
+    def stop_restarting(self) -> None:
+        """From now on an exit is the end (Ctrl-C reached the daemon too)."""
+        self._stopping.set()
 
     def stop(self) -> None:
         self._stopping.set()
@@ -216,16 +238,23 @@ class DaemonSupervisor:
         self.stop()
 
 
+CONSOLE_DRAIN_S = 2.0  # an exited daemon's last console lines are read within this
+
+
 class DaemonConsole:
     """Reads the daemon's console in a thread (so its pipe never fills): keeps the flight mode
-    from its "Mode X" events for the progress line and, with ``echo``, shows the events on
-    their own lines."""
+    from its "Mode X" events for the progress line and whether the daemon said the board ended
+    the run and, with ``echo``, shows the events on their own lines."""
 
     def __init__(self, stream, echo: bool) -> None:
         self.mode = "-"
+        self.run_ended = False
         self._echo = echo
         self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
         self._thread.start()
+
+    def join(self, timeout: float) -> None:
+        self._thread.join(timeout)
 
     def _read(self, stream) -> None:
         for line in stream:
@@ -233,6 +262,8 @@ class DaemonConsole:
             _, _, text = line.partition(": Mode ")
             if text:
                 self.mode = text.split()[0]
+            if line.endswith(RUN_ENDED):
+                self.run_ended = True
             if self._echo:
                 sys.stderr.write(f"\r{line:<90}\n")
 
@@ -404,6 +435,8 @@ def run_sitl(
             raise RuntimeError(f"the simulator failed: {sim.stderr.read()[-2000:]}")
         daemon.wait(timeout=10 if board == "mnav" else 0)  # the linux board has no end-of-run flag
     except KeyboardInterrupt:
+        if daemon is not None:
+            daemon.stop_restarting()
         (out / "stop").touch()
         if sim is not None:
             try:

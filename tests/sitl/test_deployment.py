@@ -105,7 +105,7 @@ def test_the_systemd_unit_passes_systemd_analyze_verify(tmp_path):
     result = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
     text = unit.read_text()
-    assert "Restart=on-failure" in text and "StartLimitIntervalSec=0" in text and "RuntimeDirectoryPreserve=yes" in text
+    assert "Restart=always" in text and "StartLimitIntervalSec=0" in text and "RuntimeDirectoryPreserve=yes" in text
 
 
 def test_config_init_writes_the_board_configuration_and_never_overwrites(tmp_path):

@@ -13,9 +13,11 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from autopilot.estimation.geodesy import LocalFrame
 from autopilot.mission import Cmd
 from minave.cli import sitl_command
 from sitl.runners.orchestrate import free_udp_port
@@ -32,17 +34,24 @@ def drain(conn) -> None:
         pass
 
 
+KILL_AT_M = 650.0  # from home, as the restart target says
+FLY_ON_S = 120.0  # after the kill, to the flight's normal end
+KILL_FLIGHT_S = 175.0  # the kill comes about 45 s in (650 m at 17 m/s, after the start-up turn)
+
+
 @pytest.fixture
 def sitl_cli(tmp_path):
-    """``minave sitl`` itself, real time, sending MAVLink to a pymavlink GCS."""
+    """``minave sitl`` itself, real time, with the estimator (not --truth), sending MAVLink to a
+    pymavlink GCS."""
     gcs_port = free_udp_port()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
+    started = time.monotonic()
     proc = subprocess.Popen(
         sitl_command(
             "--scenario",
             "quick_line",
             "--duration",
-            "45",
+            str(KILL_FLIGHT_S),
             "--out",
             str(tmp_path),
             "--gcs",
@@ -54,7 +63,7 @@ def sitl_cli(tmp_path):
         text=True,
         start_new_session=True,
     )
-    yield conn, proc, tmp_path
+    yield conn, proc, tmp_path, started
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGINT)
         try:
@@ -65,51 +74,118 @@ def sitl_cli(tmp_path):
     conn.close()
 
 
-def test_a_kill_9_of_the_daemon_mid_flight_is_survived_armed_in_the_same_mode(sitl_cli):
-    conn, proc, out = sitl_cli
-    hb = recv(conn, "HEARTBEAT", 20, lambda m: m.custom_mode == AUTO and m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+def received(conn, seconds: float, kinds: list[str]):
+    """(monotonic time, message) of ``kinds`` from the autopilot for ``seconds``."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        msg = conn.recv_match(type=kinds, blocking=True, timeout=0.1)
+        if msg is not None and msg.get_srcSystem() == 1:
+            yield time.monotonic(), msg
+
+
+def truth_clock_offset_s(truth: dict, estimates: list[tuple[float, float, float]], started: float) -> float:
+    """The offset from this process's monotonic clock to the simulator's: the one that best
+    lays the daemon's estimates of a healthy stretch of flight (wall time, lat, lon) on the
+    truth (the simulator flies in real time from some seconds after ``started``)."""
+    frame = LocalFrame(truth["lat_deg"][0], truth["lon_deg"][0], 0.0)
+    t = np.asarray(truth["t_s"])
+    points = zip(truth["lat_deg"], truth["lon_deg"], strict=True)
+    tn, te = np.array([frame.to_ned(la, lo, 0.0)[:2] for la, lo in points]).T
+    wall = np.array([w for w, _, _ in estimates])
+    en, ee = np.array([frame.to_ned(la, lo, 0.0)[:2] for _, la, lo in estimates]).T
+    offsets = np.arange(-started - 60.0, -started, 0.01)
+    misfit = [np.sum(np.hypot(np.interp(wall + c, t, tn) - en, np.interp(wall + c, t, te) - ee)) for c in offsets]
+    return float(offsets[int(np.argmin(misfit))])
+
+
+def truth_error_m(truth: dict, wall: float, offset_s: float, lat: float, lon: float) -> float:
+    frame = LocalFrame(truth["lat_deg"][0], truth["lon_deg"][0], 0.0)
+    t = wall + offset_s
+    tlat = float(np.interp(t, truth["t_s"], truth["lat_deg"]))
+    tlon = float(np.interp(t, truth["t_s"], truth["lon_deg"]))
+    n, e, _ = frame.to_ned(lat, lon, 0.0)
+    tn, te, _ = frame.to_ned(tlat, tlon, 0.0)
+    return math.hypot(n - tn, e - te)
+
+
+def test_a_kill_9_650_m_from_home_is_survived_armed_in_its_mode_on_its_track_to_the_flight_end(sitl_cli):
+    """kill -9 of the daemon 650 m from home (estimator on): heartbeat back within 3 s, armed
+    in AUTO, the estimate within 10 m of the truth from 1 s after the restarted daemon's first
+    fix, and the flight goes on for 120 s to its normal end on its line and altitude."""
+    conn, proc, out, started = sitl_cli
+    hb = recv(conn, "HEARTBEAT", 30, lambda m: m.custom_mode == AUTO and m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
     assert hb is not None, "never armed in AUTO"
-    time.sleep(3.0)  # in the air
-    # the restart state saved since then (not assumed from the sleep: under load the first
-    # save can come later, and a kill before it is a cold start, not the restart under test)
+    home = recv(conn, "HOME_POSITION", 10)
+    assert home is not None
+    frame = LocalFrame(home.latitude * 1e-7, home.longitude * 1e-7, 0.0)
+    estimates: list[tuple[float, float, float]] = []  # the healthy daemon's: the clock alignment
+    before = None
+    for wall, msg in received(conn, 120.0, ["GLOBAL_POSITION_INT"]):
+        estimates.append((wall, msg.lat * 1e-7, msg.lon * 1e-7))
+        n, e, _ = frame.to_ned(msg.lat * 1e-7, msg.lon * 1e-7, 0.0)
+        if math.hypot(n, e) >= KILL_AT_M:
+            before = msg
+            break
+    assert before is not None, f"never {KILL_AT_M:g} m from home"
+    # the restart state saved since then (a kill before it would test an older state)
     state_file = Path(tomllib.loads((out / "daemon.toml").read_text())["vehicle"]["state_file"])
-    armed_wall_s = time.time() - 3.0
-    saved = wait_for(
-        lambda: state_file.exists() and json.loads(state_file.read_text())["saved_wall_s"] > armed_wall_s + 1.0, 10.0
-    )
+    boot_s = time.clock_gettime(time.CLOCK_BOOTTIME)
+    saved = wait_for(lambda: json.loads(state_file.read_text())["saved_boot_s"] > boot_s, 5.0)
     assert saved, f"no restart state saved in {state_file}"
-    before = recv(conn, "GLOBAL_POSITION_INT", 3)
     old_pid = int((out / "daemon.pid").read_text())
     os.kill(old_pid, signal.SIGKILL)
     killed = time.monotonic()
     drain(conn)
-    statustexts = []
-    resumed = None
-    while resumed is None and time.monotonic() - killed < 3.0:
-        msg = conn.recv_match(type=["STATUSTEXT", "HEARTBEAT"], blocking=True, timeout=0.1)
-        if msg is not None and msg.get_type() == "STATUSTEXT":
+    statustexts: list[str] = []
+    back_s = fix_wall = None
+    after: list[tuple[float, float, float]] = []
+    alts, modes, heartbeats = [], set(), []
+    kinds = ["STATUSTEXT", "HEARTBEAT", "GPS_RAW_INT", "GLOBAL_POSITION_INT"]
+    for wall, msg in received(conn, FLY_ON_S + 60.0, kinds):
+        kind = msg.get_type()
+        if kind == "STATUSTEXT":
             statustexts.append(msg.text)
-        elif msg is not None and msg.custom_mode == AUTO and msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED:
-            resumed = msg
-    back_s = time.monotonic() - killed
-    assert resumed is not None, "no armed AUTO heartbeat within 3 s of the kill"
+        elif kind == "HEARTBEAT" and msg.type == M.MAV_TYPE_FIXED_WING:
+            armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+            if back_s is None and armed and msg.custom_mode == AUTO:
+                back_s = wall - killed
+            if back_s is not None:
+                modes.add((msg.custom_mode, armed))
+                heartbeats.append(wall)
+        elif kind == "GPS_RAW_INT" and fix_wall is None and msg.fix_type >= 3:
+            fix_wall = wall  # the restarted daemon's first fix is in its estimate
+        elif kind == "GLOBAL_POSITION_INT" and fix_wall is not None:
+            after.append((wall, msg.lat * 1e-7, msg.lon * 1e-7))
+            alts.append(msg.relative_alt / 1000.0)
+        if proc.poll() is not None:
+            break
+    assert back_s is not None and back_s <= 3.0, f"no armed AUTO heartbeat within 3 s of the kill ({back_s})"
     assert int((out / "daemon.pid").read_text()) != old_pid
-    deadline = time.monotonic() + 3.0
-    after = None
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type=["STATUSTEXT", "GLOBAL_POSITION_INT", "HEARTBEAT"], blocking=True, timeout=0.1)
-        if msg is None:
-            continue
-        if msg.get_type() == "STATUSTEXT":
-            statustexts.append(msg.text)
-        elif msg.get_type() == "GLOBAL_POSITION_INT":
-            after = msg
-        else:
-            assert msg.custom_mode == AUTO and msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-    assert after is not None and after.alt / 1000.0 > 50.0, "not airborne after the restart"  # started at 100 m
-    assert abs(after.relative_alt - before.relative_alt) / 1000.0 < 15.0, "home altitude lost in the restart"
     assert any(text.startswith("WDG: resumed armed AUTO") for text in statustexts), statustexts
-    print(f"heartbeat back armed in AUTO {back_s:.2f} s after kill -9")
+    assert modes == {(AUTO, True)}, f"left armed AUTO after the restart: {modes}"
+    gap_s = max(b - a for a, b in zip(heartbeats, heartbeats[1:], strict=False))
+    assert gap_s < 2.5 and heartbeats[-1] - killed > FLY_ON_S, (
+        f"heartbeat gap {gap_s:.1f} s, last {heartbeats[-1] - killed:.0f} s after the kill"
+    )
+    assert min(alts) > before.relative_alt / 1000.0 - 15.0 and max(alts) < before.relative_alt / 1000.0 + 15.0
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()[-2000:]
+    truth = json.loads((out / "truth.json").read_text())
+    offset = truth_clock_offset_s(truth, estimates[-60:], started)
+    errors = [(wall - fix_wall, truth_error_m(truth, wall, offset, lat, lon)) for wall, lat, lon in after]
+    settled = [err for dt, err in errors if 1.0 <= dt <= 10.0]
+    assert settled and max(settled) <= 10.0, errors[:20]
+    t = np.asarray(truth["t_s"])
+    flown_on = t >= killed + offset
+    xtrack = np.abs(np.asarray(truth["east_m"])[flown_on])  # the line runs north through the origin
+    assert xtrack.max() < 30.0, f"{xtrack.max():.1f} m off the line after the restart"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["sim_time_s"] - (killed + offset) >= FLY_ON_S, "the flight did not go on after the kill"
+    assert metrics["completed"] and metrics["daemon_restarts"] == 1 and metrics["final_mode"] == "AUTO", metrics
+    print(
+        f"kill -9 {KILL_AT_M:g} m from home: heartbeat back armed in AUTO {back_s:.2f} s after; position error "
+        f"{errors[0][1]:.1f} m at the first fix report, at most {max(settled):.1f} m 1-10 s after it; "
+        f"cross-track at most {xtrack.max():.1f} m over the {metrics['sim_time_s'] - (killed + offset):.0f} s flown on"
+    )
 
 
 def heartbeat_gaps(conn, seconds: float, during) -> float:
