@@ -1,15 +1,23 @@
 """Hypothesis drives random sequences of ground-station commands, hostile mission uploads,
-parameter sets, RC changes and sensor dropouts against the vehicle on the null board.
+parameter sets, RC changes, sensor dropouts and daemon restarts (the wall clock stepped in
+between, the state file sometimes corrupt) against the vehicle on the null board.
 
 Invariants after every step: no fault was contained (hostile input is refused where it
 enters, never reaches a task), every cycle finishes (an alarm guards each step), servo
 outputs are finite and within their limits, throttle sits at its minimum while disarmed,
-and the mode is always a valid mode."""
+and the mode is always a valid mode. A restart from a sound state file resumes armed as it was, in
+its mode; one from a corrupt file starts afresh."""
 
 from __future__ import annotations
 
+import json
 import math
+import shutil
 import signal
+import tempfile
+import time
+from pathlib import Path
+from unittest import mock
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
@@ -18,7 +26,7 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, ru
 from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem
 from autopilot.params import ParamError
 from autopilot.vehicle import Mode
-from tests.fakes import HOME, Harness
+from tests.fakes import HOME, Harness, World
 
 LINE = {"type": "line", "bearing_deg": 0.0, "length_m": 20000.0}
 STEP_WALL_LIMIT_S = 20
@@ -41,6 +49,14 @@ commands = st.sampled_from(
     ]
 )
 pulses = st.one_of(st.integers(900, 2100), st.sampled_from([0, 800, 1000, 1500, 2000, 2200, 65535]))
+STATE_CORRUPTIONS = [
+    ("baro_offset_m", math.nan),
+    ("armed", "false"),
+    ("home_lat_deg", 400.0),
+    ("mission_index", "1"),
+    ("mode", 99),
+    ("yaw_rad", None),
+]
 
 
 @st.composite
@@ -116,11 +132,18 @@ def missions(draw) -> list[MissionItem]:
 class VehicleUnderFire(RuleBasedStateMachine):
     @initialize()
     def start(self) -> None:
-        self.h = Harness({"path": LINE, "params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}}})
+        self.folder = Path(tempfile.mkdtemp())
+        self.cfg = {
+            "path": LINE,
+            "params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}},
+            "vehicle": {"state_file": str(self.folder / "state.json")},
+        }
+        self.h = Harness(self.cfg)
         self.h.run(1.0)
 
     def teardown(self) -> None:
         self.h.close()
+        shutil.rmtree(self.folder, ignore_errors=True)
 
     def _guarded(self, action) -> None:
         def expired(signum, frame):
@@ -205,6 +228,30 @@ class VehicleUnderFire(RuleBasedStateMachine):
     @rule(sensor=st.sampled_from(["imu", "gps", "baro", "pitot", "freeze_imu"]), on=st.booleans())
     def sensor_drops_out(self, sensor: str, on: bool) -> None:
         setattr(self.h.world, sensor, on if sensor != "freeze_imu" else not on)
+
+    @rule(step_s=st.sampled_from([0.0, 3600.0, -120.0]), corrupt=st.none() | st.sampled_from(STATE_CORRUPTIONS))
+    def daemon_restarts(self, step_s: float, corrupt: tuple[str, object] | None) -> None:
+        """kill -9 and systemd's restart: the wall clock stepped by ``step_s`` in between, and
+        one field of the state file sometimes made hostile."""
+        old, path = self.h, self.folder / "state.json"
+        path.unlink(missing_ok=True)
+        old.daemon._save_state(old.now_us)
+        saved = json.loads(path.read_text()) if path.exists() else None
+        if saved is not None and corrupt is not None:
+            path.write_text(json.dumps(saved | dict([corrupt])))
+        w = old.world
+        world = World(north_m=w.north_m, east_m=w.east_m, alt_m=w.alt_m, heading_rad=w.heading_rad, rc=w.rc)
+        wall = time.time
+        with mock.patch.object(time, "time", lambda: wall() + step_s):
+            self.h = Harness(self.cfg, world)
+        old.close()
+        self._guarded(lambda: self.h.run(1.0))
+        resumed = [e for e in self.h.events if e.startswith("WDG: resumed")]
+        if saved is None or corrupt is not None:
+            assert not resumed, resumed
+        else:
+            expected = f"WDG: resumed {'armed' if saved['armed'] else 'disarmed'} {Mode(saved['mode']).name}"
+            assert resumed and resumed[0].startswith(expected), (expected, resumed)
 
     @invariant()
     def nothing_was_contained(self) -> None:
