@@ -204,7 +204,8 @@ class World:
     def publish(self, board: NullBoard) -> None:
         t = board.clock.now_us()
         self._n += 1
-        lat, lon, alt = self.frame.to_lla(self.north_m, self.east_m, -self.alt_m)
+        lat, lon, _ = self.frame.to_lla(self.north_m, self.east_m, 0.0)
+        alt = self.frame.alt0_m + self.alt_m  # a flat earth: the same height for the GPS and the baro at any range
         vn, ve = self.ground_velocity() if not self.on_ground else (0.0, 0.0)
         vd = -self.airspeed_mps * math.sin(self.path_angle_rad)
         dither = 1e-3 * math.sin(self._n)  # a live sensor never repeats itself exactly

@@ -1,6 +1,7 @@
 """Hypothesis drives random sequences of ground-station commands, hostile mission uploads,
 parameter sets, RC changes, sensor dropouts, barometer glitches, home moves, fence uploads
-and enables and battery levels against the vehicle on the null board.
+and enables, battery levels and daemon restarts (the wall clock stepped in between, the state
+file sometimes corrupt) against the vehicle on the null board.
 
 Invariants after every step: no fault was contained (hostile input is refused where it
 enters, never reaches a task), every cycle finishes (an alarm guards each step), servo
@@ -8,13 +9,21 @@ outputs are finite and within their limits, throttle sits at its minimum while d
 the mode is always a valid mode, the altitude estimate stays within ALT_BOUND_M of the
 world's, home agrees everywhere it is read, after every fence check that found a breach the
 vehicle flies the fence action's mode or returns (RTL), unless the pilot took over in a stick
-mode, and a battery failsafe's RTL is left only by a pilot or ground-station command."""
+mode, and a battery failsafe's RTL is left only by a pilot or ground-station command. A restart
+from a sound state file resumes armed as it was, in its mode; one from a corrupt file starts
+afresh."""
 
 from __future__ import annotations
 
 import inspect
+import json
 import math
+import shutil
 import signal
+import tempfile
+import time
+from pathlib import Path
+from unittest import mock
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
@@ -27,6 +36,7 @@ from autopilot.params import ParamError
 from autopilot.vehicle import Mode, fence
 from autopilot.vehicle.fence import FenceCmd
 from autopilot.vehicle.modes import STICK_MODES, ModeReason
+from autopilot.vehicle.persist import BootTime
 from hal.atmosphere import isa_pressure_pa
 from tests.fakes import HOME, Harness
 
@@ -53,6 +63,14 @@ commands = st.sampled_from(
     ]
 )
 pulses = st.one_of(st.integers(900, 2100), st.sampled_from([0, 800, 1000, 1500, 2000, 2200, 65535]))
+STATE_CORRUPTIONS = [
+    ("baro_offset_m", math.nan),
+    ("armed", "false"),
+    ("home_lat_deg", 400.0),
+    ("mission_index", "1"),
+    ("mode", 99),
+    ("yaw_rad", None),
+]
 
 
 @st.composite
@@ -128,13 +146,18 @@ def missions(draw) -> list[MissionItem]:
 class VehicleUnderFire(RuleBasedStateMachine):
     @initialize()
     def start(self) -> None:
-        self.h = Harness(
-            {"path": LINE, "params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}}}, battery=True
-        )
+        self.folder = Path(tempfile.mkdtemp())
+        self.cfg = {
+            "path": LINE,
+            "params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}},
+            "vehicle": {"state_file": str(self.folder / "state.json")},
+        }
+        self.h = Harness(self.cfg, battery=True)
         self.h.run(1.0)
 
     def teardown(self) -> None:
         self.h.close()
+        shutil.rmtree(self.folder, ignore_errors=True)
 
     def _guarded(self, action) -> None:
         def expired(signum, frame):
@@ -255,8 +278,8 @@ class VehicleUnderFire(RuleBasedStateMachine):
     )
     def gcs_moves_home(self, dn: float, de: float, dalt: float, frame: int) -> None:
         v = self.h.vehicle
-        if v.nav.home is None:
-            return
+        if v.nav.home is None or v.mode == Mode.INITIALISING:
+            return  # no home yet, or a daemon waiting for its sensors checks no fence
         lat, lon = self.h.latlon(dn, de)
         alt = dalt if frame == Frame.GLOBAL_RELATIVE_ALT_INT else v.nav.home.alt0_m + dalt
         fence_saw: list[LocalFrame | None] = []
@@ -287,7 +310,7 @@ class VehicleUnderFire(RuleBasedStateMachine):
         sent = STREAM_BY_NAME["HOME_POSITION"].build(self.h.daemon.adapter.core, self.h.now_us)
         assert (sent.latitude, sent.longitude) == (int(home.lat0_deg * 1e7), int(home.lon0_deg * 1e7))
         assert sent.altitude == int(home.alt0_m * 1000)
-        state = v.flight_state(0.0)
+        state = v.flight_state(BootTime.now())
         assert state is None or (state.home_lat_deg, state.home_lon_deg, state.home_alt_m) == (
             home.lat0_deg,
             home.lon0_deg,
@@ -422,6 +445,30 @@ class VehicleUnderFire(RuleBasedStateMachine):
     def a_battery_failsafe_is_never_undone_by_another_row(self) -> None:
         self._watch()
         assert not self.battery_undone, self.battery_undone
+
+    @rule(step_s=st.sampled_from([0.0, 3600.0, -120.0]), corrupt=st.none() | st.sampled_from(STATE_CORRUPTIONS))
+    def daemon_restarts(self, step_s: float, corrupt: tuple[str, object] | None) -> None:
+        """kill -9 and systemd's restart: the wall clock stepped by ``step_s`` in between, and
+        one field of the state file sometimes made hostile."""
+        old, path = self.h, self.folder / "state.json"
+        path.unlink(missing_ok=True)
+        old.daemon._save_state(old.now_us)
+        saved = json.loads(path.read_text()) if path.exists() else None
+        if saved is not None and corrupt is not None:
+            path.write_text(json.dumps(saved | dict([corrupt])))
+        wall = time.time
+        with mock.patch.object(time, "time", lambda: wall() + step_s):
+            self.h = Harness(self.cfg, old.world, battery=True)
+        old.close()
+        self._guarded(lambda: self.h.run(1.0))
+        resumed = [e for e in self.h.events if e.startswith("WDG: resumed")]
+        if saved is None or corrupt is not None:
+            assert not resumed, resumed
+        elif self.h.vehicle.mode == Mode.INITIALISING:
+            assert not resumed, resumed  # its sensors are not in (a dead IMU): it waits for them
+        else:
+            expected = f"WDG: resumed {'armed' if saved['armed'] else 'disarmed'} {Mode(saved['mode']).name}"
+            assert resumed and resumed[0].startswith(expected), (expected, resumed)
 
     # --- invariants of the whole vehicle -----------------------------------------------------
     @invariant()
