@@ -15,6 +15,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
+from autopilot.link.ftp import FTP_QUOTA_BYTES
 from hal.boards import BOARD_KEYS
 
 __all__ = [
@@ -43,6 +44,7 @@ class LinkConfig:
     require_signing: bool = False
     system_id: int = 1
     ftp_root: str | None = None  # the folder MAVLink FTP serves (logs, tlogs); None: only @PARAM
+    ftp_quota_bytes: int = FTP_QUOTA_BYTES  # the largest file MAVLink FTP may write there
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,10 @@ The scheduler contains every task's exceptions and hands them to the vehicle; th
 tasks (estimate, navigate, control, output) are marked critical. The vehicle's restart
 state is saved at STATE_SAVE_HZ; a daemon that finds a fresh one resumes the flight. An
 accepted mission is saved to the mission file (QGC WPL 110) and loaded at start, as
-ArduPlane keeps its mission in storage.
+ArduPlane keeps its mission in storage. Once the loop runs, every file it writes (the
+parameters, the restart state, the mission, fence and rally) and MAVLink FTP's disk work go
+through the one IO worker (``autopilot.io_worker``): the loop hands over a snapshot and
+never waits for the disk; a failed write is said in a STATUSTEXT.
 
 The daemon never imports ``sitl`` or jsbsim: the boards come from ``hal.boards``.
 """
@@ -35,13 +38,15 @@ from typing import Any
 
 from minave_data import BOARD_CONFIG, data_path
 
+from autopilot.atomic_file import write_atomic
 from autopilot.config import ConfigError, DaemonConfig
+from autopilot.io_worker import IoWorker
 from autopilot.link.adapter import MavlinkAdapter
 from autopilot.link.signing import load_key
 from autopilot.mission import Mission, MissionError, MissionItem, write_wpl
 from autopilot.params import ParamError
 from autopilot.scheduler import Scheduler, Task
-from autopilot.vehicle import Mode, Vehicle, all_params
+from autopilot.vehicle import Mode, Severity, Vehicle, all_params
 from autopilot.vehicle.fence import read_fence_file
 from autopilot.vehicle.persist import StateFileError, load_fresh_state, save_state
 from autopilot.vehicle.rally import read_rally_file
@@ -52,6 +57,7 @@ from hal.contracts import Board
 __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
 
 STATE_SAVE_HZ = 2.0
+STORAGE_REPORT_HZ = 1.0
 
 
 def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfig:
@@ -88,6 +94,7 @@ class Daemon:
         cfg = config if isinstance(config, DaemonConfig) else DaemonConfig.from_dict(config)
         self.cfg = cfg
         self.board = board
+        self.io = IoWorker()
         params = all_params()
         self.param_file = Path(cfg.params.file) if cfg.params.file else None
         if self.param_file and self.param_file.exists():
@@ -175,6 +182,8 @@ class Daemon:
             system_id=lcfg.system_id,
             load_report=lambda: {"load": self.scheduler.load},
             ftp_root=Path(lcfg.ftp_root) if lcfg.ftp_root else None,
+            io=self.io,
+            ftp_quota_bytes=lcfg.ftp_quota_bytes,
         )
         loop_hz, nav_hz = cfg.scheduler.loop_hz, cfg.scheduler.nav_hz
         v = self.vehicle
@@ -187,6 +196,7 @@ class Daemon:
         self.scheduler.add("telemetry", self.adapter.service, loop_hz, 1000)
         if self.state_file:
             self.scheduler.add("persist", self._save_state, STATE_SAVE_HZ, 2000)
+        self.scheduler.add("storage", self._report_storage, STORAGE_REPORT_HZ, 500)
         self.log = OnboardLog(Path(cfg.log.dir), v) if cfg.log.dir else None
         if self.log:
             self.scheduler.add("log", self.log.write, cfg.log.rate_hz, 300)
@@ -202,18 +212,22 @@ class Daemon:
         self.vehicle.on_task_fault(task.name, err, now_us, task.critical)
 
     def _save_state(self, now_us: int) -> None:
-        state = self.vehicle.flight_state(time.time())
-        if state is not None and self.state_file is not None:
-            save_state(self.state_file, state)
+        state, path = self.vehicle.flight_state(time.time()), self.state_file
+        if state is not None and path is not None:
+            self.io.put_latest(path, lambda: save_state(path, state))
 
     def _save_mission(self, mission: Mission) -> None:
-        if self.mission_file:
-            mission.save_wpl(self.mission_file)
-
-    @staticmethod
-    def _save_items(path: Path | None, items: tuple[MissionItem, ...]) -> None:
+        path = self.mission_file
         if path:
-            write_wpl(path, items)
+            self.io.put_latest(path, lambda: mission.save_wpl(path))
+
+    def _save_items(self, path: Path | None, items: tuple[MissionItem, ...]) -> None:
+        if path:
+            self.io.put_latest(path, lambda: write_wpl(path, items))
+
+    def _report_storage(self, now_us: int) -> None:
+        for failure in self.io.take_failures():
+            self.vehicle.say(Severity.WARNING, f"Storage: {failure}")
 
     def _on_param_changed(self, name: str, value: float) -> None:
         """Flight statistics change by themselves: saved at most every STAT_SAVE_S."""
@@ -223,8 +237,11 @@ class Daemon:
             self._save_params()
 
     def _save_params(self) -> None:
-        if self.param_file:
-            self.vehicle.params.save_file(self.param_file)
+        """The set as it is now, written by the IO worker: a storm of PARAM_SETs is one write."""
+        path, params = self.param_file, self.vehicle.params
+        if path:
+            values = params.values()
+            self.io.put_latest(path, lambda: write_atomic(path, params.to_param_text(values)))
 
     def run(self) -> int:
         board = self.board
@@ -322,12 +339,19 @@ class Daemon:
                 "faults": dict(self.vehicle.fault_counts),
                 "link_rejected": self.adapter.rejected,
                 "link_received": self.adapter.received,
+                "io": {
+                    "written": self.io.written,
+                    "coalesced": self.io.coalesced,
+                    "failed": self.io.failed,
+                    "refused": self.io.refused,
+                },
             }
         )
         if self.log:
             self.log.close(report)
         self._save_params()  # the flight statistics since the last save
         self.adapter.close()
+        self.io.close()  # what is pending is written first
         self.board.close()
 
 

@@ -180,9 +180,11 @@ class ParamRegistry:
 
     # --- persistence -------------------------------------------------------------------
 
-    def to_param_text(self) -> str:
-        """MAVProxy/Mission Planner ``.param`` text: ``NAME VALUE`` per line."""
-        return "".join(f"{n} {self._values[n]:.9g}\n" for n in self._specs)
+    def to_param_text(self, values: dict[str, float] | None = None) -> str:
+        """MAVProxy/Mission Planner ``.param`` text: ``NAME VALUE`` per line, of the live set
+        or of a snapshot of it (``values()``, taken where the set changes)."""
+        values = self._values if values is None else values
+        return "".join(f"{n} {values[n]:.9g}\n" for n in self._specs)
 
     @staticmethod
     def parse_param_text(text: str, source: str = "<text>") -> dict[str, float]:

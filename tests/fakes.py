@@ -110,7 +110,8 @@ class World:
 
 
 class Harness:
-    """The daemon's wiring on a null board; ``run(seconds)`` flies it at 100 Hz."""
+    """The daemon's wiring on a null board; ``run(seconds)`` flies it at 100 Hz, the IO worker
+drained after each cycle."""
 
     def __init__(
         self, cfg: dict | None = None, world: World | None = None, truth: bool = True, battery: bool = False
@@ -137,6 +138,7 @@ class Harness:
             self.world.step(self.vehicle, dt)
             self.world.publish(self.null)
             self.daemon.scheduler.run_due(self.now_us)
+            self.daemon.io.drain(5.0)  # the disk keeps up with the manual clock: replies are deterministic
 
     def run_until(self, predicate, seconds: float, dt: float = 0.01) -> bool:
         for _ in range(round(seconds / dt)):
@@ -151,3 +153,4 @@ class Harness:
 
     def close(self) -> None:
         self.daemon.adapter.close()
+        self.daemon.io.close()

@@ -13,8 +13,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from autopilot.io_worker import IoWorker
 from autopilot.link.channel import Channel
 from autopilot.link.core import LinkCore
+from autopilot.link.ftp import FTP_QUOTA_BYTES
 from autopilot.link.tlog import TlogWriter
 from autopilot.link.transports import SinkTransport, Transport, parse_link_url
 from autopilot.vehicle import Vehicle
@@ -34,7 +36,11 @@ class MavlinkAdapter:
         system_id: int = 1,
         load_report: Callable[[], dict] | None = None,
         ftp_root: Path | None = None,
+        io: IoWorker | None = None,
+        ftp_quota_bytes: int = FTP_QUOTA_BYTES,
     ) -> None:
+        self.own_io = io is None  # the daemon passes its IO worker; a bare adapter has its own
+        self.io = io if io is not None else IoWorker()
         self.core = LinkCore(
             vehicle,
             system_id=system_id,
@@ -43,6 +49,8 @@ class MavlinkAdapter:
             ftp_root=ftp_root,
             on_params_changed=on_params_changed,
             load_report=load_report,
+            io=self.io,
+            ftp_quota_bytes=ftp_quota_bytes,
         )
         self.tlog = TlogWriter(tlog_path) if tlog_path else None
         self.links: list[tuple[Transport, Channel]] = []
@@ -88,5 +96,7 @@ class MavlinkAdapter:
         for transport, _ in self.links:
             transport.close()
         self.core.ftp.close()
+        if self.own_io:
+            self.io.close()
         if self.tlog:
             self.tlog.close()

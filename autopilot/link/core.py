@@ -10,11 +10,11 @@ with the channel's codec and hands each message to ``handle``, which looks its t
 one explicit table (``self.handlers``) after the target check; a message that breaks its
 handler is refused with a STATUSTEXT and counted, never fatal. ``poll(now_us)`` does the
 timed work: the vehicle's STATUSTEXT and MISSION_ITEM_REACHED, queued parameters, mission
-retries and timeouts, FTP burst data, the 1 Hz HEARTBEAT and every stream that is due, all
+retries and timeouts, FTP replies and burst data, the 1 Hz HEARTBEAT and every stream that is due, all
 on the vehicle clock. Replies and telemetry go to each channel's outbox; the adapter (or an
 in-memory ground station in a test) encodes and carries them. Nothing here touches a
-socket, a file descriptor or the wall clock, except FTP's file store and the signing
-timestamp.
+socket, a file descriptor or the wall clock, except the signing timestamp: FTP's file store
+is reached through the IO worker (``autopilot.io_worker``), its replies polled.
 """
 
 from __future__ import annotations
@@ -26,9 +26,10 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.io_worker import IoWorker
 from autopilot.link.channel import Channel
 from autopilot.link.commands import CommandRequest, run_command
-from autopilot.link.ftp import FtpServer
+from autopilot.link.ftp import FTP_QUOTA_BYTES, FtpServer
 from autopilot.link.mission_protocol import MissionProtocol, MissionStore
 from autopilot.link.param_protocol import ParamProtocol, param_pck
 from autopilot.link.signing import disable_signing, enable_signing
@@ -55,6 +56,8 @@ class LinkCore:
         ftp_root: Path | None = None,
         on_params_changed: Callable[[], None] | None = None,
         load_report: Callable[[], dict] | None = None,
+        io: IoWorker | None = None,
+        ftp_quota_bytes: int = FTP_QUOTA_BYTES,
     ) -> None:
         self.vehicle = vehicle
         self.system_id = system_id
@@ -65,7 +68,12 @@ class LinkCore:
         self.channels: list[Channel] = []
         self.params = ParamProtocol(self)
         self.missions = MissionProtocol(self, self._stores())
-        self.ftp = FtpServer(ftp_root, {"@PARAM/param.pck": self._param_file, "@MINAVE/path.json": self._path_file})
+        self.ftp = FtpServer(
+            ftp_root,
+            {"@PARAM/param.pck": self._param_file, "@MINAVE/path.json": self._path_file},
+            io=io,
+            quota_bytes=ftp_quota_bytes,
+        )
         self.next_heartbeat_us = 0
         self.statustext_sent = 0
         self.handler_errors = 0
@@ -187,6 +195,10 @@ class LinkCore:
             seq = reached.popleft()
             for ch in self.channels:
                 ch.send(M.MAVLink_mission_item_reached_message(seq))
+        for owner, payload in self.ftp.poll(now_us):
+            self._send_ftp(owner, payload)
+        while self.ftp.notices:
+            self.statustext(M.MAV_SEVERITY_WARNING, self.ftp.notices.popleft())
         for ch in self.channels:
             self.params.poll(ch)
             self.missions.poll(ch, now_us)
@@ -214,6 +226,9 @@ class LinkCore:
         for owner in {b.owner for b in self.ftp.bursts if b.owner[0] == ch.number}:
             for payload in self.ftp.pump(owner, FTP_PACKETS_PER_POLL):
                 ch.send(M.MAVLink_file_transfer_protocol_message(0, owner[1], owner[2], payload))
+
+    def _send_ftp(self, owner: tuple[int, int, int], payload: bytes) -> None:
+        self.channels[owner[0]].send(M.MAVLink_file_transfer_protocol_message(0, owner[1], owner[2], payload))
 
     # --- handlers: link ----------------------------------------------------------------------
     def on_heartbeat(self, ch: Channel, msg: Any, now_us: int) -> None:
@@ -252,9 +267,8 @@ class LinkCore:
         self.statustext(M.MAV_SEVERITY_INFO, "Signing key set")
 
     def on_file_transfer(self, ch: Channel, msg: Any, now_us: int) -> None:
-        owner = (ch.number, msg.get_srcSystem(), msg.get_srcComponent())
-        for payload in self.ftp.handle(bytes(msg.payload), owner):
-            ch.send(M.MAVLink_file_transfer_protocol_message(0, owner[1], owner[2], payload))
+        """A session is its client's: the channel, system and component ids, as ArduPilot's."""
+        self.ftp.handle(bytes(msg.payload), (ch.number, msg.get_srcSystem(), msg.get_srcComponent()), now_us)
 
     # --- handlers: sticks --------------------------------------------------------------------
     def on_manual_control(self, ch: Channel, msg: Any, now_us: int) -> None:

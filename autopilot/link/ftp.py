@@ -1,4 +1,5 @@
-"""MAVLink FTP (FILE_TRANSFER_PROTOCOL), sans-IO: request payloads in, reply payloads out.
+"""MAVLink FTP (FILE_TRANSFER_PROTOCOL): request payloads in, reply payloads out; the disk
+work on the IO worker.
 
 Theory of operation
 -------------------
@@ -6,18 +7,35 @@ A payload is the 251-byte FTP frame: u16 seq, u8 session, u8 opcode, u8 size, u8
 req_opcode, u8 burst_complete, u8 pad, u32 offset, 239 data bytes. Every request gets one
 reply (seq + 1, the request's session and opcode echoed in req_opcode, ACK or NAK with an
 error byte), except BurstReadFile, which the server answers with a stream of data packets
-that ``pump`` releases a bounded number at a time (so a download never stalls the loop),
-the last marked burst_complete; a burst that reaches the end of the file ends with a short
-packet, or with NAK EOF when the file ended exactly on a packet.
+that ``pump`` releases a bounded number at a time, the last marked burst_complete; a burst
+that reaches the end of the file ends with a short packet, or with NAK EOF when the file
+ended exactly on a packet.
+
+The loop never waits for the disk: ``handle(payload, owner, now_us)`` checks what it can
+without touching a file (the name's syntax, the session table, the quota) and hands
+everything that opens, reads, writes, lists, renames, removes or checksums a file to the
+IO worker (``autopilot.io_worker``) as one job; ``poll(now_us)`` returns the replies whose
+jobs are done, in each client's request order. A burst reads its whole chunk (BURST_PACKETS
+packets) in one job and ``pump`` slices it. A CRC32 is computed a chunk at a time. A full
+job queue answers NAK FailErrno EBUSY; a write or truncate past ``quota_bytes`` (the
+largest file FTP may make; a sparse write at any offset would otherwise make one of any
+size) answers NAK FailErrno EFBIG, and both are counted and said in a STATUSTEXT
+(``notices``).
 
 Names: "/" is the FTP root. ``@PARAM/param.pck`` (``?withdefaults=1``) is a virtual,
-read-only file built at open time from the parameter registry; everything else lives in one
-directory on disk (the board's /var/lib/minave: logs, tlogs, parameter and mission files),
-where reading, writing, listing, creating and removing work. A name with ``..``, a NUL or a
-backslash, or one that resolves (through a symlink) outside that directory, is refused
-with FileProtected; with no directory configured only the virtual files exist. At most
-MAX_SESSIONS files are open at once, each under the session number its client chose (an
-open on a number already open is refused with Fail); ResetSessions closes them all.
+read-only file built at open time from the parameter registry (in memory, answered at
+once); everything else lives in one directory on disk (the board's /var/lib/minave: logs,
+tlogs, parameter and mission files). A name with ``..``, a NUL or a backslash, or one that
+resolves (through a symlink) outside that directory, is refused with FileProtected; with no
+directory configured only the virtual files exist.
+
+Sessions, as ArduPilot's AP_MAVLinkFTP: a session belongs to its client (the owner: link
+channel, system and component id) under the number the client chose; another client's
+number is another session. At most MAX_SESSIONS are open at once. An open on a number the
+client already has open answers Fail, before anything is opened (a refused CreateFile never
+truncates the file it named). When the table is full, a session idle for SESSION_RECLAIM_S
+is closed to make room; one idle for SESSION_KILL_S is closed anyway. ResetSessions closes
+the caller's own sessions only.
 """
 
 from __future__ import annotations
@@ -26,16 +44,36 @@ import errno
 import os
 import struct
 import zlib
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["FtpServer", "Op", "Err", "MAX_DATA", "MAX_SESSIONS", "BURST_PACKETS", "encode", "decode", "crc32"]
+from autopilot.io_worker import IoWorker, Ticket
+
+__all__ = [
+    "FtpServer",
+    "Op",
+    "Err",
+    "MAX_DATA",
+    "MAX_SESSIONS",
+    "BURST_PACKETS",
+    "FTP_QUOTA_BYTES",
+    "SESSION_RECLAIM_S",
+    "SESSION_KILL_S",
+    "encode",
+    "decode",
+    "crc32",
+]
 
 MAX_DATA = 239
 MAX_SESSIONS = 4
 BURST_PACKETS = 64  # packets per burst before burst_complete asks the client for more
+FTP_QUOTA_BYTES = 64 * 1024 * 1024  # the largest file a client may write
+SESSION_RECLAIM_S = 3.0  # an idle session gives its slot to a new one (AP_MAVLinkFTP's 3 s)
+SESSION_KILL_S = 20.0  # an idle session is closed (AP_MAVLinkFTP's 20 s)
+CRC_CHUNK = 256 * 1024
 HEADER = struct.Struct("<HBBBBBBI")
 
 
@@ -105,59 +143,105 @@ def crc32(data_chunks: Any) -> int:
     return crc ^ 0xFFFFFFFF
 
 
+
 class FtpError(Exception):
     def __init__(self, code: int, errno_value: int = 0) -> None:
         super().__init__(code)
         self.code, self.errno_value = code, errno_value
 
 
-@dataclass
+@dataclass(eq=False)
 class Session:
-    owner: Any
-    path: str
-    reader: IO[bytes] | None = None
-    snapshot: bytes | None = None  # a virtual file, fixed at open
-    writer: IO[bytes] | None = None
+    """One open file. The loop owns the table entry; ``file`` is opened, read, written and
+    closed only by IO-worker jobs (in request order, so a read never overtakes its open)."""
 
-    def size(self) -> int:
-        if self.snapshot is not None:
-            return len(self.snapshot)
-        assert self.reader is not None
-        return os.fstat(self.reader.fileno()).st_size
+    owner: Any
+    number: int
+    path: str
+    writable: bool = False
+    snapshot: bytes | None = None  # a virtual file, fixed at open
+    last_us: int = 0
+    file: IO[bytes] | None = None
 
     def read(self, offset: int, n: int) -> bytes:
-        if self.snapshot is not None:
-            return self.snapshot[offset : offset + n]
-        assert self.reader is not None
-        self.reader.seek(offset)
-        return self.reader.read(n)
+        if self.file is None:
+            raise FtpError(Err.FAIL)
+        self.file.seek(offset)
+        return self.file.read(n)
 
     def close(self) -> None:
-        for f in (self.reader, self.writer):
-            if f is not None:
-                f.close()
+        if self.file is not None:
+            self.file.close()
+            self.file = None
 
 
 @dataclass
 class Burst:
     owner: Any
-    session: int
+    key: tuple[Any, int]
     seq: int
     offset: int
     packet: int
+    data: bytes  # the burst's chunk, read at once: ``pump`` slices it
     left: int = BURST_PACKETS
+
+
+@dataclass
+class Deferred:
+    """Disk work for one request: ``work`` on the IO worker; ``finish(value)`` on the loop gives
+    the ACK data (None: no reply, a burst); ``undo`` on the loop when it failed or was refused."""
+
+    work: Callable[[], Any]
+    finish: Callable[[Any], bytes | None] = lambda value: value
+    undo: Callable[[], None] = lambda: None
+
+
+@dataclass
+class Pending:
+    owner: Any
+    req: Frame
+    ticket: Ticket | None = None
+    deferred: Deferred | None = None
+    replies: list[bytes] = field(default_factory=list)  # when ready without the worker
+
+
+def _nak(req: Frame, err: Exception) -> bytes:
+    if isinstance(err, FtpError):
+        data = bytes([err.code, err.errno_value]) if err.code == Err.FAIL_ERRNO else bytes([err.code])
+    elif isinstance(err, OSError) and err.errno == errno.ENOENT:
+        data = bytes([Err.FILE_NOT_FOUND])
+    else:
+        data = bytes([Err.FAIL_ERRNO, (getattr(err, "errno", 0) or 0) & 0xFF])
+    return encode(Frame(req.seq + 1, req.session, Op.NAK, 0, req.opcode, 0, req.offset, data))
+
+
+def _ack(req: Frame, data: bytes) -> bytes:
+    return encode(Frame(req.seq + 1, req.session, Op.ACK, 0, req.opcode, 0, req.offset, data))
 
 
 @dataclass
 class FtpServer:
     root: Path | None
     virtual: dict[str, Callable[[str], bytes]] = field(default_factory=dict)  # "@PARAM/param.pck" -> build(query)
-    sessions: dict[int, Session] = field(default_factory=dict)
+    io: IoWorker | None = None
+    quota_bytes: int = FTP_QUOTA_BYTES
+    sessions: dict[tuple[Any, int], Session] = field(default_factory=dict)  # (owner, number)
     bursts: list[Burst] = field(default_factory=list)
+    pending: deque[Pending] = field(default_factory=deque)
+    notices: deque[str] = field(default_factory=lambda: deque(maxlen=8))  # STATUSTEXT to say
     requests: int = 0
     naks: int = 0
+    refused_busy: int = 0
+    refused_quota: int = 0
+    reclaimed: int = 0
 
-    # --- names -------------------------------------------------------------------------------
+    def __post_init__(self) -> None:
+        if self.root is not None and self.io is None:
+            raise ValueError("an FTP root on disk needs the IO worker")
+        if not self.quota_bytes > 0:
+            raise ValueError(f"FTP quota {self.quota_bytes} bytes must be positive")
+
+    # --- names (no disk: the syntax; ``_disk`` resolves, on the worker only) --------------------
     def _split(self, raw: bytes) -> str:
         name = raw.split(b"\0", 1)[0].decode("utf-8", "replace")
         if "\\" in name or "\ufffd" in name:
@@ -180,177 +264,316 @@ class FtpServer:
             raise FtpError(Err.FILE_PROTECTED)
         return path
 
-    def _writable(self, name: str) -> Path:
+    def _writable_name(self, raw: bytes) -> str:
+        name = self._split(raw)
         if name.split("/", 1)[0] in self._virtual_dirs():
             raise FtpError(Err.FILE_PROTECTED)
-        return self._disk(name)
+        if self.root is None:
+            raise FtpError(Err.FILE_NOT_FOUND)
+        return name
 
     # --- the protocol --------------------------------------------------------------------------
-    def handle(self, payload: bytes, owner: Any) -> list[bytes]:
-        """One request; returns its reply (the data of a burst comes from ``pump``)."""
+    def handle(self, payload: bytes, owner: Any, now_us: int) -> None:
+        """One request from ``owner``; its reply comes from ``poll`` (a burst's data from
+        ``pump``)."""
         self.requests += 1
         if len(payload) < HEADER.size:
-            return []
+            return
+        self._reap(now_us)
         req = decode(payload)
+        entry = Pending(owner, req)
         try:
-            reply = self._dispatch(req, owner)
+            outcome = self._dispatch(req, owner, now_us)
         except FtpError as err:
-            self.naks += 1
-            data = bytes([err.code, err.errno_value]) if err.code == Err.FAIL_ERRNO else bytes([err.code])
-            return [encode(Frame(req.seq + 1, req.session, Op.NAK, 0, req.opcode, 0, req.offset, data))]
-        except OSError as err:
-            self.naks += 1
-            code = Err.FILE_NOT_FOUND if err.errno == errno.ENOENT else Err.FAIL_ERRNO
-            data = bytes([code]) if code == Err.FILE_NOT_FOUND else bytes([code, (err.errno or 0) & 0xFF])
-            return [encode(Frame(req.seq + 1, req.session, Op.NAK, 0, req.opcode, 0, req.offset, data))]
-        if reply is None:
-            return []
-        return [encode(Frame(req.seq + 1, req.session, Op.ACK, 0, req.opcode, 0, req.offset, reply))]
+            entry.replies.append(self._refused(req, err))
+        else:
+            if isinstance(outcome, Deferred):
+                assert self.io is not None  # only a root on disk defers, and it has the worker
+                ticket = self.io.submit(outcome.work)
+                if ticket is None:
+                    outcome.undo()
+                    self.refused_busy += 1
+                    self.notices.append("FTP busy: request refused")
+                    entry.replies.append(self._refused(req, FtpError(Err.FAIL_ERRNO, errno.EBUSY)))
+                else:
+                    entry.ticket, entry.deferred = ticket, outcome
+            elif outcome is not None:
+                entry.replies.append(_ack(req, outcome))
+        self.pending.append(entry)
 
-    def _session(self, req: Frame) -> Session:
-        s = self.sessions.get(req.session)
+    def poll(self, now_us: int) -> list[tuple[Any, bytes]]:
+        """The replies that are ready, as (owner, payload), each owner's in request order."""
+        self._reap(now_us)
+        out: list[tuple[Any, bytes]] = []
+        waiting: set[Any] = set()
+        keep: deque[Pending] = deque()
+        for entry in self.pending:
+            if entry.owner in waiting or (entry.ticket is not None and not entry.ticket.done):
+                waiting.add(entry.owner)
+                keep.append(entry)
+                continue
+            if entry.ticket is not None:
+                self._finish(entry)
+            out.extend((entry.owner, reply) for reply in entry.replies)
+        self.pending = keep
+        return out
+
+    def _finish(self, entry: Pending) -> None:
+        ticket, deferred = entry.ticket, entry.deferred
+        assert ticket is not None and deferred is not None
+        try:
+            if ticket.error is not None:
+                raise ticket.error
+            data = deferred.finish(ticket.value)
+        except Exception as err:  # the job's failure (an FtpError, an OSError...) is its NAK
+            deferred.undo()
+            entry.replies.append(self._refused(entry.req, err))
+            return
+        if data is not None:
+            entry.replies.append(_ack(entry.req, data))
+
+    def _refused(self, req: Frame, err: Exception) -> bytes:
+        self.naks += 1
+        return _nak(req, err)
+
+    # --- sessions ------------------------------------------------------------------------------
+    def _session(self, req: Frame, owner: Any, now_us: int) -> Session:
+        s = self.sessions.get((owner, req.session))
         if s is None:
             raise FtpError(Err.INVALID_SESSION)
+        s.last_us = now_us
         return s
 
-    def _new_session(self, sid: int, s: Session) -> None:
-        """Open session ``sid``: the client numbers its sessions (as ArduPilot's server
-        expects); one already open answers Fail, which a client's retried open reads as
-        "the first open worked"."""
-        if sid in self.sessions or len(self.sessions) >= MAX_SESSIONS:
-            s.close()
-            raise FtpError(Err.FAIL if sid in self.sessions else Err.NO_SESSIONS_AVAILABLE)
-        self.sessions[sid] = s
+    def _new_session(self, s: Session, now_us: int) -> None:
+        """Take session number ``s.number`` for ``s.owner``, checked before anything is opened:
+        the client numbers its sessions (as ArduPilot's server expects); one it already has
+        open answers Fail, which a client's retried open reads as "the first open worked". A
+        full table gives the slot of one idle for SESSION_RECLAIM_S."""
+        key = (s.owner, s.number)
+        if key in self.sessions:
+            raise FtpError(Err.FAIL)
+        if len(self.sessions) >= MAX_SESSIONS:
+            oldest = min(self.sessions, key=lambda k: self.sessions[k].last_us)
+            if now_us - self.sessions[oldest].last_us < SESSION_RECLAIM_S * 1e6:
+                raise FtpError(Err.NO_SESSIONS_AVAILABLE)
+            self.reclaimed += 1
+            self._close(oldest)
+        s.last_us = now_us
+        self.sessions[key] = s
 
-    def _close(self, sid: int) -> None:
-        s = self.sessions.pop(sid, None)
-        if s is not None:
-            s.close()
-        self.bursts = [b for b in self.bursts if b.session != sid]
+    def _reap(self, now_us: int) -> None:
+        for key, s in list(self.sessions.items()):
+            if now_us - s.last_us > SESSION_KILL_S * 1e6:
+                self.reclaimed += 1
+                self._close(key)
 
-    def _dispatch(self, req: Frame, owner: Any) -> bytes | None:
+    def _close(self, key: tuple[Any, int]) -> None:
+        s = self.sessions.pop(key, None)
+        self.bursts = [b for b in self.bursts if b.key != key]
+        if s is None or s.snapshot is not None:
+            return
+        if self.io is None or self.io.submit(s.close, essential=True) is None:
+            s.close()  # the worker has stopped (the daemon is closing): nothing else uses the file
+
+    def _drop(self, key: tuple[Any, int], s: Session) -> Callable[[], None]:
+        """The undo of an open: its table entry goes (if it is still this one)."""
+
+        def undo() -> None:
+            if self.sessions.get(key) is s:
+                self._close(key)
+
+        return undo
+
+    # --- dispatch ------------------------------------------------------------------------------
+    def _dispatch(self, req: Frame, owner: Any, now_us: int) -> bytes | Deferred | None:
         op = req.opcode
         if op == Op.TERMINATE_SESSION:
-            self._session(req)
-            self._close(req.session)
+            self._session(req, owner, now_us)
+            self._close((owner, req.session))
             return b""
         if op == Op.RESET_SESSIONS:
-            for sid in list(self.sessions):
-                self._close(sid)
+            for key in [k for k in self.sessions if k[0] == owner]:
+                self._close(key)
             return b""
         if op == Op.LIST_DIRECTORY:
             return self._list(self._split(req.data), req.offset)
         if op == Op.OPEN_FILE_RO:
-            return self._open_ro(req, owner)
-        if op == Op.READ_FILE:
-            s = self._session(req)
-            if s.reader is None and s.snapshot is None:
-                raise FtpError(Err.FAIL)
-            data = s.read(req.offset, min(req.size or MAX_DATA, MAX_DATA))
-            if not data:
-                raise FtpError(Err.EOF)
-            return data
-        if op == Op.BURST_READ_FILE:
-            s = self._session(req)
-            if s.reader is None and s.snapshot is None:
-                raise FtpError(Err.FAIL)
-            if req.offset >= s.size():
-                raise FtpError(Err.EOF)
-            packet = min(req.size or MAX_DATA, MAX_DATA)
-            self.bursts = [b for b in self.bursts if b.session != req.session]
-            self.bursts.append(Burst(owner, req.session, req.seq + 1, req.offset, packet))
-            return None
+            return self._open_ro(req, owner, now_us)
+        if op in (Op.READ_FILE, Op.BURST_READ_FILE):
+            return self._read(req, owner, now_us)
         if op in (Op.CREATE_FILE, Op.OPEN_FILE_WO):
-            name = self._split(req.data)
-            path = self._writable(name)
-            if op == Op.OPEN_FILE_WO and not path.exists():
-                raise FtpError(Err.FILE_NOT_FOUND)
-            writer = open(path, "wb" if op == Op.CREATE_FILE else "r+b")  # noqa: SIM115 (kept open by the session)
-            self._new_session(req.session, Session(owner, name, writer=writer))
-            return b""
+            return self._open_wo(req, owner, now_us)
         if op == Op.WRITE_FILE:
-            s = self._session(req)
-            if s.writer is None:
-                raise FtpError(Err.FAIL)
-            if len(req.data) != req.size:
-                raise FtpError(Err.INVALID_DATA_SIZE)
-            s.writer.seek(req.offset)
-            s.writer.write(req.data)
-            s.writer.flush()
-            return b""
-        if op == Op.REMOVE_FILE:
-            path = self._writable(self._split(req.data))
-            if path.is_dir():
-                raise FtpError(Err.FAIL)
-            path.unlink()
-            return b""
-        if op == Op.CREATE_DIRECTORY:
-            path = self._writable(self._split(req.data))
-            if path.exists():
-                raise FtpError(Err.FILE_EXISTS)
-            path.mkdir()
-            return b""
-        if op == Op.REMOVE_DIRECTORY:
-            name = self._split(req.data)
-            if not name:
-                raise FtpError(Err.FILE_PROTECTED)
-            self._writable(name).rmdir()
-            return b""
+            return self._write(req, owner, now_us)
         if op == Op.TRUNCATE_FILE:
-            path = self._writable(self._split(req.data))
-            if not path.is_file():
-                raise FtpError(Err.FILE_NOT_FOUND)
-            os.truncate(path, req.offset)
-            return b""
+            self._check_quota(req.offset)
+        if op in (Op.REMOVE_FILE, Op.CREATE_DIRECTORY, Op.REMOVE_DIRECTORY, Op.TRUNCATE_FILE):
+            return self._file_op(op, self._writable_name(req.data), req.offset)
         if op == Op.RENAME:
             parts = req.data.split(b"\0")
             if len(parts) < 2 or not parts[0] or not parts[1]:
                 raise FtpError(Err.INVALID_DATA_SIZE)
-            self._writable(self._split(parts[0])).rename(self._writable(self._split(parts[1])))
-            return b""
+            old, new = self._writable_name(parts[0]), self._writable_name(parts[1])
+
+            def rename() -> bytes:
+                self._disk(old).rename(self._disk(new))
+                return b""
+
+            return Deferred(rename)
         if op == Op.CALC_FILE_CRC32:
-            return struct.pack("<I", self._crc(self._split(req.data)))
+            return self._crc(self._split(req.data))
         raise FtpError(Err.UNKNOWN_COMMAND)
 
-    def _open_ro(self, req: Frame, owner: Any) -> bytes:
+    def _check_quota(self, end: int) -> None:
+        if end > self.quota_bytes:
+            self.refused_quota += 1
+            self.notices.append(f"FTP: beyond the {self.quota_bytes} byte quota, refused")
+            raise FtpError(Err.FAIL_ERRNO, errno.EFBIG)
+
+    def _open_ro(self, req: Frame, owner: Any, now_us: int) -> bytes | Deferred:
         name = self._split(req.data)
         base, _, query = name.partition("?")
         if base in self.virtual:
-            session = Session(owner, name, snapshot=self.virtual[base](query))
-        else:
+            virtual = Session(owner, req.session, name, snapshot=b"")
+            self._new_session(virtual, now_us)
+            virtual.snapshot = self.virtual[base](query)
+            return struct.pack("<I", len(virtual.snapshot))
+        if self.root is None:
+            raise FtpError(Err.FILE_NOT_FOUND)
+        s = Session(owner, req.session, name)
+        self._new_session(s, now_us)
+
+        def work() -> int:
             path = self._disk(base)
             if not path.is_file():
                 raise FtpError(Err.FILE_NOT_FOUND)
-            session = Session(owner, name, reader=open(path, "rb"))  # noqa: SIM115 (kept open by the session)
-        self._new_session(req.session, session)
-        return struct.pack("<I", session.size())
+            s.file = open(path, "rb")  # noqa: SIM115 (kept open by the session)
+            return os.fstat(s.file.fileno()).st_size
 
-    def _crc(self, name: str) -> int:
+        return Deferred(work, lambda size: struct.pack("<I", size), self._drop((owner, req.session), s))
+
+    def _read(self, req: Frame, owner: Any, now_us: int) -> bytes | Deferred | None:
+        s = self._session(req, owner, now_us)
+        if s.writable:
+            raise FtpError(Err.FAIL)
+        packet = min(req.size or MAX_DATA, MAX_DATA)
+        n = packet if req.opcode == Op.READ_FILE else packet * BURST_PACKETS
+        offset, key = req.offset, (owner, req.session)
+
+        def finish(data: bytes) -> bytes | None:
+            if not data:
+                raise FtpError(Err.EOF)
+            if req.opcode == Op.READ_FILE:
+                return data
+            self.bursts = [b for b in self.bursts if b.key != key]
+            if self.sessions.get(key) is s:
+                self.bursts.append(Burst(owner, key, req.seq + 1, offset, packet, data))
+            return None
+
+        if s.snapshot is not None:
+            return finish(s.snapshot[offset : offset + n])
+        return Deferred(lambda: s.read(offset, n), finish)
+
+    def _open_wo(self, req: Frame, owner: Any, now_us: int) -> Deferred:
+        name = self._writable_name(req.data)
+        s = Session(owner, req.session, name, writable=True)
+        self._new_session(s, now_us)  # before anything is opened: a refusal truncates nothing
+        create = req.opcode == Op.CREATE_FILE
+
+        def work() -> bytes:
+            path = self._disk(name)
+            if not create and not path.is_file():
+                raise FtpError(Err.FILE_NOT_FOUND)
+            s.file = open(path, "wb" if create else "r+b")  # noqa: SIM115 (kept open by the session)
+            return b""
+
+        return Deferred(work, undo=self._drop((owner, req.session), s))
+
+    def _write(self, req: Frame, owner: Any, now_us: int) -> Deferred:
+        s = self._session(req, owner, now_us)
+        if not s.writable:
+            raise FtpError(Err.FAIL)
+        if len(req.data) != req.size:
+            raise FtpError(Err.INVALID_DATA_SIZE)
+        self._check_quota(req.offset + req.size)
+        offset, data = req.offset, req.data
+
+        def work() -> bytes:
+            if s.file is None:
+                raise FtpError(Err.FAIL)
+            s.file.seek(offset)
+            s.file.write(data)
+            s.file.flush()
+            return b""
+
+        return Deferred(work)
+
+    def _file_op(self, op: int, name: str, offset: int) -> Deferred:
+        def work() -> bytes:
+            path = self._disk(name)
+            if op == Op.REMOVE_FILE:
+                if path.is_dir():
+                    raise FtpError(Err.FAIL)
+                path.unlink()
+            elif op == Op.CREATE_DIRECTORY:
+                if path.exists():
+                    raise FtpError(Err.FILE_EXISTS)
+                path.mkdir()
+            elif op == Op.REMOVE_DIRECTORY:
+                if not name:
+                    raise FtpError(Err.FILE_PROTECTED)
+                path.rmdir()
+            else:
+                if not path.is_file():
+                    raise FtpError(Err.FILE_NOT_FOUND)
+                os.truncate(path, offset)
+            return b""
+
+        return Deferred(work)
+
+    def _crc(self, name: str) -> bytes | Deferred:
         base, _, query = name.partition("?")
         if base in self.virtual:
-            return crc32([self.virtual[base](query)])
-        path = self._disk(base)
-        if not path.is_file():
+            return struct.pack("<I", crc32([self.virtual[base](query)]))
+        if self.root is None:
             raise FtpError(Err.FILE_NOT_FOUND)
-        with open(path, "rb") as f:
-            return crc32(iter(lambda: f.read(65536), b""))
 
-    def _entries(self, name: str) -> list[str]:
+        def work():
+            path = self._disk(base)
+            if not path.is_file():
+                raise FtpError(Err.FILE_NOT_FOUND)
+            crc = 0xFFFFFFFF
+            with open(path, "rb") as f:
+                while chunk := f.read(CRC_CHUNK):
+                    crc = zlib.crc32(chunk, crc)
+                    yield  # the worker serves the snapshots waiting between chunks
+            return struct.pack("<I", crc ^ 0xFFFFFFFF)
+
+        return Deferred(work)
+
+    def _list(self, name: str, offset: int) -> bytes | Deferred:
         virtual_dirs = self._virtual_dirs()
         if name in virtual_dirs:
-            return sorted(
-                f"F{key.split('/', 1)[1]}\t{len(build(''))}"
-                for key, build in self.virtual.items()
-                if key.startswith(name + "/")
+            return self._listing(
+                sorted(
+                    f"F{key.split('/', 1)[1]}\t{len(build(''))}"
+                    for key, build in self.virtual.items()
+                    if key.startswith(name + "/")
+                ),
+                offset,
             )
         entries = [f"D{d}" for d in sorted(virtual_dirs)] if not name else []
         if self.root is None:
             if name:
                 raise FtpError(Err.FILE_NOT_FOUND)
-            return entries
+            return self._listing(entries, offset)
+        return Deferred(lambda: entries + self._disk_entries(name), lambda found: self._listing(found, offset))
+
+    def _disk_entries(self, name: str) -> list[str]:
         path = self._disk(name)
         if not path.is_dir():
             raise FtpError(Err.FILE_NOT_FOUND)
+        entries = []
         for child in sorted(path.iterdir()):
             try:
                 self._disk(f"{name}/{child.name}")
@@ -362,8 +585,8 @@ class FtpServer:
                 entries.append(f"F{child.name}\t{child.stat().st_size}")
         return entries
 
-    def _list(self, name: str, offset: int) -> bytes:
-        entries = self._entries(name)
+    @staticmethod
+    def _listing(entries: list[str], offset: int) -> bytes:
         if offset >= len(entries):
             raise FtpError(Err.EOF)
         out = b""
@@ -376,17 +599,15 @@ class FtpServer:
 
     # --- bursts --------------------------------------------------------------------------------
     def pump(self, owner: Any, budget: int) -> list[bytes]:
-        """Up to ``budget`` burst data packets for ``owner``'s sessions."""
+        """Up to ``budget`` burst data packets for ``owner``'s sessions, from their chunks."""
         out: list[bytes] = []
         for burst in list(self.bursts):
             if burst.owner != owner:
                 continue
-            session = self.sessions.get(burst.session)
-            if session is None:
-                self.bursts.remove(burst)
-                continue
+            start = burst.offset
             while budget > 0 and burst.left > 0:
-                data = session.read(burst.offset, burst.packet)
+                pos = burst.offset - start
+                data = burst.data[pos : pos + burst.packet]
                 budget -= 1
                 burst.left -= 1
                 if not data:
@@ -394,7 +615,7 @@ class FtpServer:
                         encode(
                             Frame(
                                 burst.seq,
-                                burst.session,
+                                burst.key[1],
                                 Op.NAK,
                                 0,
                                 Op.BURST_READ_FILE,
@@ -409,13 +630,14 @@ class FtpServer:
                 last = burst.left == 0 or len(data) < burst.packet
                 out.append(
                     encode(
-                        Frame(burst.seq, burst.session, Op.ACK, 0, Op.BURST_READ_FILE, int(last), burst.offset, data)
+                        Frame(burst.seq, burst.key[1], Op.ACK, 0, Op.BURST_READ_FILE, int(last), burst.offset, data)
                     )
                 )
                 burst.seq += 1
                 burst.offset += len(data)
                 if last:
                     burst.left = 0
+            burst.data = burst.data[burst.offset - start :]
             if burst.left == 0:
                 self.bursts.remove(burst)
             if budget <= 0:
@@ -423,5 +645,5 @@ class FtpServer:
         return out
 
     def close(self) -> None:
-        for sid in list(self.sessions):
-            self._close(sid)
+        for key in list(self.sessions):
+            self._close(key)

@@ -112,6 +112,7 @@ def test_a_fence_and_rally_file_are_loaded_at_start_and_saved_on_upload(tmp_path
         h.vehicle.load_rally(
             [MissionItem(0, RALLY_POINT, Frame.GLOBAL_RELATIVE_ALT_INT, lat_e7=lat, lon_e7=lon, alt_m=70)]
         )
+        assert h.daemon.io.drain(5.0)  # the IO worker writes the file
         assert read_wpl(tmp_path / "rally.waypoints")[0].alt_m == 70.0
     finally:
         h.close()

@@ -1,4 +1,5 @@
-"""The MAVLink FTP server, sans-IO: request payloads in, reply payloads out."""
+"""The MAVLink FTP server: request payloads in, reply payloads out, the disk work on the IO
+worker (each helper drains it, as the loop's next polls would find the replies)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from autopilot.io_worker import IoWorker
 from autopilot.link.ftp import BURST_PACKETS, MAX_DATA, MAX_SESSIONS, Err, FtpServer, Op, decode
+
+GCS = (0, 255, 190)
 
 
 def req(
@@ -20,18 +24,34 @@ def req(
     return struct.pack("<HBBBBBBI", seq, session, opcode, n, 0, 0, 0, offset) + data.ljust(239, b"\0")
 
 
-def one(server: FtpServer, payload: bytes, owner=("gcs",)):
-    replies = server.handle(payload, owner)
-    assert len(replies) == 1
-    return decode(replies[0])
+def replies(server: FtpServer, payload: bytes, owner=GCS, now_us: int = 0) -> list:
+    server.handle(payload, owner, now_us)
+    if server.io is not None:
+        assert server.io.drain(10.0)
+    return [(who, decode(p)) for who, p in server.poll(now_us)]
+
+
+def one(server: FtpServer, payload: bytes, owner=GCS, now_us: int = 0):
+    got = replies(server, payload, owner, now_us)
+    assert len(got) == 1 and got[0][0] == owner
+    return got[0][1]
 
 
 @pytest.fixture
-def server(tmp_path):
+def io():
+    worker = IoWorker()
+    yield worker
+    worker.close()
+
+
+@pytest.fixture
+def server(tmp_path, io):
     (tmp_path / "log").mkdir()
     (tmp_path / "log" / "flight1.bin").write_bytes(bytes(range(256)) * 40)  # 10240 bytes
     (tmp_path / "exact.bin").write_bytes(b"x" * (MAX_DATA * 3))
-    return FtpServer(tmp_path, {"@PARAM/param.pck": lambda query: b"PCK" + query.encode()})
+    s = FtpServer(tmp_path, {"@PARAM/param.pck": lambda query: b"PCK" + query.encode()}, io=io)
+    yield s
+    s.close()
 
 
 def read_all(server: FtpServer, name: str) -> bytes:
@@ -40,8 +60,8 @@ def read_all(server: FtpServer, name: str) -> bytes:
     size = struct.unpack("<I", opened.data)[0]
     out = bytearray()
     while True:
-        first = server.handle(req(Op.BURST_READ_FILE, session=opened.session, offset=len(out), size=MAX_DATA), ("gcs",))
-        packets = [decode(p) for p in first] + [decode(p) for p in server.pump(("gcs",), 10_000)]
+        first = replies(server, req(Op.BURST_READ_FILE, session=opened.session, offset=len(out), size=MAX_DATA))
+        packets = [p for _, p in first] + [decode(p) for p in server.pump(GCS, 10_000)]
         for p in packets:
             if p.opcode == Op.NAK:
                 assert p.data[0] == Err.EOF
@@ -72,12 +92,13 @@ def test_a_burst_read_returns_the_file_in_bounded_bursts(server, tmp_path, name)
 def test_a_burst_ends_with_burst_complete_after_its_packet_count(server):
     (server.root / "big.bin").write_bytes(os.urandom(MAX_DATA * (BURST_PACKETS + 5)))
     opened = one(server, req(Op.OPEN_FILE_RO, b"big.bin"))
-    server.handle(req(Op.BURST_READ_FILE, session=opened.session, size=MAX_DATA), ("gcs",))
-    first = [decode(p) for p in server.pump(("gcs",), 10)]
+    assert replies(server, req(Op.BURST_READ_FILE, session=opened.session, size=MAX_DATA)) == []
+    first = [decode(p) for p in server.pump(GCS, 10)]
     assert len(first) == 10 and not any(p.burst_complete for p in first)
-    rest = [decode(p) for p in server.pump(("gcs",), 10_000)]
+    rest = [decode(p) for p in server.pump(GCS, 10_000)]
     assert len(first) + len(rest) == BURST_PACKETS and rest[-1].burst_complete
-    assert server.pump(("other",), 100) == []
+    assert [p.offset for p in first + rest] == [MAX_DATA * i for i in range(BURST_PACKETS)]
+    assert server.pump((0, 254, 1), 100) == []
 
 
 def test_the_virtual_param_file_takes_its_query(server):
@@ -143,7 +164,7 @@ def test_an_unknown_opcode_and_a_missing_file_get_their_nak_codes(server):
 
 
 def test_without_a_root_only_the_virtual_files_exist():
-    s = FtpServer(None, {"@PARAM/param.pck": lambda q: b"P"})
+    s = FtpServer(None, {"@PARAM/param.pck": lambda q: b"P"})  # no disk: no IO worker either
     assert one(s, req(Op.LIST_DIRECTORY, b"/")).data.split(b"\0")[0] == b"D@PARAM"
     assert one(s, req(Op.OPEN_FILE_RO, b"/etc/passwd")).data[0] == Err.FILE_NOT_FOUND
 
@@ -155,13 +176,16 @@ def test_no_name_reaches_a_file_outside_the_root(tmp_path_factory, parts):
     (root / "log").mkdir(exist_ok=True)
     if not (root / "link-out").exists():
         (root / "link-out").symlink_to("/etc")
-    s = FtpServer(root)
+    io = IoWorker()
+    s = FtpServer(root, io=io)
     name = "/".join(parts).encode()
     for opcode in (Op.OPEN_FILE_RO, Op.CREATE_FILE, Op.REMOVE_FILE, Op.LIST_DIRECTORY, Op.CALC_FILE_CRC32):
-        r = decode(s.handle(req(opcode, name), ("gcs",))[0])
+        r = one(s, req(opcode, name))
         for session in s.sessions.values():
-            target = (session.reader or session.writer).name
+            assert session.file is not None, (opcode, name)
+            target = session.file.name
             assert os.path.realpath(target).startswith(str(root.resolve())), (opcode, name, target)
         s.close()
         if r.opcode == Op.ACK and opcode == Op.LIST_DIRECTORY:
             assert b"passwd" not in r.data
+    io.close()

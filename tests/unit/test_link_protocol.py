@@ -417,6 +417,7 @@ def test_the_gyro_and_level_calibrations_store_the_boards_errors_and_say_so(tmp_
         assert p["AHRS_TRIM_Y"] == pytest.approx(0.0, abs=1e-3)
         texts = g.texts()
         assert any(t.startswith("Gyro offsets") for t in texts) and any(t.startswith("Level trim") for t in texts)
+        assert g.h.daemon.io.drain(5.0)  # the IO worker writes the file
         stored = param_file.read_text()
         assert "AHRS_TRIM_X" in stored and "INS_GYROFFS_Z" in stored  # kept as a PARAM_SET would be
     finally:

@@ -1,0 +1,192 @@
+"""The IO worker: the one thread that touches the disk for the running daemon.
+
+Theory of operation
+-------------------
+After ArduPilot's IO/storage thread: the flight loop never waits for a disk. Everything the
+daemon writes or reads while it flies (the parameter file, the in-flight restart state, the
+mission, fence and rally files, MAVLink FTP's reads, writes, listings and CRCs) runs here,
+on one background thread, and the loop only hands work over and polls for results.
+
+Two kinds of work arrive, both without blocking the caller:
+
+* ``put_latest(key, action)``: a snapshot to store (the parameter set, the restart state, a
+  mission). Only the newest action per key is kept; a second put of the same key before the
+  worker reached the first replaces it (counted as ``coalesced``), so a storm of 50
+  PARAM_SETs in one cycle is one write, never 50. The caller captures an immutable snapshot
+  in the action; the worker renders and writes it. There is one slot per key, so this never
+  refuses.
+* ``submit(work)``: a job with a result (an FTP request). ``work()`` returns the result, or
+  is a generator function that the worker runs a step at a time (a CRC32 of a 4 GiB file
+  yields after each chunk) and whose return value is the result, serving the pending
+  ``put_latest`` snapshots between steps, so a long job never holds up
+  the restart state. The job queue is bounded (``depth``): a full queue refuses with None
+  (counted as ``refused``; the FTP server answers NAK). ``essential`` jobs (closing a
+  session's file) are accepted beyond the bound: their number is bounded by the sessions
+  that can exist. Jobs run one at a time in submission order. The returned :class:`Ticket`
+  is polled by the loop (``done``), never waited on.
+
+Failures of a snapshot write are counted and kept (``take_failures``) for the loop to report;
+a job's exception is its ticket's ``error``. ``drain(timeout_s)`` waits until everything
+handed over has run (tests, and ``close``); ``close`` drains (bounded) then stops the thread,
+which is started on the first piece of work, so a daemon that never writes has none.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Generator, Hashable
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["IoWorker", "Ticket", "JOB_QUEUE_DEPTH"]
+
+JOB_QUEUE_DEPTH = 32  # FTP requests waiting for the disk; more are refused
+CLOSE_DRAIN_S = 5.0  # how long close() lets pending writes finish
+FAILURES_KEPT = 16
+
+Work = Callable[[], Any]  # returns the result, or a generator that returns it
+
+
+@dataclass
+class Ticket:
+    """One job's result, set by the worker: poll ``done``, then read ``value`` or ``error``."""
+
+    work: Work
+    essential: bool = False
+    done: bool = False
+    value: Any = None
+    error: BaseException | None = None
+
+
+@dataclass
+class IoWorker:
+    depth: int = JOB_QUEUE_DEPTH
+    name: str = "minave-io"
+    submitted: int = 0
+    refused: int = 0
+    written: int = 0
+    coalesced: int = 0
+    failed: int = 0
+    _jobs: deque[Ticket] = field(default_factory=deque)
+    _essential: int = 0
+    _latest: dict[Hashable, Callable[[], None]] = field(default_factory=dict)
+    _failures: deque[str] = field(default_factory=lambda: deque(maxlen=FAILURES_KEPT))
+    _busy: bool = False
+    _stop: bool = False
+    _thread: threading.Thread | None = None
+    _cond: threading.Condition = field(default_factory=threading.Condition)
+
+    # --- the loop's side: never blocks on the disk (the lock guards a few list operations) ---
+    def put_latest(self, key: Hashable, action: Callable[[], None]) -> None:
+        with self._cond:
+            if self._stop:
+                self.refused += 1
+                return
+            if key in self._latest:
+                self.coalesced += 1
+                del self._latest[key]  # the newest goes to the back: snapshots stay in order
+            self._latest[key] = action
+            self._start()
+            self._cond.notify()
+
+    def submit(self, work: Work, essential: bool = False) -> Ticket | None:
+        with self._cond:
+            if self._stop or (not essential and len(self._jobs) - self._essential >= self.depth):
+                self.refused += 1
+                return None
+            ticket = Ticket(work, essential)
+            self._jobs.append(ticket)
+            self._essential += essential
+            self.submitted += 1
+            self._start()
+            self._cond.notify()
+            return ticket
+
+    def take_failures(self) -> list[str]:
+        with self._cond:
+            out = list(self._failures)
+            self._failures.clear()
+            return out
+
+    @property
+    def pending(self) -> int:
+        with self._cond:
+            return len(self._jobs) + len(self._latest) + int(self._busy)
+
+    # --- tests and shutdown ------------------------------------------------------------------
+    def drain(self, timeout_s: float) -> bool:
+        """Wait until every job and snapshot handed over so far has run; False on timeout."""
+        end = time.monotonic() + timeout_s
+        with self._cond:
+            while self._jobs or self._latest or self._busy:
+                left = end - time.monotonic()
+                if left <= 0 or self._thread is None:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def close(self, timeout_s: float = CLOSE_DRAIN_S) -> bool:
+        """Finish what is pending (at most ``timeout_s``), then stop the thread; idempotent."""
+        drained = self.drain(timeout_s)
+        with self._cond:
+            self._stop = True
+            self._cond.notify_all()
+            thread = self._thread
+        if thread is not None:
+            thread.join(timeout_s)
+        return drained
+
+    # --- the worker thread -------------------------------------------------------------------
+    def _start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
+            self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while not (self._jobs or self._latest or self._stop):
+                    self._cond.wait()
+                if self._stop and not (self._jobs or self._latest):
+                    return
+                ticket = self._jobs.popleft() if self._jobs else None
+                if ticket is not None and ticket.essential:
+                    self._essential -= 1
+                self._busy = True
+            self._write_latest()
+            if ticket is not None:
+                self._run_job(ticket)
+            with self._cond:
+                self._busy = False
+                self._cond.notify_all()
+
+    def _write_latest(self) -> None:
+        while True:
+            with self._cond:
+                if not self._latest:
+                    return
+                key = next(iter(self._latest))
+                action = self._latest.pop(key)
+            try:
+                action()
+                self.written += 1
+            except Exception as err:  # a full disk or a missing folder: reported, the loop goes on
+                self.failed += 1
+                with self._cond:
+                    self._failures.append(f"{key}: {err}")
+
+    def _run_job(self, ticket: Ticket) -> None:
+        try:
+            result = ticket.work()
+            if isinstance(result, Generator):
+                while True:
+                    next(result)
+                    self._write_latest()  # snapshots go between the chunks of a long job
+            ticket.value = result
+        except StopIteration as end:
+            ticket.value = end.value
+        except Exception as err:  # the job's own failure is its result (an FTP NAK)
+            ticket.error = err
+        ticket.done = True
