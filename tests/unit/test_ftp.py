@@ -3,8 +3,11 @@ worker (each helper drains it, as the loop's next polls would find the replies).
 
 from __future__ import annotations
 
+import errno
 import os
 import struct
+import threading
+import time
 import zlib
 
 import pytest
@@ -12,7 +15,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.io_worker import IoWorker
-from autopilot.link.ftp import BURST_PACKETS, MAX_DATA, MAX_SESSIONS, Err, FtpServer, Op, decode
+from autopilot.link.ftp import (
+    BURST_PACKETS,
+    MAX_DATA,
+    MAX_SESSIONS,
+    SESSION_KILL_S,
+    SESSION_RECLAIM_S,
+    Err,
+    FtpServer,
+    Op,
+    decode,
+)
 
 GCS = (0, 255, 190)
 
@@ -146,7 +159,7 @@ def test_a_symlink_out_is_not_listed(server, tmp_path):
     assert b"link-out" not in one(server, req(Op.LIST_DIRECTORY, b"/")).data
 
 
-def test_sessions_are_the_clients_numbers_bounded_and_reset_closes_them_all(server):
+def test_sessions_are_the_clients_numbers_bounded_and_reset_closes_the_clients_own(server):
     for sid in range(MAX_SESSIONS):
         opened = one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=100 + sid))
         assert opened.opcode == Op.ACK and opened.session == 100 + sid
@@ -189,3 +202,101 @@ def test_no_name_reaches_a_file_outside_the_root(tmp_path_factory, parts):
         if r.opcode == Op.ACK and opcode == Op.LIST_DIRECTORY:
             assert b"passwd" not in r.data
     io.close()
+
+
+# --- the disk off the loop ---------------------------------------------------------------------
+def test_a_crc_of_a_large_sparse_file_is_computed_off_the_caller(server, tmp_path):
+    """A GiB-sized hole took 1.6 s inside one loop cycle when the CRC ran in the handler."""
+    size = 256 * 1024 * 1024
+    with open(tmp_path / "hole.bin", "wb") as f:
+        f.truncate(size)
+    t0 = time.perf_counter()
+    server.handle(req(Op.CALC_FILE_CRC32, b"/hole.bin"), GCS, 0)
+    handled_s = time.perf_counter() - t0
+    first_poll = server.poll(0)
+    assert handled_s < 0.02 and first_poll == [], (handled_s, first_poll)
+    assert server.io.drain(120.0)
+    ((owner, payload),) = server.poll(0)
+    zeros, expected = bytes(1 << 20), 0xFFFFFFFF
+    for _ in range(size >> 20):
+        expected = zlib.crc32(zeros, expected)
+    assert owner == GCS and struct.unpack("<I", decode(payload).data)[0] == expected ^ 0xFFFFFFFF
+
+
+def test_a_write_beyond_the_quota_is_refused_with_efbig_and_said(tmp_path, io):
+    s = FtpServer(tmp_path, io=io, quota_bytes=1000)
+    created = one(s, req(Op.CREATE_FILE, b"big.bin"))
+    assert one(s, req(Op.WRITE_FILE, b"x" * 100, session=created.session, offset=900)).opcode == Op.ACK
+    for far in (901, 2**31):  # ends past the quota; a sparse offset far beyond it
+        r = one(s, req(Op.WRITE_FILE, b"x" * 100, session=created.session, offset=far))
+        assert r.opcode == Op.NAK and tuple(r.data) == (Err.FAIL_ERRNO, errno.EFBIG)
+    r = one(s, req(Op.TRUNCATE_FILE, b"big.bin", offset=10**9))
+    assert r.opcode == Op.NAK and tuple(r.data) == (Err.FAIL_ERRNO, errno.EFBIG)
+    one(s, req(Op.TERMINATE_SESSION, session=created.session))
+    assert (tmp_path / "big.bin").stat().st_size == 1000
+    assert s.refused_quota == 3 and "quota" in s.notices[-1]
+    s.close()
+
+
+def test_a_full_io_queue_refuses_ftp_with_ebusy_and_counts_it(tmp_path):
+    (tmp_path / "a.bin").write_bytes(b"a")
+    io = IoWorker(depth=1)
+    s = FtpServer(tmp_path, io=io)
+    gate = threading.Event()
+    io.submit(gate.wait)  # the worker is busy with a slow disk
+    time.sleep(0.05)
+    assert io.submit(gate.wait) is not None  # the queue's one place
+    s.handle(req(Op.LIST_DIRECTORY, b"/"), GCS, 0)
+    ((_, payload),) = s.poll(0)
+    r = decode(payload)
+    assert r.opcode == Op.NAK and tuple(r.data) == (Err.FAIL_ERRNO, errno.EBUSY)
+    assert s.refused_busy == 1 and io.refused == 1 and s.notices[-1] == "FTP busy: request refused"
+    gate.set()
+    assert io.drain(5.0)
+    assert one(s, req(Op.LIST_DIRECTORY, b"/")).opcode == Op.ACK
+    s.close()
+    io.close()
+
+
+def test_each_clients_replies_keep_its_request_order(server):
+    """A quick virtual read is not answered before the same client's disk request."""
+    server.handle(req(Op.LIST_DIRECTORY, b"/log", seq=1), GCS, 0)
+    server.handle(req(Op.CALC_FILE_CRC32, b"@PARAM/param.pck", seq=3), GCS, 0)
+    assert server.io.drain(10.0)
+    assert [decode(p).seq for _, p in server.poll(0)] == [2, 4]
+
+
+# --- sessions: whose they are, and when they go -------------------------------------------------
+OTHER = (1, 254, 1)
+
+
+def test_a_refused_create_on_a_busy_session_truncates_nothing(server, tmp_path):
+    (tmp_path / "minave.param").write_text("X 1\n" * 300)
+    assert one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=3)).opcode == Op.ACK
+    r = one(server, req(Op.CREATE_FILE, b"minave.param", session=3))
+    assert r.opcode == Op.NAK and r.data[0] == Err.FAIL
+    assert (tmp_path / "minave.param").read_text() == "X 1\n" * 300
+
+
+def test_a_session_is_its_clients_and_reset_closes_only_the_callers(server):
+    mine = one(server, req(Op.OPEN_FILE_RO, b"log/flight1.bin", session=0))
+    assert mine.opcode == Op.ACK
+    theirs = one(server, req(Op.READ_FILE, session=0, size=10), owner=OTHER)
+    assert theirs.opcode == Op.NAK and theirs.data[0] == Err.INVALID_SESSION
+    assert one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=0), owner=OTHER).opcode == Op.ACK
+    assert one(server, req(Op.RESET_SESSIONS), owner=OTHER).opcode == Op.ACK
+    r = one(server, req(Op.READ_FILE, session=0, size=10))
+    assert r.opcode == Op.ACK and r.data == bytes(range(10))
+    assert one(server, req(Op.READ_FILE, session=0, size=10), owner=OTHER).data[0] == Err.INVALID_SESSION
+
+
+def test_abandoned_sessions_are_reclaimed_when_idle_as_ardupilots(server):
+    for sid in range(MAX_SESSIONS):  # four clients open and vanish
+        assert one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=sid), owner=(0, 200 + sid, 1)).opcode == Op.ACK
+    full = one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=9), now_us=int((SESSION_RECLAIM_S - 0.5) * 1e6))
+    assert full.data[0] == Err.NO_SESSIONS_AVAILABLE
+    later = int((SESSION_RECLAIM_S + 0.5) * 1e6)
+    assert one(server, req(Op.OPEN_FILE_RO, b"exact.bin", session=9), now_us=later).opcode == Op.ACK
+    assert len(server.sessions) == MAX_SESSIONS and server.reclaimed == 1
+    server.poll(later + int(SESSION_KILL_S * 1e6) + 1)
+    assert not server.sessions and server.reclaimed == MAX_SESSIONS + 1

@@ -1,0 +1,163 @@
+"""The IO worker, and the daemon's loop that never waits for a disk through it."""
+
+from __future__ import annotations
+
+import os
+import threading
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.io_worker import IoWorker
+from autopilot.link.loopback import GroundStation
+from tests.fakes import Harness
+
+M = mavlink
+
+
+def test_a_storm_of_snapshots_for_one_file_is_one_write_of_the_latest():
+    io = IoWorker()
+    gate, started, written = threading.Event(), threading.Event(), []
+    io.submit(lambda: (started.set(), gate.wait()))  # the disk is slow: the snapshots pile up behind it
+    assert started.wait(5.0)
+    for i in range(50):
+        io.put_latest("params", lambda i=i: written.append(i))
+    io.put_latest("state", lambda: written.append("state"))
+    gate.set()
+    assert io.drain(5.0)
+    assert written == [49, "state"] and io.coalesced == 49 and io.written == 2
+    io.close()
+
+
+def test_a_full_job_queue_refuses_and_counts_but_essential_work_is_taken():
+    io = IoWorker(depth=2)
+    gate, started = threading.Event(), threading.Event()
+    io.submit(lambda: (started.set(), gate.wait()))
+    assert started.wait(5.0)  # the worker is in the slow job; the queue is empty
+    queued = [io.submit(lambda: 1), io.submit(lambda: 2)]
+    assert io.submit(lambda: 3) is None and io.refused == 1
+    closing = io.submit(lambda: "closed", essential=True)
+    gate.set()
+    assert io.drain(5.0)
+    assert [t.value for t in queued if t is not None] == [1, 2] and closing is not None and closing.value == "closed"
+    io.close()
+
+
+def test_a_long_job_runs_in_steps_with_the_snapshots_written_between_them():
+    io = IoWorker()
+    order: list[str] = []
+    release = threading.Event()
+
+    def crc_like():
+        for n in range(3):
+            order.append(f"chunk{n}")
+            if n == 0:
+                release.wait(5.0)
+            yield
+        return "crc"
+
+    ticket = io.submit(crc_like)
+    while not order:
+        pass
+    io.put_latest("state", lambda: order.append("state"))
+    release.set()
+    assert io.drain(5.0)
+    assert ticket is not None and ticket.value == "crc"
+    assert order == ["chunk0", "state", "chunk1", "chunk2"]
+    io.close()
+
+
+def test_a_failed_write_or_job_is_counted_and_kept_for_the_loop():
+    io = IoWorker()
+
+    def full_disk() -> None:
+        raise OSError(28, "No space left on device")
+
+    io.put_latest("minave.param", full_disk)
+    ticket = io.submit(full_disk)
+    assert io.drain(5.0)
+    assert io.failed == 1 and io.take_failures() == ["minave.param: [Errno 28] No space left on device"]
+    assert ticket is not None and ticket.done and isinstance(ticket.error, OSError)
+    assert io.take_failures() == []
+    io.close()
+
+
+def test_close_writes_what_is_pending_and_stops_the_thread():
+    io = IoWorker(name="minave-io-close-test")
+    written: list[int] = []
+    for i in range(3):
+        io.put_latest(i, lambda i=i: written.append(i))
+    assert io.close()
+    assert written == [0, 1, 2]
+    assert not any(t.name == "minave-io-close-test" for t in threading.enumerate())
+    io.put_latest("late", lambda: written.append(99))  # refused once closed, never run
+    assert io.refused == 1 and written == [0, 1, 2]
+
+
+def test_a_worker_with_no_work_starts_no_thread():
+    io = IoWorker(name="minave-io-idle-test")
+    assert not any(t.name == "minave-io-idle-test" for t in threading.enumerate())
+    assert io.drain(0.1) and io.close()
+
+
+def _record_disk_calls(monkeypatch) -> list[tuple[str, str]]:
+    calls: list[tuple[str, str]] = []
+    for name in ("fsync", "replace"):
+        real = getattr(os, name)
+
+        def spy(*args, _real=real, _name=name, **kwargs):
+            calls.append((_name, threading.current_thread().name))
+            return _real(*args, **kwargs)
+
+        monkeypatch.setattr(os, name, spy)
+    return calls
+
+
+def test_a_param_set_storm_does_no_fsync_in_the_loop(tmp_path, monkeypatch):
+    """50 PARAM_SETs in one cycle were 100 fsyncs inside it (46-113 ms)."""
+    param_file = tmp_path / "minave.param"
+    h = Harness({"params": {"file": str(param_file)}})
+    gcs = GroundStation.attach(h.daemon.adapter)
+    try:
+        h.run(1.0)
+        calls = _record_disk_calls(monkeypatch)
+        for i in range(50):
+            gcs.send(M.MAVLink_param_set_message(1, 1, b"LYA_K_S", 1.0 + i / 64, M.MAV_PARAM_TYPE_REAL32))
+        h.daemon.scheduler.run_due(h.now_us + 10_000)  # the cycle that handles all 50
+        in_loop = [c for c in calls if c[1] == threading.current_thread().name]
+        assert in_loop == [], in_loop
+        assert h.daemon.io.drain(5.0)
+        assert any(name == "fsync" for name, _ in calls)  # the worker made it durable
+        assert "LYA_K_S 1.765625\n" in param_file.read_text()
+    finally:
+        h.close()
+
+
+def test_the_restart_state_and_a_mission_are_saved_off_the_loop(tmp_path, monkeypatch):
+    state_file, mission_file = tmp_path / "state.json", tmp_path / "mission.waypoints"
+    h = Harness({"vehicle": {"state_file": str(state_file), "mission_file": str(mission_file)}})
+    try:
+        h.run(1.0)
+        calls = _record_disk_calls(monkeypatch)
+        main = threading.current_thread().name
+        from autopilot.mission import Mission, MissionItem
+
+        lat, lon = h.latlon(500.0, 0.0)
+        h.vehicle.load_mission(
+            Mission.from_items(
+                [
+                    MissionItem(0, 16, 0, lat_e7=int(lat * 1e7), lon_e7=int(lon * 1e7), alt_m=0.0),
+                    MissionItem(1, 16, 3, lat_e7=int(lat * 1e7), lon_e7=int(lon * 1e7), alt_m=100.0),
+                ]
+            )
+        )
+        for _ in range(150):
+            h.null.clock.advance(0.01)
+            h.world.step(h.vehicle, 0.01)
+            h.world.publish(h.null)
+            h.daemon.scheduler.run_due(h.now_us)
+        assert [c for c in calls if c[1] == main] == []
+        assert h.daemon.io.drain(5.0)
+        assert state_file.exists() and mission_file.exists()
+        assert {c[1] for c in calls} == {h.daemon.io.name}
+    finally:
+        h.close()
