@@ -58,6 +58,7 @@ __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
 
 STATE_SAVE_HZ = 2.0
 STORAGE_REPORT_HZ = 1.0
+IO_PRIORITY_BELOW_LOOP = 10  # the IO worker's SCHED_FIFO priority under the loop's
 
 
 def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfig:
@@ -94,7 +95,8 @@ class Daemon:
         cfg = config if isinstance(config, DaemonConfig) else DaemonConfig.from_dict(config)
         self.cfg = cfg
         self.board = board
-        self.io = IoWorker()
+        loop_priority = cfg.scheduler.fifo_priority
+        self.io = IoWorker(fifo_priority=max(1, loop_priority - IO_PRIORITY_BELOW_LOOP) if loop_priority else None)
         params = all_params()
         self.param_file = Path(cfg.params.file) if cfg.params.file else None
         if self.param_file and self.param_file.exists():

@@ -25,6 +25,15 @@ Two kinds of work arrive, both without blocking the caller:
   that can exist. Jobs run one at a time in submission order. The returned :class:`Ticket`
   is polled by the loop (``done``), never waited on.
 
+The thread runs below the loop, as ArduPilot's IO thread below its main loop. On the board
+the loop is SCHED_FIFO: the worker takes SCHED_FIFO at ``fifo_priority``, below the loop's,
+so the loop preempts it at once, and nothing of lower class preempts it while it holds
+Python's interpreter lock (a worker on the default scheduler, descheduled by any busy
+process while holding it, would stall the loop behind it). With no ``fifo_priority`` (or the
+capability refused) it runs on the default scheduler: a thread inherits the policy of the
+one that made it, and one that checksums a cached file on the loop's own FIFO priority
+would never yield to it.
+
 Failures of a snapshot write are counted and kept (``take_failures``) for the loop to report;
 a job's exception is its ticket's ``error``. ``drain(timeout_s)`` waits until everything
 handed over has run (tests, and ``close``); ``close`` drains (bounded) then stops the thread,
@@ -33,6 +42,7 @@ which is started on the first piece of work, so a daemon that never writes has n
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections import deque
@@ -64,6 +74,7 @@ class Ticket:
 class IoWorker:
     depth: int = JOB_QUEUE_DEPTH
     name: str = "minave-io"
+    fifo_priority: int | None = None  # SCHED_FIFO priority of the thread, below the loop's
     submitted: int = 0
     refused: int = 0
     written: int = 0
@@ -145,6 +156,7 @@ class IoWorker:
             self._thread.start()
 
     def _run(self) -> None:
+        _schedule_thread(self.fifo_priority)
         while True:
             with self._cond:
                 while not (self._jobs or self._latest or self._stop):
@@ -190,3 +202,20 @@ class IoWorker:
         except Exception as err:  # the job's own failure is its result (an FTP NAK)
             ticket.error = err
         ticket.done = True
+
+
+def _schedule_thread(fifo_priority: int | None) -> None:
+    """This thread (Linux: the policy is per thread) on SCHED_FIFO at ``fifo_priority``, or
+    on the default scheduler; a refusal leaves it on the default scheduler."""
+    default = (os.SCHED_OTHER, os.sched_param(0))
+    try:
+        if fifo_priority is not None:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo_priority))
+                return
+            except PermissionError:
+                pass
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, *default)
+    except (AttributeError, OSError):  # not Linux: the worker still works, as it was started
+        pass

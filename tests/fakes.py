@@ -111,7 +111,7 @@ class World:
 
 class Harness:
     """The daemon's wiring on a null board; ``run(seconds)`` flies it at 100 Hz, the IO worker
-drained after each cycle."""
+    drained after each cycle."""
 
     def __init__(
         self, cfg: dict | None = None, world: World | None = None, truth: bool = True, battery: bool = False

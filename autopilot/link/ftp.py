@@ -73,7 +73,7 @@ BURST_PACKETS = 64  # packets per burst before burst_complete asks the client fo
 FTP_QUOTA_BYTES = 64 * 1024 * 1024  # the largest file a client may write
 SESSION_RECLAIM_S = 3.0  # an idle session gives its slot to a new one (AP_MAVLinkFTP's 3 s)
 SESSION_KILL_S = 20.0  # an idle session is closed (AP_MAVLinkFTP's 20 s)
-CRC_CHUNK = 256 * 1024
+CRC_CHUNK = 1024 * 1024  # zlib.crc32 and the read both run without the GIL
 HEADER = struct.Struct("<HBBBBBBI")
 
 
@@ -141,7 +141,6 @@ def crc32(data_chunks: Any) -> int:
     for chunk in data_chunks:
         crc = zlib.crc32(chunk, crc)
     return crc ^ 0xFFFFFFFF
-
 
 
 class FtpError(Exception):
@@ -542,10 +541,11 @@ class FtpServer:
             path = self._disk(base)
             if not path.is_file():
                 raise FtpError(Err.FILE_NOT_FOUND)
-            crc = 0xFFFFFFFF
+            crc, chunk = 0xFFFFFFFF, bytearray(CRC_CHUNK)
+            view = memoryview(chunk)
             with open(path, "rb") as f:
-                while chunk := f.read(CRC_CHUNK):
-                    crc = zlib.crc32(chunk, crc)
+                while n := f.readinto(chunk):
+                    crc = zlib.crc32(view[:n], crc)
                     yield  # the worker serves the snapshots waiting between chunks
             return struct.pack("<I", crc ^ 0xFFFFFFFF)
 
@@ -629,9 +629,7 @@ class FtpServer:
                     break
                 last = burst.left == 0 or len(data) < burst.packet
                 out.append(
-                    encode(
-                        Frame(burst.seq, burst.key[1], Op.ACK, 0, Op.BURST_READ_FILE, int(last), burst.offset, data)
-                    )
+                    encode(Frame(burst.seq, burst.key[1], Op.ACK, 0, Op.BURST_READ_FILE, int(last), burst.offset, data))
                 )
                 burst.seq += 1
                 burst.offset += len(data)

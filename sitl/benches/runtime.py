@@ -4,7 +4,10 @@
   process, then the UDP bus in lockstep against a minimal echo peer in its own process.
 * loop: the daemon's full cycle in process (parse a sensor frame, estimate, guide,
   control, encode the servo packet, due MAVLink streams), then a real-time 100 Hz run of
-  that cycle on absolute deadlines with the other core kept busy.
+  that cycle on absolute deadlines with the other core kept busy; then the same run on the
+  board's scheduling (SCHED_FIFO, as the daemon runs there), quiet (``io_quiet_``) and while
+  a ground station (its own process, over UDP) keeps an FTP CRC32 of a 100 MB file going and
+  sends 50 PARAM_SETs a second (``io_load_``: the disk is the IO worker's).
 * link: a pymavlink client against the daemon in SITL: the whole parameter list, and a
   100-item mission upload, over loopback UDP.
 """
@@ -216,11 +219,38 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
 
     loader = None
     if load_other_core:
-        loader = mp.get_context("spawn").Process(target=_busy, args=(realtime_s + 5,), daemon=True)
+        loader = mp.get_context("spawn").Process(target=_busy, args=(3 * realtime_s + 15,), daemon=True)
         loader.start()
+    try:
+        periods, cycle_s = _realtime_run(daemon, feeder, realtime_s)
+        adapter.close()
+        daemon.io.close()
+        io_load = _io_load_run(frames, realtime_s)
+    finally:
+        if loader is not None:
+            loader.terminate()
+    period = 0.01
+    devs = sorted(abs(p - period) * 1e3 for p in periods[1:])
+    result.update(
+        {
+            "realtime_s": realtime_s,
+            "other_core_loaded": load_other_core,
+            "rate_hz": round(len(periods) / realtime_s, 2),
+            "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
+            "period_dev_ms_max": round(devs[-1], 3),
+            "overruns": daemon.scheduler.overruns,  # task-budget misses, as metrics.json counts them
+            "cycles_over_period": sum(c > period for c in cycle_s),  # cycles whose work took longer than 10 ms
+        }
+        | io_load
+    )
+    return result
+
+
+def _realtime_run(daemon: Any, feeder: _FrameFeeder, realtime_s: float) -> tuple[list[float], list[float]]:
+    """The daemon's cycle at 100 Hz on absolute deadlines: the periods and each cycle's work (s)."""
     period = 0.01
     deadline = time.monotonic() + period
-    periods, cycles_over_period = [], 0
+    periods, cycle_s = [], []
     last = time.monotonic()
     end = last + realtime_s
     while last < end:
@@ -233,27 +263,143 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
         t0 = time.perf_counter()
         feeder.next_frame()
         daemon.scheduler.run_due(feeder.clock.now_us())
-        if time.perf_counter() - t0 > period:
-            cycles_over_period += 1
+        cycle_s.append(time.perf_counter() - t0)
         deadline += period
         if deadline < now:
             deadline = now + period
-    if loader is not None:
-        loader.terminate()
-    adapter.close()
-    devs = sorted(abs(p - period) * 1e3 for p in periods[1:])
-    result.update(
-        {
-            "realtime_s": realtime_s,
-            "other_core_loaded": load_other_core,
-            "rate_hz": round(len(periods) / realtime_s, 2),
-            "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
-            "period_dev_ms_max": round(devs[-1], 3),
-            "overruns": daemon.scheduler.overruns,  # task-budget misses, as metrics.json counts them
-            "cycles_over_period": cycles_over_period,  # cycles whose work took longer than 10 ms
-        }
+    return periods, cycle_s
+
+
+IO_LOAD_FILE_BYTES = 100_000_000
+IO_LOAD_PARAM_SETS_PER_S = 50
+
+
+def _io_ground_station(port: int, seconds: float, out: Any) -> None:
+    """Over UDP, at GCS_NICENESS: one FTP CRC32 of /big.bin after another, and a burst of
+    IO_LOAD_PARAM_SETS_PER_S PARAM_SETs every second, for ``seconds``."""
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import ardupilotmega as m
+
+    from autopilot.link.ftp import Frame, Op, decode, encode
+
+    os.nice(GCS_NICENESS)
+    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
+    crc_s: list[float] = []
+    naks = sets = seq = 0
+    start = time.monotonic()
+    next_sets = start
+    asked = None
+    while time.monotonic() - start < seconds:
+        now = time.monotonic()
+        if asked is None:
+            seq += 2
+            name = b"/big.bin"
+            payload = encode(Frame(seq, 0, Op.CALC_FILE_CRC32, len(name), 0, 0, 0, name))
+            conn.mav.file_transfer_protocol_send(0, 1, 1, payload)
+            asked = now
+        if now >= next_sets:
+            conn.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            for i in range(IO_LOAD_PARAM_SETS_PER_S):
+                conn.mav.param_set_send(1, 1, b"LYA_K_S", 1.0 + (sets + i) % 64 / 64, m.MAV_PARAM_TYPE_REAL32)
+            sets += IO_LOAD_PARAM_SETS_PER_S
+            next_sets += 1.0
+        msg = conn.recv_match(type="FILE_TRANSFER_PROTOCOL", blocking=True, timeout=0.05)
+        if msg is not None and asked is not None:
+            reply = decode(bytes(msg.payload))
+            if reply.seq == seq + 1 and reply.req_opcode == Op.CALC_FILE_CRC32:
+                if reply.opcode == Op.ACK and len(reply.data) == 4:
+                    crc_s.append(time.monotonic() - asked)
+                else:
+                    naks += 1
+                asked = None
+        elif asked is not None and now - asked > 10.0:
+            naks += 1  # lost: ask again
+            asked = None
+    conn.close()
+    out.put(
+        {"crcs": len(crc_s), "crc_s_median": statistics.median(crc_s) if crc_s else None, "naks": naks, "sets": sets}
     )
-    return result
+
+
+def _board_fifo_priority() -> int:
+    from minave_data import BOARD_CONFIG, data_path
+
+    from autopilot.daemon import load_config
+
+    return load_config(data_path(BOARD_CONFIG)).scheduler.fifo_priority or 1
+
+
+def _board_scheduling(priority: int) -> bool:
+    """This thread on SCHED_FIFO at the board's priority, as the daemon runs there (what it
+    starts, on the default scheduler); False when refused."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(priority))
+    except (PermissionError, OSError):
+        return False
+    return True
+
+
+def _io_load_run(frames: list[bytes], realtime_s: float) -> dict:
+    """The real-time run on the board's scheduling, first with no ground station, then with one
+    doing disk work through the daemon: an FTP CRC32 of a 100 MB file (sparse: what one
+    WriteFile at an offset makes) kept going, and 50 PARAM_SETs a second, each a save of the
+    parameter file."""
+    from autopilot.daemon import Daemon
+    from sitl.runners.orchestrate import free_udp_port
+
+    folder = Path(tempfile.mkdtemp(prefix="minave-ioload-"))
+    priority, fifo = _board_fifo_priority(), False
+    try:
+        with open(folder / "big.bin", "wb") as f:
+            f.truncate(IO_LOAD_FILE_BYTES)
+        port = free_udp_port()
+        feeder = _FrameFeeder(frames, 10_000)
+        cfg = {
+            "vehicle": {"initial_mode": "AUTO", "auto_arm": True},
+            "path": {"type": "sinusoid", "amplitude_m": 100.0, "wavelength_m": 1200.0, "length_m": 48000.0},
+            "link": {"urls": [f"udpin:127.0.0.1:{port}"], "ftp_root": str(folder)},
+            "params": {"file": str(folder / "minave.param")},
+            "scheduler": {"fifo_priority": priority},  # the IO worker's priority goes below it
+        }
+        daemon = Daemon(cfg, feeder.board())
+        daemon.vehicle.on_event = None
+        for _ in range(200):
+            feeder.next_frame()
+            daemon.scheduler.run_due(feeder.clock.now_us())
+        fifo = _board_scheduling(priority)
+        quiet_periods, quiet_cycles = _realtime_run(daemon, feeder, realtime_s)
+        ctx = mp.get_context("spawn")
+        out = ctx.Queue()
+        gcs = ctx.Process(target=_io_ground_station, args=(port, realtime_s, out), daemon=True)
+        gcs.start()
+        periods, cycle_s = _realtime_run(daemon, feeder, realtime_s + 2.0)  # the ground station starts
+        gcs_report = out.get(timeout=30)
+        gcs.join(timeout=10)
+        daemon.adapter.close()
+        daemon.io.close()
+    finally:
+        if fifo:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        shutil.rmtree(folder, ignore_errors=True)
+
+    def p99_ms(values: list[float]) -> float:
+        devs = sorted(abs(p - 0.01) * 1e3 for p in values[1:])
+        return round(devs[int(0.99 * len(devs))], 3)
+
+    return {
+        "io_sched_fifo": fifo,
+        "io_quiet_period_dev_ms_p99": p99_ms(quiet_periods),
+        "io_quiet_cycle_ms_max": round(max(quiet_cycles) * 1e3, 3),
+        "io_load_period_dev_ms_p99": p99_ms(periods),
+        "io_load_period_dev_ms_max": round(max(abs(p - 0.01) for p in periods[1:]) * 1e3, 3),
+        "io_load_cycle_ms_max": round(max(cycle_s) * 1e3, 3),
+        "io_load_crc100mb_done": gcs_report["crcs"],
+        "io_load_crc100mb_s_median": round(gcs_report["crc_s_median"], 3) if gcs_report["crc_s_median"] else None,
+        "io_load_ftp_naks": gcs_report["naks"],
+        "io_load_param_sets": gcs_report["sets"],
+        "io_load_param_files_written": daemon.io.written,
+        "io_load_param_saves_coalesced": daemon.io.coalesced,
+    }
 
 
 LINK_TARGETS = {
