@@ -14,8 +14,8 @@ tasks (estimate, navigate, control, output) are marked critical. The vehicle's r
 state is saved at STATE_SAVE_HZ; a daemon that finds a fresh one resumes the flight. An
 accepted mission is saved to the mission file (QGC WPL 110) and loaded at start, as
 ArduPlane keeps its mission in storage. Once the loop runs, every file it writes (the
-parameters, the restart state, the mission, fence and rally) and MAVLink FTP's disk work go
-through the one IO worker (``autopilot.io_worker``): the loop hands over a snapshot and
+parameters, the restart state, the mission, fence and rally, the onboard log and the tlog)
+and MAVLink FTP's disk work go through the one IO worker (``autopilot.io_worker``): the loop hands over a snapshot and
 never waits for the disk; a failed write is said in a STATUSTEXT.
 
 The daemon never imports ``sitl`` or jsbsim: the boards come from ``hal.boards``.
@@ -40,7 +40,7 @@ from minave_data import BOARD_CONFIG, data_path
 
 from autopilot.atomic_file import write_atomic
 from autopilot.config import ConfigError, DaemonConfig
-from autopilot.io_worker import IoWorker
+from autopilot.io_worker import Appender, IoWorker
 from autopilot.link.adapter import MavlinkAdapter
 from autopilot.link.signing import load_key
 from autopilot.mission import Mission, MissionError, MissionItem, write_wpl
@@ -199,7 +199,7 @@ class Daemon:
         if self.state_file:
             self.scheduler.add("persist", self._save_state, STATE_SAVE_HZ, 2000)
         self.scheduler.add("storage", self._report_storage, STORAGE_REPORT_HZ, 500)
-        self.log = OnboardLog(Path(cfg.log.dir), v) if cfg.log.dir else None
+        self.log = OnboardLog(Path(cfg.log.dir), v, self.io) if cfg.log.dir else None
         if self.log:
             self.scheduler.add("log", self.log.write, cfg.log.rate_hz, 300)
         v.on_event = _print_event
@@ -346,6 +346,7 @@ class Daemon:
                     "coalesced": self.io.coalesced,
                     "failed": self.io.failed,
                     "refused": self.io.refused,
+                    "log_bytes_dropped": self.log.file.dropped if self.log else 0,
                 },
             }
         )
@@ -396,15 +397,15 @@ class OnboardLog:
         "lon_deg",
     )
 
-    def __init__(self, folder: Path, vehicle: Vehicle) -> None:
-        folder.mkdir(parents=True, exist_ok=True)
+    def __init__(self, folder: Path, vehicle: Vehicle, io: IoWorker) -> None:
+        folder.mkdir(parents=True, exist_ok=True)  # at start, before the loop runs
         self.folder = folder
         self.vehicle = vehicle
         path = folder / "onboard.csv"
         fresh = not path.exists() or path.stat().st_size == 0
-        self.file = open(path, "a", buffering=1 << 16)  # a restarted daemon goes on with the same log
+        self.file = Appender(io, path)  # a restarted daemon goes on with the same log
         if fresh:
-            self.file.write(",".join(self.FIELDS) + "\n")
+            self.file.write((",".join(self.FIELDS) + "\n").encode())
         self.flushed_us = 0
         self.precise_from = self.FIELDS.index("lat_deg")  # latitude and longitude: 9 digits (0.1 m)
 
@@ -443,13 +444,11 @@ class OnboardLog:
             nav.lat_deg,
             nav.lon_deg,
         )
-        self.file.write(
-            ",".join(
-                f"{x:.9g}" if i >= self.precise_from else f"{x:.6g}" if isinstance(x, float) else str(x)
-                for i, x in enumerate(row)
-            )
-            + "\n"
+        line = ",".join(
+            f"{x:.9g}" if i >= self.precise_from else f"{x:.6g}" if isinstance(x, float) else str(x)
+            for i, x in enumerate(row)
         )
+        self.file.write(line.encode() + b"\n")
         if now_us - self.flushed_us >= LOG_FLUSH_US:  # a kill or an FTP download sees at most 1 s less
             self.flushed_us = now_us
             self.file.flush()

@@ -34,6 +34,12 @@ capability refused) it runs on the default scheduler: a thread inherits the poli
 one that made it, and one that checksums a cached file on the loop's own FIFO priority
 would never yield to it.
 
+A log (the onboard CSV, the tlog) is an :class:`Appender`: the loop's ``write`` only
+buffers; ``flush`` hands the buffer to the worker as one job, at most one in flight per
+log (a slow disk makes the buffer grow, up to APPEND_BUFFER_BYTES, past which the oldest
+bytes are dropped and counted); the file is opened where the log is made (at start) and
+then appended and closed by the worker only.
+
 Failures of a snapshot write are counted and kept (``take_failures``) for the loop to report;
 a job's exception is its ticket's ``error``. ``drain(timeout_s)`` waits until everything
 handed over has run (tests, and ``close``); ``close`` drains (bounded) then stops the thread,
@@ -48,13 +54,15 @@ import time
 from collections import deque
 from collections.abc import Callable, Generator, Hashable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import IO, Any
 
-__all__ = ["IoWorker", "Ticket", "JOB_QUEUE_DEPTH"]
+__all__ = ["IoWorker", "Ticket", "Appender", "JOB_QUEUE_DEPTH", "APPEND_BUFFER_BYTES"]
 
 JOB_QUEUE_DEPTH = 32  # FTP requests waiting for the disk; more are refused
 CLOSE_DRAIN_S = 5.0  # how long close() lets pending writes finish
 FAILURES_KEPT = 16
+APPEND_BUFFER_BYTES = 4 * 1024 * 1024  # a log's bytes waiting for the disk; older ones are dropped
 
 Work = Callable[[], Any]  # returns the result, or a generator that returns it
 
@@ -114,6 +122,12 @@ class IoWorker:
             self._start()
             self._cond.notify()
             return ticket
+
+    def record_failure(self, key: Hashable, err: Exception) -> None:
+        """A job's own failure that no ticket reports (a log append), kept for the loop."""
+        with self._cond:
+            self.failed += 1
+            self._failures.append(f"{key}: {err}")
 
     def take_failures(self) -> list[str]:
         with self._cond:
@@ -185,9 +199,7 @@ class IoWorker:
                 action()
                 self.written += 1
             except Exception as err:  # a full disk or a missing folder: reported, the loop goes on
-                self.failed += 1
-                with self._cond:
-                    self._failures.append(f"{key}: {err}")
+                self.record_failure(key, err)
 
     def _run_job(self, ticket: Ticket) -> None:
         try:
@@ -202,6 +214,63 @@ class IoWorker:
         except Exception as err:  # the job's own failure is its result (an FTP NAK)
             ticket.error = err
         ticket.done = True
+
+
+@dataclass(eq=False)
+class Appender:
+    """A file the loop appends to without touching it (see the module's docstring)."""
+
+    io: IoWorker
+    path: Path
+    limit: int = APPEND_BUFFER_BYTES
+    dropped: int = 0  # bytes lost to a disk that did not keep up
+    _chunks: deque[bytes] = field(default_factory=deque)
+    _size: int = 0
+    _in_flight: Ticket | None = None
+    _file: IO[bytes] | None = None  # the worker's, once made
+
+    def __post_init__(self) -> None:
+        self._file = open(self.path, "ab")  # noqa: SIM115 (made at start, before the loop runs)
+
+    def write(self, data: bytes) -> None:
+        self._chunks.append(data)
+        self._size += len(data)
+        while self._size > self.limit:
+            lost = len(self._chunks.popleft())
+            self._size -= lost
+            self.dropped += lost
+
+    def flush(self) -> None:
+        """Hand what is buffered to the worker, unless the last hand-over is still running."""
+        if self._in_flight is not None and not self._in_flight.done:
+            return
+        self._hand_over(close=False)
+
+    def close(self) -> None:
+        """The rest, and the file's close, to the worker (after any hand-over in flight)."""
+        self._hand_over(close=True)
+
+    def _hand_over(self, close: bool) -> None:
+        if not self._chunks and not close:
+            return
+        data = b"".join(self._chunks)
+        self._chunks.clear()
+        self._size = 0
+        ticket = self.io.submit(lambda: self._append(data, close), essential=True)
+        if ticket is None:  # the worker has stopped: nothing more reaches the disk
+            self.dropped += len(data)
+        self._in_flight = ticket
+
+    def _append(self, data: bytes, close: bool) -> None:
+        try:
+            if data and self._file is not None:
+                self._file.write(data)
+                self._file.flush()
+            if close and self._file is not None:
+                self._file.close()
+                self._file = None
+        except OSError as err:
+            self.io.record_failure(self.path, err)
 
 
 def _schedule_thread(fifo_priority: int | None) -> None:

@@ -52,7 +52,7 @@ class MavlinkAdapter:
             io=self.io,
             ftp_quota_bytes=ftp_quota_bytes,
         )
-        self.tlog = TlogWriter(tlog_path) if tlog_path else None
+        self.tlog = TlogWriter(tlog_path, self.io) if tlog_path else None
         self.links: list[tuple[Transport, Channel]] = []
         self.tlog_channel: Channel | None = self.attach(SinkTransport()) if self.tlog else None
         for url in urls:
@@ -96,7 +96,7 @@ class MavlinkAdapter:
         for transport, _ in self.links:
             transport.close()
         self.core.ftp.close()
-        if self.own_io:
-            self.io.close()
         if self.tlog:
             self.tlog.close()
+        if self.own_io:
+            self.io.close()

@@ -2,8 +2,9 @@
 
 Format (what MAVProxy writes and pymavlink's mavlogdump.py reads): for each packet an
 8-byte big-endian timestamp in microseconds since the Unix epoch, then the raw packet
-bytes. The file is flushed to the OS at least once a second, so a kill -9 loses at
-most the last second.
+bytes. The loop only buffers them: every ``flush_every_s`` the IO worker appends the buffer
+to the file (``autopilot.io_worker.Appender``), so a kill -9 loses about the last second
+and the loop never waits for the disk.
 """
 
 from __future__ import annotations
@@ -12,15 +13,17 @@ import struct
 import time
 from pathlib import Path
 
+from autopilot.io_worker import Appender, IoWorker
+
 __all__ = ["TlogWriter"]
 
 _STAMP = struct.Struct(">Q")
 
 
 class TlogWriter:
-    def __init__(self, path: str | Path, flush_every_s: float = 0.5) -> None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(path, "ab", buffering=64 * 1024)
+    def __init__(self, path: str | Path, io: IoWorker, flush_every_s: float = 0.5) -> None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)  # at start, before the loop runs
+        self._file = Appender(io, Path(path))
         self._flush_every_s = flush_every_s
         self._last_flush = time.monotonic()
         self.packets = 0
@@ -36,5 +39,4 @@ class TlogWriter:
             self._last_flush = now
 
     def close(self) -> None:
-        self._file.flush()
         self._file.close()

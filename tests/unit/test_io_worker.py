@@ -8,7 +8,7 @@ import threading
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.io_worker import IoWorker
+from autopilot.io_worker import Appender, IoWorker
 from autopilot.link.loopback import GroundStation
 from tests.fakes import Harness
 
@@ -98,6 +98,27 @@ def test_a_worker_with_no_work_starts_no_thread():
     io = IoWorker(name="minave-io-idle-test")
     assert not any(t.name == "minave-io-idle-test" for t in threading.enumerate())
     assert io.drain(0.1) and io.close()
+
+
+def test_a_log_is_appended_by_the_worker_in_order_one_hand_over_at_a_time(tmp_path):
+    io = IoWorker()
+    gate, started = threading.Event(), threading.Event()
+    log = Appender(io, tmp_path / "onboard.csv", limit=30)
+    io.submit(lambda: (started.set(), gate.wait()))  # a slow disk
+    assert started.wait(5.0)
+    log.write(b"row1\n")
+    log.flush()  # handed over: waits behind the slow job
+    for n in range(2, 12):
+        log.write(b"row%d\n" % n)
+        log.flush()  # the first is still in flight: kept here
+    assert (tmp_path / "onboard.csv").read_bytes() == b""
+    gate.set()
+    log.close()
+    assert io.drain(5.0)
+    kept = b"".join(b"row%d\n" % n for n in range(7, 12))  # the 30-byte buffer kept the newest rows
+    assert (tmp_path / "onboard.csv").read_bytes() == b"row1\n" + kept
+    assert log.dropped == sum(len(b"row%d\n" % n) for n in range(2, 7))
+    io.close()
 
 
 def _record_disk_calls(monkeypatch) -> list[tuple[str, str]]:
