@@ -19,8 +19,9 @@ jobs are done, in each client's request order. A burst reads its whole chunk (BU
 packets) in one job and ``pump`` slices it. A CRC32 is computed a chunk at a time. A full
 job queue answers NAK FailErrno EBUSY; a write or truncate past ``quota_bytes`` (the
 largest file FTP may make; a sparse write at any offset would otherwise make one of any
-size) answers NAK FailErrno EFBIG, and both are counted and said in a STATUSTEXT
-(``notices``).
+size) answers NAK FailErrno EFBIG; both are counted and said in a STATUSTEXT (``notices``,
+once a second at most). Past MAX_PENDING requests waiting for replies, a request is dropped
+as a lost packet (ArduPilot drops what its request queue cannot take).
 
 Names: "/" is the FTP root. ``@PARAM/param.pck`` (``?withdefaults=1``) is a virtual,
 read-only file built at open time from the parameter registry (in memory, answered at
@@ -60,6 +61,7 @@ __all__ = [
     "MAX_SESSIONS",
     "BURST_PACKETS",
     "FTP_QUOTA_BYTES",
+    "MAX_PENDING",
     "SESSION_RECLAIM_S",
     "SESSION_KILL_S",
     "encode",
@@ -73,6 +75,8 @@ BURST_PACKETS = 64  # packets per burst before burst_complete asks the client fo
 FTP_QUOTA_BYTES = 64 * 1024 * 1024  # the largest file a client may write
 SESSION_RECLAIM_S = 3.0  # an idle session gives its slot to a new one (AP_MAVLinkFTP's 3 s)
 SESSION_KILL_S = 20.0  # an idle session is closed (AP_MAVLinkFTP's 20 s)
+MAX_PENDING = 64  # requests waiting for their replies; more are dropped, as lost packets
+NOTICE_INTERVAL_S = 1.0  # one STATUSTEXT per kind of refusal and second
 CRC_CHUNK = 1024 * 1024  # zlib.crc32 and the read both run without the GIL
 HEADER = struct.Struct("<HBBBBBBI")
 
@@ -233,6 +237,8 @@ class FtpServer:
     refused_busy: int = 0
     refused_quota: int = 0
     reclaimed: int = 0
+    dropped: int = 0
+    _noticed_us: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.root is not None and self.io is None:
@@ -278,6 +284,9 @@ class FtpServer:
         self.requests += 1
         if len(payload) < HEADER.size:
             return
+        if len(self.pending) >= MAX_PENDING:  # a flood behind a long job: dropped, as ArduPilot does
+            self.dropped += 1
+            return
         self._reap(now_us)
         req = decode(payload)
         entry = Pending(owner, req)
@@ -292,7 +301,7 @@ class FtpServer:
                 if ticket is None:
                     outcome.undo()
                     self.refused_busy += 1
-                    self.notices.append("FTP busy: request refused")
+                    self._notice("FTP busy: request refused", now_us)
                     entry.replies.append(self._refused(req, FtpError(Err.FAIL_ERRNO, errno.EBUSY)))
                 else:
                     entry.ticket, entry.deferred = ticket, outcome
@@ -405,7 +414,7 @@ class FtpServer:
         if op == Op.WRITE_FILE:
             return self._write(req, owner, now_us)
         if op == Op.TRUNCATE_FILE:
-            self._check_quota(req.offset)
+            self._check_quota(req.offset, now_us)
         if op in (Op.REMOVE_FILE, Op.CREATE_DIRECTORY, Op.REMOVE_DIRECTORY, Op.TRUNCATE_FILE):
             return self._file_op(op, self._writable_name(req.data), req.offset)
         if op == Op.RENAME:
@@ -423,10 +432,16 @@ class FtpServer:
             return self._crc(self._split(req.data))
         raise FtpError(Err.UNKNOWN_COMMAND)
 
-    def _check_quota(self, end: int) -> None:
+    def _notice(self, text: str, now_us: int) -> None:
+        last = self._noticed_us.get(text)
+        if last is None or now_us - last >= NOTICE_INTERVAL_S * 1e6:
+            self._noticed_us[text] = now_us
+            self.notices.append(text)
+
+    def _check_quota(self, end: int, now_us: int) -> None:
         if end > self.quota_bytes:
             self.refused_quota += 1
-            self.notices.append(f"FTP: beyond the {self.quota_bytes} byte quota, refused")
+            self._notice(f"FTP: beyond the {self.quota_bytes} byte quota, refused", now_us)
             raise FtpError(Err.FAIL_ERRNO, errno.EFBIG)
 
     def _open_ro(self, req: Frame, owner: Any, now_us: int) -> bytes | Deferred:
@@ -494,7 +509,7 @@ class FtpServer:
             raise FtpError(Err.FAIL)
         if len(req.data) != req.size:
             raise FtpError(Err.INVALID_DATA_SIZE)
-        self._check_quota(req.offset + req.size)
+        self._check_quota(req.offset + req.size, now_us)
         offset, data = req.offset, req.data
 
         def work() -> bytes:

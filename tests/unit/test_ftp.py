@@ -18,6 +18,7 @@ from autopilot.io_worker import IoWorker
 from autopilot.link.ftp import (
     BURST_PACKETS,
     MAX_DATA,
+    MAX_PENDING,
     MAX_SESSIONS,
     SESSION_KILL_S,
     SESSION_RECLAIM_S,
@@ -254,6 +255,24 @@ def test_a_full_io_queue_refuses_ftp_with_ebusy_and_counts_it(tmp_path):
     gate.set()
     assert io.drain(5.0)
     assert one(s, req(Op.LIST_DIRECTORY, b"/")).opcode == Op.ACK
+    s.close()
+    io.close()
+
+
+def test_a_flood_behind_a_slow_disk_stays_bounded(tmp_path):
+    io = IoWorker()
+    s = FtpServer(tmp_path, io=io)
+    gate, started = threading.Event(), threading.Event()
+    io.submit(lambda: (started.set(), gate.wait()))
+    assert started.wait(5.0)
+    for seq in range(MAX_PENDING + 36):
+        s.handle(req(Op.LIST_DIRECTORY, b"/", seq=seq), GCS, 0)
+    assert s.poll(0) == []  # the first waits for the disk; the rest wait behind it
+    assert len(s.pending) == MAX_PENDING and s.dropped == 36 and s.refused_busy == MAX_PENDING - io.depth
+    assert len(s.notices) == 1  # said once, not once per refusal
+    gate.set()
+    assert io.drain(5.0)
+    assert len(s.poll(0)) == MAX_PENDING and not s.pending
     s.close()
     io.close()
 
