@@ -58,7 +58,6 @@ __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
 
 STATE_SAVE_HZ = 2.0
 STORAGE_REPORT_HZ = 1.0
-IO_PRIORITY_BELOW_LOOP = 10  # the IO worker's SCHED_FIFO priority under the loop's
 
 
 def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfig:
@@ -95,8 +94,7 @@ class Daemon:
         cfg = config if isinstance(config, DaemonConfig) else DaemonConfig.from_dict(config)
         self.cfg = cfg
         self.board = board
-        loop_priority = cfg.scheduler.fifo_priority
-        self.io = IoWorker(fifo_priority=max(1, loop_priority - IO_PRIORITY_BELOW_LOOP) if loop_priority else None)
+        self.io = IoWorker()
         params = all_params()
         self.param_file = Path(cfg.params.file) if cfg.params.file else None
         if self.param_file and self.param_file.exists():
@@ -253,6 +251,7 @@ class Daemon:
         last_watchdog = time.monotonic()
         try:
             if board.lockstep:
+                self.io.start()  # before the loop: a start waits for the thread to run
                 idle_since = time.monotonic()
                 while not self.stop:
                     if not board.poll(1.0):
@@ -295,6 +294,7 @@ class Daemon:
 
     def _run_realtime(self) -> None:
         self._realtime_priority()
+        self.io.start()  # from the loop's thread, once on its priority: the worker goes below it
         board = self.board
         period_us = min(t.period_us for t in self.scheduler.tasks)
         next_us = board.clock.now_us()

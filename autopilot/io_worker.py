@@ -25,14 +25,14 @@ Two kinds of work arrive, both without blocking the caller:
   that can exist. Jobs run one at a time in submission order. The returned :class:`Ticket`
   is polled by the loop (``done``), never waited on.
 
-The thread runs below the loop, as ArduPilot's IO thread below its main loop. On the board
-the loop is SCHED_FIFO: the worker takes SCHED_FIFO at ``fifo_priority``, below the loop's,
-so the loop preempts it at once, and nothing of lower class preempts it while it holds
-Python's interpreter lock (a worker on the default scheduler, descheduled by any busy
-process while holding it, would stall the loop behind it). With no ``fifo_priority`` (or the
-capability refused) it runs on the default scheduler: a thread inherits the policy of the
-one that made it, and one that checksums a cached file on the loop's own FIFO priority
-would never yield to it.
+The thread runs below the loop, as ArduPilot's IO thread below its main loop: it is started
+from the loop's thread, and when that runs SCHED_FIFO (the board) the worker takes
+SCHED_FIFO PRIORITY_BELOW_LOOP under it, so the loop preempts it at once and nothing of a
+lower class preempts it while it holds Python's interpreter lock (a worker on the default
+scheduler, descheduled by any busy process while holding it, stalls the loop behind it).
+Under a loop on the default scheduler (SITL, tests) it runs on the default scheduler too:
+never on the loop's own FIFO priority, which it would inherit and where a thread that
+checksums a cached file never yields.
 
 A log (the onboard CSV, the tlog) is an :class:`Appender`: the loop's ``write`` only
 buffers; ``flush`` hands the buffer to the worker as one job, at most one in flight per
@@ -42,8 +42,9 @@ then appended and closed by the worker only.
 
 Failures of a snapshot write are counted and kept (``take_failures``) for the loop to report;
 a job's exception is its ticket's ``error``. ``drain(timeout_s)`` waits until everything
-handed over has run (tests, and ``close``); ``close`` drains (bounded) then stops the thread,
-which is started on the first piece of work, so a daemon that never writes has none.
+handed over has run (tests, and ``close``); ``close`` drains (bounded) then stops the thread.
+The daemon starts the thread before its loop runs (``start``); otherwise it starts with the
+first piece of work (an in-process test's vehicle that never writes has none).
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ __all__ = ["IoWorker", "Ticket", "Appender", "JOB_QUEUE_DEPTH", "APPEND_BUFFER_B
 JOB_QUEUE_DEPTH = 32  # FTP requests waiting for the disk; more are refused
 CLOSE_DRAIN_S = 5.0  # how long close() lets pending writes finish
 FAILURES_KEPT = 16
+PRIORITY_BELOW_LOOP = 10  # SCHED_FIFO levels between the loop and the worker
 APPEND_BUFFER_BYTES = 4 * 1024 * 1024  # a log's bytes waiting for the disk; older ones are dropped
 
 Work = Callable[[], Any]  # returns the result, or a generator that returns it
@@ -82,7 +84,7 @@ class Ticket:
 class IoWorker:
     depth: int = JOB_QUEUE_DEPTH
     name: str = "minave-io"
-    fifo_priority: int | None = None  # SCHED_FIFO priority of the thread, below the loop's
+    _fifo_priority: int | None = None  # the thread's SCHED_FIFO priority, from its starter
     submitted: int = 0
     refused: int = 0
     written: int = 0
@@ -164,13 +166,20 @@ class IoWorker:
         return drained
 
     # --- the worker thread -------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the thread now (the daemon does, before its loop: a start waits for the new
+        thread to run, which a loop cycle must not); idempotent."""
+        with self._cond:
+            self._start()
+
     def _start(self) -> None:
         if self._thread is None:
+            self._fifo_priority = _priority_below_caller()
             self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
             self._thread.start()
 
     def _run(self) -> None:
-        _schedule_thread(self.fifo_priority)
+        _schedule_thread(self._fifo_priority)
         while True:
             with self._cond:
                 while not (self._jobs or self._latest or self._stop):
@@ -271,6 +280,18 @@ class Appender:
                 self._file = None
         except OSError as err:
             self.io.record_failure(self.path, err)
+
+
+def _priority_below_caller() -> int | None:
+    """PRIORITY_BELOW_LOOP under the calling thread's SCHED_FIFO priority; None when it is not
+    on SCHED_FIFO (or not on Linux)."""
+    try:
+        policy = os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+        if policy != os.SCHED_FIFO:
+            return None
+        return max(1, os.sched_getparam(0).sched_priority - PRIORITY_BELOW_LOOP)
+    except (AttributeError, OSError):
+        return None
 
 
 def _schedule_thread(fifo_priority: int | None) -> None:

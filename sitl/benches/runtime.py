@@ -285,7 +285,8 @@ def _io_ground_station(port: int, seconds: float, out: Any) -> None:
     os.nice(GCS_NICENESS)
     conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
     crc_s: list[float] = []
-    naks = sets = seq = 0
+    naks: list[int] = []  # the error byte of each NAK
+    lost = sets = seq = 0
     start = time.monotonic()
     next_sets = start
     asked = None
@@ -310,14 +311,20 @@ def _io_ground_station(port: int, seconds: float, out: Any) -> None:
                 if reply.opcode == Op.ACK and len(reply.data) == 4:
                     crc_s.append(time.monotonic() - asked)
                 else:
-                    naks += 1
+                    naks.append(reply.data[0] if reply.data else -1)
                 asked = None
         elif asked is not None and now - asked > 10.0:
-            naks += 1  # lost: ask again
+            lost += 1  # ask again
             asked = None
     conn.close()
     out.put(
-        {"crcs": len(crc_s), "crc_s_median": statistics.median(crc_s) if crc_s else None, "naks": naks, "sets": sets}
+        {
+            "crcs": len(crc_s),
+            "crc_s_median": statistics.median(crc_s) if crc_s else None,
+            "naks": naks,
+            "lost": lost,
+            "sets": sets,
+        }
     )
 
 
@@ -359,7 +366,6 @@ def _io_load_run(frames: list[bytes], realtime_s: float) -> dict:
             "path": {"type": "sinusoid", "amplitude_m": 100.0, "wavelength_m": 1200.0, "length_m": 48000.0},
             "link": {"urls": [f"udpin:127.0.0.1:{port}"], "ftp_root": str(folder)},
             "params": {"file": str(folder / "minave.param")},
-            "scheduler": {"fifo_priority": priority},  # the IO worker's priority goes below it
         }
         daemon = Daemon(cfg, feeder.board())
         daemon.vehicle.on_event = None
@@ -367,6 +373,7 @@ def _io_load_run(frames: list[bytes], realtime_s: float) -> dict:
             feeder.next_frame()
             daemon.scheduler.run_due(feeder.clock.now_us())
         fifo = _board_scheduling(priority)
+        daemon.io.start()  # as the daemon's loop does once on its priority: the worker goes below
         quiet_periods, quiet_cycles = _realtime_run(daemon, feeder, realtime_s)
         ctx = mp.get_context("spawn")
         out = ctx.Queue()
@@ -395,7 +402,8 @@ def _io_load_run(frames: list[bytes], realtime_s: float) -> dict:
         "io_load_cycle_ms_max": round(max(cycle_s) * 1e3, 3),
         "io_load_crc100mb_done": gcs_report["crcs"],
         "io_load_crc100mb_s_median": round(gcs_report["crc_s_median"], 3) if gcs_report["crc_s_median"] else None,
-        "io_load_ftp_naks": gcs_report["naks"],
+        "io_load_ftp_naks": gcs_report["naks"],  # their error bytes
+        "io_load_ftp_lost": gcs_report["lost"],
         "io_load_param_sets": gcs_report["sets"],
         "io_load_param_files_written": daemon.io.written,
         "io_load_param_saves_coalesced": daemon.io.coalesced,

@@ -8,7 +8,7 @@ import threading
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.io_worker import Appender, IoWorker
+from autopilot.io_worker import PRIORITY_BELOW_LOOP, Appender, IoWorker
 from autopilot.link.loopback import GroundStation
 from tests.fakes import Harness
 
@@ -188,17 +188,23 @@ def test_the_restart_state_and_a_mission_are_saved_off_the_loop(tmp_path, monkey
 def test_the_worker_runs_below_the_loops_fifo_priority_or_on_the_default_scheduler():
     """A worker on the loop's own FIFO priority would never yield to it; one on the default
     scheduler under a FIFO loop is descheduled while holding the interpreter lock."""
+    policy = lambda: (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)  # noqa: E731
+    plain = IoWorker()
+    plain.start()  # from a loop on the default scheduler
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(20))  # the loop, as on the board
     except PermissionError:
+        plain.close()
         pytest.skip("SCHED_FIFO needs CAP_SYS_NICE")
     try:
-        below, plain = IoWorker(fifo_priority=10), IoWorker()
-        got = [
-            w.submit(lambda: (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)) for w in (below, plain)
-        ]
+        below = IoWorker()
+        below.start()
+        got = [w.submit(policy) for w in (below, plain)]
         assert below.drain(5.0) and plain.drain(5.0)
-        assert [t.value for t in got if t is not None] == [(os.SCHED_FIFO, 10), (os.SCHED_OTHER, 0)]
+        assert [t.value for t in got if t is not None] == [
+            (os.SCHED_FIFO, 20 - PRIORITY_BELOW_LOOP),
+            (os.SCHED_OTHER, 0),
+        ]
     finally:
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         below.close()
