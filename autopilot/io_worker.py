@@ -18,7 +18,8 @@ Two kinds of work arrive, both without blocking the caller:
 * ``submit(work)``: a job with a result (an FTP request). ``work()`` returns the result, or
   is a generator function that the worker runs a step at a time (a CRC32 of a 4 GiB file
   yields after each chunk) and whose return value is the result, serving the pending
-  ``put_latest`` snapshots between steps, so a long job never holds up
+  ``put_latest`` snapshots between steps and resting as long as each step took (a long job
+  takes half a core at most), so a long job never holds up
   the restart state. The job queue is bounded (``depth``): a full queue refuses with None
   (counted as ``refused``; the FTP server answers NAK). ``essential`` jobs (closing a
   session's file) are accepted beyond the bound: their number is bounded by the sessions
@@ -64,6 +65,7 @@ JOB_QUEUE_DEPTH = 32  # FTP requests waiting for the disk; more are refused
 CLOSE_DRAIN_S = 5.0  # how long close() lets pending writes finish
 FAILURES_KEPT = 16
 PRIORITY_BELOW_LOOP = 10  # SCHED_FIFO levels between the loop and the worker
+STEP_REST_RATIO = 1.0  # a long job rests this long, per second of its steps
 APPEND_BUFFER_BYTES = 4 * 1024 * 1024  # a log's bytes waiting for the disk; older ones are dropped
 
 Work = Callable[[], Any]  # returns the result, or a generator that returns it
@@ -215,7 +217,12 @@ class IoWorker:
             result = ticket.work()
             if isinstance(result, Generator):
                 while True:
+                    t0 = time.monotonic()
                     next(result)
+                    # as long as the step took: half a core at most, whatever the job's size (on
+                    # FIFO a longer burn would meet the kernel's real-time throttling, which
+                    # stops the loop too, and would starve every process of a lower class)
+                    time.sleep((time.monotonic() - t0) * STEP_REST_RATIO)
                     self._write_latest()  # snapshots go between the chunks of a long job
             ticket.value = result
         except StopIteration as end:

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.io_worker import PRIORITY_BELOW_LOOP, Appender, IoWorker
+from autopilot.io_worker import PRIORITY_BELOW_LOOP, STEP_REST_RATIO, Appender, IoWorker
 from autopilot.link.loopback import GroundStation
 from tests.fakes import Harness
 
@@ -64,6 +65,25 @@ def test_a_long_job_runs_in_steps_with_the_snapshots_written_between_them():
     assert io.drain(5.0)
     assert ticket is not None and ticket.value == "crc"
     assert order == ["chunk0", "state", "chunk1", "chunk2"]
+    io.close()
+
+
+def test_a_long_job_rests_between_its_steps_taking_half_a_core_at_most():
+    io = IoWorker()
+    busy_s = []
+
+    def burn():
+        for _ in range(4):
+            t0 = time.perf_counter()
+            while time.perf_counter() - t0 < 0.02:
+                pass
+            busy_s.append(time.perf_counter() - t0)
+            yield
+
+    t0 = time.monotonic()
+    io.submit(burn)
+    assert io.drain(10.0)
+    assert time.monotonic() - t0 >= (1.0 + STEP_REST_RATIO) * sum(busy_s) * 0.95
     io.close()
 
 
