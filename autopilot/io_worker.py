@@ -4,8 +4,9 @@ Theory of operation
 -------------------
 After ArduPilot's IO/storage thread: the flight loop never waits for a disk. Everything the
 daemon writes or reads while it flies (the parameter file, the in-flight restart state, the
-mission, fence and rally files, MAVLink FTP's reads, writes, listings and CRCs) runs here,
-on one background thread, and the loop only hands work over and polls for results.
+mission, fence and rally files, the onboard log and the tlog, MAVLink FTP's reads, writes,
+listings and CRCs) runs here, on one background thread, and the loop only hands work over
+and polls for results.
 
 Two kinds of work arrive, both without blocking the caller:
 
@@ -18,12 +19,12 @@ Two kinds of work arrive, both without blocking the caller:
 * ``submit(work)``: a job with a result (an FTP request). ``work()`` returns the result, or
   is a generator function that the worker runs a step at a time (a CRC32 of a 4 GiB file
   yields after each chunk) and whose return value is the result, serving the pending
-  ``put_latest`` snapshots between steps and resting as long as each step took (a long job
-  takes half a core at most), so a long job never holds up
-  the restart state. The job queue is bounded (``depth``): a full queue refuses with None
-  (counted as ``refused``; the FTP server answers NAK). ``essential`` jobs (closing a
-  session's file) are accepted beyond the bound: their number is bounded by the sessions
-  that can exist. Jobs run one at a time in submission order. The returned :class:`Ticket`
+  ``put_latest`` snapshots between steps (a long job never holds up the restart state) and
+  resting as long as each step took (a long job takes half a core at most). The job queue
+  is bounded (``depth``): a full queue refuses with None (counted as ``refused``; the FTP
+  server answers NAK). ``essential`` jobs (closing a session's file, a log's append) are
+  accepted beyond the bound: their number is bounded by the sessions that can exist and
+  the logs, one hand-over each. Jobs run one at a time in submission order. The returned :class:`Ticket`
   is polled by the loop (``done``), never waited on.
 
 The thread runs below the loop, as ArduPilot's IO thread below its main loop: it is started
@@ -59,7 +60,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["IoWorker", "Ticket", "Appender", "JOB_QUEUE_DEPTH", "APPEND_BUFFER_BYTES"]
+__all__ = [
+    "IoWorker",
+    "Ticket",
+    "Appender",
+    "JOB_QUEUE_DEPTH",
+    "APPEND_BUFFER_BYTES",
+    "PRIORITY_BELOW_LOOP",
+    "STEP_REST_RATIO",
+]
 
 JOB_QUEUE_DEPTH = 32  # FTP requests waiting for the disk; more are refused
 CLOSE_DRAIN_S = 5.0  # how long close() lets pending writes finish
@@ -138,11 +147,6 @@ class IoWorker:
             out = list(self._failures)
             self._failures.clear()
             return out
-
-    @property
-    def pending(self) -> int:
-        with self._cond:
-            return len(self._jobs) + len(self._latest) + int(self._busy)
 
     # --- tests and shutdown ------------------------------------------------------------------
     def drain(self, timeout_s: float) -> bool:

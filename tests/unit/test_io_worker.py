@@ -229,3 +229,17 @@ def test_the_worker_runs_below_the_loops_fifo_priority_or_on_the_default_schedul
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         below.close()
         plain.close()
+
+
+def test_a_save_that_fails_is_said_and_the_loop_goes_on(tmp_path):
+    (tmp_path / "not-a-folder").write_text("")
+    h = Harness({"params": {"file": str(tmp_path / "not-a-folder" / "minave.param")}})
+    gcs = GroundStation.attach(h.daemon.adapter)
+    try:
+        h.run(1.0)
+        gcs.send(M.MAVLink_param_set_message(1, 1, b"LYA_K_S", 1.5, M.MAV_PARAM_TYPE_REAL32))
+        h.run(1.5)
+        assert any(text.startswith("Storage: ") for text in h.events), h.events
+        assert h.daemon.io.failed == 1 and not h.vehicle.fault_counts
+    finally:
+        h.close()
