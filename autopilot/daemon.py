@@ -4,8 +4,8 @@ Configuration is TOML (``config/minave1.toml`` for the aircraft; ``minave sitl``
 own). Sections: [board] (type and the target's devices), [link] (MAVLink endpoints, tlog,
 signing, the FTP root and its quota), [params] (persisted parameter file and overrides),
 [vehicle] (initial mode, auto-arm, the SITL truth switch, the in-flight restart state file
-and its maximum age, the mission file), [path] and [path_origin] (the path AUTO flies without a mission), [log]
-(onboard log folder), [scheduler] (rates, SCHED_FIFO priority): the typed
+and its maximum age, the mission file), [path] and [path_origin] (the path AUTO flies
+without a mission), [log] (onboard log folder), [scheduler] (rates, SCHED_FIFO priority): the typed
 ``autopilot.config.DaemonConfig``, where an unknown section or key, or a wrong type, is an
 error naming it.
 
