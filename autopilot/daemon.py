@@ -2,10 +2,10 @@
 
 Configuration is TOML (``config/minave1.toml`` for the aircraft; ``minave sitl`` writes its
 own). Sections: [board] (type and the target's devices), [link] (MAVLink endpoints, tlog,
-signing, the FTP root and its quota), [params] (persisted parameter file and overrides),
-[vehicle] (initial mode, auto-arm, the SITL truth switch, the in-flight restart state file
-and its maximum age, the mission file), [path] and [path_origin] (the path AUTO flies
-without a mission), [log] (onboard log folder), [scheduler] (rates, SCHED_FIFO priority): the typed
+signing), [params] (persisted parameter file and overrides), [vehicle] (initial mode,
+auto-arm, the SITL truth switch, the in-flight restart state file and its maximum age, the
+mission file), [path] and [path_origin] (the path AUTO flies without a mission), [log]
+(onboard log folder), [scheduler] (rates, SCHED_FIFO priority): the typed
 ``autopilot.config.DaemonConfig``, where an unknown section or key, or a wrong type, is an
 error naming it.
 
@@ -15,8 +15,9 @@ state is saved at STATE_SAVE_HZ; a daemon that finds a fresh one resumes the fli
 accepted mission is saved to the mission file (QGC WPL 110) and loaded at start, as
 ArduPlane keeps its mission in storage. Once the loop runs, every file it writes (the
 parameters, the restart state, the mission, fence and rally, the onboard log and the tlog)
-and MAVLink FTP's disk work go through the one IO worker (``autopilot.io_worker``): the loop hands over a snapshot and
-never waits for the disk; a failed write is said in a STATUSTEXT.
+and MAVLink FTP's disk work go through the one IO worker (``autopilot.io_worker``): the
+loop hands over a snapshot and never waits for the disk; a failed write is said in a
+STATUSTEXT.
 
 The daemon never imports ``sitl`` or jsbsim: the boards come from ``hal.boards``.
 """
@@ -38,7 +39,6 @@ from typing import Any
 
 from minave_data import BOARD_CONFIG, data_path
 
-from autopilot.atomic_file import write_atomic
 from autopilot.config import ConfigError, DaemonConfig
 from autopilot.io_worker import Appender, IoWorker
 from autopilot.link.adapter import MavlinkAdapter
@@ -241,7 +241,7 @@ class Daemon:
         path, params = self.param_file, self.vehicle.params
         if path:
             values = params.values()
-            self.io.put_latest(path, lambda: write_atomic(path, params.to_param_text(values)))
+            self.io.put_latest(path, lambda: params.save_file(path, values))
 
     def run(self) -> int:
         board = self.board

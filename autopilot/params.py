@@ -211,6 +211,7 @@ class ParamRegistry:
         self.update({n: v for n, v in values.items() if n in self._specs})
         return unknown
 
-    def save_file(self, path: Path) -> None:
-        """Write the whole set atomically: readers see the old file or the new, never half."""
-        write_atomic(path, self.to_param_text())
+    def save_file(self, path: Path, values: dict[str, float] | None = None) -> None:
+        """Write the whole set (or a snapshot of it) atomically: readers see the old file or
+        the new, never half."""
+        write_atomic(path, self.to_param_text(values))
