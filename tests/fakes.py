@@ -17,6 +17,7 @@ G = 9.80665
 BATT_VOLT_MULT, BATT_AMP_PERVLT = 10.1, 17.0  # the parameters' defaults
 HOME = (19.5, -99.1, 2240.0)
 GPS_PERIOD_US = 250_000
+OPEN_HARNESSES: list[Harness] = []  # tests/unit/conftest.py closes what a test left open
 
 
 @dataclass
@@ -123,6 +124,7 @@ class Harness:
         self.null = NullBoard(with_truth=True, with_battery=battery)
         self.world = world or World()
         self.daemon = Daemon(cfg, self.null.board)
+        OPEN_HARNESSES.append(self)
         self.vehicle = self.daemon.vehicle
         self.vehicle.on_event = None
         self.events: list[str] = []
@@ -152,5 +154,7 @@ class Harness:
         return lat, lon
 
     def close(self) -> None:
-        self.daemon.adapter.close()
-        self.daemon.io.close()
+        if self in OPEN_HARNESSES:
+            OPEN_HARNESSES.remove(self)
+            self.daemon.adapter.close()
+            self.daemon.io.close()
