@@ -275,18 +275,19 @@ IO_LOAD_PARAM_SETS_PER_S = 50
 
 
 def _io_ground_station(port: int, seconds: float, out: Any) -> None:
-    """Over UDP, at GCS_NICENESS: one FTP CRC32 of /big.bin after another, and a burst of
-    IO_LOAD_PARAM_SETS_PER_S PARAM_SETs every second, for ``seconds``."""
+    """Over UDP: one FTP CRC32 of /big.bin after another, and a burst of
+    IO_LOAD_PARAM_SETS_PER_S PARAM_SETs every second, for ``seconds``. At the default
+    priority, not GCS_NICENESS: the loop it loads runs on SCHED_FIFO, and a ground station
+    starved on this machine's two cores would ask for a CRC every few seconds only."""
     from pymavlink import mavutil
     from pymavlink.dialects.v20 import ardupilotmega as m
 
     from autopilot.link.ftp import Frame, Op, decode, encode
 
-    os.nice(GCS_NICENESS)
     conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
     crc_s: list[float] = []
     naks: list[int] = []  # the error byte of each NAK
-    lost = sets = seq = 0
+    lost = sets = seq = asks = 0
     start = time.monotonic()
     next_sets = start
     asked = None
@@ -298,6 +299,7 @@ def _io_ground_station(port: int, seconds: float, out: Any) -> None:
             payload = encode(Frame(seq, 0, Op.CALC_FILE_CRC32, len(name), 0, 0, 0, name))
             conn.mav.file_transfer_protocol_send(0, 1, 1, payload)
             asked = now
+            asks += 1
         if now >= next_sets:
             conn.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             for i in range(IO_LOAD_PARAM_SETS_PER_S):
@@ -323,6 +325,7 @@ def _io_ground_station(port: int, seconds: float, out: Any) -> None:
             "crc_s_median": statistics.median(crc_s) if crc_s else None,
             "naks": naks,
             "lost": lost,
+            "asks": asks,
             "sets": sets,
         }
     )
@@ -382,6 +385,7 @@ def _io_load_run(frames: list[bytes], realtime_s: float) -> dict:
         periods, cycle_s = _realtime_run(daemon, feeder, realtime_s + 2.0)  # the ground station starts
         gcs_report = out.get(timeout=30)
         gcs.join(timeout=10)
+        ftp = daemon.adapter.core.ftp
         daemon.adapter.close()
         daemon.io.close()
     finally:
@@ -403,7 +407,10 @@ def _io_load_run(frames: list[bytes], realtime_s: float) -> dict:
         "io_load_crc100mb_done": gcs_report["crcs"],
         "io_load_crc100mb_s_median": round(gcs_report["crc_s_median"], 3) if gcs_report["crc_s_median"] else None,
         "io_load_ftp_naks": gcs_report["naks"],  # their error bytes
-        "io_load_ftp_lost": gcs_report["lost"],
+        "io_load_ftp_lost": gcs_report["lost"],  # no reply within 10 s
+        "io_load_ftp_asked": gcs_report["asks"],
+        "io_load_ftp_received": ftp.requests,  # by the daemon
+        "io_load_ftp_dropped": ftp.dropped,
         "io_load_param_sets": gcs_report["sets"],
         "io_load_param_files_written": daemon.io.written,
         "io_load_param_saves_coalesced": daemon.io.coalesced,
