@@ -397,12 +397,16 @@ def _io_load_run(frames: list[bytes], realtime_s: float) -> dict:
         devs = sorted(abs(p - 0.01) * 1e3 for p in values[1:])
         return round(devs[int(0.99 * len(devs))], 3)
 
+    def max_ms(values: list[float]) -> float:
+        return round(max(abs(p - 0.01) for p in values[1:]) * 1e3, 3)
+
     return {
         "io_sched_fifo": fifo,
         "io_quiet_period_dev_ms_p99": p99_ms(quiet_periods),
+        "io_quiet_period_dev_ms_max": max_ms(quiet_periods),
         "io_quiet_cycle_ms_max": round(max(quiet_cycles) * 1e3, 3),
         "io_load_period_dev_ms_p99": p99_ms(periods),
-        "io_load_period_dev_ms_max": round(max(abs(p - 0.01) for p in periods[1:]) * 1e3, 3),
+        "io_load_period_dev_ms_max": max_ms(periods),
         "io_load_cycle_ms_max": round(max(cycle_s) * 1e3, 3),
         "io_load_crc100mb_done": gcs_report["crcs"],
         "io_load_crc100mb_s_median": round(gcs_report["crc_s_median"], 3) if gcs_report["crc_s_median"] else None,
