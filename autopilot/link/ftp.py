@@ -30,7 +30,7 @@ tlogs, parameter and mission files). A name with ``..``, a NUL or a backslash, o
 resolves (through a symlink) outside that directory, is refused with FileProtected; with no
 directory configured only the virtual files exist.
 
-Sessions, as ArduPilot's AP_MAVLinkFTP: a session belongs to its client (the owner: link
+Sessions, as ArduPilot's GCS_FTP: a session belongs to its client (the owner: link
 channel, system and component id) under the number the client chose; another client's
 number is another session. At most MAX_SESSIONS are open at once. An open on a number the
 client already has open answers Fail, before anything is opened (a refused CreateFile never
@@ -73,8 +73,8 @@ MAX_DATA = 239
 MAX_SESSIONS = 4
 BURST_PACKETS = 64  # packets per burst before burst_complete asks the client for more
 FTP_QUOTA_BYTES = 64 * 1024 * 1024  # the largest file a client may write
-SESSION_RECLAIM_S = 3.0  # an idle session gives its slot to a new one (AP_MAVLinkFTP's 3 s)
-SESSION_KILL_S = 20.0  # an idle session is closed (AP_MAVLinkFTP's 20 s)
+SESSION_RECLAIM_S = 3.0  # an idle session gives its slot to a new one (GCS_FTP's FTP_SESSION_TIMEOUT)
+SESSION_KILL_S = 20.0  # an idle session is closed (GCS_FTP's FTP_SESSION_KILL_TIMEOUT)
 MAX_PENDING = 64  # requests waiting for their replies; more are dropped, as lost packets
 NOTICE_INTERVAL_S = 1.0  # one STATUSTEXT per kind of refusal and second
 CRC_CHUNK = 1024 * 1024  # zlib.crc32 and the read both run without the GIL
