@@ -243,3 +243,29 @@ def test_a_save_that_fails_is_said_and_the_loop_goes_on(tmp_path):
         assert h.daemon.io.failed == 1 and not h.vehicle.fault_counts
     finally:
         h.close()
+
+
+def test_an_ftp_crc_of_a_large_sparse_file_does_not_hold_up_a_cycle(tmp_path):
+    """A 1 GiB hole's CRC took one 10 ms cycle to 1656 ms when FTP ran it in the handler."""
+    from autopilot.link.ftp import Frame, Op, decode, encode
+
+    with open(tmp_path / "hole.bin", "wb") as f:
+        f.truncate(256 * 1024 * 1024)
+    h = Harness({"link": {"urls": [], "ftp_root": str(tmp_path)}})
+    gcs = GroundStation.attach(h.daemon.adapter)
+    try:
+        h.run(1.0)
+        name = b"/hole.bin"
+        request = encode(Frame(41, 0, Op.CALC_FILE_CRC32, len(name), 0, 0, 0, name))
+        gcs.send(M.MAVLink_file_transfer_protocol_message(0, 1, 1, request))
+        h.null.clock.advance(0.01)
+        t0 = time.perf_counter()
+        h.daemon.scheduler.run_due(h.now_us)
+        cycle_s = time.perf_counter() - t0
+        assert cycle_s < 0.05, cycle_s
+        assert h.daemon.io.drain(120.0)
+        h.run(0.02)
+        (reply,) = [decode(bytes(m.payload)) for m in gcs.take("FILE_TRANSFER_PROTOCOL")]
+        assert (reply.seq, reply.opcode, len(reply.data)) == (42, Op.ACK, 4)
+    finally:
+        h.close()
