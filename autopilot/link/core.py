@@ -10,9 +10,9 @@ with the channel's codec and hands each message to ``handle``, which looks its t
 one explicit table (``self.handlers``) after the target check; a message that breaks its
 handler is refused with a STATUSTEXT and counted, never fatal. ``poll(now_us)`` does the
 timed work: the vehicle's STATUSTEXT and MISSION_ITEM_REACHED, queued parameters, mission
-retries and timeouts, FTP replies and burst data, the 1 Hz HEARTBEAT and every stream that is due, all
-on the vehicle clock. Replies and telemetry go to each channel's outbox; the adapter (or an
-in-memory ground station in a test) encodes and carries them. Nothing here touches a
+retries and timeouts, FTP replies and burst data, the 1 Hz HEARTBEAT and every stream that
+is due, all on the vehicle clock. Replies and telemetry go to each channel's outbox; the
+adapter (or an in-memory ground station in a test) encodes and carries them. Nothing here touches a
 socket, a file descriptor or the wall clock, except the signing timestamp: FTP's file store
 is reached through the IO worker (``autopilot.io_worker``), its replies polled.
 """
