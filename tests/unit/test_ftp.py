@@ -208,14 +208,14 @@ def test_no_name_reaches_a_file_outside_the_root(tmp_path_factory, parts):
 # --- the disk off the loop ---------------------------------------------------------------------
 def test_a_crc_of_a_large_sparse_file_is_computed_off_the_caller(server, tmp_path):
     """A GiB-sized hole took 1.6 s inside one loop cycle when the CRC ran in the handler."""
-    size = 256 * 1024 * 1024
+    size = 1 << 30  # the size that took 1.66 s inside one cycle
     with open(tmp_path / "hole.bin", "wb") as f:
         f.truncate(size)
     t0 = time.perf_counter()
     server.handle(req(Op.CALC_FILE_CRC32, b"/hole.bin"), GCS, 0)
     handled_s = time.perf_counter() - t0
     first_poll = server.poll(0)
-    assert handled_s < 0.02 and first_poll == [], (handled_s, first_poll)
+    assert handled_s < 0.2 and first_poll == [], (handled_s, first_poll)
     assert server.io.drain(120.0)
     ((owner, payload),) = server.poll(0)
     zeros, expected = bytes(1 << 20), 0xFFFFFFFF

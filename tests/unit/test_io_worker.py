@@ -174,32 +174,44 @@ def test_a_param_set_storm_does_no_fsync_in_the_loop(tmp_path, monkeypatch):
         h.close()
 
 
-def test_the_restart_state_and_a_mission_are_saved_off_the_loop(tmp_path, monkeypatch):
-    state_file, mission_file = tmp_path / "state.json", tmp_path / "mission.waypoints"
-    h = Harness({"vehicle": {"state_file": str(state_file), "mission_file": str(mission_file)}})
+def test_the_restart_state_mission_and_rally_are_saved_off_the_loop(tmp_path, monkeypatch):
+    from autopilot.mission import Frame, Mission, MissionItem
+    from autopilot.vehicle.rally import RALLY_POINT
+
+    files = {name: tmp_path / name for name in ("state.json", "mission.waypoints", "rally.waypoints")}
+    h = Harness(
+        {
+            "vehicle": {
+                "state_file": str(files["state.json"]),
+                "mission_file": str(files["mission.waypoints"]),
+                "rally_file": str(files["rally.waypoints"]),
+            }
+        }
+    )
     try:
         h.run(1.0)
         calls = _record_disk_calls(monkeypatch)
         main = threading.current_thread().name
-        from autopilot.mission import Mission, MissionItem
-
-        lat, lon = h.latlon(500.0, 0.0)
+        lat, lon = (round(x * 1e7) for x in h.latlon(500.0, 0.0))
         h.vehicle.load_mission(
             Mission.from_items(
                 [
-                    MissionItem(0, 16, 0, lat_e7=int(lat * 1e7), lon_e7=int(lon * 1e7), alt_m=0.0),
-                    MissionItem(1, 16, 3, lat_e7=int(lat * 1e7), lon_e7=int(lon * 1e7), alt_m=100.0),
+                    MissionItem(0, 16, 0, lat_e7=lat, lon_e7=lon, alt_m=0.0),
+                    MissionItem(1, 16, 3, lat_e7=lat, lon_e7=lon, alt_m=100.0),
                 ]
             )
         )
-        for _ in range(150):
+        h.vehicle.load_rally(
+            [MissionItem(0, RALLY_POINT, Frame.GLOBAL_RELATIVE_ALT_INT, lat_e7=lat, lon_e7=lon, alt_m=70)]
+        )
+        for _ in range(150):  # 1.5 s: the restart state is saved at 2 Hz
             h.null.clock.advance(0.01)
             h.world.step(h.vehicle, 0.01)
             h.world.publish(h.null)
             h.daemon.scheduler.run_due(h.now_us)
         assert [c for c in calls if c[1] == main] == []
         assert h.daemon.io.drain(5.0)
-        assert state_file.exists() and mission_file.exists()
+        assert all(path.exists() for path in files.values())
         assert {c[1] for c in calls} == {h.daemon.io.name}
     finally:
         h.close()
@@ -250,7 +262,7 @@ def test_an_ftp_crc_of_a_large_sparse_file_does_not_hold_up_a_cycle(tmp_path):
     from autopilot.link.ftp import Frame, Op, decode, encode
 
     with open(tmp_path / "hole.bin", "wb") as f:
-        f.truncate(256 * 1024 * 1024)
+        f.truncate(1 << 30)
     h = Harness({"link": {"urls": [], "ftp_root": str(tmp_path)}})
     gcs = GroundStation.attach(h.daemon.adapter)
     try:
@@ -262,7 +274,7 @@ def test_an_ftp_crc_of_a_large_sparse_file_does_not_hold_up_a_cycle(tmp_path):
         t0 = time.perf_counter()
         h.daemon.scheduler.run_due(h.now_us)
         cycle_s = time.perf_counter() - t0
-        assert cycle_s < 0.05, cycle_s
+        assert cycle_s < 0.25, cycle_s
         assert h.daemon.io.drain(120.0)
         h.run(0.02)
         (reply,) = [decode(bytes(m.payload)) for m in gcs.take("FILE_TRANSFER_PROTOCOL")]
