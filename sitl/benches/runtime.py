@@ -5,9 +5,10 @@
 * loop: the daemon's full cycle in process (parse a sensor frame, estimate, guide,
   control, encode the servo packet, due MAVLink streams), then a real-time 100 Hz run of
   that cycle on absolute deadlines with the other core kept busy; then the same run on the
-  board's scheduling (SCHED_FIFO, as the daemon runs there), quiet (``io_quiet_``) and while
-  a ground station (its own process, over UDP) keeps an FTP CRC32 of a 100 MB file going and
-  sends 50 PARAM_SETs a second (``io_load_``: the disk is the IO worker's).
+  board's scheduling (SCHED_FIFO, as the daemon runs there; the other core still busy),
+  quiet (``io_quiet_``) and while a ground station (its own process, over UDP) keeps an FTP
+  CRC32 of a 100 MB file going and sends 50 PARAM_SETs a second (``io_load_``: the disk is
+  the IO worker's).
 * link: a pymavlink client against the daemon in SITL: the whole parameter list, and a
   100-item mission upload, over loopback UDP.
 """
