@@ -625,6 +625,7 @@ def test_a_restarted_vehicle_resumes_armed_in_its_mode_with_its_home_and_positio
     h.vehicle.load_mission(Mission.from_items(items))
     h.run(5.0)
     h.daemon._save_state(h.now_us)
+    assert h.daemon.io.drain(5.0)
     again = restarted(h, cfg)
     again.vehicle.load_mission(h.vehicle.mission)
     again.run(1.5)
@@ -642,6 +643,7 @@ def test_a_restart_650_m_from_home_navigates_on_the_first_fix_within_10_m(tmp_pa
     h = Harness(cfg, truth=False)
     assert h.run_until(lambda: math.hypot(h.world.north_m, h.world.east_m) >= 650.0, 60.0)
     h.daemon._save_state(h.now_us)
+    assert h.daemon.io.drain(5.0)
     again = restarted(h, cfg)
     again.run(0.01)  # the world publishes its first fix at once
     assert again.vehicle.nav.gps_ok
@@ -661,6 +663,7 @@ def test_a_wall_clock_step_between_save_and_restart_still_resumes(tmp_path, monk
     cfg = {"path": LINE, "vehicle": {"state_file": str(tmp_path / "state.json")}}
     h = flying(cfg, seconds=5.0, truth=False)
     h.daemon._save_state(h.now_us)
+    assert h.daemon.io.drain(5.0)
     wall = time.time
     monkeypatch.setattr(time, "time", lambda: wall() + step_s)
     again = restarted(h, cfg)
@@ -690,6 +693,7 @@ def test_a_restart_state_with_a_bad_field_is_refused_with_its_reason(tmp_path, c
     cfg = {"path": LINE, "vehicle": {"state_file": str(tmp_path / "state.json")}}
     h = flying(cfg, seconds=5.0, truth=False)
     h.daemon._save_state(h.now_us)
+    assert h.daemon.io.drain(5.0)
     path = tmp_path / "state.json"
     path.write_text(json.dumps(json.loads(path.read_text()) | {field: value}))
     again = restarted(h, cfg)
@@ -720,6 +724,7 @@ def test_a_resumed_guided_flies_to_its_saved_target(tmp_path):
     assert h.vehicle.reposition(*h.latlon(*target_ne), 100.0, relative_alt=True)[0]
     h.run(2.0)
     h.daemon._save_state(h.now_us)
+    assert h.daemon.io.drain(5.0)
     again = restarted(h, cfg)
     again.run(60.0)
     distances = []

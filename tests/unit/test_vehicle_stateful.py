@@ -453,6 +453,7 @@ class VehicleUnderFire(RuleBasedStateMachine):
         old, path = self.h, self.folder / "state.json"
         path.unlink(missing_ok=True)
         old.daemon._save_state(old.now_us)
+        assert old.daemon.io.drain(5.0)
         saved = json.loads(path.read_text()) if path.exists() else None
         if saved is not None and corrupt is not None:
             path.write_text(json.dumps(saved | dict([corrupt])))
