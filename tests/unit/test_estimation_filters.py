@@ -102,7 +102,7 @@ def test_the_truth_source_takes_the_state_from_truth_and_the_gps_health_from_the
     est.on_gnss(GnssSample(0, LAT, LON, 100.0, (17.0, 0.0, 0.0), 3))  # flying: home at once
     home = est.state.home
     assert isinstance(home, LocalFrame)
-    lat, lon, alt = home.to_lla(120.0, -40.0, -30.0)
+    lat, lon, alt = home.to_lla_height(120.0, -40.0, -30.0)
     truth = TruthSample(10_000, lat, lon, alt, (15.0, 5.0, -1.0), 0.3, 0.05, 1.2, 16.5, (2.0, -1.0))
     # the vehicle's order: the samples, then the truth record
     est.on_imu(ImuSample(0, (0.0, 0.0, -GRAVITY_MPS2), (0.5, 0.5, 0.5)))

@@ -206,7 +206,7 @@ def test_the_restart_state_mission_and_rally_are_saved_off_the_loop(tmp_path, mo
         )
         for _ in range(150):  # 1.5 s: the restart state is saved at 2 Hz
             h.null.clock.advance(0.01)
-            h.world.step(h.vehicle, 0.01)
+            h.world.step(h.null.servos.pulses_us, 0.01)
             h.world.publish(h.null)
             h.daemon.scheduler.run_due(h.now_us)
         assert [c for c in calls if c[1] == main] == []

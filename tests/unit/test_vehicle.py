@@ -399,6 +399,8 @@ def test_a_gps_jump_is_rejected_as_a_glitch_and_the_position_kept():
     real = h.world.frame
 
     class Jumped:
+        alt0_m = real.alt0_m
+
         def to_lla(self, n, e, d):
             return real.to_lla(n + 150.0, e, d)
 
