@@ -25,7 +25,12 @@ __all__ = [
     "Mission",
     "MissionError",
     "NAV_COMMANDS",
+    "POSITION_COMMANDS",
+    "COMMAND_NAMES",
+    "MAX_ITEMS",
     "Cmd",
+    "command_name",
+    "no_space_text",
     "Frame",
     "Result",
     "position_problem",
@@ -34,18 +39,80 @@ __all__ = [
     "ALT_RANGE_M",
     "read_wpl",
     "write_wpl",
+    "item_from_values",
+    "FLOAT_FRAME",
 ]
 
 
 class Cmd:
+    """MAV_CMD numbers of the commands a mission item may carry: ArduPlane's set, and the
+    other vehicles' ones a ground station sends (so a refusal can name them). Which of them
+    the vehicle flies is ``SUPPORTED``; the model carries all of them."""
+
     NAV_WAYPOINT = 16
     NAV_LOITER_UNLIM = 17
     NAV_LOITER_TURNS = 18
     NAV_LOITER_TIME = 19
     NAV_RETURN_TO_LAUNCH = 20
+    NAV_LAND = 21
+    NAV_TAKEOFF = 22
+    NAV_CONTINUE_AND_CHANGE_ALT = 30
+    NAV_LOITER_TO_ALT = 31
+    NAV_SPLINE_WAYPOINT = 82
+    NAV_ALTITUDE_WAIT = 83
+    NAV_VTOL_TAKEOFF = 84
+    NAV_VTOL_LAND = 85
+    NAV_GUIDED_ENABLE = 92
+    NAV_DELAY = 93
+    NAV_PAYLOAD_PLACE = 94
+    CONDITION_DELAY = 112
+    CONDITION_CHANGE_ALT = 113
+    CONDITION_DISTANCE = 114
+    CONDITION_YAW = 115
+    DO_SET_MODE = 176
     DO_JUMP = 177
     DO_CHANGE_SPEED = 178
     DO_SET_HOME = 179
+    DO_SET_RELAY = 181
+    DO_REPEAT_RELAY = 182
+    DO_SET_SERVO = 183
+    DO_REPEAT_SERVO = 184
+    DO_RETURN_PATH_START = 188
+    DO_LAND_START = 189
+    DO_GO_AROUND = 191
+    DO_PAUSE_CONTINUE = 193
+    DO_SET_REVERSE = 194
+    DO_SET_ROI_LOCATION = 195
+    DO_SET_ROI_NONE = 197
+    DO_SET_ROI = 201
+    DO_DIGICAM_CONFIGURE = 202
+    DO_DIGICAM_CONTROL = 203
+    DO_MOUNT_CONTROL = 205
+    DO_SET_CAM_TRIGG_DIST = 206
+    DO_FENCE_ENABLE = 207
+    DO_PARACHUTE = 208
+    DO_INVERTED_FLIGHT = 210
+    DO_GRIPPER = 211
+    DO_AUTOTUNE_ENABLE = 212
+    NAV_SET_YAW_SPEED = 213
+    DO_SET_RESUME_REPEAT_DIST = 215
+    DO_SPRAYER = 216
+    DO_SEND_SCRIPT_MESSAGE = 217
+    DO_AUX_FUNCTION = 218
+    DO_GUIDED_LIMITS = 222
+    DO_ENGINE_CONTROL = 223
+    JUMP_TAG = 600
+    DO_JUMP_TAG = 601
+    DO_GIMBAL_MANAGER_PITCHYAW = 1000
+    IMAGE_START_CAPTURE = 2000
+    IMAGE_STOP_CAPTURE = 2001
+    VIDEO_START_CAPTURE = 2500
+    VIDEO_STOP_CAPTURE = 2501
+    DO_VTOL_TRANSITION = 3000
+    CONDITION_GATE = 4501
+    DO_WINCH = 42600
+    NAV_SCRIPT_TIME = 42702
+    NAV_ATTITUDE_TIME = 42703
 
 
 class Frame:
@@ -89,18 +156,30 @@ AMSL_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_INT}
 RELATIVE_FRAMES = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
 TERRAIN_FRAMES = {Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
 POSITION_FRAMES = AMSL_FRAMES | RELATIVE_FRAMES
-MAX_ITEMS = 500
+MAX_ITEMS = 2000  # home included: ArduPlane on a board with storage holds hundreds to thousands
 ALT_RANGE_M = (-100.0, 5000.0)  # any commanded altitude, relative to home or AMSL
-_NAMES = {
-    16: "WAYPOINT",
-    17: "LOITER_UNLIM",
-    18: "LOITER_TURNS",
-    19: "LOITER_TIME",
-    20: "RETURN_TO_LAUNCH",
-    177: "DO_JUMP",
-    178: "DO_CHANGE_SPEED",
-    179: "DO_SET_HOME",
+COMMAND_NAMES = {v: k.removeprefix("NAV_") for k, v in vars(Cmd).items() if k.isupper()}
+# commands whose lat/lon is a place (ArduPlane reads it as one); the others' x/y are plain
+# parameters, and a file may leave them NaN (QGC writes null), read as 0
+POSITION_COMMANDS = {
+    Cmd.NAV_WAYPOINT,
+    Cmd.NAV_LOITER_UNLIM,
+    Cmd.NAV_LOITER_TURNS,
+    Cmd.NAV_LOITER_TIME,
+    Cmd.NAV_LAND,
+    Cmd.NAV_LOITER_TO_ALT,
+    Cmd.NAV_SPLINE_WAYPOINT,
+    Cmd.NAV_VTOL_LAND,
+    Cmd.NAV_PAYLOAD_PLACE,
+    Cmd.DO_SET_ROI_LOCATION,
+    Cmd.DO_SET_ROI,
 }
+
+
+def command_name(command: int) -> str:
+    """``cmd 84 (VTOL_TAKEOFF)``, or ``cmd N`` for a number MAVLink does not name here."""
+    name = COMMAND_NAMES.get(command)
+    return f"cmd {command} ({name})" if name else f"cmd {command}"
 
 
 def position_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None:
@@ -117,6 +196,11 @@ def position_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None
     if not lo <= alt_m <= hi:
         return f"altitude {alt_m:g} m outside {lo:g}..{hi:g}"
     return None
+
+
+def no_space_text(count: int) -> str:
+    """The NO_SPACE refusal, with the limit."""
+    return f"{count} items exceed the mission store of {MAX_ITEMS} items (home included)"
 
 
 def frame_problem(frame: int) -> str | None:
@@ -174,7 +258,7 @@ class MissionItem:
         return self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH
 
     def describe(self) -> str:
-        name = _NAMES.get(self.command, str(self.command))
+        name = COMMAND_NAMES.get(self.command, str(self.command))
         if self.has_position:
             return f"{name:16} {self.lat_deg:.7f} {self.lon_deg:.7f} {self.alt_m:.1f} m p1={self.param1:g}"
         return f"{name:16} p1={self.param1:g} p2={self.param2:g}"
@@ -197,7 +281,7 @@ class MissionItem:
             self.validate_home()
             return
         if self.command not in SUPPORTED:
-            raise MissionError(f"{where}: command {self.command} is not supported", Result.UNSUPPORTED, self.seq)
+            raise MissionError(f"{where}: {command_name(self.command)} is not supported", Result.UNSUPPORTED, self.seq)
         for name in ("param1", "param2", "param3", "param4", "alt_m"):
             if not math.isfinite(getattr(self, name)):
                 raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
@@ -240,24 +324,29 @@ class MissionItem:
 
 def _check_jump_cycles(items: list[MissionItem]) -> None:
     """Refuse a DO_JUMP chain that comes back to itself without a NAV item to fly in between:
-    at run time it would never reach a waypoint (the runner's walk is bounded as well)."""
+    at run time it would never reach a waypoint (the runner's walk is bounded as well). Each
+    item is walked once: an item a walk went through without a cycle leads to a NAV item."""
+    leads_to_nav: set[int] = set()
     for start, item in enumerate(items):
-        if item.command != Cmd.DO_JUMP:
+        if item.command != Cmd.DO_JUMP or start in leads_to_nav:
             continue
-        visited = {start}
+        walked = [start]
+        jumps = {start}
         j = int(item.param1)
         for _ in range(len(items) + 1):
-            if j >= len(items) or items[j].command in NAV_COMMANDS:
+            if j >= len(items) or items[j].command in NAV_COMMANDS or j in leads_to_nav:
                 break
+            walked.append(j)
             if items[j].command == Cmd.DO_JUMP:
-                if j in visited:
+                if j in jumps:
                     raise MissionError(
                         f"item {start}: DO_JUMP cycle through item {j} with no waypoint", Result.INVALID_PARAM1, start
                     )
-                visited.add(j)
+                jumps.add(j)
                 j = int(items[j].param1)
             else:
                 j += 1
+        leads_to_nav.update(walked)
 
 
 @dataclass(frozen=True)
@@ -267,7 +356,7 @@ class Mission:
     @classmethod
     def from_items(cls, items: list[MissionItem]) -> Mission:
         if len(items) > MAX_ITEMS:
-            raise MissionError(f"{len(items)} items exceed the {MAX_ITEMS}-item store", Result.NO_SPACE)
+            raise MissionError(no_space_text(len(items)), Result.NO_SPACE)
         for i, item in enumerate(items):
             if item.seq != i:
                 raise MissionError(f"item at position {i} has seq {item.seq}", Result.INVALID_SEQUENCE, i)
@@ -297,51 +386,102 @@ class Mission:
 
 
 # --- QGC WPL 110 (missions, and the fence and rally files MAVProxy writes) --------------------
-_FLOAT_FRAME = {
+FLOAT_FRAME = {
     Frame.GLOBAL_INT: Frame.GLOBAL,
     Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT,
     Frame.GLOBAL_TERRAIN_ALT_INT: Frame.GLOBAL_TERRAIN_ALT,
 }
-_INT_FRAME = {v: k for k, v in _FLOAT_FRAME.items()}
+_INT_FRAME = {v: k for k, v in FLOAT_FRAME.items()}
+
+
+_WPL_FIELDS = (
+    "seq",
+    "current",
+    "frame",
+    "command",
+    "param1",
+    "param2",
+    "param3",
+    "param4",
+    "latitude",
+    "longitude",
+    "altitude",
+    "autocontinue",
+)
+
+
+def item_from_values(
+    seq: int, command: int, frame: int, params: list[float], current: int = 0, autocontinue: int = 1
+) -> MissionItem:
+    """An item from a file's seven parameters (p5/p6 in degrees), checked as a file is: a
+    position command's latitude and longitude finite and in range; another command's NaN x/y
+    read as 0 (QGC writes them null). Raises ValueError naming the field."""
+    lat, lon = params[4], params[5]
+    if command not in POSITION_COMMANDS:
+        lat = lat if math.isfinite(lat) else 0.0
+        lon = lon if math.isfinite(lon) else 0.0
+    for name, value, limit in (("latitude", lat, 90.0), ("longitude", lon, 180.0)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} {value} is not a finite number")
+        if abs(value) > limit:
+            raise ValueError(f"{name} {value:g} outside -{limit:g}..{limit:g}")
+    if command in POSITION_COMMANDS and not math.isfinite(params[6]):
+        raise ValueError(f"altitude {params[6]} is not a finite number")
+    if not 0 <= command <= 0xFFFF:
+        raise ValueError(f"command {command} outside 0..65535")
+    if not 0 <= frame <= 0xFF:
+        raise ValueError(f"frame {frame} outside 0..255")
+    return MissionItem(
+        seq,
+        command,
+        _INT_FRAME.get(frame, frame),
+        *params[:4],
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        params[6],
+        current,
+        autocontinue,
+    )
 
 
 def read_wpl(path: Path) -> list[MissionItem]:
-    """The items of a QGC WPL 110 file (not validated: the store they go to checks them)."""
+    """The items of a QGC WPL 110 file, as pymavlink's mavwp and ArduPilot read it: fields
+    split on any whitespace, lines starting with '#' and blank lines skipped, the items
+    renumbered in file order (a gap in ``seq`` is accepted), a Mission Planner home of command
+    0 read as a waypoint. Not checked against the vehicle (the store they go to does that); a
+    line that cannot be read raises MissionError naming the line and the field."""
     try:
         lines = Path(path).read_text().splitlines()
     except UnicodeDecodeError:
         raise MissionError(f"{path}: not a text file") from None
     if not lines or not lines[0].startswith("QGC WPL 110"):
-        raise MissionError(f"{path}: first line must be 'QGC WPL 110'")
-    items = []
+        raise MissionError(f"{path}:1: first line must be 'QGC WPL 110'")
+    items: list[MissionItem] = []
     for lineno, line in enumerate(lines[1:], 2):
         if not line.strip() or line.startswith("#"):
             continue
-        f = line.split("\t") if "\t" in line else line.split()
+        f = line.split()
         if len(f) != 12:
             raise MissionError(f"{path}:{lineno}: expected 12 fields, got {len(f)}")
+        values: list[float] = []
+        for i, text in enumerate(f):
+            try:
+                values.append(int(text) if i in (0, 1, 2, 3) else float(text))
+            except ValueError:
+                field = f"field {i + 1} ({_WPL_FIELDS[i]})"
+                raise MissionError(f"{path}:{lineno}: {field}: {text!r} is not a number") from None
+        command = int(values[3])
+        if command == 0 and not items:
+            command = Cmd.NAV_WAYPOINT  # Mission Planner's home line
+        autocontinue = values[11]
+        if autocontinue not in (0, 1):
+            raise MissionError(f"{path}:{lineno}: field 12 (autocontinue): {f[11]!r} is not 0 or 1")
         try:
-            seq, current, frame, command = int(f[0]), int(f[1]), int(f[2]), int(f[3])
-            p1, p2, p3, p4, lat, lon, alt = (float(x) for x in f[4:11])
-            autocontinue = int(float(f[11]))
+            frame, current = int(values[2]), int(values[1])
+            item = item_from_values(len(items), command, frame, values[4:11], current, int(autocontinue))
         except ValueError as err:
             raise MissionError(f"{path}:{lineno}: {err}") from None
-        items.append(
-            MissionItem(
-                seq,
-                command,
-                _INT_FRAME.get(frame, frame),
-                p1,
-                p2,
-                p3,
-                p4,
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
-                alt,
-                current,
-                autocontinue,
-            )
-        )
+        items.append(item)
     return items
 
 
@@ -353,7 +493,7 @@ def write_wpl(path: Path, items: tuple[MissionItem, ...] | list[MissionItem]) ->
                 [
                     str(it.seq),
                     str(it.current),
-                    str(_FLOAT_FRAME.get(it.frame, it.frame)),
+                    str(FLOAT_FRAME.get(it.frame, it.frame)),
                     str(it.command),
                     *(f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4)),
                     f"{it.lat_deg:.8f}",

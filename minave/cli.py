@@ -264,26 +264,34 @@ def _fuzz(args: argparse.Namespace) -> int:
 
 
 def _mission(args: argparse.Namespace) -> int:
-    from autopilot.mission import Mission, MissionError
+    from autopilot.mission import MissionError
+    from sitl.runners.mission_files import read_mission_file, write_mission_file
 
     try:
-        mission = Mission.load_wpl(Path(args.file))
+        plan = read_mission_file(Path(args.file))
     except (OSError, MissionError) as err:
         print(f"minave mission: error: {err}", file=sys.stderr)
         return 2
     if args.action == "show":
-        for i, item in enumerate(mission.items):
+        for i, item in enumerate(plan.mission):
             print(f"{i:3d} {item.describe()}")
-    elif args.action == "convert":
-        if not args.out:
-            print("minave mission: error: convert needs --out FILE", file=sys.stderr)
-            return 2
-        try:
-            mission.save_wpl(Path(args.out))
-        except OSError as err:
-            print(f"minave mission: error: cannot write --out {args.out}: {err.strerror or err}", file=sys.stderr)
-            return 2
-        print(f"wrote {len(mission.items)} items to {args.out}")
+        for name, items in (("fence", plan.fence), ("rally", plan.rally)):
+            for i, item in enumerate(items):
+                print(f"{name} {i:3d} {item.describe()}")
+        return 0
+    out = args.out_file or args.out
+    if not out:
+        print("minave mission: error: convert needs OUT (or --out FILE)", file=sys.stderr)
+        return 2
+    try:
+        left = write_mission_file(Path(out), plan)
+    except OSError as err:
+        print(f"minave mission: error: cannot write {out}: {err.strerror or err}", file=sys.stderr)
+        return 2
+    print(
+        f"wrote {len(plan.mission)} items to {out}"
+        + (f" (not {', '.join(left)}: a .waypoints file has none)" if left else "")
+    )
     return 0
 
 
@@ -675,10 +683,13 @@ def build_parser() -> argparse.ArgumentParser:
     fuzz.add_argument("--parser", action="append", help="only this parser (repeatable; default: every parser)")
     fuzz.set_defaults(func=_fuzz)
 
-    mission = sub.add_parser("mission", help="QGC WPL 110 mission files")
+    mission = sub.add_parser("mission", help="mission files: QGC .plan (JSON) and QGC WPL 110 (.waypoints, .txt)")
     mission.add_argument("action", choices=["show", "convert"])
-    mission.add_argument("file")
-    mission.add_argument("--out", type=output_file, help="the file convert writes (no default: convert needs it)")
+    mission.add_argument("file", help="a .plan or a QGC WPL 110 file (told apart by their content)")
+    mission.add_argument(
+        "out_file", nargs="?", type=output_file, metavar="OUT", help="convert: the file to write (.plan, else WPL 110)"
+    )
+    mission.add_argument("--out", type=output_file, help="convert: the file to write, as OUT")
     mission.set_defaults(func=_mission)
 
     config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")
