@@ -198,9 +198,9 @@ def position_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None
     return None
 
 
-def no_space_text(count: int) -> str:
-    """The NO_SPACE refusal, with the limit."""
-    return f"{count} items exceed the mission store of {MAX_ITEMS} items (home included)"
+def no_space_text(count: int, capacity: int = MAX_ITEMS) -> str:
+    """The NO_SPACE refusal, with the limit (the mission's counts home)."""
+    return f"{count} items exceed the store of {capacity}"
 
 
 def frame_problem(frame: int) -> str | None:

@@ -689,7 +689,7 @@ def build_parser() -> argparse.ArgumentParser:
     mission.add_argument(
         "out_file", nargs="?", type=output_file, metavar="OUT", help="convert: the file to write (.plan, else WPL 110)"
     )
-    mission.add_argument("--out", type=output_file, help="convert: the file to write, as OUT")
+    mission.add_argument("--out", type=output_file, help="convert: the file to write, as OUT (no default: OUT or --out)")
     mission.set_defaults(func=_mission)
 
     config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")

@@ -9,7 +9,8 @@ protocol rooms: streams (``streams.py``), commands (``commands.py``), parameters
 with the channel's codec and hands each message to ``handle``, which looks its type up in
 one explicit table (``self.handlers``) after the target check; a message that breaks its
 handler is refused with a STATUSTEXT and counted, never fatal. ``poll(now_us)`` does the
-timed work: the vehicle's STATUSTEXT and MISSION_ITEM_REACHED, HOME_POSITION whenever home
+timed work: the vehicle's STATUSTEXT (a long one in MAVLink 2 chunks, ``statustext.py``)
+and MISSION_ITEM_REACHED, MISSION_CURRENT when the current item changes, HOME_POSITION whenever home
 is set or moves (as ArduPilot sends it on a change), queued parameters, mission
 retries and timeouts, FTP burst data, the 1 Hz HEARTBEAT and every stream that is due, all
 on the vehicle clock. Replies and telemetry go to each channel's outbox; the adapter (or an
@@ -34,9 +35,12 @@ from autopilot.link.ftp import FtpServer
 from autopilot.link.mission_protocol import MissionProtocol, MissionStore
 from autopilot.link.param_protocol import ParamProtocol, param_pck
 from autopilot.link.signing import disable_signing, enable_signing
+from autopilot.link.statustext import StatusTextIds, chunks
 from autopilot.link.streams import DEFAULT_RATES_HZ, GROUPS, STREAM_BY_NAME, heartbeat
-from autopilot.mission import Mission, MissionItem
+from autopilot.mission import MAX_ITEMS, Mission, MissionItem
 from autopilot.vehicle import Vehicle
+from autopilot.vehicle.fence import MAX_FENCE_ITEMS
+from autopilot.vehicle.rally import MAX_RALLY_POINTS
 
 __all__ = ["LinkCore", "FTP_PACKETS_PER_POLL"]
 
@@ -44,7 +48,6 @@ M = mavlink
 FTP_PACKETS_PER_POLL = 64
 HEARTBEAT_PERIOD_US = 1_000_000
 UNSET_CHANNELS = (0, 0, 0, 0)  # override channels a GCS does not set: "no pulse", ignored
-STATUSTEXT_LEN = 50
 
 
 class LinkCore:
@@ -70,7 +73,9 @@ class LinkCore:
         self.ftp = FtpServer(ftp_root, {"@PARAM/param.pck": self._param_file, "@MINAVE/path.json": self._path_file})
         self.next_heartbeat_us = 0
         self.home_sent: LocalFrame | None = None  # the home the last HOME_POSITION announced
+        self.mission_current_sent: tuple[int, ...] | None = None  # the MISSION_CURRENT last announced
         self.statustext_sent = 0
+        self.statustext_ids = StatusTextIds()
         self.handler_errors = 0
         self.handlers: dict[str, Callable[[Channel, Any, int], None]] = {
             "HEARTBEAT": self.on_heartbeat,
@@ -117,9 +122,15 @@ class LinkCore:
             item.validate(count)
 
         return {
-            M.MAV_MISSION_TYPE_MISSION: MissionStore("Mission", mission_items, check_mission_item, install_mission),
-            M.MAV_MISSION_TYPE_FENCE: MissionStore("Fence", v.fence_items, v.check_fence_item, v.load_fence),
-            M.MAV_MISSION_TYPE_RALLY: MissionStore("Rally", v.rally_items, v.check_rally_item, v.load_rally),
+            M.MAV_MISSION_TYPE_MISSION: MissionStore(
+                "Mission", mission_items, check_mission_item, install_mission, MAX_ITEMS
+            ),
+            M.MAV_MISSION_TYPE_FENCE: MissionStore(
+                "Fence", v.fence_items, v.check_fence_item, v.load_fence, MAX_FENCE_ITEMS
+            ),
+            M.MAV_MISSION_TYPE_RALLY: MissionStore(
+                "Rally", v.rally_items, v.check_rally_item, v.load_rally, MAX_RALLY_POINTS
+            ),
         }
 
     def _param_file(self, query: str) -> bytes:
@@ -141,9 +152,14 @@ class LinkCore:
         if self.on_params_changed is not None:
             self.on_params_changed()
 
-    def statustext(self, severity: int, text: str) -> None:
-        for ch in self.channels:
-            ch.send(M.MAVLink_statustext_message(severity, text.encode()[:STATUSTEXT_LEN]))
+    def statustext(self, severity: int, text: str, only: Channel | None = None) -> None:
+        """``text`` to every channel (or ``only`` one), in chunks when it is longer than 50 bytes."""
+        messages = [
+            M.MAVLink_statustext_message(severity, part, i, seq) for part, i, seq in chunks(text, self.statustext_ids)
+        ]
+        for ch in self.channels if only is None else [only]:
+            for message in messages:
+                ch.send(message)
         self.statustext_sent += 1
 
     # --- in ----------------------------------------------------------------------------------
@@ -171,8 +187,7 @@ class LinkCore:
             handler(ch, msg, now_us)
         except Exception as err:  # a message that breaks its handler is refused, never fatal
             self.handler_errors += 1
-            text = f"Bad {msg.get_type()}: {err}".encode()[:STATUSTEXT_LEN]
-            ch.send(M.MAVLink_statustext_message(M.MAV_SEVERITY_WARNING, text))
+            self.statustext(M.MAV_SEVERITY_WARNING, f"Bad {msg.get_type()}: {err}", only=ch)
 
     def _for_us(self, msg: Any) -> bool:
         system = getattr(msg, "target_system", 0)
@@ -195,6 +210,12 @@ class LinkCore:
             seq = reached.popleft()
             for ch in self.channels:
                 ch.send(M.MAVLink_mission_item_reached_message(seq))
+        current = STREAM_BY_NAME["MISSION_CURRENT"].build(self, now_us)
+        key = (current.seq, current.total, current.mission_state, current.mission_mode)
+        if key != self.mission_current_sent:  # on a change, as well as on its stream
+            self.mission_current_sent = key
+            for ch in self.channels:
+                ch.send(current)
         for ch in self.channels:
             self.params.poll(ch)
             self.missions.poll(ch, now_us)

@@ -9,9 +9,13 @@ MissionItemProtocol: while one sysid/compid uploads, another's MISSION_COUNT and
 that type are DENIED (whatever channel they come on), so two uploads never mix; a stalled
 upload frees the type when it is cancelled. The vehicle
 asks for each item with MISSION_REQUEST_INT, re-asks after MISSION_TIMEOUT_S on the vehicle
-clock, and gives up after MISSION_RETRIES (OPERATION_CANCELLED, the old store kept). Each
-item is checked as it arrives and the whole set before it is installed, so a refused item
-ends the transfer with its MAV_MISSION_RESULT and a STATUSTEXT, and the store is unchanged.
+clock, and gives up after MISSION_RETRIES (OPERATION_CANCELLED, the old store kept). A COUNT
+beyond the store's capacity is NO_SPACE, with the limit in the STATUSTEXT. Each item is
+checked as it arrives, and the transfer goes on past a refused one, so that at its end one
+STATUSTEXT names every refused item ("Mission refused: #3 cmd 84 (VTOL_TAKEOFF), #7 ...",
+in MAVLink 2 chunks when long) and the ACK carries the first one's MAV_MISSION_RESULT; a
+clean set is checked whole before it is installed. A refused upload leaves the store
+unchanged.
 Download is stateless: MISSION_REQUEST_LIST answers a COUNT, each request its item (always
 MISSION_ITEM_INT, which QGroundControl requires). ArduPilot style: the mission's seq 0 is
 home; fence and rally start at 0 with their first item. Outside a transfer a mission item
@@ -27,8 +31,18 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.channel import Channel
+from autopilot.link.statustext import MAX_BYTES
 from autopilot.link.streams import STREAM_BY_NAME
-from autopilot.mission import RELATIVE_FRAMES, Frame, MissionError, MissionItem, frame_problem
+from autopilot.mission import (
+    RELATIVE_FRAMES,
+    Frame,
+    MissionError,
+    MissionItem,
+    Result,
+    command_name,
+    frame_problem,
+    no_space_text,
+)
 
 if TYPE_CHECKING:
     from autopilot.link.core import LinkCore
@@ -40,13 +54,12 @@ __all__ = [
     "item_from_message",
     "MISSION_TIMEOUT_S",
     "MISSION_RETRIES",
-    "MAX_TRANSFER_ITEMS",
+    "refusal_text",
 ]
 
 M = mavlink
 MISSION_TIMEOUT_S = 1.5
 MISSION_RETRIES = 5
-MAX_TRANSFER_ITEMS = 500
 GUIDED_ITEM = 2  # MISSION_ITEM.current: fly to this point now
 _INT_FRAME = {
     Frame.GLOBAL: Frame.GLOBAL_INT,
@@ -64,6 +77,7 @@ class MissionStore:
     items: Callable[[], tuple[MissionItem, ...]]
     check_item: Callable[[MissionItem, int], None]
     install: Callable[[list[MissionItem]], str]
+    capacity: int  # items a COUNT may announce
 
 
 @dataclass
@@ -72,8 +86,29 @@ class Upload:
     count: int
     peer: tuple[int, int]
     items: list[MissionItem] = field(default_factory=list)
+    refused: list[tuple[MissionItem, MissionError]] = field(default_factory=list)
     requested_us: int = 0
     retries: int = 0
+
+
+def refusal_text(store: str, refused: list[tuple[MissionItem, MissionError]]) -> str:
+    """One text naming every refused item (an unsupported one by its command), as many as a
+    chunked STATUSTEXT holds, then how many more."""
+    parts = []
+    for item, err in refused:
+        if err.result == Result.UNSUPPORTED:
+            parts.append(f"#{item.seq} {command_name(item.command)}")
+        else:
+            parts.append(f"#{item.seq} " + str(err).removeprefix(f"item {item.seq}: "))
+    head = f"{store} refused: "
+    text = head + ", ".join(parts)
+    if len(text.encode()) <= MAX_BYTES:
+        return text
+    for shown in range(len(parts) - 1, 0, -1):
+        text = head + ", ".join(parts[:shown]) + f" and {len(parts) - shown} more"
+        if len(text.encode()) <= MAX_BYTES:
+            return text
+    return head + f"{len(parts)} items"
 
 
 def item_from_message(msg: Any) -> MissionItem:
@@ -142,8 +177,12 @@ class MissionProtocol:
             return
         if self._deny_other(ch, peer, kind):
             return
-        if msg.count > MAX_TRANSFER_ITEMS:
+        store = self.stores[kind]
+        if msg.count > store.capacity:
             self._ack(ch, peer, M.MAV_MISSION_NO_SPACE, kind)
+            self.core.statustext(
+                M.MAV_SEVERITY_WARNING, f"{store.name} refused: {no_space_text(msg.count, store.capacity)}"
+            )
             return
         busy = self._upload_of(kind)  # this ground station's own upload, perhaps on another channel
         if busy is not None:
@@ -186,17 +225,21 @@ class MissionProtocol:
             self._ack(ch, peer, M.MAV_MISSION_INVALID_SEQUENCE, up.mission_type)
             return
         item = item_from_message(msg)
+        store = self.stores[up.mission_type]
         try:
-            self.stores[up.mission_type].check_item(item, up.count)
+            store.check_item(item, up.count)
         except MissionError as err:
-            self._refuse(ch, peer, up.mission_type, err)
-            return
+            up.refused.append((item, err))  # the transfer goes on: the end names every one
         up.items.append(item)
         up.retries = 0
         if len(up.items) < up.count:
             self._request(ch, up, now_us)
             return
         del ch.transfers[up.mission_type]
+        if up.refused:
+            self._ack(ch, peer, up.refused[0][1].result, up.mission_type)
+            self.core.statustext(M.MAV_SEVERITY_WARNING, refusal_text(store.name, up.refused))
+            return
         self._install(ch, peer, up.mission_type, up.items)
 
     def _install(self, ch: Channel, peer: tuple[int, int], kind: int, items: list[MissionItem]) -> None:

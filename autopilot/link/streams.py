@@ -268,6 +268,12 @@ def position_target_global_int(core: LinkCore, now_us: int) -> Any:
     )
 
 
+def mission_current_seq(core: LinkCore) -> int:
+    """The current item, never past the last one (a completed mission names its last item)."""
+    v = core.vehicle
+    return min(v.mission_current, max(len(v.missions) - 1, 0))
+
+
 def mission_current(core: LinkCore, now_us: int) -> Any:
     """The current item, the number of items after home (UINT16_MAX without a mission), the
     mission's state and whether the mode flies it (1) or it is suspended (2), as ArduPilot."""
@@ -282,7 +288,7 @@ def mission_current(core: LinkCore, now_us: int) -> Any:
     else:
         state = M.MISSION_STATE_ACTIVE if auto else M.MISSION_STATE_PAUSED
     total = len(runner) - 1 if runner.active else UINT16_UNKNOWN
-    return M.MAVLink_mission_current_message(v.mission_current, total, state, 1 if auto else 2)
+    return M.MAVLink_mission_current_message(mission_current_seq(core), total, state, 1 if auto else 2)
 
 
 def servo_output_raw(core: LinkCore, now_us: int) -> Any:

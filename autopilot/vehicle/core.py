@@ -218,7 +218,6 @@ class Vehicle:
         return self.modes.mode
 
     def say(self, severity: Severity, text: str) -> None:
-        text = text[:50]  # STATUSTEXT's field
         self.messages.append((int(severity), text))
         self.event_log.append((self.nav_t_us, int(severity), text))
         if self.on_event is not None:

@@ -43,7 +43,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from autopilot.guidance.paths import Circle, Path, PathSpecError, Waypoints
-from autopilot.mission import Cmd, Mission, MissionItem
+from autopilot.mission import MAX_ITEMS, Cmd, Mission, MissionItem
 
 __all__ = ["MissionRunner", "Leg", "MissionWalkError", "MAX_RUN", "MIN_LEG_M"]
 
@@ -82,7 +82,8 @@ class MissionRunner:
         self.mission = Mission()
         self.index = 0
         self.jump_counts: dict[int, int] = {}
-        self.reached: deque[int] = deque(maxlen=64)  # outbox: the link reports and drains it
+        # outbox: the link reports and drains it each poll; one walk reaches each item at most once
+        self.reached: deque[int] = deque(maxlen=MAX_ITEMS + 1)
         self.history: deque[int] = deque(maxlen=512)  # every item reached, for logs and tests
         self.leg: Leg | None = None
         self.started = False  # a leg of this mission has been flown

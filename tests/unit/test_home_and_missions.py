@@ -355,9 +355,9 @@ def test_mission_current_carries_the_total_and_the_mission_state(gcs):
     assert (last.total, last.mission_state) == (0xFFFF, M.MISSION_STATE_NO_MISSION)
     items = [(0, 16, 0, *HOME[:2], 0.0)] + [(6, 16, 0, *h.latlon(1000.0 * k, 0.0), 100.0) for k in (1, 2, 3)]
     assert gcs.upload(0, items).type == M.MAV_MISSION_ACCEPTED
-    gcs.station.take("MISSION_CURRENT")
-    msg = gcs.expect("MISSION_CURRENT", 1.5)
-    assert (msg.seq, msg.total, msg.mission_state, msg.mission_mode) == (1, 3, M.MISSION_STATE_ACTIVE, 1)
+    gcs.station.take("MISSION_CURRENT")  # each change is sent at once: wait for the flight's
+    msg = gcs.expect("MISSION_CURRENT", 1.5, mission_state=M.MISSION_STATE_ACTIVE)
+    assert (msg.seq, msg.total, msg.mission_mode) == (1, 3, 1)
     gcs.v.set_mode(Mode.LOITER)
     gcs.station.take("MISSION_CURRENT")
     msg = gcs.expect("MISSION_CURRENT", 1.5)
