@@ -7,9 +7,14 @@ from the same ground station restarts it; the three types transfer independently
 ArduPilot's do). One ground station uploads a type at a time, as in ArduPilot's
 MissionItemProtocol: while one sysid/compid uploads, another's MISSION_COUNT and items of
 that type are DENIED (whatever channel they come on), so two uploads never mix; a stalled
-upload frees the type when it is cancelled. The vehicle
-asks for each item with MISSION_REQUEST_INT, re-asks after MISSION_TIMEOUT_S on the vehicle
-clock, and gives up after MISSION_RETRIES (OPERATION_CANCELLED, the old store kept). A COUNT
+upload frees the type when it is cancelled. The vehicle asks for each item with
+MISSION_REQUEST_INT, in order, keeping up to REQUEST_WINDOW requests ahead of the items it
+has (the link is serviced once a loop, 100 Hz: one request at a time would cap an upload at
+100 items/s, a 1000-item mission at 10 s; a ground station answers each request with its
+item, as QGroundControl, MAVProxy and MAVSDK do). An item ahead of the one expected (one
+before it was lost) is dropped; with no progress for MISSION_TIMEOUT_S on the vehicle clock
+the window is asked again from the first missing item, and after MISSION_RETRIES the vehicle
+gives up (OPERATION_CANCELLED, the old store kept). A COUNT
 beyond the store's capacity is NO_SPACE, with the limit in the STATUSTEXT. Each item is
 checked as it arrives, and the transfer goes on past a refused one, so that at its end one
 STATUSTEXT names every refused item ("Mission refused: #3 cmd 84 (VTOL_TAKEOFF), #7 ...",
@@ -54,12 +59,14 @@ __all__ = [
     "item_from_message",
     "MISSION_TIMEOUT_S",
     "MISSION_RETRIES",
+    "REQUEST_WINDOW",
     "refusal_text",
 ]
 
 M = mavlink
 MISSION_TIMEOUT_S = 1.5
 MISSION_RETRIES = 5
+REQUEST_WINDOW = 8  # item requests outstanding during an upload
 GUIDED_ITEM = 2  # MISSION_ITEM.current: fly to this point now
 _INT_FRAME = {
     Frame.GLOBAL: Frame.GLOBAL_INT,
@@ -87,7 +94,8 @@ class Upload:
     peer: tuple[int, int]
     items: list[MissionItem] = field(default_factory=list)
     refused: list[tuple[MissionItem, MissionError]] = field(default_factory=list)
-    requested_us: int = 0
+    requested_us: int = 0  # when the window was last asked for or moved on
+    next_request: int = 0  # the next seq to ask for
     retries: int = 0
 
 
@@ -194,8 +202,12 @@ class MissionProtocol:
         self._request(ch, up, now_us)
 
     def _request(self, ch: Channel, up: Upload, now_us: int) -> None:
+        """Ask for the items after those received, up to REQUEST_WINDOW ahead."""
         up.requested_us = now_us
-        ch.send(M.MAVLink_mission_request_int_message(up.peer[0], up.peer[1], len(up.items), up.mission_type))
+        up.next_request = max(up.next_request, len(up.items))
+        while up.next_request < min(up.count, len(up.items) + REQUEST_WINDOW):
+            ch.send(M.MAVLink_mission_request_int_message(up.peer[0], up.peer[1], up.next_request, up.mission_type))
+            up.next_request += 1
 
     def poll(self, ch: Channel, now_us: int) -> None:
         for up in list(ch.transfers.values()):
@@ -208,6 +220,7 @@ class MissionProtocol:
                 del ch.transfers[up.mission_type]
                 continue
             up.retries += 1
+            up.next_request = len(up.items)  # ask the window again from the first missing item
             self._request(ch, up, now_us)
 
     def on_item(self, ch: Channel, msg: Any, now_us: int) -> None:
@@ -220,10 +233,7 @@ class MissionProtocol:
             self._outside_transfer(ch, msg, peer)
             return
         if msg.seq != len(up.items):
-            if msg.seq < len(up.items):
-                return  # a duplicate of one we have; the pending request stands
-            self._ack(ch, peer, M.MAV_MISSION_INVALID_SEQUENCE, up.mission_type)
-            return
+            return  # a duplicate, or one after a lost item: the requests stand, the timeout re-asks
         item = item_from_message(msg)
         store = self.stores[up.mission_type]
         try:

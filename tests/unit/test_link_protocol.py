@@ -232,7 +232,7 @@ def test_a_stalled_upload_is_retried_on_the_vehicle_clock_then_cancelled(gcs):
     while gcs.h.now_us - t0 < 10e6:
         gcs.h.run(0.05)
         for m in gcs.station.pump():
-            if m.get_type() == "MISSION_REQUEST_INT":
+            if m.get_type() == "MISSION_REQUEST_INT" and m.seq == 0:  # each round asks the window from 0
                 requests.append((gcs.h.now_us - t0) / 1e6)
             if m.get_type() == "MISSION_ACK":
                 assert m.type == M.MAV_MISSION_OPERATION_CANCELLED
