@@ -40,6 +40,7 @@ __all__ = [
     "read_wpl",
     "write_wpl",
     "item_from_values",
+    "FieldError",
     "FLOAT_FRAME",
 ]
 
@@ -410,27 +411,32 @@ _WPL_FIELDS = (
 )
 
 
+class FieldError(ValueError):
+    """A file's item value that cannot be carried: ``param`` its index in p1..p7, ``name``
+    what it is, ``detail`` what is wrong with it."""
+
+    def __init__(self, param: int, name: str, detail: str) -> None:
+        super().__init__(f"{name} {detail}")
+        self.param, self.name, self.detail = param, name, detail
+
+
 def item_from_values(
     seq: int, command: int, frame: int, params: list[float], current: int = 0, autocontinue: int = 1
 ) -> MissionItem:
     """An item from a file's seven parameters (p5/p6 in degrees), checked as a file is: a
-    position command's latitude and longitude finite and in range; another command's NaN x/y
-    read as 0 (QGC writes them null). Raises ValueError naming the field."""
+    position command's latitude, longitude and altitude finite and in range; another
+    command's NaN x/y read as 0 (QGC writes them null). Raises FieldError naming the field."""
     lat, lon = params[4], params[5]
     if command not in POSITION_COMMANDS:
         lat = lat if math.isfinite(lat) else 0.0
         lon = lon if math.isfinite(lon) else 0.0
-    for name, value, limit in (("latitude", lat, 90.0), ("longitude", lon, 180.0)):
+    for index, name, value, limit in ((4, "latitude", lat, 90.0), (5, "longitude", lon, 180.0)):
         if not math.isfinite(value):
-            raise ValueError(f"{name} {value} is not a finite number")
+            raise FieldError(index, name, f"{value} is not a finite number")
         if abs(value) > limit:
-            raise ValueError(f"{name} {value:g} outside -{limit:g}..{limit:g}")
+            raise FieldError(index, name, f"{value:g} outside -{limit:g}..{limit:g}")
     if command in POSITION_COMMANDS and not math.isfinite(params[6]):
-        raise ValueError(f"altitude {params[6]} is not a finite number")
-    if not 0 <= command <= 0xFFFF:
-        raise ValueError(f"command {command} outside 0..65535")
-    if not 0 <= frame <= 0xFF:
-        raise ValueError(f"frame {frame} outside 0..255")
+        raise FieldError(6, "altitude", f"{params[6]} is not a finite number")
     return MissionItem(
         seq,
         command,
@@ -470,6 +476,9 @@ def read_wpl(path: Path) -> list[MissionItem]:
             except ValueError:
                 field = f"field {i + 1} ({_WPL_FIELDS[i]})"
                 raise MissionError(f"{path}:{lineno}: {field}: {text!r} is not a number") from None
+        for i, limit in ((0, 0xFFFF), (1, 0xFF), (2, 0xFF), (3, 0xFFFF)):
+            if not 0 <= values[i] <= limit:
+                raise MissionError(f"{path}:{lineno}: field {i + 1} ({_WPL_FIELDS[i]}): {f[i]} outside 0..{limit}")
         command = int(values[3])
         if command == 0 and not items:
             command = Cmd.NAV_WAYPOINT  # Mission Planner's home line
@@ -479,8 +488,8 @@ def read_wpl(path: Path) -> list[MissionItem]:
         try:
             frame, current = int(values[2]), int(values[1])
             item = item_from_values(len(items), command, frame, values[4:11], current, int(autocontinue))
-        except ValueError as err:
-            raise MissionError(f"{path}:{lineno}: {err}") from None
+        except FieldError as err:
+            raise MissionError(f"{path}:{lineno}: field {err.param + 5} ({err.name}): {err.detail}") from None
         items.append(item)
     return items
 

@@ -37,6 +37,7 @@ from autopilot.atomic_file import write_atomic
 from autopilot.mission import (
     FLOAT_FRAME,
     Cmd,
+    FieldError,
     Frame,
     MissionError,
     MissionItem,
@@ -222,8 +223,8 @@ def _mission(obj: Any) -> list[MissionItem]:
             params[0] = float(seq_of_jump_id[target])
         try:
             items.append(item_from_values(seq, f.command, f.frame, params, 0, int(f.autocontinue)))
-        except ValueError as err:
-            raise _Bad(f.where, str(err)) from None
+        except FieldError as err:
+            raise _Bad(f"{f.where}.params[{err.param}] ({err.name})", err.detail) from None
     return items
 
 
@@ -254,7 +255,7 @@ def _fence(obj: Any) -> list[MissionItem]:
         rows.append((FENCE_RETURN_POINT, 0.0, point, Frame.GLOBAL_RELATIVE_ALT))
     try:
         return [item_from_values(i, c, fr, [p1, 0.0, 0.0, 0.0, *pt]) for i, (c, p1, pt, fr) in enumerate(rows)]
-    except ValueError as err:
+    except FieldError as err:
         raise _Bad("geoFence", str(err)) from None
 
 
@@ -267,8 +268,8 @@ def _rally(obj: Any) -> list[MissionItem]:
         point = _point(p, f"rallyPoints.points[{i}]", 3)
         try:
             items.append(item_from_values(i, RALLY_POINT, Frame.GLOBAL_RELATIVE_ALT, [0.0] * 4 + point))
-        except ValueError as err:
-            raise _Bad(f"rallyPoints.points[{i}]", str(err)) from None
+        except FieldError as err:
+            raise _Bad(f"rallyPoints.points[{i}][{err.param - 4}]", err.detail) from None
     return items
 
 
