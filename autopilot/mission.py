@@ -177,6 +177,10 @@ POSITION_COMMANDS = {
 }
 
 
+# p4 is a yaw these may leave NaN ("unset"); any other NaN parameter is refused, as AP_Mission
+YAW_NAN_COMMANDS = {Cmd.NAV_WAYPOINT, Cmd.NAV_LAND, Cmd.NAV_TAKEOFF}
+
+
 def command_name(command: int) -> str:
     """``cmd 84 (VTOL_TAKEOFF)``, or ``cmd N`` for a number MAVLink does not name here."""
     name = COMMAND_NAMES.get(command)
@@ -284,6 +288,8 @@ class MissionItem:
         if self.command not in SUPPORTED:
             raise MissionError(f"{where}: {command_name(self.command)} is not supported", Result.UNSUPPORTED, self.seq)
         for name in ("param1", "param2", "param3", "param4", "alt_m"):
+            if name == "param4" and self.command in YAW_NAN_COMMANDS and math.isnan(self.param4):
+                continue  # the yaw, unset (QGroundControl sends NaN), as ArduPilot allows
             if not math.isfinite(getattr(self, name)):
                 raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
         if self.command == Cmd.DO_SET_HOME and self.param1 not in (0.0, 1.0):
@@ -441,7 +447,10 @@ def item_from_values(
         seq,
         command,
         _INT_FRAME.get(frame, frame),
-        *params[:4],
+        params[0],
+        params[1],
+        params[2],
+        params[3],
         int(round(lat * 1e7)),
         int(round(lon * 1e7)),
         params[6],

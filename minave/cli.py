@@ -264,6 +264,7 @@ def _fuzz(args: argparse.Namespace) -> int:
 
 
 def _mission(args: argparse.Namespace) -> int:
+    from autopilot.link.mission_protocol import refusal_text
     from autopilot.mission import MissionError
     from sitl.runners.mission_files import read_mission_file, write_mission_file
 
@@ -278,6 +279,14 @@ def _mission(args: argparse.Namespace) -> int:
         for name, items in (("fence", plan.fence), ("rally", plan.rally)):
             for i, item in enumerate(items):
                 print(f"{name} {i:3d} {item.describe()}")
+        refused = []
+        for item in plan.mission:
+            try:
+                item.validate(len(plan.mission))
+            except MissionError as err:
+                refused.append((item, err))
+        if refused:
+            print(f"the vehicle would refuse it: {refusal_text('Mission', refused)}")
         return 0
     out = args.out_file or args.out
     if not out:
@@ -689,7 +698,7 @@ def build_parser() -> argparse.ArgumentParser:
     mission.add_argument(
         "out_file", nargs="?", type=output_file, metavar="OUT", help="convert: the file to write (.plan, else WPL 110)"
     )
-    mission.add_argument("--out", type=output_file, help="convert: the file to write, as OUT (no default: OUT or --out)")
+    mission.add_argument("--out", type=output_file, help="convert: the file to write, as OUT (no default: give one)")
     mission.set_defaults(func=_mission)
 
     config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")

@@ -141,8 +141,11 @@ def write_doc(tmp_path, doc: dict, name: str = "p.plan"):
 
 
 # --- reading a .plan as QGC flattens it ---------------------------------------------------------
-def test_a_plan_flattens_to_home_takeoff_survey_items_jump_and_the_regenerated_landing(tmp_path):
-    plan = read_plan(write_doc(tmp_path, plan_doc()))
+@pytest.mark.parametrize("scan", ["survey", "CorridorScan"])
+def test_a_plan_flattens_to_home_takeoff_survey_items_jump_and_the_regenerated_landing(tmp_path, scan):
+    doc = plan_doc()
+    doc["mission"]["items"][2]["complexItemType"] = scan  # both store their generated items alike
+    plan = read_plan(write_doc(tmp_path, doc))
     cmds = [it.command for it in plan.mission]
     assert cmds == [16, 22, 16, 16, 206, 16, 206, 16, 206, 16, 206, 177, 189, 206, 2001, 31, 21]
     home = plan.mission[0]
@@ -437,3 +440,4 @@ def test_convert_writes_either_format_from_either(tmp_path, capsys):
     assert main(["mission", "show", str(src)]) == 0
     shown = capsys.readouterr().out
     assert "LOITER_TO_ALT" in shown and "fence   9 5000" in shown and "rally   1 5100" in shown
+    assert "the vehicle would refuse it: Mission refused: #1 cmd 22 (TAKEOFF)" in shown

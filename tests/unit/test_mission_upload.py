@@ -10,7 +10,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.statustext import FIELD_BYTES, MAX_BYTES, StatusTextIds, chunks
-from autopilot.mission import MAX_ITEMS
+from autopilot.mission import MAX_ITEMS, Cmd, MissionError, MissionItem
 from autopilot.vehicle.modes import Severity
 from tests.fakes import HOME
 from tests.unit.test_link_protocol import Gcs
@@ -151,3 +151,12 @@ def test_a_zigzag_of_40_m_legs_reports_every_item_current_and_reached_in_order(g
     assert set(current) >= {1, 2, 3, 4, 5, 6}
     assert max(current) == 6  # never past the last item
     assert current == sorted(current)
+
+
+def test_a_waypoint_with_an_unset_yaw_as_qgc_sends_it_is_accepted_and_other_nans_refused():
+    nan = float("nan")
+    MissionItem(1, Cmd.NAV_WAYPOINT, 6, 0.0, 0.0, 0.0, nan, 473900000, 85400000, 100.0).validate(3)
+    with pytest.raises(MissionError, match="param3 is not finite"):
+        MissionItem(1, Cmd.NAV_WAYPOINT, 6, 0.0, 0.0, nan, 0.0, 473900000, 85400000, 100.0).validate(3)
+    with pytest.raises(MissionError, match="param4 is not finite"):
+        MissionItem(1, Cmd.NAV_LOITER_UNLIM, 6, 0.0, 0.0, 0.0, nan, 473900000, 85400000, 100.0).validate(3)
