@@ -4,10 +4,12 @@ An item keeps MISSION_ITEM_INT's fields (lat/lon in degE7, altitude in metres, i
 frame: above home in a RELATIVE_ALT frame, above mean sea level in a GLOBAL one; a terrain
 frame is refused, there is no terrain data). ``alt_above_home`` is the one conversion every
 altitude that arrives in a frame goes through (mission items, commands, rally points), against
-the home of the moment. Supported
-commands are the ones the navigator flies; anything else, an unsupported frame or an
-out-of-range value is refused with a reason and a MAV_MISSION_RESULT code, and the
-previous mission stays. Item 0 is home, as QGroundControl and MAVProxy send it.
+the home of the moment. An item may carry any command (``Cmd`` numbers ArduPlane's set and
+the other vehicles' ones, so a refusal names them); the supported commands are the ones the
+navigator flies; anything else, an unsupported frame or an out-of-range value is refused
+with a reason and a MAV_MISSION_RESULT code, and the previous mission stays. Item 0 is home,
+as QGroundControl and MAVProxy send it. A WPL file is read as pymavlink's mavwp and
+ArduPilot read it, and a value it cannot carry is refused naming the line and the field.
 This module knows the numeric MAVLink codes (they are the mission's data) but no
 MAVLink library: the adapter converts messages to items.
 """

@@ -160,3 +160,19 @@ def test_a_waypoint_with_an_unset_yaw_as_qgc_sends_it_is_accepted_and_other_nans
         MissionItem(1, Cmd.NAV_WAYPOINT, 6, 0.0, 0.0, nan, 0.0, 473900000, 85400000, 100.0).validate(3)
     with pytest.raises(MissionError, match="param4 is not finite"):
         MissionItem(1, Cmd.NAV_LOITER_UNLIM, 6, 0.0, 0.0, 0.0, nan, 473900000, 85400000, 100.0).validate(3)
+
+
+def test_a_hundred_waypoints_reached_in_one_step_are_all_reported_in_order(gcs):
+    """Waypoints on one spot are reached together, in one navigation step: none is lost."""
+    h = gcs.h
+    h.world.north_m, h.world.east_m, h.world.heading_rad = -150.0, 0.0, 0.0
+    spot = (6, 16, 0, *h.latlon(300.0, 0.0), 100.0)
+    items = [(0, 16, 0, *HOME[:2], 0.0), *[spot] * 100, (6, 16, 0, *h.latlon(900.0, 0.0), 100.0)]
+    assert gcs.upload(0, items).type == M.MAV_MISSION_ACCEPTED
+    reached: list[int] = []
+    for _ in range(400):  # 40 s
+        h.run(0.1)
+        reached += [m.seq for m in gcs.station.pump() if m.get_type() == "MISSION_ITEM_REACHED"]
+        if 100 in reached:
+            break
+    assert reached == list(range(1, 101))
