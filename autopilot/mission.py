@@ -468,7 +468,7 @@ def read_wpl(path: Path) -> list[MissionItem]:
     0 read as a waypoint. Not checked against the vehicle (the store they go to does that); a
     line that cannot be read raises MissionError naming the line and the field."""
     try:
-        lines = Path(path).read_text().splitlines()
+        lines = Path(path).read_text(encoding="utf-8-sig").splitlines()  # a BOM some editors write
     except UnicodeDecodeError:
         raise MissionError(f"{path}: not a text file") from None
     if not lines or not lines[0].startswith("QGC WPL 110"):

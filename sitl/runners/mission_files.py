@@ -298,7 +298,7 @@ def parse_plan(text: str) -> Plan:
 
 def _text(path: Path) -> str:
     try:
-        return Path(path).read_text()
+        return Path(path).read_text(encoding="utf-8-sig")  # a BOM some editors write
     except UnicodeDecodeError:
         raise MissionError(f"{path}: not a text file") from None
 

@@ -332,10 +332,11 @@ def test_a_wpl_with_mixed_tabs_and_spaces_and_gaps_in_seq_is_read_and_renumbered
     Mission.from_items(items)  # a store takes them as they are
 
 
-def test_mission_planners_home_line_of_command_0_is_a_waypoint(tmp_path):
+def test_mission_planners_home_line_of_command_0_is_a_waypoint_and_a_bom_is_skipped(tmp_path):
     path = tmp_path / "mp.waypoints"
-    path.write_text("QGC WPL 110\n0\t1\t0\t0\t0\t0\t0\t0\t47.385\t8.541\t488\t1\n")
+    path.write_text("\ufeffQGC WPL 110\n0\t1\t0\t0\t0\t0\t0\t0\t47.385\t8.541\t488\t1\n", encoding="utf-8")
     assert read_wpl(path)[0].command == Cmd.NAV_WAYPOINT
+    assert read_mission_file(path).mission[0].command == Cmd.NAV_WAYPOINT
 
 
 # --- a bad file is one line naming where and what ------------------------------------------------
