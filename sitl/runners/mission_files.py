@@ -218,9 +218,9 @@ def _mission(obj: Any) -> list[MissionItem]:
         params = list(f.params)
         if f.command == Cmd.DO_JUMP:
             target = params[0]
-            if target not in seq_of_jump_id:
+            if not (math.isfinite(target) and target.is_integer() and int(target) in seq_of_jump_id):
                 raise _Bad(f"{f.where}.params[0]", f"DO_JUMP to doJumpId {target:g}: no item has it")
-            params[0] = float(seq_of_jump_id[target])
+            params[0] = float(seq_of_jump_id[int(target)])
         try:
             items.append(item_from_values(seq, f.command, f.frame, params, 0, int(f.autocontinue)))
         except FieldError as err:
