@@ -116,6 +116,10 @@ class ParamRegistry:
                     return problem
         return None
 
+    def pairs(self) -> tuple[ParamPair, ...]:
+        """The limit pairs that must stay ordered."""
+        return tuple(self._pairs)
+
     def declare(self, specs: Iterable[ParamSpec]) -> None:
         for spec in specs:
             if spec.name in self._specs:

@@ -40,6 +40,7 @@ __all__ = [
     "Parametric",
     "PathSpecError",
     "path_from_spec",
+    "path_types",
 ]
 
 _SAMPLES = 2000
@@ -444,6 +445,11 @@ _BUILDERS: dict[str, Any] = {
     "waypoints": Waypoints,
     "parametric": Parametric,
 }
+
+
+def path_types() -> dict[str, tuple[frozenset[str], frozenset[str], type]]:
+    """Each ``[path]`` type: its required keys, its optional keys and the class it builds."""
+    return {kind: (frozenset(_REQUIRED[kind]), frozenset(_OPTIONAL[kind]), cls) for kind, cls in _BUILDERS.items()}
 
 
 def path_from_spec(spec: Mapping[str, Any]) -> Path:

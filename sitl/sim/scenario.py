@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from minave_data import SCENARIOS, data_path
 
@@ -28,7 +28,7 @@ from autopilot.guidance import LAWS
 from autopilot.guidance.paths import PathSpecError, path_from_spec
 from sitl.sim.faults import INJECTORS, Fault, FaultKind
 
-__all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario", "SCENARIO_DIR"]
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario", "SCENARIO_DIR", "KEY_HELP", "key_reference"]
 
 SCENARIO_DIR = data_path(SCENARIOS)
 
@@ -143,6 +143,40 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
     },
 }
 _TURBULENCE = ("none", "light", "moderate", "severe")
+# what each key means (the documentation's scenario reference is generated from these tables)
+KEY_HELP: dict[str, dict[str, str]] = {
+    "start": {
+        "lat_deg": "latitude of home and of the path's origin (required)",
+        "lon_deg": "longitude of home and of the path's origin (required)",
+        "alt_m": "starting altitude above home; the daemon holds it",
+        "heading_deg": "starting heading, clockwise from north",
+        "airspeed_mps": "starting airspeed",
+        "north_m": "starting position north of home",
+        "east_m": "starting position east of home",
+    },
+    "wind": {
+        "speed_mps": "steady wind speed",
+        "from_deg": "direction the wind blows from, clockwise from north",
+        "turbulence": "JSBSim's MIL-spec turbulence: none, light, moderate or severe",
+        "gust_mps": "amplitude of the 1-cos gusts on the steady wind (0: none)",
+        "gust_every_s": "mean time between gusts",
+    },
+    "run": {
+        "duration_s": "seconds of flight",
+        "seed": "the simulator's noise and turbulence seed",
+        "law": "the guidance law the daemon flies (NAV_LAW)",
+    },
+    "sensors": {
+        "noise": "add the sensor models' noise and biases (false: perfect sensors)",
+        "rc_receiver": "emulate a PPM receiver with signal (false: the ground station's joystick is the RC input)",
+    },
+    "battery": {
+        "capacity_mah": "the simulated pack's capacity",
+        "cells": "its cells in series",
+        "resistance_ohm": "its internal resistance",
+        "avionics_a": "the current drawn besides the motor's",
+    },
+}
 # [section] key -> the Scenario field it fills
 _FIELD_OF: dict[str, dict[str, str]] = {
     "start": {
@@ -170,6 +204,37 @@ _FIELD_OF: dict[str, dict[str, str]] = {
         "avionics_a": "battery_avionics_a",
     },
 }
+
+
+class KeyDoc(NamedTuple):
+    """One scenario key as its reference lists it."""
+
+    section: str
+    key: str
+    type: str
+    allowed: str
+    default: Any  # "required" for a key without one
+    meaning: str
+
+
+def key_reference() -> list[KeyDoc]:
+    """Every key of every plain section: type, what values it takes, default and meaning."""
+    defaults = {f.name: f.default for f in fields(Scenario)}
+    choices = {"turbulence": ", ".join(_TURBULENCE), "law": ", ".join(LAWS)}
+    out = []
+    for section, keys in _SCHEMA.items():
+        for key, (kind, lo, hi) in keys.items():
+            default = defaults[_FIELD_OF[section][key]]
+            if key in choices:
+                allowed = choices[key]
+            elif kind is bool:
+                allowed = "true, false"
+            else:
+                allowed = f"{lo:g} … {hi:g}"
+            required = default is MISSING
+            out.append(KeyDoc(section, key, kind.__name__, allowed, "required" if required else default,
+                              KEY_HELP[section][key]))
+    return out
 
 
 def _check(source: str, section: str, key: str, value: Any, kind: type, lo, hi) -> Any:
