@@ -14,7 +14,7 @@ aircraft still rolled at that rate: the k_d term then slammed the aileron the ot
 the bank overshot full-bank steps by up to 0.9 degree (on the truth attitude; 0.3 with the
 lag, ``tests/sitl/test_campaign.py``). aileron = trim +
 ROLL_U_AIL u + a small integrator for the asymmetric trim the airframe needs. The
-airframe's own roll damping adds to k_d (guidance.md section 4). The paper's k_p = 0.868 is
+airframe's own roll damping adds to k_d (docs/law.md, section 4). The paper's k_p = 0.868 is
 kept; the mapping ROLL_U_AIL = 8 and k_d = 0.15 (paper 0.041) were tuned on the JSBSim model
 so that moderate turbulence during a saturated 17-degree capture turn leaves the true bank
 within 2 degrees of the limit (`minave compare --scenario sinusoid_crosswind --truth`).

@@ -21,7 +21,7 @@ is halved (``COMPASS_GPS_GAIN_SCALE``): the tilt's noise halves (0.28 to 0.15 de
 Without a compass the full weight is kept: the tilt then carries the heading too, and at half
 weight the compass-free heading through a GPS loss came back worse (3.1 to 5.7 degrees RMS,
 ``gps_loss_wind``).
-Known limit (measured, see the README): without a compass, for any one acceleration a heading
+Known limit (measured in SITL with ``minave sitl --no-compass``): without a compass, for any one acceleration a heading
 error can be partly explained by a tilt error, so in long, smooth turns some heading error
 hides in the tilt; the compass-free yaw filter estimates the tilt's effect beside the yaw to
 separate them. A single error-state filter over attitude, velocity and wind would do better

@@ -65,7 +65,7 @@ def wrap_pi(angle: float) -> float:
 
 
 def bank_for_course_rate(course_rate_rps: float, state: GuidanceState, bank_max_rad: float) -> float:
-    """Coordinated-turn bank for a course rate in steady wind (guidance.md 3a):
+    """Coordinated-turn bank for a course rate in steady wind (docs/law.md, section 3a):
     chi' = g tan(phi) cos(chi - psi) / Vg. cos(chi - psi) is kept at least 0.25 in magnitude
     (sign kept) so a crab angle near 90 degrees cannot ask for an unbounded bank."""
     crab = math.cos(state.course_rad - state.heading_rad)

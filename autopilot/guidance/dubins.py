@@ -1,4 +1,4 @@
-"""Shortest Dubins paths: the time-optimal lower bound on joining a path (guidance.md 7).
+"""Shortest Dubins paths: the time-optimal lower bound on joining a path (docs/law.md, section 7).
 
 The six words (LSL, RSR, LSR, RSL, RLR, LRL) are evaluated in the normalised closed form
 (turn radius 1); each candidate is then integrated segment by segment and kept only if it

@@ -1,7 +1,7 @@
 """The paper's law: a virtual particle on the path and a weighted Lyapunov kinematic law.
 
-Theory of operation (guidance.md sections 2-3a; Flores et al. 2013 eqs. 14-21)
-------------------------------------------------------------------------------
+Theory of operation (docs/law.md, sections 2-3a; Flores et al. 2013 eqs. 14-21)
+------------------------------------------------------------------------------------
 A particle sits at parameter t on the path. In its Serret-Frenet frame the aircraft has
 along-track error e_s, cross-track error e_d (+ right) and course error psi~ = chi - psi_f.
 With an approach angle delta(e_d) (odd, e_d sin delta <= 0, |delta| <= psi_a) and

@@ -5,7 +5,7 @@ sum of every preceding byte ('s', 'n', 'p', type and N included), big-endian.
 SENSOR_DATA carries the active-channel mask and then each active channel as int16 BE, in
 the order of the mask's bits from high to low: pitch, roll, gyro z, y, x, accel z, y, x.
 
-Doubts (devices.md 2), kept here and configurable, nowhere else:
+Doubts (docs/devices.md, section 2), kept here and configurable, nowhere else:
   * PACKET_IDS are the CHR-6dm firmware's; the CHR-6d's own numbers were not confirmed.
   * MASK_BYTES: the reference driver reads a 1-byte mask in one place and 2 in another.
   * SCALES: the CHR-6d datasheet (Rev 1.4, SENSOR_DATA) was not available; the defaults are

@@ -4,7 +4,7 @@ Theory of operation
 -------------------
 Every packet starts 0x55 0x55, then an ASCII type. The checksum is the 16-bit sum of every
 byte from the type byte to the last payload byte, sent big-endian in the last two bytes
-(devices.md section 1). Device -> host: 'S' (51 bytes, scaled sensors + 8 PPM/servo
+(docs/devices.md, section 1). Device -> host: 'S' (51 bytes, scaled sensors + 8 PPM/servo
 channels) and 'N' (86 bytes, the same plus GPS). Host -> device: 'SS' (24 bytes, 9 servo
 channels). The IMU block is big-endian int16, the GPS block little-endian int32 (raw
 u-blox style): both orders are kept.
@@ -21,7 +21,7 @@ finds packets in arbitrary chunks: on a bad checksum or an unknown type it drops
 and searches for the next header, counting what it discarded; a partial packet waits for
 more bytes; its buffer is bounded.
 
-Doubts (devices.md 1, kept here and nowhere else):
+Doubts (docs/devices.md, section 1; kept here and nowhere else):
   * MAG_SCALE: ugear uses 2/32768 Gauss per count; the manual lists +-1 Gauss, which would
     be 1/32768. We follow ugear.
   * SERVO_COUNTS_PER_US: counts = 32768 + (pulse_us - 1500) * 65.536 assumes the full
@@ -108,7 +108,7 @@ def checksum(body: bytes) -> int:
 
 
 class MnavSensors(NamedTuple):
-    """The scaled sensor block, raw int16 counts (devices.md 1.3)."""
+    """The scaled sensor block, raw int16 counts (docs/devices.md, section 1.3)."""
 
     accel: tuple[int, int, int]
     gyro: tuple[int, int, int]
@@ -119,7 +119,7 @@ class MnavSensors(NamedTuple):
 
 
 class MnavGps(NamedTuple):
-    """The 'N' packet's GPS block, raw (devices.md 1.4)."""
+    """The 'N' packet's GPS block, raw (docs/devices.md, section 1.4)."""
 
     vel_ned_cmps: tuple[int, int, int]
     lon_e7: int

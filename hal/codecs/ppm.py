@@ -1,4 +1,4 @@
-"""The PPM-decoder serial frame (devices.md 7, the project's own definition).
+"""The PPM-decoder serial frame (docs/devices.md, section 7: the project's own definition).
 
     A5 5A | N channels (u8) | seq (u8) | N x uint16 LE pulse width (us) | flags (u8) | CRC (LE)
 

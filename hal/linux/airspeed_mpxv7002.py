@@ -4,7 +4,7 @@ Volts = the IIO channel's volts (``hal.linux.iio``) x divider (the 0.5-4.5 V out
 the ADC). P[kPa] = 5 (V / Vs) - 2.5 (ratiometric; Vs measured on a second channel when
 wired, else the nominal 5.0 V). The zero offset is the mean of the first ``zero_samples``
 readings, taken with the aircraft still; airspeed = sqrt(2 |dP| / rho0) (EAS).
-Doubt (devices.md 5): the Overo MADC channel numbers and ranges are unconfirmed; they are
+Doubt (docs/devices.md, section 5): the Overo MADC channel numbers and ranges are unconfirmed; they are
 configuration ([board] adc_device, adc_channel, adc_vs_channel, pitot_divider).
 """
 

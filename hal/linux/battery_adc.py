@@ -2,7 +2,7 @@
 
 The driver reports the pin voltages; the vehicle's battery monitor turns them into volts and
 amperes with ArduPilot's calibration parameters (BATT_VOLT_MULT, BATT_AMP_PERVLT,
-BATT_AMP_OFFSET), as ArduPilot's analog backend does. Doubt (devices.md 5): the Overo MADC
+BATT_AMP_OFFSET), as ArduPilot's analog backend does. Doubt (docs/devices.md, section 5): the Overo MADC
 channel numbers and the divider on the power module are unconfirmed; they are configuration
 ([board] battery_voltage_channel, battery_current_channel) and parameters.
 """

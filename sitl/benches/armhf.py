@@ -19,7 +19,7 @@ Theory of operation
 The figures: whether it installed and completed, the cross-track RMS, and the daemon's
 busy time per scheduler call (``cycle_us_*``, from its report) under emulation and on the
 host. Emulation speed says nothing exact about a Cortex-A8; ``A8_SCALING`` states the
-factor the README uses to estimate the board from the host figure, and why.
+factor the bench uses to estimate the board from the host figure (``a8_cycle_us_estimate``), and why.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """What QGroundControl and Mission Planner do when they connect, replayed step by step with
-their timeouts (``shared/reference/gcs-contract.md``), against any peer: a pymavlink UDP
+their timeouts (``docs/ground-stations.md``), against any peer: a pymavlink UDP
 connection to a running daemon (wall clock), or an in-memory ground station whose clock is
 the vehicle's. Neither ground station runs on these machines; this is the contract the tests
 and ``minave bench link`` hold the daemon to.

@@ -24,7 +24,7 @@ from sitl.sim.scenario import Scenario  # noqa: E402
 __all__ = ["draw_report", "draw_compare"]
 
 INTERPRETATION = (
-    "Paper eq. 30 (xs = rho t, ys = rho sin t, rho = 1/1000) read as guidance.md 6 does:\n"
+    "Paper eq. 30 (xs = rho t, ys = rho sin t, rho = 1/1000) read as docs/law.md section 6 does:\n"
     "a sinusoid of amplitude 100 m and wavelength 1200 m (its Fig. 7 spans 0-1200 m)."
 )
 

@@ -16,7 +16,7 @@ at load time. With that, an aileron step's roll-rate response at 100 Hz matches 
 within 0.01 rad/s (``tests/unit/test_airframe.py``), and JSBSim's own default is 120 Hz. Trim, on
 the other hand, depends on the load-time step: in a probe it converged at 100-125, 140 and
 150 Hz and failed at 130 and at 160-300 Hz (the brushless motor's steady-state search,
-airframe.md pitfall 1).
+docs/airframe.md, section 5).
 
 Per run, as MAV3DSim let its user change the aerodynamic coefficients, an aircraft may come
 from another JSBSim root (``AircraftSpec.root``, holding ``aircraft/<model>/<model>.xml`` and

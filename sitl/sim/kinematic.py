@@ -1,4 +1,4 @@
-"""The kinematic proving ground: guidance.md section 1 with wind and a roll lag.
+"""The kinematic proving ground: docs/law.md, section 1, with wind and a roll lag.
 
     north' = V cos(psi) + w_n     east' = V sin(psi) + w_e     psi' = g tan(phi) / V
     phi'   = (phi_cmd - phi) / tau_roll   (tau_roll = 0: phi = phi_cmd)

@@ -9,7 +9,7 @@ wander. GPS is sampled at 4 Hz and reported ``gps_latency_s`` late (a ring of pa
 With ``noise=False`` every value equals the truth exactly (before quantisation).
 The magnetometer sees a fixed Earth field (NED, Gauss) rotated into the body.
 The figures below are typical of the sensor class (MEMS gyros of the MNAV/CHR-6d era,
-u-blox 6 GPS); devices.md gives no noise figures, so they are parameters, not facts.
+u-blox 6 GPS); the device notes (docs/devices.md) give no noise figures, so they are parameters, not facts.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ def test_trims_level_at_17_mps_100_m_with_throttle_well_below_full():
 
 def test_speed_envelope_is_plausible_for_a_1kg_foam_plane():
     slow, fast = ac.speed_envelope(5.0, 30.0, 1.0)
-    assert 6.0 <= slow <= 10.0  # written down in the README: 7.5 m/s (elevator-limited)
+    assert 6.0 <= slow <= 10.0  # minave bench airframe's min_level_speed_mps (elevator-limited)
     assert 20.0 <= fast <= 27.0  # 23.5 m/s at full throttle
 
 
@@ -26,7 +26,7 @@ def test_17_degree_turn_holds_altitude_with_elevator():
 
 def test_roll_mode_time_constant_is_measured():
     tau = ac.roll_time_constant()
-    assert 0.03 < tau < 0.3  # README: 0.11 s with the servo lag
+    assert 0.03 < tau < 0.3  # minave bench airframe's roll_time_constant_s, with the servo lag
 
 
 def test_loads_from_the_repository_not_the_jsbsim_package():

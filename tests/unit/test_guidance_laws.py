@@ -121,7 +121,7 @@ def test_joins_every_path_from_every_start_within_the_bank_limit(law, path_name,
     "start", [(0.0, 1000.0, math.pi / 2), (0.0, 300.0, 0.0)], ids=["1km-heading-away", "300m-parallel"]
 )
 def test_paper_gain_set_does_not_converge_in_si_units(start):
-    # Regression kept on purpose: guidance.md shows gamma = 1 with the paper's table makes a
+    # Regression kept on purpose: docs/law.md (section 3) shows gamma = 1 with the paper's table makes a
     # heading-rate demand ~100x what the bank limit allows; the aircraft circles for ever.
     path = Sinusoid(100, 1200, 12000, 0)
     res = fly("lyapunov", path, start, 300, KinematicConfig(dt_s=0.01), gains=lya.PAPER_GAINS)

@@ -1,11 +1,11 @@
 <?xml version="1.0"?>
 <!--
   APC 8x4E, D = 0.2032 m, P/D = 0.5. Measured UIUC data for this prop could not be
-  retrieved (airframe.md section 3), so the coefficients are the same-pitch-ratio proxy:
-  APC's predicted 9x4.5E curve read at J = 0.1 steps (airframe.md table).
+  retrieved (docs/airframe.md, section 3), so the coefficients are the same-pitch-ratio proxy:
+  APC's predicted 9x4.5E curve read at J = 0.1 steps (docs/airframe.md, section 3).
   ixx: the physical value is ~3.8e-5 kg m^2; JSBSim's trim spins the BLDC motor up with a
   fixed 0.5 s internal step and fails below ~2e-4, so 3.8e-4 (10x) is used. Cost: the
-  throttle response is ~0.4 s instead of ~0.06 s (airframe.md pitfall 1).
+  throttle response is ~0.4 s instead of ~0.06 s (docs/airframe.md, section 5).
 -->
 <propeller name="minave_apc8x4" version="1.1">
   <ixx unit="KG*M2"> 3.8e-4 </ixx>

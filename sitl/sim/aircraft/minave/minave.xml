@@ -8,7 +8,7 @@
   Aerodynamics: the non-dimensional Aerosonde set of Beard & McLain's mavsim_python
   (aerosonde_parameters.py; "Small Unmanned Aircraft", Princeton 2012), scaled to this
   airframe through its own S, b, c and the usual b/2V and c/2V rate normalisations.
-  Changes from that set, per airframe.md: a foam-plane drag polar
+  Changes from that set, per docs/airframe.md, section 2: a foam-plane drag polar
   CD = 0.035 + CL^2/(pi 0.8 8.53) + 0.0135 |de| + 0.1 |beta|, and a stall break at
   CLmax 1.10 (alpha 8.9 deg) falling to 0.8 CLmax. Moments are CG-referenced, so AERORP is
   at the CG. Thrust along +X body from a pusher mount 0.25 m aft of the CG on its line.
