@@ -772,6 +772,7 @@ CHECKS = (
     ("format", ["ruff", "format", "--check", *SOURCE_TREES]),
     ("types", ["mypy"]),  # hal and autopilot, as pyproject's [tool.mypy] says
     ("layering", ["pytest", "-q", "tests/unit/test_layering.py"]),
+    ("docs", ["mkdocs", "build", "--strict", "--site-dir", "site"]),  # mkdocs.yml; no broken link
     ("suite", ["pytest", "-n", "2", "--dist", "worksteal", "-m", "not realtime"]),
     ("realtime", ["pytest", "-m", "realtime"]),
 )

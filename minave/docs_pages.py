@@ -83,11 +83,19 @@ def parameters() -> str:
             else f"{_num(spec.min, spec.integer)} … {_num(spec.max, spec.integer)}"
         )
         rows.append(
-            [f"`{name}`", spec.description, spec.unit or "-", allowed, _num(spec.default, spec.integer),
-             "integer" if spec.integer else "real"]
+            [
+                f"`{name}`",
+                spec.description,
+                spec.unit or "-",
+                allowed,
+                _num(spec.default, spec.integer),
+                "integer" if spec.integer else "real",
+            ]
         )
-    pairs = [f"* `{p.lower}` stays below `{p.upper}`" + (f" by at least {p.margin:g}" if p.margin else "")
-             for p in registry.pairs()]
+    pairs = [
+        f"* `{p.lower}` stays below `{p.upper}`" + (f" by at least {p.margin:g}" if p.margin else "")
+        for p in registry.pairs()
+    ]
     return (
         f"{len(rows)} parameters.\n\n"
         + _table(["name", "description", "unit", "range or values", "default", "type"], rows)
@@ -123,8 +131,9 @@ def path_types() -> str:
             else f"`{k}`"
             for k in sorted(optional)
         ]
-        rows.append([f"`{kind}`", ", ".join(f"`{k}`" for k in sorted(required)), ", ".join(shown) or "-",
-                     _first_line(builder)])
+        rows.append(
+            [f"`{kind}`", ", ".join(f"`{k}`" for k in sorted(required)), ", ".join(shown) or "-", _first_line(builder)]
+        )
     return _table(["type", "required keys", "optional keys (default)", "the path"], rows)
 
 
@@ -202,11 +211,21 @@ def failsafes() -> str:
         else:
             action = row.action.name + (" (once a position estimate is there)" if row.needs_position else "")
             left_out = sorted(m.name for m in ALL_MODES - row.acts_in)
-            where = "every mode but " + ", ".join(left_out) if len(left_out) < len(row.acts_in) else ", ".join(
-                sorted(m.name for m in row.acts_in)
+            where = (
+                "every mode but " + ", ".join(left_out)
+                if len(left_out) < len(row.acts_in)
+                else ", ".join(sorted(m.name for m in row.acts_in))
             )
-        rows.append([f"`{row.name}`", f"`{row.message}`", f"`{row.delay_param}`" if row.delay_param else "at once",
-                     action, where, row.recovery.value])
+        rows.append(
+            [
+                f"`{row.name}`",
+                f"`{row.message}`",
+                f"`{row.delay_param}`" if row.delay_param else "at once",
+                action,
+                where,
+                row.recovery.value,
+            ]
+        )
     return _table(["row", "STATUSTEXT", "after", "action", "acts in", "when it clears"], rows)
 
 
@@ -251,21 +270,27 @@ def mavlink_streams() -> str:
 
     groups = mavlink.enums["MAV_DATA_STREAM"]
     rows = [
-        [f"`{s.name}`", f"{s.default_hz:g}" if s.default_hz else "on request",
-         groups[s.group].name if s.group is not None else "-"]
+        [
+            f"`{s.name}`",
+            f"{s.default_hz:g}" if s.default_hz else "on request",
+            groups[s.group].name if s.group is not None else "-",
+        ]
         for s in STREAMS
     ]
     return _table(["message", "default rate (Hz)", "stream group"], rows)
 
 
 # --- benchmarks --------------------------------------------------------------------------------
+def _subcommands(parser: Any) -> dict[str, Any]:
+    """A parser's sub-commands (argparse keeps them in its one action whose choices are parsers)."""
+    return next(a.choices for a in parser._actions if isinstance(a.choices, dict))
+
+
 def _bench_commands() -> dict[str, str]:
+    """Each benchmark file's command: ``minave bench NAME`` for each of its sub-commands, and the rest."""
     from minave.cli import build_parser
 
-    parser = build_parser()
-    sub = next(a for a in parser._actions if a.dest == "command" or getattr(a, "choices", None) and "bench" in a.choices)
-    bench = sub.choices["bench"]
-    names = next(a for a in bench._actions if getattr(a, "choices", None)).choices
+    names = _subcommands(_subcommands(build_parser())["bench"])
     return {name: f"minave bench {name}" for name in names} | BENCH_SOURCES
 
 
@@ -282,7 +307,9 @@ def _render_bench(name: str, data: Any) -> str:
         raise DocsError(f"bench/{name}.json: {len(data)} records; give it a summary in minave/docs_pages.py")
     head = [k for k in data[0] if all(not isinstance(r.get(k), dict | list) for r in data)]
     if len(data) <= RECORDS_AS_COLUMNS_MAX:  # a few wide records read best side by side
-        return _table(["figure", *(f"#{i + 1}" for i in range(len(data)))], [[f"`{k}`", *(r.get(k) for r in data)] for k in head])
+        return _table(
+            ["figure", *(f"#{i + 1}" for i in range(len(data)))], [[f"`{k}`", *(r.get(k) for r in data)] for k in head]
+        )
     return _table(head, [[r.get(k) for k in head] for r in data])
 
 

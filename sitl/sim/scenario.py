@@ -232,8 +232,11 @@ def key_reference() -> list[KeyDoc]:
             else:
                 allowed = f"{lo:g} … {hi:g}"
             required = default is MISSING
-            out.append(KeyDoc(section, key, kind.__name__, allowed, "required" if required else default,
-                              KEY_HELP[section][key]))
+            out.append(
+                KeyDoc(
+                    section, key, kind.__name__, allowed, "required" if required else default, KEY_HELP[section][key]
+                )
+            )
     return out
 
 

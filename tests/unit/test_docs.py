@@ -79,9 +79,8 @@ def test_the_mavlink_reference_lists_every_handler_command_and_stream():
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     from autopilot.link.commands import COMMANDS
-    from autopilot.link.streams import STREAMS
-
     from autopilot.link.core import LinkCore
+    from autopilot.link.streams import STREAMS
     from autopilot.vehicle import Vehicle, all_params
     from hal.null import NullBoard
 
