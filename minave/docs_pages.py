@@ -229,6 +229,14 @@ def failsafes() -> str:
     return _table(["row", "STATUSTEXT", "after", "action", "acts in", "when it clears"], rows)
 
 
+# --- logs --------------------------------------------------------------------------------------
+def onboard_log() -> str:
+    """The onboard log's columns, in order (units in their names)."""
+    from autopilot.daemon import OnboardLog
+
+    return ", ".join(f"`{name}`" for name in OnboardLog.FIELDS)
+
+
 # --- MAVLink -----------------------------------------------------------------------------------
 def _link_core() -> Any:
     from autopilot.link.core import LinkCore
@@ -306,10 +314,12 @@ def _render_bench(name: str, data: Any) -> str:
     if len(data) > ROWS_AS_TABLE_MAX:
         raise DocsError(f"bench/{name}.json: {len(data)} records; give it a summary in minave/docs_pages.py")
     head = [k for k in data[0] if all(not isinstance(r.get(k), dict | list) for r in data)]
-    if len(data) <= RECORDS_AS_COLUMNS_MAX:  # a few wide records read best side by side
-        return _table(
-            ["figure", *(f"#{i + 1}" for i in range(len(data)))], [[f"`{k}`", *(r.get(k) for r in data)] for k in head]
-        )
+    if len(data) <= RECORDS_AS_COLUMNS_MAX:  # a few wide records read best side by side, named by
+        # their first field that tells them apart (a law, a fault), else numbered
+        naming = next((k for k in head if len({str(r.get(k)) for r in data}) == len(data)), None)
+        names = [str(r[naming]) if naming else f"#{i + 1}" for i, r in enumerate(data)]
+        rows = [[f"`{k}`", *(r.get(k) for r in data)] for k in head if k != naming]
+        return _table([naming or "figure", *names], rows)
     return _table(head, [[r.get(k) for k in head] for r in data])
 
 
@@ -337,6 +347,7 @@ GENERATORS: dict[str, Callable[[], str]] = {
     "shipped_config": shipped_config,
     "systemd_unit": systemd_unit,
     "failsafes": failsafes,
+    "onboard_log": onboard_log,
     "mavlink_messages": mavlink_messages,
     "mavlink_commands": mavlink_commands,
     "mavlink_streams": mavlink_streams,
