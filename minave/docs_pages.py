@@ -70,11 +70,19 @@ def _num(value: float, integer: bool) -> str:
 
 
 def parameters() -> str:
-    """Every parameter of the daemon, in declaration order, as ground stations list them."""
+    """Every parameter of the daemon, in declaration order, grouped by the prefix of its name
+    (as ground stations and ArduPilot's reference group them)."""
     from autopilot.vehicle.core import all_params
 
     registry = all_params()
-    rows = []
+    prefixes = {name.split("_")[0] for name in registry.names()}
+
+    def group(name: str) -> str:  # RC1_MIN and RC2_MIN together, L1_PERIOD alone
+        prefix = name.split("_")[0]
+        base = prefix.rstrip("0123456789")
+        return base if sum(p.rstrip("0123456789") == base for p in prefixes) > 1 else prefix
+
+    groups: dict[str, list[list[Any]]] = {}
     for name in registry.names():
         spec = registry.spec(name)
         allowed = (
@@ -82,24 +90,17 @@ def parameters() -> str:
             if spec.choices
             else f"{_num(spec.min, spec.integer)} … {_num(spec.max, spec.integer)}"
         )
-        rows.append(
-            [
-                f"`{name}`",
-                spec.description,
-                spec.unit or "-",
-                allowed,
-                _num(spec.default, spec.integer),
-                "integer" if spec.integer else "real",
-            ]
-        )
+        row = [f"`{name}`", spec.description, spec.unit or "-", allowed, _num(spec.default, spec.integer)]
+        groups.setdefault(group(name), []).append(row + ["integer" if spec.integer else "real"])
     pairs = [
         f"* `{p.lower}` stays below `{p.upper}`" + (f" by at least {p.margin:g}" if p.margin else "")
         for p in registry.pairs()
     ]
+    head = ["name", "description", "unit", "range or values", "default", "type"]
     return (
-        f"{len(rows)} parameters.\n\n"
-        + _table(["name", "description", "unit", "range or values", "default", "type"], rows)
-        + "\n\nPairs that must stay ordered (a set that would cross one is refused, naming both):\n\n"
+        f"{len(registry)} parameters.\n\n"
+        + "\n\n".join(f"## {prefix}\n\n" + _table(head, rows) for prefix, rows in groups.items())
+        + "\n\n## Limit pairs\n\nPairs that must stay ordered (a set that would cross one is refused, naming both):\n\n"
         + "\n".join(pairs)
     )
 
