@@ -24,7 +24,7 @@ class BuildWithCommit(build_py):
 
 
 setup(
-    packages=[*find_packages(include=["autopilot*", "hal*", "sitl*", "view*", "minave", "minave.*"]), "minave_data"],
+    packages=[*find_packages(include=["autopilot*", "hal*", "sitl*", "minave", "minave.*"]), "minave_data"],
     package_dir={"minave_data": "config"},
     cmdclass={"build_py": BuildWithCommit},
 )

@@ -152,7 +152,7 @@ def _fly(args: argparse.Namespace) -> int:
 
 def _view(args: argparse.Namespace) -> int:
     try:
-        from view.server import ViewStartError, serve
+        from minave.view.server import ViewStartError, serve
     except ImportError as err:
         print(f"minave view: error: {err.name} is missing: pip install 'minave[view]'", file=sys.stderr)
         return 2
@@ -766,7 +766,7 @@ def _config(args: argparse.Namespace) -> int:
 # then those marked ``realtime`` (live sessions, real-time flights, the ARM emulation, waits
 # timed to the millisecond) one at a time, alone on the machine: beside a CPU-bound test the
 # real-time board flight missed 1480 of its 9000 cycles' deadlines, 83 alone.
-SOURCE_TREES = ("autopilot", "hal", "sitl", "view", "minave", "tests", "config", "setup.py")
+SOURCE_TREES = ("autopilot", "hal", "sitl", "minave", "tests", "config", "setup.py")
 CHECKS = (
     ("lint", ["ruff", "check", *SOURCE_TREES, "pyproject.toml"]),
     ("format", ["ruff", "format", "--check", *SOURCE_TREES]),

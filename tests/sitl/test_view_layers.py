@@ -8,12 +8,12 @@ import pytest
 
 pytest.importorskip("aiohttp")
 
+from minave.view.server import VehicleLink  # noqa: E402
+from minave.view.telemetry import Telemetry  # noqa: E402
 from sitl.benches.runtime import bare_daemon  # noqa: E402
 from sitl.runners.launch import stop_process  # noqa: E402
 from sitl.runners.orchestrate import free_udp_port  # noqa: E402
 from tests.conftest import upload  # noqa: E402
-from view.server import VehicleLink  # noqa: E402
-from view.telemetry import Telemetry  # noqa: E402
 
 LAT, LON = 19.51, -99.13
 WAYPOINTS = [(LAT + 0.001 * i, LON + 0.0005 * i) for i in range(4)]  # item 0 is home

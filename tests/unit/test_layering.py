@@ -25,9 +25,18 @@ def test_the_daemon_import_graph_never_reaches_sitl_or_jsbsim():
 
 
 FLOORS = ("hal", "autopilot", "sitl", "minave")  # each may import only the floors below it
-# the browser view: above autopilot, beside sitl (neither imports the other), under the CLI
-FORBIDDEN = {floor: set(FLOORS[i + 1 :]) | {"view"} for i, floor in enumerate(FLOORS[:-1])}
-FORBIDDEN["view"] = {"sitl", "minave"}
+# the browser view (minave/view): above autopilot, beside sitl (neither imports the other),
+# under the CLI; of its own package it imports only itself
+FORBIDDEN = {floor: set(FLOORS[i + 1 :]) for i, floor in enumerate(FLOORS[:-1])}
+FORBIDDEN["minave/view"] = {"sitl", "minave"}
+OWN_PACKAGE = {"minave/view": "minave.view"}
+
+
+def _forbidden(floor, module):
+    own = OWN_PACKAGE.get(floor)
+    if own and (module == own or module.startswith(own + ".")):
+        return False
+    return module.split(".")[0] in FORBIDDEN[floor]
 
 
 def _imports(path):
@@ -41,12 +50,11 @@ def _imports(path):
 
 @pytest.mark.parametrize("floor", sorted(FORBIDDEN))
 def test_no_module_imports_an_upper_floor_even_inside_a_function(floor):
-    forbidden = FORBIDDEN[floor]
     offences = [
         f"{path.relative_to(ROOT)}:{lineno}: imports {module}"
         for path in (ROOT / floor).rglob("*.py")
         for lineno, module in _imports(path)
-        if module.split(".")[0] in forbidden
+        if _forbidden(floor, module)
     ]
     assert offences == []
 
@@ -79,7 +87,7 @@ def test_command_lines_are_parsed_only_by_the_cli():
     """argparse belongs to the top floor: every other floor takes typed arguments."""
     offences = [
         f"{path.relative_to(ROOT)}:{lineno}: imports {module}"
-        for floor in ("hal", "autopilot", "sitl", "view")
+        for floor in ("hal", "autopilot", "sitl", "minave/view")
         for path in (ROOT / floor).rglob("*.py")
         for lineno, module in _imports(path)
         if module == "argparse"
@@ -94,7 +102,7 @@ def test_core_dependencies_are_exactly_what_the_daemon_imports():
     """hal and autopilot (every import, function-local ones too) and the CLI's module level:
     their third-party imports are the core dependencies, nothing more (numpy, jsbsim... are sitl's)."""
 
-    first_party = {"hal", "autopilot", "sitl", "view", "minave", "minave_data"}
+    first_party = {"hal", "autopilot", "sitl", "minave", "minave_data"}
     imported = set()
     files = [*(ROOT / "hal").rglob("*.py"), *(ROOT / "autopilot").rglob("*.py"), *(ROOT / "config").glob("*.py")]
     for path in files:
@@ -117,7 +125,7 @@ def test_core_dependencies_are_exactly_what_the_daemon_imports():
 def test_no_module_imports_a_private_name_from_another_module():
 
     offences = []
-    for floor in (*FLOORS, "view", "tests"):
+    for floor in (*FLOORS, "tests"):
         for path in (ROOT / floor).rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text())):
                 if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:

@@ -8,8 +8,8 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 
 pytest.importorskip("aiohttp")
 
-from view.server import COMMANDS, ViewServer  # noqa: E402
-from view.telemetry import LINK_LOST_S, Telemetry  # noqa: E402
+from minave.view.server import COMMANDS, ViewServer  # noqa: E402
+from minave.view.telemetry import LINK_LOST_S, Telemetry  # noqa: E402
 
 MAV = M.MAVLink(None)
 

@@ -50,7 +50,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.link.ftp_client import ftp_read
 from autopilot.link.mission_client import MissionDownloadError, mission_download
 from autopilot.vehicle.modes import Mode
-from view.telemetry import Telemetry
+from minave.view.telemetry import Telemetry
 
 __all__ = ["ViewServer", "VehicleLink", "COMMANDS", "serve", "STREAM_RATES_HZ", "ViewStartError"]
 
