@@ -1,8 +1,12 @@
-"""The flight report: the paper's Figs. 7-13 for one SITL flight, plus speed and height.
+"""The flight report: the paper's Figs. 7-13 for one SITL flight, plus speed and height and
+the cross-track error after the join; ``compare.png`` for ``minave compare``.
 
 Reads ``truth.json`` (the simulator's truth, path frame) and ``onboard.csv`` (the daemon's
 guidance internals) from a run folder and writes PNGs to ``report/``. Each figure states
-its units, and the path figure states how the paper's eq. 30 was interpreted.
+its units, and the path figure states how the paper's eq. 30 was interpreted (below the
+axes, where it covers nothing). A map is framed on what it shows, the flown track and the
+stretch of the path it followed (``frame_map``); an error after the join on that error and
+zero (``frame_error``), so the approach's hundreds of metres never flatten a metre.
 """
 
 from __future__ import annotations
@@ -17,16 +21,33 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from autopilot.guidance.paths import Path as GuidancePath  # noqa: E402
 from autopilot.guidance.paths import path_from_spec  # noqa: E402
 from sitl.runners.orchestrate import REPORT_DIR  # noqa: E402
+from sitl.runners.tracking import cross_track  # noqa: E402
 from sitl.sim.scenario import Scenario  # noqa: E402
 
-__all__ = ["draw_report", "draw_compare"]
+__all__ = [
+    "draw_report",
+    "draw_compare",
+    "path_figure",
+    "errors_figure",
+    "xtrack_figure",
+    "compare_figure",
+    "covered_path",
+    "frame_map",
+    "frame_error",
+]
 
 INTERPRETATION = (
-    "Paper eq. 30 (xs = rho t, ys = rho sin t, rho = 1/1000) read as guidance.md 6 does:\n"
-    "a sinusoid of amplitude 100 m and wavelength 1200 m (its Fig. 7 spans 0-1200 m)."
+    "Paper eq. 30 (xs = rho t, ys = rho sin t, rho = 1/1000) read as this scenario does: a sinusoid\n"
+    "of amplitude 100 m and wavelength 1200 m (the paper's Fig. 7 spans 0-1200 m)."
 )
+MAP_MARGIN = 0.06  # of the framed extent, each side
+MIN_MAP_SPAN_M = 20.0  # a straight track framed no narrower than this
+MAX_EQUAL_SCALE_RATIO = 3.0  # a frame more elongated than this is drawn at two scales, and says so
+MIN_ERROR_SPAN_M = 0.1  # an error plot after the join framed no flatter than this
+HINT_STRIDE = 10  # every tenth flown sample places the stretch of the path the flight covered
 
 
 def _load(out: Path) -> tuple[dict, dict]:
@@ -40,17 +61,152 @@ def _load(out: Path) -> tuple[dict, dict]:
     return truth, onboard
 
 
-def _path_xy(sc: Scenario, samples: int = 3000) -> tuple[np.ndarray, np.ndarray]:
-    path = path_from_spec(sc.path)
-    ts = np.linspace(path.t_start, path.t_end, samples)
-    pts = np.array([path.position(t) for t in ts])
+def _path_xy(path: GuidancePath, t0: float, t1: float, samples: int = 3000) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.array([path.position(t) for t in np.linspace(t0, t1, samples)])
     return pts[:, 0], pts[:, 1]
+
+
+def covered_path(path: GuidancePath, tracks: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """(north, east) of the stretch of the path the flights followed: on an open path from the
+    nearest point of the first flown sample to the farthest reached (the rest of a 5 km line is
+    not what a 60 s flight is judged against); a closed path whole."""
+    if path.closed:
+        return _path_xy(path, path.t_start, path.t_end)
+    hints = [h for north, east in tracks for h in cross_track(path, north[::HINT_STRIDE], east[::HINT_STRIDE])[1]]
+    return _path_xy(path, min(hints), max(hints))
+
+
+def frame_map(ax, norths: list[np.ndarray], easts: list[np.ndarray]) -> bool:
+    """Limits around everything drawn on a north/east map (with MAP_MARGIN): one scale on both
+    axes where the frame is no more elongated than MAX_EQUAL_SCALE_RATIO, else each axis its own
+    (a 100 m sinusoid 5 km long stays readable). True where the scales differ."""
+    north, east = np.concatenate(norths), np.concatenate(easts)
+    spans = []
+    for values, set_lim in ((east, ax.set_xlim), (north, ax.set_ylim)):
+        lo, hi = float(np.min(values)), float(np.max(values))
+        pad = max(hi - lo, MIN_MAP_SPAN_M) * MAP_MARGIN + max(MIN_MAP_SPAN_M - (hi - lo), 0.0) / 2
+        set_lim(lo - pad, hi + pad)
+        spans.append(hi - lo + 2 * pad)
+    two_scales = max(spans) / min(spans) > MAX_EQUAL_SCALE_RATIO
+    ax.set_aspect("auto" if two_scales else "equal", adjustable="box")
+    return two_scales
+
+
+def frame_error(ax, values: np.ndarray) -> None:
+    """y limits around an error series and zero (MAP_MARGIN each side), so a metre-level error
+    after the join fills the panel."""
+    lo, hi = min(float(np.min(values)), 0.0), max(float(np.max(values)), 0.0)
+    pad = max(hi - lo, MIN_ERROR_SPAN_M) * MAP_MARGIN
+    ax.set_ylim(lo - pad, hi + pad)
 
 
 def _save(fig, folder: Path, name: str) -> None:
     fig.tight_layout()
     fig.savefig(folder / name, dpi=110)
     plt.close(fig)
+
+
+def path_figure(sc: Scenario, truth: dict, metrics: dict):
+    """Fig. 7: the desired path over the stretch flown, the flown track and its start, framed
+    on them; beside it the track on a latitude/longitude grid."""
+    path = path_from_spec(sc.path)
+    pn, pe = covered_path(path, [(truth["north_m"], truth["east_m"])])
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 6))
+    ax.plot(pe, pn, "k--", lw=1.2, label="desired path")
+    ax.plot(truth["east_m"], truth["north_m"], "C0", lw=1.5, label="flown (truth)")
+    ax.plot(truth["east_m"][0], truth["north_m"][0], "go", label="start")
+    two_scales = frame_map(ax, [pn, truth["north_m"]], [pe, truth["east_m"]])
+    scale = " (not to the east axis's scale)" if two_scales else ""
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel(f"north [m]{scale}")
+    ax.set_title(f"Fig. 7: desired vs flown path ({metrics.get('law', '')}, {sc.name})")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    # below the axis's label, outside the axes (the layout makes room for it)
+    footnote = INTERPRETATION if sc.path.get("type") == "sinusoid" else f"path: {sc.path['type']}"
+    ax.annotate(
+        footnote,
+        (0.0, 0.0),
+        xycoords="axes fraction",
+        xytext=(0, -38),
+        textcoords="offset points",
+        fontsize=7,
+        va="top",
+    )
+    ax2.plot(truth["lon_deg"], truth["lat_deg"], "C0")
+    ax2.set_xlabel("longitude [deg]")
+    ax2.set_ylabel("latitude [deg]")
+    ax2.set_title("flown track on a latitude/longitude grid")
+    ax2.grid(True)
+    ax2.ticklabel_format(useOffset=False)
+    return fig
+
+
+def _following(t: np.ndarray, metrics: dict) -> np.ndarray:
+    """The samples of path following after the join (to the end of an open path), as a mask;
+    all False where the flight never joined."""
+    join, end = metrics.get("join_time_s"), metrics.get("path_end_s")
+    if join is None:
+        return np.zeros(len(t), dtype=bool)
+    return (t >= join) & (t < (end if end is not None else np.inf))
+
+
+def errors_figure(onb: dict, metrics: dict):
+    """Fig. 10: e_s, e_d and the course error over the flight (left) and after the join
+    (right, framed on the errors there: the approach's hundreds of metres would flatten them)."""
+    mask = np.isfinite(onb["ed_m"])
+    after = mask & _following(onb["t_s"], metrics)
+    fig, axes = plt.subplots(3, 2, figsize=(13, 8), sharex="col")
+    series = (
+        ("e_s [m]", onb["es_m"]),
+        ("e_d [m]", onb["ed_m"]),
+        ("course error psi~ [deg]", np.degrees(onb["course_err_rad"])),
+    )
+    for row, (label, values) in enumerate(series):
+        axes[row, 0].plot(onb["t_s"][mask], values[mask])
+        axes[row, 0].set_ylabel(label)
+        axes[row, 1].set_ylabel(label)
+        if after.any():
+            axes[row, 1].plot(onb["t_s"][after], values[after], "C1")
+            frame_error(axes[row, 1], values[after])
+        for ax in axes[row]:
+            ax.axhline(0.0, color="k", lw=0.5)
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_title("Fig. 10: path-frame errors to the virtual particle (daemon's estimate)")
+    join = metrics.get("join_time_s")
+    axes[0, 1].set_title(f"after joining at {join:.1f} s" if join is not None else "never joined")
+    axes[2, 0].set_xlabel("time [s]")
+    axes[2, 1].set_xlabel("time [s]")
+    return fig
+
+
+def xtrack_figure(sc: Scenario, truth: dict, metrics: dict):
+    """The cross-track error from the truth against time after the join (to the end of an
+    open path), framed on it; the whole flight's where it never joined."""
+    path = path_from_spec(sc.path)
+    xtrack = np.asarray(cross_track(path, truth["north_m"], truth["east_m"])[0])
+    t = truth["t_s"]
+    after = _following(t, metrics)
+    fig, ax = plt.subplots(figsize=(10, 4))
+    if after.any():
+        x = xtrack[after]
+        rms = float(np.sqrt(np.mean(x * x)))
+        ax.plot(t[after], x, "C0")
+        title = (
+            f"cross-track error after joining at {metrics['join_time_s']:.1f} s "
+            f"(truth; rms {rms:.2f} m, largest {float(np.max(np.abs(x))):.2f} m)"
+        )
+    else:
+        x = xtrack
+        ax.plot(t, x, "C3")
+        title = "cross-track error (truth): the flight never joined the path"
+    frame_error(ax, x)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("cross-track error [m] (+ right)")
+    ax.set_title(title)
+    return fig
 
 
 def draw_report(sc: Scenario, out: Path) -> list[Path]:
@@ -60,32 +216,9 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
     truth, onb = _load(out)
     metrics = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").exists() else {}
     t = truth["t_s"]
-    pn, pe = _path_xy(sc)
 
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 6))
-    ax.plot(pe, pn, "k--", lw=1.2, label="desired path")
-    ax.plot(truth["east_m"], truth["north_m"], "C0", lw=1.5, label="flown (truth)")
-    ax.plot(truth["east_m"][0], truth["north_m"][0], "go", label="start")
-    ax.set_xlabel("east [m]")
-    ax.set_ylabel("north [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(f"Fig. 7: desired vs flown path ({metrics.get('law', '')}, {sc.name})")
-    ax.legend(loc="best", fontsize=8)
-    ax.text(
-        0.01,
-        0.01,
-        INTERPRETATION if sc.path.get("type") == "sinusoid" else f"path: {sc.path['type']}",
-        transform=ax.transAxes,
-        fontsize=7,
-        va="bottom",
-    )
-    ax2.plot(truth["lon_deg"], truth["lat_deg"], "C0")
-    ax2.set_xlabel("longitude [deg]")
-    ax2.set_ylabel("latitude [deg]")
-    ax2.set_title("flown track on a latitude/longitude grid")
-    ax2.grid(True)
-    ax2.ticklabel_format(useOffset=False)
-    _save(fig, folder, "fig07_path.png")
+    _save(path_figure(sc, truth, metrics), folder, "fig07_path.png")
+    _save(xtrack_figure(sc, truth, metrics), folder, "xtrack_after_join.png")
 
     fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     axes[0].plot(t, truth["ground_speed_mps"] * np.cos(truth["course_rad"]), label="v north")
@@ -116,16 +249,7 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
 
     if onb:
         mask = np.isfinite(onb["ed_m"])
-        fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
-        axes[0].plot(onb["t_s"][mask], onb["es_m"][mask])
-        axes[0].set_ylabel("e_s [m]")
-        axes[0].set_title("Fig. 10: path-frame errors to the virtual particle (daemon's estimate)")
-        axes[1].plot(onb["t_s"][mask], onb["ed_m"][mask])
-        axes[1].set_ylabel("e_d [m]")
-        axes[2].plot(onb["t_s"][mask], np.degrees(onb["course_err_rad"][mask]))
-        axes[2].set_ylabel("psi~ [deg]")
-        axes[2].set_xlabel("time [s]")
-        _save(fig, folder, "fig10_errors.png")
+        _save(errors_figure(onb, metrics), folder, "fig10_errors.png")
 
         fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
         axes[0].plot(onb["t_s"][mask], onb["particle_rate_mps"][mask])
@@ -166,23 +290,19 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
     return sorted(folder.glob("*.png"))
 
 
-def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
-    """The tracks over the path (they overlap at full scale), then cross-track error against
-    time per law, whole and zoomed on the join (to 20 s after the latest join, +-10 m)."""
-    from autopilot.guidance.paths import path_from_spec
-    from sitl.runners.tracking import cross_track
-
-    out = Path(out)
+def compare_figure(sc: Scenario, rows: list[dict], truths: list[dict]):
+    """The tracks over the stretch of the path they followed, framed on them, then cross-track
+    error against time per law, whole and zoomed on the join (to 20 s after the latest join,
+    +-10 m). ``truths``: each row's flight record, in the rows' order."""
     path = path_from_spec(sc.path)
-    pn, pe = _path_xy(sc)
+    tracks = [(np.asarray(tr["north_m"]), np.asarray(tr["east_m"])) for tr in truths]
+    pn, pe = covered_path(path, tracks)
     fig = plt.figure(figsize=(14, 8))
     grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.3))
     ax_map, ax_err, ax_zoom = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
     ax_map.plot(pe, pn, "k--", lw=1.2, label="desired path")
     latest_join = 0.0
-    for i, row in enumerate(rows):
-        folder = out / f"{row['law']}_wind{row['wind_mps']:g}"
-        truth = json.loads((folder / "truth.json").read_text())
+    for i, (row, truth, (north, east)) in enumerate(zip(rows, truths, tracks, strict=True)):
         rms = row["xtrack_rms_m"]
         label = (
             f"{row['law']} wind {row['wind_mps']:g} m/s, rms {rms:.2f} m"
@@ -190,17 +310,18 @@ def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
             else f"{row['law']} wind {row['wind_mps']:g} m/s, never joined"
         )
         color = f"C{i % 10}"
-        ax_map.plot(truth["east_m"], truth["north_m"], lw=1.0, color=color, label=label)
-        xtrack, _ = cross_track(path, truth["north_m"], truth["east_m"])
+        ax_map.plot(east, north, lw=1.0, color=color, label=label)
+        xtrack, _ = cross_track(path, north, east)
         for ax in (ax_err, ax_zoom):
             ax.plot(truth["t_s"], xtrack, lw=0.9, color=color, label=label)
         if row["join_time_s"] is not None:
             latest_join = max(latest_join, row["join_time_s"])
+    two_scales = frame_map(ax_map, [pn, *(n for n, _ in tracks)], [pe, *(e for _, e in tracks)])
     ax_map.set_xlabel("east [m]")
-    ax_map.set_ylabel("north [m]")
-    ax_map.set_aspect("equal", adjustable="datalim")
+    ax_map.set_ylabel("north [m]" + (" (not to the east axis's scale)" if two_scales else ""))
     ax_map.set_title(f"laws compared on {sc.name}")
     ax_map.legend(fontsize=7)
+    ax_map.grid(alpha=0.3)
     ax_err.set_ylabel("cross-track error [m] (+ right)")
     ax_err.set_title("cross-track error")
     ax_zoom.set_xlim(0.0, latest_join + 20.0)
@@ -211,4 +332,11 @@ def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
     for ax in (ax_err, ax_zoom):
         ax.axhline(0.0, color="k", lw=0.6)
         ax.grid(alpha=0.3)
-    _save(fig, out, "compare.png")
+    return fig
+
+
+def draw_compare(sc: Scenario, rows: list[dict], out: Path) -> None:
+    """compare.png in ``out`` from each row's flight folder (``<law>_wind<speed>``)."""
+    out = Path(out)
+    truths = [json.loads((out / f"{row['law']}_wind{row['wind_mps']:g}" / "truth.json").read_text()) for row in rows]
+    _save(compare_figure(sc, rows, truths), out, "compare.png")
