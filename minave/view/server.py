@@ -11,7 +11,8 @@ Two threads of control share one ``Telemetry`` under a lock:
     the page asks for (PARAM_SET, DO_SET_MODE, arm/disarm, DO_REPOSITION) from a queue.
     Waiting for an FTP or mission reply, it keeps folding the other messages in.
   * the aiohttp application (asyncio) serves the page and its files, and a WebSocket at
-    ``/ws``: every 1/rate seconds one snapshot is encoded once and sent to every open tab;
+    ``/ws``: a tab that connects is first sent the plots' last minute and the gains' specs
+    (``Telemetry.history``), then every 1/rate seconds one snapshot, encoded once for every open tab;
     commands come back as JSON and go on the link's queue. ``/state.json`` serves the same
     snapshot (for tests and the bench).
 Nothing the page sends reaches the vehicle unchecked: a command is one of ``COMMANDS``, its
@@ -163,6 +164,8 @@ class VehicleLink(threading.Thread):
 
     def read_layers(self) -> None:
         """The followed path, the mission and the fence, read from the vehicle now."""
+        with self.lock:
+            in_auto = self.telemetry.mode == Mode.AUTO.name
         data, _, self.ftp_seq = ftp_read(self, "@MINAVE/path.json", self.ftp_seq)
         points = json.loads(data).get("points") if data else []
         path = (
@@ -177,9 +180,8 @@ class VehicleLink(threading.Thread):
         mission = self._download(M.MAV_MISSION_TYPE_MISSION)
         fence = self._download(M.MAV_MISSION_TYPE_FENCE)
         with self.lock:
-            self.telemetry.path_lla = [tuple(p) for p in path]
-            self.telemetry.mission_lla = mission[1:]  # item 0 is home
-            self.telemetry.fence_lla = fence
+            in_auto = in_auto and self.telemetry.mode == Mode.AUTO.name
+            self.telemetry.layers_read(path, mission[1:], fence, in_auto)  # mission item 0 is home
 
     def _download(self, mission_type: int) -> list[tuple[float, float]]:
         """The items' positions of one mission type; [] when the vehicle does not give them
@@ -368,7 +370,8 @@ class ViewServer:
         self.sockets.add(ws)
         try:
             with self.lock:
-                layers = self.telemetry.map_layers()
+                history, layers = self.telemetry.history(), self.telemetry.map_layers()
+            await ws.send_str(json.dumps({"type": "history", **history}))  # the plots' last minute
             await ws.send_str(json.dumps({"type": "layers", **layers}))
             async for msg in ws:
                 if msg.type != WSMsgType.TEXT:
@@ -405,6 +408,7 @@ class ViewServer:
             now = time.monotonic()
             try:
                 with self.lock:
+                    self.telemetry.record()
                     state = json.dumps({"type": "state", **self.telemetry.snapshot(now)})
                     layers = (
                         json.dumps({"type": "layers", **self.telemetry.map_layers()}) if now >= next_layers else None

@@ -8,7 +8,19 @@ CRITICAL or EMERGENCY state, with the last warning the vehicle sent as its reaso
 
 Parameter changes: ``param_asked(name, value)`` records a PARAM_SET the page asked for; the
 vehicle's PARAM_VALUE echo settles it: accepted when the echoed value is the asked one,
-refused otherwise, with the reason the vehicle gave in the STATUSTEXT that came with it.
+refused otherwise, with the reason the vehicle gave in the STATUSTEXT that came with it
+(without the "Refused: NAME:" the row already says; a STATUSTEXT holds STATUSTEXT_LEN
+characters, and a reason that fills them is marked ``cut``: the daemon sends no
+continuation). The gains' units, ranges and descriptions come from the parameter specs of
+this install (``GAIN_SPECS``), the daemon's own table: PARAM_VALUE carries none of them.
+
+The plots' history: ``record()`` (at the view's rate) keeps the last ``HISTORY_S`` of each
+series in ``PLOTS`` by the vehicle's boot time; ``history()`` is what a tab that connects
+now is sent, so it opens on a full minute instead of empty plots.
+
+Map layers: the path the vehicle follows now (``path_lla``, read over FTP) changes with
+the mode (an RTL follows a loiter circle about home); ``auto_path_lla`` keeps the last path
+it followed in AUTO, so the mission's path stays on the map after an RTL.
 """
 
 from __future__ import annotations
@@ -20,9 +32,10 @@ from typing import Any
 
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.guidance import LAW_BY_CODE
+from autopilot.vehicle.core import all_params
 from autopilot.vehicle.modes import Mode
 
-__all__ = ["Telemetry", "LINK_LOST_S", "gains_of_law"]
+__all__ = ["Telemetry", "LINK_LOST_S", "gains_of_law", "PLOTS", "HISTORY_S", "GAIN_SPECS", "STATUSTEXT_LEN"]
 
 LINK_LOST_S = 3.0  # QGroundControl's "communication lost" after 3 s without a heartbeat
 CONSOLE_LINES = 200
@@ -30,12 +43,49 @@ CONSOLE_SENT = 30  # the newest lines in each snapshot; the page keeps what it h
 TRACK_POINTS = 3000  # the flown track kept for the map (5 minutes at 10 Hz)
 MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 5, 6
 REFUSED_SEVERITY = 4  # STATUSTEXT at WARNING or worse may be a refusal's reason
+STATUSTEXT_LEN = 50  # characters in one STATUSTEXT
+HISTORY_S = 60.0  # the plots' window, kept here so a new tab opens on it
+HISTORY_ROWS = 6000  # a bound on the rows kept (60 s at 100 Hz)
+# the plots, in the page's order: (snapshot key, quantity, its symbol on the y axis, unit)
+PLOTS = (
+    ("es_m", "along-path error", "e_s", "m"),
+    ("ed_m", "cross-path error", "e_d", "m"),
+    ("psi_err_deg", "course error", "psi~", "deg"),
+    ("roll_cmd_deg", "bank demand", "phi_d", "deg"),
+    ("airspeed_mps", "airspeed", "V_a", "m/s"),
+    ("alt_m", "altitude", "h", "m"),
+)
 
 
 def gains_of_law(law_code: int) -> list[str]:
     """The parameter names a user tunes for the law with this NAV_LAW code."""
     law = LAW_BY_CODE.get(law_code)
     return ["NAV_BANK_MAX"] + [spec.name for spec in law.module.PARAMS] if law else []
+
+
+def _gain_specs() -> dict[str, dict[str, Any]]:
+    registry = all_params()
+    names = {name for code in LAW_BY_CODE for name in gains_of_law(code)}
+    return {
+        name: {
+            "unit": (spec := registry.spec(name)).unit,
+            "min": spec.min,
+            "max": spec.max,
+            "default": spec.default,
+            "description": spec.description,
+        }
+        for name in sorted(names)
+    }
+
+
+GAIN_SPECS = _gain_specs()  # every law's gains: unit, range, default and description
+
+
+def refusal_reason(name: str, text: str) -> str:
+    """A refusal's STATUSTEXT without the "Refused:" and the parameter's name the page's row
+    already shows ("Refused: LYA_K_S: 500 1/s outside ..." -> "500 1/s outside ...")."""
+    reason = text.removeprefix("Refused:").strip()
+    return reason.removeprefix(name).removeprefix(":").strip() or text
 
 
 @dataclass
@@ -45,6 +95,11 @@ class ParamChange:
     state: str = "pending"  # pending, accepted, refused
     value: float | None = None
     reason: str = ""
+    cut: bool = False  # the reason filled its STATUSTEXT: the vehicle's text may go on (or end there)
+
+    def because(self, text: str) -> None:
+        self.reason = refusal_reason(self.name, text)
+        self.cut = len(text.encode()) >= STATUSTEXT_LEN
 
 
 @dataclass
@@ -74,12 +129,14 @@ class Telemetry:
     particle_ne: tuple[float, float] | None = None
     guided_ne: tuple[float, float] | None = None
     path_lla: list[tuple[float, float]] = field(default_factory=list)
+    auto_path_lla: list[tuple[float, float]] = field(default_factory=list)
     mission_lla: list[tuple[float, float]] = field(default_factory=list)
     fence_lla: list[tuple[float, float]] = field(default_factory=list)
     params: dict[str, float] = field(default_factory=dict)
     changes: dict[str, ParamChange] = field(default_factory=dict)
     console: deque = field(default_factory=lambda: deque(maxlen=CONSOLE_LINES))
     track: deque = field(default_factory=lambda: deque(maxlen=TRACK_POINTS))
+    plot_rows: deque = field(default_factory=lambda: deque(maxlen=HISTORY_ROWS))  # (t_s, values)
     last_warning: str = ""
     rejected: int = 0  # messages with a non-finite field, dropped where they enter
     console_count: int = 0
@@ -150,7 +207,7 @@ class Telemetry:
             self.last_warning = text
             for change in self.changes.values():
                 if change.state == "pending" and change.name in text:
-                    change.reason = text
+                    change.because(text)
 
     def _on_param_value(self, m: Any, now_s: float) -> None:
         name = m.param_id if isinstance(m.param_id, str) else bytes(m.param_id).decode()
@@ -163,11 +220,49 @@ class Telemetry:
                 change.state = "accepted"
             else:
                 change.state = "refused"
-                change.reason = change.reason or self.last_warning or "the vehicle kept its value"
+                if not change.reason:
+                    change.because(self.last_warning or "the vehicle kept its value")
 
     # --- out --------------------------------------------------------------------------------
     def param_asked(self, name: str, value: float, now_s: float) -> None:
         self.changes[name] = ParamChange(name, value)
+
+    def layers_read(
+        self, path: list[tuple[float, float]], mission: list, fence: list, in_auto_throughout: bool
+    ) -> None:
+        """The map's layers as just read from the vehicle; ``in_auto_throughout``: the vehicle
+        was in AUTO when the read began and is still, so the path is the mission's."""
+        self.path_lla, self.mission_lla, self.fence_lla = path, mission, fence
+        if in_auto_throughout and path:
+            self.auto_path_lla = path
+
+    def record(self) -> None:
+        """One row of the plots at the vehicle's boot time (none while it stands still); a
+        boot time that goes back (the vehicle restarted) begins the history again."""
+        if self.time_boot_ms == 0:
+            return  # nothing heard yet
+        t = self.time_boot_ms / 1000.0
+        if self.plot_rows and t == self.plot_rows[-1][0]:
+            return
+        if self.plot_rows and t < self.plot_rows[-1][0]:
+            self.plot_rows.clear()
+        self.plot_rows.append((t, tuple(round(getattr(self, key), 2) for key, *_ in PLOTS)))
+        while self.plot_rows[0][0] < t - HISTORY_S:
+            self.plot_rows.popleft()
+
+    def history(self) -> dict[str, Any]:
+        """The plots (key, quantity, symbol, unit), their last HISTORY_S and the gains' specs: what a
+        tab is sent when it connects."""
+        return {
+            "window_s": HISTORY_S,
+            "plots": [
+                {"key": key, "quantity": quantity, "symbol": symbol, "unit": unit}
+                for key, quantity, symbol, unit in PLOTS
+            ],
+            "t_s": [t for t, _ in self.plot_rows],
+            "series": {key: [row[i] for _, row in self.plot_rows] for i, (key, *_) in enumerate(PLOTS)},
+            "gain_specs": GAIN_SPECS,
+        }
 
     def link_ok(self, now_s: float) -> bool:
         return self.last_heartbeat_s is not None and now_s - self.last_heartbeat_s < LINK_LOST_S
@@ -212,16 +307,18 @@ class Telemetry:
             "gains": {name: float(f"{self.params[name]:.7g}") for name in gains_of_law(law) if name in self.params},
             "console": list(self.console)[-CONSOLE_SENT:],
             "changes": {
-                c.name: {"asked": c.asked, "state": c.state, "value": c.value, "reason": c.reason}
+                c.name: {"asked": c.asked, "state": c.state, "value": c.value, "reason": c.reason, "cut": c.cut}
                 for c in self.changes.values()
             },
         }
 
     def map_layers(self) -> dict[str, Any]:
-        """The slower-changing map: path, mission, fence, home and the flown track."""
+        """The slower-changing map: the path followed now and the last one followed in AUTO,
+        mission, fence, home and the flown track."""
         return {
             "home_lla": self.home and [self.home.lat0_deg, self.home.lon0_deg],
             "path": self._points_ne(self.path_lla),
+            "auto_path": self._points_ne(self.auto_path_lla),
             "mission": self._points_ne(self.mission_lla),
             "fence": self._points_ne(self.fence_lla),
             "track": list(self.track),

@@ -96,6 +96,26 @@ def test_the_page_loads_with_no_console_errors_and_draws_every_panel(page, tmp_p
     assert len(page.find_elements("css selector", "#plots .uplot")) == 6
 
 
+def test_every_plot_labels_its_y_axis_with_quantity_and_unit(page):
+    plots = page.execute_script("return window.minave.plots()")
+    assert len(plots) == 6
+    units = {"along-path error": "m", "cross-path error": "m", "course error": "deg", "bank demand": "deg"}
+    units |= {"airspeed": "m/s", "altitude": "m"}
+    assert [p["title"] for p in plots] == list(units)
+    for plot in plots:
+        symbol, _, unit = plot["ylabel"].partition(" [")
+        assert symbol and unit == units[plot["title"]] + "]", plot
+        assert plot["xlabel"] == "vehicle time [s]"
+
+
+def test_the_map_s_inset_follows_the_aircraft_at_50_m_across(page, tmp_path):
+    inset = page.execute_script("return window.minave.inset()")
+    assert inset["metres_across"] == 50
+    assert inset["scale_px_per_m"] * 50 == pytest.approx(inset["width_px"])
+    assert page.find_element("id", "map-inset").is_displayed()
+    page.find_element("id", "map-inset").screenshot(str(tmp_path / "inset.png"))
+
+
 def test_instruments_show_the_mavlink_state_within_one_update(flight, page, tmp_path):
     # the view's MAVLink state sampled every ~20 ms before and after the DOM is read: what the
     # page shows lies within those values, widened by what the value moves in two updates (0.2 s
@@ -138,9 +158,21 @@ def test_a_gain_changed_on_the_page_reaches_the_daemon_and_a_refused_one_shows_w
     status = wait_for(
         lambda: (t := _text(page, "gain-LYA_K_S-status")).startswith("refused") and t, 10, 0.2, "the refusal"
     )
-    page.save_screenshot(str(tmp_path / "gains.png"))
-    assert "LYA_K_S" in status and "20" in status  # the daemon's reason names the range
+    row = page.find_element("id", "gain-row-LYA_K_S")
+    page.execute_script("arguments[0].scrollIntoView({block: 'center'})", row)
+    row.screenshot(str(tmp_path / "gains.png"))
+    # the daemon's reason names the range, once, and the row's name is not said again
+    assert "20" in status and status.count("outside") == 1 and "LYA_K_S" not in status and "Refused" not in status
     assert _state(flight["port"])["gains"]["LYA_K_S"] == pytest.approx(1.25)
+
+
+def test_each_gain_shows_its_unit_range_and_description(page):
+    assert _text(page, "gain-LYA_K_S-unit") == "1/s"
+    spec = _text(page, "gain-LYA_K_S-spec")
+    assert "range 0.01 … 20 1/s" in spec and "particle along-track gain" in spec
+    field = page.find_element("id", "gain-LYA_K_S")
+    assert (field.get_attribute("min"), field.get_attribute("max")) == ("0.01", "20")
+    assert _text(page, "gain-NAV_BANK_MAX-unit")  # every row, the bank limit too
 
 
 def test_a_mode_button_changes_the_mode(flight, page, tmp_path):
@@ -150,6 +182,36 @@ def test_a_mode_button_changes_the_mode(flight, page, tmp_path):
     page.find_element("id", "mode-AUTO").click()
     wait_for(lambda: _text(page, "mode") == "AUTO", 10, 0.2, "AUTO again")
     page.save_screenshot(str(tmp_path / "modes.png"))
+
+
+def test_a_tab_opened_later_starts_with_the_last_minute_on_its_plots(flight, page, tmp_path):
+    wait_for(lambda: _state(flight["port"])["time_boot_ms"] > 40_000, 60, 0.5, "40 s of flight")
+    page.get(flight["address"])  # a new page: only what the view sent it
+    wait_for(lambda: page.execute_script("return window.minave.state() !== null"), 20, 0.1, "the first snapshot")
+    plots = page.execute_script("return window.minave.plots()")
+    page.save_screenshot(str(tmp_path / "history.png"))
+    assert all(p["span_s"] >= 25.0 and p["points"] >= 200 for p in plots), plots  # not one snapshot's worth
+
+
+def test_the_mission_path_stays_on_the_map_after_an_rtl(flight, page, tmp_path):
+    auto_path = page.execute_script("return window.minave.layers().auto_path")
+    assert len(auto_path) > 100
+    page.find_element("id", "mode-RTL").click()
+    wait_for(lambda: _text(page, "mode") == "RTL", 10, 0.2, "RTL on the page")
+    # the view reads the followed path every 5 s: wait for the RTL's, which is another
+    wait_for(
+        lambda: page.execute_script(
+            "const l = window.minave.layers(); return l.path.length && l.path[0][0] !== l.auto_path[0][0]"
+        ),
+        20,
+        0.2,
+        "the RTL's path on the map",
+    )
+    time.sleep(0.5)
+    page.find_element("id", "map").screenshot(str(tmp_path / "rtl-map.png"))
+    assert page.execute_script("return window.minave.layers().auto_path") == auto_path
+    page.find_element("id", "mode-AUTO").click()
+    wait_for(lambda: _text(page, "mode") == "AUTO", 10, 0.2, "AUTO again")
 
 
 def test_a_click_on_the_map_flies_there_in_guided(flight, page, tmp_path):

@@ -1,31 +1,38 @@
-// minave view: the page. State arrives over the WebSocket as {"type": "state"} snapshots
-// (the view's rate, 10 Hz by default) and {"type": "layers"} (path, mission, fence, track,
-// about once a second); commands go back as JSON ({"op": "param" | "mode" | "arm" | "goto"}).
+// minave view: the page. On connecting, the WebSocket sends {"type": "history"} (the plots
+// with their quantities and units, their last 60 s, the gains' units and ranges); then
+// {"type": "state"} snapshots (the view's rate, 10 Hz by default) and {"type": "layers"}
+// (the path followed now and the last one followed in AUTO, mission, fence, track, about
+// once a second); commands go back as JSON ({"op": "param" | "mode" | "arm" | "goto"}).
 // The address the view printed carries the run's token (?token=...); the page hands it to the
 // WebSocket, without which the view refuses its commands.
 // Everything is drawn from the last snapshot: nothing here keeps vehicle state of its own but
-// the plots' 60 s window and the console lines already shown.
+// the plots' window (begun from the history) and the console lines already shown.
 "use strict";
 
-const WINDOW_S = 60;
-const SERIES = [
-  ["e_s [m]", "es_m"], ["e_d [m]", "ed_m"], ["psi~ [deg]", "psi_err_deg"],
-  ["roll cmd [deg]", "roll_cmd_deg"], ["airspeed [m/s]", "airspeed_mps"], ["altitude [m]", "alt_m"],
-];
+const INSET_M = 50; // the map's inset: this many metres across, centred on the aircraft
 const params = new URLSearchParams(location.search);
 const TILE_URL = params.get("tiles"); // e.g. https://tile.openstreetmap.org/{z}/{x}/{y}.png (optional)
 const TOKEN = params.get("token") || "";
 
-let state = null, layers = { path: [], mission: [], fence: [], track: [], guided: null, home_lla: null };
-let socket = null, consoleSeen = 0;
-window.minave = { received: [], state: () => state, layers: () => layers }; // read by tests and the bench
+let state = null, layers = { path: [], auto_path: [], mission: [], fence: [], track: [], guided: null, home_lla: null };
+let socket = null, consoleSeen = 0, gainSpecs = {};
+window.minave = { // read by tests and the bench
+  received: [], state: () => state, layers: () => layers,
+  plots: () => plots.map((p) => ({ title: p.series[1].label, ylabel: p.axes[1].label, xlabel: p.axes[0].label,
+    points: plotData[0].length, span_s: plotData[0].length ? plotData[0][plotData[0].length - 1] - plotData[0][0] : 0 })),
+  inset: () => ({ metres_across: INSET_M, scale_px_per_m: inset.scale, width_px: insetCanvas.width }),
+};
 
 // --- the socket ---------------------------------------------------------------------------
 function connect() {
   socket = new WebSocket(`ws://${location.host}/ws?token=${encodeURIComponent(TOKEN)}`);
   socket.onmessage = (ev) => {
     const msg = JSON.parse(ev.data);
-    if (msg.type === "state") {
+    if (msg.type === "history") {
+      startPlots(msg);
+      gainSpecs = msg.gain_specs;
+      scheduleDraw();
+    } else if (msg.type === "state") {
       state = msg;
       renderReadouts(msg); // the numbers at once; the drawing on the next animation frame
       recordPlots(msg);
@@ -138,56 +145,79 @@ function renderReadouts(s) {
 }
 
 // --- plots (uPlot) ----------------------------------------------------------------------------
-const plotData = [[]].concat(SERIES.map(() => []));
-const plots = SERIES.map(([label], i) => new uPlot({
-  title: label, width: 300, height: 120, legend: { show: false }, cursor: { show: false },
-  scales: { x: { time: false } },
-  axes: [{ stroke: "#8a97a6", grid: { stroke: "#223042" } }, { stroke: "#8a97a6", grid: { stroke: "#223042" }, size: 52 }],
-  series: [{ label: "t [s]" }, { label, stroke: `hsl(${i * 57}, 70%, 60%)`, width: 1.5 }],
-}, [[], []], document.getElementById("plots")));
+// Built from the history the view sends on connecting (each plot's quantity and unit, one
+// place: the view's PLOTS), filled with its last minute, then fed by each snapshot.
+let SERIES = [], WINDOW_S = 60, plots = [], plotData = [[]];
+const PLOT_HEIGHT = 150;
+function startPlots(history) {
+  if (!plots.length) {
+    SERIES = history.plots; WINDOW_S = history.window_s;
+    plots = SERIES.map(({ quantity, symbol, unit }, i) => new uPlot({
+      title: quantity, width: 300, height: PLOT_HEIGHT, legend: { show: false }, cursor: { show: false },
+      scales: { x: { time: false } },
+      axes: [
+        { label: "vehicle time [s]", labelSize: 16, labelFont: "11px sans-serif", stroke: "#8a97a6", grid: { stroke: "#223042" } },
+        { label: `${symbol} [${unit}]`, labelSize: 16, labelFont: "11px sans-serif", stroke: "#8a97a6",
+          grid: { stroke: "#223042" }, size: 48, space: 18 },
+      ],
+      series: [{ label: "vehicle time [s]" }, { label: quantity, stroke: `hsl(${i * 57}, 70%, 60%)`, width: 1.5 }],
+    }, [[], []], document.getElementById("plots")));
+    resizePlots();
+  }
+  plotData = [history.t_s.slice()].concat(SERIES.map(({ key }) => history.series[key].slice()));
+}
 function resizePlots() {
   const w = Math.max(240, document.getElementById("plots").clientWidth / (innerWidth > 800 ? 2 : 1) - 8);
-  plots.forEach((p) => p.setSize({ width: w, height: 120 }));
+  plots.forEach((p) => p.setSize({ width: w, height: PLOT_HEIGHT }));
 }
 addEventListener("resize", resizePlots);
 function recordPlots(s) {
+  if (!plots.length) return; // the history has not come yet
   const t = s.time_boot_ms / 1000;
-  if (plotData[0].length && t < plotData[0][plotData[0].length - 1]) plotData.forEach((a) => (a.length = 0)); // a restart
+  const last = plotData[0][plotData[0].length - 1];
+  if (t === last) return;
+  if (t < last) plotData.forEach((a) => (a.length = 0)); // a restart
   plotData[0].push(t);
-  SERIES.forEach(([, key], i) => plotData[i + 1].push(s[key]));
+  SERIES.forEach(({ key }, i) => plotData[i + 1].push(s[key]));
   while (plotData[0].length && plotData[0][0] < t - WINDOW_S) plotData.forEach((a) => a.shift());
 }
 function drawPlots() { plots.forEach((p, i) => p.setData([plotData[0], plotData[i + 1]])); }
 
 // --- map (canvas, local north-east metres about home) -----------------------------------------
+// Two frames over the same layers: the map (fitted to the path, zoom and pan by hand) and its
+// inset, INSET_M across and centred on the aircraft, where a metre of error is 3-4 pixels.
 const map = document.getElementById("map");
-const view = { cx: 0, cy: 0, scale: 0.25, fitted: false }; // centre (east, north) m; pixels per metre
+const insetCanvas = document.getElementById("map-inset");
+const view = { canvas: map, cx: 0, cy: 0, scale: 0.25, fitted: false }; // centre (east, north) m; pixels per metre
+const inset = { canvas: insetCanvas, cx: 0, cy: 0, scale: 1 };
 const tiles = new Map();
-function toPx(n, e) { return [map.width / 2 + (e - view.cx) * view.scale, map.height / 2 - (n - view.cy) * view.scale]; }
-function toNe(x, y) { return [view.cy - (y - map.height / 2) / view.scale, view.cx + (x - map.width / 2) / view.scale]; }
-function polyline(ctx, pts, color, width, closed) {
+function toPx(f, n, e) { return [f.canvas.width / 2 + (e - f.cx) * f.scale, f.canvas.height / 2 - (n - f.cy) * f.scale]; }
+function toNe(f, x, y) { return [f.cy - (y - f.canvas.height / 2) / f.scale, f.cx + (x - f.canvas.width / 2) / f.scale]; }
+function polyline(ctx, f, pts, color, width, closed, dash) {
   if (!pts || pts.length < 2) return;
   ctx.beginPath();
-  pts.forEach(([n, e], i) => { const [x, y] = toPx(n, e); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+  pts.forEach(([n, e], i) => { const [x, y] = toPx(f, n, e); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
   if (closed) ctx.closePath();
+  ctx.setLineDash(dash || []);
   ctx.strokeStyle = color; ctx.lineWidth = width; ctx.stroke();
+  ctx.setLineDash([]);
 }
-function dot(ctx, ne, color, r) {
+function dot(ctx, f, ne, color, r) {
   if (!ne) return;
-  const [x, y] = toPx(ne[0], ne[1]);
+  const [x, y] = toPx(f, ne[0], ne[1]);
   ctx.beginPath(); ctx.arc(x, y, r, 0, 2 * Math.PI); ctx.fillStyle = color; ctx.fill();
 }
-function drawTiles(ctx) {
+function drawTiles(ctx, f) {
   // Web-Mercator tiles under the local frame, only when a tile URL is configured and the
   // vehicle's home is known; a tile that does not load is simply not drawn (offline).
   if (!TILE_URL || !layers.home_lla) return;
   const [lat0, lon0] = layers.home_lla;
   const mPerDegLat = 111320, mPerDegLon = 111320 * Math.cos(lat0 * Math.PI / 180);
-  const z = Math.max(1, Math.min(19, Math.round(Math.log2(view.scale * 156543 * Math.cos(lat0 * Math.PI / 180)))));
+  const z = Math.max(1, Math.min(19, Math.round(Math.log2(f.scale * 156543 * Math.cos(lat0 * Math.PI / 180)))));
   const n = 2 ** z;
   const tileOf = (lat, lon) => [(lon + 180) / 360 * n, (1 - Math.log(Math.tan(lat * Math.PI / 180) + 1 / Math.cos(lat * Math.PI / 180)) / Math.PI) / 2 * n];
   const latOf = (ty) => Math.atan(Math.sinh(Math.PI * (1 - 2 * ty / n))) * 180 / Math.PI;
-  const [nw, ne] = [toNe(0, 0), toNe(map.width, map.height)];
+  const [nw, ne] = [toNe(f, 0, 0), toNe(f, f.canvas.width, f.canvas.height)];
   const [x0, y0] = tileOf(lat0 + nw[0] / mPerDegLat, lon0 + nw[1] / mPerDegLon);
   const [x1, y1] = tileOf(lat0 + ne[0] / mPerDegLat, lon0 + ne[1] / mPerDegLon);
   for (let tx = Math.floor(x0); tx <= Math.floor(x1) && tx - x0 < 16; tx++) {
@@ -197,14 +227,14 @@ function drawTiles(ctx) {
       if (!img) { img = new Image(); img.onload = drawMap; img.src = TILE_URL.replace("{z}", z).replace("{x}", tx).replace("{y}", ty); tiles.set(key, img); }
       if (!img.complete || !img.naturalWidth) continue;
       const lonA = tx / n * 360 - 180, lonB = (tx + 1) / n * 360 - 180;
-      const [xa, ya] = toPx((latOf(ty) - lat0) * mPerDegLat, (lonA - lon0) * mPerDegLon);
-      const [xb, yb] = toPx((latOf(ty + 1) - lat0) * mPerDegLat, (lonB - lon0) * mPerDegLon);
+      const [xa, ya] = toPx(f, (latOf(ty) - lat0) * mPerDegLat, (lonA - lon0) * mPerDegLon);
+      const [xb, yb] = toPx(f, (latOf(ty + 1) - lat0) * mPerDegLat, (lonB - lon0) * mPerDegLon);
       ctx.drawImage(img, xa, ya, xb - xa, yb - ya);
     }
   }
 }
 function fitView() {
-  const pts = layers.path.concat(layers.mission, layers.fence, [[0, 0]]);
+  const pts = layers.auto_path.concat(layers.path, layers.mission, layers.fence, [[0, 0]]);
   if (pts.length < 2) return;
   const ns = pts.map((p) => p[0]), es = pts.map((p) => p[1]);
   const [n0, n1, e0, e1] = [Math.min(...ns), Math.max(...ns), Math.min(...es), Math.max(...es)];
@@ -212,38 +242,64 @@ function fitView() {
   view.scale = 0.9 * Math.min(map.width / Math.max(e1 - e0, 50), map.height / Math.max(n1 - n0, 50));
   view.fitted = true;
 }
-function drawMap() {
-  const rect = map.getBoundingClientRect();
-  if (map.width !== Math.round(rect.width) || map.height !== Math.round(rect.height)) {
-    map.width = Math.round(rect.width); map.height = Math.round(rect.height);
+function fitCanvas(canvas) {
+  const rect = canvas.getBoundingClientRect();
+  if (canvas.width !== Math.round(rect.width) || canvas.height !== Math.round(rect.height)) {
+    canvas.width = Math.round(rect.width); canvas.height = Math.round(rect.height);
   }
-  if (!view.fitted && layers.path.length) fitView();
-  const ctx = map.getContext("2d");
-  ctx.clearRect(0, 0, map.width, map.height);
-  drawTiles(ctx);
-  // a 100 m grid
+}
+function drawGrid(ctx, f, step) {
   ctx.strokeStyle = "#1c2633"; ctx.lineWidth = 1;
-  const step = 100 * Math.max(1, 2 ** Math.round(Math.log2(0.5 / view.scale)));
-  const [nTop, eLeft] = toNe(0, 0), [nBot, eRight] = toNe(map.width, map.height);
-  for (let e = Math.ceil(eLeft / step) * step; e < eRight; e += step) { const [x] = toPx(0, e); ctx.beginPath(); ctx.moveTo(x, 0); ctx.lineTo(x, map.height); ctx.stroke(); }
-  for (let n = Math.ceil(nBot / step) * step; n < nTop; n += step) { const [, y] = toPx(n, 0); ctx.beginPath(); ctx.moveTo(0, y); ctx.lineTo(map.width, y); ctx.stroke(); }
-  polyline(ctx, layers.fence, "#e5484d", 1.5, true);
-  polyline(ctx, layers.path, "#dde4ec", 1.2, false);
-  polyline(ctx, layers.mission, "#f5d90a", 1, false);
-  (layers.mission || []).forEach((p) => dot(ctx, p, "#f5d90a", 3));
-  polyline(ctx, layers.track, "#4fb3ff", 1.5, false);
-  dot(ctx, [0, 0], "#46a758", 5); // home
-  if (layers.guided) dot(ctx, layers.guided, "#ff8b3e", 5);
+  const [nTop, eLeft] = toNe(f, 0, 0), [nBot, eRight] = toNe(f, f.canvas.width, f.canvas.height);
+  for (let e = Math.ceil(eLeft / step) * step; e < eRight; e += step) { const [x] = toPx(f, 0, e); ctx.beginPath(); ctx.moveTo(x, 0); ctx.lineTo(x, f.canvas.height); ctx.stroke(); }
+  for (let n = Math.ceil(nBot / step) * step; n < nTop; n += step) { const [, y] = toPx(f, n, 0); ctx.beginPath(); ctx.moveTo(0, y); ctx.lineTo(f.canvas.width, y); ctx.stroke(); }
+}
+// What a map shows, in either frame: the mission's path (the last followed in AUTO) stays
+// drawn in white whatever the mode; the path followed now, where it is another (an RTL's
+// loiter about home), is drawn dashed in cyan.
+function drawLayers(ctx, f) {
+  polyline(ctx, f, layers.fence, "#e5484d", 1.5, true);
+  const autoPath = layers.auto_path.length ? layers.auto_path : layers.path;
+  polyline(ctx, f, autoPath, "#dde4ec", 1.2, false);
+  if (layers.auto_path.length && state && state.mode !== "AUTO") polyline(ctx, f, layers.path, "#3ad6e0", 1.2, false, [6, 4]);
+  polyline(ctx, f, layers.mission, "#f5d90a", 1, false);
+  (layers.mission || []).forEach((p) => dot(ctx, f, p, "#f5d90a", 3));
+  polyline(ctx, f, state ? layers.track.concat([[state.north_m, state.east_m]]) : layers.track, "#4fb3ff", 1.5, false);
+  dot(ctx, f, [0, 0], "#46a758", 5); // home
+  if (layers.guided) dot(ctx, f, layers.guided, "#ff8b3e", 5);
   if (state) {
-    dot(ctx, state.particle_ne, "#ff4fd8", 4);
-    const [x, y] = toPx(state.north_m, state.east_m);
+    dot(ctx, f, state.particle_ne, "#ff4fd8", 4);
+    const [x, y] = toPx(f, state.north_m, state.east_m);
     const a = state.yaw_deg * Math.PI / 180;
     ctx.save(); ctx.translate(x, y); ctx.rotate(a);
     ctx.beginPath(); ctx.moveTo(0, -9); ctx.lineTo(6, 7); ctx.lineTo(0, 3); ctx.lineTo(-6, 7); ctx.closePath();
     ctx.fillStyle = "#fff"; ctx.fill(); ctx.restore();
   }
+}
+function drawMap() {
+  fitCanvas(map);
+  if (!view.fitted && (layers.path.length || layers.auto_path.length)) fitView();
+  const ctx = map.getContext("2d");
+  ctx.clearRect(0, 0, map.width, map.height);
+  drawTiles(ctx, view);
+  const step = 100 * Math.max(1, 2 ** Math.round(Math.log2(0.5 / view.scale)));
+  drawGrid(ctx, view, step);
+  drawLayers(ctx, view);
   ctx.fillStyle = "#8a97a6"; ctx.font = "11px sans-serif";
-  ctx.fillText(`grid ${step} m · white: path · blue: track · magenta: particle · green: home`, 6, map.height - 6);
+  ctx.fillText(`grid ${step} m · white: mission path · cyan dashed: followed now · blue: track · magenta: particle · green: home`, 6, map.height - 6);
+  drawInset();
+}
+function drawInset() {
+  fitCanvas(insetCanvas);
+  inset.scale = insetCanvas.width / INSET_M;
+  if (state) { inset.cx = state.east_m; inset.cy = state.north_m; }
+  const ctx = insetCanvas.getContext("2d");
+  ctx.fillStyle = "#0d1219"; ctx.fillRect(0, 0, insetCanvas.width, insetCanvas.height);
+  drawGrid(ctx, inset, 10);
+  drawLayers(ctx, inset);
+  ctx.fillStyle = "#dde4ec"; ctx.font = "11px sans-serif";
+  ctx.fillText(`${INSET_M} m across · grid 10 m`, 5, 13);
+  if (state) ctx.fillText(`cross-track ${state.xtrack_m.toFixed(1)} m`, 5, insetCanvas.height - 6);
 }
 let drag = null;
 map.addEventListener("mousedown", (ev) => { drag = { x: ev.offsetX, y: ev.offsetY, cx: view.cx, cy: view.cy, moved: false }; });
@@ -255,7 +311,7 @@ map.addEventListener("mousemove", (ev) => {
 });
 map.addEventListener("mouseup", (ev) => {
   if (drag && !drag.moved) {
-    const [n, e] = toNe(ev.offsetX, ev.offsetY);
+    const [n, e] = toNe(view, ev.offsetX, ev.offsetY);
     send({ op: "goto", north_m: Math.round(n), east_m: Math.round(e) });
   }
   drag = null;
@@ -271,8 +327,17 @@ function renderGains(s) {
     if (!row) {
       row = document.createElement("div"); row.className = "row"; row.id = "gain-row-" + name;
       row.innerHTML = `<label for="gain-${name}">${name}</label><input id="gain-${name}" type="number" step="any">` +
-        `<button id="gain-${name}-set">set</button><span id="gain-${name}-status" class="status"></span>`;
+        `<span id="gain-${name}-unit" class="unit"></span><button id="gain-${name}-set">set</button>` +
+        `<span id="gain-${name}-spec" class="spec"></span><span id="gain-${name}-status" class="status"></span>`;
       box.appendChild(row);
+      const spec = gainSpecs[name]; // this install's parameter specs: PARAM_VALUE carries no unit or range
+      if (spec) {
+        const input = row.querySelector("input");
+        input.min = spec.min; input.max = spec.max; input.title = spec.description;
+        row.querySelector(".unit").textContent = spec.unit || "–";
+        row.querySelector(".spec").textContent = `${spec.description}; range ${spec.min} … ${spec.max}` +
+          (spec.unit ? ` ${spec.unit}` : "") + `, default ${spec.default}`;
+      }
       const input = row.querySelector("input");
       input.addEventListener("input", () => { input.dataset.dirty = "1"; }); // the user's edit is kept
       const submit = () => { send({ op: "param", name, value: Number(input.value) }); input.dataset.sent = "1"; };
@@ -285,8 +350,11 @@ function renderGains(s) {
     if (document.activeElement !== input && !input.dataset.dirty) input.value = value;
     if (change) {
       status.className = "status " + change.state;
+      // the vehicle's reason once, as it came; one that filled its STATUSTEXT (50 characters,
+      // and the daemon sends no continuation) says it may go on
+      const cut = change.cut ? " (50 characters, a STATUSTEXT's most: the vehicle's reason may go on)" : "";
       const text = change.state === "accepted" ? `accepted ${change.value}` :
-        change.state === "refused" ? `refused: ${change.reason}` : `sent ${change.asked}…`;
+        change.state === "refused" ? `refused: ${change.reason}${cut}` : `sent ${change.asked}…`;
       setText(`gain-${name}-status`, text);
     }
   }
@@ -336,7 +404,7 @@ const three = (() => {
   const world = (n, e, up) => new THREE.Vector3(e, up, -n);
   const setLine = (line, pts, up) => line.geometry.setFromPoints(pts.map(([n, e]) => world(n, e, up)));
   return {
-    layers(l, alt) { setLine(pathLine, l.path, alt); setLine(trackLine, l.track.slice(-600), alt); },
+    layers(l, alt) { setLine(pathLine, l.auto_path.length ? l.auto_path : l.path, alt); setLine(trackLine, l.track.slice(-600), alt); },
     render(s) {
       const w = box.clientWidth, h = box.clientHeight;
       if (renderer.domElement.width !== w || renderer.domElement.height !== h) { renderer.setSize(w, h); camera.aspect = w / h; camera.updateProjectionMatrix(); }
@@ -367,6 +435,7 @@ function scheduleDraw() {
 }
 function draw() {
   const s = state;
+  if (!s) return; // the history came first: the first snapshot draws
   renderInstruments(s); drawPlots(); renderGains(s); renderConsole(s);
   drawMap();
   if (three) { three.layers(layers, s.alt_m); three.render(s); }
