@@ -286,7 +286,7 @@ function drawMap() {
   drawGrid(ctx, view, step);
   drawLayers(ctx, view);
   ctx.fillStyle = "#8a97a6"; ctx.font = "11px sans-serif";
-  ctx.fillText(`grid ${step} m · white: mission path · cyan dashed: followed now · blue: track · magenta: particle · green: home`, 6, map.height - 6);
+  ctx.fillText(`grid ${step} m · white: mission · cyan: followed now · blue: track · magenta: particle · green: home`, 6, map.height - 6);
   drawInset();
 }
 function drawInset() {
@@ -297,8 +297,8 @@ function drawInset() {
   ctx.fillStyle = "#0d1219"; ctx.fillRect(0, 0, insetCanvas.width, insetCanvas.height);
   drawGrid(ctx, inset, 10);
   drawLayers(ctx, inset);
-  ctx.fillStyle = "#dde4ec"; ctx.font = "11px sans-serif";
-  ctx.fillText(`${INSET_M} m across · grid 10 m`, 5, 13);
+  ctx.fillStyle = "#dde4ec"; ctx.font = "10px sans-serif";
+  ctx.fillText(`${INSET_M} m · grid 10 m`, 5, 13);
   if (state) ctx.fillText(`cross-track ${state.xtrack_m.toFixed(1)} m`, 5, insetCanvas.height - 6);
 }
 let drag = null;
