@@ -2,6 +2,7 @@
 sitl; config as minave_data) and the package minave, which holds everything else (the live
 view among it), so installing minave adds no other top-level import name."""
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -11,9 +12,15 @@ from tests.conftest import ROOT
 TOP_LEVEL_PACKAGES = {"autopilot", "hal", "sitl", "minave", "minave_data"}
 
 
+# what a build leaves in a checkout (setuptools' build/lib keeps a package that has since moved)
+NOT_SOURCE = shutil.ignore_patterns(".git", "build", "*.egg-info", "__pycache__", ".*_cache", ".venv*", "runs")
+
+
 def test_the_wheel_adds_only_the_card_s_packages_and_minave_to_site_packages(tmp_path):
+    source = tmp_path / "source"
+    shutil.copytree(ROOT, source, ignore=NOT_SOURCE)
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path), str(ROOT)],
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path), str(source)],
         check=True,
         capture_output=True,
         timeout=300,
