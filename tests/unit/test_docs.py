@@ -156,7 +156,7 @@ REFERENCE_NOTES = (
     "style-by-example.md",
 )
 OUTSIDE = ("../shared", "shared/reference", "../seed")
-SHIPPED = ("autopilot", "hal", "sitl", "view", "minave", "config", "docs", "README.md")
+SHIPPED = ("autopilot", "hal", "sitl", "minave", "config", "docs", "README.md")
 
 
 def _shipped_text_files():
