@@ -171,6 +171,13 @@ class DaemonSupervisor:
     def mode(self) -> str:
         return self.console.mode if self.console else "-"
 
+    @property
+    def state(self) -> str:
+        """What the progress line shows of the daemon: up, restarting (after an exit), stopped."""
+        if self.proc is not None and self.proc.poll() is None:
+            return "up" if not self.restarts else f"up (restarted {self.restarts}x)"
+        return "stopped" if self._stopping.is_set() else "restarting"
+
     def start(self) -> str:
         """The daemon's ready line, once it has printed it."""
         line = self._launch()
@@ -267,6 +274,17 @@ class DaemonConsole:
                 self.run_ended = True
             if self._echo:
                 sys.stderr.write(f"\r{line:<90}\n")
+
+
+def progress_line(p: dict, mode: str, daemon_state: str) -> str:
+    """The flight's progress as the simulator reports it each sim second, with the daemon's
+    state and whether it answered the bus in that second (``bus``: up or lost; absent where the
+    devices are emulated)."""
+    bus = p.get("bus") or "-"
+    return (
+        f"t={p['t']:7.1f} s  daemon={daemon_state} bus={bus}  mode={mode:<8} alt={p['alt']:6.1f} m  "
+        f"airspeed={p['v']:5.2f} m/s  xtrack={p['xtrack']:8.2f} m"
+    )
 
 
 def run_sitl(
@@ -434,10 +452,7 @@ def run_sitl(
                     p = json.loads(raw)
                 except json.JSONDecodeError:
                     continue
-                status = (
-                    f"t={p['t']:7.1f} s  mode={daemon.mode:<8} alt={p['alt']:6.1f} m  "
-                    f"airspeed={p['v']:5.2f} m/s  xtrack={p['xtrack']:8.2f} m"
-                )
+                status = progress_line(p, daemon.mode, daemon.state)
                 if terminal:
                     sys.stderr.write(f"\r{status}   ")
                 elif p["t"] >= next_line_s:

@@ -398,6 +398,7 @@ def run_bus(
     stop_every = max(1, int(sim.frame_hz / 10))
     progress_every = max(1, int(sim.frame_hz))
     answered: set[int] = set()
+    answered_before = 0
     clock = time.perf_counter
     wall0 = clock()
     deadline = wall0
@@ -445,7 +446,8 @@ def run_bus(
                     answered.add(reply)
         sim.advance()
         if progress is not None and k % progress_every == 0:
-            progress(sim)
+            progress(sim, len(answered) > answered_before)  # the bus is up: the daemon answered this second
+            answered_before = len(answered)
     stats.lost_frames = stats.frames_sent - 1 - len(answered)
     stats.wall_time_s = clock() - wall0
     stats.sim_time_s = sim.truth.t_s
@@ -575,7 +577,7 @@ def run_simulator(opts: SimulatorOptions) -> int:
     path = path_from_spec(scenario.path)
     hint = [None]
 
-    def progress(s: Simulation) -> None:
+    def progress(s: Simulation, bus_up: bool | None = None) -> None:
         t = s.truth
         n, e, _ = s.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
         hint[0] = path.nearest(n, e, hint[0])
@@ -588,6 +590,7 @@ def run_simulator(opts: SimulatorOptions) -> int:
                     "alt": round(t.alt_agl_m, 1),
                     "v": round(t.airspeed_mps, 2),
                     "xtrack": round(xtrack, 2),
+                    "bus": None if bus_up is None else ("up" if bus_up else "lost"),
                 }
             ),
             flush=True,

@@ -9,7 +9,7 @@ import time
 
 from autopilot.daemon import RUN_ENDED
 from sitl.runners.launch import start_process, stop_process
-from sitl.runners.orchestrate import DaemonSupervisor
+from sitl.runners.orchestrate import DaemonSupervisor, progress_line
 from tests.conftest import wait_for
 
 # each start appends a line to the file named by argv[1]; the first start does what argv[2] says
@@ -79,3 +79,22 @@ def test_a_daemon_that_ends_with_the_run_is_not_restarted(tmp_path):
         assert supervisor.restarts == 0 and (tmp_path / "starts").read_text().count("start") == 1
     finally:
         supervisor.stop()
+
+
+def test_the_progress_line_shows_the_daemon_restarting_and_the_bus_lost_then_both_back(tmp_path):
+    supervisor = supervised(tmp_path, "kill")
+    seen = set()
+    try:
+        assert supervisor.state == "up"
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not (seen >= {"restarting", "up (restarted 1x)"}):
+            seen.add(supervisor.state)
+            time.sleep(0.02)
+    finally:
+        supervisor.stop()
+    assert {"restarting", "up (restarted 1x)"} <= seen, seen
+    assert supervisor.state == "stopped"
+    flying = {"t": 12.0, "alt": 99.5, "v": 17.0, "xtrack": 0.4}
+    lost = progress_line(flying | {"bus": "lost"}, "AUTO", "restarting")
+    assert "daemon=restarting" in lost and "bus=lost" in lost and "mode=AUTO" in lost
+    assert "bus=-" in progress_line(flying, "AUTO", "up")  # emulated devices: no bus to report
