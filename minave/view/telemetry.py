@@ -9,9 +9,10 @@ CRITICAL or EMERGENCY state, with the last warning the vehicle sent as its reaso
 Parameter changes: ``param_asked(name, value)`` records a PARAM_SET the page asked for; the
 vehicle's PARAM_VALUE echo settles it: accepted when the echoed value is the asked one,
 refused otherwise, with the reason the vehicle gave in the STATUSTEXT that came with it
-(without the "Refused: NAME:" the row already says; a STATUSTEXT holds STATUSTEXT_LEN
-characters, and a reason that fills them is marked ``cut``: the daemon sends no
-continuation). The gains' units, ranges and descriptions come from the parameter specs of
+(without the "Refused: NAME:" the row already says). A text longer than one STATUSTEXT
+arrives in MAVLink 2 chunks (one ``id``, ``chunk_seq`` from 0, a short chunk ends it) and is
+shown once, whole; a single full STATUSTEXT with no id (a vehicle that sends no continuation)
+is marked ``cut``: its text may go on. The gains' units, ranges and descriptions come from the parameter specs of
 this install (``GAIN_SPECS``), the daemon's own table: PARAM_VALUE carries none of them.
 
 The plots' history: ``record()`` (at the view's rate) keeps the last ``HISTORY_S`` of each
@@ -44,6 +45,7 @@ TRACK_POINTS = 3000  # the flown track kept for the map (5 minutes at 10 Hz)
 MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 5, 6
 REFUSED_SEVERITY = 4  # STATUSTEXT at WARNING or worse may be a refusal's reason
 STATUSTEXT_LEN = 50  # characters in one STATUSTEXT
+PARTIAL_TEXTS = 8  # long texts being joined at once
 HISTORY_S = 60.0  # the plots' window, kept here so a new tab opens on it
 HISTORY_ROWS = 6000  # a bound on the rows kept (60 s at 100 Hz)
 # the plots, in the page's order: (snapshot key, quantity, its symbol on the y axis, unit)
@@ -97,9 +99,9 @@ class ParamChange:
     reason: str = ""
     cut: bool = False  # the reason filled its STATUSTEXT: the vehicle's text may go on (or end there)
 
-    def because(self, text: str) -> None:
+    def because(self, text: str, whole: bool = False) -> None:
         self.reason = refusal_reason(self.name, text)
-        self.cut = len(text.encode()) >= STATUSTEXT_LEN
+        self.cut = not whole and len(text.encode()) >= STATUSTEXT_LEN
 
 
 @dataclass
@@ -140,6 +142,7 @@ class Telemetry:
     last_warning: str = ""
     rejected: int = 0  # messages with a non-finite field, dropped where they enter
     console_count: int = 0
+    partial_texts: dict[int, list[bytes]] = field(default_factory=dict)  # a long STATUSTEXT's chunks so far
 
     # --- in ---------------------------------------------------------------------------------
     def ingest(self, msg: Any, now_s: float) -> None:
@@ -199,15 +202,30 @@ class Telemetry:
         self.particle_ne = self._ne(m.lat_int * 1e-7, m.lon_int * 1e-7)
 
     def _on_statustext(self, m: Any, now_s: float) -> None:
-        text = m.text if isinstance(m.text, str) else bytes(m.text).decode(errors="replace")
-        text = text.rstrip("\0")
+        raw = m.text.encode() if isinstance(m.text, str) else bytes(m.text)
+        raw = raw.rstrip(b"\0")
+        text_id, seq = getattr(m, "id", 0) or 0, getattr(m, "chunk_seq", 0) or 0
+        whole = bool(text_id)
+        if text_id:
+            if seq == 0:
+                self.partial_texts.pop(text_id, None)
+                while len(self.partial_texts) >= PARTIAL_TEXTS:  # texts whose end never came
+                    del self.partial_texts[next(iter(self.partial_texts))]
+            parts = self.partial_texts.setdefault(text_id, [])
+            if len(parts) != seq:  # a chunk was lost: the text is shown from this one
+                parts.clear()
+            parts.append(raw)
+            if len(raw) >= STATUSTEXT_LEN:
+                return  # more to come
+            raw = b"".join(self.partial_texts.pop(text_id))
+        text = raw.decode(errors="replace")
         self.console_count += 1
         self.console.append({"id": self.console_count, "severity": m.severity, "text": text})
         if m.severity <= REFUSED_SEVERITY:
             self.last_warning = text
             for change in self.changes.values():
                 if change.state == "pending" and change.name in text:
-                    change.because(text)
+                    change.because(text, whole)
 
     def _on_param_value(self, m: Any, now_s: float) -> None:
         name = m.param_id if isinstance(m.param_id, str) else bytes(m.param_id).decode()

@@ -259,3 +259,19 @@ def test_a_reason_that_fills_its_statustext_is_marked_as_maybe_cut():
     t.ingest(_param("THR_MIN", 0.0), 1.2)
     change = t.snapshot(1.2)["changes"]["THR_MIN"]
     assert change["cut"] and change["reason"] == text.decode().removeprefix("Refused: THR_MIN ")
+
+
+def test_a_long_refusal_in_statustext_chunks_is_shown_once_and_whole():
+    from autopilot.link.statustext import StatusTextIds, chunks
+
+    t = Telemetry()
+    t.ingest(_param("THR_MIN", 0.0), 0.0)
+    t.param_asked("THR_MIN", 0.9, 1.0)
+    text = "Refused: THR_MIN 0.9 must stay below THR_MAX 0.8 (the throttle's range would be empty)"
+    for part, text_id, seq in chunks(text, StatusTextIds()):
+        t.ingest(_msg(M.MAVLink_statustext_message, M.MAV_SEVERITY_WARNING, part, text_id, seq), 1.1)
+    t.ingest(_param("THR_MIN", 0.0), 1.2)
+    snap = t.snapshot(1.2)
+    change = snap["changes"]["THR_MIN"]
+    assert not change["cut"] and change["reason"] == text.removeprefix("Refused: THR_MIN ")
+    assert [line["text"] for line in snap["console"]] == [text]  # one line, not one per chunk
