@@ -197,3 +197,21 @@ def test_the_override_that_fly_help_shows_is_accepted_on_the_shipped_config():
     args = fly.parse_args(example)
     cfg = load_config(data_path(BOARD_CONFIG), args.set)
     assert cfg.link.urls == ("udpout:127.0.0.1:14560",)
+
+
+def _leaves(parser, prefix=()):
+    """Every sub-command that runs something, as its words (``("bench", "loop")``)."""
+    import argparse
+
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield prefix
+    for action in subs:
+        for name, sub in action.choices.items():
+            yield from _leaves(sub, (*prefix, name))
+
+
+def test_every_sub_command_has_a_bad_value_case_above():
+    tried = {tuple(argv[:2]) for argv, _ in BAD} | {tuple(argv[:1]) for argv, _ in BAD}
+    untried = [" ".join(words) for words in _leaves(build_parser()) if words not in tried]
+    assert not untried, f"add a bad-value case for: {untried}"
