@@ -66,11 +66,12 @@ def heartbeat(core: LinkCore, now_us: int) -> Any:
     base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if v.armed:
         base |= M.MAV_MODE_FLAG_SAFETY_ARMED
-    if mode in (Mode.MANUAL, Mode.FBWA, Mode.STABILIZE):
+    obj = v.modes.current
+    if obj is not None and obj.stick:
         base |= M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
     if mode != Mode.MANUAL:
         base |= M.MAV_MODE_FLAG_STABILIZE_ENABLED
-    if mode in (Mode.AUTO, Mode.RTL, Mode.LOITER, Mode.GUIDED, Mode.CIRCLE):
+    if obj is not None and obj.autonomous:
         base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
     if mode == Mode.AUTO:
         base |= M.MAV_MODE_FLAG_AUTO_ENABLED

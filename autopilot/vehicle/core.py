@@ -4,14 +4,15 @@ Theory of operation
 -------------------
 The scheduler calls three flight tasks. ``estimate`` drains the board's sensors into the
 estimator (a frozen IMU is withheld; with the SITL truth switch the simulator's truth is
-taken). ``navigate`` (50 Hz) runs the failsafe table (``failsafes``), the RC mode switch
-(``rc``) and the mode's guidance: AUTO flies the mission (``mission_runner``) or, without
-one, the configured path; LOITER and CIRCLE orbit where the mode was entered; RTL orbits
-home or the nearest rally point (``rally``); GUIDED orbits the DO_REPOSITION target; FBWA
-and MANUAL take the sticks; the geofence (``fence``) is checked at 3 Hz and acts on a breach. Its outputs
-are bank, airspeed and altitude demands. ``control`` (100 Hz) closes the roll, TECS, pitch
-and rudder loops and mixes (``mixer``) to the servos. Every mode change goes through the
-mode machine (``modes``).
+taken). ``navigate`` (50 Hz) runs the failsafe table (``failsafes``), the geofence
+(``fence``, 3 Hz), the battery monitor (``battery``), the RC mode switch (``rc``), and then
+the current mode object's ``update`` (``modes``, one file per mode): what it flies, the path
+it hands the guidance law through :meth:`Vehicle.fly_path` or the sticks' demands. Its
+outputs are bank, airspeed and altitude demands (and a throttle or a pitch floor where the
+mode sets them). ``control`` (100 Hz) closes the roll, TECS, pitch and rudder loops as the
+mode's ``control`` kind says and mixes (``mixer``) to the servos. Every mode change goes
+through the mode machine; the failsafes, the fence, the battery and the mission act through
+it and through the mode objects (GUIDED's ``go_to``, RTL's target).
 
 Faults are contained: a flight task that raises, or produces a non-finite demand or surface
 command, is caught by the scheduler and handed to :meth:`Vehicle.on_task_fault`: counted per
@@ -42,24 +43,16 @@ from autopilot.estimation.estimator import Estimator, TruthEstimator
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.estimation.state import NavState
 from autopilot.guidance.common import GuidanceOutput, GuidanceState
-from autopilot.guidance.paths import Circle, Path, path_from_spec
-from autopilot.mission import (
-    AMSL_FRAMES,
-    NAV_COMMANDS,
-    Cmd,
-    Frame,
-    Mission,
-    MissionItem,
-    alt_above_home,
-    frame_problem,
-    position_problem,
-)
+from autopilot.guidance.paths import Circle
+from autopilot.mission import AMSL_FRAMES, Frame, Mission, MissionItem, frame_problem, position_problem
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
-from autopilot.vehicle import arming, battery, fence, mixer, rally, rc, stats
+from autopilot.vehicle import arming, battery, fence, mixer, modes, rally, rc, stats
 from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.mission_runner import MissionRunner
-from autopilot.vehicle.modes import STICK_MODES, Mode, ModeMachine, ModeReason, Severity
+from autopilot.vehicle.modes import FlightMode, Mode, ModeMachine, ModeReason, Severity
+from autopilot.vehicle.modes.guided import GuidedMode
+from autopilot.vehicle.modes.rtl import RtlMode
 from autopilot.vehicle.persist import FlightState
 from hal.contracts import Board
 
@@ -96,7 +89,8 @@ def all_params() -> ParamRegistry:
         + fence.PARAMS
         + rally.PARAMS
         + stats.PARAMS
-        + battery.PARAMS,
+        + battery.PARAMS
+        + modes.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 
@@ -115,6 +109,7 @@ class Demands:
     airspeed_mps: float = 17.0
     alt_rel_m: float = 100.0
     throttle: float | None = None  # None: TECS decides
+    pitch_min_rad: float | None = None  # a floor under TECS's pitch demand (a takeoff's climb)
 
 
 @dataclass
@@ -148,7 +143,8 @@ class Vehicle:
         params.subscribe(self._on_param)
         self.path_spec = path_spec
         self.path_origin = path_origin
-        self.modes = ModeMachine(initial_mode, self._on_enter)
+        self.flight_modes = modes.build(self)
+        self.modes = ModeMachine(initial_mode, self._on_enter, self.flight_modes)
         self.armed = False
         self.auto_arm = auto_arm
         self.demands = Demands(airspeed_mps=params["TRIM_ARSPD"])
@@ -163,10 +159,7 @@ class Vehicle:
         self.rc = rc.RcInputs()
         self.mode_switch = rc.ModeSwitch()
         self.follower: guidance.PathFollower | None = None
-        self.path_kind = ""
         self.path_offset_ne = (0.0, 0.0)
-        self.path_done = False
-        self.guided_target: tuple[float, float] | None = None
         self.airspeed_target = params["TRIM_ARSPD"]
         self.last_gcs_heartbeat_us: int | None = None
         self.nav: NavState = self.estimator.state
@@ -174,7 +167,6 @@ class Vehicle:
         self.imu_same_since_us: int | None = None
         self.nav_t_us = 0
         self.control_t_us: int | None = None
-        self.rtl_target_ne = (0.0, 0.0)
         self.fence = fence.FenceMonitor(enabled=bool(params["FENCE_ENABLE"]))
         self.rally = rally.RallyPoints()
         self.flight_timer = stats.FlightTimer()
@@ -207,7 +199,7 @@ class Vehicle:
             and self.nav.home is not None
             and self.mode != Mode.INITIALISING
         ):
-            self._replan()
+            self.drop_path()
 
     @property
     def law(self) -> str:
@@ -216,6 +208,29 @@ class Vehicle:
     @property
     def mode(self) -> Mode:
         return self.modes.mode
+
+    @property
+    def flight_mode(self) -> FlightMode:
+        """The object of the mode flown (INITIALISING: none, the vehicle waits)."""
+        obj = self.modes.current
+        assert obj is not None, "no mode object while initialising"
+        return obj
+
+    @property
+    def guided(self) -> GuidedMode:
+        obj = self.flight_modes[Mode.GUIDED]
+        assert isinstance(obj, GuidedMode)
+        return obj
+
+    @property
+    def guided_target(self) -> tuple[float, float] | None:
+        return self.guided.target
+
+    @property
+    def rtl_target_ne(self) -> tuple[float, float]:
+        obj = self.flight_modes[Mode.RTL]
+        assert isinstance(obj, RtlMode)
+        return obj.target
 
     def say(self, severity: Severity, text: str) -> None:
         text = text[:50]  # STATUSTEXT's field
@@ -270,11 +285,13 @@ class Vehicle:
         if now_us < self.safe_until_us:
             self._safe_demands()
             return
-        if self.mode in STICK_MODES:
-            self._stick_demands(now_us)
-            return
+        self.flight_mode.update(now_us, dt)
+
+    def fly_path(self, now_us: int, dt: float, speed: bool = True) -> None:
+        """Follow the mode's path (built when there is none): the law's bank, and with
+        ``speed`` the cruise airspeed or what the law asks within the envelope."""
         if self.follower is None:
-            self._reset_follower()
+            self.reset_follower()
         if self.follower is None:
             self._safe_demands()
             return
@@ -288,10 +305,11 @@ class Vehicle:
         self.telemetry.guidance = out
         d = self.demands
         d.roll_rad = out.bank_rad
-        d.throttle = None
-        d.airspeed_mps = self.airspeed_target  # cruise, or what the law asks within the envelope
-        if not math.isnan(out.airspeed_ref_mps):
-            d.airspeed_mps = min(max(out.airspeed_ref_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
+        if speed:
+            d.throttle = None
+            d.airspeed_mps = self.airspeed_target
+            if not math.isnan(out.airspeed_ref_mps):
+                d.airspeed_mps = min(max(out.airspeed_ref_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
         self._progress(out, now_us)
 
     def control(self, now_us: int) -> None:
@@ -300,7 +318,8 @@ class Vehicle:
         dt = min(max(dt, 1e-3), 0.1)
         g, m, nav, d = self.gains, self.memory, self.nav, self.demands
         p, q, r = nav.rates_rads
-        if self.mode == Mode.MANUAL:
+        kind = self.modes.current.control if self.modes.current is not None else "tecs"
+        if kind == "manual":
             ch = self.rc.channels(now_us)
             surfaces = rc.manual_surfaces(ch, self.params) if ch is not None else self._trim_surfaces(0.0)
         elif "imu" in self.stale:
@@ -309,7 +328,7 @@ class Vehicle:
             m.h_dem = None
         else:
             aileron = loops.roll_to_aileron(g, m, d.roll_rad, nav.roll_rad, p, dt)
-            if self.mode in STICK_MODES:
+            if kind == "attitude":
                 throttle, pitch_dem = (d.throttle or 0.0), d.pitch_rad
                 m.h_dem = None
             else:
@@ -325,6 +344,10 @@ class Vehicle:
                     nav.pitch_rad,
                     dt,
                 )
+                if d.pitch_min_rad is not None:
+                    pitch_dem = max(pitch_dem, d.pitch_min_rad)
+                if d.throttle is not None:
+                    throttle = d.throttle
             d.pitch_rad = pitch_dem
             elevator = loops.pitch_to_elevator(g, m, pitch_dem, nav.pitch_rad, nav.roll_rad, q, nav.airspeed_mps, dt)
             rudder = loops.coordinate_rudder(g, nav.roll_rad, r, nav.airspeed_mps)
@@ -380,7 +403,8 @@ class Vehicle:
         d = self.demands
         d.roll_rad, d.throttle = 0.0, None
         d.airspeed_mps = self.params["TRIM_ARSPD"]
-        if self.mode in STICK_MODES and self.mode != Mode.MANUAL:
+        obj = self.modes.current
+        if obj is not None and obj.control == "attitude":
             d.pitch_rad, d.throttle = 0.0, self.params["TRIM_THR"]
 
     # --- start and resume ---------------------------------------------------------------------
@@ -459,128 +483,54 @@ class Vehicle:
     def position_ok(self) -> bool:
         return self.nav.home is not None
 
+    home_ne = HOME_NE
+
     def set_mode(self, mode: int, text: str = "GCS", reason: ModeReason = ModeReason.GCS_COMMAND) -> tuple[bool, str]:
         return self.modes.request(mode, text, self.position_ok, reason)
 
     def _on_enter(self, mode: Mode, old: Mode, reason: str) -> None:
+        """The mode machine changed mode (before the new mode's ``enter``)."""
         self.say(Severity.INFO, f"Mode {mode.name} ({reason})")
-        if mode == Mode.RTL:
-            self._choose_rtl_target()
-        elif old in STICK_MODES and mode not in STICK_MODES:
+        new_obj, old_obj = self.flight_modes.get(mode), self.flight_modes.get(old)
+        if new_obj is not None and new_obj.control == "tecs" and old_obj is not None and old_obj.control != "tecs":
             self.demands.alt_rel_m = self.nav.alt_rel_m  # hold the altitude the pilot left it at
+        self.demands.pitch_min_rad = None
         self.telemetry.guidance = None
-        self._replan()
+        self.drop_path()
 
-    def _choose_rtl_target(self) -> None:
-        """Home at ALT_HOLD_RTL (-1: the current demand), or the nearest rally point at its own
-        altitude."""
-        home = self.nav.home
-        target = self.rally.rtl_target(home, HOME_NE, self._here_ne(), self.params) if home else None
-        if target is None:
-            self.rtl_target_ne = HOME_NE
-            if self.params["ALT_HOLD_RTL"] >= 0:
-                self.demands.alt_rel_m = self.params["ALT_HOLD_RTL"]
-            return
-        n, e, alt, seq = target
-        self.rtl_target_ne = (n, e)
-        self.demands.alt_rel_m = alt
-        self.say(Severity.INFO, f"RTL to rally point {seq + 1}")
-
-    def _replan(self) -> None:
+    def drop_path(self) -> None:
         """Drop the current path: the next navigate builds the mode's path (inside the
         contained task, so a command never runs path building in the link's context)."""
         self.follower = None
         self.missions.leg = None
 
-    def _reset_follower(self) -> None:
+    def reset_follower(self) -> None:
+        """Build the follower on the current mode's path (none: no follower)."""
         self.follower = None
-        if self.mode in STICK_MODES or self.mode == Mode.INITIALISING:
+        obj = self.modes.current
+        if obj is None or self.nav.home is None:
             return
-        path = self._path_for_mode()
+        self.path_offset_ne = (0.0, 0.0)
+        path = obj.path()
         if path is None:
             return
         self.follower = guidance.PathFollower(self.law, path)
         self.follower.set_gains_from(self.params)
-        self.path_done = False
 
-    def _here_ne(self) -> tuple[float, float]:
+    def is_flying(self) -> bool:
+        return arming.is_flying(self.nav, self.params)
+
+    def here_ne(self) -> tuple[float, float]:
         return self.nav.north_m, self.nav.east_m
 
-    def _path_for_mode(self) -> Path | None:
-        nav = self.nav
-        if nav.home is None:
-            return None
-        radius = self.params["LOITER_RAD"]
-        self.path_offset_ne = (0.0, 0.0)
-        self.path_kind = self.mode.name
-        mode = self.mode
-        if mode in (Mode.LOITER, Mode.CIRCLE):
-            n, e = self._here_ne()
-            course = nav.course_rad  # clockwise orbit: centre one radius to the right
-            return Circle(n - radius * math.sin(course), e + radius * math.cos(course), radius, True)
-        if mode == Mode.RTL:
-            return Circle(*self.rtl_target_ne, radius, True)
-        if mode == Mode.GUIDED:
-            target = self.guided_target or self._here_ne()
-            return Circle(target[0], target[1], radius, True)
-        if self.missions.active:
-            return self._mission_path()
-        if self.path_spec is not None:
-            origin = self.path_origin or (nav.home.lat0_deg, nav.home.lon0_deg)
-            self.path_offset_ne = nav.home.to_ned(origin[0], origin[1], nav.home.alt0_m)[:2]
-            self.path_kind = "scenario"
-            return path_from_spec(self.path_spec)
-        return Circle(0.0, 0.0, radius, True)
-
-    def _mission_path(self) -> Path | None:
-        p = self.params
-        leg = self.missions.next_leg(
-            self._here_ne(), self._item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._mission_speed, self._item_alt_rel
-        )
-        if leg.kind == "rtl":
-            self.modes.request(Mode.RTL, leg.reason, self.position_ok, ModeReason.MISSION_END)
-            return None
-        if leg.kind == "home" and leg.item is not None:
-            self._mission_sets_home(leg.item)
-            return None  # the next cycle walks on in the moved frame
-        if leg.alt_rel_m is not None:
-            self.demands.alt_rel_m = leg.alt_rel_m
-        return leg.path
-
-    def _mission_sets_home(self, item: MissionItem) -> None:
-        if item.param1 == 1.0:
-            ok, text = self.set_home_here()
-        else:
-            ok, text = self.set_home(item.lat_deg, item.lon_deg, item.alt_m, item.frame)
-        if not ok:
-            self.say(Severity.WARNING, f"Mission item {item.seq}: {text}")
-
-    def _mission_speed(self, speed_mps: float) -> None:
-        self.airspeed_target = min(max(speed_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
-
-    def _item_ne(self, item: MissionItem) -> tuple[float, float]:
-        home = self.nav.home
-        assert home is not None
-        n, e, _ = home.to_ned(item.lat_deg, item.lon_deg, home.alt0_m)
-        return n, e
-
-    def _item_alt_rel(self, item: MissionItem) -> float:
-        home = self.nav.home
-        assert home is not None
-        return alt_above_home(item.frame, item.alt_m, home.alt0_m)
-
     def _target_ne(self) -> tuple[float, float] | None:
-        """The waypoint a ground station shows: the current mission item, the RTL or guided
-        target, the orbit's centre; None on a scenario path (its reference point is shown)."""
-        if self.mode == Mode.RTL:
-            return self.rtl_target_ne
-        if self.mode == Mode.GUIDED and self.guided_target is not None:
-            return self.guided_target
-        runner = self.missions
-        if self.mode == Mode.AUTO and runner.active and runner.index < len(runner):
-            item = runner.mission.items[runner.index]
-            if item.command in NAV_COMMANDS and item.command != Cmd.NAV_RETURN_TO_LAUNCH:
-                return self._item_ne(item)
+        """The waypoint a ground station shows: the mode's target (the current mission item,
+        the RTL or guided target), else the orbit's centre; None on a scenario path (its
+        reference point is shown)."""
+        obj = self.modes.current
+        target = obj.shown_target() if obj is not None else None
+        if target is not None:
+            return target
         path = self.follower.path if self.follower is not None else None
         if isinstance(path, Circle):
             return path.cn + self.path_offset_ne[0], path.ce + self.path_offset_ne[1]
@@ -603,32 +553,14 @@ class Vehicle:
         )
 
     def _progress(self, out: GuidanceOutput, now_us: int) -> None:
+        self.flight_mode.progress(out, now_us)
         follower = self.follower
-        assert follower is not None
-        path = follower.path
-        on, oe = self.path_offset_ne
-        if self.mode == Mode.AUTO and self.missions.active:
-            leg = self.missions.leg
-            alt_before = leg.alt_rel_m if leg is not None else None
-            if self.missions.progress(
-                out.reference_t, out.track_error_m, now_us, self.nav.ground_speed_mps, self.params["LOITER_RAD"]
-            ):
-                self._reset_follower()
-                if self.follower is None:
-                    return
-                path = self.follower.path
-            elif leg is not None and leg.alt_rel_m is not None and leg.alt_rel_m != alt_before:
-                self.demands.alt_rel_m = leg.alt_rel_m  # a waypoint of the run was reached: the next one's
-        elif self.mode == Mode.AUTO and not self.path_done and path.at_end(out.reference_t):
-            p = path.at(out.reference_t)
-            if math.dist((self.nav.north_m - on, self.nav.east_m - oe), (p.north_m, p.east_m)) < 50:
-                self.path_done = True
-                self.set_mode(Mode.LOITER, "path end", ModeReason.MISSION_END)
-                return
+        if follower is None:
+            return
         target = self._target_ne()
         if target is None:
-            p = path.at(out.reference_t)
-            target = (p.north_m + on, p.east_m + oe)
+            p = follower.path.at(out.reference_t)
+            target = (p.north_m + self.path_offset_ne[0], p.east_m + self.path_offset_ne[1])
         dn, de = target[0] - self.nav.north_m, target[1] - self.nav.east_m
         self.telemetry.wp_dist_m = math.hypot(dn, de)
         self.telemetry.target_bearing_rad = math.atan2(de, dn)
@@ -642,7 +574,7 @@ class Vehicle:
         if self.on_mission_loaded is not None:
             self.on_mission_loaded(mission)
         if self.mode == Mode.AUTO and changed:
-            self._replan()
+            self.drop_path()
 
     @property
     def mission(self) -> Mission:
@@ -657,7 +589,7 @@ class Vehicle:
         if not self.missions.set_current(seq):
             return False
         if self.mode == Mode.AUTO:
-            self._replan()
+            self.drop_path()
         return True
 
     def start_mission(self, first: int) -> tuple[bool, str]:
@@ -704,12 +636,9 @@ class Vehicle:
         if problem:
             return False, f"reposition: {problem}"
         n, e, _ = home.to_ned(lat_deg, lon_deg, home.alt0_m)
-        ok, text = self.set_mode(Mode.GUIDED, "reposition")
+        ok, text = self.guided.go_to((n, e), alt_rel, "reposition", ModeReason.GCS_COMMAND)
         if not ok:
             return False, text
-        self.guided_target = (n, e)
-        self.demands.alt_rel_m = alt_rel
-        self._replan()
         return True, "reposition accepted"
 
     def set_home(self, lat_deg: float, lon_deg: float, alt_m: float, frame: int = Frame.GLOBAL) -> tuple[bool, str]:
@@ -731,17 +660,14 @@ class Vehicle:
         if math.hypot(n, e) > HOME_MAX_MOVE_M:
             return False, f"home {math.hypot(n, e) / 1000:.0f} km away (limit {HOME_MAX_MOVE_M / 1000:.0f})"
         dn, de, dd = self.estimator.move_home(LocalFrame(lat_deg, lon_deg, alt_amsl))
-        if self.guided_target is not None:
-            self.guided_target = (self.guided_target[0] + dn, self.guided_target[1] + de)
+        for obj in self.flight_modes.values():
+            obj.frame_moved(dn, de)
         self._rebase_mission_home()
         self.say(Severity.INFO, f"Home set {lat_deg:.6f} {lon_deg:.6f} {alt_amsl:.1f} m")
-        if self.mode == Mode.RTL:
-            self._choose_rtl_target()
-            self._replan()
-        elif self.mode == Mode.AUTO and self.missions.active:
-            self._replan()
+        current = self.modes.current
+        if current is not None:
+            current.home_moved(dn, de, dd)
         else:
-            self.path_offset_ne = (self.path_offset_ne[0] + dn, self.path_offset_ne[1] + de)
             self.demands.alt_rel_m -= dd
         return True, "home set"
 
@@ -763,7 +689,8 @@ class Vehicle:
         self.last_gcs_heartbeat_us = now_us
 
     # --- sticks and the mode switch ---------------------------------------------------------------
-    def _stick_demands(self, now_us: int) -> None:
+    def stick_demands(self, now_us: int) -> None:
+        """The sticks' bank, pitch and throttle (no sticks: wings level at trim throttle)."""
         ch = self.rc.channels(now_us)
         d = self.demands
         if ch is None:
@@ -958,7 +885,7 @@ class Vehicle:
         alt = p["FENCE_RET_ALT"] or (max(p["FENCE_ALT_MIN"], 0.0) + p["FENCE_ALT_MAX"]) / 2.0
         target_ne = None
         if p["FENCE_RET_RALLY"]:
-            chosen = self.rally.rtl_target(home, HOME_NE, self._here_ne(), p)
+            chosen = self.rally.rtl_target(home, HOME_NE, self.here_ne(), p)
             if chosen is not None:
                 target_ne, alt = (chosen[0], chosen[1]), chosen[2]
         if target_ne is None:
@@ -968,13 +895,9 @@ class Vehicle:
                 target_ne = (n, e)
             else:
                 target_ne = HOME_NE
-        ok, _ = self.set_mode(
-            Mode.GUIDED, "fence backup breach" if backup else "fence breach", ModeReason.FENCE_BREACHED
+        self.guided.go_to(
+            target_ne, alt, "fence backup breach" if backup else "fence breach", ModeReason.FENCE_BREACHED
         )
-        if ok:
-            self.guided_target = target_ne
-            self.demands.alt_rel_m = alt
-            self._replan()
 
     # --- battery --------------------------------------------------------------------------------
     def battery_reading(self) -> BatteryReading:

@@ -33,6 +33,7 @@ __all__ = [
     "switch_position",
     "stick_demands",
     "manual_surfaces",
+    "stick_value",
     "OVERRIDE_TIMEOUT_US",
 ]
 
@@ -162,7 +163,7 @@ class ModeSwitch:
             self.position = switch_position(channels[ch - 1])
 
 
-def _stick(channels: tuple[int, ...], params: ParamRegistry, stick: str) -> float:
+def stick_value(channels: tuple[int, ...], params: ParamRegistry, stick: str) -> float:
     """A calibrated stick, -1..1 (throttle 0..1); a mapped channel the receiver lacks reads centre."""
     n = int(params[f"RCMAP_{stick}"])
     lo, trim, hi = params[f"RC{n}_MIN"], params[f"RC{n}_TRIM"], params[f"RC{n}_MAX"]
@@ -181,11 +182,11 @@ def _stick(channels: tuple[int, ...], params: ParamRegistry, stick: str) -> floa
 def stick_demands(channels: tuple[int, ...], params: ParamRegistry) -> tuple[float, float, float]:
     """FBWA: (bank rad, pitch rad, throttle) from roll, pitch and throttle sticks."""
     return (
-        _stick(channels, params, "ROLL") * math.radians(params["NAV_BANK_MAX"]),
-        -_stick(channels, params, "PITCH") * math.radians(params["FBWA_PITCH_MAX"]),
-        _stick(channels, params, "THROTTLE"),
+        stick_value(channels, params, "ROLL") * math.radians(params["NAV_BANK_MAX"]),
+        -stick_value(channels, params, "PITCH") * math.radians(params["FBWA_PITCH_MAX"]),
+        stick_value(channels, params, "THROTTLE"),
     )
 
 
 def manual_surfaces(channels: tuple[int, ...], params: ParamRegistry) -> Surfaces:
-    return Surfaces(*(_stick(channels, params, stick) for stick in ("ROLL", "PITCH", "THROTTLE", "YAW")))
+    return Surfaces(*(stick_value(channels, params, stick) for stick in ("ROLL", "PITCH", "THROTTLE", "YAW")))

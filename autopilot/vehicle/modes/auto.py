@@ -1,0 +1,115 @@
+"""AUTO (10): the mission (``mission_runner``) when there is one; without one the configured
+scenario path (at its origin), else an orbit of home. The runner turns items into legs; this
+mode turns legs into the path to follow and the altitude to hold, hands DO_SET_HOME to the
+vehicle, asks for RTL at the mission's end, and reports each waypoint reached. A scenario
+path flown to its end becomes LOITER there."""
+
+from __future__ import annotations
+
+import math
+
+from autopilot.guidance.common import GuidanceOutput
+from autopilot.guidance.paths import Circle, Path, path_from_spec
+from autopilot.mission import NAV_COMMANDS, Cmd, MissionItem, alt_above_home
+from autopilot.vehicle.modes.base import FlightMode, Mode, ModeReason, Severity
+
+PATH_END_CAPTURE_M = 50.0  # the scenario path is done when its end is this near
+
+
+class AutoMode(FlightMode):
+    number = Mode.AUTO
+    needs_position = True
+    autonomous = True
+    path_done = False
+
+    def enter(self, old: Mode) -> None:
+        self.path_done = False
+
+    # --- the path ---------------------------------------------------------------------------
+    def path(self) -> Path | None:
+        v = self.v
+        home = v.nav.home
+        assert home is not None
+        if v.missions.active:
+            return self._mission_path()
+        if v.path_spec is not None:
+            origin = v.path_origin or (home.lat0_deg, home.lon0_deg)
+            v.path_offset_ne = home.to_ned(origin[0], origin[1], home.alt0_m)[:2]
+            return path_from_spec(v.path_spec)
+        return Circle(*v.home_ne, v.params["LOITER_RAD"], True)
+
+    def _mission_path(self) -> Path | None:
+        v, p = self.v, self.v.params
+        leg = v.missions.next_leg(
+            v.here_ne(), self.item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._mission_speed, self.item_alt_rel
+        )
+        if leg.kind == "rtl":
+            v.modes.request(Mode.RTL, leg.reason, v.position_ok, ModeReason.MISSION_END)
+            return None
+        if leg.kind == "home" and leg.item is not None:
+            self._mission_sets_home(leg.item)
+            return None  # the next cycle walks on in the moved frame
+        if leg.alt_rel_m is not None:
+            v.demands.alt_rel_m = leg.alt_rel_m
+        return leg.path
+
+    def _mission_sets_home(self, item: MissionItem) -> None:
+        v = self.v
+        if item.param1 == 1.0:
+            ok, text = v.set_home_here()
+        else:
+            ok, text = v.set_home(item.lat_deg, item.lon_deg, item.alt_m, item.frame)
+        if not ok:
+            v.say(Severity.WARNING, f"Mission item {item.seq}: {text}")
+
+    def _mission_speed(self, speed_mps: float) -> None:
+        p = self.v.params
+        self.v.airspeed_target = min(max(speed_mps, p["ARSPD_MIN"]), p["ARSPD_MAX"])
+
+    def item_ne(self, item: MissionItem) -> tuple[float, float]:
+        home = self.v.nav.home
+        assert home is not None
+        n, e, _ = home.to_ned(item.lat_deg, item.lon_deg, home.alt0_m)
+        return n, e
+
+    def item_alt_rel(self, item: MissionItem) -> float:
+        home = self.v.nav.home
+        assert home is not None
+        return alt_above_home(item.frame, item.alt_m, home.alt0_m)
+
+    # --- the flight along it ----------------------------------------------------------------
+    def progress(self, out: GuidanceOutput, now_us: int) -> None:
+        v = self.v
+        follower = v.follower
+        assert follower is not None
+        if v.missions.active:
+            leg = v.missions.leg
+            alt_before = leg.alt_rel_m if leg is not None else None
+            if v.missions.progress(
+                out.reference_t, out.track_error_m, now_us, v.nav.ground_speed_mps, v.params["LOITER_RAD"]
+            ):
+                v.reset_follower()
+            elif leg is not None and leg.alt_rel_m is not None and leg.alt_rel_m != alt_before:
+                v.demands.alt_rel_m = leg.alt_rel_m  # a waypoint of the run was reached: the next one's
+            return
+        path = follower.path
+        if not self.path_done and path.at_end(out.reference_t):
+            p = path.at(out.reference_t)
+            on, oe = v.path_offset_ne
+            if math.dist((v.nav.north_m - on, v.nav.east_m - oe), (p.north_m, p.east_m)) < PATH_END_CAPTURE_M:
+                self.path_done = True
+                v.set_mode(Mode.LOITER, "path end", ModeReason.MISSION_END)
+
+    def shown_target(self) -> tuple[float, float] | None:
+        runner = self.v.missions
+        if runner.active and runner.index < len(runner):
+            item = runner.mission.items[runner.index]
+            if item.command in NAV_COMMANDS and item.command != Cmd.NAV_RETURN_TO_LAUNCH:
+                return self.item_ne(item)
+        return None
+
+    def home_moved(self, dn: float, de: float, dd: float) -> None:
+        if self.v.missions.active:
+            self.v.drop_path()  # rebuilt on the new home
+        else:
+            super().home_moved(dn, de, dd)
