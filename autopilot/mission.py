@@ -43,6 +43,7 @@ class Cmd:
     NAV_LOITER_TURNS = 18
     NAV_LOITER_TIME = 19
     NAV_RETURN_TO_LAUNCH = 20
+    NAV_TAKEOFF = 22
     DO_JUMP = 177
     DO_CHANGE_SPEED = 178
     DO_SET_HOME = 179
@@ -83,7 +84,10 @@ NAV_COMMANDS = {
     Cmd.NAV_LOITER_TURNS,
     Cmd.NAV_LOITER_TIME,
     Cmd.NAV_RETURN_TO_LAUNCH,
+    Cmd.NAV_TAKEOFF,
 }
+YAW_MAY_BE_NAN = {Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF}  # param4, as ArduPilot's AP_Mission
+NO_POSITION = {Cmd.NAV_RETURN_TO_LAUNCH, Cmd.NAV_TAKEOFF}  # NAV items flown without their lat/lon
 SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED, Cmd.DO_SET_HOME}
 AMSL_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_INT}
 RELATIVE_FRAMES = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
@@ -97,6 +101,7 @@ _NAMES = {
     18: "LOITER_TURNS",
     19: "LOITER_TIME",
     20: "RETURN_TO_LAUNCH",
+    22: "TAKEOFF",
     177: "DO_JUMP",
     178: "DO_CHANGE_SPEED",
     179: "DO_SET_HOME",
@@ -168,10 +173,11 @@ class MissionItem:
 
     @property
     def has_position(self) -> bool:
-        """A position item: a NAV item but RTL, or a DO_SET_HOME that is not "here"."""
+        """A position item: a NAV item but RTL and TAKEOFF (its lat/lon are ignored, as
+        ArduPlane's: it climbs on its heading), or a DO_SET_HOME that is not "here"."""
         if self.command == Cmd.DO_SET_HOME:
             return self.param1 != 1.0
-        return self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH
+        return self.command in NAV_COMMANDS and self.command not in NO_POSITION
 
     def describe(self) -> str:
         name = _NAMES.get(self.command, str(self.command))
@@ -199,8 +205,19 @@ class MissionItem:
         if self.command not in SUPPORTED:
             raise MissionError(f"{where}: command {self.command} is not supported", Result.UNSUPPORTED, self.seq)
         for name in ("param1", "param2", "param3", "param4", "alt_m"):
-            if not math.isfinite(getattr(self, name)):
+            value = getattr(self, name)
+            if name == "param4" and math.isnan(value) and self.command in YAW_MAY_BE_NAN:
+                continue
+            if not math.isfinite(value):
                 raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
+        if self.command == Cmd.NAV_TAKEOFF:
+            problem = frame_problem(self.frame)  # its altitude's frame
+            if problem:
+                raise MissionError(f"{where}: {problem}", Result.UNSUPPORTED_FRAME, self.seq)
+            if not 0.0 <= self.alt_m <= ALT_RANGE_M[1]:
+                raise MissionError(f"{where}: takeoff altitude {self.alt_m} m invalid", Result.INVALID_PARAM7, self.seq)
+            if not -90.0 <= self.param1 <= 90.0:
+                raise MissionError(f"{where}: pitch {self.param1} deg invalid", Result.INVALID_PARAM1, self.seq)
         if self.command == Cmd.DO_SET_HOME and self.param1 not in (0.0, 1.0):
             raise MissionError(f"{where}: param1 {self.param1:g}: 1 (here) or 0", Result.INVALID_PARAM1, self.seq)
         if self.has_position:

@@ -35,9 +35,18 @@ can fly it; GPS (4 Hz, 0.1 s late as the estimator expects) and truth carry the 
 climb included; the barometer reads the ISA pressure of the AMSL altitude at 20 degC, the pitot
 the equivalent airspeed at that density.
 
+The ground (``ground``; a world built ``on_ground`` has one) is flat at home's altitude: parked
+(``on_ground``) nothing moves and the IMU reads level and at rest. ``launch`` throws it as
+ArduPilot's SITL does (10 m/s^2 for 1 s by hand): lifted to ``height_m``, pushed along the
+heading for the duration on a path held at the launch pitch, then released to fly. Meeting the
+ground it lands on its belly: the altitude clamps at 0, the path angle and bank go to 0, and
+it slides on friction (GROUND_FRICTION g, less thrust, plus drag, without wind) to rest,
+parked again; ``touchdown`` keeps where and how it first touched (north, east, sink m/s,
+airspeed m/s). Lift above the weight while sliding takes it off again.
+
 Not modelled: sideslip and the rudder, moments and inertia beyond the two lags, engine lag,
-compressibility, turbulence, sensor noise beyond a tiny dither, the ground (``on_ground``
-holds the aircraft still instead). It is a test fake, not the simulator.
+compressibility, turbulence, sensor noise beyond a tiny dither, wheels (thrust alone cannot
+overcome the belly's friction). It is a test fake, not the simulator.
 """
 
 from __future__ import annotations
@@ -84,6 +93,8 @@ DRAG_TRIM = 2.08  # m/s^2: drag over mass at the trim point (lift over drag 4.7)
 INDUCED_SHARE = 0.25  # of the trim drag
 THRUST_FULL = DRAG_TRIM / THROTTLE_TRIM**2  # m/s^2 at full throttle: thrust ~ throttle^2 (rpm ~ volts)
 V_MIN_MPS, V_MAX_MPS, GAMMA_MAX_RAD = 1.0, 60.0, 1.45  # keep the integration finite
+GROUND_FRICTION = 0.5  # sliding friction coefficient of the belly
+REST_SPEED_MPS = 0.2  # sliding slower than this: at rest
 
 
 def decode_servos(pulses_us: tuple[float, ...] | None) -> tuple[float, float, float]:
@@ -115,6 +126,11 @@ class World:
     wind_ne_mps: tuple[float, float] = (0.0, 0.0)
     frame: LocalFrame = field(default_factory=lambda: LocalFrame(*HOME))
     on_ground: bool = False  # parked: nothing moves, the IMU reads level and at rest
+    ground: bool | None = None  # a ground at alt_m 0 to land on (None: as on_ground)
+    touchdown: tuple[float, float, float, float] | None = None  # (north, east, sink, airspeed) first contact
+    sliding: bool = False
+    _launch_left_s: float = 0.0
+    _launch_accel_mps2: float = 0.0
     imu: bool = True
     gps: bool = True
     gps_sats: int = 10  # what the receiver reports of its fix
@@ -134,14 +150,38 @@ class World:
     _specific_force: tuple[float, float, float] = (0.0, 0.0, -G)
     _body_rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
+    def __post_init__(self) -> None:
+        if self.ground is None:
+            self.ground = self.on_ground
+
     @property
     def pitch_rad(self) -> float:
         return self.path_angle_rad + self.alpha_rad
+
+    def launch(
+        self,
+        accel_mps2: float = 10.0,
+        duration_s: float = 1.0,
+        pitch_deg: float = 5.0,
+        height_m: float = 1.5,
+        bank_deg: float = 0.0,
+    ) -> None:
+        """Throw it (hand 10 m/s^2 for 1 s, catapult 15 for 2, bungee 7 for 4) along its heading
+        from ``height_m`` on a path at ``pitch_deg``; a bad throw: nose down, banked, too slow."""
+        self.on_ground = self.sliding = False
+        self.alt_m = max(self.alt_m, height_m)
+        self.airspeed_mps = max(self.airspeed_mps, V_MIN_MPS)
+        self.path_angle_rad, self.bank_rad = math.radians(pitch_deg), math.radians(bank_deg)
+        self.alpha_rad = ALPHA_TRIM_RAD
+        self._launch_left_s, self._launch_accel_mps2 = duration_s, accel_mps2
 
     def step(self, pulses_us: tuple[float, ...] | None, dt: float) -> None:
         if self.on_ground:
             self.airspeed_mps = self.bank_rad = self.path_angle_rad = self.roll_rate_rads = 0.0
             self._specific_force, self._body_rates = (0.0, 0.0, -G), (0.0, 0.0, 0.0)
+            return
+        if self.sliding:
+            self._slide(pulses_us, dt)
             return
         aileron, elevator, throttle = decode_servos(pulses_us)
         v, gamma, phi = self.airspeed_mps, self.path_angle_rad, self.bank_rad
@@ -161,6 +201,11 @@ class World:
         v_dot = thrust - drag - G * math.sin(gamma)
         gamma_dot = G * (load * math.cos(phi) - math.cos(gamma)) / v_safe
         psi_dot = G * load * math.sin(phi) / (v_safe * math.cos(gamma))
+        if self._launch_left_s > 0.0:  # the hand or the catapult guides it: the path is held
+            self._launch_left_s -= dt
+            v_dot += self._launch_accel_mps2
+            gamma_dot = psi_dot = 0.0
+            roll_rate = 0.0
         self._imu_from(v_dot, gamma_dot, psi_dot, alpha_dot, roll_rate)
         vn, ve = self.ground_velocity()
         self.north_m += vn * dt
@@ -172,6 +217,42 @@ class World:
         self.bank_rad = math.remainder(phi + roll_rate * dt, math.tau)
         self.roll_rate_rads = roll_rate
         self.alpha_rad += alpha_dot * dt
+        if self.ground and self.alt_m <= 0.0:
+            self._touch_down()
+
+    def _touch_down(self) -> None:
+        v, gamma = self.airspeed_mps, self.path_angle_rad
+        if self.touchdown is None:
+            self.touchdown = (self.north_m, self.east_m, max(-v * math.sin(gamma), 0.0), v)
+        self.alt_m = 0.0
+        self.path_angle_rad = self.bank_rad = self.roll_rate_rads = 0.0
+        self.airspeed_mps = v * math.cos(gamma)
+        self.sliding = True
+
+    def _slide(self, pulses_us: tuple[float, ...] | None, dt: float) -> None:
+        """On the belly: friction and drag slow it, thrust pushes; lift above the weight lifts it."""
+        _, elevator, throttle = decode_servos(pulses_us)
+        v = self.airspeed_mps
+        q_ratio = air_density(HOME[2]) * v * v / (RHO_TRIM * V_TRIM_MPS * V_TRIM_MPS)
+        alpha_cmd = ALPHA_TRIM_RAD + ALPHA_PER_ELEVATOR * (ELEVATOR_TRIM - elevator)
+        self.alpha_rad += (alpha_cmd - self.alpha_rad) * min(dt / ALPHA_TAU_S, 1.0)
+        load = min(q_ratio * (1.0 + (self.alpha_rad - ALPHA_TRIM_RAD) / ALPHA_LIFT_SPAN_RAD), LOAD_MAX * q_ratio)
+        if load > 1.0:
+            self.sliding = False  # flying again
+            return
+        friction = GROUND_FRICTION * G * (1.0 - max(load, 0.0))
+        v_dot = THRUST_FULL * throttle * throttle - DRAG_TRIM * q_ratio - friction
+        self.airspeed_mps = max(v + v_dot * dt, 0.0)
+        self.north_m += v * math.cos(self.heading_rad) * dt
+        self.east_m += v * math.sin(self.heading_rad) * dt
+        self._specific_force, self._body_rates = (v_dot if self.airspeed_mps > 0.0 else 0.0, 0.0, -G), (0.0, 0.0, 0.0)
+        if self.airspeed_mps < REST_SPEED_MPS:
+            self.sliding, self.on_ground = False, True
+
+    def ground_velocity(self) -> tuple[float, float]:
+        if self.sliding:
+            return self.airspeed_mps * math.cos(self.heading_rad), self.airspeed_mps * math.sin(self.heading_rad)
+        return self._air_velocity()
 
     def _imu_from(self, v_dot: float, gamma_dot: float, psi_dot: float, alpha_dot: float, roll_rate: float) -> None:
         """Specific force and body rates of the attitude (bank, path angle + alpha, heading)."""
@@ -194,7 +275,7 @@ class World:
             -theta_dot * sp + psi_dot * ct * cp,
         )
 
-    def ground_velocity(self) -> tuple[float, float]:
+    def _air_velocity(self) -> tuple[float, float]:
         horizontal = self.airspeed_mps * math.cos(self.path_angle_rad)
         return (
             horizontal * math.cos(self.heading_rad) + self.wind_ne_mps[0],

@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.channel import Channel
 from autopilot.link.streams import DEFAULT_RATES_HZ, STREAM_BY_NAME
-from autopilot.mission import RELATIVE_FRAMES, frame_problem
+from autopilot.mission import RELATIVE_FRAMES, alt_above_home, frame_problem
 from autopilot.vehicle import Mode
 from autopilot.vehicle.arming import FORCE_MAGIC
 from autopilot.version import banner
@@ -98,6 +98,21 @@ def do_reposition(core: LinkCore, r: CommandRequest) -> Outcome:
     if problem:
         return Outcome(M.MAV_RESULT_DENIED, f"reposition: {problem}")
     return Outcome.of(*core.vehicle.reposition(r.p[4], r.p[5], r.p[6], r.frame in RELATIVE_FRAMES))
+
+
+def nav_takeoff(core: LinkCore, r: CommandRequest) -> Outcome:
+    """TAKEOFF mode climbing to param7 (COMMAND_LONG: above home; COMMAND_INT: in its frame;
+    0 or NaN: TKOFF_ALT), as QGroundControl's Takeoff action asks it."""
+    v, alt = core.vehicle, r.p[6]
+    if math.isnan(alt) or alt == 0.0:
+        return Outcome.of(*v.takeoff(None))
+    problem = frame_problem(r.frame)
+    if problem:
+        return Outcome(M.MAV_RESULT_DENIED, f"takeoff: {problem}")
+    home = v.nav.home
+    if home is None:
+        return Outcome(M.MAV_RESULT_DENIED, "takeoff: no position estimate")
+    return Outcome.of(*v.takeoff(alt_above_home(r.frame, alt, home.alt0_m)))
 
 
 def do_change_speed(core: LinkCore, r: CommandRequest) -> Outcome:
@@ -200,6 +215,7 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_MISSION_START: mission_start,
     M.MAV_CMD_DO_SET_HOME: do_set_home,
     M.MAV_CMD_DO_REPOSITION: do_reposition,
+    M.MAV_CMD_NAV_TAKEOFF: nav_takeoff,
     M.MAV_CMD_DO_CHANGE_SPEED: do_change_speed,
     M.MAV_CMD_DO_FENCE_ENABLE: do_fence_enable,
     M.MAV_CMD_DO_SEND_BANNER: do_send_banner,

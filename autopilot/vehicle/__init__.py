@@ -1,5 +1,6 @@
-"""The vehicle in rooms: ``modes`` (the mode machine and one object per flight mode), ``mission_runner`` (items to paths and
-progress), ``failsafes`` (the table), ``mixer``, ``rc`` (sticks and the mode switch),
+"""The vehicle in rooms: ``modes`` (the mode machine and one object per flight mode),
+``mission_runner`` (items to paths and progress), ``takeoff`` (launch detection and the
+climb), ``failsafes`` (the table), ``mixer``, ``rc`` (sticks and the mode switch),
 ``arming`` (arming and home), ``persist`` (in-flight restart) and ``core`` (the wiring,
 :class:`Vehicle`)."""
 

@@ -44,15 +44,16 @@ from autopilot.estimation.geodesy import LocalFrame
 from autopilot.estimation.state import NavState
 from autopilot.guidance.common import GuidanceOutput, GuidanceState
 from autopilot.guidance.paths import Circle
-from autopilot.mission import AMSL_FRAMES, Frame, Mission, MissionItem, frame_problem, position_problem
+from autopilot.mission import ALT_RANGE_M, AMSL_FRAMES, Frame, Mission, MissionItem, frame_problem, position_problem
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
-from autopilot.vehicle import arming, battery, fence, mixer, modes, rally, rc, stats
+from autopilot.vehicle import arming, battery, fence, mixer, modes, rally, rc, stats, takeoff
 from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.mission_runner import MissionRunner
 from autopilot.vehicle.modes import FlightMode, Mode, ModeMachine, ModeReason, Severity
 from autopilot.vehicle.modes.guided import GuidedMode
 from autopilot.vehicle.modes.rtl import RtlMode
+from autopilot.vehicle.modes.takeoff import TakeoffMode
 from autopilot.vehicle.persist import FlightState
 from hal.contracts import Board
 
@@ -90,7 +91,8 @@ def all_params() -> ParamRegistry:
         + rally.PARAMS
         + stats.PARAMS
         + battery.PARAMS
-        + modes.PARAMS,
+        + modes.PARAMS
+        + takeoff.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 
@@ -504,6 +506,10 @@ class Vehicle:
         self.follower = None
         self.missions.leg = None
 
+    def drop_follower(self) -> None:
+        """Rebuild the follower on the mode's path of the moment (the mission's leg stays)."""
+        self.follower = None
+
     def reset_follower(self) -> None:
         """Build the follower on the current mode's path (none: no follower)."""
         self.follower = None
@@ -640,6 +646,14 @@ class Vehicle:
         if not ok:
             return False, text
         return True, "reposition accepted"
+
+    def takeoff(self, alt_rel_m: float | None) -> tuple[bool, str]:
+        """MAV_CMD_NAV_TAKEOFF: TAKEOFF mode to ``alt_rel_m`` above home (None: TKOFF_ALT)."""
+        if alt_rel_m is not None and not (math.isfinite(alt_rel_m) and 0.0 < alt_rel_m <= ALT_RANGE_M[1]):
+            return False, f"takeoff altitude {alt_rel_m:g} m outside 0..{ALT_RANGE_M[1]:g}"
+        obj = self.flight_modes[Mode.TAKEOFF]
+        assert isinstance(obj, TakeoffMode)
+        return obj.start(alt_rel_m, "takeoff command")
 
     def set_home(self, lat_deg: float, lon_deg: float, alt_m: float, frame: int = Frame.GLOBAL) -> tuple[bool, str]:
         """DO_SET_HOME (``alt_m`` in ``frame``: AMSL, or above the old home): the estimator's frame

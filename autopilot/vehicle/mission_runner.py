@@ -21,7 +21,9 @@ and moves MISSION_CURRENT on, and the leg's altitude to the next waypoint's (eac
 flown at its own altitude, as ArduPlane flies each NAV item's).
 
 Loiter items are circles (param3 radius, negative = counter-clockwise); LOITER_TIME and
-LOITER_TURNS count from when the aircraft is within 30 m of the circle. The end of the
+LOITER_TURNS count from when the aircraft is within 30 m of the circle. NAV_TAKEOFF is a leg
+of kind ``takeoff`` without a path: the mode flies the takeoff (``takeoff``) and reports the
+item done at its altitude (``item_done``). The end of the
 mission and NAV_RETURN_TO_LAUNCH return a leg of kind ``rtl``: the vehicle asks the mode
 machine for RTL, which sets the RTL altitude and announces it. DO_SET_HOME returns a leg of
 kind ``home`` (the item reached): the vehicle moves home, and the next walk, in the moved
@@ -59,7 +61,7 @@ class MissionWalkError(RuntimeError):
 
 @dataclass
 class Leg:
-    kind: str  # "waypoints", "loiter", "rtl", "home"
+    kind: str  # "waypoints", "loiter", "rtl", "home", "takeoff"
     path: Path | None = None
     alt_rel_m: float | None = None  # of the waypoint flown toward
     seqs: list[int] = field(default_factory=list)  # waypoints on the path, in order
@@ -163,6 +165,9 @@ class MissionRunner:
             elif item.command == Cmd.NAV_RETURN_TO_LAUNCH:
                 self.leg = Leg("rtl", reason="mission RTL")
                 return self.leg
+            elif item.command == Cmd.NAV_TAKEOFF:
+                self.leg = Leg("takeoff", None, alt_rel(item), [self.index], [], item)
+                return self.leg
             elif item.command == Cmd.NAV_WAYPOINT:
                 leg = self._waypoint_leg(here_ne, item_ne, wp_radius_m, alt_rel)
                 if leg is not None:
@@ -216,6 +221,12 @@ class MissionRunner:
         return Leg("waypoints", path, alt_rel(items[self.index]), [s for s, _ in seq_points], marks)
 
     # --- progress ------------------------------------------------------------------------------
+    def item_done(self) -> None:
+        """The current NAV item is done (a takeoff at its altitude): walk on from the next."""
+        self._reach(self.index)
+        self.index += 1
+        self.leg = None
+
     def progress(
         self, reference_t: float, track_error_m: float, now_us: int, ground_speed_mps: float, loiter_radius_m: float
     ) -> bool:

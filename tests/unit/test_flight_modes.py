@@ -30,8 +30,8 @@ def test_mode_numbers_are_arduplanes_and_each_mode_says_what_it_allows():
     assert set(numbers) == set(Mode) - {Mode.INITIALISING}
     assert STICK_MODES == {Mode.MANUAL, Mode.STABILIZE, Mode.FBWA, Mode.FBWB, Mode.CRUISE}
     assert POSITION_MODES == {Mode.CIRCLE, Mode.AUTO, Mode.RTL, Mode.LOITER, Mode.GUIDED, Mode.TAKEOFF}
-    assert numbers[Mode.MANUAL].control == "manual" and numbers[Mode.FBWA].control == "attitude"
-    assert numbers[Mode.FBWB].control == "tecs" and numbers[Mode.CRUISE].control == "tecs"
+    assert numbers[Mode.MANUAL].kind == "manual" and numbers[Mode.FBWA].kind == "attitude"
+    assert numbers[Mode.FBWB].kind == "tecs" and numbers[Mode.CRUISE].kind == "tecs"
 
 
 def test_fbwb_holds_the_altitude_with_the_stick_centred_and_climbs_with_it_pulled():

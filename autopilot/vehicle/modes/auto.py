@@ -2,7 +2,10 @@
 scenario path (at its origin), else an orbit of home. The runner turns items into legs; this
 mode turns legs into the path to follow and the altitude to hold, hands DO_SET_HOME to the
 vehicle, asks for RTL at the mission's end, and reports each waypoint reached. A scenario
-path flown to its end becomes LOITER there."""
+path flown to its end becomes LOITER there. A NAV_TAKEOFF leg is a takeoff
+(``vehicle.takeoff``) to the item's altitude at a pitch of at least its param1; done, the
+item is reached and the walk goes on from where the aircraft is (no cross-track to the
+next leg, as ArduPlane clears it)."""
 
 from __future__ import annotations
 
@@ -11,7 +14,9 @@ import math
 from autopilot.guidance.common import GuidanceOutput
 from autopilot.guidance.paths import Circle, Path, path_from_spec
 from autopilot.mission import NAV_COMMANDS, Cmd, MissionItem, alt_above_home
+from autopilot.vehicle.mission_runner import Leg
 from autopilot.vehicle.modes.base import FlightMode, Mode, ModeReason, Severity
+from autopilot.vehicle.takeoff import Takeoff
 
 PATH_END_CAPTURE_M = 50.0  # the scenario path is done when its end is this near
 
@@ -21,15 +26,52 @@ class AutoMode(FlightMode):
     needs_position = True
     autonomous = True
     path_done = False
+    takeoff: Takeoff | None = None
+    takeoff_leg: Leg | None = None
 
     def enter(self, old: Mode) -> None:
         self.path_done = False
+        self.takeoff = self.takeoff_leg = None
+
+    def exit(self, new: Mode) -> None:
+        self.takeoff = self.takeoff_leg = None
+
+    @property
+    def control(self) -> str:
+        return "attitude" if self.waiting_for_launch else "tecs"
+
+    @property
+    def waiting_for_launch(self) -> bool:
+        return self.takeoff is not None and not self.takeoff.launched
+
+    def update(self, now_us: int, dt: float) -> None:
+        v = self.v
+        if self.takeoff is not None and v.missions.leg is not self.takeoff_leg:
+            self.takeoff = self.takeoff_leg = None  # the leg was dropped (a new mission, a jump)
+        if self.takeoff is None:
+            v.fly_path(now_us, dt)  # may walk onto a NAV_TAKEOFF: it flies from this cycle on
+            if self.takeoff is None:
+                return
+        takeoff = self.takeoff
+        takeoff.update(now_us, dt)
+        if takeoff.failed:
+            self.takeoff = self.takeoff_leg = None
+            v.missions.set_current(1)  # as ArduPlane's mission.reset()
+            v.drop_path()
+        elif takeoff.done:
+            self.takeoff = self.takeoff_leg = None
+            d = v.demands
+            d.pitch_min_rad, d.throttle = None, None
+            v.missions.item_done()
+            v.drop_path()
 
     # --- the path ---------------------------------------------------------------------------
     def path(self) -> Path | None:
         v = self.v
         home = v.nav.home
         assert home is not None
+        if self.takeoff is not None:
+            return self.takeoff.path
         if v.missions.active:
             return self._mission_path()
         if v.path_spec is not None:
@@ -49,6 +91,10 @@ class AutoMode(FlightMode):
         if leg.kind == "home" and leg.item is not None:
             self._mission_sets_home(leg.item)
             return None  # the next cycle walks on in the moved frame
+        if leg.kind == "takeoff" and leg.item is not None and leg.alt_rel_m is not None:
+            self.takeoff, self.takeoff_leg = Takeoff(v, leg.alt_rel_m, leg.item.param1), leg
+            v.demands.alt_rel_m = leg.alt_rel_m
+            return None  # the takeoff flies (update): wings level until it holds a course
         if leg.alt_rel_m is not None:
             v.demands.alt_rel_m = leg.alt_rel_m
         return leg.path

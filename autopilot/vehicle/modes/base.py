@@ -77,7 +77,7 @@ class FlightMode:
     number: Mode = Mode.INITIALISING
     needs_position = False  # refused until there is a position estimate (home)
     stick = False  # the pilot's sticks fly it
-    control = "tecs"  # "manual", "attitude" or "tecs" (see the module)
+    kind = "tecs"  # how the control task flies it: "manual", "attitude" or "tecs" (see the module)
     allows_arming = True
     autonomous = False  # flies on its own (HEARTBEAT's GUIDED flag)
 
@@ -87,6 +87,11 @@ class FlightMode:
     @property
     def name(self) -> str:
         return self.number.name
+
+    @property
+    def control(self) -> str:
+        """The control kind now (a takeoff waiting for its launch flies attitude)."""
+        return self.kind
 
     def enter(self, old: Mode) -> None:
         """Entered from ``old`` (announced and the path dropped by the vehicle)."""

@@ -9,7 +9,7 @@ from autopilot.vehicle.modes.base import FlightMode, Mode
 class FbwaMode(FlightMode):
     number = Mode.FBWA
     stick = True
-    control = "attitude"
+    kind = "attitude"
 
     def update(self, now_us: int, dt: float) -> None:
         self.v.stick_demands(now_us)

@@ -8,7 +8,7 @@ from autopilot.vehicle.modes.base import FlightMode, Mode
 class ManualMode(FlightMode):
     number = Mode.MANUAL
     stick = True
-    control = "manual"
+    kind = "manual"
 
     def update(self, now_us: int, dt: float) -> None:
         self.v.stick_demands(now_us)

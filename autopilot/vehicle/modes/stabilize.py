@@ -8,7 +8,7 @@ from autopilot.vehicle.modes.base import FlightMode, Mode
 class StabilizeMode(FlightMode):
     number = Mode.STABILIZE
     stick = True
-    control = "attitude"
+    kind = "attitude"
 
     def update(self, now_us: int, dt: float) -> None:
         self.v.stick_demands(now_us)
