@@ -43,10 +43,12 @@ class Cmd:
     NAV_LOITER_TURNS = 18
     NAV_LOITER_TIME = 19
     NAV_RETURN_TO_LAUNCH = 20
+    NAV_LAND = 21
     NAV_TAKEOFF = 22
     DO_JUMP = 177
     DO_CHANGE_SPEED = 178
     DO_SET_HOME = 179
+    DO_LAND_START = 189
 
 
 class Frame:
@@ -85,10 +87,11 @@ NAV_COMMANDS = {
     Cmd.NAV_LOITER_TIME,
     Cmd.NAV_RETURN_TO_LAUNCH,
     Cmd.NAV_TAKEOFF,
+    Cmd.NAV_LAND,
 }
-YAW_MAY_BE_NAN = {Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF}  # param4, as ArduPilot's AP_Mission
+YAW_MAY_BE_NAN = {Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND}  # param4, as ArduPilot's AP_Mission
 NO_POSITION = {Cmd.NAV_RETURN_TO_LAUNCH, Cmd.NAV_TAKEOFF}  # NAV items flown without their lat/lon
-SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED, Cmd.DO_SET_HOME}
+SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED, Cmd.DO_SET_HOME, Cmd.DO_LAND_START}
 AMSL_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_INT}
 RELATIVE_FRAMES = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
 TERRAIN_FRAMES = {Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
@@ -101,10 +104,12 @@ _NAMES = {
     18: "LOITER_TURNS",
     19: "LOITER_TIME",
     20: "RETURN_TO_LAUNCH",
+    21: "LAND",
     22: "TAKEOFF",
     177: "DO_JUMP",
     178: "DO_CHANGE_SPEED",
     179: "DO_SET_HOME",
+    189: "DO_LAND_START",
 }
 
 
@@ -177,6 +182,8 @@ class MissionItem:
         ArduPlane's: it climbs on its heading), or a DO_SET_HOME that is not "here"."""
         if self.command == Cmd.DO_SET_HOME:
             return self.param1 != 1.0
+        if self.command == Cmd.DO_LAND_START:  # a marker; its position, when it has one, says where
+            return not (self.lat_e7 == 0 and self.lon_e7 == 0)
         return self.command in NAV_COMMANDS and self.command not in NO_POSITION
 
     def describe(self) -> str:
@@ -218,6 +225,8 @@ class MissionItem:
                 raise MissionError(f"{where}: takeoff altitude {self.alt_m} m invalid", Result.INVALID_PARAM7, self.seq)
             if not -90.0 <= self.param1 <= 90.0:
                 raise MissionError(f"{where}: pitch {self.param1} deg invalid", Result.INVALID_PARAM1, self.seq)
+        if self.command == Cmd.NAV_LAND and not 0.0 <= self.param1 <= ALT_RANGE_M[1]:
+            raise MissionError(f"{where}: abort altitude {self.param1} m invalid", Result.INVALID_PARAM1, self.seq)
         if self.command == Cmd.DO_SET_HOME and self.param1 not in (0.0, 1.0):
             raise MissionError(f"{where}: param1 {self.param1:g}: 1 (here) or 0", Result.INVALID_PARAM1, self.seq)
         if self.has_position:

@@ -24,6 +24,7 @@ from autopilot.link.streams import DEFAULT_RATES_HZ, STREAM_BY_NAME
 from autopilot.mission import RELATIVE_FRAMES, alt_above_home, frame_problem
 from autopilot.vehicle import Mode
 from autopilot.vehicle.arming import FORCE_MAGIC
+from autopilot.vehicle.modes import ModeReason
 from autopilot.version import banner
 
 if TYPE_CHECKING:
@@ -113,6 +114,17 @@ def nav_takeoff(core: LinkCore, r: CommandRequest) -> Outcome:
     if home is None:
         return Outcome(M.MAV_RESULT_DENIED, "takeoff: no position estimate")
     return Outcome.of(*v.takeoff(alt_above_home(r.frame, alt, home.alt0_m)))
+
+
+def do_go_around(core: LinkCore, r: CommandRequest) -> Outcome:
+    """Abort the landing flown; param1 the altitude above home to climb to (0: the landing's)."""
+    alt = r.p[0]
+    return Outcome.of(*core.vehicle.go_around(alt if math.isfinite(alt) and alt > 0.0 else None))
+
+
+def do_land_start(core: LinkCore, r: CommandRequest) -> Outcome:
+    """Fly the mission from the nearest DO_LAND_START."""
+    return Outcome.of(*core.vehicle.start_landing_sequence("landing command", ModeReason.GCS_COMMAND))
 
 
 def do_change_speed(core: LinkCore, r: CommandRequest) -> Outcome:
@@ -216,6 +228,8 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_DO_SET_HOME: do_set_home,
     M.MAV_CMD_DO_REPOSITION: do_reposition,
     M.MAV_CMD_NAV_TAKEOFF: nav_takeoff,
+    M.MAV_CMD_DO_GO_AROUND: do_go_around,
+    M.MAV_CMD_DO_LAND_START: do_land_start,
     M.MAV_CMD_DO_CHANGE_SPEED: do_change_speed,
     M.MAV_CMD_DO_FENCE_ENABLE: do_fence_enable,
     M.MAV_CMD_DO_SEND_BANNER: do_send_banner,

@@ -20,7 +20,6 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.vehicle import Mode
-from autopilot.vehicle.arming import is_flying
 from autopilot.version import git_commit, version_triple
 from hal.atmosphere import GRAVITY_MPS2, RHO0_KGPM3
 
@@ -80,7 +79,7 @@ def heartbeat(core: LinkCore, now_us: int) -> Any:
     elif v.in_failsafe:
         status = M.MAV_STATE_CRITICAL
     else:
-        status = M.MAV_STATE_ACTIVE if v.armed else M.MAV_STATE_STANDBY
+        status = M.MAV_STATE_ACTIVE if v.is_flying() else M.MAV_STATE_STANDBY  # ArduPlane: flying, not armed
     return M.MAVLink_heartbeat_message(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(mode), status, 3)
 
 
@@ -346,7 +345,15 @@ def home_position(core: LinkCore, now_us: int) -> Any:
 
 def extended_sys_state(core: LinkCore, now_us: int) -> Any:
     v = core.vehicle
-    landed = M.MAV_LANDED_STATE_IN_AIR if is_flying(v.nav, v.params) else M.MAV_LANDED_STATE_ON_GROUND
+    obj = v.modes.current
+    if not v.is_flying():
+        landed = M.MAV_LANDED_STATE_ON_GROUND
+    elif obj is not None and obj.taking_off:
+        landed = M.MAV_LANDED_STATE_TAKEOFF
+    elif obj is not None and obj.current_landing() is not None:
+        landed = M.MAV_LANDED_STATE_LANDING
+    else:
+        landed = M.MAV_LANDED_STATE_IN_AIR
     return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
 
 

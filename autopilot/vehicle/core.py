@@ -46,11 +46,13 @@ from autopilot.guidance.common import GuidanceOutput, GuidanceState
 from autopilot.guidance.paths import Circle
 from autopilot.mission import ALT_RANGE_M, AMSL_FRAMES, Frame, Mission, MissionItem, frame_problem, position_problem
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
-from autopilot.vehicle import arming, battery, fence, mixer, modes, rally, rc, stats, takeoff
+from autopilot.vehicle import arming, battery, fence, landing, mixer, modes, rally, rc, stats, takeoff
 from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
+from autopilot.vehicle.flying import FlyingDetector
 from autopilot.vehicle.mission_runner import MissionRunner
 from autopilot.vehicle.modes import FlightMode, Mode, ModeMachine, ModeReason, Severity
+from autopilot.vehicle.modes.auto import AutoMode
 from autopilot.vehicle.modes.guided import GuidedMode
 from autopilot.vehicle.modes.rtl import RtlMode
 from autopilot.vehicle.modes.takeoff import TakeoffMode
@@ -92,7 +94,8 @@ def all_params() -> ParamRegistry:
         + stats.PARAMS
         + battery.PARAMS
         + modes.PARAMS
-        + takeoff.PARAMS,
+        + takeoff.PARAMS
+        + landing.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 
@@ -172,6 +175,7 @@ class Vehicle:
         self.fence = fence.FenceMonitor(enabled=bool(params["FENCE_ENABLE"]))
         self.rally = rally.RallyPoints()
         self.flight_timer = stats.FlightTimer()
+        self.flying = FlyingDetector()
         self.battery = battery.BatteryMonitor()
         self.on_fence_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
         self.on_rally_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
@@ -282,7 +286,12 @@ class Vehicle:
         self._check_failsafes(now_us)
         self._check_fence(now_us)
         self._check_battery(now_us)
-        self.flight_timer.update(now_us, self.armed and arming.is_flying(self.nav, self.params), self.params)
+        current_landing = self.flight_mode.current_landing()
+        self.flying.update(
+            now_us, self.nav, self.params, self.armed, current_landing is not None and current_landing.impact
+        )
+        self.flight_timer.update(now_us, self.armed and self.flying.flying, self.params)
+        self._disarm_if_landed(now_us)
         self._read_mode_switch(now_us)
         if now_us < self.safe_until_us:
             self._safe_demands()
@@ -430,6 +439,7 @@ class Vehicle:
                 return False
             self.resume_state = None
             if arming.is_flying(nav, self.params):
+                self.flying.start_flying(now_us)
                 self._resume_in_flight(state)
                 return True
             self.say(Severity.INFO, "Restart state ignored: not flying")
@@ -524,7 +534,52 @@ class Vehicle:
         self.follower.set_gains_from(self.params)
 
     def is_flying(self) -> bool:
-        return arming.is_flying(self.nav, self.params)
+        return self.flying.flying
+
+    def _disarm_if_landed(self, now_us: int) -> None:
+        """ArduPlane's disarm_if_autoland_complete: LAND_DISARMDELAY after a landing's flare
+        stopped flying."""
+        p = self.params
+        obj = self.modes.current
+        current = obj.current_landing() if obj is not None else None
+        if current is None or current.stage != landing.Stage.FINAL or not self.armed or self.flying.flying:
+            return
+        last = self.flying.last_flying_us
+        delay_s = p["LAND_DISARMDELAY"]
+        if delay_s > 0.0 and p["ARMING_REQUIRE"] and last is not None and (now_us - last) * 1e-6 >= delay_s:
+            self.say(Severity.INFO, "Auto disarmed")
+            self.disarm(force=True)
+
+    def go_around(self, alt_rel_m: float | None) -> tuple[bool, str]:
+        """MAV_CMD_DO_GO_AROUND: abort the landing flown, climbing to ``alt_rel_m`` (None: the
+        landing's abort altitude)."""
+        if alt_rel_m is not None and not (math.isfinite(alt_rel_m) and 0.0 <= alt_rel_m <= ALT_RANGE_M[1]):
+            return False, f"go-around altitude {alt_rel_m:g} m invalid"
+        obj = self.modes.current
+        if obj is None or obj.current_landing() is None:
+            return False, "not landing"
+        auto = self.flight_modes[Mode.AUTO]
+        assert isinstance(auto, AutoMode)
+        return auto.go_around(alt_rel_m)
+
+    def start_landing_sequence(self, text: str, reason: ModeReason) -> tuple[bool, str]:
+        """Fly the mission from the nearest DO_LAND_START in AUTO (an RTL with RTL_AUTOLAND,
+        MAV_CMD_DO_LAND_START, a failsafe or fence that lands)."""
+        obj = self.modes.current
+        if obj is not None and obj.current_landing() is not None:
+            return True, "already landing"
+        auto = self.flight_modes[Mode.AUTO]
+        assert isinstance(auto, AutoMode)
+        seq = self.missions.landing_start(self.here_ne(), auto.item_ne) if self.nav.home is not None else None
+        if seq is None:
+            self.say(Severity.WARNING, "Unable to start landing sequence")
+            return False, "no landing sequence (DO_LAND_START)"
+        self.missions.set_current(seq)
+        ok, why = self.set_mode(Mode.AUTO, text, reason)
+        if ok:
+            self.drop_path()
+            self.say(Severity.INFO, "Landing sequence start")
+        return ok, why
 
     def here_ne(self) -> tuple[float, float]:
         return self.nav.north_m, self.nav.east_m
@@ -743,7 +798,7 @@ class Vehicle:
     def disarm(self, force: bool = False) -> tuple[bool, str]:
         if not self.armed:
             return True, "already disarmed"
-        if not force and arming.is_flying(self.nav, self.params):
+        if not force and self.flying.flying:
             return False, "refusing to disarm in flight (use force)"
         self.armed = False
         self.fence.rearm()
@@ -799,7 +854,9 @@ class Vehicle:
             stale=self.stale,
             internal_fault=now_us < self.fault_latched_until_us,
         )
-        for t in self.failsafes.update(inputs, now_us, p, self.modes, self.position_ok):
+        obj = self.modes.current
+        defer = not self.flying.flying or (obj is not None and obj.defers_failsafes)
+        for t in self.failsafes.update(inputs, now_us, p, self.modes, self.position_ok, defer):
             row = t.row  # each transition is applied before the next row is decided
             if t.act and row.action is not None:
                 self.set_mode(row.action, row.name.replace("_", " ") + " failsafe", row.reason)
@@ -885,8 +942,16 @@ class Vehicle:
         action = int(p["FENCE_ACTION"])
         if not self.armed or not fence.takes_action(event.kind, action, self.mode, self.modes.reason):
             return
+        obj = self.modes.current
+        landing_now = (obj is not None and obj.current_landing() is not None) or (
+            self.mode == Mode.AUTO and self.modes.reason == ModeReason.FENCE_BREACHED
+        )
         if action == fence.ACTION_GUIDED:
             self._fence_return(event.kind == "backup")
+        elif action == fence.ACTION_AUTOLAND_OR_RTL and (
+            landing_now or self.start_landing_sequence("fence breach", ModeReason.FENCE_BREACHED)[0]
+        ):
+            return
         else:
             self.set_mode(
                 Mode.RTL, "fence backup breach" if event.kind == "backup" else "fence breach", ModeReason.FENCE_BREACHED
@@ -925,5 +990,16 @@ class Vehicle:
         if event is None:
             return
         self.say(Severity.CRITICAL, event.text)
+        text = f"battery {battery.Level.NAMES[event.level]} failsafe"
+        if event.action != battery.ACTION_NONE and not self.flying.flying:
+            if self.armed:  # no climb on the ground, and no launch on a flat battery
+                self.say(Severity.CRITICAL, "Battery failsafe on the ground: disarmed")
+                self.disarm(force=True)
+            return
+        obj = self.modes.current
+        if event.action == battery.ACTION_LAND and obj is not None and obj.current_landing() is not None:
+            return  # never stop a landing already flown
+        if event.action == battery.ACTION_LAND and self.start_landing_sequence(text, ModeReason.BATTERY_FAILSAFE)[0]:
+            return
         if event.action in (battery.ACTION_RTL, battery.ACTION_LAND):  # an RTL already flown becomes the failsafe's
-            self.set_mode(Mode.RTL, f"battery {battery.Level.NAMES[event.level]} failsafe", ModeReason.BATTERY_FAILSAFE)
+            self.set_mode(Mode.RTL, text, ModeReason.BATTERY_FAILSAFE)

@@ -8,7 +8,10 @@ STATUSTEXT on entry and on recovery, and what recovery does: ``STAY`` keeps the 
 mode (ArduPlane after a long RC or GCS failsafe: the pilot or the GCS must change mode), and
 ``RESTORE`` gives back the mode the failsafe interrupted if the vehicle is still in the
 failsafe's mode (ArduPlane's short failsafe). A row with ``needs_position`` takes its action
-only once navigation is healthy; until then it stays entered and waits. The
+only once navigation is healthy; until then it stays entered and waits. Every action waits
+the same way while the vehicle defers failsafes: on the ground (no failsafe commands a climb
+there), during a takeoff (ArduPlane re-fires a pending long failsafe once it is done) and a
+landing (ArduPlane does not failsafe out of one). The
 :class:`FailsafeMonitor` turns snapshots into transitions; the vehicle announces them and
 asks the mode machine for the modes (with the row's :class:`ModeReason`), so a failsafe
 changes mode the same way as anything else.
@@ -220,10 +223,17 @@ class FailsafeMonitor:
         self._interrupted: dict[str, Mode] = {}
 
     def update(
-        self, inputs: FailsafeInputs, now_us: int, params: ParamRegistry, modes: ModeMachine, position_ok: bool
+        self,
+        inputs: FailsafeInputs,
+        now_us: int,
+        params: ParamRegistry,
+        modes: ModeMachine,
+        position_ok: bool,
+        defer: bool = False,
     ) -> Iterator[Transition]:
         """The transitions of this cycle, row by row. Apply each before taking the next: the
-        next row reads the mode it left."""
+        next row reads the mode it left. With ``defer`` (on the ground, or a takeoff or a
+        landing under way) an action waits, entered, until it may be taken."""
         for row in self.rows:
             name = row.name
             if row.condition(inputs):
@@ -236,7 +246,7 @@ class FailsafeMonitor:
                     if row.action is not None and modes.mode in row.acts_in:
                         self._pending_action.add(name)
                     yield Transition(row, True)
-                if name in self._pending_action and (position_ok or not row.needs_position):
+                if name in self._pending_action and (position_ok or not row.needs_position) and not defer:
                     self._pending_action.discard(name)
                     if modes.mode in row.acts_in:
                         self._interrupted[name] = modes.mode

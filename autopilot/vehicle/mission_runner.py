@@ -23,7 +23,10 @@ flown at its own altitude, as ArduPlane flies each NAV item's).
 Loiter items are circles (param3 radius, negative = counter-clockwise); LOITER_TIME and
 LOITER_TURNS count from when the aircraft is within 30 m of the circle. NAV_TAKEOFF is a leg
 of kind ``takeoff`` without a path: the mode flies the takeoff (``takeoff``) and reports the
-item done at its altitude (``item_done``). The end of the
+item done at its altitude (``item_done``); NAV_LAND is a leg of kind ``land`` the mode flies
+(``landing``), which never completes (the aircraft sits in it until the disarm, as
+ArduPlane's). DO_LAND_START is a marker the walk passes; ``landing_start`` finds the nearest
+one for an RTL, a command or a failsafe that lands. The end of the
 mission and NAV_RETURN_TO_LAUNCH return a leg of kind ``rtl``: the vehicle asks the mode
 machine for RTL, which sets the RTL altitude and announces it. DO_SET_HOME returns a leg of
 kind ``home`` (the item reached): the vehicle moves home, and the next walk, in the moved
@@ -61,7 +64,7 @@ class MissionWalkError(RuntimeError):
 
 @dataclass
 class Leg:
-    kind: str  # "waypoints", "loiter", "rtl", "home", "takeoff"
+    kind: str  # "waypoints", "loiter", "rtl", "home", "takeoff", "land"
     path: Path | None = None
     alt_rel_m: float | None = None  # of the waypoint flown toward
     seqs: list[int] = field(default_factory=list)  # waypoints on the path, in order
@@ -168,6 +171,12 @@ class MissionRunner:
             elif item.command == Cmd.NAV_TAKEOFF:
                 self.leg = Leg("takeoff", None, alt_rel(item), [self.index], [], item)
                 return self.leg
+            elif item.command == Cmd.NAV_LAND:
+                self.leg = Leg("land", None, alt_rel(item), [self.index], [], item)
+                return self.leg
+            elif item.command == Cmd.DO_LAND_START:
+                self._reach(self.index)
+                self.index += 1
             elif item.command == Cmd.NAV_WAYPOINT:
                 leg = self._waypoint_leg(here_ne, item_ne, wp_radius_m, alt_rel)
                 if leg is not None:
@@ -182,11 +191,37 @@ class MissionRunner:
         raise MissionWalkError(f"mission walk from item {self.index} found no waypoint in {len(items) + 1} steps")
 
     def _previous_point(self, here_ne: tuple[float, float], item_ne: NeFn) -> tuple[float, float]:
+        item = self.previous_nav()
+        return item_ne(item) if item is not None else here_ne
+
+    def previous_nav(self) -> MissionItem | None:
+        """The positioned NAV item before the current one (a landing's approach starts there)."""
         for k in range(self.index - 1, 0, -1):
             it = self.mission.items[k]
             if it.command in (Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TIME, Cmd.NAV_LOITER_TURNS):
-                return item_ne(it)
-        return here_ne
+                return it
+        return None
+
+    def previous_nav_index(self) -> int | None:
+        item = self.previous_nav()
+        return item.seq if item is not None else None
+
+    def landing_start(self, here_ne: tuple[float, float], item_ne: NeFn) -> int | None:
+        """The nearest DO_LAND_START (by its own position, or the next NAV item's when it has
+        none, as ArduPilot's AP_Mission), or None."""
+        items, best, best_d = self.mission.items, None, math.inf
+        for k in range(1, len(items)):
+            if items[k].command != Cmd.DO_LAND_START:
+                continue
+            where = items[k] if items[k].has_position else None
+            if where is None:
+                where = next((it for it in items[k + 1 :] if it.has_position), None)
+            if where is None:
+                continue
+            d = math.dist(here_ne, item_ne(where))
+            if d < best_d:
+                best, best_d = k, d
+        return best
 
     def _waypoint_leg(self, here_ne: tuple[float, float], item_ne: NeFn, radius_m: float, alt_rel: AltFn) -> Leg | None:
         """The run of waypoints from the current item; None when every waypoint of the run

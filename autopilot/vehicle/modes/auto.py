@@ -5,7 +5,9 @@ vehicle, asks for RTL at the mission's end, and reports each waypoint reached. A
 path flown to its end becomes LOITER there. A NAV_TAKEOFF leg is a takeoff
 (``vehicle.takeoff``) to the item's altitude at a pitch of at least its param1; done, the
 item is reached and the walk goes on from where the aircraft is (no cross-track to the
-next leg, as ArduPlane clears it)."""
+next leg, as ArduPlane clears it). A NAV_LAND leg is a landing (``vehicle.landing``) from the
+previous waypoint (or from here); a go-around's climb done, the mission goes on at the
+nearest DO_LAND_START, else at the NAV item before the landing."""
 
 from __future__ import annotations
 
@@ -14,11 +16,20 @@ import math
 from autopilot.guidance.common import GuidanceOutput
 from autopilot.guidance.paths import Circle, Path, path_from_spec
 from autopilot.mission import NAV_COMMANDS, Cmd, MissionItem, alt_above_home
+from autopilot.vehicle import rc
+from autopilot.vehicle.landing import (
+    ABORT_THROTTLE_STICK,
+    DEFAULT_ABORT_ALT_M,
+    DEFAULT_ABORT_PITCH_DEG,
+    Landing,
+    Stage,
+)
 from autopilot.vehicle.mission_runner import Leg
 from autopilot.vehicle.modes.base import FlightMode, Mode, ModeReason, Severity
 from autopilot.vehicle.takeoff import Takeoff
 
 PATH_END_CAPTURE_M = 50.0  # the scenario path is done when its end is this near
+MIN_APPROACH_M = 30.0  # an approach shorter than this starts where the aircraft is
 
 
 class AutoMode(FlightMode):
@@ -28,17 +39,54 @@ class AutoMode(FlightMode):
     path_done = False
     takeoff: Takeoff | None = None
     takeoff_leg: Leg | None = None
+    landing: Landing | None = None
+    landing_leg: Leg | None = None
+    last_takeoff: tuple[float, float] | None = None  # (altitude above home, pitch deg) flown last
 
     def enter(self, old: Mode) -> None:
         self.path_done = False
-        self.takeoff = self.takeoff_leg = None
+        self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = None
 
     def exit(self, new: Mode) -> None:
-        self.takeoff = self.takeoff_leg = None
+        self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = None
 
     @property
     def control(self) -> str:
-        return "attitude" if self.waiting_for_launch else "tecs"
+        flare = self.landing is not None and self.landing.attitude_control
+        return "attitude" if self.waiting_for_launch or flare else "tecs"
+
+    def current_landing(self) -> Landing | None:
+        return self.landing
+
+    @property
+    def taking_off(self) -> bool:
+        return self.takeoff is not None
+
+    def go_around(self, alt_rel_m: float | None) -> tuple[bool, str]:
+        if self.landing is None:
+            return False, "not landing"
+        return self.landing.go_around(alt_rel_m)
+
+    def _fly_landing(self, now_us: int, dt: float) -> None:
+        v, landing = self.v, self.landing
+        assert landing is not None
+        ch = v.rc.channels(now_us)
+        if (
+            v.params["LAND_ABORT_THR"]
+            and ch is not None
+            and landing.stage != Stage.ABORT
+            and rc.stick_value(ch, v.params, "THROTTLE") > ABORT_THROTTLE_STICK
+        ):
+            landing.go_around(None)
+        landing.update(now_us, dt)
+        if landing.aborted:
+            self.landing = self.landing_leg = None
+            runner = v.missions
+            resume = runner.landing_start(v.here_ne(), self.item_ne)
+            if resume is None:
+                resume = runner.previous_nav_index()
+            runner.set_current(resume if resume is not None else 1)
+            v.drop_path()
 
     @property
     def waiting_for_launch(self) -> bool:
@@ -48,8 +96,13 @@ class AutoMode(FlightMode):
         v = self.v
         if self.takeoff is not None and v.missions.leg is not self.takeoff_leg:
             self.takeoff = self.takeoff_leg = None  # the leg was dropped (a new mission, a jump)
+        if self.landing is not None and v.missions.leg is not self.landing_leg:
+            self.landing = self.landing_leg = None
+        if self.landing is not None:
+            self._fly_landing(now_us, dt)
+            return
         if self.takeoff is None:
-            v.fly_path(now_us, dt)  # may walk onto a NAV_TAKEOFF: it flies from this cycle on
+            v.fly_path(now_us, dt)  # may walk onto a NAV_TAKEOFF (it flies from this cycle on) or a NAV_LAND
             if self.takeoff is None:
                 return
         takeoff = self.takeoff
@@ -72,6 +125,8 @@ class AutoMode(FlightMode):
         assert home is not None
         if self.takeoff is not None:
             return self.takeoff.path
+        if self.landing is not None:
+            return self.landing.path
         if v.missions.active:
             return self._mission_path()
         if v.path_spec is not None:
@@ -93,11 +148,29 @@ class AutoMode(FlightMode):
             return None  # the next cycle walks on in the moved frame
         if leg.kind == "takeoff" and leg.item is not None and leg.alt_rel_m is not None:
             self.takeoff, self.takeoff_leg = Takeoff(v, leg.alt_rel_m, leg.item.param1), leg
+            self.last_takeoff = (leg.alt_rel_m, leg.item.param1)
             v.demands.alt_rel_m = leg.alt_rel_m
             return None  # the takeoff flies (update): wings level until it holds a course
+        if leg.kind == "land" and leg.item is not None and leg.alt_rel_m is not None:
+            self.landing, self.landing_leg = self._landing(leg.item, leg.alt_rel_m), leg
+            return self.landing.path
         if leg.alt_rel_m is not None:
             v.demands.alt_rel_m = leg.alt_rel_m
         return leg.path
+
+    def _landing(self, item: MissionItem, land_alt_m: float) -> Landing:
+        v = self.v
+        land_ne = self.item_ne(item)
+        prev = v.missions.previous_nav()
+        start_ne, start_alt = v.here_ne(), v.nav.alt_rel_m
+        if prev is not None and math.dist(self.item_ne(prev), land_ne) >= MIN_APPROACH_M:
+            start_ne, start_alt = self.item_ne(prev), self.item_alt_rel(prev)
+        if math.dist(start_ne, land_ne) < MIN_APPROACH_M:  # over the land point: approach on the course flown
+            course = v.nav.course_rad
+            start_ne = (land_ne[0] - MIN_APPROACH_M * math.cos(course), land_ne[1] - MIN_APPROACH_M * math.sin(course))
+        takeoff_alt, takeoff_pitch = self.last_takeoff or (DEFAULT_ABORT_ALT_M, DEFAULT_ABORT_PITCH_DEG)
+        abort_alt = item.param1 if item.param1 > 0.0 else takeoff_alt
+        return Landing(v, land_ne, land_alt_m, start_ne, start_alt, abort_alt, takeoff_pitch or DEFAULT_ABORT_PITCH_DEG)
 
     def _mission_sets_home(self, item: MissionItem) -> None:
         v = self.v

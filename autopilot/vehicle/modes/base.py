@@ -21,6 +21,7 @@ from autopilot.guidance.paths import Path
 
 if TYPE_CHECKING:
     from autopilot.vehicle.core import Vehicle
+    from autopilot.vehicle.landing import Landing
 
 __all__ = ["Mode", "ModeReason", "Severity", "FlightMode"]
 
@@ -109,6 +110,19 @@ class FlightMode:
 
     def progress(self, out: GuidanceOutput, now_us: int) -> None:
         """Account for a guidance step along the path (a mission's items, a path's end)."""
+
+    def current_landing(self) -> Landing | None:
+        """The landing this mode flies now (None: none)."""
+        return None
+
+    @property
+    def taking_off(self) -> bool:
+        return False
+
+    @property
+    def defers_failsafes(self) -> bool:
+        """A takeoff or a landing under way: failsafe actions wait (ArduPlane's)."""
+        return self.taking_off or self.current_landing() is not None
 
     def shown_target(self) -> tuple[float, float] | None:
         """The point a ground station shows as the waypoint (None: the orbit's centre or the

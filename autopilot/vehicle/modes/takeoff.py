@@ -67,6 +67,10 @@ class TakeoffMode(FlightMode):
         return "attitude" if self.takeoff is not None and not self.takeoff.launched else "tecs"
 
     @property
+    def taking_off(self) -> bool:
+        return self.takeoff is not None
+
+    @property
     def waiting_for_launch(self) -> bool:
         return self.takeoff is not None and not self.takeoff.launched
 
