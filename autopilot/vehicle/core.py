@@ -44,7 +44,16 @@ from autopilot.estimation.geodesy import LocalFrame
 from autopilot.estimation.state import NavState
 from autopilot.guidance.common import GuidanceOutput, GuidanceState
 from autopilot.guidance.paths import Circle
-from autopilot.mission import ALT_RANGE_M, AMSL_FRAMES, Frame, Mission, MissionItem, frame_problem, position_problem
+from autopilot.mission import (
+    ALT_RANGE_M,
+    AMSL_FRAMES,
+    Cmd,
+    Frame,
+    Mission,
+    MissionItem,
+    frame_problem,
+    position_problem,
+)
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
 from autopilot.vehicle import arming, battery, fence, landing, mixer, modes, rally, rc, stats, takeoff
 from autopilot.vehicle.battery import BatteryReading
@@ -65,6 +74,8 @@ SAFE_HOLD_S = 1.0  # wings level after a contained fault before anything else fl
 FAULT_LATCH_S = 5.0  # a fault this recent keeps the internal_fault failsafe entered
 RESUME_GPS_WAIT_S = 3.0  # a resumed daemon waits this long for a fix before deciding
 HOME_NE = (0.0, 0.0)  # home in the estimator's frame: its origin
+THROTTLE_RELEASE_ALT_M = 10.0  # ArduPlane's suppress_throttle
+THROTTLE_RELEASE_SPEED_MPS = 5.0
 HOME_MAX_MOVE_M = 50_000.0  # DO_SET_HOME farther than this is refused (ArduPilot's EKF origin limit)
 
 VEHICLE_PARAMS = (
@@ -176,6 +187,7 @@ class Vehicle:
         self.rally = rally.RallyPoints()
         self.flight_timer = stats.FlightTimer()
         self.flying = FlyingDetector()
+        self.throttle_released = False  # since arming: the aircraft has shown it flies (suppress_throttle)
         self.battery = battery.BatteryMonitor()
         self.on_fence_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
         self.on_rally_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
@@ -291,6 +303,7 @@ class Vehicle:
             now_us, self.nav, self.params, self.armed, current_landing is not None and current_landing.impact
         )
         self.flight_timer.update(now_us, self.armed and self.flying.flying, self.params)
+        self._release_throttle()
         self._disarm_if_landed(now_us)
         self._read_mode_switch(now_us)
         if now_us < self.safe_until_us:
@@ -363,7 +376,7 @@ class Vehicle:
             elevator = loops.pitch_to_elevator(g, m, pitch_dem, nav.pitch_rad, nav.roll_rad, q, nav.airspeed_mps, dt)
             rudder = loops.coordinate_rudder(g, nav.roll_rad, r, nav.airspeed_mps)
             surfaces = loops.Surfaces(aileron, elevator, throttle, rudder)
-        if not self.armed:
+        if not self.armed or self.throttle_suppressed():
             surfaces = loops.Surfaces(surfaces.aileron, surfaces.elevator, 0.0, surfaces.rudder)
         if not (
             math.isfinite(surfaces.aileron)
@@ -440,6 +453,7 @@ class Vehicle:
             self.resume_state = None
             if arming.is_flying(nav, self.params):
                 self.flying.start_flying(now_us)
+                self.throttle_released = True
                 self._resume_in_flight(state)
                 return True
             self.say(Severity.INFO, "Restart state ignored: not flying")
@@ -535,6 +549,26 @@ class Vehicle:
 
     def is_flying(self) -> bool:
         return self.flying.flying
+
+    def _release_throttle(self) -> None:
+        """ArduPlane's suppress_throttle outside a takeoff: armed on the ground, an automatic
+        mode keeps the throttle at idle until the aircraft is THROTTLE_RELEASE_ALT_M above home
+        or moving at THROTTLE_RELEASE_SPEED_MPS over the ground (and through the air, with a
+        pitot), or flying; the pilot's modes and a takeoff give their own throttle."""
+        nav = self.nav
+        if self.throttle_released or not self.armed:
+            return
+        moving = nav.gps_ok and nav.ground_speed_mps >= THROTTLE_RELEASE_SPEED_MPS
+        if moving and nav.airspeed_ok:
+            moving = nav.airspeed_mps >= THROTTLE_RELEASE_SPEED_MPS
+        if abs(nav.alt_rel_m) >= THROTTLE_RELEASE_ALT_M or moving:
+            self.throttle_released = True
+
+    def throttle_suppressed(self) -> bool:
+        obj = self.modes.current
+        if self.throttle_released or obj is None or obj.control != "tecs" or obj.taking_off:
+            return False
+        return obj.current_landing() is None
 
     def _disarm_if_landed(self, now_us: int) -> None:
         """ArduPlane's disarm_if_autoland_complete: LAND_DISARMDELAY after a landing's flare
@@ -781,6 +815,11 @@ class Vehicle:
         if self.fence.enabled and self.fence.breached:
             problems.append("vehicle outside fence")
         problems += self.battery.arming_failures(self.nav_t_us, self.params)
+        obj = self.modes.current
+        if obj is not None and not obj.allows_arming:
+            problems.append(f"mode {obj.name} not armable")
+        if not self.params["RTL_AUTOLAND"] and any(it.command == Cmd.DO_LAND_START for it in self.mission.items):
+            problems.append("DO_LAND_START set and RTL_AUTOLAND disabled")
         return problems
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
@@ -792,6 +831,7 @@ class Vehicle:
             self.say(Severity.CRITICAL, text)
             return False, text
         self.armed = True
+        self.throttle_released = False
         self.say(Severity.INFO, "Throttle armed")
         return True, "armed"
 

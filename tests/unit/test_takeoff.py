@@ -191,3 +191,64 @@ def test_nav_takeoff_is_accepted_at_upload_with_a_nan_yaw_and_refused_with_a_bad
         with pytest.raises(MissionError) as err:
             Mission.from_items([home_item(), bad])
         assert err.value.result == result
+
+
+# --- on the ground -----------------------------------------------------------------------------
+def test_armed_on_the_ground_an_automatic_mode_keeps_the_throttle_idle_until_the_aircraft_moves():
+    h = parked()
+    v = h.vehicle
+    v.load_mission(Mission.from_items([home_item(), wp(h, 1, 1500.0, 0.0, 60.0)]))  # no takeoff item
+    assert v.arm()[0]
+    h.run(10.0)
+    assert throttle(h) == 0.0 and v.throttle_suppressed()
+    h.world.launch()
+    h.run(1.0)
+    assert not v.throttle_suppressed() and throttle(h) > 0.5
+    h.run(20.0)
+    assert h.world.alt_m > 20.0
+
+
+def test_the_pilot_has_the_throttle_on_the_ground_in_a_stick_mode():
+    sticks = (1500, 1500, 1900, 1500, 1500, 1500, 1500, 1500)
+    cfg = {"vehicle": {"auto_arm": False, "initial_mode": "FBWA"}, "params": {"set": {"FLTMODE_CH": 0}}}
+    h = Harness(cfg, World(on_ground=True, rc=(sticks, True)))
+    h.run(SETTLE_S)
+    assert h.vehicle.arm()[0]
+    h.run(0.5)
+    assert throttle(h) > 0.7
+
+
+@pytest.mark.parametrize("mode", [Mode.RTL, Mode.LOITER, Mode.GUIDED, Mode.CIRCLE])
+def test_arming_is_refused_in_a_mode_that_would_climb_away(mode):
+    h = parked()
+    v = h.vehicle
+    assert v.set_mode(mode)[0]
+    ok, text = v.arm()
+    assert not ok and f"mode {mode.name} not armable" in text and not v.armed
+    assert v.arm(force=True)[0]
+
+
+def test_arming_is_refused_with_a_landing_sequence_that_rtl_autoland_would_never_fly():
+    h = parked()
+    v = h.vehicle
+    land_start = MissionItem(2, Cmd.DO_LAND_START, Frame.MISSION)
+    v.load_mission(Mission.from_items([home_item(), takeoff_item(), land_start, wp(h, 3, 0.0, 0.0, 0.0, Cmd.NAV_LAND)]))
+    ok, text = v.arm()
+    assert not ok and "RTL_AUTOLAND" in text
+    v.params.set("RTL_AUTOLAND", 2.0)
+    assert v.arm() == (True, "armed")
+
+
+def test_after_an_auto_disarm_the_ground_keeps_the_throttle_idle_when_armed_again():
+    h = armed_with_takeoff_mission()
+    h.world.launch()
+    h.run(20.0)
+    v = h.vehicle
+    assert v.disarm(force=True)[0] and v.mission.items[1].command == Cmd.NAV_TAKEOFF
+    w = h.world
+    w.alt_m, w.sliding, w.on_ground, w.airspeed_mps = 0.0, False, True, 0.0  # back on the ground
+    h.run(5.0)
+    assert v.arm()[0]
+    assert v.throttle_suppressed() or v.flight_mode.control == "attitude"
+    h.run(2.0)
+    assert throttle(h) == 0.0

@@ -13,6 +13,7 @@ from autopilot.vehicle.modes.base import FlightMode, Mode
 class CircleMode(FlightMode):
     number = Mode.CIRCLE
     needs_position = True
+    allows_arming = False  # it would climb away from the ground at once
     autonomous = True
 
     def path(self) -> Circle:

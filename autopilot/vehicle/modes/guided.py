@@ -10,6 +10,7 @@ from autopilot.vehicle.modes.base import FlightMode, Mode, ModeReason
 class GuidedMode(FlightMode):
     number = Mode.GUIDED
     needs_position = True
+    allows_arming = False  # it would climb away from the ground at once
     autonomous = True
     target: tuple[float, float] | None = None
 

@@ -18,6 +18,7 @@ AUTOLAND_ALT_M = 10.0
 class RtlMode(FlightMode):
     number = Mode.RTL
     needs_position = True
+    allows_arming = False  # it would climb away from the ground at once
     autonomous = True
     target: tuple[float, float] = (0.0, 0.0)
 
