@@ -7,14 +7,20 @@ enters, never reaches a task), every cycle finishes (an alarm guards each step),
 outputs are finite and within their limits, throttle sits at its minimum while disarmed,
 the mode is always a valid mode, the altitude estimate stays within ALT_BOUND_M of the
 world's, home agrees everywhere it is read, after every fence check that found a breach the
-vehicle flies the fence action's mode or returns (RTL), unless the pilot took over in a stick
-mode, and a battery failsafe's RTL is left only by a pilot or ground-station command."""
+vehicle flies the fence action's mode or returns (RTL, or the landing sequence for the
+autoland action), unless the pilot took over in a stick
+mode, and a battery failsafe's RTL is left only by a pilot or ground-station command.
+Takeoff and landing: takeoff, go-around and landing-sequence commands, circuits uploaded
+(takeoff, DO_LAND_START, NAV_LAND; some hostile), the world thrown well or badly or parked
+on the ground; the throttle sits at idle while a takeoff waits for its launch and in a
+landing's flare, and a landing's stages only move on (NORMAL, APPROACH, FINAL, ABORT)."""
 
 from __future__ import annotations
 
 import inspect
 import math
 import signal
+from dataclasses import replace
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
@@ -26,6 +32,7 @@ from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem
 from autopilot.params import ParamError
 from autopilot.vehicle import Mode, fence
 from autopilot.vehicle.fence import FenceCmd
+from autopilot.vehicle.landing import Stage
 from autopilot.vehicle.modes import STICK_MODES, ModeReason
 from hal.atmosphere import isa_pressure_pa
 from tests.fakes import HOME, Harness
@@ -152,6 +159,7 @@ class VehicleUnderFire(RuleBasedStateMachine):
     def fly(self, seconds: float) -> None:
         self._guarded(lambda: self.h.run(seconds))
         self._servos_are_finite_within_limits_and_throttle_idle_when_disarmed()
+        self._throttle_idle_while_a_takeoff_waits_and_in_a_flare()
 
     @rule(mode=st.one_of(st.sampled_from([int(m) for m in Mode]), st.integers(-5, 40)))
     def gcs_sets_mode(self, mode: int) -> None:
@@ -401,12 +409,20 @@ class VehicleUnderFire(RuleBasedStateMachine):
                 return
             wanted = fence.action_mode(int(v.params["FENCE_ACTION"]))
             pilot_flies = v.mode in STICK_MODES and v.modes.reason in pilot
-            if wanted is not None and v.mode not in (wanted, Mode.RTL) and not pilot_flies:
+            fence_lands = (
+                int(v.params["FENCE_ACTION"]) == fence.ACTION_AUTOLAND_OR_RTL
+                and v.mode == Mode.AUTO
+                and v.modes.reason == ModeReason.FENCE_BREACHED
+            )  # the landing sequence
+            if wanted is not None and v.mode not in (wanted, Mode.RTL) and not pilot_flies and not fence_lands:
                 self.fence_ignored.append(f"{v.mode.name} ({v.modes.reason.name}) outside the fence at {now_us}")
 
         def entered(new: Mode, old: Mode, text: str) -> None:
             m = v.modes
-            if m.previous_reason == ModeReason.BATTERY_FAILSAFE and m.reason not in pilot:
+            # still returning: the failsafe's landing sequence (its land action, RTL_AUTOLAND), or
+            # an RTL at the end of that mission
+            battery_lands = (m.reason == ModeReason.BATTERY_FAILSAFE and new == Mode.AUTO) or new == Mode.RTL
+            if m.previous_reason == ModeReason.BATTERY_FAILSAFE and m.reason not in pilot and not battery_lands:
                 self.battery_undone.append(f"{old.name} -> {new.name} ({m.reason.name}: {text})")
             enter(new, old, text)
 
@@ -422,6 +438,88 @@ class VehicleUnderFire(RuleBasedStateMachine):
     def a_battery_failsafe_is_never_undone_by_another_row(self) -> None:
         self._watch()
         assert not self.battery_undone, self.battery_undone
+
+    # --- takeoff and landing: commands, circuits, throws and parkings --------------------------
+    @rule(alt=st.one_of(st.none(), floats))
+    def gcs_commands_takeoff(self, alt: float | None) -> None:
+        v = self.h.vehicle
+        ok, text = v.takeoff(alt)
+        assert not ok or v.mode == Mode.TAKEOFF, text
+
+    @rule(alt=st.one_of(st.none(), floats))
+    def gcs_commands_go_around(self, alt: float | None) -> None:
+        v = self.h.vehicle
+        ok, text = v.go_around(alt)
+        landing = v.flight_mode.current_landing() if v.modes.current is not None else None
+        assert not ok or (landing is not None and landing.stage == Stage.ABORT), text
+
+    @rule()
+    def gcs_commands_the_landing_sequence(self) -> None:
+        v = self.h.vehicle
+        ok, text = v.start_landing_sequence("GCS", ModeReason.GCS_COMMAND)
+        assert not ok or v.mode == Mode.AUTO, text
+
+    @rule(land_n=offsets_m, approach_m=st.floats(100.0, 1500.0), abort=floats, pitch=floats, autoland=st.integers(0, 2))
+    def gcs_uploads_a_circuit(
+        self, land_n: float, approach_m: float, abort: float, pitch: float, autoland: int
+    ) -> None:
+        """Takeoff, a waypoint, DO_LAND_START, the approach's waypoint and NAV_LAND (hostile
+        parameters refused at upload, the old mission kept)."""
+        v = self.h.vehicle
+        before = v.mission
+        land = replace(_wp(5, land_n, 0.0), command=Cmd.NAV_LAND, alt_m=0.0, param1=abort)
+        circuit = [
+            HOME_ITEM,
+            MissionItem(1, Cmd.NAV_TAKEOFF, Frame.GLOBAL_RELATIVE_ALT_INT, param1=pitch, alt_m=40.0),
+            _wp(2, 600.0, 0.0),
+            MissionItem(3, Cmd.DO_LAND_START, Frame.MISSION),
+            replace(_wp(4, land_n - approach_m, 0.0), alt_m=30.0),
+            land,
+        ]
+        v.params.set("RTL_AUTOLAND", float(autoland))
+        try:
+            accepted = Mission.from_items(circuit)
+        except MissionError:
+            assert v.mission == before
+            return
+        v.load_mission(accepted)
+        self._guarded(lambda: self.h.run(0.5))
+
+    @rule(kind=st.sampled_from(["thrown", "bad", "parked"]))
+    def the_world_is_thrown_or_parked(self, kind: str) -> None:
+        w = self.h.world
+        w.ground = True
+        if kind == "parked":
+            w.north_m, w.east_m, w.alt_m, w.on_ground, w.sliding = w.north_m, w.east_m, 0.0, True, False
+        else:
+            w.launch(pitch_deg=5.0 if kind == "thrown" else -40.0)
+        self._guarded(lambda: self.h.run(1.0))
+        self._throttle_idle_while_a_takeoff_waits_and_in_a_flare()
+
+    def _throttle_idle_while_a_takeoff_waits_and_in_a_flare(self) -> None:
+        """Checked after flying (a command changes the mode before the next control write)."""
+        v = self.h.vehicle
+        obj = v.modes.current
+        pulses_us = self.h.null.servos.pulses_us
+        if obj is None or pulses_us is None:
+            return
+        idle = v.servo_channels[2].max_us if v.servo_channels[2].reversed else v.servo_channels[2].min_us
+        waiting = getattr(obj, "waiting_for_launch", False)
+        landing = obj.current_landing()
+        if waiting or (landing is not None and landing.stage == Stage.FINAL):
+            assert pulses_us[2] == idle, f"throttle {pulses_us[2]} {'waiting' if waiting else 'in the flare'}"
+
+    @invariant()
+    def a_landing_only_moves_on(self) -> None:
+        v = self.h.vehicle
+        obj = v.modes.current
+        landing = obj.current_landing() if obj is not None else None
+        seen = getattr(self, "landing_stages", {})
+        self.landing_stages = seen
+        if landing is not None:
+            last = seen.get(id(landing), Stage.NORMAL)
+            assert landing.stage >= last, f"landing stage {landing.stage.name} after {last.name}"
+            seen[id(landing)] = landing.stage
 
     # --- invariants of the whole vehicle -----------------------------------------------------
     @invariant()
