@@ -4,9 +4,10 @@ Pre-arm checks (ARMING_CHECK) name every problem in one "PreArm:" STATUSTEXT, as
 does. With ARMING_REQUIRE = 0 the vehicle arms itself (after the same checks) once it has
 initialised, a home and an attitude, as ArduPlane does; ArduPlane's 2 (no throttle pulses
 while disarmed) is not offered, since the servo backends always drive a pulse. The vehicle
-counts as flying when its airspeed is above three quarters of the stall speed or its GPS
-ground speed above 5 m/s at more than 5 m over home: it then refuses a
-plain disarm, and a daemon restarted in flight resumes armed. Home is the estimator's local
+counts as flying at once (``is_flying``) when its airspeed is above three quarters of the stall
+speed or its GPS ground speed above 5 m/s at more than 5 m over home: a daemon restarted so
+resumes armed; the vehicle's filtered test (``flying``) uses it while disarmed, and a plain
+disarm is refused while that test says flying. Home is the estimator's local
 frame origin (the first fix that passes the GPS checks, or the restored one); while the GPS
 fails them pre-arm names the check. DO_SET_HOME moves it, after the same position checks as
 every commanded position.

@@ -983,13 +983,13 @@ class Vehicle:
         if not self.armed or not fence.takes_action(event.kind, action, self.mode, self.modes.reason):
             return
         obj = self.modes.current
-        landing_now = (obj is not None and obj.current_landing() is not None) or (
-            self.mode == Mode.AUTO and self.modes.reason == ModeReason.FENCE_BREACHED
-        )
+        if self.mode == Mode.AUTO and self.modes.reason in (ModeReason.FENCE_BREACHED, ModeReason.BATTERY_FAILSAFE):
+            return  # a failsafe's landing sequence: returning already, as an RTL
         if action == fence.ACTION_GUIDED:
             self._fence_return(event.kind == "backup")
         elif action == fence.ACTION_AUTOLAND_OR_RTL and (
-            landing_now or self.start_landing_sequence("fence breach", ModeReason.FENCE_BREACHED)[0]
+            (obj is not None and obj.current_landing() is not None)
+            or self.start_landing_sequence("fence breach", ModeReason.FENCE_BREACHED)[0]
         ):
             return
         else:

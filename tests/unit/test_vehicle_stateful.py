@@ -7,8 +7,8 @@ enters, never reaches a task), every cycle finishes (an alarm guards each step),
 outputs are finite and within their limits, throttle sits at its minimum while disarmed,
 the mode is always a valid mode, the altitude estimate stays within ALT_BOUND_M of the
 world's, home agrees everywhere it is read, after every fence check that found a breach the
-vehicle flies the fence action's mode or returns (RTL, or the landing sequence for the
-autoland action), unless the pilot took over in a stick
+vehicle flies the fence action's mode or returns (RTL, or the landing sequence a fence or
+battery failsafe flies), unless the pilot took over in a stick
 mode, and a battery failsafe's RTL is left only by a pilot or ground-station command.
 Takeoff and landing: takeoff, go-around and landing-sequence commands, circuits uploaded
 (takeoff, DO_LAND_START, NAV_LAND; some hostile), the world thrown well or badly or parked
@@ -409,11 +409,10 @@ class VehicleUnderFire(RuleBasedStateMachine):
                 return
             wanted = fence.action_mode(int(v.params["FENCE_ACTION"]))
             pilot_flies = v.mode in STICK_MODES and v.modes.reason in pilot
-            fence_lands = (
-                int(v.params["FENCE_ACTION"]) == fence.ACTION_AUTOLAND_OR_RTL
-                and v.mode == Mode.AUTO
-                and v.modes.reason == ModeReason.FENCE_BREACHED
-            )  # the landing sequence
+            fence_lands = v.mode == Mode.AUTO and v.modes.reason in (
+                ModeReason.FENCE_BREACHED,
+                ModeReason.BATTERY_FAILSAFE,
+            )  # a failsafe's landing sequence: returning already
             if wanted is not None and v.mode not in (wanted, Mode.RTL) and not pilot_flies and not fence_lands:
                 self.fence_ignored.append(f"{v.mode.name} ({v.modes.reason.name}) outside the fence at {now_us}")
 
