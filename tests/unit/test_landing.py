@@ -237,6 +237,32 @@ def test_a_gcs_failsafe_waits_through_the_landing():
     assert h.run_until(lambda: not v.armed, 150.0)
 
 
+def test_an_rc_loss_in_the_landing_changes_nothing_and_it_lands():
+    sticks = (1500, 1500, 1100, 1500, 1000, 1500, 1500, 1500)  # CH5 low: AUTO
+    h = in_the_air({"FLTMODE_CH": 5, "FLTMODE1": 10}, rc=(sticks, True))
+    v = h.vehicle
+    v.load_mission(land_mission(h))
+    run_to_stage(h, Stage.APPROACH)
+    h.world.rc = (sticks, False)
+    h.run(v.params["FS_LONG_TMO"] + 1.0)
+    assert v.failsafes.is_active("rc_long") and v.mode == Mode.AUTO
+    assert h.run_until(lambda: not v.armed, 150.0) and h.world.touchdown is not None
+
+
+def test_a_takeoff_reports_on_the_ground_then_taking_off_then_in_the_air():
+    from tests.unit.test_takeoff import armed_with_takeoff_mission
+
+    h = armed_with_takeoff_mission()
+    h.run(1.0)
+    assert landed_state(h) == M.MAV_LANDED_STATE_ON_GROUND and heartbeat_state(h) == M.MAV_STATE_STANDBY
+    h.world.launch()
+    h.run(2.0)
+    assert landed_state(h) == M.MAV_LANDED_STATE_TAKEOFF and heartbeat_state(h) == M.MAV_STATE_ACTIVE
+    assert h.run_until(lambda: h.vehicle.missions.index == 2, 40.0)
+    h.run(0.5)
+    assert landed_state(h) == M.MAV_LANDED_STATE_IN_AIR
+
+
 def test_gps_loss_on_final_still_lands():
     h = in_the_air()
     v = h.vehicle
