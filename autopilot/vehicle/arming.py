@@ -19,11 +19,13 @@ from autopilot.estimation.state import NavState
 from autopilot.mission import position_problem
 from autopilot.params import ParamRegistry, ParamSpec
 
-__all__ = ["PARAMS", "prearm_failures", "is_flying", "home_problem", "FORCE_MAGIC"]
+__all__ = ["PARAMS", "prearm_failures", "is_flying", "home_problem", "FORCE_MAGIC", "ThrottleRelease"]
 
 FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: force
 FLYING_GROUND_SPEED_MPS = 5.0
 FLYING_ALT_M = 5.0
+THROTTLE_RELEASE_ALT_M = 10.0  # ArduPlane's suppress_throttle
+THROTTLE_RELEASE_SPEED_MPS = 5.0
 
 PARAMS = (
     ParamSpec("ARMING_CHECK", 1, 0, 1, "", "run pre-arm checks", integer=True),
@@ -67,3 +69,24 @@ def is_flying(nav: NavState, params: ParamRegistry) -> bool:
 def home_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None:
     problem = position_problem(lat_deg, lon_deg, alt_m)
     return f"home {problem}" if problem else None
+
+
+class ThrottleRelease:
+    """ArduPlane's suppress_throttle outside a takeoff: after arming, an automatic mode keeps
+    the throttle at idle until the aircraft is THROTTLE_RELEASE_ALT_M from home's altitude or
+    moves at THROTTLE_RELEASE_SPEED_MPS over the ground (and through the air, with a pitot);
+    released, it stays released until the next arming."""
+
+    def __init__(self) -> None:
+        self.released = False
+
+    def rearm(self) -> None:
+        self.released = False
+
+    def update(self, nav: NavState) -> None:
+        if self.released:
+            return
+        moving = nav.gps_ok and nav.ground_speed_mps >= THROTTLE_RELEASE_SPEED_MPS
+        if moving and nav.airspeed_ok:
+            moving = nav.airspeed_mps >= THROTTLE_RELEASE_SPEED_MPS
+        self.released = abs(nav.alt_rel_m) >= THROTTLE_RELEASE_ALT_M or moving

@@ -74,8 +74,6 @@ SAFE_HOLD_S = 1.0  # wings level after a contained fault before anything else fl
 FAULT_LATCH_S = 5.0  # a fault this recent keeps the internal_fault failsafe entered
 RESUME_GPS_WAIT_S = 3.0  # a resumed daemon waits this long for a fix before deciding
 HOME_NE = (0.0, 0.0)  # home in the estimator's frame: its origin
-THROTTLE_RELEASE_ALT_M = 10.0  # ArduPlane's suppress_throttle
-THROTTLE_RELEASE_SPEED_MPS = 5.0
 HOME_MAX_MOVE_M = 50_000.0  # DO_SET_HOME farther than this is refused (ArduPilot's EKF origin limit)
 
 VEHICLE_PARAMS = (
@@ -187,7 +185,7 @@ class Vehicle:
         self.rally = rally.RallyPoints()
         self.flight_timer = stats.FlightTimer()
         self.flying = FlyingDetector()
-        self.throttle_released = False  # since arming: the aircraft has shown it flies (suppress_throttle)
+        self.throttle_release = arming.ThrottleRelease()
         self.battery = battery.BatteryMonitor()
         self.on_fence_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
         self.on_rally_loaded: Callable[[tuple[MissionItem, ...]], None] | None = None
@@ -303,7 +301,8 @@ class Vehicle:
             now_us, self.nav, self.params, self.armed, current_landing is not None and current_landing.impact
         )
         self.flight_timer.update(now_us, self.armed and self.flying.flying, self.params)
-        self._release_throttle()
+        if self.armed:
+            self.throttle_release.update(self.nav)
         self._disarm_if_landed(now_us)
         self._read_mode_switch(now_us)
         if now_us < self.safe_until_us:
@@ -453,7 +452,7 @@ class Vehicle:
             self.resume_state = None
             if arming.is_flying(nav, self.params):
                 self.flying.start_flying(now_us)
-                self.throttle_released = True
+                self.throttle_release.released = True
                 self._resume_in_flight(state)
                 return True
             self.say(Severity.INFO, "Restart state ignored: not flying")
@@ -550,37 +549,18 @@ class Vehicle:
     def is_flying(self) -> bool:
         return self.flying.flying
 
-    def _release_throttle(self) -> None:
-        """ArduPlane's suppress_throttle outside a takeoff: armed on the ground, an automatic
-        mode keeps the throttle at idle until the aircraft is THROTTLE_RELEASE_ALT_M above home
-        or moving at THROTTLE_RELEASE_SPEED_MPS over the ground (and through the air, with a
-        pitot), or flying; the pilot's modes and a takeoff give their own throttle."""
-        nav = self.nav
-        if self.throttle_released or not self.armed:
-            return
-        moving = nav.gps_ok and nav.ground_speed_mps >= THROTTLE_RELEASE_SPEED_MPS
-        if moving and nav.airspeed_ok:
-            moving = nav.airspeed_mps >= THROTTLE_RELEASE_SPEED_MPS
-        if abs(nav.alt_rel_m) >= THROTTLE_RELEASE_ALT_M or moving:
-            self.throttle_released = True
-
     def throttle_suppressed(self) -> bool:
+        """Idle throttle on the ground (``arming.ThrottleRelease``) in an automatic mode; the
+        pilot's modes, a takeoff and a landing give their own."""
         obj = self.modes.current
-        if self.throttle_released or obj is None or obj.control != "tecs" or obj.taking_off:
+        if self.throttle_release.released or obj is None or obj.control != "tecs" or obj.taking_off:
             return False
         return obj.current_landing() is None
 
     def _disarm_if_landed(self, now_us: int) -> None:
-        """ArduPlane's disarm_if_autoland_complete: LAND_DISARMDELAY after a landing's flare
-        stopped flying."""
-        p = self.params
         obj = self.modes.current
         current = obj.current_landing() if obj is not None else None
-        if current is None or current.stage != landing.Stage.FINAL or not self.armed or self.flying.flying:
-            return
-        last = self.flying.last_flying_us
-        delay_s = p["LAND_DISARMDELAY"]
-        if delay_s > 0.0 and p["ARMING_REQUIRE"] and last is not None and (now_us - last) * 1e-6 >= delay_s:
+        if self.armed and current is not None and current.disarm_due(now_us, self.flying):
             self.say(Severity.INFO, "Auto disarmed")
             self.disarm(force=True)
 
@@ -598,22 +578,10 @@ class Vehicle:
 
     def start_landing_sequence(self, text: str, reason: ModeReason) -> tuple[bool, str]:
         """Fly the mission from the nearest DO_LAND_START in AUTO (an RTL with RTL_AUTOLAND,
-        MAV_CMD_DO_LAND_START, a failsafe or fence that lands)."""
-        obj = self.modes.current
-        if obj is not None and obj.current_landing() is not None:
-            return True, "already landing"
+        MAV_CMD_DO_LAND_START, a failsafe or the fence that lands)."""
         auto = self.flight_modes[Mode.AUTO]
         assert isinstance(auto, AutoMode)
-        seq = self.missions.landing_start(self.here_ne(), auto.item_ne) if self.nav.home is not None else None
-        if seq is None:
-            self.say(Severity.WARNING, "Unable to start landing sequence")
-            return False, "no landing sequence (DO_LAND_START)"
-        self.missions.set_current(seq)
-        ok, why = self.set_mode(Mode.AUTO, text, reason)
-        if ok:
-            self.drop_path()
-            self.say(Severity.INFO, "Landing sequence start")
-        return ok, why
+        return auto.start_landing_sequence(text, reason)
 
     def here_ne(self) -> tuple[float, float]:
         return self.nav.north_m, self.nav.east_m
@@ -831,7 +799,7 @@ class Vehicle:
             self.say(Severity.CRITICAL, text)
             return False, text
         self.armed = True
-        self.throttle_released = False
+        self.throttle_release.rearm()
         self.say(Severity.INFO, "Throttle armed")
         return True, "armed"
 

@@ -35,6 +35,7 @@ from autopilot.vehicle.modes.base import Severity
 
 if TYPE_CHECKING:
     from autopilot.vehicle.core import Vehicle
+    from autopilot.vehicle.flying import FlyingDetector
 
 __all__ = ["PARAMS", "Landing", "Stage", "DEFAULT_ABORT_ALT_M", "DEFAULT_ABORT_PITCH_DEG", "ABORT_THROTTLE_STICK"]
 
@@ -180,6 +181,15 @@ class Landing:
         if decel > IMPACT_DECEL_MPS2 and height < IMPACT_HEIGHT_M and not self.impact:
             self.impact = True
             v.say(Severity.INFO, f"Touchdown {along - self.leg_m:+.0f} m from the land point")
+
+    def disarm_due(self, now_us: int, flying: FlyingDetector) -> bool:
+        """ArduPlane's disarm_if_autoland_complete: in the flare, not flying for
+        LAND_DISARMDELAY (0: never), with ARMING_REQUIRE set."""
+        p, last = self.v.params, flying.last_flying_us
+        delay_s = p["LAND_DISARMDELAY"]
+        if self.stage != Stage.FINAL or flying.flying or last is None or delay_s <= 0.0 or not p["ARMING_REQUIRE"]:
+            return False
+        return (now_us - last) * 1e-6 >= delay_s
 
     def _pitch_clip(self, pitch_rad: float) -> float:
         p = self.v.params

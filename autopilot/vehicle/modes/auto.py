@@ -67,6 +67,24 @@ class AutoMode(FlightMode):
             return False, "not landing"
         return self.landing.go_around(alt_rel_m)
 
+    def start_landing_sequence(self, text: str, reason: ModeReason) -> tuple[bool, str]:
+        """AUTO from the nearest DO_LAND_START ("Landing sequence start"); a landing flown
+        already goes on."""
+        v = self.v
+        current = v.modes.current
+        if current is not None and current.current_landing() is not None:
+            return True, "already landing"
+        seq = v.missions.landing_start(v.here_ne(), self.item_ne) if v.nav.home is not None else None
+        if seq is None:
+            v.say(Severity.WARNING, "Unable to start landing sequence")
+            return False, "no landing sequence (DO_LAND_START)"
+        v.missions.set_current(seq)
+        ok, why = v.set_mode(Mode.AUTO, text, reason)
+        if ok:
+            v.drop_path()
+            v.say(Severity.INFO, "Landing sequence start")
+        return ok, why
+
     def _fly_landing(self, now_us: int, dt: float) -> None:
         v, landing = self.v, self.landing
         assert landing is not None
