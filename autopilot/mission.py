@@ -153,8 +153,11 @@ NAV_COMMANDS = {
     Cmd.NAV_LOITER_TURNS,
     Cmd.NAV_LOITER_TIME,
     Cmd.NAV_RETURN_TO_LAUNCH,
+    Cmd.NAV_TAKEOFF,
+    Cmd.NAV_LAND,
 }
-SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED, Cmd.DO_SET_HOME}
+NO_POSITION = {Cmd.NAV_RETURN_TO_LAUNCH, Cmd.NAV_TAKEOFF}  # NAV items flown without their lat/lon
+SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED, Cmd.DO_SET_HOME, Cmd.DO_LAND_START}
 AMSL_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_INT}
 RELATIVE_FRAMES = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
 TERRAIN_FRAMES = {Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
@@ -259,10 +262,13 @@ class MissionItem:
 
     @property
     def has_position(self) -> bool:
-        """A position item: a NAV item but RTL, or a DO_SET_HOME that is not "here"."""
+        """A position item: a NAV item but RTL and TAKEOFF (its lat/lon are ignored, as
+        ArduPlane's: it climbs on its heading), or a DO_SET_HOME that is not "here"."""
         if self.command == Cmd.DO_SET_HOME:
             return self.param1 != 1.0
-        return self.command in NAV_COMMANDS and self.command != Cmd.NAV_RETURN_TO_LAUNCH
+        if self.command == Cmd.DO_LAND_START:  # a marker; its position, when it has one, says where
+            return not (self.lat_e7 == 0 and self.lon_e7 == 0)
+        return self.command in NAV_COMMANDS and self.command not in NO_POSITION
 
     def describe(self) -> str:
         name = COMMAND_NAMES.get(self.command, str(self.command))
@@ -294,6 +300,16 @@ class MissionItem:
                 continue  # the yaw, unset (QGroundControl sends NaN), as ArduPilot allows
             if not math.isfinite(getattr(self, name)):
                 raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
+        if self.command == Cmd.NAV_TAKEOFF:
+            problem = frame_problem(self.frame)  # its altitude's frame
+            if problem:
+                raise MissionError(f"{where}: {problem}", Result.UNSUPPORTED_FRAME, self.seq)
+            if not 0.0 <= self.alt_m <= ALT_RANGE_M[1]:
+                raise MissionError(f"{where}: takeoff altitude {self.alt_m} m invalid", Result.INVALID_PARAM7, self.seq)
+            if not -90.0 <= self.param1 <= 90.0:
+                raise MissionError(f"{where}: pitch {self.param1} deg invalid", Result.INVALID_PARAM1, self.seq)
+        if self.command == Cmd.NAV_LAND and not 0.0 <= self.param1 <= ALT_RANGE_M[1]:
+            raise MissionError(f"{where}: abort altitude {self.param1} m invalid", Result.INVALID_PARAM1, self.seq)
         if self.command == Cmd.DO_SET_HOME and self.param1 not in (0.0, 1.0):
             raise MissionError(f"{where}: param1 {self.param1:g}: 1 (here) or 0", Result.INVALID_PARAM1, self.seq)
         if self.has_position:

@@ -4,9 +4,10 @@ Pre-arm checks (ARMING_CHECK) name every problem in one "PreArm:" STATUSTEXT, as
 does. With ARMING_REQUIRE = 0 the vehicle arms itself (after the same checks) once it has
 initialised, a home and an attitude, as ArduPlane does; ArduPlane's 2 (no throttle pulses
 while disarmed) is not offered, since the servo backends always drive a pulse. The vehicle
-counts as flying when its airspeed is above three quarters of the stall speed or its GPS
-ground speed above 5 m/s at more than 5 m over home: it then refuses a
-plain disarm, and a daemon restarted in flight resumes armed. Home is the estimator's local
+counts as flying at once (``is_flying``) when its airspeed is above three quarters of the stall
+speed or its GPS ground speed above 5 m/s at more than 5 m over home: a daemon restarted so
+resumes armed; the vehicle's filtered test (``flying``) uses it while disarmed, and a plain
+disarm is refused while that test says flying. Home is the estimator's local
 frame origin (the first fix that passes the GPS checks, or the restored one); while the GPS
 fails them pre-arm names the check. DO_SET_HOME moves it, after the same position checks as
 every commanded position.
@@ -18,11 +19,13 @@ from autopilot.estimation.state import NavState
 from autopilot.mission import position_problem
 from autopilot.params import ParamRegistry, ParamSpec
 
-__all__ = ["PARAMS", "prearm_failures", "is_flying", "home_problem", "FORCE_MAGIC"]
+__all__ = ["PARAMS", "prearm_failures", "is_flying", "home_problem", "FORCE_MAGIC", "ThrottleRelease"]
 
 FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: force
 FLYING_GROUND_SPEED_MPS = 5.0
 FLYING_ALT_M = 5.0
+THROTTLE_RELEASE_ALT_M = 10.0  # ArduPlane's suppress_throttle
+THROTTLE_RELEASE_SPEED_MPS = 5.0
 
 PARAMS = (
     ParamSpec("ARMING_CHECK", 1, 0, 1, "", "run pre-arm checks", integer=True),
@@ -66,3 +69,24 @@ def is_flying(nav: NavState, params: ParamRegistry) -> bool:
 def home_problem(lat_deg: float, lon_deg: float, alt_m: float) -> str | None:
     problem = position_problem(lat_deg, lon_deg, alt_m)
     return f"home {problem}" if problem else None
+
+
+class ThrottleRelease:
+    """ArduPlane's suppress_throttle outside a takeoff: after arming, an automatic mode keeps
+    the throttle at idle until the aircraft is THROTTLE_RELEASE_ALT_M from home's altitude or
+    moves at THROTTLE_RELEASE_SPEED_MPS over the ground (and through the air, with a pitot);
+    released, it stays released until the next arming."""
+
+    def __init__(self) -> None:
+        self.released = False
+
+    def rearm(self) -> None:
+        self.released = False
+
+    def update(self, nav: NavState) -> None:
+        if self.released:
+            return
+        moving = nav.gps_ok and nav.ground_speed_mps >= THROTTLE_RELEASE_SPEED_MPS
+        if moving and nav.airspeed_ok:
+            moving = nav.airspeed_mps >= THROTTLE_RELEASE_SPEED_MPS
+        self.released = abs(nav.alt_rel_m) >= THROTTLE_RELEASE_ALT_M or moving

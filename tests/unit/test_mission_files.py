@@ -13,7 +13,17 @@ import pytest
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem, read_wpl, write_wpl
+from autopilot.mission import (
+    SUPPORTED,
+    Cmd,
+    Frame,
+    Mission,
+    MissionError,
+    MissionItem,
+    command_name,
+    read_wpl,
+    write_wpl,
+)
 from minave.cli import main
 from sitl.runners.mission_files import Plan, plan_json, read_mission_file, read_plan, write_mission_file, write_plan
 
@@ -240,11 +250,15 @@ def test_a_jump_into_a_landing_pattern_keeps_it_as_simple_items(tmp_path):
 
 
 def test_the_vehicle_accepts_the_flattened_survey_once_it_flies_its_commands(tmp_path):
-    """The file carries every command; the store decides (today it refuses the ones it does not fly)."""
+    """The file carries every command; the store decides: it refuses exactly the ones it does not fly."""
     plan = read_plan(write_doc(tmp_path, plan_doc()))
+    unflown = [it.command for it in plan.mission if it.command not in SUPPORTED]  # refused in order
+    if not unflown:
+        assert len(Mission.from_items(list(plan.mission))) == len(plan.mission)
+        return
     with pytest.raises(MissionError) as refused:
         Mission.from_items(list(plan.mission))
-    assert "cmd 22 (TAKEOFF)" in str(refused.value)
+    assert command_name(unflown[0]) in str(refused.value)
 
 
 # --- QGC WPL 110 as pymavlink's mavwp reads and writes it ----------------------------------------
@@ -441,4 +455,8 @@ def test_convert_writes_either_format_from_either(tmp_path, capsys):
     assert main(["mission", "show", str(src)]) == 0
     shown = capsys.readouterr().out
     assert "LOITER_TO_ALT" in shown and "fence   9 5000" in shown and "rally   1 5100" in shown
-    assert "the vehicle would refuse it: Mission refused: #1 cmd 22 (TAKEOFF)" in shown
+    plan_items = read_plan(src).mission
+    unflown = [it for it in plan_items if it.command not in SUPPORTED]
+    if unflown:  # show ends with what the vehicle would refuse, every item named
+        first = unflown[0]
+        assert f"the vehicle would refuse it: Mission refused: #{first.seq} {command_name(first.command)}" in shown

@@ -1,0 +1,252 @@
+"""AUTO (10): the mission (``mission_runner``) when there is one; without one the configured
+scenario path (at its origin), else an orbit of home. The runner turns items into legs; this
+mode turns legs into the path to follow and the altitude to hold, hands DO_SET_HOME to the
+vehicle, asks for RTL at the mission's end, and reports each waypoint reached. A scenario
+path flown to its end becomes LOITER there. A NAV_TAKEOFF leg is a takeoff
+(``vehicle.takeoff``) to the item's altitude at a pitch of at least its param1; done, the
+item is reached and the walk goes on from where the aircraft is (no cross-track to the
+next leg, as ArduPlane clears it). A NAV_LAND leg is a landing (``vehicle.landing``) from the
+previous waypoint (or from here); a go-around's climb done, the mission goes on at the
+nearest DO_LAND_START, else at the NAV item before the landing."""
+
+from __future__ import annotations
+
+import math
+
+from autopilot.guidance.common import GuidanceOutput
+from autopilot.guidance.paths import Circle, Path, path_from_spec
+from autopilot.mission import NAV_COMMANDS, Cmd, MissionItem, alt_above_home
+from autopilot.vehicle import rc
+from autopilot.vehicle.landing import (
+    ABORT_THROTTLE_STICK,
+    DEFAULT_ABORT_ALT_M,
+    DEFAULT_ABORT_PITCH_DEG,
+    Landing,
+    Stage,
+)
+from autopilot.vehicle.mission_runner import Leg
+from autopilot.vehicle.modes.base import FlightMode, Mode, ModeReason, Severity
+from autopilot.vehicle.takeoff import Takeoff
+
+PATH_END_CAPTURE_M = 50.0  # the scenario path is done when its end is this near
+MIN_APPROACH_M = 30.0  # an approach shorter than this starts where the aircraft is
+
+
+class AutoMode(FlightMode):
+    number = Mode.AUTO
+    needs_position = True
+    autonomous = True
+    path_done = False
+    takeoff: Takeoff | None = None
+    takeoff_leg: Leg | None = None
+    landing: Landing | None = None
+    landing_leg: Leg | None = None
+    last_takeoff: tuple[float, float] | None = None  # (altitude above home, pitch deg) flown last
+
+    def enter(self, old: Mode) -> None:
+        self.path_done = False
+        self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = None
+
+    def exit(self, new: Mode) -> None:
+        self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = None
+
+    @property
+    def control(self) -> str:
+        flare = self.landing is not None and self.landing.attitude_control
+        return "attitude" if self.waiting_for_launch or flare else "tecs"
+
+    def current_landing(self) -> Landing | None:
+        return self.landing
+
+    @property
+    def taking_off(self) -> bool:
+        return self.takeoff is not None
+
+    def go_around(self, alt_rel_m: float | None) -> tuple[bool, str]:
+        if self.landing is None:
+            return False, "not landing"
+        return self.landing.go_around(alt_rel_m)
+
+    def start_landing_sequence(self, text: str, reason: ModeReason) -> tuple[bool, str]:
+        """AUTO from the nearest DO_LAND_START ("Landing sequence start"); a landing flown
+        already goes on."""
+        v = self.v
+        current = v.modes.current
+        if current is not None and current.current_landing() is not None:
+            return True, "already landing"
+        seq = v.missions.landing_start(v.here_ne(), self.item_ne) if v.nav.home is not None else None
+        if seq is None:
+            v.say(Severity.WARNING, "Unable to start landing sequence")
+            return False, "no landing sequence (DO_LAND_START)"
+        v.missions.set_current(seq)
+        ok, why = v.set_mode(Mode.AUTO, text, reason)
+        if ok:
+            v.drop_path()
+            v.say(Severity.INFO, "Landing sequence start")
+        return ok, why
+
+    def _fly_landing(self, now_us: int, dt: float) -> None:
+        v, landing = self.v, self.landing
+        assert landing is not None
+        ch = v.rc.channels(now_us)
+        if (
+            v.params["LAND_ABORT_THR"]
+            and ch is not None
+            and landing.stage != Stage.ABORT
+            and rc.stick_value(ch, v.params, "THROTTLE") > ABORT_THROTTLE_STICK
+        ):
+            landing.go_around(None)
+        landing.update(now_us, dt)
+        if landing.aborted:
+            self.landing = self.landing_leg = None
+            runner = v.missions
+            resume = runner.landing_start(v.here_ne(), self.item_ne)
+            if resume is None:
+                resume = runner.previous_nav_index()
+            runner.set_current(resume if resume is not None else 1)
+            v.drop_path()
+
+    @property
+    def waiting_for_launch(self) -> bool:
+        return self.takeoff is not None and not self.takeoff.launched
+
+    def update(self, now_us: int, dt: float) -> None:
+        v = self.v
+        if self.takeoff is not None and v.missions.leg is not self.takeoff_leg:
+            self.takeoff = self.takeoff_leg = None  # the leg was dropped (a new mission, a jump)
+        if self.landing is not None and v.missions.leg is not self.landing_leg:
+            self.landing = self.landing_leg = None
+        if self.landing is not None:
+            self._fly_landing(now_us, dt)
+            return
+        if self.takeoff is None:
+            v.fly_path(now_us, dt)  # may walk onto a NAV_TAKEOFF (it flies from this cycle on) or a NAV_LAND
+            if self.takeoff is None:
+                return
+        takeoff = self.takeoff
+        takeoff.update(now_us, dt)
+        if takeoff.failed:
+            self.takeoff = self.takeoff_leg = None
+            v.missions.set_current(1)  # as ArduPlane's mission.reset()
+            v.drop_path()
+        elif takeoff.done:
+            self.takeoff = self.takeoff_leg = None
+            d = v.demands
+            d.pitch_min_rad, d.throttle = None, None
+            v.missions.item_done()
+            v.drop_path()
+
+    # --- the path ---------------------------------------------------------------------------
+    def path(self) -> Path | None:
+        v = self.v
+        home = v.nav.home
+        assert home is not None
+        if self.takeoff is not None:
+            return self.takeoff.path
+        if self.landing is not None:
+            return self.landing.path
+        if v.missions.active:
+            return self._mission_path()
+        if v.path_spec is not None:
+            origin = v.path_origin or (home.lat0_deg, home.lon0_deg)
+            v.path_offset_ne = home.to_ned(origin[0], origin[1], home.alt0_m)[:2]
+            return path_from_spec(v.path_spec)
+        return Circle(*v.home_ne, v.params["LOITER_RAD"], True)
+
+    def _mission_path(self) -> Path | None:
+        v, p = self.v, self.v.params
+        leg = v.missions.next_leg(
+            v.here_ne(), self.item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._mission_speed, self.item_alt_rel
+        )
+        if leg.kind == "rtl":
+            v.modes.request(Mode.RTL, leg.reason, v.position_ok, ModeReason.MISSION_END)
+            return None
+        if leg.kind == "home" and leg.item is not None:
+            self._mission_sets_home(leg.item)
+            return None  # the next cycle walks on in the moved frame
+        if leg.kind == "takeoff" and leg.item is not None and leg.alt_rel_m is not None:
+            self.takeoff, self.takeoff_leg = Takeoff(v, leg.alt_rel_m, leg.item.param1), leg
+            self.last_takeoff = (leg.alt_rel_m, leg.item.param1)
+            v.demands.alt_rel_m = leg.alt_rel_m
+            return None  # the takeoff flies (update): wings level until it holds a course
+        if leg.kind == "land" and leg.item is not None and leg.alt_rel_m is not None:
+            self.landing, self.landing_leg = self._landing(leg.item, leg.alt_rel_m), leg
+            return self.landing.path
+        if leg.alt_rel_m is not None:
+            v.demands.alt_rel_m = leg.alt_rel_m
+        return leg.path
+
+    def _landing(self, item: MissionItem, land_alt_m: float) -> Landing:
+        v = self.v
+        land_ne = self.item_ne(item)
+        prev = v.missions.previous_nav()
+        start_ne, start_alt = v.here_ne(), v.nav.alt_rel_m
+        if prev is not None and math.dist(self.item_ne(prev), land_ne) >= MIN_APPROACH_M:
+            start_ne, start_alt = self.item_ne(prev), self.item_alt_rel(prev)
+        if math.dist(start_ne, land_ne) < MIN_APPROACH_M:  # over the land point: approach on the course flown
+            course = v.nav.course_rad
+            start_ne = (land_ne[0] - MIN_APPROACH_M * math.cos(course), land_ne[1] - MIN_APPROACH_M * math.sin(course))
+        takeoff_alt, takeoff_pitch = self.last_takeoff or (DEFAULT_ABORT_ALT_M, DEFAULT_ABORT_PITCH_DEG)
+        abort_alt = item.param1 if item.param1 > 0.0 else takeoff_alt
+        return Landing(v, land_ne, land_alt_m, start_ne, start_alt, abort_alt, takeoff_pitch or DEFAULT_ABORT_PITCH_DEG)
+
+    def _mission_sets_home(self, item: MissionItem) -> None:
+        v = self.v
+        if item.param1 == 1.0:
+            ok, text = v.set_home_here()
+        else:
+            ok, text = v.set_home(item.lat_deg, item.lon_deg, item.alt_m, item.frame)
+        if not ok:
+            v.say(Severity.WARNING, f"Mission item {item.seq}: {text}")
+
+    def _mission_speed(self, speed_mps: float) -> None:
+        p = self.v.params
+        self.v.airspeed_target = min(max(speed_mps, p["ARSPD_MIN"]), p["ARSPD_MAX"])
+
+    def item_ne(self, item: MissionItem) -> tuple[float, float]:
+        home = self.v.nav.home
+        assert home is not None
+        n, e, _ = home.to_ned(item.lat_deg, item.lon_deg, home.alt0_m)
+        return n, e
+
+    def item_alt_rel(self, item: MissionItem) -> float:
+        home = self.v.nav.home
+        assert home is not None
+        return alt_above_home(item.frame, item.alt_m, home.alt0_m)
+
+    # --- the flight along it ----------------------------------------------------------------
+    def progress(self, out: GuidanceOutput, now_us: int) -> None:
+        v = self.v
+        follower = v.follower
+        assert follower is not None
+        if v.missions.active:
+            leg = v.missions.leg
+            alt_before = leg.alt_rel_m if leg is not None else None
+            if v.missions.progress(
+                out.reference_t, out.track_error_m, now_us, v.nav.ground_speed_mps, v.params["LOITER_RAD"]
+            ):
+                v.reset_follower()
+            elif leg is not None and leg.alt_rel_m is not None and leg.alt_rel_m != alt_before:
+                v.demands.alt_rel_m = leg.alt_rel_m  # a waypoint of the run was reached: the next one's
+            return
+        path = follower.path
+        if not self.path_done and path.at_end(out.reference_t):
+            p = path.at(out.reference_t)
+            on, oe = v.path_offset_ne
+            if math.dist((v.nav.north_m - on, v.nav.east_m - oe), (p.north_m, p.east_m)) < PATH_END_CAPTURE_M:
+                self.path_done = True
+                v.set_mode(Mode.LOITER, "path end", ModeReason.MISSION_END)
+
+    def shown_target(self) -> tuple[float, float] | None:
+        runner = self.v.missions
+        if runner.active and runner.index < len(runner):
+            item = runner.mission.items[runner.index]
+            if item.command in NAV_COMMANDS and item.command != Cmd.NAV_RETURN_TO_LAUNCH:
+                return self.item_ne(item)
+        return None
+
+    def home_moved(self, dn: float, de: float, dd: float) -> None:
+        if self.v.missions.active:
+            self.v.drop_path()  # rebuilt on the new home
+        else:
+            super().home_moved(dn, de, dd)
