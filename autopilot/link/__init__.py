@@ -14,7 +14,9 @@ The seam, in one place:
 
 The rooms: ``streams`` (the telemetry table), ``commands`` (the command table),
 ``param_protocol``, ``mission_protocol`` (mission, fence and rally), ``ftp`` (MAVLink FTP),
-``signing``, ``tlog``. The vehicle is reached through its public methods only. The ground
+``signing``, ``tlog``. The rooms depend on ``context.LinkContext`` (what they may ask of
+the link), which the core implements: the core imports the rooms, never the other way.
+The vehicle is reached through its public methods only. The ground
 station's side, for the replays, benches and the browser view: ``ftp_client`` (reading a
 file) and ``mission_client`` (reading a mission, fence or rally list).
 """

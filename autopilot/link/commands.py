@@ -27,7 +27,7 @@ from autopilot.vehicle.arming import FORCE_MAGIC
 from autopilot.version import banner
 
 if TYPE_CHECKING:
-    from autopilot.link.core import LinkCore
+    from autopilot.link.context import LinkContext
 
 __all__ = ["CommandRequest", "Outcome", "COMMANDS", "run_command", "LONG_FRAMES"]
 
@@ -57,34 +57,34 @@ class Outcome:
         return cls(M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED, "" if ok else text)
 
 
-Handler = Callable[["LinkCore", CommandRequest], Outcome]
+Handler = Callable[["LinkContext", CommandRequest], Outcome]
 
 
 def _int(x: float, fallback: int = -1) -> int:
     return int(x) if math.isfinite(x) else fallback
 
 
-def arm_disarm(core: LinkCore, r: CommandRequest) -> Outcome:
+def arm_disarm(core: LinkContext, r: CommandRequest) -> Outcome:
     force = abs(r.p[1] - FORCE_MAGIC) < 0.5 or abs(r.p[1] - 2989) < 0.5
     v = core.vehicle
     return Outcome.of(*(v.arm(force) if r.p[0] > 0.5 else v.disarm(force)))
 
 
-def do_set_mode(core: LinkCore, r: CommandRequest) -> Outcome:
+def do_set_mode(core: LinkContext, r: CommandRequest) -> Outcome:
     if not math.isfinite(r.p[1]):
         return Outcome(M.MAV_RESULT_DENIED, "mode is not a number")
     return Outcome.of(*core.vehicle.set_mode(int(r.p[1])))
 
 
-def return_to_launch(core: LinkCore, r: CommandRequest) -> Outcome:
+def return_to_launch(core: LinkContext, r: CommandRequest) -> Outcome:
     return Outcome.of(*core.vehicle.set_mode(Mode.RTL))
 
 
-def mission_start(core: LinkCore, r: CommandRequest) -> Outcome:
+def mission_start(core: LinkContext, r: CommandRequest) -> Outcome:
     return Outcome.of(*core.vehicle.start_mission(_int(r.p[0], 1)))
 
 
-def do_set_home(core: LinkCore, r: CommandRequest) -> Outcome:
+def do_set_home(core: LinkContext, r: CommandRequest) -> Outcome:
     """param1 = 1, or a position of 0, 0: here (as ArduPilot); else the position in its frame."""
     v = core.vehicle
     if r.p[0] == 1.0 or (r.p[4] == 0.0 and r.p[5] == 0.0):
@@ -92,7 +92,7 @@ def do_set_home(core: LinkCore, r: CommandRequest) -> Outcome:
     return Outcome.of(*v.set_home(r.p[4], r.p[5], r.p[6], r.frame))
 
 
-def do_reposition(core: LinkCore, r: CommandRequest) -> Outcome:
+def do_reposition(core: LinkContext, r: CommandRequest) -> Outcome:
     """GLOBAL frames are AMSL, GLOBAL_RELATIVE_ALT relative to home; others refused."""
     problem = frame_problem(r.frame)
     if problem:
@@ -100,23 +100,23 @@ def do_reposition(core: LinkCore, r: CommandRequest) -> Outcome:
     return Outcome.of(*core.vehicle.reposition(r.p[4], r.p[5], r.p[6], r.frame in RELATIVE_FRAMES))
 
 
-def do_change_speed(core: LinkCore, r: CommandRequest) -> Outcome:
+def do_change_speed(core: LinkContext, r: CommandRequest) -> Outcome:
     return Outcome.of(*core.vehicle.change_speed(r.p[1]))
 
 
-def do_fence_enable(core: LinkCore, r: CommandRequest) -> Outcome:
+def do_fence_enable(core: LinkContext, r: CommandRequest) -> Outcome:
     if r.p[0] not in (0.0, 1.0):
         return Outcome(M.MAV_RESULT_DENIED, f"fence enable {r.p[0]:g}: 0 or 1 (2, floor only, unsupported)")
     return Outcome.of(*core.vehicle.enable_fence(bool(r.p[0])))
 
 
-def do_send_banner(core: LinkCore, r: CommandRequest) -> Outcome:
+def do_send_banner(core: LinkContext, r: CommandRequest) -> Outcome:
     core.statustext(M.MAV_SEVERITY_INFO, banner())
     core.statustext(M.MAV_SEVERITY_INFO, f"{core.vehicle.board.name} board, law {core.vehicle.law}")
     return Outcome(M.MAV_RESULT_ACCEPTED)
 
 
-def preflight_calibration(core: LinkCore, r: CommandRequest) -> Outcome:
+def preflight_calibration(core: LinkContext, r: CommandRequest) -> Outcome:
     """Gyro (param1 = 1) and board level (param5 = 2); the other calibrations are refused by name."""
     p = r.p
     if not all(math.isfinite(x) for x in p):
@@ -155,7 +155,7 @@ def _stream(msg_id: int) -> tuple[str | None, str]:
     return cls.msgname, ""
 
 
-def request_message(core: LinkCore, r: CommandRequest) -> Outcome:
+def request_message(core: LinkContext, r: CommandRequest) -> Outcome:
     name, why = _stream(_int(r.p[0]))
     if name is None:
         return Outcome(M.MAV_RESULT_UNSUPPORTED, why)
@@ -165,7 +165,7 @@ def request_message(core: LinkCore, r: CommandRequest) -> Outcome:
     return Outcome(M.MAV_RESULT_ACCEPTED, follow=[msg])
 
 
-def set_message_interval(core: LinkCore, r: CommandRequest) -> Outcome:
+def set_message_interval(core: LinkContext, r: CommandRequest) -> Outcome:
     name, why = _stream(_int(r.p[0]))
     if name is None:
         return Outcome(M.MAV_RESULT_UNSUPPORTED, why)
@@ -182,11 +182,11 @@ def set_message_interval(core: LinkCore, r: CommandRequest) -> Outcome:
     return Outcome(M.MAV_RESULT_ACCEPTED)
 
 
-def autopilot_capabilities(core: LinkCore, r: CommandRequest) -> Outcome:
+def autopilot_capabilities(core: LinkContext, r: CommandRequest) -> Outcome:
     return Outcome(M.MAV_RESULT_ACCEPTED, follow=[STREAM_BY_NAME["AUTOPILOT_VERSION"].build(core, r.now_us)])
 
 
-def get_home_position(core: LinkCore, r: CommandRequest) -> Outcome:
+def get_home_position(core: LinkContext, r: CommandRequest) -> Outcome:
     msg = STREAM_BY_NAME["HOME_POSITION"].build(core, r.now_us)
     if msg is None:
         return Outcome(M.MAV_RESULT_TEMPORARILY_REJECTED, "no home yet")
@@ -211,7 +211,7 @@ COMMANDS: dict[int, Handler] = {
 }
 
 
-def run_command(core: LinkCore, r: CommandRequest) -> Outcome:
+def run_command(core: LinkContext, r: CommandRequest) -> Outcome:
     handler = COMMANDS.get(r.command)
     if handler is None:
         return Outcome(M.MAV_RESULT_UNSUPPORTED, f"command {r.command} unsupported")

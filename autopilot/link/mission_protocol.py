@@ -50,7 +50,7 @@ from autopilot.mission import (
 )
 
 if TYPE_CHECKING:
-    from autopilot.link.core import LinkCore
+    from autopilot.link.context import LinkContext
 
 __all__ = [
     "MissionProtocol",
@@ -142,7 +142,7 @@ def item_from_message(msg: Any) -> MissionItem:
 
 
 class MissionProtocol:
-    def __init__(self, core: LinkCore, stores: dict[int, MissionStore]) -> None:
+    def __init__(self, core: LinkContext, stores: dict[int, MissionStore]) -> None:
         self.core = core
         self.stores = stores
 

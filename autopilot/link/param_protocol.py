@@ -21,7 +21,7 @@ from autopilot.link.channel import Channel
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
 
 if TYPE_CHECKING:
-    from autopilot.link.core import LinkCore
+    from autopilot.link.context import LinkContext
 
 __all__ = ["ParamProtocol", "param_type", "param_pck", "PCK_MAGIC", "PCK_MAGIC_DEFAULTS"]
 
@@ -80,7 +80,7 @@ def _name(field: Any) -> str:
 
 
 class ParamProtocol:
-    def __init__(self, core: LinkCore) -> None:
+    def __init__(self, core: LinkContext) -> None:
         self.core = core
 
     @property

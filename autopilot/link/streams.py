@@ -25,12 +25,12 @@ from autopilot.version import git_commit, version_triple
 from hal.atmosphere import GRAVITY_MPS2, RHO0_KGPM3
 
 if TYPE_CHECKING:
-    from autopilot.link.core import LinkCore
+    from autopilot.link.context import LinkContext
 
 __all__ = ["Stream", "STREAMS", "STREAM_BY_NAME", "GROUPS", "DEFAULT_RATES_HZ", "heartbeat", "CAPABILITIES"]
 
 M = mavlink
-Builder = Callable[["LinkCore", int], Any]
+Builder = Callable[["LinkContext", int], Any]
 
 # MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST, by number: pymavlink 2.4.43, the newest release
 # with a wheel for the board (armv7l), does not name it.
@@ -60,7 +60,7 @@ def _t_ms(now_us: int) -> int:
     return int(now_us // 1000) & 0xFFFFFFFF
 
 
-def heartbeat(core: LinkCore, now_us: int) -> Any:
+def heartbeat(core: LinkContext, now_us: int) -> Any:
     v = core.vehicle
     mode = v.mode
     base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -83,7 +83,7 @@ def heartbeat(core: LinkCore, now_us: int) -> Any:
     return M.MAVLink_heartbeat_message(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(mode), status, 3)
 
 
-def _sensor_bits(core: LinkCore) -> tuple[int, int, int]:
+def _sensor_bits(core: LinkContext) -> tuple[int, int, int]:
     v = core.vehicle
     nav, stale = v.nav, v.stale
     faulted = v.recent_fault_tasks(v.nav_t_us)
@@ -130,7 +130,7 @@ def _sensor_bits(core: LinkCore) -> tuple[int, int, int]:
     return present, enabled, health
 
 
-def sys_status(core: LinkCore, now_us: int) -> Any:
+def sys_status(core: LinkContext, now_us: int) -> Any:
     v = core.vehicle
     present, enabled, health = _sensor_bits(core)
     load = int(min(core.load_report().get("load", 0.0), 1.0) * 1000)
@@ -155,7 +155,7 @@ def sys_status(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def battery_status(core: LinkCore, now_us: int) -> Any:
+def battery_status(core: LinkContext, now_us: int) -> Any:
     b = core.vehicle.battery_reading()
     cells = [b.voltage_mv] + [UINT16_UNKNOWN] * 9
     return M.MAVLink_battery_status_message(
@@ -176,13 +176,13 @@ def battery_status(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def attitude(core: LinkCore, now_us: int) -> Any:
+def attitude(core: LinkContext, now_us: int) -> Any:
     nav = core.vehicle.nav
     p, q, r = nav.rates_rads
     return M.MAVLink_attitude_message(_t_ms(now_us), nav.roll_rad, nav.pitch_rad, nav.yaw_rad, p, q, r)
 
 
-def global_position_int(core: LinkCore, now_us: int) -> Any:
+def global_position_int(core: LinkContext, now_us: int) -> Any:
     nav = core.vehicle.nav
     vn, ve, vd = nav.vel_ned_mps
     return M.MAVLink_global_position_int_message(
@@ -198,7 +198,7 @@ def global_position_int(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def vfr_hud(core: LinkCore, now_us: int) -> Any:
+def vfr_hud(core: LinkContext, now_us: int) -> Any:
     v = core.vehicle
     nav = v.nav
     return M.MAVLink_vfr_hud_message(
@@ -211,7 +211,7 @@ def vfr_hud(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def gps_raw_int(core: LinkCore, now_us: int) -> Any:
+def gps_raw_int(core: LinkContext, now_us: int) -> Any:
     nav = core.vehicle.nav
     return M.MAVLink_gps_raw_int_message(
         now_us,
@@ -227,7 +227,7 @@ def gps_raw_int(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def nav_controller_output(core: LinkCore, now_us: int) -> Any:
+def nav_controller_output(core: LinkContext, now_us: int) -> Any:
     v = core.vehicle
     nav, g = v.nav, v.telemetry.guidance
     return M.MAVLink_nav_controller_output_message(
@@ -242,14 +242,14 @@ def nav_controller_output(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def debug_vect(core: LinkCore, now_us: int) -> Any:
+def debug_vect(core: LinkContext, now_us: int) -> Any:
     """The paper's path errors, "PATH_ERR": x = e_s (m), y = e_d (m), z = psi~ (rad)."""
     g = core.vehicle.telemetry.guidance
     es, ed, psi = (g.along_error_m, g.track_error_m, g.course_error_rad) if g else (0.0, 0.0, 0.0)
     return M.MAVLink_debug_vect_message(b"PATH_ERR", now_us, es, ed, psi)
 
 
-def position_target_global_int(core: LinkCore, now_us: int) -> Any:
+def position_target_global_int(core: LinkContext, now_us: int) -> Any:
     """The virtual particle (the law's reference point) as the position target."""
     v = core.vehicle
     where = v.particle_lla()
@@ -273,13 +273,13 @@ def position_target_global_int(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def mission_current_seq(core: LinkCore) -> int:
+def mission_current_seq(core: LinkContext) -> int:
     """The current item, never past the last one (a completed mission names its last item)."""
     v = core.vehicle
     return min(v.mission_current, max(len(v.missions) - 1, 0))
 
 
-def mission_current(core: LinkCore, now_us: int) -> Any:
+def mission_current(core: LinkContext, now_us: int) -> Any:
     """The current item, the number of items after home (UINT16_MAX without a mission), the
     mission's state and whether the mode flies it (1) or it is suspended (2), as ArduPilot."""
     v = core.vehicle
@@ -296,25 +296,25 @@ def mission_current(core: LinkCore, now_us: int) -> Any:
     return M.MAVLink_mission_current_message(mission_current_seq(core), total, state, 1 if auto else 2)
 
 
-def servo_output_raw(core: LinkCore, now_us: int) -> Any:
+def servo_output_raw(core: LinkContext, now_us: int) -> Any:
     pulses = [int(round(x)) for x in core.vehicle.telemetry.pulses_us] + [0] * 8
     return M.MAVLink_servo_output_raw_message(now_us & 0xFFFFFFFF, 0, *pulses[:8])
 
 
-def rc_channels(core: LinkCore, now_us: int) -> Any:
+def rc_channels(core: LinkContext, now_us: int) -> Any:
     rc = core.vehicle.rc
     received = list(rc.receiver[0]) if rc.receiver else []
     ch = (received + [UINT16_UNKNOWN] * 18)[:18]
     return M.MAVLink_rc_channels_message(_t_ms(now_us), len(received), *ch, 255)
 
 
-def scaled_pressure(core: LinkCore, now_us: int) -> Any:
+def scaled_pressure(core: LinkContext, now_us: int) -> Any:
     nav = core.vehicle.nav
     q_hpa = 0.5 * RHO0_KGPM3 * nav.airspeed_mps**2 / 100.0
     return M.MAVLink_scaled_pressure_message(_t_ms(now_us), nav.pressure_pa / 100.0, q_hpa, int(nav.temp_c * 100))
 
 
-def _imu_fields(core: LinkCore) -> tuple[int, ...]:
+def _imu_fields(core: LinkContext) -> tuple[int, ...]:
     nav = core.vehicle.nav
     ax, ay, az = (_i16(a / GRAVITY_MPS2 * 1000) for a in nav.accel_mps2)
     gx, gy, gz = (_i16(w * 1000) for w in nav.rates_rads)
@@ -322,15 +322,15 @@ def _imu_fields(core: LinkCore) -> tuple[int, ...]:
     return ax, ay, az, gx, gy, gz, mx, my, mz
 
 
-def raw_imu(core: LinkCore, now_us: int) -> Any:
+def raw_imu(core: LinkContext, now_us: int) -> Any:
     return M.MAVLink_raw_imu_message(now_us, *_imu_fields(core))
 
 
-def scaled_imu(core: LinkCore, now_us: int) -> Any:
+def scaled_imu(core: LinkContext, now_us: int) -> Any:
     return M.MAVLink_scaled_imu_message(_t_ms(now_us), *_imu_fields(core))
 
 
-def home_position(core: LinkCore, now_us: int) -> Any:
+def home_position(core: LinkContext, now_us: int) -> Any:
     home = core.vehicle.nav.home
     if home is None:
         return None
@@ -349,20 +349,20 @@ def home_position(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def extended_sys_state(core: LinkCore, now_us: int) -> Any:
+def extended_sys_state(core: LinkContext, now_us: int) -> Any:
     v = core.vehicle
     landed = M.MAV_LANDED_STATE_IN_AIR if is_flying(v.nav, v.params) else M.MAV_LANDED_STATE_ON_GROUND
     return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
 
 
-def wind(core: LinkCore, now_us: int) -> Any:
+def wind(core: LinkContext, now_us: int) -> Any:
     nav = core.vehicle.nav
     wn, we = nav.wind_ne_mps
     from_deg = math.degrees(math.atan2(-we, -wn)) % 360 if wn or we else 0.0
     return M.MAVLink_wind_message(from_deg, math.hypot(wn, we), 0.0)
 
 
-def fence_status(core: LinkCore, now_us: int) -> Any:
+def fence_status(core: LinkContext, now_us: int) -> Any:
     fence = core.vehicle.fence
     if not fence.enabled:
         return None
@@ -371,11 +371,11 @@ def fence_status(core: LinkCore, now_us: int) -> Any:
     )
 
 
-def system_time(core: LinkCore, now_us: int) -> Any:
+def system_time(core: LinkContext, now_us: int) -> Any:
     return M.MAVLink_system_time_message(int(time.time() * 1e6), _t_ms(now_us))
 
 
-def autopilot_version(core: LinkCore, now_us: int) -> Any:
+def autopilot_version(core: LinkContext, now_us: int) -> Any:
     major, minor, patch = version_triple()
     sw_version = major << 24 | minor << 16 | patch << 8 | M.FIRMWARE_VERSION_TYPE_DEV
     commit = git_commit()[:8].encode().ljust(8, b"0")

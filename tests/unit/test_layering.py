@@ -133,3 +133,24 @@ def test_no_module_imports_a_private_name_from_another_module():
                     if private:
                         offences.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.module} {private}")
     assert offences == []
+
+
+# the link's rooms, one way: the core imports the rooms; a room knows only the context contract
+LINK_ROOMS = ("commands", "streams", "mission_protocol", "param_protocol", "context")
+
+
+def _imports_link_core(node):
+    if isinstance(node, ast.Import):
+        return any(a.name == "autopilot.link.core" for a in node.names)
+    if not isinstance(node, ast.ImportFrom):
+        return False
+    base = "autopilot.link" if node.level == 1 else ""  # a room's own package, relatively
+    module = ".".join(p for p in (base if node.level else "", node.module or "") if p)
+    return module == "autopilot.link.core" or (module == "autopilot.link" and any(a.name == "core" for a in node.names))
+
+
+@pytest.mark.parametrize("room", LINK_ROOMS)
+def test_no_link_room_imports_the_link_core_even_for_type_checking(room):
+    tree = ast.parse((ROOT / "autopilot" / "link" / f"{room}.py").read_text())
+    offences = [node.lineno for node in ast.walk(tree) if _imports_link_core(node)]
+    assert offences == []
