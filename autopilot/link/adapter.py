@@ -38,6 +38,7 @@ class MavlinkAdapter:
         ftp_root: Path | None = None,
         io: IoWorker | None = None,
         ftp_quota_bytes: int = FTP_QUOTA_BYTES,
+        log_dir: Path | None = None,
     ) -> None:
         self.own_io = io is None  # the daemon passes its IO worker; a bare adapter has its own
         self.io = io if io is not None else IoWorker()
@@ -51,6 +52,7 @@ class MavlinkAdapter:
             load_report=load_report,
             io=self.io,
             ftp_quota_bytes=ftp_quota_bytes,
+            log_dir=log_dir,
         )
         self.tlog = TlogWriter(tlog_path, self.io) if tlog_path else None
         self.links: list[tuple[Transport, Channel]] = []

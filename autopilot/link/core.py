@@ -5,7 +5,8 @@ Theory of operation
 The core owns the channels (one per ground-station transport, plus the tlog's) and the
 protocol rooms: streams (``streams.py``), commands (``commands.py``), parameters
 (``param_protocol.py``), missions, fence and rally (``mission_protocol.py``), MAVLink FTP
-(``ftp.py``) and signing (``signing.py``). ``receive_bytes(channel, data, now_us)`` decodes
+(``ftp.py``), log download (``log_protocol.py``) and signing (``signing.py``); the rooms
+know the core only as their ``context.LinkContext``. ``receive_bytes(channel, data, now_us)`` decodes
 with the channel's codec and hands each message to ``handle``, which looks its type up in
 one explicit table (``self.handlers``) after the target check; a message that breaks its
 handler is refused with a STATUSTEXT and counted, never fatal. ``poll(now_us)`` does the
@@ -33,6 +34,7 @@ from autopilot.io_worker import IoWorker
 from autopilot.link.channel import Channel
 from autopilot.link.commands import LONG_FRAMES, CommandRequest, run_command
 from autopilot.link.ftp import FTP_QUOTA_BYTES, FtpServer
+from autopilot.link.log_protocol import LogProtocol
 from autopilot.link.mission_protocol import MissionProtocol, MissionStore
 from autopilot.link.param_protocol import ParamProtocol, param_pck
 from autopilot.link.signing import disable_signing, enable_signing
@@ -63,6 +65,7 @@ class LinkCore:
         load_report: Callable[[], dict] | None = None,
         io: IoWorker | None = None,
         ftp_quota_bytes: int = FTP_QUOTA_BYTES,
+        log_dir: Path | None = None,
     ) -> None:
         self.vehicle = vehicle
         self.system_id = system_id
@@ -79,6 +82,7 @@ class LinkCore:
             io=io,
             quota_bytes=ftp_quota_bytes,
         )
+        self.logs = LogProtocol(self, log_dir, io)
         self.next_heartbeat_us = 0
         self.home_sent: LocalFrame | None = None  # the home the last HOME_POSITION announced
         self.mission_current_sent: tuple[int, ...] | None = None  # the MISSION_CURRENT last announced
@@ -109,6 +113,10 @@ class LinkCore:
             "MISSION_CLEAR_ALL": self.missions.on_clear_all,
             "MISSION_SET_CURRENT": self.missions.on_set_current,
             "FILE_TRANSFER_PROTOCOL": self.on_file_transfer,
+            "LOG_REQUEST_LIST": self.logs.on_request_list,
+            "LOG_REQUEST_DATA": self.logs.on_request_data,
+            "LOG_REQUEST_END": self.logs.on_request_end,
+            "LOG_ERASE": self.logs.on_erase,
         }
 
     # --- stores and files --------------------------------------------------------------------
@@ -222,6 +230,7 @@ class LinkCore:
             self._send_ftp(owner, payload)
         while self.ftp.notices:
             self.statustext(M.MAV_SEVERITY_WARNING, self.ftp.notices.popleft())
+        self.logs.poll()
         current = STREAM_BY_NAME["MISSION_CURRENT"].build(self, now_us)
         key = (current.seq, current.total, current.mission_state, current.mission_mode)
         if key != self.mission_current_sent:  # on a change, as well as on its stream

@@ -136,7 +136,7 @@ def test_no_module_imports_a_private_name_from_another_module():
 
 
 # the link's rooms, one way: the core imports the rooms; a room knows only the context contract
-LINK_ROOMS = ("commands", "streams", "mission_protocol", "param_protocol", "context")
+LINK_ROOMS = ("commands", "streams", "mission_protocol", "param_protocol", "log_protocol", "context")
 
 
 def _imports_link_core(node):
