@@ -72,14 +72,14 @@ class MavlinkAdapter:
             data = transport.read()
             if data:
                 if tlog:
-                    tlog.write(data)
+                    tlog.write(data, now_us)
                 core.receive_bytes(ch, data, now_us)
         core.poll(now_us)
         for transport, ch in self.links:
             for frame in ch.drain():
                 transport.write(frame)
                 if tlog and ch is self.tlog_channel:
-                    tlog.write(frame)
+                    tlog.write(frame, now_us)
         if tlog:
             tlog.maybe_flush()
 
