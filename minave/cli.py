@@ -304,6 +304,110 @@ def _mission(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- minave log: list and download over MAVLink (LOG_REQUEST_LIST / LOG_REQUEST_DATA) ---------
+LOG_LINK_DEFAULT = "udpin:0.0.0.0:14550"  # where the daemon's default link sends
+HEARTBEAT_WAIT_S = 10.0
+
+
+def _log_peer(url: str) -> Any:
+    """A pymavlink connection to the vehicle, once it has been heard; None (and a line said) if not."""
+    from sitl.runners.gcs_replay import UdpPeer
+
+    peer = UdpPeer(url)
+    peer.conn.mav.heartbeat_send(6, 8, 0, 0, 0)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID: a udpout vehicle hears us
+    if peer.conn.wait_heartbeat(timeout=HEARTBEAT_WAIT_S) is None:
+        peer.close()
+        return None
+    return peer
+
+
+def _log_list(args: argparse.Namespace) -> int:
+    import time
+
+    from autopilot.link.log_client import LogTimeout, log_list
+
+    peer = _log_peer(args.link)
+    if peer is None:
+        print(f"minave log list: error: no heartbeat on {args.link} in {HEARTBEAT_WAIT_S:g} s", file=sys.stderr)
+        return 1
+    try:
+        entries = log_list(peer, (peer.conn.target_system, peer.conn.target_component))
+    except LogTimeout as err:
+        print(f"minave log list: error: {err}", file=sys.stderr)
+        return 1
+    finally:
+        peer.close()
+    if not entries:
+        print("no logs")
+    for e in entries:
+        when = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(e.time_utc)) if e.time_utc else "-"
+        print(f"{e.id:5d}  {e.size:10d} bytes  {when} UTC")
+    return 0
+
+
+def _log_download(args: argparse.Namespace) -> int:
+    import time
+
+    from autopilot.link.log_client import LogTimeout, log_download, log_list
+
+    if (args.id is None) == (not args.last):
+        print("minave log download: error: give a log ID or --last (one of them)", file=sys.stderr)
+        return 2
+    peer = _log_peer(args.link)
+    if peer is None:
+        print(f"minave log download: error: no heartbeat on {args.link} in {HEARTBEAT_WAIT_S:g} s", file=sys.stderr)
+        return 1
+    target = (peer.conn.target_system, peer.conn.target_component)
+    started = time.monotonic()
+    shown = [0.0]
+
+    def progress(have: int, size: int) -> None:
+        now = time.monotonic()
+        if now - shown[0] >= 0.5 or have == size:
+            shown[0] = now
+            rate = have / max(now - started, 1e-6) / 1000
+            print(f"\r{have}/{size} bytes {100 * have / size:.0f}% {rate:.0f} kB/s", end="", file=sys.stderr)
+
+    try:
+        entries = log_list(peer, target)
+        ids = [e.id for e in entries]
+        if not entries or (args.id is not None and args.id not in ids):
+            has = f"logs {ids[0]} to {ids[-1]}" if ids else "no logs"
+            wanted = "a log" if args.last else f"log {args.id}"
+            print(f"minave log download: error: no {wanted}: the vehicle has {has}", file=sys.stderr)
+            return 2
+        entry = entries[-1] if args.last else entries[ids.index(args.id)]
+        data, retries = log_download(peer, entry, target, progress)
+    except LogTimeout as err:
+        print(f"\nminave log download: error: {err}", file=sys.stderr)
+        return 1
+    finally:
+        peer.close()
+    out = Path(args.out or f"log{entry.id}.bin")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_bytes(data)
+    except OSError as err:
+        print(f"\nminave log download: error: cannot write {out}: {err.strerror or err}", file=sys.stderr)
+        return 2
+    seconds = time.monotonic() - started
+    print(f"\nwrote log {entry.id} to {out}: {len(data)} bytes in {seconds:.1f} s, {retries} ranges asked again")
+    return 0
+
+
+def add_log_download_commands(lsub: Any) -> None:
+    """``minave log list`` and ``minave log download``: the vehicle's logs over MAVLink."""
+    listing = lsub.add_parser("list", help="the vehicle's onboard logs (id, size, time), over MAVLink")
+    listing.add_argument("--link", type=mavlink_url, default=LOG_LINK_DEFAULT, help="the vehicle's MAVLink link")
+    listing.set_defaults(func=_log_list)
+    download = lsub.add_parser("download", help="fetch one onboard log over MAVLink, byte for byte")
+    download.add_argument("id", nargs="?", type=count, help="the log's id, as 'minave log list' shows it")
+    download.add_argument("--last", action="store_true", help="the newest log (instead of an id)")
+    download.add_argument("--out", type=output_file, help="the file to write (default: logID.bin)")
+    download.add_argument("--link", type=mavlink_url, default=LOG_LINK_DEFAULT, help="the vehicle's MAVLink link")
+    download.set_defaults(func=_log_download)
+
+
 class Parser(argparse.ArgumentParser):
     """argparse, with every error one line (``minave X: error: ... (minave X --help)``, exit 2)
     and every help text showing its default."""
@@ -700,6 +804,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mission.add_argument("--out", type=output_file, help="convert: the file to write, as OUT (no default: give one)")
     mission.set_defaults(func=_mission)
+
+    log = sub.add_parser("log", help="onboard logs: list and download over MAVLink")
+    add_log_download_commands(log.add_subparsers(dest="log", required=True))
 
     config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")
     config.add_argument("what", choices=["init", "unit"], help="init: the MINAVE I board config; unit: the service")

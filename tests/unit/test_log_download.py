@@ -127,3 +127,37 @@ def test_log_erase_is_refused_while_armed_and_removes_every_log_when_disarmed(tm
     assert "Logs erased: 1" in [m.text for m in station.take("STATUSTEXT")]
     assert not list(folder.glob("*.BIN")) and not (folder / "LASTLOG.TXT").exists()
     h.close()
+
+
+class LossyPeer:
+    """A stepped peer that loses every ``nth`` LOG_DATA, as a radio link would."""
+
+    def __init__(self, peer, nth: int) -> None:
+        self.peer, self.nth, self.seen = peer, nth, 0
+
+    def send(self, msg) -> None:
+        self.peer.send(msg)
+
+    def recv(self, accept, timeout_s):
+        def keep(m):
+            if m.get_type() == "LOG_DATA":
+                self.seen += 1
+                if self.seen % self.nth == 0:
+                    return False
+            return accept(m)
+
+        return self.peer.recv(keep, timeout_s)
+
+
+def test_the_client_lists_and_downloads_a_log_asking_again_for_the_chunks_lost(tmp_path):
+    from autopilot.link.log_client import log_download, log_list
+    from sitl.runners.gcs_replay import SteppedPeer
+
+    data = os.urandom(50_000)
+    h, station, _ = _daemon(tmp_path, {"00000001.BIN": b"first", "00000002.BIN": data})
+    peer = LossyPeer(SteppedPeer(station, h.run, lambda: h.now_us / 1e6), nth=7)
+    entries = log_list(peer)
+    assert [(e.id, e.size) for e in entries] == [(1, 5), (2, 50_000)]
+    got, retries = log_download(peer, entries[-1])
+    assert got == data and retries > 0
+    h.close()
