@@ -74,7 +74,7 @@ class PathOrigin:
 
 @dataclass(frozen=True)
 class LogConfig:
-    dir: str | None = None
+    dir: str | None = None  # the onboard log folder; its *.BIN logs download over MAVLink (LOG_REQUEST_*)
     rate_hz: float = 10.0
 
 

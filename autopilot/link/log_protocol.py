@@ -14,8 +14,10 @@ files of the log directory; a ground station knows them by list entry, 1 for the
   requested range, the last one shorter; a transfer that reaches the end of the log ends with
   a short packet (count 0 when the log ends on a packet boundary, or when ``ofs`` is at or past
   the end), so the client knows it has all of it. A client fills gaps by asking for the missing
-  ranges again. One transfer at a time: a new request replaces the one in progress, whichever
-  channel it comes on.
+  ranges again: a request for the log being sent, on the same channel, queues behind the
+  range being sent (up to MAX_QUEUED ranges: MAVProxy asks for up to 20 missing ranges at
+  once); a request for another log, or from another channel, replaces the transfer (one at a
+  time, as ArduPilot's).
 * LOG_ERASE removes every log (and LASTLOG.TXT); refused while armed, as the log being
   written is one of them.
 * LOG_REQUEST_END stops the transfer.
@@ -53,6 +55,7 @@ DATA_LEN = 90  # LOG_DATA's payload
 PACKETS_PER_POLL = 40  # LOG_DATA per link cycle
 ENTRIES_PER_POLL = 20  # LOG_ENTRY per link cycle
 READ_BYTES = 64 * 1024  # one read job's share of a log
+MAX_QUEUED = 32  # ranges of the log being sent waiting their turn
 LOG_NAME = re.compile(r"^(\d{1,8})\.BIN$", re.IGNORECASE)
 LAST_ENTRY = 0xFFFF
 
@@ -92,8 +95,10 @@ class Transfer:
     ofs: int  # the next byte to send
     remaining: int  # bytes of the requested range still to send
     ticket: Ticket | None
+    read_ofs: int = 0  # where the read in flight starts
     buffer: bytes = b""  # read from ``ofs`` on
     at_end: bool = False  # the buffer reaches the end of the log
+    queued: deque[tuple[int, int]] = field(default_factory=deque)  # (ofs, count) asked while sending
 
 
 class LogProtocol:
@@ -123,6 +128,11 @@ class LogProtocol:
         """LOG_DATA over the range, a bounded number per cycle, read on the IO worker."""
         if self.io is None:  # no log folder: the end of a log that does not exist
             ch.send(M.MAVLink_log_data_message(msg.id, msg.ofs, 0, bytes(DATA_LEN)))
+            return
+        t = self.transfer
+        if t is not None and t.channel is ch and t.log_id == msg.id:
+            if len(t.queued) < MAX_QUEUED:
+                t.queued.append((msg.ofs, msg.count))
             return
         self.transfer = Transfer(ch, msg.id, msg.ofs, msg.count, None)
         self._read_ahead(self.transfer)
@@ -179,10 +189,10 @@ class LogProtocol:
                 if not isinstance(ticket.error, FileNotFoundError):
                     self.link.statustext(M.MAV_SEVERITY_WARNING, f"Log {t.log_id} read failed: {ticket.error}")
                 t.at_end = True  # reported as the end of the log, as ArduPilot does
-            else:
+            elif t.read_ofs == t.ofs + len(t.buffer):  # else it was read for a range since ended
                 size, data = ticket.value
                 t.buffer += data
-                t.at_end = t.ofs + len(t.buffer) >= size
+                t.at_end = t.read_ofs + len(data) >= size
         for _ in range(PACKETS_PER_POLL):
             want = min(DATA_LEN, t.remaining)
             if len(t.buffer) < want and not t.at_end:
@@ -194,8 +204,13 @@ class LogProtocol:
             t.remaining -= len(chunk)
             self.sent_bytes += len(chunk)
             if len(chunk) < DATA_LEN or t.remaining == 0:
-                self.transfer = None
-                return
+                if not t.queued:
+                    self.transfer = None
+                    return
+                t.ofs, t.remaining = t.queued.popleft()
+                t.buffer, t.at_end = b"", False
+                if t.ticket is None:
+                    self._read_ahead(t)
         self._read_ahead(t)
 
     def _read_ahead(self, t: Transfer) -> None:
@@ -204,6 +219,7 @@ class LogProtocol:
         folder, log_id, ofs = self.folder, t.log_id, t.ofs + len(t.buffer)
         n = min(READ_BYTES, t.remaining - len(t.buffer))
         if self.io is not None and (n > 0 or not t.buffer):
+            t.read_ofs = ofs
             t.ticket = self.io.submit(lambda: _read(folder, log_id, ofs, n))
 
 

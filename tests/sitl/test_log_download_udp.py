@@ -1,0 +1,73 @@
+"""MAVLink log download against the daemon flying SITL, over UDP, with the ground stations'
+own clients: MAVProxy's ``log list`` / ``log download`` and ``minave log download`` fetch the
+log byte for byte, and the loop keeps its period while they do."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from sitl.runners.launch import stop_process
+from tests.conftest import ROOT, start_session, stop_session
+from tests.sitl.test_gcs_clients import Console
+
+pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+
+LOG_BYTES = 1_500_017  # not a whole number of LOG_DATA packets
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("logs")
+    (folder / "00000001.BIN").write_bytes(b"an older log")
+    (folder / "00000002.BIN").write_bytes(os.urandom(LOG_BYTES))
+    s = start_session(folder)
+    yield s
+    stop_session(s)
+
+
+def _minave(*args: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run(
+        [sys.executable, "-m", "minave.cli", "log", *args], capture_output=True, text=True, env=env, timeout=120
+    )
+
+
+def test_mavproxy_log_list_and_log_download_fetch_the_log_byte_identical(session, tmp_path):
+    out = tmp_path / "mavproxy.bin"
+    console = Console(session.gcs_port, tmp_path, modules="log")
+    try:
+        console.expect("online system", 30)
+        console.send("log list")
+        assert "numLogs 2" in console.expect("Log 2", 30)
+        console.send(f"log download 2 {out}")
+        console.expect("Finished downloading", 60)
+    finally:
+        console.close()
+    assert out.read_bytes() == (session.folder / "00000002.BIN").read_bytes()
+
+
+def test_minave_log_list_and_download_fetch_the_newest_log_byte_identical(session, tmp_path):
+    link = f"udpin:127.0.0.1:{session.gcs_port}"
+    listing = _minave("list", "--link", link)
+    assert listing.returncode == 0, listing.stderr
+    assert f"{LOG_BYTES} bytes" in listing.stdout.splitlines()[-1]
+    out = tmp_path / "minave.bin"
+    got = _minave("download", "--last", "--out", str(out), "--link", link)
+    assert got.returncode == 0, got.stderr
+    assert out.read_bytes() == (session.folder / "00000002.BIN").read_bytes()
+    missing = _minave("download", "7", "--link", link)
+    assert missing.returncode == 2
+    assert (
+        missing.stderr.strip().splitlines()[-1] == "minave log download: error: no log 7: the vehicle has logs 1 to 2"
+    )
+
+
+def test_the_loop_kept_its_period_while_the_logs_downloaded(session):
+    stop_process(session.daemon, timeout_s=20)  # the last test of the module: the report is written at exit
+    report = json.loads((session.folder / "daemon.json").read_text())
+    assert report["period_dev_ms_p99"] <= 1.0, report
