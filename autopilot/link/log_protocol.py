@@ -25,7 +25,7 @@ files of the log directory; a ground station knows them by list entry, 1 for the
 The loop never touches the disk: listing the directory, reading a log and erasing run on the
 IO worker (``autopilot.io_worker``), one job each; ``poll`` picks up what is done and sends at
 most PACKETS_PER_POLL LOG_DATA (and ENTRIES_PER_POLL LOG_ENTRY) per cycle, so a download never
-costs the loop its rate: at 100 Hz that is 360 kB/s. A read fetches READ_BYTES ahead in one
+costs the loop its rate: at 100 Hz that is 288 kB/s. A read fetches READ_BYTES ahead in one
 job, asked for again when less than two cycles' worth is left. A full job queue drops the
 request, as a lost packet (the client asks again); a failed read ends the transfer as at the
 end of the log, with a STATUSTEXT.
@@ -52,7 +52,7 @@ __all__ = ["LogProtocol", "LogInfo", "list_logs", "DATA_LEN", "PACKETS_PER_POLL"
 
 M = mavlink
 DATA_LEN = 90  # LOG_DATA's payload
-PACKETS_PER_POLL = 40  # LOG_DATA per link cycle
+PACKETS_PER_POLL = 32  # LOG_DATA per link cycle
 ENTRIES_PER_POLL = 20  # LOG_ENTRY per link cycle
 READ_BYTES = 64 * 1024  # one read job's share of a log
 MAX_QUEUED = 32  # ranges of the log being sent waiting their turn
@@ -96,7 +96,8 @@ class Transfer:
     remaining: int  # bytes of the requested range still to send
     ticket: Ticket | None
     read_ofs: int = 0  # where the read in flight starts
-    buffer: bytes = b""  # read from ``ofs`` on
+    buffer: bytes = b""  # read from ``ofs - used`` on
+    used: int = 0  # bytes of ``buffer`` already sent (an index: slicing off the front copies the rest)
     at_end: bool = False  # the buffer reaches the end of the log
     queued: deque[tuple[int, int]] = field(default_factory=deque)  # (ofs, count) asked while sending
 
@@ -189,16 +190,16 @@ class LogProtocol:
                 if not isinstance(ticket.error, FileNotFoundError):
                     self.link.statustext(M.MAV_SEVERITY_WARNING, f"Log {t.log_id} read failed: {ticket.error}")
                 t.at_end = True  # reported as the end of the log, as ArduPilot does
-            elif t.read_ofs == t.ofs + len(t.buffer):  # else it was read for a range since ended
+            elif t.read_ofs == t.ofs + len(t.buffer) - t.used:  # else it was read for a range since ended
                 size, data = ticket.value
-                t.buffer += data
+                t.buffer, t.used = t.buffer[t.used :] + data, 0
                 t.at_end = t.read_ofs + len(data) >= size
         for _ in range(PACKETS_PER_POLL):
             want = min(DATA_LEN, t.remaining)
-            if len(t.buffer) < want and not t.at_end:
+            if len(t.buffer) - t.used < want and not t.at_end:
                 break  # waiting for the disk
-            chunk = t.buffer[:want]
-            t.buffer = t.buffer[want:]
+            chunk = t.buffer[t.used : t.used + want]
+            t.used += len(chunk)
             t.channel.send(M.MAVLink_log_data_message(t.log_id, t.ofs, len(chunk), chunk.ljust(DATA_LEN, b"\0")))
             t.ofs += len(chunk)
             t.remaining -= len(chunk)
@@ -208,17 +209,18 @@ class LogProtocol:
                     self.transfer = None
                     return
                 t.ofs, t.remaining = t.queued.popleft()
-                t.buffer, t.at_end = b"", False
+                t.buffer, t.used, t.at_end = b"", 0, False
                 if t.ticket is None:
                     self._read_ahead(t)
         self._read_ahead(t)
 
     def _read_ahead(self, t: Transfer) -> None:
-        if t.ticket is not None or t.at_end or len(t.buffer) >= 2 * PACKETS_PER_POLL * DATA_LEN:
+        ahead = len(t.buffer) - t.used
+        if t.ticket is not None or t.at_end or ahead >= 2 * PACKETS_PER_POLL * DATA_LEN:
             return
-        folder, log_id, ofs = self.folder, t.log_id, t.ofs + len(t.buffer)
-        n = min(READ_BYTES, t.remaining - len(t.buffer))
-        if self.io is not None and (n > 0 or not t.buffer):
+        folder, log_id, ofs = self.folder, t.log_id, t.ofs + ahead
+        n = min(READ_BYTES, t.remaining - ahead)
+        if self.io is not None and (n > 0 or not ahead):
             t.read_ofs = ofs
             t.ticket = self.io.submit(lambda: _read(folder, log_id, ofs, n))
 
