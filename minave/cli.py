@@ -74,6 +74,15 @@ def _bench_link(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_logdownload(args: argparse.Namespace) -> int:
+    from sitl.benches.runtime import bench_logdownload
+
+    result = bench_logdownload()
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0 if result["log_download_intact"] else 1
+
+
 def _bench_airframe(args: argparse.Namespace) -> int:
     from sitl.benches.runtime import bench_airframe
 
@@ -747,6 +756,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _json_argument(bk, "link")
     bk.set_defaults(func=_bench_link)
+    bld = bsub.add_parser(
+        "logdownload", help="a log over the MAVLink log protocol: kB/s, and the loop period meanwhile"
+    )
+    _json_argument(bld, "logdownload")
+    bld.set_defaults(func=_bench_logdownload)
 
     from_root = str(Path.home() / ".cache" / "minave" / "armhf-bookworm")
     barm = bsub.add_parser("armhf", help="install on Debian armhf from wheels; fly SITL under qemu-arm-static")

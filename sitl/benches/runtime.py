@@ -44,7 +44,7 @@ from sitl.sim.scenario import load_scenario
 if TYPE_CHECKING:
     from sitl.sim.simulator import BusStats
 
-__all__ = ["bench_sitl", "bench_loop", "bench_link", "bench_airframe"]
+__all__ = ["bench_sitl", "bench_loop", "bench_link", "bench_logdownload", "bench_airframe"]
 
 
 def _echo_peer(port_queue: mp.Queue, spin_s: float) -> None:
@@ -567,6 +567,49 @@ def bench_link() -> dict:
     )
     result["targets_met"] = all(
         (result[k] >= v if k.endswith("_mbps") else result[k] <= v) for k, v in LINK_TARGETS.items()
+    )
+    return result
+
+
+LOGDOWNLOAD_TARGETS = {"log_download_kbps": 200.0, "period_dev_ms_p99": 1.0}
+LOGDOWNLOAD_BYTES = 3_000_017  # kB = 1000 bytes; not a whole number of LOG_DATA packets
+
+
+def _logdownload_work(peer: Any, folder: Path) -> dict:
+    from autopilot.link.log_client import log_download, log_list
+
+    payload = os.urandom(LOGDOWNLOAD_BYTES)
+    (folder / "00009999.BIN").write_bytes(payload)  # the newest log, beside any the daemon writes
+    entry = next(e for e in log_list(peer) if e.size == LOGDOWNLOAD_BYTES)
+    t0 = time.perf_counter()
+    data, retries = log_download(peer, entry)
+    seconds = time.perf_counter() - t0
+    return {
+        "log_download_bytes": len(data),
+        "log_download_intact": data == payload,
+        "log_download_s": round(seconds, 3),
+        "log_download_kbps": round(LOGDOWNLOAD_BYTES / 1e3 / seconds, 1),
+        "log_download_ranges_asked_again": retries,
+    }
+
+
+def bench_logdownload() -> dict:
+    """A 3 MB log over the MAVLink log protocol (LOG_REQUEST_DATA / LOG_DATA, the ground
+    stations' log pages) from the daemon flying SITL in real time, on loopback UDP, and the
+    daemon's loop period over that session; then the same session with no download, so the
+    loop period can be read against this machine's jitter."""
+    result, report = _link_session(_logdownload_work, GCS_NICENESS)
+    _, idle = _link_session(_idle_work, GCS_NICENESS)
+    result.update(
+        {
+            "period_dev_ms_p99": report.get("period_dev_ms_p99"),
+            "period_dev_ms_max": report.get("period_dev_ms_max"),
+            "loop_rate_hz": report.get("loop_rate_hz"),
+            "period_dev_ms_p99_no_download": idle.get("period_dev_ms_p99"),
+        }
+    )
+    result["targets_met"] = result["log_download_intact"] and all(
+        (result[k] >= v if k.endswith("_kbps") else result[k] <= v) for k, v in LOGDOWNLOAD_TARGETS.items()
     )
     return result
 

@@ -161,3 +161,15 @@ def test_the_client_lists_and_downloads_a_log_asking_again_for_the_chunks_lost(t
     got, retries = log_download(peer, entries[-1])
     assert got == data and retries > 0
     h.close()
+
+
+def test_ranges_asked_at_once_for_the_log_being_sent_are_each_sent_in_turn(tmp_path):
+    data = os.urandom(5000)
+    h, station, _ = _daemon(tmp_path, {"00000001.BIN": data})
+    for ofs, count in ((0, 180), (900, 90), (4950, 0xFFFFFFFF)):  # MAVProxy asks for its missing ranges so
+        station.send(M.MAVLink_log_request_data_message(*T, 1, ofs, count))
+    h.run(0.2)
+    packets = station.take("LOG_DATA")
+    assert [(p.ofs, p.count) for p in packets] == [(0, 90), (90, 90), (900, 90), (4950, 50)]
+    assert all(bytes(p.data[: p.count]) == data[p.ofs : p.ofs + p.count] for p in packets)
+    h.close()
