@@ -112,7 +112,6 @@ class LogProtocol:
         self.listing: Listing | None = None
         self.transfer: Transfer | None = None
         self.erase: Ticket | None = None
-        self.sent_bytes = 0
 
     # --- in ----------------------------------------------------------------------------------
     def on_request_list(self, ch: Channel, msg: Any, now_us: int) -> None:
@@ -203,7 +202,6 @@ class LogProtocol:
             t.channel.send(M.MAVLink_log_data_message(t.log_id, t.ofs, len(chunk), chunk.ljust(DATA_LEN, b"\0")))
             t.ofs += len(chunk)
             t.remaining -= len(chunk)
-            self.sent_bytes += len(chunk)
             if len(chunk) < DATA_LEN or t.remaining == 0:
                 if not t.queued:
                     self.transfer = None
