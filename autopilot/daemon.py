@@ -5,7 +5,8 @@ own). Sections: [board] (type and the target's devices), [link] (MAVLink endpoin
 signing), [params] (persisted parameter file and overrides), [vehicle] (initial mode,
 auto-arm, the SITL truth switch, the in-flight restart state file and its maximum age, the
 mission file), [path] and [path_origin] (the path AUTO flies without a mission), [log]
-(onboard log folder), [scheduler] (rates, SCHED_FIFO priority): the typed
+(onboard log folder: the CSV there, the DataFlash ``.bin`` logs in its ``logs/``),
+[scheduler] (rates, SCHED_FIFO priority): the typed
 ``autopilot.config.DaemonConfig``, where an unknown section or key, or a wrong type, is an
 error naming it.
 
@@ -43,6 +44,7 @@ from autopilot.config import ConfigError, DaemonConfig
 from autopilot.io_worker import Appender, IoWorker
 from autopilot.link.adapter import MavlinkAdapter
 from autopilot.link.signing import load_key
+from autopilot.logger.binlog import BinLog
 from autopilot.mission import Mission, MissionError, MissionItem, write_wpl
 from autopilot.params import ParamError
 from autopilot.scheduler import Scheduler, Task
@@ -59,6 +61,7 @@ __all__ = ["run_daemon", "ConfigError", "load_config", "Daemon", "RUN_ENDED"]
 STATE_SAVE_HZ = 2.0
 RUN_ENDED = "the board ended the run"  # said when the board (the simulator) finished it, not a stop
 STORAGE_REPORT_HZ = 1.0
+BIN_LOG_FOLDER = "logs"  # the DataFlash logs, under [log] dir
 
 
 def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfig:
@@ -186,7 +189,7 @@ class Daemon:
             require_signing=lcfg.require_signing,
             on_params_changed=self._save_params,
             system_id=lcfg.system_id,
-            load_report=lambda: {"load": self.scheduler.load},
+            load_report=lambda: {"load": self.scheduler.load, "log_dropped": self._log_dropped()},
             ftp_root=Path(lcfg.ftp_root) if lcfg.ftp_root else None,
             io=self.io,
             ftp_quota_bytes=lcfg.ftp_quota_bytes,
@@ -206,10 +209,16 @@ class Daemon:
         self.log = OnboardLog(Path(cfg.log.dir), v, self.io) if cfg.log.dir else None
         if self.log:
             self.scheduler.add("log", self.log.write, cfg.log.rate_hz, 300)
+        self.binlog = BinLog(Path(cfg.log.dir) / BIN_LOG_FOLDER, v, self.io, loop_hz) if cfg.log.dir else None
+        if self.binlog:
+            self.scheduler.add("binlog", self.binlog.write, loop_hz, 300)
         v.on_event = _print_event
         self.stop = False
         self.watchdog = SystemdNotifier()
         self.periods_us: deque[int] = deque(maxlen=60_000)
+
+    def _log_dropped(self) -> int:
+        return self.binlog.records_dropped if self.binlog else 0
 
     def _flush_outputs(self, now_us: int) -> None:
         self.board.end_cycle()
@@ -355,9 +364,13 @@ class Daemon:
                     "failed": self.io.failed,
                     "refused": self.io.refused,
                     "log_bytes_dropped": self.log.file.dropped if self.log else 0,
+                    "bin_records_dropped": self._log_dropped(),
+                    "bin_bytes_logged": self.binlog.bytes_logged if self.binlog else 0,
                 },
             }
         )
+        if self.binlog:
+            self.binlog.close()
         if self.log:
             self.log.close(report)
         self._save_params()  # the flight statistics since the last save

@@ -40,7 +40,10 @@ A log (the onboard CSV, the tlog) is an :class:`Appender`: the loop's ``write`` 
 buffers; ``flush`` hands the buffer to the worker as one job, at most one in flight per
 log (a slow disk makes the buffer grow, up to APPEND_BUFFER_BYTES, past which the oldest
 bytes are dropped and counted); the file is opened where the log is made (at start) and
-then appended and closed by the worker only.
+then appended and closed by the worker only. An appender made during the flight (a new
+onboard log at arming) is given ``prepare``: the worker runs it (numbering, removing old
+logs) and opens the file at the first hand-over, so the loop never touches the disk. A
+write that fails (a full disk) is kept in ``error``; the owner decides whether to go on.
 
 Failures of a snapshot write are counted and kept (``take_failures``) for the loop to report;
 a job's exception is its ticket's ``error``. ``drain(timeout_s)`` waits until everything
@@ -243,14 +246,22 @@ class Appender:
     io: IoWorker
     path: Path
     limit: int = APPEND_BUFFER_BYTES
+    prepare: Callable[[], None] | None = None  # run by the worker before it opens the file
     dropped: int = 0  # bytes lost to a disk that did not keep up
+    error: OSError | None = None  # the last failed write (a full disk), for the owner
     _chunks: deque[bytes] = field(default_factory=deque)
     _size: int = 0
     _in_flight: Ticket | None = None
     _file: IO[bytes] | None = None  # the worker's, once made
 
     def __post_init__(self) -> None:
-        self._file = open(self.path, "ab")  # noqa: SIM115 (made at start, before the loop runs)
+        if self.prepare is None:
+            self._file = open(self.path, "ab")  # noqa: SIM115 (made at start, before the loop runs)
+
+    @property
+    def pending_bytes(self) -> int:
+        """Bytes buffered, not yet handed to the worker."""
+        return self._size
 
     def write(self, data: bytes) -> None:
         self._chunks.append(data)
@@ -283,6 +294,10 @@ class Appender:
 
     def _append(self, data: bytes, close: bool) -> None:
         try:
+            if self.prepare is not None:
+                prepare, self.prepare = self.prepare, None
+                prepare()
+                self._file = open(self.path, "ab")  # noqa: SIM115 (the worker's from here on)
             if data and self._file is not None:
                 self._file.write(data)
                 self._file.flush()
@@ -290,6 +305,7 @@ class Appender:
                 self._file.close()
                 self._file = None
         except OSError as err:
+            self.error = err
             self.io.record_failure(self.path, err)
 
 

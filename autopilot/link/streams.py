@@ -133,9 +133,11 @@ def _sensor_bits(core: LinkCore) -> tuple[int, int, int]:
 def sys_status(core: LinkCore, now_us: int) -> Any:
     v = core.vehicle
     present, enabled, health = _sensor_bits(core)
-    load = int(min(core.load_report().get("load", 0.0), 1.0) * 1000)
+    report = core.load_report()
+    load = int(min(report.get("load", 0.0), 1.0) * 1000)
     drops = sum(ch.rejected for ch in core.channels) & 0xFFFF
     battery = v.battery_reading()
+    # errors_comm: onboard log records dropped (a disk that did not keep up);
     # errors_count1: contained task faults; 2: refused sensor samples; 3: messages whose
     # handler failed; 4: non-finite servo commands replaced by trim
     return M.MAVLink_sys_status_message(
@@ -147,7 +149,7 @@ def sys_status(core: LinkCore, now_us: int) -> Any:
         battery.current_ca,
         battery.remaining_pct,
         drops,
-        0,
+        min(report.get("log_dropped", 0), 0xFFFF),
         min(v.faults_total, 0xFFFF),
         min(v.estimator.rejected_samples, 0xFFFF),
         min(core.handler_errors, 0xFFFF),

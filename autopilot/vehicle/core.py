@@ -35,7 +35,7 @@ from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from autopilot import guidance
+from autopilot import guidance, logger
 from autopilot.control import loops
 from autopilot.estimation.estimator import PARAMS as EST_PARAMS
 from autopilot.estimation.estimator import Estimator, TruthEstimator
@@ -96,7 +96,8 @@ def all_params() -> ParamRegistry:
         + fence.PARAMS
         + rally.PARAMS
         + stats.PARAMS
-        + battery.PARAMS,
+        + battery.PARAMS
+        + logger.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 

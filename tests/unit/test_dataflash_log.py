@@ -1,0 +1,226 @@
+"""The DataFlash .bin log, read back by pymavlink's DFReader and its tools."""
+
+from __future__ import annotations
+
+import errno
+import math
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from pymavlink import DFReader
+
+from autopilot.io_worker import Appender
+from autopilot.logger import binlog
+from autopilot.logger import dataflash as df
+from tests.fakes import Harness
+
+BIN_DIR = Path(sys.executable).parent
+
+
+def _read(path: Path) -> list:
+    reader = DFReader.DFReader_binary(str(path), zero_time_base=True)
+    out = []
+    while (m := reader.recv_msg()) is not None:
+        out.append(m)
+    return out
+
+
+def _known_values(fmt: df.Format, time_us: int) -> tuple:
+    """One value per column that its format character stores exactly."""
+    values: list = []
+    for i, char in enumerate(fmt.fmt):
+        if i == 0:
+            values.append(time_us)
+        elif char in "nNZ":
+            values.append(f"v{i}".encode())
+        elif char in "fd":
+            values.append(0.5 + i)
+        elif char == "a":
+            values.append(tuple(range(32)))
+        else:
+            values.append(i + 1)
+    return tuple(values)
+
+
+def _expected(char: str, value):
+    if char in "nNZ":
+        return value.decode()
+    if char in "cCeE":
+        return value * 0.01
+    if char == "L":
+        return value * 1e-7
+    return value
+
+
+def test_every_record_type_round_trips_through_dfreader(tmp_path):
+    data = df.preamble(0)
+    kinds = [f for f in df.FORMATS if f.name not in ("FMT", "FMTU", "UNIT", "MULT") and "a" not in f.fmt]
+    for n, fmt in enumerate(kinds):
+        data += fmt.pack(*_known_values(fmt, 1000 + n))
+    path = tmp_path / "known.bin"
+    path.write_bytes(data)
+    seen = {m.get_type(): m for m in _read(path)}
+    for n, fmt in enumerate(kinds):
+        m = seen[fmt.name]
+        for char, column, value in zip(fmt.fmt, fmt.columns.split(","), _known_values(fmt, 1000 + n), strict=True):
+            assert getattr(m, column) == pytest.approx(_expected(char, value)), (fmt.name, column)
+    assert "LYAP" in seen and seen["LYAP"].Es == pytest.approx(1.5)
+
+
+def test_fmt_lengths_match_the_packed_records():
+    for fmt in df.FORMATS:
+        assert len(fmt.pack(*_known_values(fmt, 0))) == fmt.length
+
+
+def _flight(tmp_path: Path, seconds: float = 12.0, cfg: dict | None = None) -> Harness:
+    h = Harness({"log": {"dir": str(tmp_path)}} | (cfg or {}))
+    h.run(seconds)
+    return h
+
+
+def _finish(h: Harness) -> None:
+    assert h.daemon.binlog is not None
+    h.daemon.binlog.close()
+    assert h.daemon.io.drain(5.0)
+
+
+def test_a_flight_log_reads_back_with_the_values_it_logged(tmp_path):
+    h = _flight(tmp_path)
+    v = h.vehicle
+    g = v.telemetry.guidance
+    assert g is not None
+    expected_es, expected_roll_cd = g.along_error_m, round(math.degrees(v.nav.roll_rad) * 100)
+    _finish(h)
+    logs = tmp_path / "logs"
+    assert (logs / "LASTLOG.TXT").read_text().strip() == "1"
+    messages = _read(logs / "00000001.BIN")
+    types = Counter(m.get_type() for m in messages)
+    for name in ("ATT", "IMU", "GPS", "BARO", "ARSP", "CTUN", "NTUN", "TECS", "RCOU", "BAT", "POS", "ORGN"):
+        assert types[name] > 0, name
+    for name in ("MODE", "MSG", "PARM", "PM", "LYAP"):
+        assert types[name] > 0, name
+    assert types["ATT"] >= 10 * types["CTUN"] - 20  # the fast attitude at the loop's rate, CTUN at 10 Hz
+    last = {m.get_type(): m for m in messages}
+    assert last["LYAP"].Es == pytest.approx(expected_es, rel=1e-5)
+    assert last["ATT"].Roll == pytest.approx(expected_roll_cd * 0.01)
+    assert last["PM"].LogDrop == 0
+    assert last["GPS"].GWk > 2000  # readers derive wall time from week and ms
+    texts = [m.Message for m in messages if m.get_type() == "MSG"]
+    assert texts[0].startswith("ArduPlane") and "Throttle armed" in texts
+    params = {m.Name: m.Value for m in messages if m.get_type() == "PARM"}
+    assert params["LYA_K_S"] == pytest.approx(v.params["LYA_K_S"]) and "LOG_MAX_FILES" in params
+
+
+def test_dfreader_names_the_plane_modes_from_the_firmware_line(tmp_path):
+    h = _flight(tmp_path, 3.0)
+    _finish(h)
+    reader = DFReader.DFReader_binary(str(tmp_path / "logs" / "00000001.BIN"))
+    while reader.recv_match(type="MODE") is not None:
+        pass
+    assert reader.flightmode == "AUTO"
+
+
+def test_a_parameter_change_is_logged(tmp_path):
+    h = _flight(tmp_path, 2.0)
+    h.vehicle.params.set("LYA_K_S", 2.5)
+    h.run(0.1)
+    _finish(h)
+    changes = [m for m in _read(tmp_path / "logs" / "00000001.BIN") if m.get_type() == "PARM" and m.Name == "LYA_K_S"]
+    assert [c.Value for c in changes] == [pytest.approx(1.5), pytest.approx(2.5)]
+
+
+def test_mavlogdump_prints_the_records(tmp_path):
+    h = _flight(tmp_path, 3.0)
+    _finish(h)
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(BIN_DIR / "mavlogdump.py"),
+            "--types",
+            "LYAP,ATT",
+            str(tmp_path / "logs" / "00000001.BIN"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
+    assert "LYAP {" in out and "ATT {" in out
+
+
+def test_a_log_cut_at_any_byte_reads_up_to_the_cut(tmp_path):
+    h = _flight(tmp_path, 3.0)
+    _finish(h)
+    whole = (tmp_path / "logs" / "00000001.BIN").read_bytes()
+    total = len(_read(tmp_path / "logs" / "00000001.BIN"))
+    cut_path = tmp_path / "cut.bin"
+    counts = []
+    for cut in (len(whole) // 3 + 7, len(whole) // 2 + 1, len(whole) - 5):
+        cut_path.write_bytes(whole[:cut])
+        counts.append(len(_read(cut_path)))
+    assert counts == sorted(counts) and 0 < counts[0] and counts[-1] >= total - 1
+
+
+def test_a_new_log_at_each_arming_after_a_disarm_with_rotation(tmp_path):
+    h = Harness({"log": {"dir": str(tmp_path)}, "vehicle": {"auto_arm": False}})
+    h.vehicle.params.set("LOG_FILE_DSRMROT", 1)
+    h.run(1.0)
+    assert not (tmp_path / "logs" / "LASTLOG.TXT").exists()  # LOG_DISARMED 0: nothing while disarmed
+    for _ in range(3):
+        assert h.vehicle.arm(force=True)[0]
+        h.run(0.5)
+        assert h.vehicle.disarm(force=True)[0]
+        h.run(0.1)
+    _finish(h)
+    logs = tmp_path / "logs"
+    assert sorted(p.name for p in logs.glob("*.BIN")) == ["00000001.BIN", "00000002.BIN", "00000003.BIN"]
+    assert (logs / "LASTLOG.TXT").read_text().strip() == "3"
+    events = [m.Id for m in _read(logs / "00000002.BIN") if m.get_type() == "EV"]
+    assert events == [binlog.EV_DISARMED]
+
+
+def test_the_oldest_logs_are_removed_beyond_log_max_files(tmp_path):
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for n in range(1, 6):
+        (logs / binlog.log_name(n)).write_bytes(b"x")
+    (logs / "LASTLOG.TXT").write_text("5\r\n")
+    h = Harness({"log": {"dir": str(tmp_path)}, "params": {"set": {"LOG_MAX_FILES": 3}}})
+    h.run(1.0)
+    _finish(h)
+    assert sorted(p.name for p in logs.glob("*.BIN")) == ["00000004.BIN", "00000005.BIN", "00000006.BIN"]
+
+
+def test_a_full_disk_stops_logging_with_a_message_and_the_loop_goes_on(tmp_path, monkeypatch):
+    h = _flight(tmp_path, 2.0)
+    real_append = Appender._append
+
+    def disk_full(self, data, close):
+        if self.path.suffix == ".BIN":
+            self.error = OSError(errno.ENOSPC, "No space left on device")
+            return
+        real_append(self, data, close)
+
+    monkeypatch.setattr(Appender, "_append", disk_full)
+    runs_before = h.daemon.scheduler.tasks[0].runs
+    h.run(3.0)
+    assert any(e.startswith("Logging stopped: No space left") for e in h.events)
+    assert h.daemon.binlog.stopped and not h.daemon.binlog.logging
+    assert h.daemon.scheduler.tasks[0].runs - runs_before == 300  # the loop kept its 100 Hz
+    assert not any(e.startswith("Fault") for e in h.events)
+
+
+def test_a_full_buffer_drops_records_and_counts_them(tmp_path, monkeypatch):
+    h = _flight(tmp_path, 1.0)
+    monkeypatch.setattr(binlog, "BUFFER_BYTES", 200)
+    monkeypatch.setattr(Appender, "flush", lambda self: None)  # a disk that does not keep up
+    h.run(1.0)
+    dropped = h.daemon.binlog.records_dropped
+    assert dropped > 100
+    from autopilot.link.streams import sys_status
+
+    status = sys_status(h.daemon.adapter.core, h.now_us)
+    assert status.errors_comm == min(dropped, 0xFFFF)
