@@ -44,7 +44,7 @@ from autopilot.config import ConfigError, DaemonConfig
 from autopilot.io_worker import Appender, IoWorker
 from autopilot.link.adapter import MavlinkAdapter
 from autopilot.link.signing import load_key
-from autopilot.logger.binlog import BinLog
+from autopilot.logger.binlog import SLOW_HZ, BinLog
 from autopilot.mission import Mission, MissionError, MissionItem, write_wpl
 from autopilot.params import ParamError
 from autopilot.scheduler import Scheduler, Task
@@ -212,6 +212,7 @@ class Daemon:
         self.binlog = BinLog(Path(cfg.log.dir) / BIN_LOG_FOLDER, v, self.io, loop_hz) if cfg.log.dir else None
         if self.binlog:
             self.scheduler.add("binlog", self.binlog.write, loop_hz, 300)
+            self.scheduler.add("binlog_slow", self.binlog.write_slow, SLOW_HZ, 500)
         v.on_event = _print_event
         self.stop = False
         self.watchdog = SystemdNotifier()

@@ -719,7 +719,71 @@ def build_parser() -> argparse.ArgumentParser:
         help="run only this check (repeatable; default: every check)",
     )
     check.set_defaults(func=_check)
+    _add_log_commands(sub)
     return parser
+
+
+# --- onboard logs: ``minave log ...`` and ``minave report LOG`` ---------------------------------
+def _add_log_commands(sub) -> None:
+    """``minave log`` (its sub-commands: ``dump``) and ``minave report LOG``."""
+    log = sub.add_parser("log", help="onboard DataFlash logs (.bin)")
+    lsub = log.add_subparsers(dest="log", required=True)
+    dump = lsub.add_parser("dump", help="a log's records as text or CSV (pymavlink's DFReader reads it)")
+    dump.add_argument("file", type=existing_file, help="a DataFlash .bin log")
+    dump.add_argument("--type", action="append", default=[], metavar="NAME", help="only records of NAME (repeatable)")
+    dump.add_argument("--csv", action="store_true", help="CSV: one --type, its columns, a row per record")
+    dump.set_defaults(func=_log_dump)
+    report = sub.add_parser("report", help="the paper's figures from a DataFlash .bin log (any flight's)")
+    report.add_argument("log", type=existing_file, help="a DataFlash .bin log")
+    report.add_argument("--out", type=folder, default=None, help="folder for the PNGs (default: beside the log)")
+    report.set_defaults(func=_report)
+
+
+def existing_file(text: str) -> str:
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a file")
+    return text
+
+
+def _log_dump(args: argparse.Namespace) -> int:
+    import csv
+
+    from pymavlink import DFReader
+
+    if args.csv and len(args.type) != 1:
+        print("minave log dump: error: --csv takes exactly one --type (CSV has one set of columns)", file=sys.stderr)
+        return 2
+    reader = DFReader.DFReader_binary(args.file, zero_time_base=True)
+    types = args.type or None
+    writer = None
+    try:
+        while (m := reader.recv_match(type=types)) is not None:
+            if m.get_type() == "BAD_DATA":
+                continue
+            if not args.csv:
+                print(m)
+                continue
+            if writer is None:
+                writer = csv.writer(sys.stdout)
+                writer.writerow(m.get_fieldnames())
+            writer.writerow([getattr(m, name) for name in m.get_fieldnames()])
+    except BrokenPipeError:  # | head
+        return 0
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from sitl.runners.report import draw_log_report
+
+    log = Path(args.log)
+    out = Path(args.out) if args.out else log.with_suffix("").parent / f"{log.stem}_report"
+    try:
+        figures = draw_log_report(log, out)
+    except ValueError as err:
+        print(f"minave report: error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {len(figures)} figures to {out}")
+    return 0
 
 
 def _simulator(args: argparse.Namespace) -> int:

@@ -2,9 +2,9 @@
 
 Theory of operation
 -------------------
-``BinLog.write`` runs every loop cycle. It samples the vehicle into records (``dataflash``)
-at ArduPlane's default rates: the fast attitude and IMU every cycle (the loop's rate), the
-tuning and navigation records at SLOW_HZ, GPS at each new fix, PM at PM_HZ; MSG (every
+``BinLog.write`` runs every loop cycle and ``write_slow`` at SLOW_HZ. They sample the vehicle
+into records (``dataflash``) at ArduPlane's default rates: the fast attitude and IMU every
+cycle (the loop's rate), the tuning and navigation records at SLOW_HZ, GPS at each new fix, PM at PM_HZ; MSG (every
 STATUSTEXT), MODE, EV, ERR and PARM when they happen. Records go to an
 :class:`~autopilot.io_worker.Appender`, which the IO worker writes: the loop only packs bytes.
 A buffer holding BUFFER_BYTES not yet written drops the newest records and counts them
@@ -45,7 +45,7 @@ __all__ = ["BinLog", "LASTLOG", "log_name", "SLOW_HZ", "BUFFER_BYTES"]
 
 
 LASTLOG = "LASTLOG.TXT"
-SLOW_HZ = 10.0  # CTUN, NTUN, TECS, RCIN, RCOU, BARO, ARSP, POS, BAT, LYAP (ArduPlane's 10 Hz group)
+SLOW_HZ = 10.0  # CTUN, NTUN, TECS, RCIN, RCOU, AETR, BARO, ARSP, POS, BAT, LYAP (ArduPlane's 10 Hz group)
 PM_HZ = 1.0
 FLUSH_US = 500_000  # a kill loses at most this much of the log
 BUFFER_BYTES = 1024 * 1024  # records waiting for the disk; newer ones are dropped beyond
@@ -79,6 +79,11 @@ def _cd_heading(rad: float) -> int:
     return df.scaled("C", math.degrees(rad) % 360.0)
 
 
+def _centi(value: float) -> int:
+    """An int16 in hundredths (AETR's -4500..4500 for a surface at full throw)."""
+    return df.scaled("c", value)
+
+
 def _e7(deg: float) -> int:
     return df.scaled("L", deg)
 
@@ -102,8 +107,6 @@ class BinLog:
         self.bytes_logged = 0
         self.stopped = ""  # why logging stopped (a failed write); "" while it may log
         self.period_us = int(1e6 / loop_hz)
-        self.slow_every = max(1, round(loop_hz / SLOW_HZ))
-        self._cycle = 0
         self._flushed_us = 0
         self._pm_us = 0
         self._pm = [0, 0, 0, 0]  # cycles, long cycles, longest gap (us), records dropped at the last PM
@@ -161,9 +164,6 @@ class BinLog:
             return
         self._messages()
         self._fast(now_us)
-        self._cycle += 1
-        if self._cycle % self.slow_every == 0:
-            self._slow(now_us)
         if v.nav.last_gps_us != self._last_gps_us:
             self._last_gps_us = v.nav.last_gps_us
             self._gps(now_us)
@@ -266,6 +266,11 @@ class BinLog:
         ax, ay, az = nav.accel_mps2
         self._put(_B["IMU"].pack(now_us, 0, gx, gy, gz, ax, ay, az, 0, 0, nav.temp_c, 1, 1, 0, 0))
 
+    def write_slow(self, now_us: int) -> None:
+        """The SLOW_HZ group (a task of its own, after ``write`` in the same cycle)."""
+        if self.logging:
+            self._slow(now_us)
+
     def _slow(self, now_us: int) -> None:
         v = self.vehicle
         nav, dem, tel = v.nav, v.demands, v.telemetry
@@ -286,6 +291,8 @@ class BinLog:
         if rcin is not None:
             put(_B["RCIN"].pack(now_us, *_pwm(rcin[0])))
         put(_B["RCOU"].pack(now_us, *_pwm(tel.pulses_us)))
+        put(_B["AETR"].pack(now_us, _centi(s.aileron * 45.0), _centi(s.elevator * 45.0), _centi(s.throttle),
+                            _centi(s.rudder * 45.0), 0, 0, 1.0))  # fmt: skip
         put(_B["BARO"].pack(now_us, 0, alt, nav.pressure_pa, df.scaled("c", nav.temp_c), -nav.vel_ned_mps[2],
                             nav.last_baro_us // 1000 & 0xFFFFFFFF, 0.0, nav.temp_c, int(nav.baro_ok)))  # fmt: skip
         put(_B["ARSP"].pack(now_us, 0, nav.airspeed_mps, nan, df.scaled("c", nav.temp_c), nan, 0.0, 1,
@@ -302,8 +309,9 @@ class BinLog:
                 pn, pe = p.north_m, p.east_m
             pr = v.params
             put(_B["LYAP"].pack(now_us, g.along_error_m, g.track_error_m, g.course_error_rad, g.reference_t,
-                                g.reference_rate, pn, pe, nav.north_m - on, nav.east_m - oe, pr["LYA_K_OMEGA"],
-                                pr["LYA_K_S"], pr["LYA_K_DELTA"], pr["LYA_GAMMA"]))  # fmt: skip
+                                g.reference_rate, pn, pe, nav.north_m - on, nav.east_m - oe, g.course_rate_rps,
+                                g.curvature_1pm, v.memory.roll_u, pr["LYA_K_OMEGA"], pr["LYA_K_S"],
+                                pr["LYA_K_DELTA"]))  # fmt: skip
         active = frozenset(v.failsafes.active)
         if active != self._failsafes:
             for name in sorted(active ^ self._failsafes):

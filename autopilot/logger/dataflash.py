@@ -16,7 +16,10 @@ converts an SI float for them. ``n N Z`` take ``bytes`` or ``str`` (truncated, N
 
 Message names and columns are ArduPlane's where the quantity is ArduPlane's (LogStructure.h
 and the libraries' logging), so MAVExplorer's graphs and UAVLogViewer's presets work; LYAP is
-minave's own (the path-following law's signals).
+minave's own (the path-following law's signals: the paper's e_s, e_d, psi~, the particle's
+arc length s, its rate and position, the vehicle in the same path frame, the course-rate
+demand omega_d, the curvature at the particle, the roll-loop command u and the gains
+k_omega, k_s, k_delta).
 """
 
 from __future__ import annotations
@@ -161,8 +164,9 @@ _RECORDS = (
            "s-------DUm-", "F-------GG0-"),
     Format(51, "PM", "QHHIIHHI", "TimeUS,NLon,NLoop,MaxT,Mem,Load,ErrL,LogDrop",
            "s---b%--", "F---0A--"),
-    Format(52, "LYAP", "Qfffffffffffff", "TimeUS,Es,Ed,PsiE,S,SDot,PN,PE,VN,VE,Kw,Ks,Kd,Gam",
-           "smmrmnmmmm----", "F000000000----"),
+    Format(52, "LYAP", "Qfffffffffffffff", "TimeUS,Es,Ed,PsiE,S,SDot,PN,PE,VN,VE,Wd,Kap,U,Kw,Ks,Kd",
+           "smmrmnmmmmE-----", "F0000000000-----"),
+    Format(55, "AETR", "Qhhhhhhf", "TimeUS,Ail,Elev,Thr,Rudd,Flap,Steer,SS", "s-------", "F-------"),
     Format(53, "FNCE", "QBBLLf", "TimeUS,Tot,Seq,Lat,Lng,Rad", "s--DUm", "F--GG0"),
     Format(54, "RALY", "QBBLLf", "TimeUS,Tot,Seq,Lat,Lng,Alt", "s--DUm", "F--GG0"),
 )  # fmt: skip

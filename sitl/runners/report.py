@@ -1,8 +1,11 @@
 """The flight report: the paper's Figs. 7-13 for one SITL flight, plus speed and height and
 the cross-track error after the join; ``compare.png`` for ``minave compare``.
 
-Reads ``truth.json`` (the simulator's truth, path frame) and ``onboard.csv`` (the daemon's
-guidance internals) from a run folder and writes PNGs to ``report/``. Each figure states
+Reads ``truth.json`` (the simulator's truth, path frame) and the daemon's guidance internals
+from a run folder: from its newest DataFlash log (``logs/``, the LYAP, ATT, CTUN, AETR and POS
+records, read by pymavlink's DFReader), or from ``onboard.csv`` where the run has no log, and
+writes PNGs to ``report/``. ``draw_log_report`` draws the same figures from any ``.bin`` alone
+(a real flight's: the estimate stands for the truth, the law's particle for the path). Each figure states
 its units, and the path figure states how the paper's eq. 30 was interpreted (below the
 axes, where it covers nothing). A map is framed on what it shows, the flown track and the
 stretch of the path it followed (``frame_map``); an error after the join on that error and
@@ -24,11 +27,14 @@ import numpy as np  # noqa: E402
 from autopilot.guidance.paths import Path as GuidancePath  # noqa: E402
 from autopilot.guidance.paths import path_from_spec  # noqa: E402
 from sitl.runners.orchestrate import REPORT_DIR  # noqa: E402
-from sitl.runners.tracking import cross_track  # noqa: E402
+from sitl.runners.tracking import cross_track, join_time  # noqa: E402
 from sitl.sim.scenario import Scenario  # noqa: E402
 
 __all__ = [
     "draw_report",
+    "draw_log_report",
+    "series_from_bin",
+    "newest_log",
     "draw_compare",
     "path_figure",
     "errors_figure",
@@ -50,10 +56,89 @@ MIN_ERROR_SPAN_M = 0.1  # an error plot after the join framed no flatter than th
 HINT_STRIDE = 10  # every tenth flown sample places the stretch of the path the flight covered
 
 
+def newest_log(folder: Path) -> Path | None:
+    """The newest numbered ``.bin`` in ``folder`` (LASTLOG.TXT's, else the highest number)."""
+    try:
+        named = folder / f"{int((folder / 'LASTLOG.TXT').read_text().strip()):08d}.BIN"
+        if named.exists():
+            return named
+    except (OSError, ValueError):
+        pass
+    logs = sorted((p for p in folder.glob("*.BIN") if p.stem.isdigit()), key=lambda p: int(p.stem))
+    return logs[-1] if logs else None
+
+
+def series_from_bin(path: Path) -> tuple[dict, dict]:
+    """(flown, onboard) from a DataFlash log, on the 10 Hz records' times: ``flown`` as
+    truth.json's keys (the estimate: LYAP's position in the path frame, POS, ATT, CTUN, GPS),
+    ``onboard`` as onboard.csv's (NaN where the law ran no particle)."""
+    from pymavlink import DFReader
+
+    reader = DFReader.DFReader_binary(str(path), zero_time_base=True)
+    kinds = ["CTUN", "LYAP", "AETR", "POS", "ATT", "GPS"]
+    at: dict[int, dict] = {}
+    gps = None
+    while (m := reader.recv_match(type=kinds)) is not None:
+        kind = m.get_type()
+        if kind == "GPS":
+            gps = m
+            continue
+        row = at.setdefault(m.TimeUS, {})
+        row[kind] = m
+        if kind == "CTUN" and gps is not None:
+            row["GPS"] = gps
+    rows = [at[t] for t in sorted(at) if "CTUN" in at[t] and "POS" in at[t]]
+    nan = float("nan")
+
+    def column(kind: str, field: str, scale: float = 1.0) -> np.ndarray:
+        return np.array([getattr(r[kind], field) * scale if kind in r else nan for r in rows])
+
+    t = np.array([r["CTUN"].TimeUS * 1e-6 for r in rows])
+    rad = np.pi / 180.0
+    flown = {
+        "t_s": t,
+        "north_m": column("LYAP", "VN"),
+        "east_m": column("LYAP", "VE"),
+        "lat_deg": column("POS", "Lat"),
+        "lon_deg": column("POS", "Lng"),
+        "alt_m": column("POS", "RelHomeAlt"),
+        "roll_rad": column("CTUN", "Roll", rad),
+        "pitch_rad": column("CTUN", "Pitch", rad),
+        "airspeed_mps": column("CTUN", "As"),
+        "airspeed_dem_mps": column("CTUN", "AsT"),
+        "ground_speed_mps": column("GPS", "Spd"),
+        "course_rad": column("GPS", "GCrs", rad),
+    }
+    onboard = {
+        "t_s": t,
+        "es_m": column("LYAP", "Es"),
+        "ed_m": column("LYAP", "Ed"),
+        "course_err_rad": column("LYAP", "PsiE"),
+        "particle_t": column("LYAP", "S"),
+        "particle_rate_mps": column("LYAP", "SDot"),
+        "course_rate_cmd_rps": column("LYAP", "Wd"),
+        "curvature_1pm": column("LYAP", "Kap"),
+        "roll_u": column("LYAP", "U"),
+        "bank_cmd_rad": column("CTUN", "NavRoll", rad),
+        "aileron": column("AETR", "Ail", 1 / 4500.0),
+        "north_m": flown["north_m"],
+        "east_m": flown["east_m"],
+        "path_north_m": column("LYAP", "PN"),
+        "path_east_m": column("LYAP", "PE"),
+        "airspeed_mps": flown["airspeed_mps"],
+        "lat_deg": flown["lat_deg"],
+        "lon_deg": flown["lon_deg"],
+    }
+    return flown, onboard
+
+
 def _load(out: Path) -> tuple[dict, dict]:
     truth = {k: np.asarray(v) for k, v in json.loads((out / "truth.json").read_text()).items()}
     onboard: dict[str, np.ndarray] = {}
-    if (out / "onboard.csv").exists():
+    log = newest_log(out / "logs")
+    if log is not None:
+        onboard = series_from_bin(log)[1]
+    elif (out / "onboard.csv").exists():
         with open(out / "onboard.csv") as f:
             rows = list(csv.DictReader(f))
         for key in rows[0] if rows else []:
@@ -209,6 +294,36 @@ def xtrack_figure(sc: Scenario, truth: dict, metrics: dict):
     return fig
 
 
+def _onboard_figures(onb: dict, metrics: dict, folder: Path) -> None:
+    """Figs. 10-13 from the daemon's guidance internals (onboard.csv's keys)."""
+    mask = np.isfinite(onb["ed_m"])
+    _save(errors_figure(onb, metrics), folder, "fig10_errors.png")
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    axes[0].plot(onb["t_s"][mask], onb["particle_rate_mps"][mask])
+    axes[0].set_ylabel("s' [m/s]")
+    axes[0].set_title("Fig. 11: particle speed s' and course-rate demand omega_d")
+    axes[1].plot(onb["t_s"][mask], onb["course_rate_cmd_rps"][mask])
+    axes[1].set_ylabel("omega_d [rad/s]")
+    axes[1].set_xlabel("time [s]")
+    _save(fig, folder, "fig11_particle.png")
+
+    fig, ax = plt.subplots(figsize=(10, 4))
+    ax.plot(onb["t_s"], onb["roll_u"], label="roll command u [1/s^2]")
+    ax.plot(onb["t_s"], onb["aileron"], label="aileron (normalised)")
+    ax.set_xlabel("time [s]")
+    ax.set_title("Fig. 12: roll-loop command u and aileron")
+    ax.legend(fontsize=8)
+    _save(fig, folder, "fig12_roll_command.png")
+
+    fig, ax = plt.subplots(figsize=(10, 4))
+    ax.plot(onb["t_s"][mask], onb["curvature_1pm"][mask])
+    ax.set_ylabel("kappa [1/m]")
+    ax.set_xlabel("time [s]")
+    ax.set_title("Fig. 13: signed path curvature at the particle (+ = bending right)")
+    _save(fig, folder, "fig13_curvature.png")
+
+
 def draw_report(sc: Scenario, out: Path) -> list[Path]:
     out = Path(out)
     folder = out / REPORT_DIR
@@ -248,32 +363,7 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
     _save(fig, folder, "fig09_angles.png")
 
     if onb:
-        mask = np.isfinite(onb["ed_m"])
-        _save(errors_figure(onb, metrics), folder, "fig10_errors.png")
-
-        fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-        axes[0].plot(onb["t_s"][mask], onb["particle_rate_mps"][mask])
-        axes[0].set_ylabel("s' [m/s]")
-        axes[0].set_title("Fig. 11: particle speed s' and course-rate demand omega_d")
-        axes[1].plot(onb["t_s"][mask], onb["course_rate_cmd_rps"][mask])
-        axes[1].set_ylabel("omega_d [rad/s]")
-        axes[1].set_xlabel("time [s]")
-        _save(fig, folder, "fig11_particle.png")
-
-        fig, ax = plt.subplots(figsize=(10, 4))
-        ax.plot(onb["t_s"], onb["roll_u"], label="roll command u [1/s^2]")
-        ax.plot(onb["t_s"], onb["aileron"], label="aileron (normalised)")
-        ax.set_xlabel("time [s]")
-        ax.set_title("Fig. 12: roll-loop command u and aileron")
-        ax.legend(fontsize=8)
-        _save(fig, folder, "fig12_roll_command.png")
-
-        fig, ax = plt.subplots(figsize=(10, 4))
-        ax.plot(onb["t_s"][mask], onb["curvature_1pm"][mask])
-        ax.set_ylabel("kappa [1/m]")
-        ax.set_xlabel("time [s]")
-        ax.set_title("Fig. 13: signed path curvature at the particle (+ = bending right)")
-        _save(fig, folder, "fig13_curvature.png")
+        _onboard_figures(onb, metrics, folder)
 
     fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     axes[0].plot(t, truth["airspeed_mps"], label="airspeed")
@@ -283,6 +373,94 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
     axes[0].legend(fontsize=8)
     axes[1].plot(t, truth["alt_m"], label="altitude above ground")
     axes[1].axhline(truth["alt_m"][0], color="k", ls="--", lw=0.8, label="held altitude")
+    axes[1].set_ylabel("[m]")
+    axes[1].set_xlabel("time [s]")
+    axes[1].legend(fontsize=8)
+    _save(fig, folder, "speed_height.png")
+    return sorted(folder.glob("*.png"))
+
+
+def draw_log_report(log: Path, folder: Path) -> list[Path]:
+    """The paper's figures from one DataFlash log alone, into ``folder``: the flown track (the
+    estimate) against the path the law's particle ran along (Fig. 7), velocities (8), angles
+    (9), Figs. 10-13, speed and height, and the law's cross-track error against time after the
+    join (as tracking.join_time judges it on that error)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    flown, onb = series_from_bin(Path(log))
+    t = flown["t_s"]
+    if len(t) == 0:
+        raise ValueError(f"{log}: no CTUN and POS records (a log of an armed flight has them)")
+    ed = onb["ed_m"]
+    law = np.isfinite(ed)
+    join = join_time(list(t[law]), list(ed[law])) if law.any() else None
+    metrics = {"join_time_s": join}
+
+    fig, ax = plt.subplots(figsize=(8, 7))
+    pn, pe = onb["path_north_m"][law], onb["path_east_m"][law]
+    ax.plot(pe, pn, "k--", lw=1.2, label="path (the particle's positions)")
+    ax.plot(flown["east_m"][law], flown["north_m"][law], "C0", lw=1.5, label="flown (estimate)")
+    if law.any():
+        two_scales = frame_map(ax, [pn, flown["north_m"][law]], [pe, flown["east_m"][law]])
+    else:
+        two_scales = False
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]" + (" (not to the east axis's scale)" if two_scales else ""))
+    ax.set_title(f"Fig. 7: path and flown track ({Path(log).name})")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    _save(fig, folder, "fig07_path.png")
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    gs, course = flown["ground_speed_mps"], flown["course_rad"]
+    axes[0].plot(t, gs * np.cos(course), label="v north")
+    axes[0].plot(t, gs * np.sin(course), label="v east")
+    axes[0].set_ylabel("[m/s]")
+    axes[0].set_title("Fig. 8: ground velocity components (GPS)")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(t, flown["airspeed_mps"], label="airspeed (estimate)")
+    axes[1].plot(t, gs, label="ground speed")
+    axes[1].plot(t, flown["airspeed_dem_mps"], "k--", lw=0.8, label="demand")
+    axes[1].set_ylabel("[m/s]")
+    axes[1].set_xlabel("time [s]")
+    axes[1].legend(fontsize=8)
+    _save(fig, folder, "fig08_velocities.png")
+
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    ax.plot(t, np.degrees(flown["roll_rad"]), label="roll phi")
+    ax.plot(t, np.degrees(flown["pitch_rad"]), label="pitch theta")
+    ax.plot(t, np.degrees(onb["bank_cmd_rad"]), "--", label="bank demand phi_d")
+    ax.set_ylabel("[deg]")
+    ax.set_xlabel("time [s]")
+    ax.set_title("Fig. 9: attitude angles")
+    ax.legend(fontsize=8)
+    _save(fig, folder, "fig09_angles.png")
+
+    if law.any():
+        _onboard_figures(onb, metrics, folder)
+        fig, ax = plt.subplots(figsize=(10, 4))
+        after = law & _following(t, metrics)
+        shown = after if after.any() else law
+        ax.plot(t[shown], ed[shown], "C0" if after.any() else "C3")
+        frame_error(ax, ed[shown])
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("cross-track error e_d [m] (+ right)")
+        ax.set_title(
+            f"cross-track error after joining at {join:.1f} s (estimate)"
+            if join is not None
+            else "cross-track error (estimate): the flight never joined the path"
+        )
+        _save(fig, folder, "xtrack_after_join.png")
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    axes[0].plot(t, flown["airspeed_mps"], label="airspeed")
+    axes[0].plot(t, flown["airspeed_dem_mps"], "k--", lw=0.8, label="demand")
+    axes[0].set_ylabel("[m/s]")
+    axes[0].set_title("airspeed and altitude tracking (TECS)")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(t, flown["alt_m"], label="altitude above home")
     axes[1].set_ylabel("[m]")
     axes[1].set_xlabel("time [s]")
     axes[1].legend(fontsize=8)

@@ -88,11 +88,13 @@ def _finish(h: Harness) -> None:
 
 
 def test_a_flight_log_reads_back_with_the_values_it_logged(tmp_path):
-    h = _flight(tmp_path)
+    h = Harness({"log": {"dir": str(tmp_path)}})
     v = h.vehicle
-    g = v.telemetry.guidance
-    assert g is not None
-    expected_es, expected_roll_cd = g.along_error_m, round(math.degrees(v.nav.roll_rad) * 100)
+    state = {}  # board time -> (e_s, roll) as the vehicle had them in that cycle
+    for _ in range(1200):
+        h.run(0.01)
+        g = v.telemetry.guidance
+        state[h.now_us] = (g.along_error_m if g else None, round(math.degrees(v.nav.roll_rad) * 100))
     _finish(h)
     logs = tmp_path / "logs"
     assert (logs / "LASTLOG.TXT").read_text().strip() == "1"
@@ -104,8 +106,8 @@ def test_a_flight_log_reads_back_with_the_values_it_logged(tmp_path):
         assert types[name] > 0, name
     assert types["ATT"] >= 10 * types["CTUN"] - 20  # the fast attitude at the loop's rate, CTUN at 10 Hz
     last = {m.get_type(): m for m in messages}
-    assert last["LYAP"].Es == pytest.approx(expected_es, rel=1e-5)
-    assert last["ATT"].Roll == pytest.approx(expected_roll_cd * 0.01)
+    assert last["LYAP"].Es == pytest.approx(state[last["LYAP"].TimeUS][0], rel=1e-5)
+    assert last["ATT"].Roll == pytest.approx(state[last["ATT"].TimeUS][1] * 0.01)
     assert last["PM"].LogDrop == 0
     assert last["GPS"].GWk > 2000  # readers derive wall time from week and ms
     texts = [m.Message for m in messages if m.get_type() == "MSG"]
@@ -224,3 +226,46 @@ def test_a_full_buffer_drops_records_and_counts_them(tmp_path, monkeypatch):
 
     status = sys_status(h.daemon.adapter.core, h.now_us)
     assert status.errors_comm == min(dropped, 0xFFFF)
+
+
+def test_log_dump_filters_types_and_writes_csv(tmp_path, capsys):
+    from minave.cli import main
+
+    h = _flight(tmp_path, 3.0)
+    _finish(h)
+    log = str(tmp_path / "logs" / "00000001.BIN")
+    assert main(["log", "dump", log, "--type", "MODE", "--type", "MSG"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines and all(line.startswith(("MODE {", "MSG {")) for line in lines)
+    assert main(["log", "dump", log, "--type", "LYAP", "--csv"]) == 0
+    rows = capsys.readouterr().out.splitlines()
+    assert rows[0] == "TimeUS,Es,Ed,PsiE,S,SDot,PN,PE,VN,VE,Wd,Kap,U,Kw,Ks,Kd" and len(rows) > 20
+    assert main(["log", "dump", log, "--csv"]) == 2
+
+
+def test_the_bin_log_carries_the_reports_series_as_the_csv_does(tmp_path):
+    import csv
+
+    from sitl.runners.report import series_from_bin
+
+    h = _flight(tmp_path, 6.0)
+    h.daemon.finish()
+    _, onboard = series_from_bin(tmp_path / "logs" / "00000001.BIN")
+    with open(tmp_path / "onboard.csv") as f:
+        rows = {round(float(r["t_s"]), 3): r for r in csv.DictReader(f)}
+    common = [i for i, t in enumerate(onboard["t_s"]) if round(t, 3) in rows and math.isfinite(onboard["es_m"][i])]
+    assert len(common) > 30
+    for key in ("es_m", "ed_m", "course_err_rad", "particle_rate_mps", "course_rate_cmd_rps", "curvature_1pm"):
+        for i in common:
+            assert onboard[key][i] == pytest.approx(float(rows[round(onboard["t_s"][i], 3)][key]), rel=1e-4, abs=1e-6)
+
+
+def test_minave_report_draws_the_papers_figures_from_a_bin(tmp_path):
+    from minave.cli import main
+
+    h = _flight(tmp_path, 12.0)
+    _finish(h)
+    out = tmp_path / "figures"
+    assert main(["report", str(tmp_path / "logs" / "00000001.BIN"), "--out", str(out)]) == 0
+    names = {p.name for p in out.glob("*.png")}
+    assert {"fig07_path.png", "fig10_errors.png", "fig13_curvature.png", "xtrack_after_join.png"} <= names
