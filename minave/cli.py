@@ -737,6 +737,19 @@ def _add_log_commands(sub) -> None:
     report.add_argument("log", type=existing_file, help="a DataFlash .bin log")
     report.add_argument("--out", type=folder, default=None, help="folder for the PNGs (default: beside the log)")
     report.set_defaults(func=_report)
+    bench = next(a for a in sub.choices["bench"]._actions if isinstance(a, argparse._SubParsersAction))
+    blog = bench.add_parser("logging", help="the DataFlash log: cost per loop cycle, records dropped, bytes/s")
+    _json_argument(blog, "logging")
+    blog.set_defaults(func=_bench_logging)
+
+
+def _bench_logging(args: argparse.Namespace) -> int:
+    from sitl.benches.logging_bench import bench_logging
+
+    result = bench_logging()
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
 
 
 def existing_file(text: str) -> str:
