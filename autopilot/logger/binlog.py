@@ -10,7 +10,8 @@ STATUSTEXT), MODE, EV, ERR and PARM when they happen. Records go to an
 A buffer holding BUFFER_BYTES not yet written drops the newest records and counts them
 (``records_dropped``, in PM's LogDrop and in SYS_STATUS's drop count); a failed write (a full
 disk) stops the log, says so in a STATUSTEXT, and the loop goes on. The buffer is handed
-over every FLUSH_US, so a kill loses at most that much and the file ends at a record boundary
+over every FLUSH_US by the 10 Hz task (in the cycle the onboard CSV's 10 Hz task hands its
+own over: one wake of the worker a second, not two), so a kill loses at most that much and the file ends at a record boundary
 or inside one record, which readers skip.
 
 Files: the log folder holds ``00000001.BIN`` ... and ``LASTLOG.TXT`` (the newest number). A
@@ -47,7 +48,7 @@ __all__ = ["BinLog", "LASTLOG", "log_name", "SLOW_HZ", "BUFFER_BYTES"]
 LASTLOG = "LASTLOG.TXT"
 SLOW_HZ = 10.0  # CTUN, NTUN, TECS, RCIN, RCOU, AETR, BARO, ARSP, POS, BAT, LYAP (ArduPlane's 10 Hz group)
 PM_HZ = 1.0
-FLUSH_US = 500_000  # a kill loses at most this much of the log
+FLUSH_US = 1_000_000  # a kill loses at most this much of the log
 BUFFER_BYTES = 1024 * 1024  # records waiting for the disk; newer ones are dropped beyond
 GPS_EPOCH_UNIX_S = 315_964_800  # 1980-01-06
 GPS_LEAP_S = 18
@@ -170,9 +171,6 @@ class BinLog:
         if now_us - self._pm_us >= 1e6 / PM_HZ:
             self._pm_us = now_us
             self._perf(now_us)
-        if now_us - self._flushed_us >= FLUSH_US:
-            self._flushed_us = now_us
-            file.flush()
 
     def close(self) -> None:
         if self.file is not None:
@@ -270,6 +268,9 @@ class BinLog:
         """The SLOW_HZ group (a task of its own, after ``write`` in the same cycle)."""
         if self.logging:
             self._slow(now_us)
+            if now_us - self._flushed_us >= FLUSH_US and self.file is not None:
+                self._flushed_us = now_us
+                self.file.flush()
 
     def _slow(self, now_us: int) -> None:
         v = self.vehicle

@@ -269,3 +269,10 @@ def test_minave_report_draws_the_papers_figures_from_a_bin(tmp_path):
     assert main(["report", str(tmp_path / "logs" / "00000001.BIN"), "--out", str(out)]) == 0
     names = {p.name for p in out.glob("*.png")}
     assert {"fig07_path.png", "fig10_errors.png", "fig13_curvature.png", "xtrack_after_join.png"} <= names
+
+
+def test_the_file_on_disk_lags_the_flight_by_at_most_a_second(tmp_path):
+    h = _flight(tmp_path, 5.55)  # no close: what a kill -9 leaves
+    on_disk = _read(tmp_path / "logs" / "00000001.BIN")
+    newest_us = max(getattr(m, "TimeUS", 0) for m in on_disk)
+    assert h.now_us - newest_us <= binlog.FLUSH_US + 10_000
