@@ -11,8 +11,8 @@ A buffer holding BUFFER_BYTES not yet written drops the newest records and count
 (``records_dropped``, in PM's LogDrop and in SYS_STATUS's drop count); a failed write (a full
 disk) stops the log, says so in a STATUSTEXT, and the loop goes on. The buffer is handed
 over every FLUSH_US by the 10 Hz task (in the cycle the onboard CSV's 10 Hz task hands its
-own over: one wake of the worker a second, not two), so a kill loses at most that much and the file ends at a record boundary
-or inside one record, which readers skip.
+own over: one wake of the worker a second, not two), so a kill loses at most that much and
+the file ends at a record boundary or inside one record, which readers skip.
 
 Files: the log folder holds ``00000001.BIN`` ... and ``LASTLOG.TXT`` (the newest number). A
 log starts when logging becomes active: at arming, or at start with LOG_DISARMED. Each
@@ -116,6 +116,7 @@ class BinLog:
         self._mode = -1
         self._armed = vehicle.armed
         self._failsafes: frozenset[str] = frozenset()
+        self._logged_items: tuple = ()
         self._last_event: tuple | None = vehicle.event_log[-1] if vehicle.event_log else None
         self._wall0_s = time.time()  # the GPS week and milliseconds' anchor (the module's docstring)
         self._t0_us: int | None = None
@@ -239,7 +240,10 @@ class BinLog:
                                           df.scaled("e", home.alt0_m)))  # fmt: skip
 
     def _items(self, now_us: int) -> None:
+        """CMD, FNCE and RALY: the mission, fence and rally points (at the log's start and
+        whenever a new set is accepted: each set is a new tuple)."""
         v = self.vehicle
+        self._logged_items = (v.mission.items, v.fence.fence.items, v.rally.items)
         items = v.mission.items
         for it in items:
             self._put(_B["CMD"].pack(now_us, len(items), it.seq, it.command, it.param1, it.param2, it.param3,
@@ -313,6 +317,8 @@ class BinLog:
                                 g.reference_rate, pn, pe, nav.north_m - on, nav.east_m - oe, g.course_rate_rps,
                                 g.curvature_1pm, v.memory.roll_u, pr["LYA_K_OMEGA"], pr["LYA_K_S"],
                                 pr["LYA_K_DELTA"]))  # fmt: skip
+        if (v.mission.items, v.fence.fence.items, v.rally.items) != self._logged_items:
+            self._items(now_us)
         active = frozenset(v.failsafes.active)
         if active != self._failsafes:
             for name in sorted(active ^ self._failsafes):
@@ -332,7 +338,7 @@ class BinLog:
 
     def _perf(self, now_us: int) -> None:
         cycles, long_cycles, longest, dropped_before = self._pm
-        self._put(_B["PM"].pack(now_us, min(long_cycles, 65535), min(cycles, 65535), longest, 0, 0,
+        self._put(_B["PM"].pack(now_us, min(long_cycles, 65535), min(cycles, 65535), min(longest, 2**32 - 1), 0, 0,
                                 0, self.records_dropped - dropped_before & 0xFFFFFFFF))  # fmt: skip
         self._pm = [0, 0, 0, self.records_dropped]
 

@@ -147,7 +147,7 @@ _RECORDS = (
            "s#nPOPP----", "F-00B00----"),
     Format(42, "CTUN", "QccccfffffBfi", "TimeUS,NavRoll,Roll,NavPitch,Pitch,ThO,RdO,ThD,As,AsT,SAs,E2T,GU",
            "sdddd---nn---", "FBBBB---00---"),
-    Format(43, "NTUN", "QfcccfffLLfff", "TimeUS,Dist,TBrg,NavBrg,AltE,XT,XTi,AsE,TLat,TLng,TAW,TAT,TAsp",
+    Format(43, "NTUN", "QfCCcfffLLfff", "TimeUS,Dist,TBrg,NavBrg,AltE,XT,XTi,AsE,TLat,TLng,TAW,TAT,TAsp",
            "smddmmmnDUmmn", "F0BBB0000GG00"),
     Format(44, "TECS", "Qfffffffffffffb",
            "TimeUS,h,dh,hdem,dhdem,spdem,sp,dsp,th,ph,pmin,pmax,dspdem,f,g",
@@ -167,8 +167,8 @@ _RECORDS = (
     Format(52, "LYAP", "Qfffffffffffffff", "TimeUS,Es,Ed,PsiE,S,SDot,PN,PE,VN,VE,Wd,Kap,U,Kw,Ks,Kd",
            "smmrmnmmmmE-----", "F0000000000-----"),
     Format(55, "AETR", "Qhhhhhhf", "TimeUS,Ail,Elev,Thr,Rudd,Flap,Steer,SS", "s-------", "F-------"),
-    Format(53, "FNCE", "QBBLLf", "TimeUS,Tot,Seq,Lat,Lng,Rad", "s--DUm", "F--GG0"),
-    Format(54, "RALY", "QBBLLf", "TimeUS,Tot,Seq,Lat,Lng,Alt", "s--DUm", "F--GG0"),
+    Format(53, "FNCE", "QHHLLf", "TimeUS,Tot,Seq,Lat,Lng,Rad", "s--DUm", "F--GG0"),
+    Format(54, "RALY", "QHHLLf", "TimeUS,Tot,Seq,Lat,Lng,Alt", "s--DUm", "F--GG0"),
 )  # fmt: skip
 
 FORMATS: tuple[Format, ...] = _RECORDS

@@ -20,13 +20,17 @@ def test_a_lockstep_flights_log_reads_back_whole_and_makes_the_report(tmp_path):
     reader = DFReader.DFReader_binary(str(log), zero_time_base=True)
     counts: Counter = Counter()
     cycles = 0
+    texts = []
     while (msg := reader.recv_msg()) is not None:
         counts[msg.get_type()] += 1
         cycles += msg.NLoop if msg.get_type() == "PM" else 0
+        if msg.get_type() == "MSG":
+            texts.append(msg.Message)
     # every record type a flight writes without a mission, fence, rally, receiver or failsafe
     absent = {"CMD", "FNCE", "RALY", "RCIN", "ERR", "EV"}
     assert {f.name for f in df.FORMATS} - absent <= set(counts)
     assert counts["BAD_DATA"] == 0 and reader.flightmode == "AUTO"
+    assert texts[0].startswith("ArduPlane") and not [t for t in texts if t.startswith("Fault")]
     # the fast attitude in every loop cycle (PM counts them), the 10 Hz group for the whole flight
     assert cycles <= counts["ATT"] <= cycles + 100
     assert counts["CTUN"] >= 10 * m["sim_time_s"] - 20

@@ -114,6 +114,7 @@ def test_a_flight_log_reads_back_with_the_values_it_logged(tmp_path):
     assert texts[0].startswith("ArduPlane") and "Throttle armed" in texts
     params = {m.Name: m.Value for m in messages if m.get_type() == "PARM"}
     assert params["LYA_K_S"] == pytest.approx(v.params["LYA_K_S"]) and "LOG_MAX_FILES" in params
+    assert not any(e.startswith("Fault") for e in h.events)
 
 
 def test_dfreader_names_the_plane_modes_from_the_firmware_line(tmp_path):
@@ -276,3 +277,21 @@ def test_the_file_on_disk_lags_the_flight_by_at_most_a_second(tmp_path):
     on_disk = _read(tmp_path / "logs" / "00000001.BIN")
     newest_us = max(getattr(m, "TimeUS", 0) for m in on_disk)
     assert h.now_us - newest_us <= binlog.FLUSH_US + 10_000
+
+
+def test_a_mission_accepted_in_flight_is_logged_as_cmd(tmp_path):
+    from autopilot.mission import Cmd, Frame, Mission, MissionItem
+
+    h = _flight(tmp_path, 2.0)
+    items = []
+    for seq in range(3):
+        lat, lon = h.latlon(400.0 * seq, 0.0)
+        frame = Frame.GLOBAL_INT if seq == 0 else Frame.GLOBAL_RELATIVE_ALT_INT
+        items.append(MissionItem(seq, Cmd.NAV_WAYPOINT, frame, lat_e7=round(lat * 1e7), lon_e7=round(lon * 1e7)))
+    h.vehicle.load_mission(Mission.from_items(items))
+    h.run(0.5)
+    _finish(h)
+    cmds = [m for m in _read(tmp_path / "logs" / "00000001.BIN") if m.get_type() == "CMD"]
+    assert [(c.CTot, c.CNum, c.CId) for c in cmds] == [(3, n, Cmd.NAV_WAYPOINT) for n in range(3)]
+    assert cmds[2].Lat == pytest.approx(items[2].lat_e7 * 1e-7)
+    assert not any(e.startswith("Fault") for e in h.events)  # every record packs on the new legs
