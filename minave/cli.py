@@ -744,7 +744,7 @@ def _add_log_commands(sub) -> None:
 
 
 def _bench_logging(args: argparse.Namespace) -> int:
-    from sitl.benches.logging_bench import bench_logging
+    from sitl.benches.runtime import bench_logging
 
     result = bench_logging()
     _print_table(result)
