@@ -103,7 +103,7 @@ class BinLog:
         self.vehicle = vehicle
         self.io = io
         self.file: Appender | None = None
-        self.number = 0
+        self.number = _next_number(folder) - 1  # read at start: the loop never touches the disk
         self.records_dropped = 0
         self.bytes_logged = 0
         self.stopped = ""  # why logging stopped (a failed write); "" while it may log
@@ -213,7 +213,7 @@ class BinLog:
     def _start(self, now_us: int) -> None:
         folder, params = self.folder, self.vehicle.params
         max_files, mb_free = int(params["LOG_MAX_FILES"]), params["LOG_FILE_MB_FREE"]
-        self.number = self.number + 1 if self.number else _next_number(folder)
+        self.number += 1
         path = folder / log_name(self.number)
         number = self.number
 
