@@ -295,3 +295,35 @@ def test_a_mission_accepted_in_flight_is_logged_as_cmd(tmp_path):
     assert [(c.CTot, c.CNum, c.CId) for c in cmds] == [(3, n, Cmd.NAV_WAYPOINT) for n in range(3)]
     assert cmds[2].Lat == pytest.approx(items[2].lat_e7 * 1e-7)
     assert not any(e.startswith("Fault") for e in h.events)  # every record packs on the new legs
+
+
+QUOTA_FLIGHT = """
+import resource, signal, sys
+from pathlib import Path
+from tests.fakes import Harness
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the quota fails with EFBIG
+h = Harness({"log": {"dir": sys.argv[1]}})
+resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, 150_000))
+h.run(20.0)
+control = next(t for t in h.daemon.scheduler.tasks if t.name == "control")
+print("runs", control.runs)
+print("stopped", h.daemon.binlog.stopped)
+print("said", [e for e in h.events if e.startswith("Logging")])
+"""
+
+
+def test_a_file_size_quota_stops_logging_with_a_message_and_the_loop_keeps_its_rate(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-c", QUOTA_FLIGHT, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+        cwd=Path(__file__).resolve().parents[2],
+    ).stdout
+    lines = dict(line.split(" ", 1) for line in out.splitlines() if " " in line)
+    assert int(lines["runs"]) == 2000  # 20 s at 100 Hz, every cycle run
+    assert lines["stopped"].startswith("Logging stopped: File too large")
+    assert "Logging stopped: File too large" in lines["said"]
+    log = tmp_path / "logs" / "00000001.BIN"
+    assert 0 < log.stat().st_size <= 150_000 and len(_read(log)) > 1000  # what was written still reads
