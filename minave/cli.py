@@ -819,9 +819,6 @@ def build_parser() -> argparse.ArgumentParser:
     mission.add_argument("--out", type=output_file, help="convert: the file to write, as OUT (no default: give one)")
     mission.set_defaults(func=_mission)
 
-    log = sub.add_parser("log", help="onboard logs: list and download over MAVLink")
-    add_log_download_commands(log.add_subparsers(dest="log", required=True))
-
     config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")
     config.add_argument("what", choices=["init", "unit"], help="init: the MINAVE I board config; unit: the service")
     config.add_argument("--out", type=output_file, help="file to write (default: ./minave1.toml or ./minave.service)")
@@ -840,7 +837,85 @@ def build_parser() -> argparse.ArgumentParser:
         help="run only this check (repeatable; default: every check)",
     )
     check.set_defaults(func=_check)
+    _add_log_commands(sub)
     return parser
+
+
+# --- onboard logs: ``minave log ...`` and ``minave report LOG`` ---------------------------------
+def _add_log_commands(sub) -> None:
+    """``minave log`` (list and download over MAVLink, dump) and ``minave report LOG``."""
+    log = sub.add_parser("log", help="onboard DataFlash logs (.bin): list, download over MAVLink, dump")
+    lsub = log.add_subparsers(dest="log", required=True)
+    add_log_download_commands(lsub)
+    dump = lsub.add_parser("dump", help="a log's records as text or CSV (pymavlink's DFReader reads it)")
+    dump.add_argument("file", type=existing_file, help="a DataFlash .bin log")
+    dump.add_argument("--type", action="append", default=[], metavar="NAME", help="only records of NAME (repeatable)")
+    dump.add_argument("--csv", action="store_true", help="CSV: one --type, its columns, a row per record")
+    dump.set_defaults(func=_log_dump)
+    report = sub.add_parser("report", help="the paper's figures from a DataFlash .bin log (any flight's)")
+    report.add_argument("log", type=existing_file, help="a DataFlash .bin log")
+    report.add_argument("--out", type=folder, default=None, help="folder for the PNGs (default: beside the log)")
+    report.set_defaults(func=_report)
+    bench = next(a for a in sub.choices["bench"]._actions if isinstance(a, argparse._SubParsersAction))
+    blog = bench.add_parser("logging", help="the DataFlash log: cost per loop cycle, records dropped, bytes/s")
+    _json_argument(blog, "logging")
+    blog.set_defaults(func=_bench_logging)
+
+
+def _bench_logging(args: argparse.Namespace) -> int:
+    from sitl.benches.runtime import bench_logging
+
+    result = bench_logging()
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
+
+
+def existing_file(text: str) -> str:
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a file")
+    return text
+
+
+def _log_dump(args: argparse.Namespace) -> int:
+    import csv
+
+    from pymavlink import DFReader
+
+    if args.csv and len(args.type) != 1:
+        print("minave log dump: error: --csv takes exactly one --type (CSV has one set of columns)", file=sys.stderr)
+        return 2
+    reader = DFReader.DFReader_binary(args.file, zero_time_base=True)
+    types = args.type or None
+    writer = None
+    try:
+        while (m := reader.recv_match(type=types)) is not None:
+            if m.get_type() == "BAD_DATA":
+                continue
+            if not args.csv:
+                print(m)
+                continue
+            if writer is None:
+                writer = csv.writer(sys.stdout)
+                writer.writerow(m.get_fieldnames())
+            writer.writerow([getattr(m, name) for name in m.get_fieldnames()])
+    except BrokenPipeError:  # | head
+        return 0
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from sitl.runners.report import draw_log_report
+
+    log = Path(args.log)
+    out = Path(args.out) if args.out else log.with_suffix("").parent / f"{log.stem}_report"
+    try:
+        figures = draw_log_report(log, out)
+    except ValueError as err:
+        print(f"minave report: error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {len(figures)} figures to {out}")
+    return 0
 
 
 def _simulator(args: argparse.Namespace) -> int:

@@ -36,7 +36,7 @@ from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from autopilot import guidance
+from autopilot import guidance, logger
 from autopilot.control import loops
 from autopilot.estimation.estimator import PARAMS as EST_PARAMS
 from autopilot.estimation.estimator import Estimator, TruthEstimator
@@ -104,7 +104,8 @@ def all_params() -> ParamRegistry:
         + battery.PARAMS
         + modes.PARAMS
         + takeoff.PARAMS
-        + landing.PARAMS,
+        + landing.PARAMS
+        + logger.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 
