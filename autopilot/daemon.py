@@ -193,7 +193,9 @@ class Daemon:
             ftp_root=Path(lcfg.ftp_root) if lcfg.ftp_root else None,
             io=self.io,
             ftp_quota_bytes=lcfg.ftp_quota_bytes,
-            log_dir=Path(cfg.log.dir) if cfg.log.dir else None,  # the DataFlash logs LOG_REQUEST_* serves
+            log_dir=Path(cfg.log.dir) / BIN_LOG_FOLDER
+            if cfg.log.dir
+            else None,  # the DataFlash logs LOG_REQUEST_* serves
         )
         loop_hz, nav_hz = cfg.scheduler.loop_hz, cfg.scheduler.nav_hz
         v = self.vehicle

@@ -30,6 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from autopilot.daemon import BIN_LOG_FOLDER
 from hal.codecs import mnav
 from hal.codecs.simbus import FLAG_END, Envelope, pack_envelope, unpack_envelope
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
@@ -581,7 +582,9 @@ def _logdownload_work(peer: Any, folder: Path) -> dict:
     from autopilot.link.log_client import log_download, log_list
 
     payload = os.urandom(LOGDOWNLOAD_BYTES)
-    (folder / "00009999.BIN").write_bytes(payload)  # the newest log, beside any the daemon writes
+    logs = folder / BIN_LOG_FOLDER  # where the daemon keeps its DataFlash logs
+    logs.mkdir(parents=True, exist_ok=True)
+    (logs / "00009999.BIN").write_bytes(payload)  # the newest log, beside any the daemon writes
     entry = next(e for e in log_list(peer) if e.size == LOGDOWNLOAD_BYTES)
     t0 = time.perf_counter()
     data, retries = log_download(peer, entry)

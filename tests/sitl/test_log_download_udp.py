@@ -11,6 +11,7 @@ import sys
 
 import pytest
 
+from autopilot.daemon import BIN_LOG_FOLDER
 from sitl.runners.launch import stop_process
 from tests.conftest import ROOT, start_session, stop_session
 from tests.sitl.test_gcs_clients import Console
@@ -22,10 +23,12 @@ LOG_BYTES = 1_500_017  # not a whole number of LOG_DATA packets
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("logs")
+    run = tmp_path_factory.mktemp("run")
+    folder = run / BIN_LOG_FOLDER  # the run folder is [log] dir: its DataFlash logs are here
+    folder.mkdir()
     (folder / "00000001.BIN").write_bytes(b"an older log")
     (folder / "00000002.BIN").write_bytes(os.urandom(LOG_BYTES))
-    s = start_session(folder)
+    s = start_session(run)
     yield s
     stop_session(s)
 
@@ -48,7 +51,7 @@ def test_mavproxy_log_list_and_log_download_fetch_the_log_byte_identical(session
         console.expect("Finished downloading", 60)
     finally:
         console.close()
-    assert out.read_bytes() == (session.folder / "00000002.BIN").read_bytes()
+    assert out.read_bytes() == (session.folder / BIN_LOG_FOLDER / "00000002.BIN").read_bytes()
 
 
 def test_minave_log_list_and_download_fetch_the_newest_log_byte_identical(session, tmp_path):
@@ -59,7 +62,7 @@ def test_minave_log_list_and_download_fetch_the_newest_log_byte_identical(sessio
     out = tmp_path / "minave.bin"
     got = _minave("download", "--last", "--out", str(out), "--link", link)
     assert got.returncode == 0, got.stderr
-    assert out.read_bytes() == (session.folder / "00000002.BIN").read_bytes()
+    assert out.read_bytes() == (session.folder / BIN_LOG_FOLDER / "00000002.BIN").read_bytes()
     missing = _minave("download", "7", "--link", link)
     assert missing.returncode == 2
     assert (

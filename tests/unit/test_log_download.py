@@ -5,6 +5,7 @@ import os
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.daemon import BIN_LOG_FOLDER
 from autopilot.link.log_protocol import DATA_LEN, PACKETS_PER_POLL
 from autopilot.link.loopback import GroundStation
 from tests.fakes import Harness
@@ -14,11 +15,11 @@ T = (1, 1)  # target system, component
 
 
 def _daemon(tmp_path, logs: dict[str, bytes], auto_arm: bool = False):
-    folder = tmp_path / "logs"
+    folder = tmp_path / BIN_LOG_FOLDER  # where the daemon keeps its DataFlash logs, under [log] dir
     folder.mkdir(parents=True)
     for name, data in logs.items():
         (folder / name).write_bytes(data)
-    h = Harness({"log": {"dir": str(folder)}, "vehicle": {"auto_arm": auto_arm}})
+    h = Harness({"log": {"dir": str(tmp_path)}, "vehicle": {"auto_arm": auto_arm}})
     station = GroundStation.attach(h.daemon.adapter)
     h.run(0.5)
     station.pump()
@@ -172,4 +173,23 @@ def test_ranges_asked_at_once_for_the_log_being_sent_are_each_sent_in_turn(tmp_p
     packets = station.take("LOG_DATA")
     assert [(p.ofs, p.count) for p in packets] == [(0, 90), (90, 90), (900, 90), (4950, 50)]
     assert all(bytes(p.data[: p.count]) == data[p.ofs : p.ofs + p.count] for p in packets)
+    h.close()
+
+
+def test_the_logs_the_daemon_writes_are_the_logs_it_lists_and_sends(tmp_path):
+    """The DataFlash writer and the log protocol agree on the folder: a flight's own .BIN is listed
+    and downloads byte for byte (not a folder the writer never fills)."""
+    h = Harness({"log": {"dir": str(tmp_path)}, "vehicle": {"auto_arm": True}})
+    station = GroundStation.attach(h.daemon.adapter)
+    h.run(3.0)  # armed at once: a log opened at arming, handed to the disk each second
+    station.pump()
+    station.inbox.clear()
+    station.send(M.MAVLink_log_request_list_message(*T, 0, 0xFFFF))
+    h.run(0.1)
+    entries = station.take("LOG_ENTRY")
+    assert len(entries) == 1 and entries[0].size > 0, entries
+    on_disk = sorted(tmp_path.rglob("*.BIN"))
+    assert len(on_disk) == 1 and on_disk[0].stat().st_size >= entries[0].size
+    sent = _joined(_download(h, station, entries[0].id, 0, entries[0].size))
+    assert sent == on_disk[0].read_bytes()[: entries[0].size]
     h.close()
