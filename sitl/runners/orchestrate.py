@@ -31,6 +31,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,7 @@ from sitl.runners.launch import (
 )
 from sitl.runners.tracking import cross_track, track_figures
 from sitl.sim.faults import INJECTORS, FaultKind
+from sitl.sim.path_distance import particle_end_s
 from sitl.sim.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port", "free_tcp_port"]
@@ -509,14 +511,30 @@ def process_age_s() -> float:
     return max(uptime_s - start_ticks / os.sysconf("SC_CLK_TCK"), 0.0)
 
 
-def path_following(path: GuidancePath, truth: dict) -> tuple[float | None, list[float], list[float]]:
+def path_following(
+    path: GuidancePath, truth: dict, particle: tuple[Sequence[float], Sequence[float]]
+) -> tuple[float | None, list[float], list[float]]:
     """(path_end_s, times, cross-track errors) of a flight's truth record over path-following
-    time: up to the end of an open path, after which the mission layer loiters."""
+    time: up to the end of an open path, after which the mission layer loiters. The end is
+    where the law's particle (``particle``: its times, on the truth's clock, and parameters)
+    reached the path's end: the flight's progress along the path, not the geometry's nearest
+    point (a closing box is nearest its end where it starts)."""
     t = truth["t_s"]
-    xtrack, hints = cross_track(path, truth["north_m"], truth["east_m"])
-    path_end_s = next((ti for ti, hint in zip(t, hints, strict=True) if path.at_end(hint)), None)
+    xtrack, _ = cross_track(path, truth["north_m"], truth["east_m"])
+    path_end_s = particle_end_s(path, *particle)
     following = sum(1 for ti in t if path_end_s is None or ti < path_end_s)
     return path_end_s, t[:following], xtrack[:following]
+
+
+def onboard_particle(onboard_csv: Path, lag_s: float = 0.0) -> tuple[list[float], list[float]]:
+    """The law's particle from the daemon's onboard log: (times on the simulator's clock, the
+    onboard clock brought to it by ``lag_s``, and the particle's path parameter; NaN where no
+    law flew). Empty without a log."""
+    if not onboard_csv.exists():
+        return [], []
+    with open(onboard_csv) as f:
+        rows = list(csv.DictReader(f))
+    return [float(r["t_s"]) + lag_s for r in rows], [float(r["particle_t"]) for r in rows]
 
 
 def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dict:
@@ -526,7 +544,9 @@ def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dic
     daemon = json.loads((out / "daemon.json").read_text()) if (out / "daemon.json").exists() else {}
     path = path_from_spec(sc.path)
     t = truth["t_s"]
-    path_end_s, following_t, following_x = path_following(path, truth)
+    errors = estimate_errors(truth, out / "onboard.csv")
+    particle = onboard_particle(out / "onboard.csv", errors.get("estimate_log_lag_s") or 0.0)
+    path_end_s, following_t, following_x = path_following(path, truth, particle)
     following = len(following_t)
     track = track_figures(
         following_t,
@@ -569,7 +589,7 @@ def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dic
         "final_mode": daemon.get("mode"),
         "battery_used_mah": bus.get("battery_used_mah"),
         "aircraft": bus.get("aircraft"),
-        **(errors := estimate_errors(truth, out / "onboard.csv")),
+        **errors,
         "gps_loss_position_err_m": gps_loss_position_error(
             sc, truth, out / "onboard.csv", errors.get("estimate_log_lag_s") or 0.0
         ),
@@ -704,8 +724,10 @@ def _common_window_rms(sc: Scenario, rows: list[dict], out: Path, wind: float) -
     start_s = max(joins)
     path = path_from_spec(sc.path)
     for r in rows:
-        truth = json.loads((out / f"{r['law']}_wind{wind:g}" / "truth.json").read_text())
-        _, t, x = path_following(path, truth)
+        flight = out / f"{r['law']}_wind{wind:g}"
+        truth = json.loads((flight / "truth.json").read_text())
+        lag = estimate_errors(truth, flight / "onboard.csv").get("estimate_log_lag_s") or 0.0
+        _, t, x = path_following(path, truth, onboard_particle(flight / "onboard.csv", lag))
         window = [v for ti, v in zip(t, x, strict=True) if ti >= start_s]
         r["xtrack_rms_common_m"] = math.sqrt(sum(v * v for v in window) / len(window)) if window else None
         r["common_from_s"] = start_s

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from autopilot.guidance import GuidanceState, PathFollower
 from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.paths import Path
-from sitl.sim.path_distance import cross_track
+from sitl.sim.path_distance import cross_track, particle_end_s
 
 __all__ = ["KinematicConfig", "FlightResult", "fly"]
 
@@ -50,9 +50,10 @@ class FlightResult:
     xtrack_m: list[float] = field(default_factory=list)
     bank_cmd_rad: list[float] = field(default_factory=list)
     course_rate_cmd_rps: list[float] = field(default_factory=list)
+    particle_t: list[float] = field(default_factory=list)  # the law's own place on the path
     law_calls: int = 0
     law_call_us: list[float] = field(default_factory=list)
-    path_end_s: float | None = None  # when the nearest point reached the end of an open path
+    path_end_s: float | None = None  # when the law's particle reached the end of an open path
 
 
 def fly(
@@ -108,6 +109,7 @@ def fly(
             res.bank_rad.append(phi)
             res.bank_cmd_rad.append(out.bank_rad)
             res.course_rate_cmd_rps.append(out.course_rate_rps)
+            res.particle_t.append(out.reference_t)
         bank_cmd = max(-bank_max, min(bank_max, out.bank_rad))
         if config.roll_tau_s > 0:
             phi += (bank_cmd - phi) * min(dt / config.roll_tau_s, 1.0)
@@ -123,6 +125,6 @@ def fly(
         if gust_scale > 0:
             gust_n = decay * gust_n + gust_scale * rng.gauss(0.0, 1.0)
             gust_e = decay * gust_e + gust_scale * rng.gauss(0.0, 1.0)
-    res.xtrack_m, nearest = cross_track(path, res.north_m, res.east_m)
-    res.path_end_s = next((t for t, p in zip(res.t_s, nearest, strict=True) if path.at_end(p)), None)
+    res.xtrack_m, _ = cross_track(path, res.north_m, res.east_m)
+    res.path_end_s = particle_end_s(path, res.t_s, res.particle_t)
     return res

@@ -93,3 +93,11 @@ def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -
         p = path.at(t)
         xtrack.append(path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1])
     return xtrack, hints
+
+
+def particle_end_s(path: Path, t_s: Sequence[float], particle_t: Sequence[float]) -> float | None:
+    """When the law's particle (its own place on the path, ``particle_t`` at ``t_s``) first
+    reached the end of an open path; None on a closed path or before the end. The flight's
+    progress, not the geometry's nearest point: a path whose end lies near its start (a
+    closing box) is nearest its end at the start, yet the particle is at its beginning."""
+    return next((t for t, p in zip(t_s, particle_t, strict=True) if math.isfinite(p) and path.at_end(p)), None)

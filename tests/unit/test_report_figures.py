@@ -38,7 +38,7 @@ def synthetic_flight(sc, start_offset_m: float = 120.0, settle_s: float = 12.0):
     ``start_offset_m`` right of it closing exponentially, with a WIGGLE_M oscillation."""
     path = path_from_spec(sc.path)
     param = path.nearest(sc.north_m, sc.east_m)
-    rows = []
+    rows, params = [], []
     for i in range(int(SECONDS * RATE_HZ)):
         t = i / RATE_HZ
         p = path.at(path.bound(param))
@@ -46,6 +46,7 @@ def synthetic_flight(sc, start_offset_m: float = 120.0, settle_s: float = 12.0):
         rows.append(
             (t, p.north_m - math.sin(p.tangent_rad) * offset, p.east_m + math.cos(p.tangent_rad) * offset, offset)
         )
+        params.append(param)
         param += sc.airspeed_mps / RATE_HZ / p.speed_m_per_t
     t, north, east, offset = (np.array(column) for column in zip(*rows, strict=True))
     zeros = np.zeros_like(t)
@@ -74,7 +75,9 @@ def synthetic_flight(sc, start_offset_m: float = 120.0, settle_s: float = 12.0):
         "curvature_1pm": zeros,
         "bank_cmd_rad": zeros,
     }
-    path_end_s, following_t, following_x = path_following(path, {k: list(v) for k, v in truth.items()})
+    path_end_s, following_t, following_x = path_following(
+        path, {k: list(v) for k, v in truth.items()}, (list(t), params)
+    )
     metrics = {"law": "lyapunov", "join_time_s": join_time(following_t, following_x), "path_end_s": path_end_s}
     return truth, onboard, metrics
 

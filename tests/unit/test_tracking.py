@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from autopilot.guidance.common import path_errors
-from autopilot.guidance.paths import Circle, Lemniscate, Line, Sinusoid
+from autopilot.guidance.paths import Circle, Lemniscate, Line, Sinusoid, path_from_spec
 from sitl.benches.guidance import flight_metrics
+from sitl.runners.orchestrate import path_following
 from sitl.runners.tracking import (
     branch_errors,
     cross_track,
@@ -153,3 +154,34 @@ def test_least_overshoot_grows_with_a_wind_behind_the_aircraft():
     calm = least_overshoot_m(line, start, 17.0, math.radians(17.0))
     tailwind = least_overshoot_m(line, start, 17.0, math.radians(17.0), wind_east_mps=-5.0)
     assert calm == 0.0 and tailwind > 10.0
+
+
+@pytest.mark.parametrize(
+    "spec, heading_deg",
+    [
+        # a survey box whose last waypoint lies 150 m from its first, flown from its first
+        # waypoint toward its last: the geometry's nearest point is the path's end at once
+        ({"type": "waypoints", "radius_m": 80.0, "points": [[0, 0], [600, 0], [600, 400], [0, 400], [0, 150]]}, 90.0),
+        ({"type": "waypoints", "radius_m": 80.0, "points": [[0, 0], [600, 0], [600, 400], [0, 400], [0, 0]]}, 90.0),
+        ({"type": "lemniscate", "size_m": 300.0}, None),
+        ({"type": "circle", "radius_m": 150.0}, None),
+    ],
+    ids=["box-150m-open", "closing-box", "figure-eight", "circle"],
+)
+def test_the_figures_follow_the_flight_along_the_path_to_its_true_end(spec, heading_deg):
+    path = path_from_spec(spec)
+    p = path.at(path.t_start)
+    start = (p.north_m, p.east_m, math.radians(heading_deg) if heading_deg is not None else p.tangent_rad)
+    flown_s = path.t_end / 17.0 + 20.0 if not path.closed else 150.0
+    res = fly("lyapunov", path, start, flown_s)
+    row = flight_metrics(res.t_s, res.xtrack_m, res.bank_cmd_rad, res.course_rate_cmd_rps, 0.1, 0.0, res.path_end_s)
+    if path.closed:
+        assert row["path_end_s"] is None  # a closed path never ends: the whole flight is followed
+    else:
+        assert 0.95 * path.t_end / 17.0 < row["path_end_s"] < flown_s  # its end, flown the whole way
+    assert row["join_time_s"] is not None and row["join_time_s"] < 40.0  # joined early, not at the end
+    assert row["xtrack_rms_m"] is not None and row["held"]
+    # the 6-DoF flight's figures cut the truth record at the particle's end the same way
+    truth = {"t_s": res.t_s, "north_m": res.north_m, "east_m": res.east_m}
+    end_s, following_t, _ = path_following(path, truth, (res.t_s, res.particle_t))
+    assert end_s == res.path_end_s and len(following_t) == sum(1 for t in res.t_s if end_s is None or t < end_s)
