@@ -254,6 +254,7 @@ def _campaign(args: argparse.Namespace) -> int:
         args.wind_max,
         calibrate=not args.no_calibrate,
         truth=args.truth,
+        laws=tuple(args.law.split(",")) if args.law else (),
     )
 
 
@@ -581,7 +582,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario", type=scenario, default="paper_sinusoid", help="name in config/scenarios or a file"
     )
     campaign.add_argument("--runs", type=count, default=8, help="flights")
-    campaign.add_argument("--vary", default="start,wind", help="what each flight draws: start and/or wind")
+    campaign.add_argument(
+        "--vary",
+        default="start,wind",
+        help="what each flight draws: start, wind (0 to --wind-max, light or moderate turbulence), "
+        "elevation (the field 0-3000 m above sea level), comma-separated",
+    )
+    campaign.add_argument(
+        "--law",
+        type=laws,
+        help="fly each seed under these laws, comma-separated (default: the scenario's); "
+        "the first two are compared run by run",
+    )
     campaign.add_argument(
         "--dask", metavar="ADDRESS", help="Dask scheduler address, or 'local' (default: a local process pool)"
     )

@@ -3,7 +3,9 @@
 Both back ends are used through the same concurrent.futures interface (a
 ProcessPoolExecutor, or a Dask ``Client.get_executor()``), so the code path is one. Each
 run is a full lockstep SITL flight (simulator + daemon processes) of the scenario with
-its start and/or wind varied by the run's seed. Each run's board is first calibrated on a
+its start, wind and/or field elevation varied by the run's seed. With several laws each seed
+is flown under each of them (the same start, wind, air and turbulence) and a paired table
+compares them run by run: who wins on cross-track RMS after joining. Each run's board is first calibrated on a
 stand (gyros and level, ``sitl.runners.stand``), as its user would before flying, unless
 ``calibrate`` is off: a flight's sensors then keep their seeded biases uncorrected. With
 ``truth`` the law flies the simulator's truth (the loops alone, the estimate out of it).
@@ -22,10 +24,13 @@ from pathlib import Path
 
 from sitl.sim.scenario import Scenario, load_scenario
 
-__all__ = ["run_campaign", "campaign", "vary"]
+__all__ = ["run_campaign", "campaign", "vary", "paired", "VARIED"]
 
 
 WIND_MAX_MPS = 10.0  # the strongest steady wind a varied run draws by default
+ELEVATION_MAX_M = 3000.0  # the highest field a varied run draws: thin air (JSBSim's atmosphere)
+TURBULENCE = ("light", "moderate")  # what a varied wind carries
+VARIED = ("start", "wind", "elevation")
 
 
 def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX_MPS) -> Scenario:
@@ -39,6 +44,9 @@ def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX
         )
     if "wind" in what:
         changes.update(wind_speed_mps=rng.uniform(0.0, wind_max_mps), wind_from_deg=rng.uniform(0, 360))
+        changes.update(turbulence=rng.choice(TURBULENCE))
+    if "elevation" in what:  # the field's altitude; the path and the height above it unchanged
+        changes.update(elevation_m=rng.uniform(0.0, ELEVATION_MAX_M))
     return replace(sc, **changes)
 
 
@@ -63,6 +71,8 @@ def _fly(args: tuple) -> dict:
         "start_east_m": sc.east_m,
         "heading_deg": sc.heading_deg,
         "wind_mps": sc.wind_speed_mps,
+        "turbulence": sc.turbulence,
+        "elevation_m": sc.elevation_m,
     }
 
 
@@ -78,24 +88,59 @@ def campaign(
     wind_max_mps: float = WIND_MAX_MPS,
     calibrate: bool = True,
     truth: bool = False,
+    laws: tuple[str, ...] = (),
 ) -> list[dict]:
+    """Each seed's flight, under the scenario's law or under each of ``laws`` (same seeds)."""
     sc = load_scenario(scenario)
     jobs = []
     for i in range(runs):
         variant = vary(sc, seed + i, what, wind_max_mps)
-        # a scenario file per run: the simulator process reads the scenario from disk
-        folder = out / f"run{i:04d}"
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{sc.name}.toml"
-        path.write_text(variant.to_toml())
-        jobs.append((load_scenario(str(path)), str(folder), duration, calibrate, truth))
+        for law in laws or (sc.law,):
+            # a scenario file per run: the simulator process reads the scenario from disk
+            folder = out / (f"run{i:04d}" if not laws else f"run{i:04d}_{law}")
+            folder.mkdir(parents=True, exist_ok=True)
+            path = folder / f"{sc.name}.toml"
+            path.write_text(replace(variant, law=law).to_toml())
+            jobs.append((load_scenario(str(path)), str(folder), duration, calibrate, truth))
     futures = [executor.submit(_fly, job) for job in jobs]
     rows = []
     for done, fut in enumerate(as_completed(futures), 1):
         rows.append(fut.result())
         if progress:
             progress(done, runs)
-    return sorted(rows, key=lambda r: r["seed"])
+    return sorted(rows, key=lambda r: (r["seed"], r["law"]))
+
+
+def paired(rows: list[dict], law_a: str, law_b: str) -> tuple[list[str], int, int]:
+    """The paired table of two laws flown on the same seeds: per seed each law's cross-track
+    RMS after joining, its worst after joining and whether it held, and the winner (the lower
+    RMS; a law that never joined loses). Returns (lines, A's wins, pairs)."""
+    by_seed: dict[int, dict[str, dict]] = {}
+    for r in rows:
+        by_seed.setdefault(r["seed"], {})[r["law"]] = r
+    lines = [
+        f"{'seed':>6} {'wind':>5} {'elev':>6}  {law_a + ' rms/max':>20}  {law_b + ' rms/max':>20}  winner",
+    ]
+    wins = pairs = 0
+
+    def cell(r: dict) -> str:
+        rms, worst = r["xtrack_rms_m"], r["xtrack_max_after_join_m"]
+        return "not joined" if rms is None else f"{rms:.3f}/{worst:.2f}{'' if r['held'] else ' !'}"
+
+    for s, pair in sorted(by_seed.items()):
+        if law_a not in pair or law_b not in pair:
+            continue
+        a, b = pair[law_a], pair[law_b]
+        rms_a, rms_b = (math.inf if r["xtrack_rms_m"] is None else r["xtrack_rms_m"] for r in (a, b))
+        a_wins = rms_a <= rms_b and math.isfinite(rms_a)
+        wins += a_wins
+        pairs += 1
+        lines.append(
+            f"{s:>6} {a['wind_mps']:5.1f} {a['elevation_m']:6.0f}  {cell(a):>20}  {cell(b):>20}  "
+            f"{law_a if a_wins else law_b}"
+        )
+    lines.append(f"{law_a} at or below {law_b} on cross-track RMS after joining in {wins} of {pairs} paired runs")
+    return lines, wins, pairs
 
 
 def summary(rows: list[dict]) -> str:
@@ -153,13 +198,15 @@ def run_campaign(
     wind_max_mps: float = WIND_MAX_MPS,
     calibrate: bool = True,
     truth: bool = False,
+    laws: tuple[str, ...] = (),
 ) -> int:
-    """``minave campaign``: Monte-Carlo flights on a process pool or Dask; summary and histograms."""
+    """``minave campaign``: Monte-Carlo flights on a process pool or Dask; summary and
+    histograms, per law, and the paired table of the first two laws."""
     from sitl.runners.progress import progress
 
     what = {w.strip() for w in vary_csv.split(",") if w.strip()}
-    if not what <= {"start", "wind"}:
-        print(f"minave campaign: error: --vary takes start and/or wind, got {vary_csv!r}", file=sys.stderr)
+    if not what <= set(VARIED):
+        print(f"minave campaign: error: --vary takes {', '.join(VARIED)}, got {vary_csv!r}", file=sys.stderr)
         return 2
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -176,7 +223,9 @@ def run_campaign(
     else:
         executor = ProcessPoolExecutor(workers)
     try:
-        rows = campaign(scenario, runs, what, executor, out, seed, duration_s, progress, wind_max_mps, calibrate, truth)
+        rows = campaign(
+            scenario, runs, what, executor, out, seed, duration_s, progress, wind_max_mps, calibrate, truth, laws
+        )
     finally:
         if client is not None:
             client.close()
@@ -186,6 +235,11 @@ def run_campaign(
             executor.shutdown()
     (out / "campaign.json").write_text(json.dumps(rows, indent=1))
     histograms(rows, out / "campaign.png")
-    print(summary(rows))
+    for law in sorted({r["law"] for r in rows}):
+        print(f"law {law}")
+        print(summary([r for r in rows if r["law"] == law]))
+    if len(laws) >= 2:
+        lines, _, _ = paired(rows, laws[0], laws[1])
+        print("\n".join(lines))
     print(f"wrote {out}/campaign.json and {out}/campaign.png")
     return 0

@@ -45,6 +45,7 @@ from autopilot.guidance.common import GRAVITY_MPS2
 from autopilot.guidance.dubins import join_lower_bound
 from autopilot.guidance.paths import Path as GuidancePath
 from autopilot.guidance.paths import path_from_spec
+from autopilot.vehicle.modes import Mode
 from hal.udp import LOCKSTEP_SPIN_S
 from sitl.runners.launch import (
     ProcessStartError,
@@ -512,13 +513,14 @@ def process_age_s() -> float:
 
 
 def path_following(
-    path: GuidancePath, truth: dict, particle: tuple[Sequence[float], Sequence[float]]
+    path: GuidancePath, truth: dict, particle: tuple[Sequence[float], Sequence[float], Sequence[bool]]
 ) -> tuple[float | None, list[float], list[float]]:
     """(path_end_s, times, cross-track errors) of a flight's truth record over path-following
     time: up to the end of an open path, after which the mission layer loiters. The end is
-    where the law's particle (``particle``: its times, on the truth's clock, and parameters)
-    reached the path's end: the flight's progress along the path, not the geometry's nearest
-    point (a closing box is nearest its end where it starts)."""
+    where the law's particle (``particle``: its times, on the truth's clock, parameters and
+    whether the daemon flew the path) reached the path's end or the daemon stopped flying
+    it: the flight's progress along the path, not the geometry's nearest point (a closing
+    box is nearest its end where it starts)."""
     t = truth["t_s"]
     xtrack, _ = cross_track(path, truth["north_m"], truth["east_m"])
     path_end_s = particle_end_s(path, *particle)
@@ -526,15 +528,19 @@ def path_following(
     return path_end_s, t[:following], xtrack[:following]
 
 
-def onboard_particle(onboard_csv: Path, lag_s: float = 0.0) -> tuple[list[float], list[float]]:
-    """The law's particle from the daemon's onboard log: (times on the simulator's clock, the
-    onboard clock brought to it by ``lag_s``, and the particle's path parameter; NaN where no
-    law flew). Empty without a log."""
+def onboard_particle(onboard_csv: Path, lag_s: float = 0.0) -> tuple[list[float], list[float], list[bool]]:
+    """The law's particle from the daemon's onboard log: times on the simulator's clock (the
+    onboard clock brought to it by ``lag_s``), the particle's path parameter (NaN where no
+    law flew) and whether the daemon was flying the path (AUTO). Empty without a log."""
     if not onboard_csv.exists():
-        return [], []
+        return [], [], []
     with open(onboard_csv) as f:
         rows = list(csv.DictReader(f))
-    return [float(r["t_s"]) + lag_s for r in rows], [float(r["particle_t"]) for r in rows]
+    return (
+        [float(r["t_s"]) + lag_s for r in rows],
+        [float(r["particle_t"]) for r in rows],
+        [int(r["mode"]) == Mode.AUTO for r in rows],
+    )
 
 
 def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dict:

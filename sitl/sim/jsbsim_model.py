@@ -237,12 +237,13 @@ class JsbsimAircraft:
         heading_deg: float,
         airspeed_mps: float,
         trim: bool = True,
+        terrain_m: float = 0.0,
     ) -> dict[str, float]:
         fdm = self.fdm
         fdm["simulation/randomseed"] = self.seed
         fdm["ic/lat-geod-deg"] = lat_deg
         fdm["ic/long-gc-deg"] = lon_deg
-        fdm["ic/terrain-elevation-ft"] = 0.0
+        fdm["ic/terrain-elevation-ft"] = terrain_m / FT  # the field above sea level; the air at h-sl
         fdm["ic/h-agl-ft"] = alt_agl_m / FT
         fdm["ic/psi-true-deg"] = heading_deg
         wind_n, wind_e, wind_d = (fdm[f"atmosphere/wind-{axis}-fps"] for axis in ("north", "east", "down"))

@@ -95,9 +95,21 @@ def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -
     return xtrack, hints
 
 
-def particle_end_s(path: Path, t_s: Sequence[float], particle_t: Sequence[float]) -> float | None:
+def particle_end_s(
+    path: Path, t_s: Sequence[float], particle_t: Sequence[float], following: Sequence[bool] | None = None
+) -> float | None:
     """When the law's particle (its own place on the path, ``particle_t`` at ``t_s``) first
-    reached the end of an open path; None on a closed path or before the end. The flight's
-    progress, not the geometry's nearest point: a path whose end lies near its start (a
-    closing box) is nearest its end at the start, yet the particle is at its beginning."""
-    return next((t for t, p in zip(t_s, particle_t, strict=True) if math.isfinite(p) and path.at_end(p)), None)
+    reached the end of an open path, or the flight stopped following the path after it had
+    begun (``following``: per sample, the daemon flies the path: its mission layer loiters at
+    the end, between two log samples); None on a closed path followed to the last sample. The
+    flight's progress, not the geometry's nearest point: a path whose end lies near its start
+    (a closing box) is nearest its end at the start, yet the particle is at its beginning."""
+    begun = False
+    for i, (t, p) in enumerate(zip(t_s, particle_t, strict=True)):
+        on_path = following is None or following[i]
+        if begun and not on_path:
+            return t
+        begun = begun or on_path
+        if on_path and math.isfinite(p) and path.at_end(p):
+            return t
+    return None

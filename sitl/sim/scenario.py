@@ -1,6 +1,6 @@
 """Scenario files: TOML in ``config/scenarios``, checked key by key.
 
-    [start]  lat_deg lon_deg alt_m heading_deg airspeed_mps north_m east_m
+    [start]  lat_deg lon_deg elevation_m alt_m heading_deg airspeed_mps north_m east_m
     [path]   type + that type's fields (autopilot.guidance.paths.path_from_spec)
     [wind]   speed_mps from_deg turbulence (none|light|moderate|severe) gust_mps gust_every_s
     [run]    duration_s seed law
@@ -45,6 +45,7 @@ class Scenario:
     lat_deg: float
     lon_deg: float
     path: dict[str, Any]
+    elevation_m: float = 0.0  # home above sea level: the field's altitude (the air's density)
     alt_m: float = 100.0
     heading_deg: float = 0.0
     airspeed_mps: float = 17.0
@@ -120,6 +121,7 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
     "start": {
         "lat_deg": (float, -89.0, 89.0),
         "lon_deg": (float, -180.0, 180.0),
+        "elevation_m": (float, -400.0, 4500.0),
         "alt_m": (float, 10.0, 5000.0),
         "heading_deg": (float, -360.0, 360.0),
         "airspeed_mps": (float, 10.0, 25.0),
@@ -148,6 +150,7 @@ KEY_HELP: dict[str, dict[str, str]] = {
     "start": {
         "lat_deg": "latitude of home and of the path's origin (required)",
         "lon_deg": "longitude of home and of the path's origin (required)",
+        "elevation_m": "home's altitude above sea level (the field's elevation: the air thins with it)",
         "alt_m": "starting altitude above home; the daemon holds it",
         "heading_deg": "starting heading, clockwise from north",
         "airspeed_mps": "starting airspeed",
@@ -182,6 +185,7 @@ _FIELD_OF: dict[str, dict[str, str]] = {
     "start": {
         "lat_deg": "lat_deg",
         "lon_deg": "lon_deg",
+        "elevation_m": "elevation_m",
         "alt_m": "alt_m",
         "heading_deg": "heading_deg",
         "airspeed_mps": "airspeed_mps",

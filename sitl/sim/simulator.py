@@ -131,14 +131,16 @@ class Simulation:
         self.frame_hz = frame_hz
         self.substeps = max(1, int(round(physics_hz / frame_hz)))
         self.aircraft = JsbsimAircraft(1.0 / (frame_hz * self.substeps), seed=self.seed, spec=scenario.aircraft_spec())
-        self.home = LocalFrame(scenario.lat_deg, scenario.lon_deg, 0.0)
+        self.home = LocalFrame(scenario.lat_deg, scenario.lon_deg, scenario.elevation_m)
         lat, lon, _ = self.home.to_lla(scenario.north_m, scenario.east_m, 0.0)
         # the wind first: the initial airspeed and the trim are then relative to the air mass,
         # as they are for an aircraft already flying in that wind (set after, it is a gust
         # of the whole wind speed at t = 0)
         self.wind_ned = scenario.wind_ned_mps
         self.aircraft.set_wind(*self.wind_ned)
-        self.trim = self.aircraft.reset(lat, lon, scenario.alt_m, scenario.heading_deg, scenario.airspeed_mps)
+        self.trim = self.aircraft.reset(
+            lat, lon, scenario.alt_m, scenario.heading_deg, scenario.airspeed_mps, terrain_m=scenario.elevation_m
+        )
         self.aircraft.set_turbulence(scenario.turbulence)
         self.mean_wind_ne = self.wind_ned  # steady wind and gusts: the air mass without turbulence
         use_noise = scenario.noise if noise is None else noise

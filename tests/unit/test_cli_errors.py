@@ -86,6 +86,7 @@ BAD = [
     (["campaign", "--wind-max", "nan"], "--wind-max"),
     (["campaign", "--scenario", "{noise}"], "--scenario"),
     (["campaign", "--vary", "colour"], "--vary"),
+    (["campaign", "--law", "lyapunov,warp"], "--law"),
     (["bench", "nope"], "invalid choice"),
     (["bench", "guidance", "--duration", "0"], "--duration"),
     (["bench", "guidance", "--workers", "0"], "--workers"),

@@ -19,6 +19,7 @@ from sitl.runners.tracking import (
     track_figures,
 )
 from sitl.sim.kinematic import KinematicConfig, fly
+from sitl.sim.path_distance import particle_end_s
 
 
 @pytest.mark.parametrize(
@@ -183,5 +184,15 @@ def test_the_figures_follow_the_flight_along_the_path_to_its_true_end(spec, head
     assert row["xtrack_rms_m"] is not None and row["held"]
     # the 6-DoF flight's figures cut the truth record at the particle's end the same way
     truth = {"t_s": res.t_s, "north_m": res.north_m, "east_m": res.east_m}
-    end_s, following_t, _ = path_following(path, truth, (res.t_s, res.particle_t))
+    end_s, following_t, _ = path_following(path, truth, (res.t_s, res.particle_t, [True] * len(res.t_s)))
     assert end_s == res.path_end_s and len(following_t) == sum(1 for t in res.t_s if end_s is None or t < end_s)
+
+
+def test_the_path_ends_where_the_daemon_stops_flying_it_between_two_log_samples():
+    line = Line(0.0, 0.0, 0.0, 100.0)
+    t = [0.0, 1.0, 2.0, 3.0]
+    # the particle's last logged place short of the end; then the mission layer loiters
+    particle = [0.0, 50.0, 98.0, 3.0]
+    assert particle_end_s(line, t, particle, [True, True, True, False]) == 3.0
+    assert particle_end_s(line, t, [math.nan, 50.0, 100.0, 3.0], [False, True, True, False]) == 2.0
+    assert particle_end_s(line, t, particle, [False, True, True, True]) is None
