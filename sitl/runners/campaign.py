@@ -107,7 +107,7 @@ def campaign(
     for done, fut in enumerate(as_completed(futures), 1):
         rows.append(fut.result())
         if progress:
-            progress(done, runs)
+            progress(done, len(futures))
     return sorted(rows, key=lambda r: (r["seed"], r["law"]))
 
 
