@@ -585,7 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument(
         "--vary",
         default="start,wind",
-        help="what each flight draws: start, wind (0 to --wind-max, light or moderate turbulence), "
+        help="what each flight draws: start, wind (0 to --wind-max), turbulence (light or moderate), "
         "elevation (the field 0-3000 m above sea level), comma-separated",
     )
     campaign.add_argument(

@@ -3,7 +3,7 @@
 Both back ends are used through the same concurrent.futures interface (a
 ProcessPoolExecutor, or a Dask ``Client.get_executor()``), so the code path is one. Each
 run is a full lockstep SITL flight (simulator + daemon processes) of the scenario with
-its start, wind and/or field elevation varied by the run's seed. With several laws each seed
+its start, wind, turbulence and/or field elevation varied by the run's seed. With several laws each seed
 is flown under each of them (the same start, wind, air and turbulence) and a paired table
 compares them run by run: who wins on cross-track RMS after joining. Each run's board is first calibrated on a
 stand (gyros and level, ``sitl.runners.stand``), as its user would before flying, unless
@@ -29,8 +29,8 @@ __all__ = ["run_campaign", "campaign", "vary", "paired", "VARIED"]
 
 WIND_MAX_MPS = 10.0  # the strongest steady wind a varied run draws by default
 ELEVATION_MAX_M = 3000.0  # the highest field a varied run draws: thin air (JSBSim's atmosphere)
-TURBULENCE = ("light", "moderate")  # what a varied wind carries
-VARIED = ("start", "wind", "elevation")
+TURBULENCE = ("light", "moderate")  # what a varied turbulence draws
+VARIED = ("start", "wind", "turbulence", "elevation")
 
 
 def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX_MPS) -> Scenario:
@@ -44,6 +44,7 @@ def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX
         )
     if "wind" in what:
         changes.update(wind_speed_mps=rng.uniform(0.0, wind_max_mps), wind_from_deg=rng.uniform(0, 360))
+    if "turbulence" in what:
         changes.update(turbulence=rng.choice(TURBULENCE))
     if "elevation" in what:  # the field's altitude; the path and the height above it unchanged
         changes.update(elevation_m=rng.uniform(0.0, ELEVATION_MAX_M))

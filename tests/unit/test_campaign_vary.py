@@ -19,10 +19,12 @@ def test_a_varied_elevation_moves_the_field_not_the_path_nor_the_height_above_it
     )  # the run's file keeps it
 
 
-def test_a_varied_wind_carries_light_or_moderate_turbulence():
+def test_a_varied_turbulence_is_light_or_moderate_and_leaves_the_wind_drawn_alike():
     sc = load_scenario("quick_line")
-    drawn = {vary(sc, seed, {"wind"}).turbulence for seed in range(20)}
-    assert drawn == {"light", "moderate"}
+    drawn = [vary(sc, seed, {"wind", "turbulence"}) for seed in range(20)]
+    assert {v.turbulence for v in drawn} == {"light", "moderate"}
+    assert [v.wind_speed_mps for v in drawn] == [vary(sc, seed, {"wind"}).wind_speed_mps for seed in range(20)]
+    assert {vary(sc, seed, {"wind"}).turbulence for seed in range(20)} == {sc.turbulence}
 
 
 def test_a_high_field_flies_in_thin_air_at_the_same_height_above_it():
