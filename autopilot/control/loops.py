@@ -27,18 +27,6 @@ sink limits; each channel has a proportional path on the energy error, a damping
 its rate, and an integrator. Pitch then goes to elevator through a P + rate loop with the
 coordinated-turn pitch rate (g/V) sin(phi) tan(phi) fed forward.
 
-The balance is weighted as ArduPlane's: SEB = (2 - w) SPE - w SKE, w = TECS_SPDWEIGHT (1: the
-two alike; 0: pitch holds height only; 2: pitch holds speed only). While the speed demand lies
-more than SLOWING_BLEND_MPS below the airspeed (a curve ahead asks to slow), w goes to 0 over
-the next SLOWING_BLEND_MPS: pitch
-holds the height and the throttle, cut by the total-energy loop, lets the drag take the excess
-energy. With w = 1 the balance asked the pitch to turn the kinetic energy to spare into
-height: a demand of 11 m/s from 17 pitched the aircraft up and it climbed 14 m above its
-height demand, then dived to lose it and flew the curve faster than cruise. The deceleration
-demanded is bounded by what idle drag gives in level flight, g TECS_SINK_MIN / V (the sink at
-THR_MIN, ArduPlane's TECS_SINK_MIN; the MINAVE model sinks 3.1 m/s at idle and 17 m/s at sea
-level, 2.5 m/s in the thinner air 2800 m up, where the drag at one true airspeed is less).
-
 Rudder: a yaw damper around the coordinated-turn yaw rate r = (g/V) sin(phi).
 """
 
@@ -87,10 +75,6 @@ PARAMS = (
     ParamSpec("TECS_THR_DAMP", 0.5, 0.0, 5.0, "s", "throttle damping on energy rate"),
     ParamSpec("TECS_PTCH_DAMP", 0.3, 0.0, 5.0, "s", "pitch damping on balance rate"),
     ParamSpec("TECS_INTEG", 0.15, 0.0, 2.0, "1/s", "TECS integrator gain"),
-    ParamSpec(
-        "TECS_SPDWEIGHT", 1.0, 0.0, 2.0, "", "pitch's weight on speed against height (0: height only, 2: speed only)"
-    ),
-    ParamSpec("TECS_SINK_MIN", 2.5, 0.1, 10.0, "m/s", "sink rate at THR_MIN and cruise airspeed (bounds the slowing)"),
     ParamSpec("THR_MAX", 1.0, 0.0, 1.0, "", "throttle limit"),
     ParamSpec("THR_MIN", 0.0, 0.0, 1.0, "", "throttle floor in flight"),
     ParamSpec("RUD_K_R", 0.3, 0.0, 5.0, "s/rad", "rudder per yaw-rate error"),
@@ -139,8 +123,6 @@ class ControlGains:
     thr_max: float
     thr_min: float
     rud_k_r: float
-    spd_weight: float
-    sink_min: float
 
     @classmethod
     def from_params(cls, p: ParamRegistry) -> ControlGains:
@@ -169,8 +151,6 @@ class ControlGains:
             p["THR_MAX"],
             p["THR_MIN"],
             p["RUD_K_R"],
-            p["TECS_SPDWEIGHT"],
-            p["TECS_SINK_MIN"],
         )
 
 
@@ -194,11 +174,6 @@ class Surfaces:
     elevator: float
     throttle: float
     rudder: float
-
-
-# pitch's speed weight is whole while the speed demand is within SLOWING_BLEND_MPS below the
-# airspeed (gusts), and goes to 0 over the next SLOWING_BLEND_MPS (a demand to slow)
-SLOWING_BLEND_MPS = 1.0
 
 
 def _clip(x: float, lo: float, hi: float) -> float:
@@ -244,7 +219,7 @@ def tecs(
         -g.sink_max,
         g.climb_max,
     )
-    v_dot_dem = _clip((v_target - v) / g.tconst, -GRAVITY_MPS2 * g.sink_min / v, 2.0)  # idle drag's reach
+    v_dot_dem = _clip((v_target - v) / g.tconst, -2.0, 2.0)
 
     spe_err = GRAVITY_MPS2 * (m.h_dem - h)
     ske_err = 0.5 * (v_target * v_target - v * v)
@@ -261,13 +236,11 @@ def tecs(
     throttle = throttle_ff + k_thr * (ste_err + (spe_dot_err + ske_dot_err) * g.thr_damp) + m.thr_integ
     throttle = _clip(throttle, g.thr_min, g.thr_max)
 
-    # slowing: pitch holds the height, the drag takes the excess energy (module docstring)
-    w = g.spd_weight * _clip(2.0 + (v_target - v) / SLOWING_BLEND_MPS, 0.0, 1.0)
-    seb_err = (2.0 - w) * spe_err - w * ske_err
-    seb_dot_err = (2.0 - w) * spe_dot_err - w * ske_dot_err
+    seb_err = spe_err - ske_err
+    seb_dot_err = spe_dot_err - ske_dot_err
     gain_inv = v * g.tconst * GRAVITY_MPS2
     m.seb_integ = _clip(m.seb_integ + seb_err * g.integ * dt / gain_inv, -g.pitch_lim_rad, g.pitch_lim_rad)
-    seb_dot_dem = (2.0 - w) * GRAVITY_MPS2 * h_dot_dem - w * ske_dot_dem
+    seb_dot_dem = GRAVITY_MPS2 * h_dot_dem - ske_dot_dem
     pitch_dem = (seb_err + (seb_dot_err * g.pitch_damp + seb_dot_dem) * g.tconst) / gain_inv
     pitch_dem = _clip(pitch_dem + m.seb_integ, -g.pitch_lim_rad, g.pitch_lim_rad)
     return throttle, pitch_dem
