@@ -93,3 +93,23 @@ def cross_track(path: Path, north_m: Sequence[float], east_m: Sequence[float]) -
         p = path.at(t)
         xtrack.append(path_errors(n, e, p.north_m, p.east_m, p.tangent_rad)[1])
     return xtrack, hints
+
+
+def particle_end_s(
+    path: Path, t_s: Sequence[float], particle_t: Sequence[float], following: Sequence[bool] | None = None
+) -> float | None:
+    """When the law's particle (its own place on the path, ``particle_t`` at ``t_s``) first
+    reached the end of an open path, or the flight stopped following the path after it had
+    begun (``following``: per sample, the daemon flies the path: its mission layer loiters at
+    the end, between two log samples); None on a closed path followed to the last sample. The
+    flight's progress, not the geometry's nearest point: a path whose end lies near its start
+    (a closing box) is nearest its end at the start, yet the particle is at its beginning."""
+    begun = False
+    for i, (t, p) in enumerate(zip(t_s, particle_t, strict=True)):
+        on_path = following is None or following[i]
+        if begun and not on_path:
+            return t
+        begun = begun or on_path
+        if on_path and math.isfinite(p) and path.at_end(p):
+            return t
+    return None
