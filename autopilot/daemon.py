@@ -13,7 +13,11 @@ The scheduler contains every task's exceptions and hands them to the vehicle; th
 tasks (estimate, navigate, control, output) are marked critical. The vehicle's restart
 state is saved at STATE_SAVE_HZ; a daemon that finds a fresh one resumes the flight. An
 accepted mission is saved to the mission file (QGC WPL 110) and loaded at start, as
-ArduPlane keeps its mission in storage.
+ArduPlane keeps its mission in storage. Once the loop runs, every file it writes (the
+parameters, the restart state, the mission, fence and rally, the onboard log and the tlog)
+and MAVLink FTP's disk work go through the one IO worker (``autopilot.io_worker``): the
+loop hands over a snapshot and never waits for the disk; a failed write is said in a
+STATUSTEXT.
 
 The daemon never imports ``sitl`` or jsbsim: the boards come from ``hal.boards``.
 """
@@ -36,22 +40,25 @@ from typing import Any
 from minave_data import BOARD_CONFIG, data_path
 
 from autopilot.config import ConfigError, DaemonConfig
+from autopilot.io_worker import Appender, IoWorker
 from autopilot.link.adapter import MavlinkAdapter
 from autopilot.link.signing import load_key
 from autopilot.mission import Mission, MissionError, MissionItem, write_wpl
 from autopilot.params import ParamError
 from autopilot.scheduler import Scheduler, Task
-from autopilot.vehicle import Mode, Vehicle, all_params
+from autopilot.vehicle import Mode, Severity, Vehicle, all_params
 from autopilot.vehicle.fence import read_fence_file
-from autopilot.vehicle.persist import StateFileError, load_fresh_state, save_state
+from autopilot.vehicle.persist import BootTime, StateFileError, load_fresh_state, save_state
 from autopilot.vehicle.rally import read_rally_file
 from autopilot.vehicle.stats import STAT_SAVE_S
 from hal.boards import build_board
 from hal.contracts import Board
 
-__all__ = ["run_daemon", "ConfigError", "load_config", "Daemon"]
+__all__ = ["run_daemon", "ConfigError", "load_config", "Daemon", "RUN_ENDED"]
 
 STATE_SAVE_HZ = 2.0
+RUN_ENDED = "the board ended the run"  # said when the board (the simulator) finished it, not a stop
+STORAGE_REPORT_HZ = 1.0
 
 
 def load_config(path: Path | None, overrides: Sequence[str] = ()) -> DaemonConfig:
@@ -93,6 +100,7 @@ class Daemon:
         cfg = config if isinstance(config, DaemonConfig) else DaemonConfig.from_dict(config)
         self.cfg = cfg
         self.board = board
+        self.io = IoWorker()
         params = all_params()
         self.param_file = Path(cfg.params.file) if cfg.params.file else None
         if self.param_file and self.param_file.exists():
@@ -161,9 +169,9 @@ class Daemon:
                 print(f"minave: {err}; starting afresh", file=sys.stderr)
                 state = None
             if state is not None:
+                age_s = BootTime.now().seconds - state.saved_boot_s
                 print(
-                    f"minave: restart state from {self.state_file} ({time.time() - state.saved_wall_s:.1f} s old):"
-                    " resuming if flying",
+                    f"minave: restart state from {self.state_file} ({age_s:.1f} s old): resuming if flying",
                     flush=True,
                 )
                 self.vehicle.resume(state)
@@ -180,6 +188,8 @@ class Daemon:
             system_id=lcfg.system_id,
             load_report=lambda: {"load": self.scheduler.load},
             ftp_root=Path(lcfg.ftp_root) if lcfg.ftp_root else None,
+            io=self.io,
+            ftp_quota_bytes=lcfg.ftp_quota_bytes,
         )
         loop_hz, nav_hz = cfg.scheduler.loop_hz, cfg.scheduler.nav_hz
         v = self.vehicle
@@ -192,7 +202,8 @@ class Daemon:
         self.scheduler.add("telemetry", self.adapter.service, loop_hz, 1000)
         if self.state_file:
             self.scheduler.add("persist", self._save_state, STATE_SAVE_HZ, 2000)
-        self.log = OnboardLog(Path(cfg.log.dir), v) if cfg.log.dir else None
+        self.scheduler.add("storage", self._report_storage, STORAGE_REPORT_HZ, 500)
+        self.log = OnboardLog(Path(cfg.log.dir), v, self.io) if cfg.log.dir else None
         if self.log:
             self.scheduler.add("log", self.log.write, cfg.log.rate_hz, 300)
         v.on_event = _print_event
@@ -207,18 +218,22 @@ class Daemon:
         self.vehicle.on_task_fault(task.name, err, now_us, task.critical)
 
     def _save_state(self, now_us: int) -> None:
-        state = self.vehicle.flight_state(time.time())
-        if state is not None and self.state_file is not None:
-            save_state(self.state_file, state)
+        state, path = self.vehicle.flight_state(BootTime.now()), self.state_file
+        if state is not None and path is not None:
+            self.io.put_latest(path, lambda: save_state(path, state))
 
     def _save_mission(self, mission: Mission) -> None:
-        if self.mission_file:
-            mission.save_wpl(self.mission_file)
-
-    @staticmethod
-    def _save_items(path: Path | None, items: tuple[MissionItem, ...]) -> None:
+        path = self.mission_file
         if path:
-            write_wpl(path, items)
+            self.io.put_latest(path, lambda: mission.save_wpl(path))
+
+    def _save_items(self, path: Path | None, items: tuple[MissionItem, ...]) -> None:
+        if path:
+            self.io.put_latest(path, lambda: write_wpl(path, items))
+
+    def _report_storage(self, now_us: int) -> None:
+        for failure in self.io.take_failures():
+            self.vehicle.say(Severity.WARNING, f"Storage: {failure}")
 
     def _on_param_changed(self, name: str, value: float) -> None:
         """Flight statistics change by themselves: saved at most every STAT_SAVE_S."""
@@ -228,8 +243,11 @@ class Daemon:
             self._save_params()
 
     def _save_params(self) -> None:
-        if self.param_file:
-            self.vehicle.params.save_file(self.param_file)
+        """The set as it is now, written by the IO worker: a storm of PARAM_SETs is one write."""
+        path, params = self.param_file, self.vehicle.params
+        if path:
+            values = params.values()
+            self.io.put_latest(path, lambda: params.save_file(path, values))
 
     def run(self) -> int:
         board = self.board
@@ -239,6 +257,7 @@ class Daemon:
         last_watchdog = time.monotonic()
         try:
             if board.lockstep:
+                self.io.start()  # before the loop: a start waits for the thread to run
                 idle_since = time.monotonic()
                 while not self.stop:
                     if not board.poll(1.0):
@@ -257,6 +276,8 @@ class Daemon:
             else:
                 self._run_realtime()
         finally:
+            if board.finished():
+                print(f"minave: {RUN_ENDED}", flush=True)
             self.finish()
         return 0
 
@@ -281,6 +302,7 @@ class Daemon:
 
     def _run_realtime(self) -> None:
         self._realtime_priority()
+        self.io.start()  # from the loop's thread, once on its priority: the worker goes below it
         board = self.board
         period_us = min(t.period_us for t in self.scheduler.tasks)
         next_us = board.clock.now_us()
@@ -327,12 +349,20 @@ class Daemon:
                 "faults": dict(self.vehicle.fault_counts),
                 "link_rejected": self.adapter.rejected,
                 "link_received": self.adapter.received,
+                "io": {
+                    "written": self.io.written,
+                    "coalesced": self.io.coalesced,
+                    "failed": self.io.failed,
+                    "refused": self.io.refused,
+                    "log_bytes_dropped": self.log.file.dropped if self.log else 0,
+                },
             }
         )
         if self.log:
             self.log.close(report)
         self._save_params()  # the flight statistics since the last save
         self.adapter.close()
+        self.io.close()  # what is pending is written first
         self.board.close()
 
 
@@ -375,15 +405,15 @@ class OnboardLog:
         "lon_deg",
     )
 
-    def __init__(self, folder: Path, vehicle: Vehicle) -> None:
-        folder.mkdir(parents=True, exist_ok=True)
+    def __init__(self, folder: Path, vehicle: Vehicle, io: IoWorker) -> None:
+        folder.mkdir(parents=True, exist_ok=True)  # at start, before the loop runs
         self.folder = folder
         self.vehicle = vehicle
         path = folder / "onboard.csv"
         fresh = not path.exists() or path.stat().st_size == 0
-        self.file = open(path, "a", buffering=1 << 16)  # a restarted daemon goes on with the same log
+        self.file = Appender(io, path)  # a restarted daemon goes on with the same log
         if fresh:
-            self.file.write(",".join(self.FIELDS) + "\n")
+            self.file.write((",".join(self.FIELDS) + "\n").encode())
         self.flushed_us = 0
         self.precise_from = self.FIELDS.index("lat_deg")  # latitude and longitude: 9 digits (0.1 m)
 
@@ -422,13 +452,11 @@ class OnboardLog:
             nav.lat_deg,
             nav.lon_deg,
         )
-        self.file.write(
-            ",".join(
-                f"{x:.9g}" if i >= self.precise_from else f"{x:.6g}" if isinstance(x, float) else str(x)
-                for i, x in enumerate(row)
-            )
-            + "\n"
+        line = ",".join(
+            f"{x:.9g}" if i >= self.precise_from else f"{x:.6g}" if isinstance(x, float) else str(x)
+            for i, x in enumerate(row)
         )
+        self.file.write(line.encode() + b"\n")
         if now_us - self.flushed_us >= LOG_FLUSH_US:  # a kill or an FTP download sees at most 1 s less
             self.flushed_us = now_us
             self.file.flush()

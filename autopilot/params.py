@@ -119,6 +119,10 @@ class ParamRegistry:
                     return problem
         return None
 
+    def pairs(self) -> tuple[ParamPair, ...]:
+        """The limit pairs that must stay ordered."""
+        return tuple(self._pairs)
+
     def declare(self, specs: Iterable[ParamSpec]) -> None:
         for spec in specs:
             if spec.name in self._specs:
@@ -183,9 +187,11 @@ class ParamRegistry:
 
     # --- persistence -------------------------------------------------------------------
 
-    def to_param_text(self) -> str:
-        """MAVProxy/Mission Planner ``.param`` text: ``NAME VALUE`` per line."""
-        return "".join(f"{n} {self._values[n]:.9g}\n" for n in self._specs)
+    def to_param_text(self, values: dict[str, float] | None = None) -> str:
+        """MAVProxy/Mission Planner ``.param`` text: ``NAME VALUE`` per line, of the live set
+        or of a snapshot of it (``values()``, taken where the set changes)."""
+        values = self._values if values is None else values
+        return "".join(f"{n} {values[n]:.9g}\n" for n in self._specs)
 
     @staticmethod
     def parse_param_text(text: str, source: str = "<text>") -> dict[str, float]:
@@ -212,6 +218,7 @@ class ParamRegistry:
         self.update({n: v for n, v in values.items() if n in self._specs})
         return unknown
 
-    def save_file(self, path: Path) -> None:
-        """Write the whole set atomically: readers see the old file or the new, never half."""
-        write_atomic(path, self.to_param_text())
+    def save_file(self, path: Path, values: dict[str, float] | None = None) -> None:
+        """Write the whole set (or a snapshot of it) atomically: readers see the old file or
+        the new, never half."""
+        write_atomic(path, self.to_param_text(values))

@@ -105,6 +105,9 @@ def decode_servos(pulses_us: tuple[float, ...] | None) -> tuple[float, float, fl
     return (ail - 1500.0) / 500.0, (elev - 1500.0) / 500.0, min(max((thr - 1000.0) / 1000.0, 0.0), 1.0)
 
 
+OPEN_HARNESSES: list[Harness] = []  # tests/unit/conftest.py closes what a test left open
+
+
 @dataclass
 class World:
     """A servo-driven point mass (see the module's theory of operation). ``alt_m`` is metres
@@ -285,7 +288,8 @@ class World:
     def publish(self, board: NullBoard) -> None:
         t = board.clock.now_us()
         self._n += 1
-        lat, lon, alt = self.frame.to_lla(self.north_m, self.east_m, -self.alt_m)
+        lat, lon, _ = self.frame.to_lla(self.north_m, self.east_m, 0.0)
+        alt = self.frame.alt0_m + self.alt_m  # a flat earth: the same height for the GPS and the baro at any range
         vn, ve = self.ground_velocity() if not self.on_ground else (0.0, 0.0)
         vd = -self.airspeed_mps * math.sin(self.path_angle_rad)
         dither = 1e-3 * math.sin(self._n)  # a live sensor never repeats itself exactly
@@ -337,7 +341,8 @@ class World:
 
 
 class Harness:
-    """The daemon's wiring on a null board; ``run(seconds)`` flies it at 100 Hz."""
+    """The daemon's wiring on a null board; ``run(seconds)`` flies it at 100 Hz, the IO worker
+    drained after each cycle."""
 
     def __init__(
         self, cfg: dict | None = None, world: World | None = None, truth: bool = True, battery: bool = False
@@ -349,6 +354,7 @@ class Harness:
         self.null = NullBoard(with_truth=True, with_battery=battery)
         self.world = world or World()
         self.daemon = Daemon(cfg, self.null.board)
+        OPEN_HARNESSES.append(self)
         self.vehicle = self.daemon.vehicle
         self.vehicle.on_event = None
         self.events: list[str] = []
@@ -364,6 +370,7 @@ class Harness:
             self.world.step(self.null.servos.pulses_us, dt)
             self.world.publish(self.null)
             self.daemon.scheduler.run_due(self.now_us)
+            self.daemon.io.drain(5.0)  # the disk keeps up with the manual clock: replies are deterministic
 
     def run_until(self, predicate, seconds: float, dt: float = 0.01) -> bool:
         for _ in range(round(seconds / dt)):
@@ -377,4 +384,7 @@ class Harness:
         return lat, lon
 
     def close(self) -> None:
-        self.daemon.adapter.close()
+        if self in OPEN_HARNESSES:
+            OPEN_HARNESSES.remove(self)
+            self.daemon.adapter.close()
+            self.daemon.io.close()

@@ -24,7 +24,8 @@ BARO_FLTR_RNG band) or off the height gate (``air_data``), a negative or absurd 
 refused and counted (``rejected_samples``), never integrated. Refused pitot samples count
 toward the pitot's failure; a barometer with nothing through its gates for BARO_TIMEOUT_S is
 failed (``baro_ok``) and the height flown on GPS. A daemon restarted in flight ``restore``s
-home, the baro offset and the heading it saved.
+home, the baro offset and the heading it saved; its navigation filter takes its position from
+the first fix, as at any start.
 
 Home is the origin of the local frame: there is one, here, and everything above or about home
 reads it. ``move_home`` (DO_SET_HOME) re-centres the frame on the new home: the filters' positions
@@ -97,7 +98,7 @@ class Estimator:
         s.home = home
         if old is None:
             return 0.0, 0.0, 0.0
-        dn, de, dd = home.to_ned(old.lat0_deg, old.lon0_deg, old.alt0_m)
+        dn, de, dd = home.to_ned_height(old.lat0_deg, old.lon0_deg, old.alt0_m)
         self.navigation.shift(dn, de)
         s.north_m += dn
         s.east_m += de
@@ -169,7 +170,7 @@ class Estimator:
                 return  # home and the origin wait for a fix that passes the GPS checks
             s.home = LocalFrame(g.lat_deg, g.lon_deg, g.alt_msl_m)
             self.navigation.vel_ned_mps = g.vel_ned_mps
-        self._filter_fix(g, *s.home.to_ned(g.lat_deg, g.lon_deg, g.alt_msl_m))
+        self._filter_fix(g, *s.home.to_ned_height(g.lat_deg, g.lon_deg, g.alt_msl_m))
 
     def _filter_fix(self, g: GnssSample, north_m: float, east_m: float, down_m: float) -> None:
         s = self.state
@@ -221,7 +222,7 @@ class Estimator:
         self._before_output(t_us)
         self.navigation.output(s)
         if s.home is not None:
-            s.lat_deg, s.lon_deg, s.alt_msl_m = s.home.to_lla(s.north_m, s.east_m, s.down_m)
+            s.lat_deg, s.lon_deg, s.alt_msl_m = s.home.to_lla_height(s.north_m, s.east_m, s.down_m)
         return s
 
     def _before_output(self, t_us: int) -> None:
@@ -236,7 +237,7 @@ class TruthEstimator(Estimator):
         s, nav = self.state, self.navigation
         if s.home is None:
             return
-        nav.north_m, nav.east_m, s.down_m = s.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
+        nav.north_m, nav.east_m, s.down_m = s.home.to_ned_height(t.lat_deg, t.lon_deg, t.alt_msl_m)
         nav.vel_ned_mps = t.vel_ned_mps
         nav.unreleased = (0.0, 0.0, 0.0, 0.0)
         s.roll_rad, s.pitch_rad, s.yaw_rad = t.roll_rad, t.pitch_rad, t.yaw_rad

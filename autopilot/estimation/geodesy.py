@@ -72,3 +72,15 @@ class LocalFrame:
         y = y0 + r[0][1] * north_m + r[1][1] * east_m + r[2][1] * down_m
         z = z0 + r[0][2] * north_m + r[1][2] * east_m + r[2][2] * down_m
         return ecef_to_lla(x, y, z)
+
+    def to_ned_height(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+        """North and east on the tangent plane, down as the height below home (ArduPilot's
+        ``Location::get_distance_NED``): the altitude above home reads the same at any range,
+        where the tangent plane's own down leaves the ground by r^2 / 2R (25 m at 18 km)."""
+        north_m, east_m, _ = self.to_ned(lat_deg, lon_deg, self.alt0_m)
+        return north_m, east_m, self.alt0_m - alt_m
+
+    def to_lla_height(self, north_m: float, east_m: float, down_m: float) -> tuple[float, float, float]:
+        """The inverse of ``to_ned_height`` (the horizontal within r^3 / 2R^2: 0.07 m at 18 km)."""
+        lat_deg, lon_deg, _ = self.to_lla(north_m, east_m, 0.0)
+        return lat_deg, lon_deg, self.alt0_m - down_m

@@ -315,7 +315,7 @@ class Simulation:
         if self._log_rows != len(self._rows):
             columns: dict[str, list[float]] = {k: [] for k in TRUTH_FIELDS}
             for t, (aileron, elevator, rudder, throttle), (mean_wn, mean_we) in self._rows:
-                n, e, d = self.home.to_ned(t.lat_deg, t.lon_deg, t.alt_msl_m)
+                n, e, d = self.home.to_ned_height(t.lat_deg, t.lon_deg, t.alt_msl_m)
                 vn, ve, vd = t.vel_ned_mps
                 row = (
                     t.t_s,
