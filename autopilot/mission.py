@@ -27,6 +27,9 @@ __all__ = [
     "Mission",
     "MissionError",
     "NAV_COMMANDS",
+    "LOITER_COMMANDS",
+    "CONDITION_COMMANDS",
+    "DO_COMMANDS",
     "POSITION_COMMANDS",
     "COMMAND_NAMES",
     "MAX_ITEMS",
@@ -155,9 +158,37 @@ NAV_COMMANDS = {
     Cmd.NAV_RETURN_TO_LAUNCH,
     Cmd.NAV_TAKEOFF,
     Cmd.NAV_LAND,
+    Cmd.NAV_LOITER_TO_ALT,
+    Cmd.NAV_CONTINUE_AND_CHANGE_ALT,
+    Cmd.NAV_DELAY,
 }
-NO_POSITION = {Cmd.NAV_RETURN_TO_LAUNCH, Cmd.NAV_TAKEOFF}  # NAV items flown without their lat/lon
-SUPPORTED = NAV_COMMANDS | {Cmd.DO_JUMP, Cmd.DO_CHANGE_SPEED, Cmd.DO_SET_HOME, Cmd.DO_LAND_START}
+LOITER_COMMANDS = {Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TURNS, Cmd.NAV_LOITER_TIME, Cmd.NAV_LOITER_TO_ALT}
+# NAV items flown without their lat/lon (a takeoff climbs on its heading, a change of altitude
+# keeps the course, a delay waits where it is)
+NO_POSITION = {Cmd.NAV_RETURN_TO_LAUNCH, Cmd.NAV_TAKEOFF, Cmd.NAV_CONTINUE_AND_CHANGE_ALT, Cmd.NAV_DELAY}
+CONDITION_COMMANDS = {Cmd.CONDITION_DELAY, Cmd.CONDITION_DISTANCE}
+# the DO items the mission runs (AP_Mission's and ArduPlane's set for a plane without autotune)
+DO_COMMANDS = {
+    Cmd.DO_JUMP,
+    Cmd.DO_CHANGE_SPEED,
+    Cmd.DO_SET_HOME,
+    Cmd.DO_LAND_START,
+    Cmd.DO_GO_AROUND,
+    Cmd.JUMP_TAG,
+    Cmd.DO_JUMP_TAG,
+    Cmd.DO_SET_SERVO,
+    Cmd.DO_REPEAT_SERVO,
+    Cmd.DO_SET_RELAY,
+    Cmd.DO_REPEAT_RELAY,
+    Cmd.DO_SET_CAM_TRIGG_DIST,
+    Cmd.DO_DIGICAM_CONTROL,
+    Cmd.IMAGE_START_CAPTURE,
+    Cmd.IMAGE_STOP_CAPTURE,
+    Cmd.DO_FENCE_ENABLE,
+}
+SUPPORTED = NAV_COMMANDS | CONDITION_COMMANDS | DO_COMMANDS
+# QGroundControl writes IMAGE_STOP_CAPTURE's unused parameters as NaN (null); they are read as 0
+NAN_PARAMS_AS_ZERO = {Cmd.IMAGE_STOP_CAPTURE}
 AMSL_FRAMES = {Frame.GLOBAL, Frame.GLOBAL_INT}
 RELATIVE_FRAMES = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
 TERRAIN_FRAMES = {Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
@@ -268,7 +299,15 @@ class MissionItem:
             return self.param1 != 1.0
         if self.command == Cmd.DO_LAND_START:  # a marker; its position, when it has one, says where
             return not (self.lat_e7 == 0 and self.lon_e7 == 0)
+        if self.loiter_here:
+            return False
         return self.command in NAV_COMMANDS and self.command not in NO_POSITION
+
+    @property
+    def loiter_here(self) -> bool:
+        """A loiter at lat/lon 0, 0: ArduPlane loiters where the aircraft is when it starts
+        (and at its altitude when the relative altitude is 0 too)."""
+        return self.command in LOITER_COMMANDS and self.lat_e7 == 0 and self.lon_e7 == 0
 
     def describe(self) -> str:
         name = COMMAND_NAMES.get(self.command, str(self.command))
@@ -298,6 +337,8 @@ class MissionItem:
         for name in ("param1", "param2", "param3", "param4", "alt_m"):
             if name == "param4" and self.command in YAW_NAN_COMMANDS and math.isnan(self.param4):
                 continue  # the yaw, unset (QGroundControl sends NaN), as ArduPilot allows
+            if self.command in NAN_PARAMS_AS_ZERO and math.isnan(getattr(self, name)):
+                continue  # parameters the command does not read
             if not math.isfinite(getattr(self, name)):
                 raise MissionError(f"{where}: {name} is not finite", Result.INVALID, self.seq)
         if self.command == Cmd.NAV_TAKEOFF:
@@ -326,6 +367,12 @@ class MissionItem:
                     Result.INVALID_PARAM7,
                     self.seq,
                 )
+        if self.loiter_here or self.command == Cmd.NAV_CONTINUE_AND_CHANGE_ALT:
+            problem = frame_problem(self.frame)  # its altitude's frame
+            if problem:
+                raise MissionError(f"{where}: {problem}", Result.UNSUPPORTED_FRAME, self.seq)
+            if not ALT_RANGE_M[0] <= self.alt_m <= ALT_RANGE_M[1]:
+                raise MissionError(f"{where}: altitude {self.alt_m} m invalid", Result.INVALID_PARAM7, self.seq)
         if self.command == Cmd.NAV_LOITER_TURNS and not 0 < self.param1 <= 255:
             raise MissionError(f"{where}: turns {self.param1} outside 1..255", Result.INVALID_PARAM1, self.seq)
         if self.command == Cmd.NAV_LOITER_TIME and not 0 <= self.param1 <= 86400:
@@ -343,8 +390,63 @@ class MissionItem:
                 raise MissionError(f"{where}: DO_JUMP to itself", Result.INVALID_PARAM1, self.seq)
             if not -1 <= self.param2 <= 1000 or int(self.param2) != self.param2:
                 raise MissionError(f"{where}: repeat count {self.param2} invalid", Result.INVALID_PARAM2, self.seq)
-        if self.command == Cmd.DO_CHANGE_SPEED and not (-1 <= self.param2 <= 60):
+        if self.command == Cmd.DO_CHANGE_SPEED and not (-2 <= self.param2 <= 60):
             raise MissionError(f"{where}: speed {self.param2} m/s invalid", Result.INVALID_PARAM2, self.seq)
+        self._validate_params(where)
+
+    def _validate_params(self, where: str) -> None:
+        """The parameters ArduPlane reads, in the ranges it stores them in."""
+        c, seq = self.command, self.seq
+
+        def refuse(text: str, result: int) -> None:
+            raise MissionError(f"{where}: {text}", result, seq)
+
+        if c == Cmd.NAV_WAYPOINT:
+            if not 0 <= self.param2 <= 255:
+                refuse(f"acceptance radius {self.param2:g} m outside 0..255", Result.INVALID_PARAM2)
+            if not 0 <= self.param3 <= 255:
+                refuse(f"pass-by distance {self.param3:g} m outside 0..255", Result.INVALID_PARAM3)
+        if c == Cmd.NAV_LOITER_TO_ALT and abs(self.param2) > 5000:
+            refuse(f"loiter radius {self.param2:g} m too large", Result.INVALID_PARAM2)
+        if c == Cmd.NAV_CONTINUE_AND_CHANGE_ALT and self.param1 not in (0.0, 1.0, 2.0):
+            refuse(f"p1 {self.param1:g}: 0 (either), 1 (climb) or 2 (descend)", Result.INVALID_PARAM1)
+        if c in (Cmd.NAV_DELAY, Cmd.CONDITION_DELAY) and not 0 <= self.param1 <= 86400:
+            # NAV_DELAY's p1 -1 (a time of day in p2..p4) needs a UTC clock the vehicle does not keep
+            refuse(f"delay {self.param1:g} s outside 0..86400", Result.INVALID_PARAM1)
+        if c == Cmd.CONDITION_DISTANCE and not 0 <= self.param1 <= 100_000:
+            refuse(f"distance {self.param1:g} m outside 0..100000", Result.INVALID_PARAM1)
+        if c == Cmd.DO_CHANGE_SPEED and self.param1 not in (0.0, 1.0):
+            refuse(f"speed type {self.param1:g}: 0 (airspeed) or 1 (ground speed)", Result.INVALID_PARAM1)
+        if c == Cmd.DO_CHANGE_SPEED and not 0 <= self.param3 <= 100 and self.param3 != -1:
+            refuse(f"throttle {self.param3:g} % outside 0..100", Result.INVALID_PARAM3)
+        if c in (Cmd.JUMP_TAG, Cmd.DO_JUMP_TAG) and not (0 <= self.param1 <= 65535 and self.param1 == int(self.param1)):
+            refuse(f"tag {self.param1:g} not an integer 0..65535", Result.INVALID_PARAM1)
+        if c == Cmd.DO_JUMP_TAG and not (-1 <= self.param2 <= 1000 and self.param2 == int(self.param2)):
+            refuse(f"repeat count {self.param2:g} invalid", Result.INVALID_PARAM2)
+        if c in (Cmd.DO_SET_SERVO, Cmd.DO_REPEAT_SERVO):
+            if not (1 <= self.param1 <= 32 and self.param1 == int(self.param1)):
+                refuse(f"servo output {self.param1:g} outside 1..32", Result.INVALID_PARAM1)
+            if not 0 <= self.param2 <= 3000:
+                refuse(f"pulse {self.param2:g} us outside 0..3000", Result.INVALID_PARAM2)
+        if c in (Cmd.DO_SET_RELAY, Cmd.DO_REPEAT_RELAY) and not (
+            0 <= self.param1 <= 15 and self.param1 == int(self.param1)
+        ):
+            refuse(f"relay {self.param1:g} outside 0..15", Result.INVALID_PARAM1)
+        if c == Cmd.DO_SET_RELAY and self.param2 not in (0.0, 1.0, 2.0):
+            refuse(f"relay state {self.param2:g}: 0 (off), 1 (on) or 2 (toggle)", Result.INVALID_PARAM2)
+        repeat = {Cmd.DO_REPEAT_SERVO: (self.param3, self.param4), Cmd.DO_REPEAT_RELAY: (self.param2, self.param3)}
+        if c in repeat:
+            count, period = repeat[c]
+            if not (1 <= count <= 1000 and count == int(count)):
+                refuse(f"repeat count {count:g} outside 1..1000", Result.INVALID_PARAM3)
+            if not 0 < period <= 3600:
+                refuse(f"period {period:g} s outside 0..3600", Result.INVALID_PARAM4)
+        if c == Cmd.DO_SET_CAM_TRIGG_DIST and not 0 <= self.param1 <= 10_000:
+            refuse(f"trigger distance {self.param1:g} m outside 0..10000", Result.INVALID_PARAM1)
+        if c == Cmd.IMAGE_START_CAPTURE and (self.param2 < 0 or self.param3 < 0):
+            refuse("interval and count must not be negative", Result.INVALID_PARAM2)
+        if c == Cmd.DO_FENCE_ENABLE and self.param1 not in (0.0, 1.0, 2.0):
+            refuse(f"p1 {self.param1:g}: 0 (off), 1 (on) or 2 (floor off)", Result.INVALID_PARAM1)
 
 
 def _check_jump_cycles(items: list[MissionItem]) -> None:

@@ -177,6 +177,7 @@ class Vehicle:
         self.follower: guidance.PathFollower | None = None
         self.path_offset_ne = (0.0, 0.0)
         self.airspeed_target = params["TRIM_ARSPD"]
+        self.min_groundspeed_mps = 0.0  # DO_CHANGE_SPEED's ground speed (ArduPlane's MIN_GNDSPD)
         self.last_gcs_heartbeat_us: int | None = None
         self.nav: NavState = self.estimator.state
         self.last_imu: tuple | None = None
@@ -333,6 +334,9 @@ class Vehicle:
             d.airspeed_mps = self.airspeed_target
             if not math.isnan(out.airspeed_ref_mps):
                 d.airspeed_mps = min(max(out.airspeed_ref_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
+            if self.min_groundspeed_mps > 0.0:  # fly faster through the air to keep the ground speed
+                short = self.min_groundspeed_mps - self.nav.ground_speed_mps
+                d.airspeed_mps = min(max(d.airspeed_mps, self.nav.airspeed_mps + short), self.params["ARSPD_MAX"])
         self._progress(out, now_us)
 
     def control(self, now_us: int) -> None:
@@ -471,7 +475,7 @@ class Vehicle:
         self.armed = state.armed
         home = self.nav.home
         if state.guided_lat_deg is not None and state.guided_lon_deg is not None and home is not None:
-            self.guided_target = home.to_ned(state.guided_lat_deg, state.guided_lon_deg, home.alt0_m)[:2]
+            self.guided.target = home.to_ned(state.guided_lat_deg, state.guided_lon_deg, home.alt0_m)[:2]
         self.demands.alt_rel_m = state.alt_demand_m
         self._rebase_mission_home()
         if len(self.missions) > 1:

@@ -48,7 +48,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from autopilot.guidance.paths import Circle, Path, PathSpecError, Waypoints
-from autopilot.mission import MAX_ITEMS, Cmd, Mission, MissionItem
+from autopilot.mission import CONDITION_COMMANDS, MAX_ITEMS, NAV_COMMANDS, Cmd, Mission, MissionItem
 
 __all__ = ["MissionRunner", "Leg", "MissionWalkError", "MAX_RUN", "MIN_LEG_M"]
 
@@ -56,6 +56,10 @@ MAX_RUN = 16  # waypoints per path
 MIN_LEG_M = 1.0  # a waypoint this close to the previous point is reached with it
 LOITER_CAPTURE_M = 30.0
 MIN_LOITER_RADIUS_M = 50.0
+ALT_REACHED_M = 5.0  # a loiter to an altitude, a change of altitude "either way": within this
+HEADING_LINED_UP_RAD = math.radians(10.0)  # a loiter's heading exit, as ArduPlane's
+COURSE_LEG_M = 100_000.0  # NAV_CONTINUE_AND_CHANGE_ALT: the course flown on, far ahead
+JUMPS = {Cmd.DO_JUMP, Cmd.DO_JUMP_TAG}
 
 
 class MissionWalkError(RuntimeError):
@@ -63,14 +67,28 @@ class MissionWalkError(RuntimeError):
 
 
 @dataclass
+class Flight:
+    """What the runner reads of the aircraft each cycle (position in the home frame)."""
+
+    here_ne: tuple[float, float]
+    alt_rel_m: float
+    course_rad: float
+    ground_speed_mps: float
+    armed: bool
+
+
+@dataclass
 class Leg:
-    kind: str  # "waypoints", "loiter", "rtl", "home", "takeoff", "land"
+    kind: str  # "waypoints", "loiter", "course", "delay", "rtl", "home", "takeoff", "land"
     path: Path | None = None
     alt_rel_m: float | None = None  # of the waypoint flown toward
     seqs: list[int] = field(default_factory=list)  # waypoints on the path, in order
     marks: list[float] = field(default_factory=list)  # path parameter at which each is reached
     item: MissionItem | None = None  # the loiter item
     reason: str = ""
+    centre_ne: tuple[float, float] | None = None  # a loiter's centre (a loiter "here": where it began)
+    accept_m: list[float] = field(default_factory=list)  # each waypoint's acceptance radius (0: the mark)
+    points: list[tuple[float, float]] = field(default_factory=list)  # each waypoint's position
 
 
 NeFn = Callable[[MissionItem], tuple[float, float]]
@@ -93,6 +111,13 @@ class MissionRunner:
         self.leg: Leg | None = None
         self.started = False  # a leg of this mission has been flown
         self._loiter_started_us: int | None = None
+        self._loiter_done = False  # its time, turns or altitude done: waiting for the heading exit
+        self._delay_started_us: int | None = None
+        # the DO items after the current NAV item run while it is flown (AP_Mission's do list)
+        self.nav_index: int | None = None
+        self.do_index = 0
+        self._gate_since_us: int | None = None
+        self.last_point: tuple[int, tuple[float, float]] | None = None  # (NAV seq, where it ended)
 
     def _reach(self, seq: int) -> None:
         self.reached.append(seq)
@@ -123,6 +148,7 @@ class MissionRunner:
             self.started = False
         self.jump_counts.clear()
         self.leg = None
+        self.nav_index = self.last_point = None
         return True
 
     def set_current(self, seq: int) -> bool:
@@ -130,18 +156,21 @@ class MissionRunner:
             return False
         self.index = max(seq, 1) if len(self.mission) > 1 else 0
         self.leg = None
+        self.nav_index = self.last_point = None
         return True
 
     # --- items to paths ----------------------------------------------------------------------
     def next_leg(
         self,
-        here_ne: tuple[float, float],
+        flight: Flight,
         item_ne: NeFn,
         wp_radius_m: float,
         loiter_radius_m: float,
-        change_speed: Callable[[float], None],
+        execute: Callable[[MissionItem], None],
         alt_rel: AltFn,
     ) -> Leg:
+        """The leg of the NAV item from the current index on. DO items the walk passes (the
+        mission's start, a jump's target) run at once; a CONDITION there gates nothing."""
         items = self.mission.items
         self.started = True
         for _ in range(len(items) + 1):
@@ -149,49 +178,141 @@ class MissionRunner:
                 self.leg = Leg("rtl", reason="mission complete")
                 return self.leg
             item = items[self.index]
-            if item.command == Cmd.DO_CHANGE_SPEED:
-                if item.param2 > 0:
-                    change_speed(item.param2)
-                self._reach(self.index)
-                self.index += 1
-            elif item.command == Cmd.DO_JUMP:
-                done = self.jump_counts.get(item.seq, 0)
-                if item.param2 < 0 or done < item.param2:
-                    self.jump_counts[item.seq] = done + 1
-                    self.index = int(item.param1)
-                else:
-                    self.index += 1
-            elif item.command == Cmd.DO_SET_HOME:
+            c = item.command
+            if c in JUMPS:
+                self._jump(item)
+            elif c == Cmd.DO_SET_HOME:
                 self._reach(self.index)
                 self.index += 1
                 self.leg = Leg("home", item=item)
                 return self.leg
-            elif item.command == Cmd.NAV_RETURN_TO_LAUNCH:
-                self.leg = Leg("rtl", reason="mission RTL")
-                return self.leg
-            elif item.command == Cmd.NAV_TAKEOFF:
-                self.leg = Leg("takeoff", None, alt_rel(item), [self.index], [], item)
-                return self.leg
-            elif item.command == Cmd.NAV_LAND:
-                self.leg = Leg("land", None, alt_rel(item), [self.index], [], item)
-                return self.leg
-            elif item.command == Cmd.DO_LAND_START:
+            elif c not in NAV_COMMANDS:
+                if c not in CONDITION_COMMANDS:
+                    execute(item)
                 self._reach(self.index)
                 self.index += 1
-            elif item.command == Cmd.NAV_WAYPOINT:
-                leg = self._waypoint_leg(here_ne, item_ne, wp_radius_m, alt_rel)
+            elif c == Cmd.NAV_DELAY and flight.armed:
+                self._reach(self.index)  # as Plane: a delay is only kept on the ground, disarmed
+                self.index = self._end_of_dos(self.index)
+            else:
+                leg = self._nav_leg(item, flight, item_ne, wp_radius_m, loiter_radius_m, alt_rel)
                 if leg is not None:
+                    self._begin_nav(leg.seqs[0] if leg.seqs else self.index)
                     self.leg = leg
                     return leg
-            else:
-                n, e = item_ne(item)
-                radius = max(abs(item.param3) or loiter_radius_m, MIN_LOITER_RADIUS_M)
-                self._loiter_started_us = None
-                self.leg = Leg("loiter", Circle(n, e, radius, item.param3 >= 0), alt_rel(item), [self.index], [], item)
-                return self.leg
         raise MissionWalkError(f"mission walk from item {self.index} found no waypoint in {len(items) + 1} steps")
 
+    def _nav_leg(
+        self,
+        item: MissionItem,
+        flight: Flight,
+        item_ne: NeFn,
+        wp_radius_m: float,
+        loiter_radius_m: float,
+        alt_rel: AltFn,
+    ) -> Leg | None:
+        c, seq = item.command, self.index
+        if c == Cmd.NAV_RETURN_TO_LAUNCH:
+            return Leg("rtl", reason="mission RTL")
+        if c == Cmd.NAV_TAKEOFF:
+            return Leg("takeoff", None, alt_rel(item), [seq], [], item)
+        if c == Cmd.NAV_LAND:
+            return Leg("land", None, alt_rel(item), [seq], [], item)
+        if c == Cmd.NAV_WAYPOINT:
+            return self._waypoint_leg(flight.here_ne, item_ne, wp_radius_m, alt_rel)
+        if c == Cmd.NAV_DELAY:
+            self._delay_started_us = None
+            return Leg("delay", None, None, [seq], [], item)
+        if c == Cmd.NAV_CONTINUE_AND_CHANGE_ALT:
+            n, e = flight.here_ne
+            ahead = (n + COURSE_LEG_M * math.cos(flight.course_rad), e + COURSE_LEG_M * math.sin(flight.course_rad))
+            return Leg("course", Waypoints([flight.here_ne, ahead], wp_radius_m), alt_rel(item), [seq], [], item)
+        # a loiter: its radius (p3, LOITER_TO_ALT's p2), negative counter-clockwise; 0, 0 is here
+        signed = item.param2 if c == Cmd.NAV_LOITER_TO_ALT else item.param3
+        radius = max(abs(signed) or loiter_radius_m, MIN_LOITER_RADIUS_M)
+        centre = flight.here_ne if item.loiter_here else item_ne(item)
+        alt = flight.alt_rel_m if item.loiter_here and item.alt_m == 0.0 else alt_rel(item)
+        self._loiter_started_us, self._loiter_done = None, False
+        return Leg("loiter", Circle(*centre, radius, signed >= 0), alt, [seq], [], item, centre_ne=centre)
+
+    def _jump(self, item: MissionItem) -> None:
+        """DO_JUMP (to an index) or DO_JUMP_TAG (to a JUMP_TAG), p2 times (-1: forever); a
+        tag no JUMP_TAG carries is passed."""
+        target: int | None = int(item.param1)
+        if item.command == Cmd.DO_JUMP_TAG:
+            target = next(
+                (
+                    k
+                    for k, it in enumerate(self.mission.items)
+                    if it.command == Cmd.JUMP_TAG and it.param1 == item.param1
+                ),
+                None,
+            )
+        done = self.jump_counts.get(item.seq, 0)
+        if target is not None and (item.param2 < 0 or done < item.param2):
+            self.jump_counts[item.seq] = done + 1
+            self.index = target
+            self.nav_index = self.last_point = None  # the items jumped to run again
+        else:
+            self.index += 1
+
+    def _end_of_dos(self, nav: int) -> int:
+        """The index after NAV item ``nav``'s DO list: the next NAV item or jump."""
+        items, j = self.mission.items, nav + 1
+        while j < len(items) and items[j].command not in NAV_COMMANDS and items[j].command not in JUMPS:
+            j += 1
+        return j
+
+    def _begin_nav(self, seq: int) -> None:
+        if self.nav_index != seq:
+            self.nav_index, self.do_index, self._gate_since_us = seq, seq + 1, None
+
+    def _nav_done(self, seq: int, ended_at: tuple[float, float] | None = None) -> None:
+        """NAV item ``seq`` is done (at ``ended_at``, where known): the walk goes on after its
+        DO list (the DO items a CONDITION still held are skipped, as AP_Mission's when the
+        next NAV item loads)."""
+        self._reach(seq)
+        self.index = self._end_of_dos(seq)
+        self.last_point = (seq, ended_at) if ended_at is not None else None
+
+    def run_dos(self, now_us: int, target_distance_m: float | None, execute: Callable[[MissionItem], None]) -> None:
+        """Run the current NAV item's DO items, each once, up to a CONDITION that holds them:
+        CONDITION_DELAY (p1 s from when it is met) or CONDITION_DISTANCE (p1 m to the NAV
+        item's target)."""
+        items = self.mission.items
+        if self.nav_index is None:
+            return
+        for _ in range(len(items)):
+            j = self.do_index
+            if j >= len(items) or items[j].command in NAV_COMMANDS or items[j].command in JUMPS:
+                return
+            item = items[j]
+            if item.command in CONDITION_COMMANDS:
+                if self._gate_since_us is None:
+                    self._gate_since_us = now_us
+                if item.command == Cmd.CONDITION_DELAY:
+                    met = (now_us - self._gate_since_us) * 1e-6 >= item.param1
+                else:
+                    met = target_distance_m is not None and target_distance_m < item.param1
+                if not met:
+                    return
+                self._gate_since_us = None
+            elif item.command == Cmd.DO_SET_HOME:
+                self._reach(j)
+                self.do_index = j + 1
+                execute(item)  # moves the frame: the leg is rebuilt, this list goes on
+                return
+            else:
+                execute(item)
+            self._reach(j)
+            self.do_index = j + 1
+
     def _previous_point(self, here_ne: tuple[float, float], item_ne: NeFn) -> tuple[float, float]:
+        """Where the leg to the current item starts: where the NAV item before ended (a
+        waypoint, a loiter's centre or, with its cross-track exit, the exit point), else the
+        positioned NAV item before, else the aircraft."""
+        if self.last_point is not None and self.last_point[0] < self.index:
+            return self.last_point[1]
         item = self.previous_nav()
         return item_ne(item) if item is not None else here_ne
 
@@ -199,7 +320,7 @@ class MissionRunner:
         """The positioned NAV item before the current one (a landing's approach starts there)."""
         for k in range(self.index - 1, 0, -1):
             it = self.mission.items[k]
-            if it.command in (Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TIME, Cmd.NAV_LOITER_TURNS):
+            if it.command in NAV_COMMANDS and it.has_position and it.command != Cmd.NAV_LAND:
                 return it
         return None
 
@@ -207,12 +328,13 @@ class MissionRunner:
         item = self.previous_nav()
         return item.seq if item is not None else None
 
-    def landing_start(self, here_ne: tuple[float, float], item_ne: NeFn) -> int | None:
-        """The nearest DO_LAND_START (by its own position, or the next NAV item's when it has
-        none, as ArduPilot's AP_Mission), or None."""
+    def landing_start(self, here_ne: tuple[float, float], item_ne: NeFn, marker: int = Cmd.DO_LAND_START) -> int | None:
+        """The nearest DO_LAND_START (or other ``marker``: DO_GO_AROUND, where an aborted
+        landing resumes) by its own position, or the next NAV item's when it has none, as
+        ArduPilot's AP_Mission; or None."""
         items, best, best_d = self.mission.items, None, math.inf
         for k in range(1, len(items)):
-            if items[k].command != Cmd.DO_LAND_START:
+            if items[k].command != marker:
                 continue
             where = items[k] if items[k].has_position else None
             if where is None:
@@ -232,6 +354,7 @@ class MissionRunner:
         seq_points: list[tuple[int, int]] = []  # (seq, index into points)
         path: Waypoints | None = None  # the path through points, once it has two
         j = self.index
+        passby_end: tuple[float, float] | None = None  # the point p3 metres past the run's last waypoint
         while j < len(items) and items[j].command == Cmd.NAV_WAYPOINT and len(points) <= MAX_RUN:
             p = item_ne(items[j])
             if math.dist(p, points[-1]) < MIN_LEG_M:
@@ -245,55 +368,152 @@ class MissionRunner:
             points.append(p)
             seq_points.append((j, len(points) - 1))
             j += 1
+            passby, accept = items[j - 1].param3, items[j - 1].param2
+            if passby > 0 or 0 < accept < radius_m:
+                # ArduPlane flies on past it (pass-by) or turns only within its acceptance
+                # radius: no turn is cut here, the run ends at it
+                if passby > 0:
+                    (n0, e0), (n1, e1) = points[-2], p
+                    d = math.dist(points[-2], p)
+                    passby_end = (n1 + (n1 - n0) / d * passby, e1 + (e1 - e0) / d * passby)
+                    path = Waypoints([*points, passby_end], radius_m)
+                break
         if path is None:
             for seq, _ in seq_points:
                 self._reach(seq)
             self.index = j
+            self.last_point = (j - 1, points[-1])
             return None
+        last = len(points) - 1
         marks = [
-            path.t_start if k == 0 else path.t_end if k == len(points) - 1 else path.nearest(*points[k])
+            path.t_start if k == 0 else path.t_end if k == last and passby_end is None else path.nearest(*points[k])
             for _, k in seq_points
         ]
-        return Leg("waypoints", path, alt_rel(items[self.index]), [s for s, _ in seq_points], marks)
+        if passby_end is not None:
+            marks[-1] = path.t_end  # reached past the waypoint, at the pass-by point's finish line
+        return Leg(
+            "waypoints",
+            path,
+            alt_rel(items[self.index]),
+            [s for s, _ in seq_points],
+            marks,
+            accept_m=[items[s].param2 for s, _ in seq_points],
+            points=[points[k] for _, k in seq_points],
+        )
 
     # --- progress ------------------------------------------------------------------------------
     def item_done(self) -> None:
-        """The current NAV item is done (a takeoff at its altitude): walk on from the next."""
-        self._reach(self.index)
-        self.index += 1
+        """The current NAV item is done (a takeoff at its altitude): walk on after its DO items."""
+        self._nav_done(self.index)
         self.leg = None
 
     def progress(
-        self, reference_t: float, track_error_m: float, now_us: int, ground_speed_mps: float, loiter_radius_m: float
+        self,
+        reference_t: float,
+        track_error_m: float,
+        now_us: int,
+        flight: Flight,
+        loiter_radius_m: float,
+        next_ne: tuple[float, float] | None,
     ) -> bool:
-        """Account for the flight along the current leg; True when the leg is done (build the next)."""
+        """Account for the flight along the current leg; True when the leg is done (build the
+        next). ``next_ne``: the position of the NAV item after the current one (a loiter's
+        heading exit lines up with it)."""
         leg = self.leg
         if leg is None:
             return True
         if leg.kind == "waypoints":
-            while leg.seqs and reference_t >= leg.marks[0] - 1.0:
+            while leg.seqs and (
+                reference_t >= leg.marks[0] - 1.0
+                or (leg.accept_m[0] > 0 and math.dist(flight.here_ne, leg.points[0]) <= leg.accept_m[0])
+            ):
                 seq = leg.seqs.pop(0)
                 leg.marks.pop(0)
-                self._reach(seq)
-                self.index = seq + 1
+                leg.accept_m.pop(0)
+                point = leg.points.pop(0)
                 if leg.seqs:
+                    self._reach(seq)
+                    self.index = seq + 1
+                    self._begin_nav(self.index)
                     leg.alt_rel_m = self.mission.items[leg.seqs[0]].alt_m  # the next waypoint's
+                else:
+                    self._nav_done(seq, point)
             return not leg.seqs
-        if leg.kind != "loiter" or leg.item is None:
+        if leg.kind == "course" and leg.item is not None and leg.alt_rel_m is not None:
+            if _altitude_reached(leg.item.param1, flight.alt_rel_m, leg.alt_rel_m):
+                self._nav_done(self.index, flight.here_ne)
+                return True
+            return False
+        if leg.kind != "loiter" or leg.item is None or leg.centre_ne is None:
             return False
         item = leg.item
+        if not self._loiter_done:
+            self._loiter_done = self._loiter_condition(item, leg, track_error_m, now_us, flight, loiter_radius_m)
+            if not self._loiter_done:
+                return False
+        heading_exit = item.param1 if item.command == Cmd.NAV_LOITER_TO_ALT else item.param4
+        if heading_exit and next_ne is not None and not _lined_up(flight, leg.centre_ne, next_ne, leg):
+            return False
+        self._nav_done(self.index, flight.here_ne if item.param4 else leg.centre_ne)
+        return True
+
+    def _loiter_condition(
+        self, item: MissionItem, leg: Leg, track_error_m: float, now_us: int, flight: Flight, loiter_radius_m: float
+    ) -> bool:
+        """The loiter's own end: its time or turns on the circle, or its altitude (NAV_LOITER_UNLIM: never)."""
+        if item.command == Cmd.NAV_LOITER_TO_ALT:
+            return leg.alt_rel_m is not None and abs(flight.alt_rel_m - leg.alt_rel_m) <= ALT_REACHED_M
         if abs(track_error_m) > LOITER_CAPTURE_M and self._loiter_started_us is None:
             return False
         if self._loiter_started_us is None:
             self._loiter_started_us = now_us
         elapsed_s = (now_us - self._loiter_started_us) * 1e-6
-        done = False
         if item.command == Cmd.NAV_LOITER_TIME:
-            done = elapsed_s >= item.param1
-        elif item.command == Cmd.NAV_LOITER_TURNS:
+            return elapsed_s >= item.param1
+        if item.command == Cmd.NAV_LOITER_TURNS:
             radius = max(abs(item.param3) or loiter_radius_m, MIN_LOITER_RADIUS_M)
-            done = elapsed_s * max(ground_speed_mps, 1.0) >= item.param1 * math.tau * radius
-        if done:
-            self._reach(self.index)
-            self.index += 1
-        return done
+            return elapsed_s * max(flight.ground_speed_mps, 1.0) >= item.param1 * math.tau * radius
+        return False
+
+    def delay_done(self, now_us: int, armed: bool) -> bool:
+        """A NAV_DELAY leg: done once p1 seconds have passed disarmed (at once armed, as Plane)."""
+        leg = self.leg
+        if leg is None or leg.kind != "delay" or leg.item is None:
+            return False
+        if self._delay_started_us is None:
+            self._delay_started_us = now_us
+        if armed or (now_us - self._delay_started_us) * 1e-6 >= leg.item.param1:
+            self._nav_done(self.index)
+            self.leg = None
+            return True
+        return False
+
+    def next_nav_item(self) -> MissionItem | None:
+        """The positioned NAV item after the current one, past DO items (no jumps followed)."""
+        items = self.mission.items
+        for k in range(self._end_of_dos(self.index), len(items)):
+            if items[k].command in JUMPS:
+                return None
+            if items[k].command in NAV_COMMANDS:
+                return items[k] if items[k].has_position else None
+        return None
+
+
+def _altitude_reached(kind: float, alt_m: float, target_m: float) -> bool:
+    """NAV_CONTINUE_AND_CHANGE_ALT's p1: 1 climb to it, 2 descend to it, 0 either (within 5 m)."""
+    if kind == 1.0:
+        return alt_m >= target_m
+    if kind == 2.0:
+        return alt_m <= target_m
+    return abs(alt_m - target_m) <= ALT_REACHED_M
+
+
+def _lined_up(flight: Flight, centre: tuple[float, float], next_ne: tuple[float, float], leg: Leg) -> bool:
+    """ArduPlane's heading exit: the course points at the next waypoint within 10 degrees
+    (at once when that waypoint lies inside the circle)."""
+    assert isinstance(leg.path, Circle)
+    if math.dist(centre, next_ne) <= leg.path.radius:
+        return True
+    bearing = math.atan2(next_ne[1] - flight.here_ne[1], next_ne[0] - flight.here_ne[0])
+    error = (bearing - flight.course_rad + math.pi) % math.tau - math.pi
+    return abs(error) <= HEADING_LINED_UP_RAD

@@ -13,7 +13,7 @@ import pytest
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem, read_wpl, write_wpl
+from autopilot.mission import Cmd, Frame, Mission, MissionItem, read_wpl, write_wpl
 from minave.cli import main
 from sitl.runners.mission_files import Plan, plan_json, read_mission_file, read_plan, write_mission_file, write_plan
 
@@ -239,12 +239,10 @@ def test_a_jump_into_a_landing_pattern_keeps_it_as_simple_items(tmp_path):
     assert [it["type"] for it in doc["mission"]["items"]] == ["SimpleItem"] * 6
 
 
-def test_the_vehicle_accepts_the_flattened_survey_once_it_flies_its_commands(tmp_path):
-    """The file carries every command; the store decides (today it refuses the ones it does not fly)."""
+def test_the_vehicle_accepts_the_flattened_survey_with_its_camera_and_landing_pattern(tmp_path):
+    """Takeoff, camera triggering, QGC's IMAGE_STOP_CAPTURE with null parameters, the landing pattern."""
     plan = read_plan(write_doc(tmp_path, plan_doc()))
-    with pytest.raises(MissionError) as refused:
-        Mission.from_items(list(plan.mission))
-    assert "cmd 206 (DO_SET_CAM_TRIGG_DIST)" in str(refused.value)
+    assert len(Mission.from_items(list(plan.mission))) == len(plan.mission)
 
 
 # --- QGC WPL 110 as pymavlink's mavwp reads and writes it ----------------------------------------
@@ -441,4 +439,4 @@ def test_convert_writes_either_format_from_either(tmp_path, capsys):
     assert main(["mission", "show", str(src)]) == 0
     shown = capsys.readouterr().out
     assert "LOITER_TO_ALT" in shown and "fence   9 5000" in shown and "rally   1 5100" in shown
-    assert "the vehicle would refuse it: Mission refused: #4 cmd 206 (DO_SET_CAM_TRIGG_DIST)" in shown
+    assert "would refuse" not in shown

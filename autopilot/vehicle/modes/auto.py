@@ -7,7 +7,9 @@ path flown to its end becomes LOITER there. A NAV_TAKEOFF leg is a takeoff
 item is reached and the walk goes on from where the aircraft is (no cross-track to the
 next leg, as ArduPlane clears it). A NAV_LAND leg is a landing (``vehicle.landing``) from the
 previous waypoint (or from here); a go-around's climb done, the mission goes on at the
-nearest DO_LAND_START, else at the NAV item before the landing."""
+nearest DO_GO_AROUND item, else the nearest DO_LAND_START, else at the NAV item before the
+landing. The current NAV item's DO items run each cycle (``MissionRunner.run_dos``) through
+``mission_commands.run_do``; a NAV_DELAY leg waits with the throttle shut."""
 
 from __future__ import annotations
 
@@ -24,7 +26,8 @@ from autopilot.vehicle.landing import (
     Landing,
     Stage,
 )
-from autopilot.vehicle.mission_runner import Leg
+from autopilot.vehicle.mission_commands import run_do
+from autopilot.vehicle.mission_runner import Flight, Leg
 from autopilot.vehicle.modes.base import FlightMode, Mode, ModeReason, Severity
 from autopilot.vehicle.takeoff import Takeoff
 
@@ -82,7 +85,9 @@ class AutoMode(FlightMode):
         if landing.aborted:
             self.landing = self.landing_leg = None
             runner = v.missions
-            resume = runner.landing_start(v.here_ne(), self.item_ne)
+            resume = runner.landing_start(v.here_ne(), self.item_ne, Cmd.DO_GO_AROUND)
+            if resume is None:
+                resume = runner.landing_start(v.here_ne(), self.item_ne)
             if resume is None:
                 resume = runner.previous_nav_index()
             runner.set_current(resume if resume is not None else 1)
@@ -102,7 +107,12 @@ class AutoMode(FlightMode):
             self._fly_landing(now_us, dt)
             return
         if self.takeoff is None:
+            leg = v.missions.leg
+            if leg is not None and leg.kind == "delay":
+                self._delay(now_us)
+                return
             v.fly_path(now_us, dt)  # may walk onto a NAV_TAKEOFF (it flies from this cycle on) or a NAV_LAND
+            self._run_dos(now_us)
             if self.takeoff is None:
                 return
         takeoff = self.takeoff
@@ -117,6 +127,33 @@ class AutoMode(FlightMode):
             d.pitch_min_rad, d.throttle = None, None
             v.missions.item_done()
             v.drop_path()
+
+    def _delay(self, now_us: int) -> None:
+        """NAV_DELAY: on the ground, disarmed, wings level and the throttle shut until it ends."""
+        v = self.v
+        d = v.demands
+        d.roll_rad, d.throttle = 0.0, 0.0
+        if v.missions.delay_done(now_us, v.armed):
+            v.drop_path()
+
+    def _run_dos(self, now_us: int) -> None:
+        v = self.v
+        runner = v.missions
+        if not runner.active or runner.nav_index is None or v.nav.home is None:
+            return
+        target = runner.mission.items[runner.nav_index]
+        distance = math.dist(v.here_ne(), self.item_ne(target)) if target.has_position else None
+        runner.run_dos(now_us, distance, self._execute)
+
+    def _execute(self, item: MissionItem) -> None:
+        """One DO item; one the vehicle cannot run is skipped, said as ArduPlane says it."""
+        why = run_do(self.v, item)
+        if why is not None:
+            self.v.say(Severity.WARNING, f"Skipping invalid cmd #{item.seq}: {why}")
+
+    def flight(self) -> Flight:
+        v = self.v
+        return Flight(v.here_ne(), v.nav.alt_rel_m, v.nav.course_rad, v.nav.ground_speed_mps, v.armed)
 
     # --- the path ---------------------------------------------------------------------------
     def path(self) -> Path | None:
@@ -138,13 +175,15 @@ class AutoMode(FlightMode):
     def _mission_path(self) -> Path | None:
         v, p = self.v, self.v.params
         leg = v.missions.next_leg(
-            v.here_ne(), self.item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._mission_speed, self.item_alt_rel
+            self.flight(), self.item_ne, p["WP_RADIUS"], p["LOITER_RAD"], self._execute, self.item_alt_rel
         )
+        if leg.kind == "delay":
+            return None  # update waits it out
         if leg.kind == "rtl":
             v.modes.request(Mode.RTL, leg.reason, v.position_ok, ModeReason.MISSION_END)
             return None
         if leg.kind == "home" and leg.item is not None:
-            self._mission_sets_home(leg.item)
+            self._execute(leg.item)
             return None  # the next cycle walks on in the moved frame
         if leg.kind == "takeoff" and leg.item is not None and leg.alt_rel_m is not None:
             self.takeoff, self.takeoff_leg = Takeoff(v, leg.alt_rel_m, leg.item.param1), leg
@@ -172,19 +211,6 @@ class AutoMode(FlightMode):
         abort_alt = item.param1 if item.param1 > 0.0 else takeoff_alt
         return Landing(v, land_ne, land_alt_m, start_ne, start_alt, abort_alt, takeoff_pitch or DEFAULT_ABORT_PITCH_DEG)
 
-    def _mission_sets_home(self, item: MissionItem) -> None:
-        v = self.v
-        if item.param1 == 1.0:
-            ok, text = v.set_home_here()
-        else:
-            ok, text = v.set_home(item.lat_deg, item.lon_deg, item.alt_m, item.frame)
-        if not ok:
-            v.say(Severity.WARNING, f"Mission item {item.seq}: {text}")
-
-    def _mission_speed(self, speed_mps: float) -> None:
-        p = self.v.params
-        self.v.airspeed_target = min(max(speed_mps, p["ARSPD_MIN"]), p["ARSPD_MAX"])
-
     def item_ne(self, item: MissionItem) -> tuple[float, float]:
         home = self.v.nav.home
         assert home is not None
@@ -204,8 +230,10 @@ class AutoMode(FlightMode):
         if v.missions.active:
             leg = v.missions.leg
             alt_before = leg.alt_rel_m if leg is not None else None
+            following = v.missions.next_nav_item()
+            next_ne = self.item_ne(following) if following is not None else None
             if v.missions.progress(
-                out.reference_t, out.track_error_m, now_us, v.nav.ground_speed_mps, v.params["LOITER_RAD"]
+                out.reference_t, out.track_error_m, now_us, self.flight(), v.params["LOITER_RAD"], next_ne
             ):
                 v.reset_follower()
             elif leg is not None and leg.alt_rel_m is not None and leg.alt_rel_m != alt_before:
