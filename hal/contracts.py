@@ -32,6 +32,7 @@ __all__ = [
     "Baro",
     "Airspeed",
     "ServoOutput",
+    "RelayOutput",
     "RcInput",
     "ByteLink",
     "Board",
@@ -166,6 +167,15 @@ class ServoOutput(Protocol):
     def write(self, pulses_us: tuple[float, ...]) -> None: ...
 
 
+class RelayOutput(Protocol):
+    """On/off outputs (GPIO pins driving relays, a camera's shutter, a release): ``count``
+    of them, numbered from 0; ``set`` drives one at once."""
+
+    count: int
+
+    def set(self, relay: int, on: bool) -> None: ...
+
+
 class ByteLink(Protocol):
     """A byte pipe (the XBee serial port, a UDP socket): non-blocking reads."""
 
@@ -194,6 +204,10 @@ class Board:
     ahrs: Ahrs | None = None
     truth: TruthSource | None = None
     battery: Battery | None = None
+    # The servo channels ``servos.write`` drives: aileron, elevator, throttle (the ESC) and
+    # rudder first, then outputs of their own (DO_SET_SERVO, a camera trigger, a release).
+    servo_count: int = 4
+    relays: RelayOutput | None = None
     # Pump the backends: blocks at most ``timeout_s`` for new input; returns True if the
     # board's clock advanced (lockstep) or new data arrived.
     poll: Callable[[float], bool] = field(default=lambda timeout_s: False)

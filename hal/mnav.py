@@ -140,6 +140,7 @@ def _board(name: str, backend: MnavBackend, **kwargs) -> Board:
         servos=backend,
         rc=backend.rc,
         truth=backend.truth,
+        servo_count=len(_NEUTRAL_COUNTS),  # the 'SS' frame's channels
         **kwargs,
     )
 

@@ -12,7 +12,10 @@ from hal.clock import SteppedClock
 from hal.contracts import CORE_SENSORS, Board
 from hal.mailbox import SensorMailboxes
 
-__all__ = ["RecordingServos", "NullBoard"]
+__all__ = ["RecordingServos", "RecordingRelays", "NullBoard"]
+
+SERVO_COUNT = 8  # the four flight channels and four outputs of their own
+RELAY_COUNT = 4
 
 
 class RecordingServos:
@@ -27,6 +30,20 @@ class RecordingServos:
         self.writes += 1
 
 
+class RecordingRelays:
+    """Keeps each relay's state and every change, (relay, on)."""
+
+    def __init__(self, count: int = RELAY_COUNT) -> None:
+        self.count = count
+        self.states = [False] * count
+        self.changes: list[tuple[int, bool]] = []
+
+    def set(self, relay: int, on: bool) -> None:
+        if self.states[relay] != on:
+            self.changes.append((relay, on))
+        self.states[relay] = on
+
+
 class NullBoard(SensorMailboxes):
     """Mailboxes for every sensor, a manual clock and recording servos; ``board`` is the
     contract the autopilot takes."""
@@ -35,6 +52,7 @@ class NullBoard(SensorMailboxes):
         super().__init__()
         self.clock = SteppedClock()
         self.servos = RecordingServos()
+        self.relays = RecordingRelays()
         self.board = Board(
             name=name,
             clock=self.clock,
@@ -44,6 +62,8 @@ class NullBoard(SensorMailboxes):
             airspeed=self.airspeed,
             servos=self.servos,
             rc=self.rc,
+            servo_count=SERVO_COUNT,
+            relays=self.relays,
             truth=self.truth if with_truth else None,
             battery=self.battery if with_battery else None,
             sensors_present=CORE_SENSORS | ({"battery"} if with_battery else set()),

@@ -65,6 +65,7 @@ from autopilot.vehicle.modes.auto import AutoMode
 from autopilot.vehicle.modes.guided import GuidedMode
 from autopilot.vehicle.modes.rtl import RtlMode
 from autopilot.vehicle.modes.takeoff import TakeoffMode
+from autopilot.vehicle.outputs import AuxOutputs
 from autopilot.vehicle.persist import BootTime, FlightState
 from hal.contracts import Board
 
@@ -156,6 +157,7 @@ class Vehicle:
         self.gains = loops.ControlGains.from_params(params)
         self.memory = loops.ControlMemory()
         self.servo_channels = mixer.channels_from_params(params)
+        self.outputs = AuxOutputs(board.servo_count, board.relays)
         params.subscribe(self._on_param)
         self.path_spec = path_spec
         self.path_origin = path_origin
@@ -394,6 +396,8 @@ class Vehicle:
         self.telemetry.surfaces = surfaces
         pulses, bad = mixer.mix(surfaces, self.servo_channels)
         self.nonfinite_servo_commands += bad
+        self.outputs.update(self.control_t_us or 0)
+        pulses += self.outputs.pulses
         self.telemetry.pulses_us = pulses
         self.board.servos.write(pulses)
 

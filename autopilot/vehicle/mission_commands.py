@@ -10,7 +10,7 @@ DO_CHANGE_SPEED reads its three parameters as ArduPlane: p1 the speed type (0 ai
 ground speed), p2 the speed (m/s; -2 back to the default: TRIM_ARSPD, or no minimum ground
 speed; -1 or 0 no change), p3 the throttle in percent (> 0: the cruise throttle TRIM_THR;
 -1 or 0 no change). An airspeed outside ARSPD_MIN..ARSPD_MAX is not run (ArduPlane refuses
-it too).
+it too). The servo and relay items act on the board's outputs (``outputs.AuxOutputs``).
 """
 
 from __future__ import annotations
@@ -45,7 +45,16 @@ def run_do(v: Vehicle, item: MissionItem) -> str | None:
             v.set_home_here() if item.param1 == 1.0 else v.set_home(item.lat_deg, item.lon_deg, item.alt_m, item.frame)
         )
         return None if ok else text
-    return "no output or camera for it on this board"
+    out, now_us = v.outputs, v.nav_t_us
+    if c == Cmd.DO_SET_SERVO:
+        return out.set_servo(int(item.param1), item.param2)
+    if c == Cmd.DO_REPEAT_SERVO:
+        return out.repeat_servo(int(item.param1), item.param2, int(item.param3), item.param4, now_us)
+    if c == Cmd.DO_SET_RELAY:
+        return out.set_relay(int(item.param1), int(item.param2))
+    if c == Cmd.DO_REPEAT_RELAY:
+        return out.repeat_relay(int(item.param1), int(item.param2), item.param3, now_us)
+    return "no camera on this board"
 
 
 def _change_speed(v: Vehicle, item: MissionItem) -> str | None:

@@ -1,8 +1,10 @@
 """The MINAVE I board (Gumstix Overo): build every driver from the [board] config.
 
 Serial ports via pyserial, the BMP085 on I2C via smbus2, the pitot through the IIO ADC,
-servos via sysfs PWM, RC from the PPM decoder, the battery sense (when ``battery_voltage_channel``
-is set) on the same ADC. A missing device is an error that names it.
+servos via sysfs PWM (``pwm_channels``: aileron, elevator, throttle, rudder, then any outputs of
+their own), relays via sysfs GPIO (``relay_pins``, none by default), RC from the PPM decoder, the
+battery sense (when ``battery_voltage_channel`` is set) on the same ADC. A missing device is an
+error that names it.
 """
 
 from __future__ import annotations
@@ -77,11 +79,22 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
             )
     except AdcError as err:
         raise BoardError(f"ADC ([board] adc_device, the channels): {err}") from None
+    pwm_channels = list(cfg.get("pwm_channels", [0, 1, 2, 3]))
+    if len(pwm_channels) < 4:
+        raise BoardError(f"[board] pwm_channels {pwm_channels}: the four flight channels come first")
     servos = SysfsPwmServos(
         cfg.get("pwm_chip", "/sys/class/pwm/pwmchip0"),
-        list(cfg.get("pwm_channels", [0, 1, 2, 3])),
-        [1500.0, 1500.0, 1000.0, 1500.0],
+        pwm_channels,
+        [1500.0, 1500.0, 1000.0, 1500.0] + [1500.0] * (len(pwm_channels) - 4),
     )
+    relays = None
+    if cfg.get("relay_pins"):
+        from hal.linux.relay_sysfs_gpio import GpioError, SysfsGpioRelays
+
+        try:
+            relays = SysfsGpioRelays(cfg.get("gpio_dir", "/sys/class/gpio"), [int(p) for p in cfg["relay_pins"]])
+        except (GpioError, OSError) as err:
+            raise BoardError(f"relays ([board] relay_pins): {err}") from None
     rc = PpmSerialRc(_serial(cfg.get("ppm_port", "/dev/ttyO2"), 115200, "PPM decoder"), clock)
     drivers: list[_Polled] = [imu, gnss, baro, airspeed, rc, *((battery,) if battery else ())]
 
@@ -99,6 +112,11 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
                 return True
             time.sleep(min(0.001, max(deadline - time.monotonic(), 0.0)))
 
+    def close() -> None:
+        servos.close()
+        if relays is not None:
+            relays.close()
+
     class _Ahrs:
         def read(self):
             return imu.read_ahrs()
@@ -112,10 +130,12 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
         airspeed=airspeed,
         servos=servos,
         rc=rc,
+        servo_count=len(pwm_channels),
+        relays=relays,
         ahrs=_Ahrs(),
         battery=battery,
         sensors_present=CORE_SENSORS | ({"battery"} if battery else set()),
         poll=poll,
-        close=servos.close,
+        close=close,
         stats=lambda: {"device_errors": dict(errors)},
     )

@@ -252,7 +252,10 @@ class Simulation:
         if any(math.isnan(p) for p in pulses_us):
             return
         counts = [RC_NEUTRAL] * 9
-        for index, pulse in zip((SERVO_AILERON, SERVO_ELEVATOR, SERVO_THROTTLE, SERVO_RUDDER), pulses_us, strict=True):
+        flight = (SERVO_AILERON, SERVO_ELEVATOR, SERVO_THROTTLE, SERVO_RUDDER)
+        for index, pulse in zip(flight, pulses_us[:4], strict=True):
+            counts[index] = mnav.pulse_to_counts(pulse)
+        for index, pulse in enumerate(pulses_us[4:9], start=4):  # the outputs of their own
             counts[index] = mnav.pulse_to_counts(pulse)
         self.apply_servo(mnav.MnavServo(tuple(counts)))
 

@@ -316,3 +316,45 @@ def test_ubx_framing_skips_noise_and_a_corrupted_length_then_finds_the_next_fram
     frames = splitter.feed(b"noise" + corrupted + good[:5])
     assert frames == [] and splitter.oversized == 1
     assert splitter.feed(good[5:]) == [good]
+
+
+def make_gpio(tmp_path, pins):
+    root = tmp_path / "gpio"
+    root.mkdir()
+    (root / "export").write_text("")
+    for pin in pins:
+        g = root / f"gpio{pin}"
+        g.mkdir()
+        (g / "direction").write_text("in")
+        (g / "value").write_text("0")
+    return root
+
+
+def test_sysfs_gpio_relays_are_outputs_started_off_and_switch(tmp_path):
+    from hal.linux.relay_sysfs_gpio import SysfsGpioRelays
+
+    root = make_gpio(tmp_path, [44, 45])
+    relays = SysfsGpioRelays(root, [44, 45])
+    assert relays.count == 2 and (root / "gpio45" / "direction").read_text() == "low"
+    relays.set(1, True)
+    assert (root / "gpio45" / "value").read_text() == "1"
+    relays.set(1, False)
+    assert (root / "gpio45" / "value").read_text() == "0"
+    relays.close()
+
+
+def test_sysfs_gpio_missing_is_named(tmp_path):
+    from hal.linux.relay_sysfs_gpio import GpioError, SysfsGpioRelays
+
+    with pytest.raises(GpioError, match="no sysfs GPIO"):
+        SysfsGpioRelays(tmp_path / "nogpio", [1])
+
+
+def test_the_mnav_servo_frame_carries_the_outputs_past_the_flight_channels():
+    from hal.codecs import mnav as codec
+    from hal.mnav import MnavBackend
+
+    backend = MnavBackend(Clock())
+    backend.write((1500.0, 1500.0, 1000.0, 1500.0, 1900.0, 1100.0))
+    counts = codec.decode_host(backend.servo_packet()).channels
+    assert round(codec.counts_to_pulse(counts[4])) == 1900 and round(codec.counts_to_pulse(counts[5])) == 1100

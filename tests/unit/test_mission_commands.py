@@ -389,3 +389,54 @@ def test_a_go_around_resumes_at_the_missions_do_go_around_before_its_do_land_sta
     assert v.go_around(None)[0]
     assert h.run_until(lambda: landing_of(h) is None, 60.0)
     assert v.missions.index == 3
+
+
+# --- servo and relay items on the board's outputs -------------------------------------------------------
+def test_do_set_servo_and_do_set_relay_act_on_the_board():
+    h = flying()
+    load(
+        h,
+        [
+            at(h, 1, h.world.north_m + 3000, 0),
+            do(2, Cmd.DO_SET_SERVO, 6.0, 1900.0),
+            do(3, Cmd.DO_SET_RELAY, 1.0, 1.0),
+        ],
+    )
+    h.run(0.5)
+    assert h.null.servos.pulses_us is not None and h.null.servos.pulses_us[5] == 1900.0
+    assert h.null.relays.states[1] is True
+    assert reached(h) == [2, 3]
+
+
+def test_do_repeat_servo_and_relay_toggle_their_count_at_half_the_period():
+    h = flying()
+    load(
+        h,
+        [
+            at(h, 1, h.world.north_m + 3000, 0),
+            do(2, Cmd.DO_REPEAT_SERVO, 5.0, 2000.0, 3.0, 2.0),
+            do(3, Cmd.DO_REPEAT_RELAY, 0.0, 2.0, 1.0),
+        ],
+    )
+    seen = []
+    for _ in range(80):
+        h.run(0.1)
+        seen.append(h.null.servos.pulses_us[4])
+    highs = sum(1 for a, b in zip(seen, seen[1:], strict=False) if b == 2000.0 and a != 2000.0) + (seen[0] == 2000.0)
+    assert highs == 3 and seen[-1] == 1500.0
+    assert h.null.relays.changes == [(0, True), (0, False), (0, True), (0, False)]
+
+
+@pytest.mark.parametrize(
+    "item,why",
+    [
+        (do(2, Cmd.DO_SET_SERVO, 2.0, 1900.0), "flies the aircraft"),
+        (do(2, Cmd.DO_SET_SERVO, 12.0, 1900.0), "no servo output 12"),
+        (do(2, Cmd.DO_SET_RELAY, 9.0, 1.0), "no relay 9"),
+    ],
+)
+def test_a_servo_or_relay_the_board_lacks_is_skipped(item, why):
+    h = flying()
+    load(h, [at(h, 1, h.world.north_m + 3000, 0), item])
+    h.run(0.5)
+    assert any(t.startswith("Skipping invalid cmd #2") and why in t for t in h.events)
