@@ -191,6 +191,7 @@ class Daemon:
             io=self.io,
             ftp_quota_bytes=lcfg.ftp_quota_bytes,
         )
+        self.adapter.core.on_reboot = self._reboot
         loop_hz, nav_hz = cfg.scheduler.loop_hz, cfg.scheduler.nav_hz
         v = self.vehicle
         self.scheduler.add("estimate", v.estimate, loop_hz, 400, critical=True)
@@ -280,6 +281,11 @@ class Daemon:
                 print(f"minave: {RUN_ENDED}", flush=True)
             self.finish()
         return 0
+
+    def _reboot(self) -> None:
+        """PREFLIGHT_REBOOT_SHUTDOWN: end the loop (the ACK is sent first); the supervisor
+        starts the daemon again."""
+        self.stop = True
 
     def _realtime_priority(self) -> None:
         """SCHED_FIFO and locked memory, as ArduPilot's Linux HAL runs; reported when refused."""

@@ -21,10 +21,20 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.link.channel import Channel
 from autopilot.link.streams import DEFAULT_RATES_HZ, STREAM_BY_NAME
-from autopilot.mission import RELATIVE_FRAMES, alt_above_home, frame_problem
+from autopilot.mission import (
+    ALT_RANGE_M,
+    RELATIVE_FRAMES,
+    Frame,
+    MissionError,
+    MissionItem,
+    alt_above_home,
+    frame_problem,
+)
 from autopilot.vehicle import Mode
 from autopilot.vehicle.arming import FORCE_MAGIC
+from autopilot.vehicle.mission_commands import run_do
 from autopilot.vehicle.modes import ModeReason
+from autopilot.vehicle.modes.auto import AutoMode
 from autopilot.version import banner
 
 if TYPE_CHECKING:
@@ -36,6 +46,7 @@ M = mavlink
 MIN_INTERVAL_US = 1_000
 MAX_INTERVAL_US = 60_000_000
 LONG_FRAMES = {M.MAV_CMD_DO_SET_HOME: M.MAV_FRAME_GLOBAL}  # COMMAND_LONG's frame where it is not home-relative
+REBOOT_FORCE_MAGIC = 20190226.0  # param6 of PREFLIGHT_REBOOT_SHUTDOWN: reboot even armed, as ArduPilot
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,8 +138,91 @@ def do_land_start(core: LinkCore, r: CommandRequest) -> Outcome:
     return Outcome.of(*core.vehicle.start_landing_sequence("landing command", ModeReason.GCS_COMMAND))
 
 
-def do_change_speed(core: LinkCore, r: CommandRequest) -> Outcome:
-    return Outcome.of(*core.vehicle.change_speed(r.p[1]))
+def as_mission_do(core: LinkCore, r: CommandRequest) -> Outcome:
+    """A command that is a mission DO item as well (DO_CHANGE_SPEED, the servo, relay and
+    camera commands): checked and run as the mission's item is, with the same parameters."""
+    p = r.p
+    x = 1 if math.isfinite(p[4]) and p[4] != 0.0 else 0  # DIGICAM_CONTROL's shoot (p5), in any scale
+    item = MissionItem(1, r.command, Frame.MISSION, p[0], p[1], p[2], p[3], x, 0, p[6] if math.isfinite(p[6]) else 0)
+    try:
+        item.validate(2)
+    except MissionError as err:
+        return Outcome(M.MAV_RESULT_DENIED, str(err).removeprefix("item 1: "))
+    why = run_do(core.vehicle, item)
+    return Outcome(M.MAV_RESULT_ACCEPTED) if why is None else Outcome(M.MAV_RESULT_FAILED, why)
+
+
+def _auto(core: LinkCore) -> AutoMode:
+    obj = core.vehicle.flight_modes[Mode.AUTO]
+    assert isinstance(obj, AutoMode)
+    return obj
+
+
+def do_pause_continue(core: LinkCore, r: CommandRequest) -> Outcome:
+    """param1 0: hold the mission and loiter here; 1: continue (AUTO only)."""
+    if core.vehicle.mode != Mode.AUTO:
+        return Outcome(M.MAV_RESULT_DENIED, "pause/continue: not in AUTO")
+    if r.p[0] not in (0.0, 1.0):
+        return Outcome(M.MAV_RESULT_DENIED, f"pause/continue {r.p[0]:g}: 0 pause, 1 continue")
+    return Outcome.of(*_auto(core).pause(r.p[0] == 0.0))
+
+
+def do_set_mission_current(core: LinkCore, r: CommandRequest) -> Outcome:
+    """param1 the item to fly; param2 1 resets the jump counts too."""
+    v, seq = core.vehicle, _int(r.p[0])
+    if not v.set_mission_current(seq):
+        return Outcome(M.MAV_RESULT_DENIED, f"mission item {seq} does not exist")
+    if r.p[1] == 1.0:
+        v.missions.jump_counts.clear()
+    return Outcome(M.MAV_RESULT_ACCEPTED)
+
+
+def do_change_altitude(core: LinkCore, r: CommandRequest) -> Outcome:
+    """GUIDED: the altitude to hold, param1 in the frame param2 names."""
+    v = core.vehicle
+    if v.mode != Mode.GUIDED:
+        return Outcome(M.MAV_RESULT_DENIED, "change altitude: not in GUIDED")
+    frame = _int(r.p[1])
+    problem = frame_problem(frame)
+    home = v.nav.home
+    if problem or home is None:
+        return Outcome(M.MAV_RESULT_DENIED, f"change altitude: {problem or 'no position estimate'}")
+    alt = alt_above_home(frame, r.p[0], home.alt0_m)
+    if not (math.isfinite(alt) and ALT_RANGE_M[0] <= alt <= ALT_RANGE_M[1]):
+        return Outcome(M.MAV_RESULT_DENIED, f"change altitude: {r.p[0]:g} m out of range")
+    v.demands.alt_rel_m = alt
+    return Outcome(M.MAV_RESULT_ACCEPTED)
+
+
+def preflight_reboot_shutdown(core: LinkCore, r: CommandRequest) -> Outcome:
+    """param1 1 (reboot) or 2 (shutdown) the autopilot: the daemon exits and its supervisor
+    starts it again; refused armed unless param6 is ArduPilot's force value."""
+    if r.p[0] not in (1.0, 2.0):
+        return Outcome(M.MAV_RESULT_UNSUPPORTED, f"reboot {r.p[0]:g}: 1 reboot or 2 shutdown the autopilot")
+    if core.vehicle.armed and r.p[5] != REBOOT_FORCE_MAGIC:
+        return Outcome(M.MAV_RESULT_FAILED, "reboot refused: armed")
+    if core.on_reboot is None:
+        return Outcome(M.MAV_RESULT_UNSUPPORTED, "reboot: no supervisor here")
+    core.statustext(M.MAV_SEVERITY_CRITICAL, "Rebooting")
+    core.on_reboot()
+    return Outcome(M.MAV_RESULT_ACCEPTED)
+
+
+def do_motor_test(core: LinkCore, r: CommandRequest) -> Outcome:
+    """param2 the throttle type (0 percent, 1 PWM), param3 its value, param4 the time (s)."""
+    v, kind, value = core.vehicle, r.p[1], r.p[2]
+    if kind == 0.0:
+        throttle = value / 100.0
+    elif kind == 1.0:
+        ch = v.servo_channels[2]
+        throttle = (value - ch.min_us) / (ch.max_us - ch.min_us)
+    else:
+        return Outcome(M.MAV_RESULT_UNSUPPORTED, f"motor test throttle type {kind:g}: 0 percent or 1 PWM")
+    return Outcome.of(*v.start_motor_test(throttle, r.p[3], r.now_us))
+
+
+def do_flight_termination(core: LinkCore, r: CommandRequest) -> Outcome:
+    return Outcome.of(*core.vehicle.terminate(r.p[0] > 0.5))
 
 
 def do_fence_enable(core: LinkCore, r: CommandRequest) -> Outcome:
@@ -230,7 +324,18 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_NAV_TAKEOFF: nav_takeoff,
     M.MAV_CMD_DO_GO_AROUND: do_go_around,
     M.MAV_CMD_DO_LAND_START: do_land_start,
-    M.MAV_CMD_DO_CHANGE_SPEED: do_change_speed,
+    M.MAV_CMD_DO_CHANGE_SPEED: as_mission_do,
+    M.MAV_CMD_DO_SET_SERVO: as_mission_do,
+    M.MAV_CMD_DO_REPEAT_SERVO: as_mission_do,
+    M.MAV_CMD_DO_SET_RELAY: as_mission_do,
+    M.MAV_CMD_DO_REPEAT_RELAY: as_mission_do,
+    M.MAV_CMD_DO_DIGICAM_CONTROL: as_mission_do,
+    M.MAV_CMD_DO_PAUSE_CONTINUE: do_pause_continue,
+    M.MAV_CMD_DO_SET_MISSION_CURRENT: do_set_mission_current,
+    M.MAV_CMD_DO_CHANGE_ALTITUDE: do_change_altitude,
+    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: preflight_reboot_shutdown,
+    M.MAV_CMD_DO_MOTOR_TEST: do_motor_test,
+    M.MAV_CMD_DO_FLIGHTTERMINATION: do_flight_termination,
     M.MAV_CMD_DO_FENCE_ENABLE: do_fence_enable,
     M.MAV_CMD_DO_SEND_BANNER: do_send_banner,
     M.MAV_CMD_REQUEST_MESSAGE: request_message,

@@ -22,6 +22,7 @@ through the IO worker (``autopilot.io_worker``), its replies polled.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -38,8 +39,16 @@ from autopilot.link.param_protocol import ParamProtocol, param_pck
 from autopilot.link.signing import disable_signing, enable_signing
 from autopilot.link.statustext import StatusTextIds, chunks
 from autopilot.link.streams import DEFAULT_RATES_HZ, GROUPS, STREAM_BY_NAME, heartbeat
-from autopilot.mission import MAX_ITEMS, Mission, MissionItem
-from autopilot.vehicle import Vehicle
+from autopilot.mission import (
+    ALT_RANGE_M,
+    MAX_ITEMS,
+    RELATIVE_FRAMES,
+    Mission,
+    MissionItem,
+    alt_above_home,
+    frame_problem,
+)
+from autopilot.vehicle import Mode, Vehicle
 from autopilot.vehicle.fence import MAX_FENCE_ITEMS
 from autopilot.vehicle.rally import MAX_RALLY_POINTS
 
@@ -83,6 +92,7 @@ class LinkCore:
         self.home_sent: LocalFrame | None = None  # the home the last HOME_POSITION announced
         self.mission_current_sent: tuple[int, ...] | None = None  # the MISSION_CURRENT last announced
         self.statustext_sent = 0
+        self.on_reboot: Callable[[], None] | None = None  # PREFLIGHT_REBOOT_SHUTDOWN: the daemon exits
         self.statustext_ids = StatusTextIds()
         self.handler_errors = 0
         self.handlers: dict[str, Callable[[Channel, Any, int], None]] = {
@@ -108,6 +118,7 @@ class LinkCore:
             "MISSION_ACK": self.missions.on_ack,
             "MISSION_CLEAR_ALL": self.missions.on_clear_all,
             "MISSION_SET_CURRENT": self.missions.on_set_current,
+            "SET_POSITION_TARGET_GLOBAL_INT": self.on_position_target,
             "FILE_TRANSFER_PROTOCOL": self.on_file_transfer,
         }
 
@@ -324,6 +335,35 @@ class LinkCore:
         ok, text = self.vehicle.set_mode(msg.custom_mode)
         if not ok:
             self.statustext(M.MAV_SEVERITY_WARNING, f"Mode change refused: {text}")
+
+    def on_position_target(self, ch: Channel, msg: Any, now_us: int) -> None:
+        """SET_POSITION_TARGET_GLOBAL_INT in GUIDED, as ArduPlane's: the point to orbit and
+        the altitude in the message's frame (a type_mask ignoring the position moves only the
+        altitude); outside GUIDED, or in a frame it cannot read, refused with a STATUSTEXT."""
+        v = self.vehicle
+        if v.mode != Mode.GUIDED:
+            self.statustext(M.MAV_SEVERITY_WARNING, "Position target: not in GUIDED")
+            return
+        problem = frame_problem(msg.coordinate_frame)
+        home = v.nav.home
+        if problem or home is None:
+            self.statustext(M.MAV_SEVERITY_WARNING, f"Position target: {problem or 'no position estimate'}")
+            return
+        mask = msg.type_mask
+        alt = math.nan if mask & M.POSITION_TARGET_TYPEMASK_Z_IGNORE else msg.alt
+        if mask & (M.POSITION_TARGET_TYPEMASK_X_IGNORE | M.POSITION_TARGET_TYPEMASK_Y_IGNORE):
+            if math.isnan(alt):
+                return
+            alt_rel = alt_above_home(msg.coordinate_frame, alt, home.alt0_m)
+            if not (math.isfinite(alt_rel) and ALT_RANGE_M[0] <= alt_rel <= ALT_RANGE_M[1]):
+                self.statustext(M.MAV_SEVERITY_WARNING, f"Position target: altitude {alt:g} m out of range")
+                return
+            v.demands.alt_rel_m = alt_rel
+            return
+        relative = msg.coordinate_frame in RELATIVE_FRAMES
+        ok, text = v.reposition(msg.lat_int * 1e-7, msg.lon_int * 1e-7, alt, relative)
+        if not ok:
+            self.statustext(M.MAV_SEVERITY_WARNING, f"Position target: {text}")
 
     def on_command_long(self, ch: Channel, msg: Any, now_us: int) -> None:
         p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)

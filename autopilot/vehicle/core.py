@@ -22,7 +22,7 @@ demand for SAFE_HOLD_S (a control fault writes trim surfaces at once), then RTL 
 ``internal_fault`` failsafe row once navigation is healthy. The loop keeps its rate.
 
 Commands that arrive from outside (``set_mode``, ``arm``, ``reposition``, ``set_home``,
-``change_speed``, ``load_mission``...) validate their input and answer (accepted, reason);
+``terminate``, ``load_mission``...) validate their input and answer (accepted, reason);
 a refusal changes nothing. Home is the estimator's frame origin (``nav.home``, at HOME_NE):
 ``set_home`` moves the frame, so HOME_POSITION, the fence circle, every altitude above home
 and the RTL target move with it at once. ``flight_state`` is what the daemon persists for an in-flight
@@ -55,7 +55,7 @@ from autopilot.mission import (
     position_problem,
 )
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
-from autopilot.vehicle import arming, battery, fence, landing, mixer, modes, rally, rc, stats, takeoff
+from autopilot.vehicle import arming, battery, fence, landing, mixer, modes, rally, rc, stats, takeoff, termination
 from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.flying import FlyingDetector
@@ -107,11 +107,13 @@ def all_params() -> ParamRegistry:
         + battery.PARAMS
         + modes.PARAMS
         + takeoff.PARAMS
-        + landing.PARAMS,
+        + landing.PARAMS
+        + termination.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 
 
+MOTOR_TEST_MAX_S = 30.0  # a motor test's longest run
 PATH_SAMPLES = 400  # points of the followed path served to a map (@MINAVE/path.json)
 
 
@@ -158,6 +160,8 @@ class Vehicle:
         self.memory = loops.ControlMemory()
         self.servo_channels = mixer.channels_from_params(params)
         self.outputs = AuxOutputs(board.servo_count, board.relays)
+        self.terminated = False  # MAV_CMD_DO_FLIGHTTERMINATION (termination.py)
+        self.motor_test: tuple[float, int] | None = None  # (throttle 0..1, until) on the ground, disarmed
         params.subscribe(self._on_param)
         self.path_spec = path_spec
         self.path_origin = path_origin
@@ -382,7 +386,9 @@ class Vehicle:
             rudder = loops.coordinate_rudder(g, nav.roll_rad, r, nav.airspeed_mps)
             surfaces = loops.Surfaces(aileron, elevator, throttle, rudder)
         if not self.armed or self.throttle_suppressed():
-            surfaces = loops.Surfaces(surfaces.aileron, surfaces.elevator, 0.0, surfaces.rudder)
+            test = self.motor_test
+            spin = test[0] if test is not None and now_us < test[1] and not self.armed else 0.0
+            surfaces = loops.Surfaces(surfaces.aileron, surfaces.elevator, spin, surfaces.rudder)
         if not (
             math.isfinite(surfaces.aileron)
             and math.isfinite(surfaces.elevator)
@@ -396,6 +402,8 @@ class Vehicle:
         self.telemetry.surfaces = surfaces
         pulses, bad = mixer.mix(surfaces, self.servo_channels)
         self.nonfinite_servo_commands += bad
+        if self.terminated:
+            pulses = termination.termination_pulses(self.servo_channels)
         self.outputs.update(self.control_t_us or 0)
         pulses += self.outputs.pulses
         self.telemetry.pulses_us = pulses
@@ -786,12 +794,31 @@ class Vehicle:
         nav = self.nav
         return self.set_home(nav.lat_deg, nav.lon_deg, nav.alt_msl_m)
 
-    def change_speed(self, speed_mps: float) -> tuple[bool, str]:
-        lo, hi = self.params["ARSPD_MIN"], self.params["ARSPD_MAX"]
-        if not (math.isfinite(speed_mps) and lo <= speed_mps <= hi):
-            return False, f"speed {speed_mps:g} outside {lo:g}..{hi:g} m/s"
-        self.airspeed_target = speed_mps
-        return True, "speed set"
+    def terminate(self, on: bool) -> tuple[bool, str]:
+        """MAV_CMD_DO_FLIGHTTERMINATION: only armed and with AFS_ENABLE; 0 clears it."""
+        if not on:
+            self.terminated = False
+            return True, "termination cleared"
+        if not self.params["AFS_ENABLE"]:
+            return False, "flight termination disabled (AFS_ENABLE 0)"
+        if not self.armed:
+            return False, "flight termination: disarmed"
+        self.terminated = True
+        self.say(Severity.CRITICAL, "Flight terminated")
+        return True, "terminated"
+
+    def start_motor_test(self, throttle: float, seconds: float, now_us: int) -> tuple[bool, str]:
+        """MAV_CMD_DO_MOTOR_TEST: the throttle at ``throttle`` (0..1) for ``seconds``, on the
+        ground and disarmed only."""
+        if self.armed:
+            return False, "motor test: armed"
+        if self.is_flying():
+            return False, "motor test: flying"
+        if not (0.0 <= throttle <= 1.0 and 0.0 < seconds <= MOTOR_TEST_MAX_S):
+            return False, f"motor test: throttle 0..100 %, 0..{MOTOR_TEST_MAX_S:g} s"
+        self.motor_test = (throttle, now_us + int(seconds * 1e6))
+        self.say(Severity.INFO, f"Motor test {throttle * 100:.0f}% for {seconds:g} s")
+        return True, "motor test"
 
     def rc_override(self, channels_us: tuple[int, ...], now_us: int) -> bool:
         return self.rc.set_override(channels_us, now_us)
@@ -840,6 +867,7 @@ class Vehicle:
             return False, text
         self.armed = True
         self.throttle_released = False
+        self.motor_test = None
         self.say(Severity.INFO, "Throttle armed")
         return True, "armed"
 

@@ -229,7 +229,14 @@ class VehicleUnderFire(RuleBasedStateMachine):
 
     @rule(speed=floats)
     def gcs_changes_speed(self, speed: float) -> None:
-        self.h.vehicle.change_speed(speed)
+        from autopilot.vehicle.mission_commands import run_do
+
+        item = MissionItem(1, Cmd.DO_CHANGE_SPEED, Frame.MISSION, 0.0, speed)
+        try:
+            item.validate(2)
+        except MissionError:
+            return  # refused where it enters, as the command is
+        run_do(self.h.vehicle, item)
 
     @rule(channels=st.lists(pulses, min_size=0, max_size=10), signal_ok=st.booleans(), present=st.booleans())
     def rc_changes(self, channels: list[int], signal_ok: bool, present: bool) -> None:
@@ -486,8 +493,9 @@ class VehicleUnderFire(RuleBasedStateMachine):
         v = self.h.vehicle
         pulses_us = self.h.null.servos.pulses_us
         assert pulses_us is not None
-        for ch, pulse in zip(v.servo_channels, pulses_us, strict=True):
+        for ch, pulse in zip(v.servo_channels, pulses_us[:4], strict=True):
             assert math.isfinite(pulse) and ch.min_us <= pulse <= ch.max_us
+        assert all(math.isfinite(p) and 500.0 <= p <= 2500.0 for p in pulses_us[4:])  # the outputs of their own
         if not v.armed:
             throttle = v.servo_channels[2]
             assert pulses_us[2] == (throttle.max_us if throttle.reversed else throttle.min_us)

@@ -45,13 +45,31 @@ class AutoMode(FlightMode):
     landing: Landing | None = None
     landing_leg: Leg | None = None
     last_takeoff: tuple[float, float] | None = None  # (altitude above home, pitch deg) flown last
+    paused_at: tuple[float, float] | None = None  # DO_PAUSE_CONTINUE: loitering here, the mission held
 
     def enter(self, old: Mode) -> None:
         self.path_done = False
-        self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = None
+        self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = self.paused_at = None
 
     def exit(self, new: Mode) -> None:
-        self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = None
+        self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = self.paused_at = None
+
+    def pause(self, on: bool) -> tuple[bool, str]:
+        """DO_PAUSE_CONTINUE: loiter where the aircraft is, at its altitude, the mission held
+        at its item; continue flies the item again. Not during a takeoff or a landing."""
+        v = self.v
+        if on:
+            if self.taking_off or self.landing is not None:
+                return False, "pause: taking off or landing"
+            if self.paused_at is None:
+                self.paused_at = v.here_ne()
+                v.demands.alt_rel_m = v.nav.alt_rel_m
+                v.drop_path()
+            return True, "mission paused"
+        if self.paused_at is not None:
+            self.paused_at = None
+            v.drop_path()
+        return True, "mission continues"
 
     @property
     def control(self) -> str:
@@ -112,6 +130,8 @@ class AutoMode(FlightMode):
                 self._delay(now_us)
                 return
             v.fly_path(now_us, dt)  # may walk onto a NAV_TAKEOFF (it flies from this cycle on) or a NAV_LAND
+            if self.paused_at is not None:
+                return
             self._run_dos(now_us)
             if self.takeoff is None:
                 return
@@ -164,6 +184,8 @@ class AutoMode(FlightMode):
             return self.takeoff.path
         if self.landing is not None:
             return self.landing.path
+        if self.paused_at is not None:
+            return Circle(*self.paused_at, v.params["LOITER_RAD"], True)
         if v.missions.active:
             return self._mission_path()
         if v.path_spec is not None:
@@ -227,6 +249,8 @@ class AutoMode(FlightMode):
         v = self.v
         follower = v.follower
         assert follower is not None
+        if self.paused_at is not None:
+            return
         if v.missions.active:
             leg = v.missions.leg
             alt_before = leg.alt_rel_m if leg is not None else None
