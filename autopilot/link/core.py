@@ -229,6 +229,16 @@ class LinkCore:
             seq = reached.popleft()
             for ch in self.channels:
                 ch.send(M.MAVLink_mission_item_reached_message(seq))
+        photos = v.camera.outbox
+        while photos:
+            fb = photos.popleft()
+            feedback = M.MAVLink_camera_feedback_message(
+                fb.t_us, 0, 0, fb.image_index, round(fb.lat_deg * 1e7), round(fb.lon_deg * 1e7),
+                fb.alt_msl_m, fb.alt_rel_m, math.degrees(fb.roll_rad), math.degrees(fb.pitch_rad),
+                math.degrees(fb.yaw_rad), 0.0, M.CAMERA_FEEDBACK_PHOTO, v.camera.image_count,
+            )  # fmt: skip
+            for ch in self.channels:
+                ch.send(feedback)
         for owner, payload in self.ftp.poll(now_us):
             self._send_ftp(owner, payload)
         while self.ftp.notices:

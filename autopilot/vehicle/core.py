@@ -55,7 +55,20 @@ from autopilot.mission import (
     position_problem,
 )
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
-from autopilot.vehicle import arming, battery, fence, landing, mixer, modes, rally, rc, stats, takeoff, termination
+from autopilot.vehicle import (
+    arming,
+    battery,
+    camera,
+    fence,
+    landing,
+    mixer,
+    modes,
+    rally,
+    rc,
+    stats,
+    takeoff,
+    termination,
+)
 from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.flying import FlyingDetector
@@ -108,7 +121,8 @@ def all_params() -> ParamRegistry:
         + modes.PARAMS
         + takeoff.PARAMS
         + landing.PARAMS
-        + termination.PARAMS,
+        + termination.PARAMS
+        + camera.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 
@@ -160,6 +174,7 @@ class Vehicle:
         self.memory = loops.ControlMemory()
         self.servo_channels = mixer.channels_from_params(params)
         self.outputs = AuxOutputs(board.servo_count, board.relays)
+        self.camera = camera.Camera(params, self.outputs)
         self.terminated = False  # MAV_CMD_DO_FLIGHTTERMINATION (termination.py)
         self.motor_test: tuple[float, int] | None = None  # (throttle 0..1, until) on the ground, disarmed
         params.subscribe(self._on_param)
@@ -312,6 +327,7 @@ class Vehicle:
         self._release_throttle()
         self._disarm_if_landed(now_us)
         self._read_mode_switch(now_us)
+        self.camera.update(self.nav, now_us)
         if now_us < self.safe_until_us:
             self._safe_demands()
             return

@@ -10,7 +10,8 @@ DO_CHANGE_SPEED reads its three parameters as ArduPlane: p1 the speed type (0 ai
 ground speed), p2 the speed (m/s; -2 back to the default: TRIM_ARSPD, or no minimum ground
 speed; -1 or 0 no change), p3 the throttle in percent (> 0: the cruise throttle TRIM_THR;
 -1 or 0 no change). An airspeed outside ARSPD_MIN..ARSPD_MAX is not run (ArduPlane refuses
-it too). The servo and relay items act on the board's outputs (``outputs.AuxOutputs``).
+it too). The servo and relay items act on the board's outputs (``outputs.AuxOutputs``),
+the camera items on the camera (``camera.Camera``).
 """
 
 from __future__ import annotations
@@ -54,7 +55,22 @@ def run_do(v: Vehicle, item: MissionItem) -> str | None:
         return out.set_relay(int(item.param1), int(item.param2))
     if c == Cmd.DO_REPEAT_RELAY:
         return out.repeat_relay(int(item.param1), int(item.param2), item.param3, now_us)
-    return "no camera on this board"
+    cam, nav = v.camera, v.nav
+    if c == Cmd.DO_SET_CAM_TRIGG_DIST:
+        return cam.set_trigger_distance(item.param1, item.param3 == 1.0, nav, now_us)
+    if c == Cmd.DO_DIGICAM_CONTROL:
+        if item.lat_e7 == 0:  # p5, the shoot command: nothing asked
+            return None
+        why = cam.problem()
+        if why is None:
+            cam.shoot(nav, now_us)
+        return why
+    if c == Cmd.IMAGE_START_CAPTURE:
+        return cam.start_capture(item.param2, int(item.param3), nav, now_us)
+    if c == Cmd.IMAGE_STOP_CAPTURE:
+        cam.stop_capture()
+        return None
+    return f"{c} cannot run here"
 
 
 def _change_speed(v: Vehicle, item: MissionItem) -> str | None:
