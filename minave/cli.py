@@ -225,6 +225,9 @@ def _sitl(args: argparse.Namespace) -> int:
             compass=not args.no_compass,
             board=args.board,
             calibrate=args.calibrate,
+            mission=args.mission,
+            fence=args.fence,
+            rally=args.rally,
         )
     finally:
         if viewer is not None:
@@ -551,6 +554,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="open the browser live view beside the flight (on a MAVLink port of its own)",
     )
     sitl.add_argument("--view-port", type=port, default=8080, help="the live view's page port (with --view)")
+    sitl.add_argument("--mission", type=Path, help="fly this .plan or .waypoints file from its home")
+    sitl.add_argument("--fence", type=Path, help="a fence (.plan or .waypoints) for --mission")
+    sitl.add_argument("--rally", type=Path, help="rally points (.plan or .waypoints) for --mission")
     sitl.set_defaults(func=_sitl)
 
     viewer = sub.add_parser("view", help="the browser live view: map, instruments, plots, gains (a MAVLink GCS)")

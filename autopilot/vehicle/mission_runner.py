@@ -2,11 +2,17 @@
 
 Theory of operation
 -------------------
-``next_leg`` walks from the current item: DO items in front of a NAV item are executed
-(DO_CHANGE_SPEED through a callback, DO_JUMP with its repeat counts), and the walk is
-bounded — at most one step per item plus one — so no mission can hang a cycle; a walk that
-exceeds it raises :class:`MissionWalkError`, which the vehicle contains as a fault (upload
-already refuses DO_JUMP cycles with no NAV item, so this is the second line).
+``next_leg`` walks from the current item to the next NAV item, following DO_JUMP and
+DO_JUMP_TAG with their repeat counts; the walk is bounded — at most one step per item plus
+one — so no mission can hang a cycle; a walk that exceeds it raises
+:class:`MissionWalkError`, which the vehicle contains as a fault (upload already refuses
+DO_JUMP cycles with no NAV item, so this is the second line). As AP_Mission's, the DO and
+CONDITION items the walk passes (those after the NAV item just done) are the DO list of the
+NAV item it reaches: ``run_dos`` runs them each cycle while that item is flown, in order, a
+CONDITION holding the ones after it until it is met (CONDITION_DELAY, CONDITION_DISTANCE to
+the item's target); the ones still held when the item is done are skipped. Each DO item
+and each met CONDITION is reported reached when it runs, so MISSION_ITEM_REACHED comes in
+the mission's order.
 
 A run of NAV_WAYPOINT items becomes one :class:`~autopilot.guidance.paths.Waypoints` path of
 straight legs and WP_RADIUS tangent arcs, from the previous waypoint (or the aircraft) on.
@@ -169,38 +175,56 @@ class MissionRunner:
         execute: Callable[[MissionItem], None],
         alt_rel: AltFn,
     ) -> Leg:
-        """The leg of the NAV item from the current index on. DO items the walk passes (the
-        mission's start, a jump's target) run at once; a CONDITION there gates nothing."""
+        """The leg of the next NAV item from the current index on. The DO and CONDITION items
+        the walk passes on the way become that NAV item's DO list (``run_dos``); before a
+        jump, a DO_SET_HOME or the end of the mission they run at once."""
         items = self.mission.items
         self.started = True
+        pending: int | None = None  # the first DO item passed since the last NAV item
         for _ in range(len(items) + 1):
             if self.index >= len(items):
+                self._run_now(pending, execute)
                 self.leg = Leg("rtl", reason="mission complete")
                 return self.leg
             item = items[self.index]
             c = item.command
             if c in JUMPS:
+                self._run_now(pending, execute)
+                pending = None
                 self._jump(item)
             elif c == Cmd.DO_SET_HOME:
+                self._run_now(pending, execute)
                 self._reach(self.index)
                 self.index += 1
                 self.leg = Leg("home", item=item)
                 return self.leg
             elif c not in NAV_COMMANDS:
-                if c not in CONDITION_COMMANDS:
-                    execute(item)
-                self._reach(self.index)
+                pending = self.index if pending is None else pending
                 self.index += 1
             elif c == Cmd.NAV_DELAY and flight.armed:
-                self._reach(self.index)  # as Plane: a delay is only kept on the ground, disarmed
-                self.index = self._end_of_dos(self.index)
+                self._run_now(pending, execute)
+                pending = None
+                self._nav_done(self.index)  # as Plane: a delay is only kept on the ground, disarmed
             else:
+                at = self.index
                 leg = self._nav_leg(item, flight, item_ne, wp_radius_m, loiter_radius_m, alt_rel)
                 if leg is not None:
-                    self._begin_nav(leg.seqs[0] if leg.seqs else self.index)
+                    self._begin_nav(leg.seqs[0] if leg.seqs else self.index, pending)
                     self.leg = leg
                     return leg
+                self._run_now(pending, execute, at)  # waypoints reached at once: their DO items now
+                pending = None
         raise MissionWalkError(f"mission walk from item {self.index} found no waypoint in {len(items) + 1} steps")
+
+    def _run_now(self, first: int | None, execute: Callable[[MissionItem], None], end: int | None = None) -> None:
+        """The DO items from ``first`` up to ``end`` (the index), at once (a CONDITION there holds nothing)."""
+        if first is None:
+            return
+        for j in range(first, self.index if end is None else end):
+            item = self.mission.items[j]
+            if item.command not in CONDITION_COMMANDS:
+                execute(item)
+            self._reach(j)
 
     def _nav_leg(
         self,
@@ -256,35 +280,29 @@ class MissionRunner:
         else:
             self.index += 1
 
-    def _end_of_dos(self, nav: int) -> int:
-        """The index after NAV item ``nav``'s DO list: the next NAV item or jump."""
-        items, j = self.mission.items, nav + 1
-        while j < len(items) and items[j].command not in NAV_COMMANDS and items[j].command not in JUMPS:
-            j += 1
-        return j
-
-    def _begin_nav(self, seq: int) -> None:
+    def _begin_nav(self, seq: int, first_do: int | None) -> None:
         if self.nav_index != seq:
-            self.nav_index, self.do_index, self._gate_since_us = seq, seq + 1, None
+            self.nav_index, self._gate_since_us = seq, None
+            self.do_index = first_do if first_do is not None else seq
 
     def _nav_done(self, seq: int, ended_at: tuple[float, float] | None = None) -> None:
-        """NAV item ``seq`` is done (at ``ended_at``, where known): the walk goes on after its
-        DO list (the DO items a CONDITION still held are skipped, as AP_Mission's when the
-        next NAV item loads)."""
+        """NAV item ``seq`` is done (at ``ended_at``, where known): the walk goes on after it
+        (its DO items a CONDITION still held are skipped, as AP_Mission's when the next NAV
+        item loads)."""
         self._reach(seq)
-        self.index = self._end_of_dos(seq)
+        self.index = seq + 1
         self.last_point = (seq, ended_at) if ended_at is not None else None
 
     def run_dos(self, now_us: int, target_distance_m: float | None, execute: Callable[[MissionItem], None]) -> None:
-        """Run the current NAV item's DO items, each once, up to a CONDITION that holds them:
-        CONDITION_DELAY (p1 s from when it is met) or CONDITION_DISTANCE (p1 m to the NAV
-        item's target)."""
+        """Run the current NAV item's DO items (those in front of it), each once, up to a
+        CONDITION that holds them: CONDITION_DELAY (p1 s from when it is met) or
+        CONDITION_DISTANCE (p1 m to the NAV item's target)."""
         items = self.mission.items
         if self.nav_index is None:
             return
         for _ in range(len(items)):
             j = self.do_index
-            if j >= len(items) or items[j].command in NAV_COMMANDS or items[j].command in JUMPS:
+            if j >= min(self.nav_index, len(items)):
                 return
             item = items[j]
             if item.command in CONDITION_COMMANDS:
@@ -434,7 +452,7 @@ class MissionRunner:
                 if leg.seqs:
                     self._reach(seq)
                     self.index = seq + 1
-                    self._begin_nav(self.index)
+                    self._begin_nav(self.index, None)
                     leg.alt_rel_m = self.mission.items[leg.seqs[0]].alt_m  # the next waypoint's
                 else:
                     self._nav_done(seq, point)
@@ -491,7 +509,7 @@ class MissionRunner:
     def next_nav_item(self) -> MissionItem | None:
         """The positioned NAV item after the current one, past DO items (no jumps followed)."""
         items = self.mission.items
-        for k in range(self._end_of_dos(self.index), len(items)):
+        for k in range(self.index + 1, len(items)):
             if items[k].command in JUMPS:
                 return None
             if items[k].command in NAV_COMMANDS:

@@ -290,6 +290,9 @@ def run_sitl(
     startup_s: float = 0.0,
     calibrate: bool = False,
     view_url: str | None = None,
+    mission: Path | None = None,
+    fence: Path | None = None,
+    rally: Path | None = None,
 ) -> dict:
     """Fly one scenario under the real daemon; returns the metrics (also written to out).
 
@@ -311,7 +314,10 @@ def run_sitl(
     ``view_url``: where it sends it to the live view as well (a port of the view's own).
 
     ``calibrate``: before the flight, the board's gyros and level are calibrated on a stand
-    (``sitl.runners.stand``) and the flight's daemon loads the parameter file that wrote."""
+    (``sitl.runners.stand``) and the flight's daemon loads the parameter file that wrote.
+
+    ``mission`` (with ``fence``, ``rally``): a ground station's plan the daemon flies from its
+    home (``sitl.runners.mission_flight``); the metrics report it per item."""
     if board not in ("mnav", "linux"):
         raise ValueError(f"board {board!r} unknown; expected mnav or linux")
     if board == "linux" and (lockstep or speedup not in (None, 1.0)):
@@ -327,6 +333,15 @@ def run_sitl(
         (out / stale).unlink(missing_ok=True)
     for figure in (out / REPORT_DIR).glob("*.png"):
         figure.unlink()
+    plan_items = None
+    if mission is not None:
+        from sitl.runners.mission_flight import install_plan
+
+        sc, plan_items = install_plan(
+            sc, mission, fence, rally, (out / MISSION_FILE, out / FENCE_FILE, out / RALLY_FILE)
+        )
+        print(f"mission {mission}: {len(plan_items) - 1} items from home {sc.lat_deg:.6f}, {sc.lon_deg:.6f}; "
+              f"the simulator starts airborne at {sc.alt_m:g} m (it has no ground start)", flush=True)  # fmt: skip
     bus_port = free_udp_port()
     # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.
     paced = not lockstep and speedup not in (None, 1.0)
@@ -468,6 +483,13 @@ def run_sitl(
             fault_gcs.close()
         state_file_for(out, bus_port).unlink(missing_ok=True)
     metrics = compute_metrics(sc, law, out, duration_s or sc.duration_s)
+    if plan_items is not None:
+        from sitl.runners.mission_flight import mission_metrics
+
+        truth_log = json.loads((out / "truth.json").read_text())
+        bus_log = json.loads((out / "bus.json").read_text())
+        params = {**sc.params, **(overrides or {})}
+        metrics["mission"] = mission_metrics(plan_items, sc, truth_log, bus_log, out / "flight.tlog", params)
     # the command's wall time to here, its start-up and the metrics included (not the report)
     wall = time.perf_counter() - wall0 + startup_s
     metrics["wall_time_s"] = round(wall, 3)

@@ -96,6 +96,7 @@ SERVO_AILERON, SERVO_ELEVATOR, SERVO_THROTTLE, SERVO_RUDDER = (
 )
 
 COMMAND_PER_COUNT = 1.0 / (500.0 * mnav.SERVO_COUNTS_PER_US)  # +-500 us about 1500 us is +-1
+OUTPUT_CHANGE_US = 50.0  # an output of its own changed (not counts' rounding)
 
 
 @dataclass
@@ -152,6 +153,10 @@ class Simulation:
             self.trim["throttle"],
         )
         self.frame = 0
+        # the servo outputs past the four flight channels: each change, with the true position
+        # (t_s, output 5..9, pulse_us, north_m, east_m), e.g. a camera's shutter
+        self.aux_pulses_us: list[float] = []
+        self.output_events: list[tuple[float, int, float, float, float]] = []
         self._rows: list[tuple[Truth, tuple[float, float, float, float], tuple[float, float]]] = []
         self._log: dict[str, list[float]] = {}
         self._log_rows = -1
@@ -262,6 +267,7 @@ class Simulation:
     def apply_servo(self, servo: mnav.MnavServo) -> None:
         """Servo counts to normalised commands: surfaces -1..1 and throttle 0..1 over 1000..2000 us."""
         ch, k = servo.channels, COMMAND_PER_COUNT
+        self._watch_outputs(ch)
         a, e = (ch[SERVO_AILERON] - RC_NEUTRAL) * k, (ch[SERVO_ELEVATOR] - RC_NEUTRAL) * k
         r, t = (ch[SERVO_RUDDER] - RC_NEUTRAL) * k, (ch[SERVO_THROTTLE] - RC_NEUTRAL) * k
         self.controls = (
@@ -270,6 +276,18 @@ class Simulation:
             min(1.0, max(-1.0, r)),
             min(1.0, max(0.0, 0.5 * (t + 1.0))),
         )
+
+    def _watch_outputs(self, counts: tuple[int, ...]) -> None:
+        pulses = [mnav.counts_to_pulse(c) for c in counts[4:]]
+        if not self.aux_pulses_us:
+            self.aux_pulses_us = pulses
+            return
+        for k, (old, new) in enumerate(zip(self.aux_pulses_us, pulses, strict=False)):
+            if abs(new - old) > OUTPUT_CHANGE_US:
+                t = self.truth
+                n, e, _ = self.home.to_ned_height(t.lat_deg, t.lon_deg, t.alt_msl_m)
+                self.output_events.append((round(t.t_s, 4), k + 5, round(new, 1), round(n, 3), round(e, 3)))
+        self.aux_pulses_us = pulses
 
     def advance(self) -> None:
         self.frame += 1
@@ -633,6 +651,7 @@ def run_simulator(opts: SimulatorOptions) -> int:
         "seed": sim.seed,
         "frame_hz": sim.frame_hz,
         "trim": sim.trim,
+        "output_events": sim.output_events,
     }
     (out / "bus.json").write_text(json.dumps(result, indent=1))
     return 0

@@ -20,7 +20,7 @@ def test_a_distance_trigger_shoots_every_p1_metres_on_the_servo_output():
     h = flying()
     v = h.vehicle
     n0 = h.world.north_m
-    load(h, [at(h, 1, n0 + 1500, 0), do(2, Cmd.DO_SET_CAM_TRIGG_DIST, 40.0, 0.0, 1.0), at(h, 3, n0 + 1500, 1500)])
+    load(h, [do(1, Cmd.DO_SET_CAM_TRIGG_DIST, 40.0, 0.0, 1.0), at(h, 2, n0 + 1500, 0), at(h, 3, n0 + 1500, 1500)])
     shutter = []
     for _ in range(400):
         h.run(0.1)
@@ -38,14 +38,14 @@ def test_a_distance_trigger_shoots_every_p1_metres_on_the_servo_output():
     assert all(38.0 <= s <= 43.0 for s in spacing), spacing
     on, off = v.params["CAM_SERVO_ON"], v.params["CAM_SERVO_OFF"]
     assert on in shutter and off in shutter
-    assert 2 in reached(h)
+    assert 1 in reached(h)
 
 
 def test_cam_trigg_dist_zero_stops_and_min_interval_drops_photos():
     h = flying()
     v = h.vehicle
     v.params.set("CAM_MIN_INTERVAL", 5.0)
-    load(h, [at(h, 1, h.world.north_m + 3000, 0), do(2, Cmd.DO_SET_CAM_TRIGG_DIST, 20.0)])
+    load(h, [do(1, Cmd.DO_SET_CAM_TRIGG_DIST, 20.0), at(h, 2, h.world.north_m + 3000, 0)])
     h.run(20.0)
     taken = v.camera.image_count
     assert 3 <= taken <= 5 and v.camera.missed > 0  # 340 m flown, one photo each 5 s at most
@@ -59,7 +59,7 @@ def test_a_relay_shutter_is_held_for_cam_duration():
     v = h.vehicle
     v.params.set("CAM_TRIGG_TYPE", 1.0)
     v.params.set("CAM_DURATION", 0.5)
-    load(h, [at(h, 1, h.world.north_m + 3000, 0), do(2, Cmd.DO_DIGICAM_CONTROL, x=1)])
+    load(h, [do(1, Cmd.DO_DIGICAM_CONTROL, x=1), at(h, 2, h.world.north_m + 3000, 0)])
     h.run(0.2)
     assert h.null.relays.states[0] and v.camera.image_count == 1
     h.run(0.5)
@@ -69,7 +69,7 @@ def test_a_relay_shutter_is_held_for_cam_duration():
 def test_image_start_capture_takes_its_count_at_its_interval():
     h = flying()
     v = h.vehicle
-    load(h, [at(h, 1, h.world.north_m + 3000, 0), do(2, Cmd.IMAGE_START_CAPTURE, 0.0, 2.0, 4.0)])
+    load(h, [do(1, Cmd.IMAGE_START_CAPTURE, 0.0, 2.0, 4.0), at(h, 2, h.world.north_m + 3000, 0)])
     h.run(20.0)
     assert v.camera.image_count == 4
     times = [e.t_us for e in v.camera.events]
@@ -79,9 +79,9 @@ def test_image_start_capture_takes_its_count_at_its_interval():
 def test_a_camera_item_without_its_output_is_skipped():
     h = flying()
     h.vehicle.params.set("CAM_SERVO_CH", 12.0)  # the null board drives 8
-    load(h, [at(h, 1, h.world.north_m + 3000, 0), do(2, Cmd.DO_SET_CAM_TRIGG_DIST, 40.0)])
+    load(h, [do(1, Cmd.DO_SET_CAM_TRIGG_DIST, 40.0), at(h, 2, h.world.north_m + 3000, 0)])
     h.run(0.5)
-    assert any(t.startswith("Skipping invalid cmd #2") for t in h.events)
+    assert any(t.startswith("Skipping invalid cmd #1") for t in h.events)
 
 
 def test_each_photo_is_sent_as_camera_feedback_with_its_index_and_count(tmp_path):

@@ -193,14 +193,17 @@ def test_nav_delay_is_passed_at_once_in_flight():
 
 
 # --- the DO list and the CONDITION gates -----------------------------------------------------------
-def test_do_items_after_a_waypoint_run_as_it_starts_not_when_it_is_reached():
+def test_do_items_after_a_waypoint_run_once_it_is_reached_as_the_next_nav_item_starts():
     h = flying()
     n0 = h.world.north_m
-    load(h, [at(h, 1, n0 + 1500, 0), do(2, Cmd.DO_CHANGE_SPEED, 0.0, 14.0), at(h, 3, n0 + 1500, 1500)])
+    load(h, [at(h, 1, n0 + 800, 0), do(2, Cmd.DO_CHANGE_SPEED, 0.0, 14.0), at(h, 3, n0 + 800, 1500)])
     h.run(1.0)
-    assert h.vehicle.airspeed_target == 14.0 and reached(h) == [2]
+    assert h.vehicle.airspeed_target != 14.0 and reached(h) == []
+    assert h.run_until(lambda: 1 in reached(h), 100)
+    h.run(0.1)
+    assert h.vehicle.airspeed_target == 14.0 and reached(h) == [1, 2]
     assert h.run_until(lambda: 3 in reached(h), 300)
-    assert reached(h) == [2, 1, 3]
+    assert reached(h) == [1, 2, 3]
 
 
 def test_condition_delay_holds_the_do_items_after_it():
@@ -209,16 +212,15 @@ def test_condition_delay_holds_the_do_items_after_it():
     load(
         h,
         [
-            at(h, 1, n0 + 3000, 0),
-            do(2, Cmd.CONDITION_DELAY, 10.0),
-            do(3, Cmd.DO_CHANGE_SPEED, 0.0, 14.0),
-            at(h, 4, n0 + 3000, 1500),
+            do(1, Cmd.CONDITION_DELAY, 10.0),
+            do(2, Cmd.DO_CHANGE_SPEED, 0.0, 14.0),
+            at(h, 3, n0 + 3000, 0),
         ],
     )
     h.run(8.0)
-    assert h.vehicle.airspeed_target != 14.0 and 3 not in reached(h)
+    assert h.vehicle.airspeed_target != 14.0 and 2 not in reached(h)
     h.run(3.0)
-    assert h.vehicle.airspeed_target == 14.0 and reached(h) == [2, 3]
+    assert h.vehicle.airspeed_target == 14.0 and reached(h) == [1, 2]
 
 
 def test_condition_distance_holds_the_do_items_until_the_target_is_that_near():
@@ -227,15 +229,15 @@ def test_condition_distance_holds_the_do_items_until_the_target_is_that_near():
     load(
         h,
         [
-            at(h, 1, n0 + 900, 0),
-            do(2, Cmd.CONDITION_DISTANCE, 300.0),
-            do(3, Cmd.DO_CHANGE_SPEED, 0.0, 14.0),
+            do(1, Cmd.CONDITION_DISTANCE, 300.0),
+            do(2, Cmd.DO_CHANGE_SPEED, 0.0, 14.0),
+            at(h, 3, n0 + 900, 0),
             at(h, 4, n0 + 900, 1500),
         ],
     )
     assert h.run_until(lambda: h.vehicle.airspeed_target == 14.0, 120)
     assert 250.0 <= math.dist(here(h), (n0 + 900, 0.0)) <= 305.0
-    assert reached(h) == [2, 3]
+    assert reached(h) == [1, 2]
 
 
 def test_do_items_a_condition_still_holds_are_skipped_when_the_next_nav_item_loads():
@@ -244,22 +246,23 @@ def test_do_items_a_condition_still_holds_are_skipped_when_the_next_nav_item_loa
     load(
         h,
         [
-            at(h, 1, n0 + 400, 0),
-            do(2, Cmd.CONDITION_DELAY, 600.0),
-            do(3, Cmd.DO_CHANGE_SPEED, 0.0, 14.0),
+            do(1, Cmd.CONDITION_DELAY, 600.0),
+            do(2, Cmd.DO_CHANGE_SPEED, 0.0, 14.0),
+            at(h, 3, n0 + 400, 0),
             at(h, 4, n0 + 400, 1500),
         ],
     )
-    assert h.run_until(lambda: 4 in reached(h) or h.vehicle.missions.index == 4, 120)
-    assert 3 not in reached(h) and h.vehicle.airspeed_target != 14.0
+    assert h.run_until(lambda: 3 in reached(h), 120)
+    h.run(1.0)
+    assert 2 not in reached(h) and h.vehicle.airspeed_target != 14.0
 
 
 def test_a_do_the_vehicle_cannot_run_is_skipped_and_said():
     h = flying()
-    load(h, [at(h, 1, h.world.north_m + 900, 0), do(2, Cmd.DO_CHANGE_SPEED, 0.0, 40.0), at(h, 3, 900, 900)])
+    load(h, [do(1, Cmd.DO_CHANGE_SPEED, 0.0, 40.0), at(h, 2, h.world.north_m + 900, 0)])
     h.run(0.5)
-    assert any(t.startswith("Skipping invalid cmd #2") for t in h.events)
-    assert h.vehicle.airspeed_target != 40.0 and h.vehicle.missions.do_index == 3
+    assert any(t.startswith("Skipping invalid cmd #1") for t in h.events)
+    assert h.vehicle.airspeed_target != 40.0 and h.vehicle.missions.do_index == 2
 
 
 # --- DO_CHANGE_SPEED's three parameters --------------------------------------------------------------
@@ -270,16 +273,16 @@ def test_change_speed_airspeed_groundspeed_throttle_and_default():
     load(
         h,
         [
-            at(h, 1, h.world.north_m + 5000, 0),
-            do(2, Cmd.DO_CHANGE_SPEED, 0.0, 15.0),
-            do(3, Cmd.DO_CHANGE_SPEED, 1.0, 12.0),
-            do(4, Cmd.DO_CHANGE_SPEED, 0.0, -1.0, 55.0),
+            do(1, Cmd.DO_CHANGE_SPEED, 0.0, 15.0),
+            do(2, Cmd.DO_CHANGE_SPEED, 1.0, 12.0),
+            do(3, Cmd.DO_CHANGE_SPEED, 0.0, -1.0, 55.0),
+            at(h, 4, h.world.north_m + 5000, 0),
         ],
     )
     h.run(0.5)
     assert v.airspeed_target == 15.0 and v.min_groundspeed_mps == 12.0
     assert v.params["TRIM_THR"] == pytest.approx(0.55)
-    load(h, [at(h, 1, h.world.north_m + 5000, 0), do(2, Cmd.DO_CHANGE_SPEED, 0.0, -2.0)])
+    load(h, [do(1, Cmd.DO_CHANGE_SPEED, 0.0, -2.0), at(h, 2, h.world.north_m + 5000, 0)])
     h.run(0.5)
     assert v.airspeed_target == trim
 
@@ -287,7 +290,7 @@ def test_change_speed_airspeed_groundspeed_throttle_and_default():
 def test_a_minimum_ground_speed_raises_the_airspeed_demand_into_a_headwind():
     h = flying()
     v = h.vehicle
-    load(h, [at(h, 1, h.world.north_m + 5000, 0), do(2, Cmd.DO_CHANGE_SPEED, 1.0, v.nav.ground_speed_mps + 4.0)])
+    load(h, [do(1, Cmd.DO_CHANGE_SPEED, 1.0, v.nav.ground_speed_mps + 4.0), at(h, 2, h.world.north_m + 5000, 0)])
     h.run(1.0)
     assert v.demands.airspeed_mps >= v.airspeed_target + 2.0
 
@@ -313,7 +316,7 @@ def test_do_jump_tag_jumps_to_its_tag_its_repeat_count():
 def test_do_fence_enable_switches_the_fence():
     h = flying()
     assert not h.vehicle.fence.enabled
-    load(h, [at(h, 1, h.world.north_m + 900, 0), do(2, Cmd.DO_FENCE_ENABLE, 1.0)])
+    load(h, [do(1, Cmd.DO_FENCE_ENABLE, 1.0), at(h, 2, h.world.north_m + 900, 0)])
     h.run(0.5)
     assert h.vehicle.fence.enabled and h.vehicle.params["FENCE_ENABLE"] == 1.0
 
@@ -361,7 +364,7 @@ def test_a_mixed_mission_reports_every_item_reached_in_the_order_it_ran(tmp_path
             currents += [m.seq for m in g.station.take("MISSION_CURRENT")]
             if h.vehicle.mode == Mode.RTL:
                 break
-        assert got == [2, 3, 1, 5, 6, 4, 7]  # a NAV item's DO items as it starts, past their gates
+        assert got == [1, 2, 3, 4, 5, 6, 7]  # each NAV item's DO items as it starts, past their gates
         assert [s for s in dict.fromkeys(currents) if s in (1, 4, 7)] == [1, 4, 7]
         assert h.vehicle.airspeed_target == 15.0
     finally:
@@ -397,15 +400,15 @@ def test_do_set_servo_and_do_set_relay_act_on_the_board():
     load(
         h,
         [
-            at(h, 1, h.world.north_m + 3000, 0),
-            do(2, Cmd.DO_SET_SERVO, 6.0, 1900.0),
-            do(3, Cmd.DO_SET_RELAY, 1.0, 1.0),
+            do(1, Cmd.DO_SET_SERVO, 6.0, 1900.0),
+            do(2, Cmd.DO_SET_RELAY, 1.0, 1.0),
+            at(h, 3, h.world.north_m + 3000, 0),
         ],
     )
     h.run(0.5)
     assert h.null.servos.pulses_us is not None and h.null.servos.pulses_us[5] == 1900.0
     assert h.null.relays.states[1] is True
-    assert reached(h) == [2, 3]
+    assert reached(h) == [1, 2]
 
 
 def test_do_repeat_servo_and_relay_toggle_their_count_at_half_the_period():
@@ -413,9 +416,9 @@ def test_do_repeat_servo_and_relay_toggle_their_count_at_half_the_period():
     load(
         h,
         [
-            at(h, 1, h.world.north_m + 3000, 0),
-            do(2, Cmd.DO_REPEAT_SERVO, 5.0, 2000.0, 3.0, 2.0),
-            do(3, Cmd.DO_REPEAT_RELAY, 0.0, 2.0, 1.0),
+            do(1, Cmd.DO_REPEAT_SERVO, 5.0, 2000.0, 3.0, 2.0),
+            do(2, Cmd.DO_REPEAT_RELAY, 0.0, 2.0, 1.0),
+            at(h, 3, h.world.north_m + 3000, 0),
         ],
     )
     seen = []
@@ -430,13 +433,13 @@ def test_do_repeat_servo_and_relay_toggle_their_count_at_half_the_period():
 @pytest.mark.parametrize(
     "item,why",
     [
-        (do(2, Cmd.DO_SET_SERVO, 2.0, 1900.0), "flies the aircraft"),
-        (do(2, Cmd.DO_SET_SERVO, 12.0, 1900.0), "no servo output 12"),
-        (do(2, Cmd.DO_SET_RELAY, 9.0, 1.0), "no relay 9"),
+        (do(1, Cmd.DO_SET_SERVO, 2.0, 1900.0), "flies the aircraft"),
+        (do(1, Cmd.DO_SET_SERVO, 12.0, 1900.0), "no servo output 12"),
+        (do(1, Cmd.DO_SET_RELAY, 9.0, 1.0), "no relay 9"),
     ],
 )
 def test_a_servo_or_relay_the_board_lacks_is_skipped(item, why):
     h = flying()
-    load(h, [at(h, 1, h.world.north_m + 3000, 0), item])
+    load(h, [item, at(h, 2, h.world.north_m + 3000, 0)])
     h.run(0.5)
-    assert any(t.startswith("Skipping invalid cmd #2") and why in t for t in h.events)
+    assert any(t.startswith("Skipping invalid cmd #1") and why in t for t in h.events)

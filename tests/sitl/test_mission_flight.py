@@ -1,0 +1,54 @@
+"""``minave sitl --mission``: a survey plan flown by the real daemon against the simulator:
+every waypoint reached in order and reported per item, the camera's photos on its servo
+output counted with their true spacing."""
+
+from __future__ import annotations
+
+import json
+
+from autopilot.estimation.geodesy import LocalFrame
+from autopilot.mission import Cmd, Frame, MissionItem, write_wpl
+from sitl.runners.orchestrate import run_sitl_command
+
+HOME = (19.51, -99.13, 2240.0)  # quick_line's
+
+
+def _survey(path) -> None:
+    home = LocalFrame(*HOME)
+
+    def wp(seq: int, n: float, e: float) -> MissionItem:
+        lat, lon, _ = home.to_lla(n, e, 0.0)
+        return MissionItem(
+            seq,
+            Cmd.NAV_WAYPOINT,
+            Frame.GLOBAL_RELATIVE_ALT,
+            lat_e7=round(lat * 1e7),
+            lon_e7=round(lon * 1e7),
+            alt_m=100.0,
+        )
+
+    lat0, lon0 = round(HOME[0] * 1e7), round(HOME[1] * 1e7)
+    items = [
+        MissionItem(0, Cmd.NAV_WAYPOINT, Frame.GLOBAL, lat_e7=lat0, lon_e7=lon0, alt_m=HOME[2]),
+        wp(1, 400, 0),  # the transect's start
+        MissionItem(2, Cmd.DO_SET_CAM_TRIGG_DIST, Frame.MISSION, 40.0, 0.0, 1.0),
+        wp(3, 1200, 0),  # its end: 800 m, 20 spacings
+        MissionItem(4, Cmd.DO_SET_CAM_TRIGG_DIST, Frame.MISSION, 0.0),
+        wp(5, 1200, 300),
+        MissionItem(6, Cmd.NAV_RETURN_TO_LAUNCH, Frame.MISSION),
+    ]  # fmt: skip
+    write_wpl(path, items)
+
+
+def test_a_survey_mission_is_flown_in_order_and_its_photos_counted_with_their_spacing(tmp_path):
+    plan = tmp_path / "survey.waypoints"
+    _survey(plan)
+    out = tmp_path / "run"
+    status = run_sitl_command("quick_line", out, report=False, lockstep=True, gcs=None, duration_s=110.0, mission=plan)
+    assert status in (0, 1)
+    m = json.loads((out / "metrics.json").read_text())["mission"]
+    by_seq = {r["seq"]: r for r in m["items"]}
+    assert m["waypoints_reached_in_order"] and all(by_seq[s]["reached"] for s in (1, 2, 3, 4, 5))
+    assert by_seq[3]["distance_m"] < 30.0
+    assert abs(m["photos"] - 21) <= 1  # one at the start (p3) and one each 40 m of the 800
+    assert m["trigger_spacing_err_m"] is not None and m["trigger_spacing_err_m"] <= 3.0
