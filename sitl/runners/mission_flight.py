@@ -3,9 +3,11 @@
 ``install_plan`` reads the plan (``.plan`` or ``.waypoints``, and a fence and rally file of
 either kind), checks it as the vehicle will (a refused item is an error before anything
 starts), writes it where the daemon loads its mission, fence and rally at start, and moves
-the scenario's start to the plan's home. The simulator starts airborne there (it has no
-ground start): at the takeoff item's altitude when the plan starts with one, heading for
-the first waypoint; the daemon arms and flies the plan in AUTO to its landing or RTL.
+the scenario's start to the plan's home (a scenario file of its own beside them, which the
+simulator flies). The simulator starts airborne there (it has no ground start): at the
+takeoff item's altitude when the plan has one, heading for the first waypoint; the daemon
+takes its home at its first fix, there, so the plan's altitudes are above that point; it
+arms and flies the plan in AUTO to its landing or RTL.
 
 ``mission_metrics`` reads the flight back: each item's MISSION_ITEM_REACHED from the tlog
 (the board time of the message before it), the true distance to the item then, whether all
@@ -29,6 +31,7 @@ from sitl.sim.scenario import Scenario
 
 __all__ = ["install_plan", "mission_metrics"]
 
+SCENARIO_FILE = "mission_scenario.toml"  # the scenario started at the plan's home, for the simulator
 GAP_FACTOR = 1.5  # consecutive photos further apart than this times the distance: a gap
 SHUTTER_US = 50.0  # the shutter pulse matched within this
 
@@ -66,7 +69,9 @@ def install_plan(
     takeoff = next((it for it in items[1:] if it.command == Cmd.NAV_TAKEOFF), None)
     alt = takeoff.alt_m if takeoff is not None and takeoff.alt_m >= 10.0 else sc.alt_m
     started = dataclasses.replace(sc, lat_deg=lat, lon_deg=lon, north_m=0.0, east_m=0.0, heading_deg=heading, alt_m=alt)
-    return started, items
+    source = mission_file.with_name(SCENARIO_FILE)  # the simulator process reads its scenario from a file
+    source.write_text(started.to_toml())
+    return dataclasses.replace(started, source=str(source)), items
 
 
 def _items_of(path: Path, kind: str) -> tuple[MissionItem, ...]:
