@@ -334,6 +334,11 @@ def run_sitl(
     for figure in (out / REPORT_DIR).glob("*.png"):
         figure.unlink()
     plan_items = None
+    if mission is None and sc.mission_file:  # the scenario's [mission], relative to its file
+        here = Path(sc.source).parent
+        mission = here / sc.mission_file
+        fence = fence or (here / sc.mission_fence if sc.mission_fence else None)
+        rally = rally or (here / sc.mission_rally if sc.mission_rally else None)
     if mission is not None:
         from sitl.runners.mission_flight import install_plan
 

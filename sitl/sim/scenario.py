@@ -64,6 +64,9 @@ class Scenario:
     battery_cells: int = 3
     battery_resistance_ohm: float = 0.05
     battery_avionics_a: float = 0.4
+    mission_file: str = ""  # [mission]: a ground station's plan, flown instead of the path
+    mission_fence: str = ""
+    mission_rally: str = ""
     faults: tuple[Fault, ...] = ()
     params: dict[str, float] = field(default_factory=dict)  # daemon parameters for this flight
     aircraft: dict[str, Any] = field(default_factory=dict)  # [aircraft]: model, root, coefficients, mass
@@ -141,6 +144,7 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
         "resistance_ohm": (float, 0.0, 2.0),
         "avionics_a": (float, 0.0, 20.0),
     },
+    "mission": {"file": (str, None, None), "fence": (str, None, None), "rally": (str, None, None)},
 }
 _TURBULENCE = ("none", "light", "moderate", "severe")
 # what each key means (the documentation's scenario reference is generated from these tables)
@@ -176,6 +180,11 @@ KEY_HELP: dict[str, dict[str, str]] = {
         "resistance_ohm": "its internal resistance",
         "avionics_a": "the current drawn besides the motor's",
     },
+    "mission": {
+        "file": "a .plan or .waypoints file flown from its home (relative to the scenario; empty: the path)",
+        "fence": "a fence file for it (.plan or .waypoints)",
+        "rally": "a rally file for it (.plan or .waypoints)",
+    },
 }
 # [section] key -> the Scenario field it fills
 _FIELD_OF: dict[str, dict[str, str]] = {
@@ -203,6 +212,7 @@ _FIELD_OF: dict[str, dict[str, str]] = {
         "resistance_ohm": "battery_resistance_ohm",
         "avionics_a": "battery_avionics_a",
     },
+    "mission": {"file": "mission_file", "fence": "mission_fence", "rally": "mission_rally"},
 }
 
 
@@ -229,6 +239,8 @@ def key_reference() -> list[KeyDoc]:
                 allowed = choices[key]
             elif kind is bool:
                 allowed = "true, false"
+            elif kind is str:
+                allowed = "a file name"
             else:
                 allowed = f"{lo:g} … {hi:g}"
             required = default is MISSING

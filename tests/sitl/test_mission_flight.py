@@ -52,3 +52,15 @@ def test_a_survey_mission_is_flown_in_order_and_its_photos_counted_with_their_sp
     assert by_seq[3]["distance_m"] < 30.0
     assert abs(m["photos"] - 21) <= 1  # one at the start (p3) and one each 40 m of the 800
     assert m["trigger_spacing_err_m"] is not None and m["trigger_spacing_err_m"] <= 3.0
+
+
+def test_a_scenarios_mission_section_flies_its_plan(tmp_path):
+    from sitl.sim.scenario import SCENARIO_DIR
+
+    _survey(tmp_path / "survey.waypoints")
+    scenario = tmp_path / "survey.toml"
+    scenario.write_text((SCENARIO_DIR / "quick_line.toml").read_text() + '\n[mission]\nfile = "survey.waypoints"\n')
+    out = tmp_path / "run"
+    assert run_sitl_command(str(scenario), out, report=False, lockstep=True, gcs=None, duration_s=80.0) in (0, 1)
+    m = json.loads((out / "metrics.json").read_text())["mission"]
+    assert [r["seq"] for r in m["items"] if r["reached"]][:3] == [1, 2, 3]

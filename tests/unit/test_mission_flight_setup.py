@@ -61,3 +61,26 @@ def test_photos_and_their_spacing_error_leave_out_the_gap_between_transects():
 
 def _missing() -> Path:
     return Path("/nonexistent/flight.tlog")
+
+
+def test_a_scenarios_mission_section_names_its_files_relative_to_it(tmp_path):
+    from sitl.sim.scenario import ScenarioError, parse_scenario
+
+    data = {
+        "start": {"lat_deg": 19.5, "lon_deg": -99.1},
+        "path": {"type": "line", "bearing_deg": 0.0},
+        "mission": {"file": "s.plan"},
+    }
+    sc = parse_scenario(data, str(tmp_path / "x.toml"))
+    assert sc.mission_file == "s.plan" and sc.mission_fence == ""
+    with pytest.raises(ScenarioError, match="must be a string"):
+        parse_scenario({**data, "mission": {"file": 3}}, "x")
+    assert load_scenario_roundtrip(sc).mission_file == "s.plan"
+
+
+def load_scenario_roundtrip(sc):
+    import tomllib
+
+    from sitl.sim.scenario import parse_scenario
+
+    return parse_scenario(tomllib.loads(sc.to_toml()), "again")
