@@ -443,3 +443,17 @@ def test_a_servo_or_relay_the_board_lacks_is_skipped(item, why):
     load(h, [item, at(h, 2, h.world.north_m + 3000, 0)])
     h.run(0.5)
     assert any(t.startswith("Skipping invalid cmd #1") and why in t for t in h.events)
+
+
+def test_nav_delay_waits_its_seconds_on_the_ground_disarmed():
+    from tests.fakes import World
+    from tests.unit.test_takeoff import SETTLE_S
+
+    h = Harness({"path": LINE, "vehicle": {"auto_arm": False}}, World(on_ground=True))
+    h.run(SETTLE_S)
+    assert not h.vehicle.armed and h.vehicle.mode == Mode.AUTO
+    load(h, [do(1, Cmd.NAV_DELAY, 5.0), at(h, 2, 800, 0)])
+    h.run(3.0)
+    assert 1 not in reached(h) and h.vehicle.missions.index == 1
+    h.run(3.0)
+    assert 1 in reached(h) and h.vehicle.missions.index == 2
