@@ -197,6 +197,7 @@ class Daemon:
             if cfg.log.dir
             else None,  # the DataFlash logs LOG_REQUEST_* serves
         )
+        self.adapter.core.on_reboot = self._reboot
         loop_hz, nav_hz = cfg.scheduler.loop_hz, cfg.scheduler.nav_hz
         v = self.vehicle
         self.scheduler.add("estimate", v.estimate, loop_hz, 400, critical=True)
@@ -293,6 +294,11 @@ class Daemon:
                 print(f"minave: {RUN_ENDED}", flush=True)
             self.finish()
         return 0
+
+    def _reboot(self) -> None:
+        """PREFLIGHT_REBOOT_SHUTDOWN: end the loop (the ACK is sent first); the supervisor
+        starts the daemon again."""
+        self.stop = True
 
     def _realtime_priority(self) -> None:
         """SCHED_FIFO and locked memory, as ArduPilot's Linux HAL runs; reported when refused."""

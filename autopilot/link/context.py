@@ -25,6 +25,7 @@ class LinkContext(Protocol):
     channels: list[Channel]  # every open channel, the tlog's included
     handler_errors: int  # messages that broke their handler (SYS_STATUS reports them)
     load_report: Callable[[], dict]  # the loop's load and timing, as the daemon measures it
+    on_reboot: Callable[[], None] | None  # PREFLIGHT_REBOOT_SHUTDOWN: the daemon exits for its supervisor
 
     def statustext(self, severity: int, text: str, only: Channel | None = None) -> None:
         """``text`` to every channel (or ``only`` one), in MAVLink 2 chunks when long."""

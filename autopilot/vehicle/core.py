@@ -22,7 +22,7 @@ demand for SAFE_HOLD_S (a control fault writes trim surfaces at once), then RTL 
 ``internal_fault`` failsafe row once navigation is healthy. The loop keeps its rate.
 
 Commands that arrive from outside (``set_mode``, ``arm``, ``reposition``, ``set_home``,
-``change_speed``, ``load_mission``...) validate their input and answer (accepted, reason);
+``terminate``, ``load_mission``...) validate their input and answer (accepted, reason);
 a refusal changes nothing. Home is the estimator's frame origin (``nav.home``, at HOME_NE):
 ``set_home`` moves the frame, so HOME_POSITION, the fence circle, every altitude above home
 and the RTL target move with it at once. ``flight_state`` is what the daemon persists for an in-flight
@@ -55,7 +55,20 @@ from autopilot.mission import (
     position_problem,
 )
 from autopilot.params import ParamError, ParamRegistry, ParamSpec
-from autopilot.vehicle import arming, battery, fence, landing, mixer, modes, rally, rc, stats, takeoff
+from autopilot.vehicle import (
+    arming,
+    battery,
+    camera,
+    fence,
+    landing,
+    mixer,
+    modes,
+    rally,
+    rc,
+    stats,
+    takeoff,
+    termination,
+)
 from autopilot.vehicle.battery import BatteryReading
 from autopilot.vehicle.failsafes import FailsafeInputs, FailsafeMonitor
 from autopilot.vehicle.flying import FlyingDetector
@@ -65,6 +78,7 @@ from autopilot.vehicle.modes.auto import AutoMode
 from autopilot.vehicle.modes.guided import GuidedMode
 from autopilot.vehicle.modes.rtl import RtlMode
 from autopilot.vehicle.modes.takeoff import TakeoffMode
+from autopilot.vehicle.outputs import AuxOutputs
 from autopilot.vehicle.persist import BootTime, FlightState
 from hal.contracts import Board
 
@@ -105,11 +119,14 @@ def all_params() -> ParamRegistry:
         + modes.PARAMS
         + takeoff.PARAMS
         + landing.PARAMS
-        + logger.PARAMS,
+        + logger.PARAMS
+        + termination.PARAMS
+        + camera.PARAMS,
         loops.PAIRS + mixer.PAIRS + rc.PAIRS + battery.PAIRS,
     )
 
 
+MOTOR_TEST_MAX_S = 30.0  # a motor test's longest run
 PATH_SAMPLES = 400  # points of the followed path served to a map (@MINAVE/path.json)
 
 
@@ -155,6 +172,10 @@ class Vehicle:
         self.gains = loops.ControlGains.from_params(params)
         self.memory = loops.ControlMemory()
         self.servo_channels = mixer.channels_from_params(params)
+        self.outputs = AuxOutputs(board.servo_count, board.relays)
+        self.camera = camera.Camera(params, self.outputs)
+        self.terminated = False  # MAV_CMD_DO_FLIGHTTERMINATION (termination.py)
+        self.motor_test: tuple[float, int] | None = None  # (throttle 0..1, until) on the ground, disarmed
         params.subscribe(self._on_param)
         self.path_spec = path_spec
         self.path_origin = path_origin
@@ -176,6 +197,7 @@ class Vehicle:
         self.follower: guidance.PathFollower | None = None
         self.path_offset_ne = (0.0, 0.0)
         self.airspeed_target = params["TRIM_ARSPD"]
+        self.min_groundspeed_mps = 0.0  # DO_CHANGE_SPEED's ground speed (ArduPlane's MIN_GNDSPD)
         self.last_gcs_heartbeat_us: int | None = None
         self.nav: NavState = self.estimator.state
         self.last_imu: tuple | None = None
@@ -305,6 +327,7 @@ class Vehicle:
             self.throttle_release.update(self.nav)
         self._disarm_if_landed(now_us)
         self._read_mode_switch(now_us)
+        self.camera.update(self.nav, now_us)
         if now_us < self.safe_until_us:
             self._safe_demands()
             return
@@ -333,6 +356,9 @@ class Vehicle:
             d.airspeed_mps = self.airspeed_target
             if not math.isnan(out.airspeed_ref_mps):
                 d.airspeed_mps = min(max(out.airspeed_ref_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
+            if self.min_groundspeed_mps > 0.0:  # fly faster through the air to keep the ground speed
+                short = self.min_groundspeed_mps - self.nav.ground_speed_mps
+                d.airspeed_mps = min(max(d.airspeed_mps, self.nav.airspeed_mps + short), self.params["ARSPD_MAX"])
         self._progress(out, now_us)
 
     def control(self, now_us: int) -> None:
@@ -376,7 +402,9 @@ class Vehicle:
             rudder = loops.coordinate_rudder(g, nav.roll_rad, r, nav.airspeed_mps)
             surfaces = loops.Surfaces(aileron, elevator, throttle, rudder)
         if not self.armed or self.throttle_suppressed():
-            surfaces = loops.Surfaces(surfaces.aileron, surfaces.elevator, 0.0, surfaces.rudder)
+            test = self.motor_test
+            spin = test[0] if test is not None and now_us < test[1] and not self.armed else 0.0
+            surfaces = loops.Surfaces(surfaces.aileron, surfaces.elevator, spin, surfaces.rudder)
         if not (
             math.isfinite(surfaces.aileron)
             and math.isfinite(surfaces.elevator)
@@ -390,6 +418,10 @@ class Vehicle:
         self.telemetry.surfaces = surfaces
         pulses, bad = mixer.mix(surfaces, self.servo_channels)
         self.nonfinite_servo_commands += bad
+        if self.terminated:
+            pulses = termination.termination_pulses(self.servo_channels)
+        self.outputs.update(self.control_t_us or 0)
+        pulses += self.outputs.pulses
         self.telemetry.pulses_us = pulses
         self.board.servos.write(pulses)
 
@@ -747,12 +779,31 @@ class Vehicle:
         nav = self.nav
         return self.set_home(nav.lat_deg, nav.lon_deg, nav.alt_msl_m)
 
-    def change_speed(self, speed_mps: float) -> tuple[bool, str]:
-        lo, hi = self.params["ARSPD_MIN"], self.params["ARSPD_MAX"]
-        if not (math.isfinite(speed_mps) and lo <= speed_mps <= hi):
-            return False, f"speed {speed_mps:g} outside {lo:g}..{hi:g} m/s"
-        self.airspeed_target = speed_mps
-        return True, "speed set"
+    def terminate(self, on: bool) -> tuple[bool, str]:
+        """MAV_CMD_DO_FLIGHTTERMINATION: only armed and with AFS_ENABLE; 0 clears it."""
+        if not on:
+            self.terminated = False
+            return True, "termination cleared"
+        if not self.params["AFS_ENABLE"]:
+            return False, "flight termination disabled (AFS_ENABLE 0)"
+        if not self.armed:
+            return False, "flight termination: disarmed"
+        self.terminated = True
+        self.say(Severity.CRITICAL, "Flight terminated")
+        return True, "terminated"
+
+    def start_motor_test(self, throttle: float, seconds: float, now_us: int) -> tuple[bool, str]:
+        """MAV_CMD_DO_MOTOR_TEST: the throttle at ``throttle`` (0..1) for ``seconds``, on the
+        ground and disarmed only."""
+        if self.armed:
+            return False, "motor test: armed"
+        if self.is_flying():
+            return False, "motor test: flying"
+        if not (0.0 <= throttle <= 1.0 and 0.0 < seconds <= MOTOR_TEST_MAX_S):
+            return False, f"motor test: throttle 0..100 %, 0..{MOTOR_TEST_MAX_S:g} s"
+        self.motor_test = (throttle, now_us + int(seconds * 1e6))
+        self.say(Severity.INFO, f"Motor test {throttle * 100:.0f}% for {seconds:g} s")
+        return True, "motor test"
 
     def rc_override(self, channels_us: tuple[int, ...], now_us: int) -> bool:
         return self.rc.set_override(channels_us, now_us)
@@ -801,6 +852,7 @@ class Vehicle:
             return False, text
         self.armed = True
         self.throttle_release.rearm()
+        self.motor_test = None
         self.say(Severity.INFO, "Throttle armed")
         return True, "armed"
 

@@ -63,6 +63,8 @@ BAD = [
     (["sitl", "--view-port", "0"], "--view-port"),
     (["sitl", "--view", "--view-port", "{taken_tcp}"], "--view-port"),
     (["sitl", "--out", "{noise}"], "--out"),
+    (["sitl", "--mission", "{missing}"], "--mission"),
+    (["sitl", "--mission", "{noise}"], "--mission"),
     (["sitl", "--out", "{noise}/flight"], "not a folder"),
     (["compare", "--out", "{noise}"], "--out"),
     (["campaign", "--out", "{noise}"], "--out"),
