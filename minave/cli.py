@@ -660,6 +660,11 @@ def build_parser() -> argparse.ArgumentParser:
     simulator.add_argument(
         "--start-on-stdin", action="store_true", help="load and trim, then wait for a line on stdin to fly"
     )
+    simulator.add_argument(
+        "--watch-port",
+        type=port,
+        help="hear the daemon's MAVLink on this UDP port: the launch after arming, the end at the disarm",
+    )
     simulator.set_defaults(func=_simulator)
 
     flood = sub.add_parser("flood", help="a MAVLink flood on 127.0.0.1 (the robustness bench runs it)")
@@ -722,6 +727,7 @@ def _simulator(args: argparse.Namespace) -> int:
             devices=Path(args.devices) if args.devices else None,
             stand=args.stand,
             start_on_stdin=args.start_on_stdin,
+            watch_port=args.watch_port,
         )
     )
 

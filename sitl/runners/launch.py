@@ -113,11 +113,13 @@ def simulator_command(
     devices: Path | str | None = None,
     stand: bool = False,
     start_on_stdin: bool = False,
+    watch_port: int | None = None,
 ) -> list[str]:
     """The simulator flying ``scenario`` (a name or file) against the daemon on ``bus_port``:
     real time unless ``lockstep`` (``paced`` with ``speedup``: lockstep held to that rate).
     ``start_on_stdin``: it loads and trims the aircraft, then waits for a line on its standard
-    input before the first frame (so that it can start while the daemon does)."""
+    input before the first frame (so that it can start while the daemon does). ``watch_port``: it
+    hears the daemon's MAVLink there (``sitl.sim.vehicle_watch``)."""
     cmd = [
         sys.executable,
         "-m",
@@ -150,6 +152,8 @@ def simulator_command(
         cmd.append("--stand")
     if start_on_stdin:
         cmd.append("--start-on-stdin")
+    if watch_port is not None:
+        cmd += ["--watch-port", str(watch_port)]
     return cmd
 
 

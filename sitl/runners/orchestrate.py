@@ -49,9 +49,10 @@ from sitl.runners.launch import (
     start_process,
     stop_process,
 )
+from sitl.runners.landing import flight_cycle_metrics
 from sitl.runners.tracking import cross_track, track_figures
 from sitl.sim.faults import INJECTORS, FaultKind
-from sitl.sim.scenario import Scenario, ScenarioError, load_scenario
+from sitl.sim.scenario import Scenario, ScenarioError, load_scenario, mission_items
 
 __all__ = ["run_sitl", "run_sitl_command", "run_compare", "compute_metrics", "free_udp_port", "free_tcp_port"]
 
@@ -296,7 +297,14 @@ def run_sitl(
         (out / stale).unlink(missing_ok=True)
     for figure in (out / REPORT_DIR).glob("*.png"):
         figure.unlink()
+    if sc.mission:  # the mission the daemon finds on its disk at boot
+        from autopilot.mission import write_wpl
+
+        write_wpl(out / MISSION_FILE, mission_items(sc))
     bus_port = free_udp_port()
+    # the simulator hears the daemon's MAVLink on a link of its own: the launcher fires after the
+    # arming it reports, and the run ends once it reports itself disarmed on the ground
+    watch_port = free_udp_port()
     # Faster than real time, the daemon must keep the simulator's clock: paced lockstep.
     paced = not lockstep and speedup not in (None, 1.0)
     if spin_us is None:
@@ -306,7 +314,9 @@ def run_sitl(
     gcs_windows = [(f.start_s, f.start_s + f.duration_s) for f in sc.faults if INJECTORS[f.kind].SILENCES_GCS]
     fault_gcs = None
     gcs_urls = tuple(url for url in ((gcs,) if isinstance(gcs, str) else gcs or ()) if url)
-    extra_urls: tuple[str, ...] = gcs_urls[1:] + ((view_url,) if view_url else ())
+    extra_urls: tuple[str, ...] = (
+        gcs_urls[1:] + ((view_url,) if view_url else ()) + (f"udpout:127.0.0.1:{watch_port}",)
+    )
     if gcs_windows:
         from sitl.runners.gcs_fault import HeartbeatGcs
 
@@ -348,6 +358,7 @@ def run_sitl(
         truth=truth,
         devices=out / "devices" if board == "linux" else None,
         start_on_stdin=board != "linux",
+        watch_port=watch_port,
     )
     # Before the daemon: the linux board's devices must exist when it opens them; the MNAV bus
     # simulator loads and trims while the daemon starts, and flies on the line sent once the
@@ -513,14 +524,16 @@ def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dic
         "alt_err_rms_m": rms([truth["alt_m"][i] - alt0 for i in settle]),
         "loop_overruns": daemon.get("overruns"),
         "bus_lost_frames": bus["lost_frames"] + bus["timeouts"],
-        "completed": bool(
-            bus["sim_time_s"] >= duration_s - 1.0 and min(truth["alt_m"]) > 5.0 and daemon.get("armed", False)
-        ),
+        # an airborne start flies its whole time; a ground start flies to its disarm on the ground
+        "completed": bool((bus.get("vehicle") or {}).get("finished_s") is not None)
+        if sc.on_ground
+        else bool(bus["sim_time_s"] >= duration_s - 1.0 and min(truth["alt_m"]) > 5.0 and daemon.get("armed", False)),
         "trajectory_sha256": bus["trajectory_sha256"],
         "loop_x_realtime": round(bus["sim_time_s"] / max(bus["wall_time_s"], 1e-9), 1),
         "final_mode": daemon.get("mode"),
         "battery_used_mah": bus.get("battery_used_mah"),
         "aircraft": bus.get("aircraft"),
+        **(flight_cycle_metrics(truth, sc.mission, sc.params, bus.get("launch"), bus.get("vehicle")) if sc.on_ground else {}),
         **(errors := estimate_errors(truth, out / "onboard.csv")),
         "gps_loss_position_err_m": gps_loss_position_error(
             sc, truth, out / "onboard.csv", errors.get("estimate_log_lag_s") or 0.0

@@ -163,6 +163,10 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
     axes[1].set_xlabel("time [s]")
     axes[1].legend(fontsize=8)
     _save(fig, folder, "speed_height.png")
+    if sc.on_ground:  # the landing's approach, when the mission has one
+        from sitl.runners.landing import draw_approach
+
+        draw_approach(truth, sc.mission, sc.params, folder / "approach.png")
     return sorted(folder.glob("*.png"))
 
 

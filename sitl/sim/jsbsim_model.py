@@ -27,6 +27,12 @@ property after loading, a mass property rewritten in a copy of the model before 
 name is an AircraftError that lists the known ones, and a condition that no longer trims is a
 TrimError naming the overrides.
 
+On the ground (``reset(on_ground=True)``) the aircraft starts at rest on its belly contacts at
+the height and pitch where they carry it (``REST_AGL_M``, ``REST_PITCH_DEG``: measured with the
+model's contacts, so it starts without a bounce), the terrain's height as given, the throttle
+at zero and no trim. ``set_launch`` writes the launcher's force (local NED) and moment (body)
+into the model's ``external_reactions`` (``sitl.sim.launch``).
+
 Turbulence uses JSBSim's MIL-F-8785C (Dryden) model, ``atmosphere/turb-type`` 3, with the
 standard's wind speed at 20 ft for light / moderate / severe and its probability-of-
 exceedance index; the simulator's random seed makes it repeatable.
@@ -56,6 +62,11 @@ __all__ = [
 
 FT = 0.3048
 KT = 0.514444
+LBF = 4.4482216152605
+SLUG_FT2 = 1.3558179483314  # kg m^2
+SLUG = 14.593902937206  # kg
+REST_AGL_M = 0.0745  # the CG's height at rest on the belly contacts (the model's, measured)
+REST_PITCH_DEG = 0.33
 PSF_TO_PA = 47.880258888889
 AIRCRAFT_ROOT = Path(__file__).resolve().parent
 
@@ -157,6 +168,7 @@ class Truth(NamedTuple):
     throttle: float
     motor_rpm: float
     motor_current_a: float
+    on_ground: bool = False  # a contact carries load: the ground pushes on it (its WOW)
 
 
 # Read every frame, in this order, through property nodes bound once (a bound node read costs
@@ -191,6 +203,7 @@ _TRUTH_PROPERTIES = (
     "fcs/throttle-pos-norm",
     "propulsion/engine/propeller-rpm",
     "propulsion/engine/current-amperes",
+    "forces/fbz-gear-lbs",
 )
 _CONTROL_PROPERTIES = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm", "fcs/throttle-cmd-norm")
 
@@ -237,14 +250,21 @@ class JsbsimAircraft:
         heading_deg: float,
         airspeed_mps: float,
         trim: bool = True,
+        on_ground: bool = False,
+        terrain_m: float = 0.0,
     ) -> dict[str, float]:
+        """Initial conditions, ``alt_agl_m`` above the ground at ``airspeed_mps`` and trimmed
+        straight and level, or at rest on the ground (``on_ground``: the two unused); the
+        controls that hold it, which it starts with."""
         fdm = self.fdm
         fdm["simulation/randomseed"] = self.seed
         fdm["ic/lat-geod-deg"] = lat_deg
         fdm["ic/long-gc-deg"] = lon_deg
-        fdm["ic/terrain-elevation-ft"] = 0.0
-        fdm["ic/h-agl-ft"] = alt_agl_m / FT
+        fdm["ic/terrain-elevation-ft"] = terrain_m / FT
         fdm["ic/psi-true-deg"] = heading_deg
+        if on_ground:
+            return self._rest_on_ground()
+        fdm["ic/h-agl-ft"] = alt_agl_m / FT
         wind_n, wind_e, wind_d = (fdm[f"atmosphere/wind-{axis}-fps"] for axis in ("north", "east", "down"))
         if wind_n or wind_e:
             # run_ic sets the air mass from the initial conditions, still air unless told (the
@@ -281,6 +301,44 @@ class JsbsimAircraft:
             fdm[f"fcs/{axis}-trim-cmd-norm"] = 0.0
         self.set_controls(**self.trim_controls)
         return dict(self.trim_controls)
+
+    def _rest_on_ground(self) -> dict[str, float]:
+        fdm = self.fdm
+        wind = [fdm[f"atmosphere/wind-{axis}-fps"] for axis in ("north", "east", "down")]
+        fdm["ic/h-agl-ft"] = REST_AGL_M / FT
+        fdm["ic/vt-fps"] = 0.0
+        fdm["ic/theta-deg"] = REST_PITCH_DEG
+        fdm["ic/phi-deg"] = 0.0
+        fdm.run_ic()
+        for axis, value in zip(("north", "east", "down"), wind, strict=True):  # run_ic stilled the air
+            fdm[f"atmosphere/wind-{axis}-fps"] = value
+        # not propulsion/set-running: that spins the propeller up to its running speed (the
+        # brushless motor starts from rest without it)
+        self.trim_controls = {"aileron": 0.0, "elevator": 0.0, "rudder": 0.0, "throttle": 0.0}
+        self.set_controls(**self.trim_controls)
+        return dict(self.trim_controls)
+
+    @property
+    def mass_kg(self) -> float:
+        return self.fdm["inertia/mass-slugs"] * SLUG
+
+    @property
+    def inertia_kgm2(self) -> tuple[float, float, float]:
+        return tuple(self.fdm[f"inertia/i{axis}-slugs_ft2"] * SLUG_FT2 for axis in ("xx", "yy", "zz"))  # type: ignore[return-value]
+
+    def set_launch(self, force_ned_n: tuple[float, float, float], moment_body_nm: tuple[float, float, float]) -> None:
+        """The launcher's force (N, local NED, at the CG) and moment (N m, body axes)."""
+        fdm = self.fdm
+        force = math.sqrt(sum(f * f for f in force_ned_n))
+        fdm["external_reactions/launch/magnitude"] = force / LBF
+        if force > 0.0:
+            for axis, f in zip("xyz", force_ned_n, strict=True):
+                fdm[f"external_reactions/launch/{axis}"] = f / force
+        moment = math.sqrt(sum(m * m for m in moment_body_nm))
+        fdm["external_reactions/launch-hold/magnitude-lbsft"] = moment / (LBF * FT)
+        if moment > 0.0:
+            for axis, m in zip("lmn", moment_body_nm, strict=True):
+                fdm[f"external_reactions/launch-hold/{axis}"] = m / moment
 
     def set_controls(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:
         set_aileron, set_elevator, set_rudder, set_throttle = self._control_writers
@@ -342,6 +400,7 @@ class JsbsimAircraft:
             throttle,
             rpm,
             amps,
+            gear_z_lbs,
         ) = [read() for read in self._truth_readers]
         return Truth(
             t,
@@ -365,4 +424,5 @@ class JsbsimAircraft:
             throttle,
             rpm,
             amps,
+            gear_z_lbs < 0.0,
         )

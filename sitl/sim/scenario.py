@@ -1,6 +1,9 @@
 """Scenario files: TOML in ``config/scenarios``, checked key by key.
 
-    [start]  lat_deg lon_deg alt_m heading_deg airspeed_mps north_m east_m
+    [start]  lat_deg lon_deg alt_m heading_deg airspeed_mps north_m east_m on_ground terrain_m
+    [launch] kind (hand|catapult|bungee) accel_mps2 duration_s pitch_deg trigger (armed|servo)
+             after_s servo_channel bad (none|slow|nose_down)   (sitl.sim.launch)
+    [[mission]] command (a MAV_CMD name without the prefix) north_m east_m alt_m p1 p2 p3 p4
     [path]   type + that type's fields (autopilot.guidance.paths.path_from_spec)
     [wind]   speed_mps from_deg turbulence (none|light|moderate|severe) gust_mps gust_every_s
     [run]    duration_s seed law
@@ -9,7 +12,10 @@
     [[faults]] kind start_s duration_s + the kind's own fields
 
 ``[start]`` lat/lon is home and the path origin; the aircraft starts ``north_m``/``east_m``
-from it. An unknown section or key, a wrong type or an out-of-range value is a
+from it, ``alt_m`` above the ground at ``airspeed_mps`` or, with ``on_ground``, at rest on its
+belly (alt_m and airspeed_mps then unused). ``terrain_m`` is the ground's height above sea
+level (flat), home's altitude. ``[[mission]]`` is the mission the daemon finds on its disk at
+boot, its positions north/east of home and its altitudes above home (item 0, home, is added). An unknown section or key, a wrong type or an out-of-range value is a
 ScenarioError naming the file, the key and what was expected. Nothing is guessed.
 """
 
@@ -24,11 +30,22 @@ from typing import Any
 from minave_data import SCENARIOS, data_path
 
 from autopilot.config import toml_table, toml_value
+from autopilot.estimation.geodesy import LocalFrame
+from autopilot.mission import Frame, MissionItem
 from autopilot.guidance import LAWS
 from autopilot.guidance.paths import PathSpecError, path_from_spec
 from sitl.sim.faults import INJECTORS, Fault, FaultKind
+from sitl.sim.launch import LAUNCH_SCHEMA, LaunchError, LaunchSpec, parse_launch
 
-__all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario", "SCENARIO_DIR"]
+__all__ = [
+    "Scenario",
+    "ScenarioError",
+    "MissionStep",
+    "load_scenario",
+    "parse_scenario",
+    "mission_items",
+    "SCENARIO_DIR",
+]
 
 SCENARIO_DIR = data_path(SCENARIOS)
 
@@ -50,6 +67,10 @@ class Scenario:
     airspeed_mps: float = 17.0
     north_m: float = 0.0
     east_m: float = 0.0
+    on_ground: bool = False
+    terrain_m: float = 0.0
+    launch: LaunchSpec | None = None
+    mission: tuple[MissionStep, ...] = ()
     wind_speed_mps: float = 0.0
     wind_from_deg: float = 0.0
     turbulence: str = "none"
@@ -110,6 +131,10 @@ class Scenario:
             + ([toml_table("params", self.params)] if self.params else [])
             + self._aircraft_toml()
         )
+        if self.launch is not None:
+            text += "\n" + toml_table("launch", self.launch.table())
+        for step in self.mission:
+            text += "\n[[mission]]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in step.table().items())
         for fault in self.faults:
             entry = {"kind": fault.kind, "start_s": fault.start_s, "duration_s": fault.duration_s, **fault.options}
             text += "\n[[faults]]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in entry.items())
@@ -125,6 +150,8 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
         "airspeed_mps": (float, 10.0, 25.0),
         "north_m": (float, -20000.0, 20000.0),
         "east_m": (float, -20000.0, 20000.0),
+        "on_ground": (bool, None, None),
+        "terrain_m": (float, -400.0, 5000.0),
     },
     "wind": {
         "speed_mps": (float, 0.0, 25.0),
@@ -153,6 +180,8 @@ _FIELD_OF: dict[str, dict[str, str]] = {
         "airspeed_mps": "airspeed_mps",
         "north_m": "north_m",
         "east_m": "east_m",
+        "on_ground": "on_ground",
+        "terrain_m": "terrain_m",
     },
     "wind": {
         "speed_mps": "wind_speed_mps",
@@ -192,7 +221,7 @@ def _check(source: str, section: str, key: str, value: Any, kind: type, lo, hi) 
 
 
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str = "scenario") -> Scenario:
-    known = set(_SCHEMA) | {"path", "faults", "params", "aircraft"}
+    known = set(_SCHEMA) | {"path", "faults", "params", "aircraft", "launch", "mission"}
     unknown = set(data) - known
     if unknown:
         raise ScenarioError(
@@ -227,6 +256,20 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
             f"{source}: [wind] turbulence {turbulence!r} unknown; expected one of {', '.join(_TURBULENCE)}"
         )
     faults = tuple(_parse_fault(source, i, f) for i, f in enumerate(data.get("faults", [])))
+    launch = None
+    if "launch" in data:
+        if not isinstance(data["launch"], dict):
+            raise ScenarioError(f"{source}: [launch] must be a table")
+        if not values.get(("start", "on_ground"), False):
+            raise ScenarioError(f"{source}: [launch] needs [start] on_ground = true (a launch starts at rest)")
+        try:
+            launch = parse_launch(data["launch"])
+        except LaunchError as err:
+            raise ScenarioError(f"{source}: [launch] {err}") from None
+    mission = data.get("mission", [])
+    if not isinstance(mission, list):
+        raise ScenarioError(f"{source}: [[mission]] must be an array of tables")
+    steps = tuple(_parse_step(source, i, item) for i, item in enumerate(mission))
     given = {_FIELD_OF[section][key]: value for (section, key), value in values.items()}
     params = data.get("params", {})
     if not isinstance(params, dict) or not all(
@@ -237,6 +280,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", name: str =
         name=name,
         path=dict(data["path"]),
         faults=faults,
+        launch=launch,
+        mission=steps,
         params=dict(params),
         aircraft=_parse_aircraft(source, data.get("aircraft", {})),
         source=source,
@@ -263,6 +308,104 @@ def _parse_aircraft(source: str, table: Any) -> dict[str, Any]:
         ):
             raise ScenarioError(f"{source}: [aircraft.{key}] must map names to finite numbers")
     return dict(table)
+
+
+# MAV_CMD ids a scenario's mission may name (the daemon decides which it flies)
+MISSION_COMMANDS = {
+    "NAV_WAYPOINT": 16,
+    "NAV_LOITER_UNLIM": 17,
+    "NAV_LOITER_TURNS": 18,
+    "NAV_LOITER_TIME": 19,
+    "NAV_RETURN_TO_LAUNCH": 20,
+    "NAV_LAND": 21,
+    "NAV_TAKEOFF": 22,
+    "NAV_LOITER_TO_ALT": 31,
+    "DO_LAND_START": 189,
+    "DO_GO_AROUND": 191,
+    "DO_JUMP": 177,
+    "DO_CHANGE_SPEED": 178,
+    "DO_SET_SERVO": 183,
+}
+_STEP_SCHEMA = {
+    "north_m": (float, -20000.0, 20000.0),
+    "east_m": (float, -20000.0, 20000.0),
+    "alt_m": (float, -100.0, 5000.0),
+    "p1": (float, -1e7, 1e7),
+    "p2": (float, -1e7, 1e7),
+    "p3": (float, -1e7, 1e7),
+    "p4": (float, -1e7, 1e7),
+}
+
+
+@dataclass(frozen=True)
+class MissionStep:
+    """One ``[[mission]]`` item: a MAV_CMD by name, its position from home (m) and altitude above
+    home, and its params 1-4."""
+
+    command: str
+    north_m: float = 0.0
+    east_m: float = 0.0
+    alt_m: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    p3: float = 0.0
+    p4: float = 0.0
+
+    @property
+    def command_id(self) -> int:
+        return MISSION_COMMANDS[self.command]
+
+    def table(self) -> dict[str, Any]:
+        return {"command": self.command} | {k: getattr(self, k) for k in _STEP_SCHEMA}
+
+
+POSITIONLESS = {"DO_JUMP", "DO_CHANGE_SPEED", "DO_SET_SERVO", "DO_GO_AROUND"}
+
+
+def mission_items(sc: Scenario) -> list[MissionItem]:
+    """The scenario's mission as the daemon reads it from its disk: item 0 home (on the ground
+    at home), then each step, positions from home converted to latitude and longitude."""
+    frame = LocalFrame(sc.lat_deg, sc.lon_deg, sc.terrain_m)
+    home = MissionItem(
+        0, 16, Frame.GLOBAL, lat_e7=round(sc.lat_deg * 1e7), lon_e7=round(sc.lon_deg * 1e7), alt_m=sc.terrain_m
+    )
+    items = [home]
+    for seq, step in enumerate(sc.mission, 1):
+        lat = lon = 0.0
+        if step.command not in POSITIONLESS:
+            lat, lon, _ = frame.to_lla(step.north_m, step.east_m, 0.0)
+        items.append(
+            MissionItem(
+                seq,
+                step.command_id,
+                Frame.GLOBAL_RELATIVE_ALT,
+                step.p1,
+                step.p2,
+                step.p3,
+                step.p4,
+                round(lat * 1e7),
+                round(lon * 1e7),
+                step.alt_m,
+            )
+        )
+    return items
+
+
+def _parse_step(source: str, index: int, table: Any) -> MissionStep:
+    where = f"[[mission]] #{index + 1}"
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{source}: {where} must be a table")
+    command = table.get("command")
+    if command not in MISSION_COMMANDS:
+        raise ScenarioError(f"{source}: {where} command {command!r} unknown; expected one of {', '.join(MISSION_COMMANDS)}")
+    unknown = set(table) - set(_STEP_SCHEMA) - {"command"}
+    if unknown:
+        raise ScenarioError(
+            f"{source}: {where}: unknown key(s) {', '.join(sorted(unknown))}; allowed: command, {', '.join(_STEP_SCHEMA)}"
+        )
+    section = f"mission #{index + 1}"
+    values = {k: _check(source, section, k, table[k], *_STEP_SCHEMA[k]) for k in _STEP_SCHEMA if k in table}
+    return MissionStep(command, **values)
 
 
 def _parse_fault(source: str, index: int, table: Any) -> Fault:

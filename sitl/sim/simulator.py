@@ -48,6 +48,7 @@ from hal.udp import DatagramReceiver
 from sitl.sim.battery_model import BatteryModel
 from sitl.sim.faults import Fault, FaultKind, make_injectors
 from sitl.sim.jsbsim_model import AircraftError, JsbsimAircraft, TrimError, Truth
+from sitl.sim.launch import Launcher
 from sitl.sim.scenario import Scenario, load_scenario
 from sitl.sim.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
 
@@ -75,6 +76,7 @@ TRUTH_FIELDS = (
     "wind_mean_east_mps",
     "lat_deg",
     "lon_deg",
+    "on_ground",
 )
 RC_AUTO_COUNTS = 8000  # channel 5 at or below 12000 selects the autopilot (ugear)
 RC_NEUTRAL = 32768
@@ -131,14 +133,27 @@ class Simulation:
         self.frame_hz = frame_hz
         self.substeps = max(1, int(round(physics_hz / frame_hz)))
         self.aircraft = JsbsimAircraft(1.0 / (frame_hz * self.substeps), seed=self.seed, spec=scenario.aircraft_spec())
-        self.home = LocalFrame(scenario.lat_deg, scenario.lon_deg, 0.0)
+        self.home = LocalFrame(scenario.lat_deg, scenario.lon_deg, scenario.terrain_m)
         lat, lon, _ = self.home.to_lla(scenario.north_m, scenario.east_m, 0.0)
         # the wind first: the initial airspeed and the trim are then relative to the air mass,
         # as they are for an aircraft already flying in that wind (set after, it is a gust
         # of the whole wind speed at t = 0)
         self.wind_ned = scenario.wind_ned_mps
         self.aircraft.set_wind(*self.wind_ned)
-        self.trim = self.aircraft.reset(lat, lon, scenario.alt_m, scenario.heading_deg, scenario.airspeed_mps)
+        self.trim = self.aircraft.reset(
+            lat,
+            lon,
+            scenario.alt_m,
+            scenario.heading_deg,
+            scenario.airspeed_mps,
+            on_ground=scenario.on_ground,
+            terrain_m=scenario.terrain_m,
+        )
+        self.launcher = (
+            Launcher(scenario.launch, self.aircraft.mass_kg, self.aircraft.inertia_kgm2) if scenario.launch else None
+        )
+        self.armed_s: float | None = None  # when the daemon said it was armed (sitl.sim.vehicle_watch)
+        self.servo_pulses_us: tuple[float, ...] = ()  # the last servo frame, every channel
         self.aircraft.set_turbulence(scenario.turbulence)
         self.mean_wind_ne = self.wind_ned  # steady wind and gusts: the air mass without turbulence
         use_noise = scenario.noise if noise is None else noise
@@ -259,6 +274,7 @@ class Simulation:
     def apply_servo(self, servo: mnav.MnavServo) -> None:
         """Servo counts to normalised commands: surfaces -1..1 and throttle 0..1 over 1000..2000 us."""
         ch, k = servo.channels, COMMAND_PER_COUNT
+        self.servo_pulses_us = tuple(mnav.counts_to_pulse(c) for c in ch)
         a, e = (ch[SERVO_AILERON] - RC_NEUTRAL) * k, (ch[SERVO_ELEVATOR] - RC_NEUTRAL) * k
         r, t = (ch[SERVO_RUDDER] - RC_NEUTRAL) * k, (ch[SERVO_THROTTLE] - RC_NEUTRAL) * k
         self.controls = (
@@ -281,6 +297,12 @@ class Simulation:
         self.aircraft.set_controls(aileron, elevator, rudder, throttle)
         if self.scenario.gust_mps > 0:
             self._update_wind()
+        if self.launcher is not None:
+            truth = self.truth
+            attitude = (truth.roll_rad, truth.pitch_rad, truth.yaw_rad)
+            self.aircraft.set_launch(
+                *self.launcher.update(t, attitude, truth.rates_rads, self.armed_s, self.servo_pulses_us)
+            )
         self.aircraft.step(self.substeps)
         self.truth = self.aircraft.truth()
         self.battery.step(1.0 / self.frame_hz, self.truth.motor_current_a)
@@ -339,6 +361,7 @@ class Simulation:
                     mean_we,
                     t.lat_deg,
                     t.lon_deg,
+                    float(t.on_ground),
                 )
                 for key, value in zip(TRUTH_FIELDS, row, strict=True):
                     columns[key].append(value)
@@ -385,12 +408,14 @@ def run_bus(
     send_truth: bool = False,
     paced: bool = False,
     spin_s: float = 0.0,
+    watch=None,
 ) -> BusStats:
     """Fly ``duration_s`` of sim time over the UDP bus; returns the bus counters. ``paced``
     (lockstep only) also holds each frame to real time x ``speedup``: the daemon keeps the
     simulator's clock, so a faster-than-real-time run stays consistent. ``stop_when`` is asked
     ten times a sim second whether to end the run early. In lockstep the reply wait spins for up
-    to ``spin_s`` before it blocks (``hal.udp``)."""
+    to ``spin_s`` before it blocks (``hal.udp``). ``watch`` (a ``sitl.sim.vehicle_watch.VehicleWatch``)
+    hears the daemon's state each frame and tells the launcher when it armed."""
     stats = BusStats()
     parser = mnav.HostStreamParser()
     frames = int(round(duration_s * sim.frame_hz))
@@ -443,6 +468,7 @@ def run_bus(
                     if reply in answered or reply > sim.frame:
                         stats.late_replies += 1
                     answered.add(reply)
+        _watch(sim, watch)
         sim.advance()
         if progress is not None and k % progress_every == 0:
             progress(sim)
@@ -459,8 +485,20 @@ class DevicesNotConfigured(RuntimeError):
     """The daemon never set its devices up; the message says which were waiting."""
 
 
+def _watch(sim: Simulation, watch) -> None:
+    if watch is not None:
+        watch.poll(sim.truth.t_s)
+        sim.armed_s = watch.armed_s
+
+
 def run_devices(
-    sim: Simulation, rig, duration_s: float, progress=None, stop_when=None, configure_timeout_s: float = 60.0
+    sim: Simulation,
+    rig,
+    duration_s: float,
+    progress=None,
+    stop_when=None,
+    configure_timeout_s: float = 60.0,
+    watch=None,
 ) -> BusStats:
     """Fly ``duration_s`` in real time with the MINAVE I's devices emulated (``sitl.sim.devices``).
     The aircraft holds its trim until the daemon has configured every device and then for
@@ -516,6 +554,7 @@ def run_devices(
         sim.apply_pulses(rig.servo_pulses())
         stats.frames_sent += 1
         stats.replies += 1
+        _watch(sim, watch)
         sim.advance()
         if progress is not None and k % int(sim.frame_hz) == 0:
             progress(sim)
@@ -556,6 +595,7 @@ class SimulatorOptions:
     devices: Path | None = None  # emulate the MINAVE I's devices in this folder instead of the bus
     stand: bool = False  # the aircraft held level and still at its start (ground calibration)
     start_on_stdin: bool = False  # loaded and trimmed, wait for a line on stdin before the first frame
+    watch_port: int | None = None  # hear the daemon's MAVLink here: its arming, its landing (the run ends there)
 
 
 def run_simulator(opts: SimulatorOptions) -> int:
@@ -571,6 +611,16 @@ def run_simulator(opts: SimulatorOptions) -> int:
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     stop_file = out / "stop"
+    watch = None
+    if opts.watch_port is not None:
+        from sitl.sim.vehicle_watch import VehicleWatch
+
+        watch_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        watch_sock.bind(("127.0.0.1", opts.watch_port))
+        watch = VehicleWatch(watch_sock)
+
+    def stop_when() -> bool:
+        return stop_file.exists() or (watch is not None and watch.finished)
 
     path = path_from_spec(scenario.path)
     hint = [None]
@@ -604,7 +654,7 @@ def run_simulator(opts: SimulatorOptions) -> int:
         rig = DeviceRig(Path(opts.devices))
         rig.write_manifest()
         try:
-            stats = run_devices(sim, rig, duration_s, progress, stop_file.exists)
+            stats = run_devices(sim, rig, duration_s, progress, stop_when, watch=watch)
         finally:
             rig.close()
     else:
@@ -616,12 +666,15 @@ def run_simulator(opts: SimulatorOptions) -> int:
             lockstep=opts.lockstep,
             speedup=opts.speedup,
             progress=progress,
-            stop_when=stop_file.exists,
+            stop_when=stop_when,
             send_truth=opts.truth,
             paced=opts.lockstep and opts.speedup != 1.0 and opts.paced,
             spin_s=max(opts.spin_us, 0.0) * 1e-6,
+            watch=watch,
         )
     sock.close()
+    if watch is not None:
+        watch.sock.close()
     (out / "truth.json").write_text(json.dumps(sim.log))
     result = asdict(stats) | {
         "battery_used_mah": round(sim.battery.used_mah, 1),
@@ -630,6 +683,8 @@ def run_simulator(opts: SimulatorOptions) -> int:
         "seed": sim.seed,
         "frame_hz": sim.frame_hz,
         "trim": sim.trim,
+        "vehicle": watch.report() if watch is not None else None,
+        "launch": {"start_s": sim.launcher.start_s, "release_s": sim.launcher.release_s} if sim.launcher else None,
     }
     (out / "bus.json").write_text(json.dumps(result, indent=1))
     return 0

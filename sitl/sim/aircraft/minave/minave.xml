@@ -46,28 +46,66 @@
     <location name="CG" unit="M"> <x> 0.35 </x> <y> 0 </y> <z> 0 </z> </location>
   </mass_balance>
 
+  <!--
+    Ground contacts: a belly lander's skids (JSBSim's structural frame: x aft from the nose,
+    z up; the CG at x 0.35, z 0 on the wing's chord line). The fuselage's flat underside,
+    10 cm wide and 8 cm below the chord line, rests on three points: NOSE and the two BELLY
+    points 10 cm behind the CG, so it sits level (the nose carries a fifth of the weight).
+    TAIL (the fin's underside, 5 cm below) touches first in a nose-high attitude of 1.7 deg
+    over the belly, the wing tips (on the chord line, 0.8 m out) in a bank of 5.7 deg.
+    Foam and plastic sliding on grass: static friction 0.5, dynamic 0.35 (a slide from
+    10 m/s stops in about 15 m). The springs settle the 9.3 N aircraft 5 mm into its three
+    points; their stiffness and damping are held where JSBSim's explicit integration at the
+    100 Hz physics step stays stable for so light an airframe (every contact mode below
+    70 rad/s, a damping rate below 40 /s): stiffer or more damped contacts set it rocking.
+  -->
   <ground_reactions>
     <contact type="STRUCTURE" name="NOSE">
       <location unit="M"> <x> 0.0 </x> <y> 0 </y> <z> -0.08 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 400 </spring_coeff> <damping_coeff unit="N/M/SEC"> 40 </damping_coeff>
+      <static_friction> 0.5 </static_friction> <dynamic_friction> 0.35 </dynamic_friction>
+      <spring_coeff unit="N/M"> 600 </spring_coeff> <damping_coeff unit="N/M/SEC"> 8 </damping_coeff>
+    </contact>
+    <contact type="STRUCTURE" name="BELLY_LEFT">
+      <location unit="M"> <x> 0.45 </x> <y> -0.05 </y> <z> -0.08 </z> </location>
+      <static_friction> 0.5 </static_friction> <dynamic_friction> 0.35 </dynamic_friction>
+      <spring_coeff unit="N/M"> 600 </spring_coeff> <damping_coeff unit="N/M/SEC"> 8 </damping_coeff>
+    </contact>
+    <contact type="STRUCTURE" name="BELLY_RIGHT">
+      <location unit="M"> <x> 0.45 </x> <y> 0.05 </y> <z> -0.08 </z> </location>
+      <static_friction> 0.5 </static_friction> <dynamic_friction> 0.35 </dynamic_friction>
+      <spring_coeff unit="N/M"> 600 </spring_coeff> <damping_coeff unit="N/M/SEC"> 8 </damping_coeff>
     </contact>
     <contact type="STRUCTURE" name="TAIL">
       <location unit="M"> <x> 1.00 </x> <y> 0 </y> <z> -0.05 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 400 </spring_coeff> <damping_coeff unit="N/M/SEC"> 40 </damping_coeff>
+      <static_friction> 0.5 </static_friction> <dynamic_friction> 0.35 </dynamic_friction>
+      <spring_coeff unit="N/M"> 300 </spring_coeff> <damping_coeff unit="N/M/SEC"> 4 </damping_coeff>
     </contact>
     <contact type="STRUCTURE" name="LEFT_TIP">
       <location unit="M"> <x> 0.35 </x> <y> -0.80 </y> <z> 0 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 400 </spring_coeff> <damping_coeff unit="N/M/SEC"> 40 </damping_coeff>
+      <static_friction> 0.5 </static_friction> <dynamic_friction> 0.35 </dynamic_friction>
+      <spring_coeff unit="N/M"> 300 </spring_coeff> <damping_coeff unit="N/M/SEC"> 4 </damping_coeff>
     </contact>
     <contact type="STRUCTURE" name="RIGHT_TIP">
       <location unit="M"> <x> 0.35 </x> <y> 0.80 </y> <z> 0 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 400 </spring_coeff> <damping_coeff unit="N/M/SEC"> 40 </damping_coeff>
+      <static_friction> 0.5 </static_friction> <dynamic_friction> 0.35 </dynamic_friction>
+      <spring_coeff unit="N/M"> 300 </spring_coeff> <damping_coeff unit="N/M/SEC"> 4 </damping_coeff>
     </contact>
   </ground_reactions>
+
+  <!--
+    The launcher (a hand, a catapult's rail, a bungee): a force at the CG, its magnitude and
+    its direction (local NED) written at run time by the simulator (sitl.sim.launch), and a
+    moment that holds the aircraft's attitude on the launch line while it pushes.
+  -->
+  <external_reactions>
+    <force name="launch" frame="LOCAL" unit="N">
+      <location unit="M"> <x> 0.35 </x> <y> 0 </y> <z> 0 </z> </location>
+      <direction> <x> 1 </x> <y> 0 </y> <z> 0 </z> </direction>
+    </force>
+    <moment name="launch-hold" frame="BODY" unit="N*M">
+      <direction> <x> 0 </x> <y> 1 </y> <z> 0 </z> </direction>
+    </moment>
+  </external_reactions>
 
   <propulsion>
     <engine file="minave_2212_1400kv">

@@ -1,0 +1,165 @@
+"""Launches: a hand, a catapult's rail or a bungee sending the aircraft off the ground.
+
+Theory of operation
+-------------------
+ArduPilot's SITL launches a plane by adding a force of mass x acceleration along the body's
+x axis for the launch's time once servo 7 goes above 1700 us: thrown 10 m/s^2 for 1 s,
+catapult 15 for 2 s, bungee 7 for 4 s (the defaults here). The launcher here is a guide that
+carries the aircraft along a straight line, at the launch pitch on the heading it rests at,
+for ``duration_s``: at the CG a force of m a along the line and m g upward (the hand or the rail
+bears the weight), and a moment that holds the attitude on the line (wings level, the line's
+pitch and heading: a PD on the attitude error scaled by the airframe's inertias, 8 rad/s at
+a damping ratio of 0.7). Then it lets go and the aircraft flies, or does not.
+
+It fires as a person or a catapult's release would: ``after_s`` after the daemon first says
+it is armed (its HEARTBEAT; ``trigger = "armed"``), or when servo output ``servo_channel``
+(1-9, the MNAV servo frame's channels) goes above 1700 us (``trigger = "servo"``: a
+DO_SET_SERVO in the mission, as ArduPilot's tests fire their launcher). A bad throw: ``slow``
+pushes with 40 % of the acceleration, ``nose_down`` along a line 15 deg below the horizon.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["LaunchSpec", "LaunchError", "Launcher", "parse_launch", "LAUNCH_SCHEMA", "KIND_DEFAULTS"]
+
+GRAVITY_MPS2 = 9.80665
+TRIGGER_PULSE_US = 1700.0  # ArduPilot SITL's launcher: servo above this fires it
+SLOW_FACTOR = 0.4  # a bad throw's acceleration, of the kind's
+NOSE_DOWN_PITCH_DEG = -15.0  # a bad throw's line
+HOLD_RAD_S = 8.0  # the launcher's attitude hold: natural frequency and damping ratio
+HOLD_DAMPING = 0.7
+SERVO_CHANNELS = 9  # the MNAV servo frame carries nine
+
+# kind: (acceleration m/s^2, duration s, pitch deg)
+KIND_DEFAULTS = {"hand": (10.0, 1.0, 10.0), "catapult": (15.0, 2.0, 12.0), "bungee": (7.0, 4.0, 10.0)}
+TRIGGERS = ("armed", "servo")
+BAD_THROWS = ("none", "slow", "nose_down")
+LAUNCH_SCHEMA: dict[str, tuple[type, float | None, float | None]] = {
+    "kind": (str, None, None),
+    "accel_mps2": (float, 0.5, 60.0),
+    "duration_s": (float, 0.1, 10.0),
+    "pitch_deg": (float, -30.0, 45.0),
+    "trigger": (str, None, None),
+    "after_s": (float, 0.0, 600.0),
+    "servo_channel": (int, 1, SERVO_CHANNELS),
+    "bad": (str, None, None),
+}
+
+
+class LaunchError(ValueError):
+    """A [launch] table is invalid; the message names the key."""
+
+
+@dataclass(frozen=True)
+class LaunchSpec:
+    kind: str = "hand"
+    accel_mps2: float = 10.0
+    duration_s: float = 1.0
+    pitch_deg: float = 10.0
+    trigger: str = "armed"
+    after_s: float = 5.0
+    servo_channel: int = 7
+    bad: str = "none"
+
+    def table(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in LAUNCH_SCHEMA}
+
+    @property
+    def line_accel_mps2(self) -> float:
+        return self.accel_mps2 * (SLOW_FACTOR if self.bad == "slow" else 1.0)
+
+    @property
+    def line_pitch_deg(self) -> float:
+        return NOSE_DOWN_PITCH_DEG if self.bad == "nose_down" else self.pitch_deg
+
+
+def _value(key: str, value: Any, kind: type, lo: float | None, hi: float | None) -> Any:
+    if kind is str:
+        if not isinstance(value, str):
+            raise LaunchError(f"{key} must be a string, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float) or (kind is int and not isinstance(value, int)):
+        raise LaunchError(f"{key} must be {'an integer' if kind is int else 'a number'}, got {value!r}")
+    if not math.isfinite(value) or (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise LaunchError(f"{key} = {value} outside [{lo}, {hi}]")
+    return kind(value)
+
+
+def parse_launch(table: dict[str, Any]) -> LaunchSpec:
+    """A [launch] table; the kind's acceleration, duration and pitch unless given."""
+    unknown = set(table) - set(LAUNCH_SCHEMA)
+    if unknown:
+        raise LaunchError(f"unknown key(s) {', '.join(sorted(unknown))}; expected one of {', '.join(LAUNCH_SCHEMA)}")
+    values = {key: _value(key, table[key], *LAUNCH_SCHEMA[key]) for key in LAUNCH_SCHEMA if key in table}
+    kind = values.get("kind", LaunchSpec.kind)
+    if kind not in KIND_DEFAULTS:
+        raise LaunchError(f"kind {kind!r} unknown; expected one of {', '.join(KIND_DEFAULTS)}")
+    for key, allowed in (("trigger", TRIGGERS), ("bad", BAD_THROWS)):
+        if values.get(key, getattr(LaunchSpec, key)) not in allowed:
+            raise LaunchError(f"{key} {values[key]!r} unknown; expected one of {', '.join(allowed)}")
+    accel, duration, pitch = KIND_DEFAULTS[kind]
+    return LaunchSpec(**({"accel_mps2": accel, "duration_s": duration, "pitch_deg": pitch} | values))
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % math.tau - math.pi
+
+
+class Launcher:
+    """The launcher of one flight: waits for its trigger, pushes for ``duration_s``, lets go.
+    ``start_s`` and ``release_s`` say when (None: not yet)."""
+
+    def __init__(self, spec: LaunchSpec, mass_kg: float, inertia_kgm2: tuple[float, float, float]) -> None:
+        self.spec = spec
+        self.mass_kg = mass_kg
+        self.inertia = inertia_kgm2
+        self.start_s: float | None = None
+        self.release_s: float | None = None
+        self.heading_rad = 0.0
+
+    def triggered(self, t_s: float, armed_s: float | None, pulses_us: tuple[float, ...]) -> bool:
+        spec = self.spec
+        if spec.trigger == "armed":
+            return armed_s is not None and t_s >= armed_s + spec.after_s
+        index = spec.servo_channel - 1
+        return index < len(pulses_us) and pulses_us[index] > TRIGGER_PULSE_US
+
+    def update(
+        self,
+        t_s: float,
+        attitude_rad: tuple[float, float, float],
+        rates_rads: tuple[float, float, float],
+        armed_s: float | None,
+        pulses_us: tuple[float, ...],
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(force N in NED, moment N m in body axes) the launcher applies now."""
+        nothing = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        if self.release_s is not None:
+            return nothing
+        if self.start_s is None:
+            if not self.triggered(t_s, armed_s, pulses_us):
+                return nothing
+            self.start_s = t_s
+            self.heading_rad = attitude_rad[2]
+        if t_s >= self.start_s + self.spec.duration_s:
+            self.release_s = t_s
+            return nothing
+        m, a = self.mass_kg, self.spec.line_accel_mps2
+        pitch = math.radians(self.spec.line_pitch_deg)
+        along = m * a * math.cos(pitch)
+        force = (
+            along * math.cos(self.heading_rad),
+            along * math.sin(self.heading_rad),
+            -m * a * math.sin(pitch) - m * GRAVITY_MPS2,
+        )
+        errors = (attitude_rad[0], attitude_rad[1] - pitch, _wrap(attitude_rad[2] - self.heading_rad))
+        stiffness, damping = HOLD_RAD_S**2, 2.0 * HOLD_DAMPING * HOLD_RAD_S
+        moment = tuple(
+            -inertia * (stiffness * error + damping * rate)
+            for inertia, error, rate in zip(self.inertia, errors, rates_rads, strict=True)
+        )
+        return force, (moment[0], moment[1], moment[2])

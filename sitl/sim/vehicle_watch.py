@@ -1,0 +1,89 @@
+"""The daemon's own word on its state, heard on a MAVLink link of its own to the simulator.
+
+A person throws the aircraft some seconds after it is armed, and a flight that has landed is
+over once the autopilot has disarmed: both come from what the daemon reports, its HEARTBEAT's
+armed flag and its EXTENDED_SYS_STATE's landed state, as a ground station reads them. The
+watch drains a non-blocking UDP socket once a frame and decodes only those two messages
+(their ids read from the MAVLink 2 header first), so a frame's cost is a few system calls. In
+lockstep the daemon sends what a frame made it say before it answers that frame, so what is
+heard comes with the sim time it was said at.
+"""
+
+from __future__ import annotations
+
+import socket
+
+__all__ = ["VehicleWatch"]
+
+HEARTBEAT_ID = 0
+EXTENDED_SYS_STATE_ID = 245
+ARMED_FLAG = 128  # MAV_MODE_FLAG_SAFETY_ARMED
+LANDED_ON_GROUND = 1  # MAV_LANDED_STATE_ON_GROUND
+LANDED_IN_AIR = 2
+MAVLINK2_MAGIC = 0xFD
+AUTOPILOT_COMPONENT = 1
+
+
+class VehicleWatch:
+    """``armed_s``: when the daemon first said it was armed; ``disarmed_s``: when it last said
+    it was not, after being armed; ``flew``: it said IN_AIR while armed; ``finished``: it
+    flew, and now says disarmed and ON_GROUND (the flight is over)."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        from pymavlink.dialects.v20 import ardupilotmega
+
+        sock.setblocking(False)
+        self.sock = sock
+        self.mav = ardupilotmega.MAVLink(None)
+        self.mav.robust_parsing = True
+        self.armed = False
+        self.armed_s: float | None = None
+        self.disarmed_s: float | None = None
+        self.landed_state = 0
+        self.flew = False
+        self.finished_s: float | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.finished_s is not None
+
+    def poll(self, t_s: float) -> None:
+        while True:
+            try:
+                data = self.sock.recv(2048)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            if len(data) < 10 or data[0] != MAVLINK2_MAGIC:
+                continue
+            if data[7] | data[8] << 8 | data[9] << 16 not in (HEARTBEAT_ID, EXTENDED_SYS_STATE_ID):
+                continue
+            for msg in self.mav.parse_buffer(data) or ():
+                self._heard(msg, t_s)
+
+    def _heard(self, msg, t_s: float) -> None:
+        if msg.get_srcComponent() != AUTOPILOT_COMPONENT:
+            return
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            armed = bool(msg.base_mode & ARMED_FLAG)
+            if armed and self.armed_s is None:
+                self.armed_s = t_s
+            if self.armed and not armed:
+                self.disarmed_s = t_s
+            self.armed = armed
+        elif kind == "EXTENDED_SYS_STATE":
+            self.landed_state = msg.landed_state
+            if self.armed and msg.landed_state == LANDED_IN_AIR:
+                self.flew = True
+        if self.flew and not self.armed and self.landed_state == LANDED_ON_GROUND and self.finished_s is None:
+            self.finished_s = t_s
+
+    def report(self) -> dict:
+        return {
+            "armed_s": self.armed_s,
+            "disarmed_s": self.disarmed_s,
+            "flew": self.flew,
+            "finished_s": self.finished_s,
+        }
