@@ -34,6 +34,18 @@ def _bench_guidance(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_landing(args: argparse.Namespace) -> int:
+    from sitl.benches.landing import run_bench
+    from sitl.runners.progress import progress
+
+    out = Path(args.out)
+    summary, rows = run_bench(args.runs, args.workers, out, seed=args.seed, progress=progress)
+    _print_table(summary)
+    _write_json(args.json, summary | {"rows": rows})
+    print(f"touchdowns: {out}/touchdowns.png")
+    return 0
+
+
 def _bench_sitl(args: argparse.Namespace) -> int:
     from sitl.benches.runtime import bench_sitl
 
@@ -591,6 +603,13 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--duration", type=positive, default=400.0, help="seconds of each kinematic flight")
     bg.add_argument("--workers", type=count, default=2, help="processes")
     bg.set_defaults(func=_bench_guidance)
+    bland = bsub.add_parser("landing", help="hand-launched circuits to the disarm in varied wind (SITL, lockstep)")
+    _json_argument(bland, "landing")
+    bland.add_argument("--runs", type=count, default=64, help="circuits flown")
+    bland.add_argument("--workers", type=count, default=2, help="flights at once")
+    bland.add_argument("--seed", type=seed, default=1, help="the first run's seed (the wind, the throw)")
+    bland.add_argument("--out", type=folder, default="runs/bench_landing", help="the runs' folders and touchdowns.png")
+    bland.set_defaults(func=_bench_landing)
     bs = bsub.add_parser("sitl", help="JSBSim, sensors + codec, UDP bus speeds")
     _json_argument(bs, "sitl")
     bs.add_argument("--seconds", type=positive, default=60.0, help="sim seconds per stage")

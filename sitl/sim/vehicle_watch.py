@@ -42,6 +42,8 @@ class VehicleWatch:
         self.landed_state = 0
         self.flew = False
         self.finished_s: float | None = None
+        self.daemon: tuple[str, int] | None = None  # where its datagrams come from
+        self.commands_sent: list[tuple[float, int]] = []
 
     @property
     def finished(self) -> bool:
@@ -50,7 +52,7 @@ class VehicleWatch:
     def poll(self, t_s: float) -> None:
         while True:
             try:
-                data = self.sock.recv(2048)
+                data, self.daemon = self.sock.recvfrom(2048)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:
@@ -61,6 +63,21 @@ class VehicleWatch:
                 continue
             for msg in self.mav.parse_buffer(data) or ():
                 self._heard(msg, t_s)
+
+    def command(self, t_s: float, command: int, *params: float) -> bool:
+        """Send COMMAND_LONG ``command`` to the daemon, as a ground station would (False: nothing
+        heard from it yet, so nowhere to send)."""
+        if self.daemon is None:
+            return False
+        p = (list(params) + [0.0] * 7)[:7]
+        msg = self.mav.command_long_encode(1, 1, command, 0, *p)
+        msg.pack(self.mav)
+        try:
+            self.sock.sendto(msg.get_msgbuf(), self.daemon)
+        except OSError:
+            return False
+        self.commands_sent.append((t_s, command))
+        return True
 
     def _heard(self, msg, t_s: float) -> None:
         if msg.get_srcComponent() != AUTOPILOT_COMPONENT:
@@ -86,4 +103,5 @@ class VehicleWatch:
             "disarmed_s": self.disarmed_s,
             "flew": self.flew,
             "finished_s": self.finished_s,
+            "commands_sent": self.commands_sent,
         }
