@@ -1,0 +1,116 @@
+"""The ground start and the launcher in the real JSBSim model (lockstep), and the daemon on the ground."""
+
+import json
+import math
+import tomllib
+
+from sitl.runners.orchestrate import run_sitl
+from sitl.sim.scenario import load_scenario, parse_scenario
+from sitl.sim.simulator import Simulation
+
+GROUND = """
+[start]
+lat_deg = 19.51
+lon_deg = -99.13
+heading_deg = 45.0
+on_ground = true
+terrain_m = 2240.0
+[path]
+type = "line"
+bearing_deg = 45.0
+length_m = 2000.0
+[sensors]
+noise = false
+"""
+
+
+def ground_scenario(extra: str = ""):
+    return parse_scenario(tomllib.loads(GROUND + extra), "test", "ground")
+
+
+def fly(sim: Simulation, seconds: float) -> None:
+    for _ in range(round(seconds * sim.frame_hz)):
+        sim.advance()
+
+
+def test_the_aircraft_rests_level_on_its_belly_at_home_for_20_s_while_the_daemon_arms_and_sets_home(tmp_path):
+    extra = "[wind]\nspeed_mps = 3.0\nfrom_deg = 200.0\n[run]\nduration_s = 25.0\n[params]\nTHR_MAX = 0.0\nTRIM_THR = 0.0\n"
+    (tmp_path / "ground.toml").write_text(GROUND + extra)  # the simulator process reads it from disk
+    sc = load_scenario(str(tmp_path / "ground.toml"))
+    run_sitl(sc, lockstep=True, out=tmp_path, gcs=None, report=False, progress=False)
+    truth = json.loads((tmp_path / "truth.json").read_text())
+    assert truth["t_s"][-1] >= 24.9
+    # held by static friction in a 3 m/s wind while the daemon works the surfaces: a creep of centimetres
+    assert max(math.hypot(n, e) for n, e in zip(truth["north_m"], truth["east_m"], strict=True)) < 0.15
+    assert max(abs(r) for r in truth["roll_rad"] + truth["pitch_rad"]) < math.radians(1.0)
+    assert min(truth["on_ground"]) == 1.0 and max(truth["alt_m"]) < 0.1  # the CG 7.5 cm above the grass
+    events = [e["text"] for e in json.loads((tmp_path / "events.json").read_text())]
+    home = next(text for text in events if text.startswith("Home "))
+    lat, lon = map(float, home.split()[1:3])
+    assert abs(lat - 19.51) < 2e-5 and abs(lon + 99.13) < 2e-5  # a settled fix at the aircraft
+    vehicle = json.loads((tmp_path / "bus.json").read_text())["vehicle"]
+    assert vehicle["armed_s"] is not None and 9.0 < vehicle["armed_s"] < 15.0  # after the GPS checks' 10 s
+    assert not vehicle["flew"] and vehicle["finished_s"] is None
+
+
+def test_the_accelerometer_reads_one_g_up_and_the_baro_the_terrain_height_at_rest():
+    sim = Simulation(ground_scenario(), noise=False)
+    fly(sim, 2.0)
+    imu, gps = sim.sensor_readings()
+    assert abs(imu.accel_mps2[2] + 9.81) < 0.05 and abs(imu.accel_mps2[0]) < 0.1
+    assert abs(imu.pressure_alt_m - 2240.0) < 1.0
+    assert sim.truth.on_ground and math.hypot(*sim.truth.vel_ned_mps) < 1e-3
+
+
+def test_a_hand_throw_of_the_unpowered_aircraft_releases_it_at_the_throw_speed_on_its_heading():
+    sim = Simulation(ground_scenario('[launch]\nkind = "hand"\nafter_s = 1.0\n'), noise=False)
+    sim.armed_s = 0.5
+    fly(sim, 1.6)
+    assert sim.launcher.start_s is not None and abs(sim.launcher.start_s - 1.5) < 0.05
+    fly(sim, 1.0)
+    assert sim.launcher.release_s is not None
+    vn, ve, vd = sim.truth.vel_ned_mps
+    speed = math.sqrt(vn * vn + ve * ve + vd * vd)
+    assert 9.0 < speed < 10.5  # 10 m/s^2 for 1 s, less the drag
+    assert abs(math.degrees(math.atan2(ve, vn)) - 45.0) < 2.0
+    assert math.degrees(math.atan2(-vd, math.hypot(vn, ve))) > 5.0  # along the 10 deg line
+    assert not sim.truth.on_ground and sim.truth.alt_agl_m > 0.8
+
+
+def test_a_slow_throw_leaves_at_under_half_the_speed():
+    sim = Simulation(ground_scenario('[launch]\nkind = "hand"\nafter_s = 0.0\nbad = "slow"\n'), noise=False)
+    sim.armed_s = 0.0
+    fly(sim, 1.1)
+    assert sim.launcher.release_s is not None and math.hypot(*sim.truth.vel_ned_mps) < 4.5
+
+
+def test_the_catapult_fires_when_its_servo_goes_high_and_not_before():
+    from hal.codecs import mnav
+
+    sim = Simulation(ground_scenario('[launch]\nkind = "catapult"\ntrigger = "servo"\nduration_s = 1.0\n'), noise=False)
+    low = [mnav.pulse_to_counts(1500.0)] * 9
+    sim.apply_servo(mnav.MnavServo(tuple(low)))
+    fly(sim, 1.0)
+    assert sim.launcher.start_s is None and sim.truth.on_ground
+    high = list(low)
+    high[6] = mnav.pulse_to_counts(2000.0)  # servo 7, as ArduPilot's tests fire their launcher
+    sim.apply_servo(mnav.MnavServo(tuple(high)))
+    fly(sim, 1.2)
+    assert sim.launcher.release_s is not None and math.hypot(*sim.truth.vel_ned_mps) > 13.0
+
+
+def test_the_thrown_glider_lands_on_its_belly_and_slides_to_a_stop_in_a_plausible_distance():
+    sim = Simulation(ground_scenario('[launch]\nkind = "hand"\nafter_s = 0.0\n'), noise=False)
+    sim.armed_s = 0.0
+    fly(sim, 1.2)
+    touchdown = None
+    for _ in range(round(20 * sim.frame_hz)):
+        sim.advance()
+        if touchdown is None and sim.truth.on_ground:
+            touchdown = sim.log["north_m"][-1], sim.log["east_m"][-1], math.hypot(*sim.truth.vel_ned_mps[:2])
+    assert touchdown is not None and touchdown[2] > 5.0
+    assert math.hypot(*sim.truth.vel_ned_mps) < 0.01 and sim.truth.on_ground
+    slide = math.hypot(sim.log["north_m"][-1] - touchdown[0], sim.log["east_m"][-1] - touchdown[1])
+    # on grass (dynamic friction 0.35): v^2 / (2 mu g) is 3.6-15 m from 5-10 m/s
+    assert 2.0 < slide < 20.0
+    assert abs(math.degrees(sim.truth.roll_rad)) < 2.0
