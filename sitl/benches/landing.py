@@ -137,5 +137,3 @@ def run_bench(runs: int, workers: int, out: Path, seed: int = 1, progress=None) 
         "final_mode",
     )
     return summarise(rows), [{k: r.get(k) for k in keep} for r in rows]
-
-

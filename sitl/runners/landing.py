@@ -133,7 +133,13 @@ def draw_approach(truth: dict[str, list[float]], mission, params: dict[str, floa
     first = min((along[i] for i in near), default=-300.0)
     if start_height > 0:
         slope = start_height / max(-first, 1.0)
-        ax.plot([first, 0.0], [start_height, 0.0], "k--", lw=1, label=f"glide slope {math.degrees(math.atan(slope)):.1f} deg")
+        ax.plot(
+            [first, 0.0],
+            [start_height, 0.0],
+            "k--",
+            lw=1,
+            label=f"glide slope {math.degrees(math.atan(slope)):.1f} deg",
+        )
     flare = params.get("LAND_FLARE_ALT", FLARE_ALT_DEFAULT_M)
     ax.axhline(flare, color="C3", lw=1, ls=":", label=f"flare {flare:g} m")
     ax.axvline(0.0, color="0.5", lw=0.8)

@@ -41,6 +41,7 @@ from autopilot.guidance.dubins import join_lower_bound
 from autopilot.guidance.paths import Path as GuidancePath
 from autopilot.guidance.paths import path_from_spec
 from hal.udp import LOCKSTEP_SPIN_S
+from sitl.runners.landing import flight_cycle_metrics
 from sitl.runners.launch import (
     ProcessStartError,
     daemon_command,
@@ -49,7 +50,6 @@ from sitl.runners.launch import (
     start_process,
     stop_process,
 )
-from sitl.runners.landing import flight_cycle_metrics
 from sitl.runners.tracking import cross_track, track_figures
 from sitl.sim.faults import INJECTORS, FaultKind
 from sitl.sim.scenario import Scenario, ScenarioError, load_scenario, mission_items
@@ -314,9 +314,7 @@ def run_sitl(
     gcs_windows = [(f.start_s, f.start_s + f.duration_s) for f in sc.faults if INJECTORS[f.kind].SILENCES_GCS]
     fault_gcs = None
     gcs_urls = tuple(url for url in ((gcs,) if isinstance(gcs, str) else gcs or ()) if url)
-    extra_urls: tuple[str, ...] = (
-        gcs_urls[1:] + ((view_url,) if view_url else ()) + (f"udpout:127.0.0.1:{watch_port}",)
-    )
+    extra_urls: tuple[str, ...] = gcs_urls[1:] + ((view_url,) if view_url else ()) + (f"udpout:127.0.0.1:{watch_port}",)
     if gcs_windows:
         from sitl.runners.gcs_fault import HeartbeatGcs
 
@@ -533,7 +531,11 @@ def compute_metrics(sc: Scenario, law: str, out: Path, duration_s: float) -> dic
         "final_mode": daemon.get("mode"),
         "battery_used_mah": bus.get("battery_used_mah"),
         "aircraft": bus.get("aircraft"),
-        **(flight_cycle_metrics(truth, sc.mission, sc.params, bus.get("launch"), bus.get("vehicle")) if sc.on_ground else {}),
+        **(
+            flight_cycle_metrics(truth, sc.mission, sc.params, bus.get("launch"), bus.get("vehicle"))
+            if sc.on_ground
+            else {}
+        ),
         **(errors := estimate_errors(truth, out / "onboard.csv")),
         "gps_loss_position_err_m": gps_loss_position_error(
             sc, truth, out / "onboard.csv", errors.get("estimate_log_lag_s") or 0.0

@@ -17,8 +17,9 @@
 from it, ``alt_m`` above the ground at ``airspeed_mps`` or, with ``on_ground``, at rest on its
 belly (alt_m and airspeed_mps then unused). ``terrain_m`` is the ground's height above sea
 level (flat), home's altitude. ``[[mission]]`` is the mission the daemon finds on its disk at
-boot, its positions north/east of home and its altitudes above home (item 0, home, is added). An unknown section or key, a wrong type or an out-of-range value is a
-ScenarioError naming the file, the key and what was expected. Nothing is guessed.
+boot, its positions north/east of home and its altitudes above home (item 0, home, is added).
+An unknown section or key, a wrong type or an out-of-range value is a ScenarioError naming
+the file, the key and what was expected. Nothing is guessed.
 """
 
 from __future__ import annotations
@@ -33,11 +34,11 @@ from minave_data import SCENARIOS, data_path
 
 from autopilot.config import toml_table, toml_value
 from autopilot.estimation.geodesy import LocalFrame
-from autopilot.mission import Frame, MissionItem
 from autopilot.guidance import LAWS
 from autopilot.guidance.paths import PathSpecError, path_from_spec
+from autopilot.mission import Frame, MissionItem
 from sitl.sim.faults import INJECTORS, Fault, FaultKind
-from sitl.sim.launch import LAUNCH_SCHEMA, LaunchError, LaunchSpec, parse_launch
+from sitl.sim.launch import LaunchError, LaunchSpec, parse_launch
 
 __all__ = [
     "Scenario",
@@ -402,11 +403,14 @@ def _parse_step(source: str, index: int, table: Any) -> MissionStep:
         raise ScenarioError(f"{source}: {where} must be a table")
     command = table.get("command")
     if command not in MISSION_COMMANDS:
-        raise ScenarioError(f"{source}: {where} command {command!r} unknown; expected one of {', '.join(MISSION_COMMANDS)}")
+        raise ScenarioError(
+            f"{source}: {where} command {command!r} unknown; expected one of {', '.join(MISSION_COMMANDS)}"
+        )
     unknown = set(table) - set(_STEP_SCHEMA) - {"command"}
     if unknown:
         raise ScenarioError(
-            f"{source}: {where}: unknown key(s) {', '.join(sorted(unknown))}; allowed: command, {', '.join(_STEP_SCHEMA)}"
+            f"{source}: {where}: unknown key(s) {', '.join(sorted(unknown))}; "
+            f"allowed: command, {', '.join(_STEP_SCHEMA)}"
         )
     section = f"mission #{index + 1}"
     values = {k: _check(source, section, k, table[k], *_STEP_SCHEMA[k]) for k in _STEP_SCHEMA if k in table}

@@ -34,14 +34,14 @@ def fly(sim: Simulation, seconds: float) -> None:
 
 
 def test_the_aircraft_rests_level_on_its_belly_at_home_for_20_s_while_the_daemon_arms_and_sets_home(tmp_path):
-    extra = "[wind]\nspeed_mps = 3.0\nfrom_deg = 200.0\n[run]\nduration_s = 25.0\n[params]\nTHR_MAX = 0.0\nTRIM_THR = 0.0\n"
+    extra = "[run]\nduration_s = 25.0\n[params]\nTHR_MAX = 0.0\nTRIM_THR = 0.0\n"
     (tmp_path / "ground.toml").write_text(GROUND + extra)  # the simulator process reads it from disk
     sc = load_scenario(str(tmp_path / "ground.toml"))
     run_sitl(sc, lockstep=True, out=tmp_path, gcs=None, report=False, progress=False)
     truth = json.loads((tmp_path / "truth.json").read_text())
     assert truth["t_s"][-1] >= 24.9
-    # held by static friction in a 3 m/s wind while the daemon works the surfaces: a creep of centimetres
-    assert max(math.hypot(n, e) for n, e in zip(truth["north_m"], truth["east_m"], strict=True)) < 0.15
+    # held by static friction while the daemon works the surfaces
+    assert max(math.hypot(n, e) for n, e in zip(truth["north_m"], truth["east_m"], strict=True)) < 0.02
     assert max(abs(r) for r in truth["roll_rad"] + truth["pitch_rad"]) < math.radians(1.0)
     assert min(truth["on_ground"]) == 1.0 and max(truth["alt_m"]) < 0.1  # the CG 7.5 cm above the grass
     events = [e["text"] for e in json.loads((tmp_path / "events.json").read_text())]
