@@ -87,15 +87,27 @@ def summarise(rows: list[dict]) -> dict:
         "sink_p95_mps": _percentile(sink, 0.95),
         "bank_max_below_5m_deg": round(max(banks), 2) if banks else None,
         "bank_over_10deg_below_5m": sum(b > BANK_MAX_DEG for b in banks),
+        "not_flown": sum(r.get("error") is not None for r in rows),
     }
 
 
 def _fly(args: tuple) -> dict:
+    """One circuit's metrics; a flight that could not be flown (the daemon refused to start,
+    the simulator failed) is a row with its ``error``, counted as neither launched nor landed."""
     from sitl.runners.orchestrate import run_sitl
 
     sc, out = args
-    m = run_sitl(sc, lockstep=True, out=out, gcs=None, report=False, progress=False, spin_us=0)
-    return m | {"wind_mps": sc.wind_speed_mps, "wind_from_deg": sc.wind_from_deg, "heading_deg": sc.heading_deg}
+    drawn = {
+        "seed": sc.seed,
+        "wind_mps": sc.wind_speed_mps,
+        "wind_from_deg": sc.wind_from_deg,
+        "heading_deg": sc.heading_deg,
+    }
+    try:
+        m = run_sitl(sc, lockstep=True, out=out, gcs=None, report=False, progress=False, spin_us=0)
+    except (RuntimeError, OSError, ValueError) as err:  # ProcessStartError is a RuntimeError
+        return drawn | {"completed": False, "error": str(err).splitlines()[0][:300]}
+    return m | drawn
 
 
 def run_bench(runs: int, workers: int, out: Path, seed: int = 1, progress=None) -> tuple[dict, list[dict]]:
@@ -135,5 +147,6 @@ def run_bench(runs: int, workers: int, out: Path, seed: int = 1, progress=None) 
         "disarm_after_touchdown_s",
         "go_arounds",
         "final_mode",
+        "error",
     )
     return summarise(rows), [{k: r.get(k) for k in keep} for r in rows]

@@ -27,8 +27,9 @@ LOW_BANK_M = 5.0  # bank_max_below_5m_deg: airborne below this height
 FLARE_ALT_DEFAULT_M = 3.0  # ArduPlane's LAND_FLARE_ALT
 
 
-def land_axis(mission) -> tuple[tuple[float, float], tuple[float, float], float] | None:
-    """(land point N/E, approach unit vector, the approach's start height) or None without NAV_LAND."""
+def land_axis(mission) -> tuple[tuple[float, float], tuple[float, float], float, float] | None:
+    """(land point N/E, approach unit vector, the approach's start height and length) or None
+    without NAV_LAND."""
     previous = None
     for step in mission:
         if step.command == "NAV_LAND":
@@ -39,7 +40,7 @@ def land_axis(mission) -> tuple[tuple[float, float], tuple[float, float], float]
             dn, de = step.north_m - start[0], step.east_m - start[1]
             length = math.hypot(dn, de)
             unit = (dn / length, de / length) if length > 0 else (1.0, 0.0)
-            return (step.north_m, step.east_m), unit, height
+            return (step.north_m, step.east_m), unit, height, length
         if step.command.startswith("NAV_") and step.command not in ("NAV_TAKEOFF", "NAV_RETURN_TO_LAUNCH"):
             previous = step
     return None
@@ -100,7 +101,7 @@ def flight_cycle_metrics(
         return out
     axis = land_axis(mission)
     if axis is not None:
-        (ln, le), (un, ue), _ = axis
+        (ln, le), (un, ue), _, _ = axis
         dn, de = truth["north_m"][touchdown] - ln, truth["east_m"][touchdown] - le
         out["touchdown_along_m"] = round(dn * un + de * ue, 2)
         out["touchdown_across_m"] = round(de * un - dn * ue, 2)
@@ -124,10 +125,14 @@ def draw_approach(truth: dict[str, list[float]], mission, params: dict[str, floa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    (ln, le), (un, ue), start_height = axis
+    (ln, le), (un, ue), start_height, length = axis
     along = [(n - ln) * un + (e - le) * ue for n, e in zip(truth["north_m"], truth["east_m"], strict=True)]
     across = [(e - le) * un - (n - ln) * ue for n, e in zip(truth["north_m"], truth["east_m"], strict=True)]
-    near = [i for i, (a, c) in enumerate(zip(along, across, strict=True)) if -600 < a < 150 and abs(c) < 100]
+    inside = [-600 < a < 150 and abs(c) < 100 for a, c in zip(along, across, strict=True)]
+    # the last approach: from the last entry into the window (the climb-out, a go-around's
+    # earlier approaches, fly through it before)
+    entry = next((i + 1 for i in range(len(inside) - 2, -1, -1) if not inside[i] and inside[i + 1]), 0)
+    near = [i for i in range(entry, len(inside)) if inside[i]]
     fig, ax = plt.subplots(figsize=(9, 4))
     ax.plot([along[i] for i in near], [truth["alt_m"][i] for i in near], ".", ms=1.5, label="aircraft (truth)")
     first = min((along[i] for i in near), default=-300.0)

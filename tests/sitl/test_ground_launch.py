@@ -114,3 +114,21 @@ def test_the_thrown_glider_lands_on_its_belly_and_slides_to_a_stop_in_a_plausibl
     # on grass (dynamic friction 0.35): v^2 / (2 mu g) is 3.6-15 m from 5-10 m/s
     assert 2.0 < slide < 20.0
     assert abs(math.degrees(sim.truth.roll_rad)) < 2.0
+
+
+def test_the_thrower_throws_a_set_time_after_the_daemon_says_it_is_armed(tmp_path):
+    extra = (
+        '[launch]\nkind = "hand"\nafter_s = 3.0\n[run]\nduration_s = 25.0\n[params]\nTHR_MAX = 0.0\nTRIM_THR = 0.0\n'
+    )
+    (tmp_path / "throw.toml").write_text(GROUND + extra)
+    m = run_sitl(
+        load_scenario(str(tmp_path / "throw.toml")), lockstep=True, out=tmp_path, gcs=None, report=False, progress=False
+    )
+    bus = json.loads((tmp_path / "bus.json").read_text())
+    armed_s, launch = bus["vehicle"]["armed_s"], bus["launch"]
+    assert armed_s is not None and launch["start_s"] is not None
+    assert abs(launch["start_s"] - (armed_s + 3.0)) < 0.05  # heard in the frame the daemon said it
+    assert abs(launch["release_s"] - launch["start_s"] - 1.0) < 0.05
+    # the unpowered glider comes down again on its belly: a touchdown the metrics find
+    assert m["touchdown_sink_mps"] is not None and m["touchdown_airspeed_mps"] > 4.0
+    assert not m["completed"]  # the daemon never disarmed: no flight to its end

@@ -79,8 +79,8 @@ def test_a_launch_that_never_reaches_the_takeoff_altitude_is_not_ok():
 
 
 def test_the_land_axis_runs_from_the_last_position_before_nav_land():
-    (point, unit, height) = land_axis(MISSION)
-    assert point == (0.0, 0.0) and unit == pytest.approx((0.0, -1.0)) and height == 30.0
+    (point, unit, height, length) = land_axis(MISSION)
+    assert point == (0.0, 0.0) and unit == pytest.approx((0.0, -1.0)) and (height, length) == (30.0, 400.0)
     assert land_axis(MISSION[:2]) is None
 
 
@@ -106,7 +106,7 @@ def test_the_bench_turns_the_circuit_so_that_it_lands_into_the_drawn_wind():
     sc = load_scenario("circuit")
     for seed in range(5):
         v = vary_circuit(sc, seed)
-        (_, unit, _) = land_axis(v.mission)
+        (_, unit, _, _) = land_axis(v.mission)
         into_wind = math.radians(v.wind_from_deg)
         assert unit[0] * math.cos(into_wind) + unit[1] * math.sin(into_wind) == pytest.approx(1.0, abs=1e-6)
         assert 0.0 <= v.wind_speed_mps <= 8.0 and v.turbulence == "light"
@@ -147,3 +147,15 @@ def test_a_launch_takes_its_kinds_defaults_and_the_airborne_start_stays_the_defa
     assert (sc.launch.accel_mps2, sc.launch.duration_s) == (7.0, 4.0)
     paper = load_scenario("paper_sinusoid")
     assert not paper.on_ground and paper.launch is None and paper.alt_m == 100.0
+
+
+def test_the_approach_and_touchdown_figures_are_drawn(tmp_path):
+    from sitl.runners.landing import draw_approach, draw_touchdowns
+
+    truth = trajectory()
+    assert draw_approach(truth, MISSION, {"LAND_FLARE_ALT": 4.0}, tmp_path / "approach.png")
+    assert (tmp_path / "approach.png").stat().st_size > 10_000
+    assert not draw_approach(truth, MISSION[:2], {}, tmp_path / "none.png") and not (tmp_path / "none.png").exists()
+    rows = [{"touchdown_along_m": 3.0 * k, "touchdown_across_m": k - 2.0} for k in range(5)] + [{}]
+    draw_touchdowns(rows, tmp_path / "touchdowns.png", (-10.0, 40.0), 5.0)
+    assert (tmp_path / "touchdowns.png").stat().st_size > 10_000
