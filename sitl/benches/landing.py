@@ -3,9 +3,11 @@
 Each run flies the ``circuit`` scenario in lockstep under the real daemon (estimator on): the
 wind 0-8 m/s from any direction, light turbulence, the circuit turned about home so that its
 landing is into that wind, the throw up to 60 deg either side of it. A landing is good when it
-touches down within ``ACROSS_MAX_M`` of the approach's axis, ``ALONG_WINDOW_M`` from the land
-point, sinking at most ``SINK_MAX_MPS``; the bench also wants no bank over ``BANK_MAX_DEG`` below
-5 m and every run disarmed on the ground.
+touches down inside ``sitl.runners.landing``'s box (within 5 m of the approach's axis, -10 to
++40 m from the land point, sinking at most 1.5 m/s); the bench also wants no bank over
+``BANK_MAX_DEG`` below 5 m and every run disarmed on the ground. A flight that could not be
+flown (the daemon refused its mission, say) is a row with its ``error``, launched and landed
+neither.
 """
 
 from __future__ import annotations
@@ -16,15 +18,13 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
 
+from sitl.runners.landing import landing_ok
 from sitl.sim.scenario import Scenario, load_scenario
 
-__all__ = ["vary_circuit", "landing_ok", "summarise", "run_bench", "ACROSS_MAX_M", "ALONG_WINDOW_M", "SINK_MAX_MPS"]
+__all__ = ["vary_circuit", "summarise", "run_bench"]
 
 WIND_MAX_MPS = 8.0
 THROW_SPREAD_DEG = 60.0
-ACROSS_MAX_M = 5.0
-ALONG_WINDOW_M = (-10.0, 40.0)
-SINK_MAX_MPS = 1.5
 BANK_MAX_DEG = 10.0
 
 
@@ -55,13 +55,6 @@ def vary_circuit(sc: Scenario, seed: int) -> Scenario:
         mission=mission,
         path=path,
     )
-
-
-def landing_ok(row: dict) -> bool:
-    along, across, sink = row.get("touchdown_along_m"), row.get("touchdown_across_m"), row.get("touchdown_sink_mps")
-    if along is None or across is None or sink is None:
-        return False
-    return abs(across) <= ACROSS_MAX_M and ALONG_WINDOW_M[0] <= along <= ALONG_WINDOW_M[1] and sink <= SINK_MAX_MPS
 
 
 def _percentile(values: list[float], q: float) -> float | None:
@@ -130,7 +123,7 @@ def run_bench(runs: int, workers: int, out: Path, seed: int = 1, progress=None) 
             if progress:
                 progress(done, runs)
     rows.sort(key=lambda r: r["seed"])
-    draw_touchdowns(rows, out / "touchdowns.png", ALONG_WINDOW_M, ACROSS_MAX_M)
+    draw_touchdowns(rows, out / "touchdowns.png")
     keep = (
         "seed",
         "wind_mps",

@@ -188,4 +188,9 @@ def run_campaign(
     histograms(rows, out / "campaign.png")
     print(summary(rows))
     print(f"wrote {out}/campaign.json and {out}/campaign.png")
+    if load_scenario(scenario).on_ground:  # flights to a landing: where they touched down
+        from sitl.runners.landing import draw_touchdowns
+
+        draw_touchdowns(rows, out / "touchdowns.png")
+        print(f"wrote {out}/touchdowns.png")
     return 0

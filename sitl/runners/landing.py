@@ -19,12 +19,27 @@ import math
 from pathlib import Path
 from typing import Any
 
-__all__ = ["flight_cycle_metrics", "land_axis", "takeoff_alt_m", "draw_approach", "draw_touchdowns"]
+__all__ = [
+    "flight_cycle_metrics",
+    "land_axis",
+    "takeoff_alt_m",
+    "landing_ok",
+    "draw_approach",
+    "draw_touchdowns",
+    "ACROSS_MAX_M",
+    "ALONG_WINDOW_M",
+    "SINK_MAX_MPS",
+]
 
 GO_AROUND_LOW_M = 15.0
 GO_AROUND_CLIMB_M = 10.0
 LOW_BANK_M = 5.0  # bank_max_below_5m_deg: airborne below this height
 FLARE_ALT_DEFAULT_M = 3.0  # ArduPlane's LAND_FLARE_ALT
+# a good belly landing: this near the approach's axis, in this window along it from the land
+# point, sinking no faster (``minave bench landing``'s targets, the touchdown plot's box)
+ACROSS_MAX_M = 5.0
+ALONG_WINDOW_M = (-10.0, 40.0)
+SINK_MAX_MPS = 1.5
 
 
 def land_axis(mission) -> tuple[tuple[float, float], tuple[float, float], float, float] | None:
@@ -114,6 +129,14 @@ def flight_cycle_metrics(
     return out
 
 
+def landing_ok(row: dict) -> bool:
+    """The touchdown was inside the box (``ACROSS_MAX_M``, ``ALONG_WINDOW_M``, ``SINK_MAX_MPS``)."""
+    along, across, sink = row.get("touchdown_along_m"), row.get("touchdown_across_m"), row.get("touchdown_sink_mps")
+    if along is None or across is None or sink is None:
+        return False
+    return abs(across) <= ACROSS_MAX_M and ALONG_WINDOW_M[0] <= along <= ALONG_WINDOW_M[1] and sink <= SINK_MAX_MPS
+
+
 def draw_approach(truth: dict[str, list[float]], mission, params: dict[str, float], path: Path) -> bool:
     """Height against distance to the land point along the approach, the glide slope (from the
     approach's start to the point) and the flare height drawn; False without a NAV_LAND."""
@@ -159,8 +182,8 @@ def draw_approach(truth: dict[str, list[float]], mission, params: dict[str, floa
     return True
 
 
-def draw_touchdowns(rows: list[dict], path: Path, along_window: tuple[float, float], across_max_m: float) -> None:
-    """A campaign's touchdowns, along against across the approach, with the target box."""
+def draw_touchdowns(rows: list[dict], path: Path) -> None:
+    """A campaign's touchdowns, along against across the approach, with the good landing's box."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -169,10 +192,9 @@ def draw_touchdowns(rows: list[dict], path: Path, along_window: tuple[float, flo
     points = [(r["touchdown_across_m"], r["touchdown_along_m"]) for r in rows if r.get("touchdown_along_m") is not None]
     fig, ax = plt.subplots(figsize=(5, 6))
     ax.plot([p[0] for p in points], [p[1] for p in points], "o", ms=4)
-    lo, hi = along_window
-    ax.plot(
-        [-across_max_m, across_max_m, across_max_m, -across_max_m, -across_max_m], [lo, lo, hi, hi, lo], "g--", lw=1
-    )
+    lo, hi = ALONG_WINDOW_M
+    box = ACROSS_MAX_M
+    ax.plot([-box, box, box, -box, -box], [lo, lo, hi, hi, lo], "g--", lw=1)
     ax.plot([0], [0], "k+", ms=12)
     ax.set_xlabel("across the approach [m] (+ right)")
     ax.set_ylabel("along the approach from the land point [m]")

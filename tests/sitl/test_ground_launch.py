@@ -89,6 +89,7 @@ def test_the_catapult_fires_when_its_servo_goes_high_and_not_before():
 
     sim = Simulation(ground_scenario('[launch]\nkind = "catapult"\ntrigger = "servo"\nduration_s = 1.0\n'), noise=False)
     low = [mnav.pulse_to_counts(1500.0)] * 9
+    low[mnav.SERVO_CHANNELS["throttle"]] = mnav.pulse_to_counts(1000.0)  # the motor stopped
     sim.apply_servo(mnav.MnavServo(tuple(low)))
     fly(sim, 1.0)
     assert sim.launcher.start_s is None and sim.truth.on_ground

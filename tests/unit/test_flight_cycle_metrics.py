@@ -5,8 +5,8 @@ import tomllib
 
 import pytest
 
-from sitl.benches.landing import landing_ok, summarise, vary_circuit
-from sitl.runners.landing import flight_cycle_metrics, land_axis
+from sitl.benches.landing import summarise, vary_circuit
+from sitl.runners.landing import flight_cycle_metrics, land_axis, landing_ok
 from sitl.sim.scenario import MissionStep, ScenarioError, load_scenario, parse_scenario
 
 MISSION = (
@@ -157,5 +157,5 @@ def test_the_approach_and_touchdown_figures_are_drawn(tmp_path):
     assert (tmp_path / "approach.png").stat().st_size > 10_000
     assert not draw_approach(truth, MISSION[:2], {}, tmp_path / "none.png") and not (tmp_path / "none.png").exists()
     rows = [{"touchdown_along_m": 3.0 * k, "touchdown_across_m": k - 2.0} for k in range(5)] + [{}]
-    draw_touchdowns(rows, tmp_path / "touchdowns.png", (-10.0, 40.0), 5.0)
+    draw_touchdowns(rows, tmp_path / "touchdowns.png")
     assert (tmp_path / "touchdowns.png").stat().st_size > 10_000
