@@ -4,13 +4,18 @@ Theory of operation
 -------------------
 Every figure comes from the truth trajectory (``sitl.sim.simulator.TRUTH_FIELDS``, heights
 above the ground at home) and the scenario's mission; none from what the daemon says, except
-the disarm time (the simulator heard it, ``bus.json``'s ``vehicle``). The touchdown is the
-first frame after the launch's release with a contact carrying load (JSBSim's WOW); the sink
-and airspeed are the last airborne frame's. Along and across are measured from the NAV_LAND
-point on the approach's axis, the line from the mission's position before NAV_LAND to it:
-along positive past the point, across positive to the right of the approach. A go-around is
-counted each time the aircraft, once it has climbed out, comes below ``GO_AROUND_LOW_M`` and
-then climbs ``GO_AROUND_CLIMB_M`` above that again before touching down.
+the disarm time (the simulator heard it, ``bus.json``'s ``vehicle``) and the launcher's start
+(``bus.json``'s ``launch``). The flight begins at the lift-off, the first frame with no
+contact ``LIFTOFF_M`` above the ground; the touchdown is the first frame after it with a
+contact carrying load (JSBSim's WOW), its sink and airspeed the last airborne frame's. The
+launch is good when the aircraft was thrown (or had no launcher) and reached the takeoff
+altitude (NAV_TAKEOFF's, else TKOFF_ALT) before touching the ground again; the climb is timed
+from the throw. The bank below 5 m is over every airborne frame below it. Along and across
+are measured from the NAV_LAND point on the approach's axis, the line from the mission's
+position before NAV_LAND to it: along positive past the point, across positive to the right
+of the approach. A go-around is counted each time the aircraft, once it has climbed out,
+comes below ``GO_AROUND_LOW_M`` and then climbs ``GO_AROUND_CLIMB_M`` above that again before
+touching down.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ __all__ = [
 GO_AROUND_LOW_M = 15.0
 GO_AROUND_CLIMB_M = 10.0
 LOW_BANK_M = 5.0  # bank_max_below_5m_deg: airborne below this height
+LIFTOFF_M = 1.0  # the flight begins: no contact, this high
 FLARE_ALT_DEFAULT_M = 3.0  # ArduPlane's LAND_FLARE_ALT
 # a good belly landing: this near the approach's axis, in this window along it from the land
 # point, sinking no faster (``minave bench landing``'s targets, the touchdown plot's box)
@@ -76,7 +82,6 @@ def flight_cycle_metrics(
     vehicle: dict | None,
 ) -> dict[str, Any]:
     t, alt, ground = truth["t_s"], truth["alt_m"], truth["on_ground"]
-    release_s = (launch or {}).get("release_s")
     start_s = (launch or {}).get("start_s")
     out: dict[str, Any] = dict.fromkeys(
         (
@@ -91,22 +96,24 @@ def flight_cycle_metrics(
             "go_arounds",
         )
     )
-    if release_s is None:
-        out["launch_ok"] = False
-        return out
-    after = [i for i, ti in enumerate(t) if ti >= release_s]
-    touchdown = next((i for i in after if ground[i] > 0.5), None)
-    flying = after if touchdown is None else [i for i in after if i < touchdown]
-    target = takeoff_alt_m(mission, params)
-    climbed = next((i for i in flying if target is not None and alt[i] >= target), None)
-    out["launch_ok"] = climbed is not None
-    out["takeoff_climb_s"] = round(t[climbed] - start_s, 2) if climbed is not None and start_s is not None else None
-    airborne_low = [i for i in after if ground[i] < 0.5 and alt[i] < LOW_BANK_M]
+    airborne_low = [i for i, (a, g) in enumerate(zip(alt, ground, strict=True)) if g < 0.5 and a < LOW_BANK_M]
     out["bank_max_below_5m_deg"] = (
         round(math.degrees(max(abs(truth["roll_rad"][i]) for i in airborne_low)), 2) if airborne_low else None
     )
+    liftoff = next((i for i, (a, g) in enumerate(zip(alt, ground, strict=True)) if g < 0.5 and a >= LIFTOFF_M), None)
+    if liftoff is None:
+        out["launch_ok"] = False
+        return out
+    touchdown = next((i for i in range(liftoff, len(t)) if ground[i] > 0.5), None)
+    flying = range(liftoff, len(t) if touchdown is None else touchdown)
+    target = takeoff_alt_m(mission, params)
+    climbed = next((i for i in flying if target is not None and alt[i] >= target), None)
+    launched = launch is None or start_s is not None  # thrown, or no launcher to throw it
+    out["launch_ok"] = launched and climbed is not None
+    if climbed is not None:
+        out["takeoff_climb_s"] = round(t[climbed] - (start_s if start_s is not None else t[liftoff]), 2)
     go_arounds, low = 0, False
-    for i in flying[flying.index(climbed) :] if climbed is not None else ():
+    for i in range(climbed, flying.stop) if climbed is not None else ():
         if alt[i] < GO_AROUND_LOW_M:
             low = True
         elif low and alt[i] > GO_AROUND_LOW_M + GO_AROUND_CLIMB_M:
