@@ -159,3 +159,13 @@ def test_the_approach_and_touchdown_figures_are_drawn(tmp_path):
     rows = [{"touchdown_along_m": 3.0 * k, "touchdown_across_m": k - 2.0} for k in range(5)] + [{}]
     draw_touchdowns(rows, tmp_path / "touchdowns.png")
     assert (tmp_path / "touchdowns.png").stat().st_size > 10_000
+
+
+def test_without_a_launcher_the_climb_is_timed_from_the_lift_off_and_a_launcher_that_never_fired_is_a_bad_launch():
+    truth = trajectory()
+    unthrown = flight_cycle_metrics(truth, MISSION, {}, None, None)
+    assert unthrown["launch_ok"] and unthrown["takeoff_climb_s"] == pytest.approx(14.5, abs=0.2)  # from 1.1 m
+    slid_off = flight_cycle_metrics(truth, MISSION, {}, {"start_s": None, "release_s": None}, None)
+    assert slid_off["launch_ok"] is False and slid_off["touchdown_along_m"] == pytest.approx(12.0, abs=0.01)
+    at_rest = {k: v[:50] for k, v in truth.items()}
+    assert flight_cycle_metrics(at_rest, MISSION, {}, None, None)["launch_ok"] is False
