@@ -682,7 +682,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulator.add_argument(
         "--watch-port",
         type=port,
-        help="hear the daemon's MAVLink on this UDP port: the launch after arming, the end at the disarm",
+        help="hear the daemon's MAVLink on this UDP port: the launch after arming, the end at the disarm "
+        "(default: none; minave sitl gives one)",
     )
     simulator.set_defaults(func=_simulator)
 
