@@ -5,7 +5,7 @@ Theory of operation
 Every figure comes from the truth trajectory (``sitl.sim.simulator.TRUTH_FIELDS``, heights
 above the ground at home) and the scenario's mission; none from what the daemon says, except
 the disarm time (the simulator heard it, ``bus.json``'s ``vehicle``) and the launcher's start
-(``bus.json``'s ``launch``). The flight begins at the lift-off, the first frame with no
+(``bus.json``'s ``launch``, its push). The flight begins at the lift-off, the first frame with no
 contact ``LIFTOFF_M`` above the ground; the touchdown is the first frame after it with a
 contact carrying load (JSBSim's WOW), its sink and airspeed the last airborne frame's. The
 launch is good when the aircraft was thrown (or had no launcher) and reached the takeoff
@@ -82,7 +82,8 @@ def flight_cycle_metrics(
     vehicle: dict | None,
 ) -> dict[str, Any]:
     t, alt, ground = truth["t_s"], truth["alt_m"], truth["on_ground"]
-    start_s = (launch or {}).get("start_s")
+    thrown = launch or {}
+    start_s = thrown.get("push_s") or thrown.get("start_s")  # the throw: the push, after a hand's lift
     out: dict[str, Any] = dict.fromkeys(
         (
             "launch_ok",

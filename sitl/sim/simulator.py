@@ -47,7 +47,7 @@ from hal.codecs.simbus import (
 from hal.udp import DatagramReceiver
 from sitl.sim.battery_model import BatteryModel
 from sitl.sim.faults import Fault, FaultKind, make_injectors
-from sitl.sim.jsbsim_model import AircraftError, JsbsimAircraft, TrimError, Truth
+from sitl.sim.jsbsim_model import REST_AGL_M, AircraftError, JsbsimAircraft, TrimError, Truth
 from sitl.sim.launch import Launcher
 from sitl.sim.scenario import Scenario, load_scenario
 from sitl.sim.sensors import GpsReading, ImuReading, SensorConfig, SensorSuite
@@ -303,7 +303,15 @@ class Simulation:
             truth = self.truth
             attitude = (truth.roll_rad, truth.pitch_rad, truth.yaw_rad)
             self.aircraft.set_launch(
-                *self.launcher.update(t, attitude, truth.rates_rads, self.armed_s, self.servo_pulses_us)
+                *self.launcher.update(
+                    t,
+                    attitude,
+                    truth.rates_rads,
+                    truth.vel_ned_mps,
+                    truth.alt_agl_m - REST_AGL_M,
+                    self.armed_s,
+                    self.servo_pulses_us,
+                )
             )
         self.aircraft.step(self.substeps)
         self.truth = self.aircraft.truth()
@@ -698,7 +706,11 @@ def run_simulator(opts: SimulatorOptions) -> int:
         "frame_hz": sim.frame_hz,
         "trim": sim.trim,
         "vehicle": watch.report() if watch is not None else None,
-        "launch": {"start_s": sim.launcher.start_s, "release_s": sim.launcher.release_s} if sim.launcher else None,
+        "launch": (
+            {"start_s": sim.launcher.start_s, "push_s": sim.launcher.push_s, "release_s": sim.launcher.release_s}
+            if sim.launcher
+            else None
+        ),
     }
     (out / "bus.json").write_text(json.dumps(result, indent=1))
     return 0

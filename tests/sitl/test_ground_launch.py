@@ -67,21 +67,35 @@ def test_a_hand_throw_of_the_unpowered_aircraft_releases_it_at_the_throw_speed_o
     sim.armed_s = 0.5
     fly(sim, 1.6)
     assert sim.launcher.start_s is not None and abs(sim.launcher.start_s - 1.5) < 0.05
-    fly(sim, 1.0)
+    fly(sim, 0.84)  # the hand lifts it to a shoulder's height in 1 s, held still
+    assert sim.launcher.push_s is None
+    assert abs(sim.truth.alt_agl_m - 1.575) < 0.05 and math.hypot(*sim.truth.vel_ned_mps[:2]) < 0.05
+    fly(sim, 1.1)
+    assert abs(sim.launcher.push_s - 2.5) < 0.05
     assert sim.launcher.release_s is not None
     vn, ve, vd = sim.truth.vel_ned_mps
     speed = math.sqrt(vn * vn + ve * ve + vd * vd)
     assert 9.0 < speed < 10.5  # 10 m/s^2 for 1 s, less the drag
     assert abs(math.degrees(math.atan2(ve, vn)) - 45.0) < 2.0
     assert math.degrees(math.atan2(-vd, math.hypot(vn, ve))) > 5.0  # along the 10 deg line
-    assert not sim.truth.on_ground and sim.truth.alt_agl_m > 0.8
+    assert not sim.truth.on_ground and sim.truth.alt_agl_m > 2.2  # from 1.6 m up a 10 deg line
 
 
 def test_a_slow_throw_leaves_at_under_half_the_speed():
     sim = Simulation(ground_scenario('[launch]\nkind = "hand"\nafter_s = 0.0\nbad = "slow"\n'), noise=False)
     sim.armed_s = 0.0
-    fly(sim, 1.1)
-    assert sim.launcher.release_s is not None and math.hypot(*sim.truth.vel_ned_mps) < 4.5
+    fly(sim, 2.1)
+    assert sim.launcher.release_s is not None and math.hypot(*sim.truth.vel_ned_mps) < 5.0
+
+
+def test_a_nose_down_throw_leaves_from_the_shoulder_pointing_and_heading_below_the_horizon():
+    sim = Simulation(ground_scenario('[launch]\nkind = "hand"\nafter_s = 0.0\nbad = "nose_down"\n'), noise=False)
+    sim.armed_s = 0.0
+    fly(sim, 2.1)
+    vn, ve, vd = sim.truth.vel_ned_mps
+    assert sim.launcher.release_s is not None and vd > 1.0  # descending at release
+    assert -12.0 < math.degrees(sim.truth.pitch_rad) < -3.0  # held near the line, 10 deg down
+    assert sim.truth.alt_agl_m < 1.0  # 1.5 m up, then 0.9 m down the line
 
 
 def test_the_catapult_fires_when_its_servo_goes_high_and_not_before():
@@ -103,7 +117,7 @@ def test_the_catapult_fires_when_its_servo_goes_high_and_not_before():
 def test_the_thrown_glider_lands_on_its_belly_and_slides_to_a_stop_in_a_plausible_distance():
     sim = Simulation(ground_scenario('[launch]\nkind = "hand"\nafter_s = 0.0\n'), noise=False)
     sim.armed_s = 0.0
-    fly(sim, 1.2)
+    fly(sim, 2.2)
     touchdown = None
     for _ in range(round(20 * sim.frame_hz)):
         sim.advance()
@@ -129,7 +143,8 @@ def test_the_thrower_throws_a_set_time_after_the_daemon_says_it_is_armed(tmp_pat
     armed_s, launch = bus["vehicle"]["armed_s"], bus["launch"]
     assert armed_s is not None and launch["start_s"] is not None
     assert abs(launch["start_s"] - (armed_s + 3.0)) < 0.05  # heard in the frame the daemon said it
-    assert abs(launch["release_s"] - launch["start_s"] - 1.0) < 0.05
+    assert abs(launch["push_s"] - launch["start_s"] - 1.0) < 0.05  # the hand's lift
+    assert abs(launch["release_s"] - launch["push_s"] - 1.0) < 0.05
     # the unpowered glider comes down again on its belly: a touchdown the metrics find
     assert m["touchdown_sink_mps"] is not None and m["touchdown_airspeed_mps"] > 4.0
     assert not m["completed"]  # the daemon never disarmed: no flight to its end
