@@ -154,8 +154,6 @@ class Simulation:
         )
         self.armed_s: float | None = None  # when the daemon said it was armed (sitl.sim.vehicle_watch)
         self.servo_pulses_us: tuple[float, ...] = ()  # the last servo frame, every channel
-        self.climbed = False  # [landing] go_around_below_m: above GO_AROUND_ARMED_M once
-        self.go_around_sent = False
         self.aircraft.set_turbulence(scenario.turbulence)
         self.mean_wind_ne = self.wind_ned  # steady wind and gusts: the air mass without turbulence
         use_noise = scenario.noise if noise is None else noise
@@ -495,22 +493,11 @@ class DevicesNotConfigured(RuntimeError):
     """The daemon never set its devices up; the message says which were waiting."""
 
 
-MAV_CMD_DO_GO_AROUND = 191
-GO_AROUND_ARMED_M = 20.0  # the go-around's ground station watches once the aircraft has climbed this high
-
-
 def _watch(sim: Simulation, watch) -> None:
-    if watch is None:
-        return
-    t = sim.truth
-    watch.poll(t.t_s)
-    sim.armed_s = watch.armed_s
-    below = sim.scenario.go_around_below_m
-    if below > 0 and not sim.go_around_sent:
-        height = t.alt_agl_m
-        sim.climbed = sim.climbed or height > GO_AROUND_ARMED_M
-        if sim.climbed and height < below and not t.on_ground:
-            sim.go_around_sent = watch.command(t.t_s, MAV_CMD_DO_GO_AROUND, GO_AROUND_ARMED_M)
+    if watch is not None:
+        t = sim.truth
+        watch.observe(t.t_s, t.alt_agl_m, t.on_ground)
+        sim.armed_s = watch.armed_s
 
 
 def run_devices(
@@ -639,7 +626,7 @@ def run_simulator(opts: SimulatorOptions) -> int:
 
         watch_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         watch_sock.bind(("127.0.0.1", opts.watch_port))
-        watch = VehicleWatch(watch_sock)
+        watch = VehicleWatch(watch_sock, go_around_below_m=scenario.go_around_below_m)
 
     def stop_when() -> bool:
         return stop_file.exists() or (watch is not None and watch.finished)

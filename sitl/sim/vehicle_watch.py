@@ -7,6 +7,10 @@ watch drains a non-blocking UDP socket once a frame and decodes only those two m
 (their ids read from the MAVLink 2 header first), so a frame's cost is a few system calls. In
 lockstep the daemon sends what a frame made it say before it answers that frame, so what is
 heard comes with the sim time it was said at.
+
+It also speaks, as a ground station's pilot would, once: a scenario's go-around
+(``go_around_below_m``) sends MAV_CMD_DO_GO_AROUND the first time the aircraft, having
+climbed above ``GO_AROUND_ARMED_M``, comes below that height still in the air.
 """
 
 from __future__ import annotations
@@ -22,6 +26,8 @@ LANDED_ON_GROUND = 1  # MAV_LANDED_STATE_ON_GROUND
 LANDED_IN_AIR = 2
 MAVLINK2_MAGIC = 0xFD
 AUTOPILOT_COMPONENT = 1
+MAV_CMD_DO_GO_AROUND = 191
+GO_AROUND_ARMED_M = 20.0
 
 
 class VehicleWatch:
@@ -29,7 +35,7 @@ class VehicleWatch:
     it was not, after being armed; ``flew``: it said IN_AIR while armed; ``finished``: it
     flew, and now says disarmed and ON_GROUND (the flight is over)."""
 
-    def __init__(self, sock: socket.socket) -> None:
+    def __init__(self, sock: socket.socket, go_around_below_m: float = 0.0) -> None:
         from pymavlink.dialects.v20 import ardupilotmega
 
         sock.setblocking(False)
@@ -44,6 +50,9 @@ class VehicleWatch:
         self.finished_s: float | None = None
         self.daemon: tuple[str, int] | None = None  # where its datagrams come from
         self.commands_sent: list[tuple[float, int]] = []
+        self.go_around_below_m = go_around_below_m
+        self._climbed = False
+        self._go_around_sent = False
 
     @property
     def finished(self) -> bool:
@@ -63,6 +72,14 @@ class VehicleWatch:
                 continue
             for msg in self.mav.parse_buffer(data) or ():
                 self._heard(msg, t_s)
+
+    def observe(self, t_s: float, height_m: float, on_ground: bool) -> None:
+        """Once a frame: hear the daemon, and call the scenario's go-around when it is due."""
+        self.poll(t_s)
+        if self.go_around_below_m > 0.0 and not self._go_around_sent:
+            self._climbed = self._climbed or height_m > GO_AROUND_ARMED_M
+            if self._climbed and height_m < self.go_around_below_m and not on_ground:
+                self._go_around_sent = self.command(t_s, MAV_CMD_DO_GO_AROUND, GO_AROUND_ARMED_M)
 
     def command(self, t_s: float, command: int, *params: float) -> bool:
         """Send COMMAND_LONG ``command`` to the daemon, as a ground station would (False: nothing

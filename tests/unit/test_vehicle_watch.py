@@ -9,13 +9,13 @@ from sitl.sim.vehicle_watch import VehicleWatch
 ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
-def pair():
+def pair(go_around_below_m=0.0):
     watch_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     watch_sock.bind(("127.0.0.1", 0))
     daemon = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     daemon.bind(("127.0.0.1", 0))
     daemon.settimeout(2.0)
-    return VehicleWatch(watch_sock), daemon, watch_sock.getsockname()
+    return VehicleWatch(watch_sock, go_around_below_m), daemon, watch_sock.getsockname()
 
 
 def say(daemon, where, msg, component=mavlink.MAV_COMP_ID_AUTOPILOT1):
@@ -82,3 +82,17 @@ def test_the_ground_station_command_goes_back_to_where_the_daemon_speaks_from():
     msg = mavlink.MAVLink(None).parse_char(data)
     assert msg.get_type() == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_DO_GO_AROUND and msg.param1 == 20.0
     assert watch.report()["commands_sent"] == [(2.0, mavlink.MAV_CMD_DO_GO_AROUND)]
+
+
+def test_the_go_around_is_called_once_on_the_way_down_after_the_climb_out():
+    watch, daemon, where = pair(go_around_below_m=8.0)
+    say(daemon, where, heartbeat(True))
+    settle(watch, 1.0)
+    for t_s, height in ((10.0, 5.0), (20.0, 30.0), (60.0, 12.0)):  # the climb-out low, then high
+        watch.observe(t_s, height, on_ground=False)
+    assert watch.commands_sent == []
+    watch.observe(70.0, 7.5, on_ground=False)
+    watch.observe(71.0, 6.0, on_ground=False)
+    assert watch.commands_sent == [(70.0, mavlink.MAV_CMD_DO_GO_AROUND)]
+    msg = mavlink.MAVLink(None).parse_char(daemon.recv(512))
+    assert msg.command == mavlink.MAV_CMD_DO_GO_AROUND
