@@ -66,7 +66,7 @@ LBF = 4.4482216152605
 SLUG_FT2 = 1.3558179483314  # kg m^2
 SLUG = 14.593902937206  # kg
 REST_AGL_M = 0.0745  # the CG's height at rest on the belly contacts (the model's, measured)
-REST_PITCH_DEG = 0.33
+REST_PITCH_DEG = 0.33  # and its pitch (the nose's contact carries less, so sinks less)
 PSF_TO_PA = 47.880258888889
 AIRCRAFT_ROOT = Path(__file__).resolve().parent
 
@@ -324,7 +324,8 @@ class JsbsimAircraft:
 
     @property
     def inertia_kgm2(self) -> tuple[float, float, float]:
-        return tuple(self.fdm[f"inertia/i{axis}-slugs_ft2"] * SLUG_FT2 for axis in ("xx", "yy", "zz"))  # type: ignore[return-value]
+        ixx, iyy, izz = (self.fdm[f"inertia/i{axis}-slugs_ft2"] * SLUG_FT2 for axis in ("xx", "yy", "zz"))
+        return ixx, iyy, izz
 
     def set_launch(self, force_ned_n: tuple[float, float, float], moment_body_nm: tuple[float, float, float]) -> None:
         """The launcher's force (N, local NED, at the CG) and moment (N m, body axes)."""

@@ -1,8 +1,8 @@
 """Scenario files: TOML in ``config/scenarios``, checked key by key.
 
     [start]  lat_deg lon_deg alt_m heading_deg airspeed_mps north_m east_m on_ground terrain_m
-    [launch] kind (hand|catapult|bungee) accel_mps2 duration_s pitch_deg trigger (armed|servo)
-             after_s servo_channel bad (none|slow|nose_down)   (sitl.sim.launch)
+    [launch] kind (hand|catapult|bungee) accel_mps2 duration_s pitch_deg height_m
+             trigger (armed|servo) after_s servo_channel bad (none|slow|nose_down)   (sitl.sim.launch)
     [landing] go_around_below_m (on the approach, below this height, the ground station sends
              MAV_CMD_DO_GO_AROUND once; 0: never)
     [[mission]] command (a MAV_CMD name without the prefix) north_m east_m alt_m p1 p2 p3 p4
