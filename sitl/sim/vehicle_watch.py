@@ -5,8 +5,9 @@ over once the autopilot has disarmed: both come from what the daemon reports, it
 armed flag and its EXTENDED_SYS_STATE's landed state, as a ground station reads them. The
 watch drains a non-blocking UDP socket once a frame and decodes only those two messages
 (their ids read from the MAVLink 2 header first), so a frame's cost is a few system calls. In
-lockstep the daemon sends what a frame made it say before it answers that frame, so what is
-heard comes with the sim time it was said at.
+lockstep what the daemon says reaches the watch within the frame it was said in or the next
+(the daemon's clock is the simulator's), so the times are sim times, to the HEARTBEAT's
+period (1 s) for the arming and the disarm.
 
 It also speaks, as a ground station's pilot would, once: a scenario's go-around
 (``go_around_below_m``) sends MAV_CMD_DO_GO_AROUND the first time the aircraft, having
