@@ -169,3 +169,23 @@ def test_without_a_launcher_the_climb_is_timed_from_the_lift_off_and_a_launcher_
     assert slid_off["launch_ok"] is False and slid_off["touchdown_along_m"] == pytest.approx(12.0, abs=0.01)
     at_rest = {k: v[:50] for k, v in truth.items()}
     assert flight_cycle_metrics(at_rest, MISSION, {}, None, None)["launch_ok"] is False
+
+
+def test_the_scenario_mission_reaches_the_daemon_as_a_wpl_file_home_first(tmp_path):
+    from autopilot.estimation.geodesy import LocalFrame
+    from autopilot.mission import read_wpl, write_wpl
+    from sitl.sim.scenario import mission_items
+
+    sc = load_scenario("circuit_go_around")
+    write_wpl(tmp_path / "m.waypoints", mission_items(sc))
+    items = read_wpl(tmp_path / "m.waypoints")
+    assert len(items) == len(sc.mission) + 1
+    assert (items[0].command, items[0].alt_m) == (16, 2240.0)  # home, on the ground, above sea level
+    frame = LocalFrame(sc.lat_deg, sc.lon_deg, sc.terrain_m)
+    for item, step in zip(items[1:], sc.mission, strict=True):
+        assert item.command == step.command_id and item.alt_m == step.alt_m
+        if step.command in ("NAV_WAYPOINT", "NAV_LAND", "DO_LAND_START"):
+            n, e, _ = frame.to_ned(item.lat_deg, item.lon_deg, sc.terrain_m)
+            assert (n, e) == (pytest.approx(step.north_m, abs=0.05), pytest.approx(step.east_m, abs=0.05))
+    assert [i.command for i in items[1:3]] == [22, 16]  # NAV_TAKEOFF (pitch 10 deg), then the climb-out
+    assert items[1].param1 == 10.0
