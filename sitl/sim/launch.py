@@ -18,7 +18,7 @@ It fires as a person or a catapult's release would: ``after_s`` after the daemon
 it is armed (its HEARTBEAT; ``trigger = "armed"``), or when servo output ``servo_channel``
 (1-9, the MNAV servo frame's channels) goes above 1700 us (``trigger = "servo"``: a
 DO_SET_SERVO in the mission, as ArduPilot's tests fire their launcher; the MNAV bus carries
-every channel, the emulated devices of the linux board only the four surfaces' and throttle's,
+every channel, the emulated devices of the linux board only the three surfaces' and the throttle's,
 so there only ``armed`` fires). A bad throw: ``slow``
 pushes with 40 % of the acceleration, ``nose_down`` along a line 10 deg below the horizon.
 """
