@@ -160,12 +160,16 @@ def draw_approach(truth: dict[str, list[float]], mission, params: dict[str, floa
     along = [(n - ln) * un + (e - le) * ue for n, e in zip(truth["north_m"], truth["east_m"], strict=True)]
     across = [(e - le) * un - (n - ln) * ue for n, e in zip(truth["north_m"], truth["east_m"], strict=True)]
     inside = [-600 < a < 150 and abs(c) < 100 for a, c in zip(along, across, strict=True)]
-    # the last approach: from the last entry into the window (the climb-out, a go-around's
-    # earlier approaches, fly through it before)
+    # the landing: from the last entry into the window; the climb-out and a go-around's
+    # approaches pass through it before, drawn in grey
     entry = next((i + 1 for i in range(len(inside) - 2, -1, -1) if not inside[i] and inside[i + 1]), 0)
     near = [i for i in range(entry, len(inside)) if inside[i]]
+    earlier = [i for i in range(entry) if inside[i]]
     fig, ax = plt.subplots(figsize=(9, 4))
-    ax.plot([along[i] for i in near], [truth["alt_m"][i] for i in near], ".", ms=1.5, label="aircraft (truth)")
+    if earlier:
+        heights = [truth["alt_m"][i] for i in earlier]
+        ax.plot([along[i] for i in earlier], heights, ".", ms=1.0, color="0.75", label="earlier passes")
+    ax.plot([along[i] for i in near], [truth["alt_m"][i] for i in near], ".", ms=1.5, label="the landing (truth)")
     first = min((along[i] for i in near), default=-300.0)
     if start_height > 0:
         slope = start_height / max(-first, 1.0)
