@@ -5,6 +5,7 @@ import math
 import tomllib
 
 from sitl.runners.orchestrate import run_sitl
+from sitl.sim.jsbsim_model import REST_AGL_M, REST_PITCH_DEG
 from sitl.sim.scenario import load_scenario, parse_scenario
 from sitl.sim.simulator import Simulation
 
@@ -60,6 +61,9 @@ def test_the_accelerometer_reads_one_g_up_and_the_baro_the_terrain_height_at_res
     assert abs(imu.accel_mps2[2] + 9.81) < 0.05 and abs(imu.accel_mps2[0]) < 0.1
     assert abs(imu.pressure_alt_m - 2240.0) < 1.0
     assert sim.truth.on_ground and math.hypot(*sim.truth.vel_ned_mps) < 1e-3
+    # where the model's contacts carry it: the start the simulator gives it, so no bounce at t = 0
+    assert abs(sim.truth.alt_agl_m - REST_AGL_M) < 1e-3
+    assert abs(math.degrees(sim.truth.pitch_rad) - REST_PITCH_DEG) < 0.05
 
 
 def test_a_hand_throw_of_the_unpowered_aircraft_releases_it_at_the_throw_speed_on_its_heading():
