@@ -29,9 +29,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from hal.atmosphere import GRAVITY_MPS2
+
 __all__ = ["LaunchSpec", "LaunchError", "Launcher", "parse_launch", "LAUNCH_SCHEMA", "KIND_DEFAULTS"]
 
-GRAVITY_MPS2 = 9.80665
 TRIGGER_PULSE_US = 1700.0  # ArduPilot SITL's launcher: servo above this fires it
 SLOW_FACTOR = 0.4  # a bad throw's acceleration, of the kind's
 NOSE_DOWN_PITCH_DEG = -10.0  # a bad throw's line
@@ -40,9 +41,10 @@ LIFT_RAD_S = 6.0  # the lift's height hold: natural frequency, damping ratio
 LIFT_DAMPING = 0.9
 HOLD_RAD_S = 8.0  # the launcher's attitude hold: natural frequency and damping ratio
 HOLD_DAMPING = 0.7
-SERVO_CHANNELS = 9  # the MNAV servo frame carries nine
+SERVO_CHANNELS = 9  # the MNAV 'SS' servo frame's (hal.codecs.mnav)
 
-# kind: (acceleration m/s^2, duration s, pitch deg, height m)
+# kind: (acceleration m/s^2, duration s, pitch deg, height m), unless the [launch] table says
+DEFAULT_KIND = "hand"
 KIND_DEFAULTS = {"hand": (10.0, 1.0, 10.0, 1.5), "catapult": (15.0, 2.0, 12.0, 0.0), "bungee": (7.0, 4.0, 10.0, 0.0)}
 TRIGGERS = ("armed", "servo")
 BAD_THROWS = ("none", "slow", "nose_down")
@@ -65,11 +67,11 @@ class LaunchError(ValueError):
 
 @dataclass(frozen=True)
 class LaunchSpec:
-    kind: str = "hand"
-    accel_mps2: float = 10.0
-    duration_s: float = 1.0
-    pitch_deg: float = 10.0
-    height_m: float = 1.5
+    kind: str
+    accel_mps2: float
+    duration_s: float
+    pitch_deg: float
+    height_m: float
     trigger: str = "armed"
     after_s: float = 5.0
     servo_channel: int = 7
@@ -105,7 +107,7 @@ def parse_launch(table: dict[str, Any]) -> LaunchSpec:
     if unknown:
         raise LaunchError(f"unknown key(s) {', '.join(sorted(unknown))}; expected one of {', '.join(LAUNCH_SCHEMA)}")
     values = {key: _value(key, table[key], *LAUNCH_SCHEMA[key]) for key in LAUNCH_SCHEMA if key in table}
-    kind = values.get("kind", LaunchSpec.kind)
+    kind = values.setdefault("kind", DEFAULT_KIND)
     if kind not in KIND_DEFAULTS:
         raise LaunchError(f"kind {kind!r} unknown; expected one of {', '.join(KIND_DEFAULTS)}")
     for key, allowed in (("trigger", TRIGGERS), ("bad", BAD_THROWS)):
