@@ -120,7 +120,7 @@ def flight_cycle_metrics(
         elif low and alt[i] > GO_AROUND_LOW_M + GO_AROUND_CLIMB_M:
             go_arounds, low = go_arounds + 1, False
     out["go_arounds"] = go_arounds
-    if touchdown is None or touchdown == 0:
+    if touchdown is None:
         return out
     axis = land_axis(mission)
     if axis is not None:
