@@ -36,7 +36,8 @@ def fly(sim: Simulation, seconds: float) -> None:
 
 def test_the_aircraft_rests_level_on_its_belly_at_home_for_20_s_while_the_daemon_arms_and_sets_home(tmp_path):
     extra = "[run]\nduration_s = 25.0\n[params]\nTHR_MAX = 0.0\nTRIM_THR = 0.0\n"
-    (tmp_path / "ground.toml").write_text(GROUND + extra)  # the simulator process reads it from disk
+    noisy = GROUND.replace("noise = false", "noise = true")  # the GPS settles as a real one must
+    (tmp_path / "ground.toml").write_text(noisy + extra)  # the simulator process reads it from disk
     sc = load_scenario(str(tmp_path / "ground.toml"))
     run_sitl(sc, lockstep=True, out=tmp_path, gcs=None, report=False, progress=False)
     truth = json.loads((tmp_path / "truth.json").read_text())
