@@ -12,6 +12,10 @@ RestartSec): a daemon that dies mid-flight (a crash, kill -9) is started again w
 configuration and resumes the flight from its restart state file. At the end, or on Ctrl-C
 or an error, both processes are terminated (SIGTERM, then SIGKILL after 5 s) so no process
 or port is left behind. Then it computes metrics.json from the truth log and draws the report.
+A scenario's ``[[mission]]`` is written where the daemon reads its mission at boot; the
+simulator hears the daemon's MAVLink on a link of its own (``sitl.sim.vehicle_watch``), so a
+launcher fires after the arming it reports and a flight ends once it reports itself disarmed
+on the ground (a ground start's metrics: ``sitl.runners.landing``).
 """
 
 from __future__ import annotations

@@ -12,7 +12,10 @@ packet in an envelope echoing the frame number. Modes:
   * real time (x speedup): frames go out on absolute deadlines; the newest reply received
     is applied; frames never answered are counted as lost.
 Faults from the scenario are applied here, on the bus or in the sensor models, never in
-the daemon. The truth trajectory is logged per frame for the report and its SHA-256.
+the daemon. A ground start rests on the belly contacts until its launcher (``sitl.sim.launch``)
+fires: after the arming the daemon reports on its MAVLink link to the simulator
+(``sitl.sim.vehicle_watch``), or on a servo channel of the reply; the run ends early once the
+daemon reports itself disarmed on the ground after flying. The truth trajectory is logged per frame for the report and its SHA-256.
 """
 
 from __future__ import annotations
