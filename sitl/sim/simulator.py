@@ -15,7 +15,8 @@ Faults from the scenario are applied here, on the bus or in the sensor models, n
 the daemon. A ground start rests on the belly contacts until its launcher (``sitl.sim.launch``)
 fires: after the arming the daemon reports on its MAVLink link to the simulator
 (``sitl.sim.vehicle_watch``), or on a servo channel of the reply; the run ends early once the
-daemon reports itself disarmed on the ground after flying. The truth trajectory is logged per frame for the report and its SHA-256.
+daemon reports itself disarmed on the ground after flying. The truth trajectory is logged per
+frame for the report and its SHA-256.
 """
 
 from __future__ import annotations
