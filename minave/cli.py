@@ -41,7 +41,8 @@ def _bench_landing(args: argparse.Namespace) -> int:
     out = Path(args.out)
     summary, rows = run_bench(args.runs, args.workers, out, seed=args.seed, progress=progress)
     _print_table(summary)
-    _write_json(args.json, summary | {"rows": rows})
+    _write_json(args.json, summary)
+    _write_json(str(out / "landing_runs.json"), rows)  # each circuit's wind, throw and touchdown
     print(f"touchdowns: {out}/touchdowns.png")
     return 0
 
@@ -84,6 +85,15 @@ def _bench_link(args: argparse.Namespace) -> int:
     _print_table(result)
     _write_json(args.json, result)
     return 0
+
+
+def _bench_logdownload(args: argparse.Namespace) -> int:
+    from sitl.benches.runtime import bench_logdownload
+
+    result = bench_logdownload()
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0 if result["log_download_intact"] else 1
 
 
 def _bench_airframe(args: argparse.Namespace) -> int:
@@ -164,7 +174,7 @@ def _fly(args: argparse.Namespace) -> int:
 
 def _view(args: argparse.Namespace) -> int:
     try:
-        from view.server import ViewStartError, serve
+        from minave.view.server import ViewStartError, serve
     except ImportError as err:
         print(f"minave view: error: {err.name} is missing: pip install 'minave[view]'", file=sys.stderr)
         return 2
@@ -276,27 +286,148 @@ def _fuzz(args: argparse.Namespace) -> int:
 
 
 def _mission(args: argparse.Namespace) -> int:
-    from autopilot.mission import Mission, MissionError
+    from autopilot.link.mission_protocol import refusal_text
+    from autopilot.mission import MissionError
+    from sitl.runners.mission_files import read_mission_file, write_mission_file
 
     try:
-        mission = Mission.load_wpl(Path(args.file))
+        plan = read_mission_file(Path(args.file))
     except (OSError, MissionError) as err:
         print(f"minave mission: error: {err}", file=sys.stderr)
         return 2
     if args.action == "show":
-        for i, item in enumerate(mission.items):
+        for i, item in enumerate(plan.mission):
             print(f"{i:3d} {item.describe()}")
-    elif args.action == "convert":
-        if not args.out:
-            print("minave mission: error: convert needs --out FILE", file=sys.stderr)
-            return 2
-        try:
-            mission.save_wpl(Path(args.out))
-        except OSError as err:
-            print(f"minave mission: error: cannot write --out {args.out}: {err.strerror or err}", file=sys.stderr)
-            return 2
-        print(f"wrote {len(mission.items)} items to {args.out}")
+        for name, items in (("fence", plan.fence), ("rally", plan.rally)):
+            for i, item in enumerate(items):
+                print(f"{name} {i:3d} {item.describe()}")
+        refused = []
+        for item in plan.mission:
+            try:
+                item.validate(len(plan.mission))
+            except MissionError as err:
+                refused.append((item, err))
+        if refused:
+            print(f"the vehicle would refuse it: {refusal_text('Mission', refused)}")
+        return 0
+    out = args.out_file or args.out
+    if not out:
+        print("minave mission: error: convert needs OUT (or --out FILE)", file=sys.stderr)
+        return 2
+    try:
+        left = write_mission_file(Path(out), plan)
+    except OSError as err:
+        print(f"minave mission: error: cannot write {out}: {err.strerror or err}", file=sys.stderr)
+        return 2
+    print(
+        f"wrote {len(plan.mission)} items to {out}"
+        + (f" (not {', '.join(left)}: a .waypoints file has none)" if left else "")
+    )
     return 0
+
+
+# --- minave log: list and download over MAVLink (LOG_REQUEST_LIST / LOG_REQUEST_DATA) ---------
+LOG_LINK_DEFAULT = "udpin:0.0.0.0:14550"  # where the daemon's default link sends
+HEARTBEAT_WAIT_S = 10.0
+
+
+def _log_peer(url: str) -> Any:
+    """A pymavlink connection to the vehicle, once it has been heard; None (and a line said) if not."""
+    from sitl.runners.gcs_replay import UdpPeer
+
+    peer = UdpPeer(url)
+    peer.conn.mav.heartbeat_send(6, 8, 0, 0, 0)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID: a udpout vehicle hears us
+    if peer.conn.wait_heartbeat(timeout=HEARTBEAT_WAIT_S) is None:
+        peer.close()
+        return None
+    return peer
+
+
+def _log_list(args: argparse.Namespace) -> int:
+    import time
+
+    from autopilot.link.log_client import LogTimeout, log_list
+
+    peer = _log_peer(args.link)
+    if peer is None:
+        print(f"minave log list: error: no heartbeat on {args.link} in {HEARTBEAT_WAIT_S:g} s", file=sys.stderr)
+        return 1
+    try:
+        entries = log_list(peer, (peer.conn.target_system, peer.conn.target_component))
+    except LogTimeout as err:
+        print(f"minave log list: error: {err}", file=sys.stderr)
+        return 1
+    finally:
+        peer.close()
+    if not entries:
+        print("no logs")
+    for e in entries:
+        when = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(e.time_utc)) if e.time_utc else "-"
+        print(f"{e.id:5d}  {e.size:10d} bytes  {when} UTC")
+    return 0
+
+
+def _log_download(args: argparse.Namespace) -> int:
+    import time
+
+    from autopilot.link.log_client import LogTimeout, log_download, log_list
+
+    if (args.id is None) == (not args.last):
+        print("minave log download: error: give a log ID or --last (one of them)", file=sys.stderr)
+        return 2
+    peer = _log_peer(args.link)
+    if peer is None:
+        print(f"minave log download: error: no heartbeat on {args.link} in {HEARTBEAT_WAIT_S:g} s", file=sys.stderr)
+        return 1
+    target = (peer.conn.target_system, peer.conn.target_component)
+    started = time.monotonic()
+    shown = [0.0]
+
+    def progress(have: int, size: int) -> None:
+        now = time.monotonic()
+        if now - shown[0] >= 0.5 or have == size:
+            shown[0] = now
+            rate = have / max(now - started, 1e-6) / 1000
+            print(f"\r{have}/{size} bytes {100 * have / size:.0f}% {rate:.0f} kB/s", end="", file=sys.stderr)
+
+    try:
+        entries = log_list(peer, target)
+        ids = [e.id for e in entries]
+        if not entries or (args.id is not None and args.id not in ids):
+            has = f"logs {ids[0]} to {ids[-1]}" if ids else "no logs"
+            wanted = "a log" if args.last else f"log {args.id}"
+            print(f"minave log download: error: no {wanted}: the vehicle has {has}", file=sys.stderr)
+            return 2
+        entry = entries[-1] if args.last else entries[ids.index(args.id)]
+        data, retries = log_download(peer, entry, target, progress)
+    except LogTimeout as err:
+        print(f"\nminave log download: error: {err}", file=sys.stderr)
+        return 1
+    finally:
+        peer.close()
+    out = Path(args.out or f"log{entry.id}.bin")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_bytes(data)
+    except OSError as err:
+        print(f"\nminave log download: error: cannot write {out}: {err.strerror or err}", file=sys.stderr)
+        return 2
+    seconds = time.monotonic() - started
+    print(f"\nwrote log {entry.id} to {out}: {len(data)} bytes in {seconds:.1f} s, {retries} ranges asked again")
+    return 0
+
+
+def add_log_download_commands(lsub: Any) -> None:
+    """``minave log list`` and ``minave log download``: the vehicle's logs over MAVLink."""
+    listing = lsub.add_parser("list", help="the vehicle's onboard logs (id, size, time), over MAVLink")
+    listing.add_argument("--link", type=mavlink_url, default=LOG_LINK_DEFAULT, help="the vehicle's MAVLink link")
+    listing.set_defaults(func=_log_list)
+    download = lsub.add_parser("download", help="fetch one onboard log over MAVLink, byte for byte")
+    download.add_argument("id", nargs="?", type=count, help="the log's id, as 'minave log list' shows it")
+    download.add_argument("--last", action="store_true", help="the newest log (instead of an id)")
+    download.add_argument("--out", type=output_file, help="the file to write (default: logID.bin)")
+    download.add_argument("--link", type=mavlink_url, default=LOG_LINK_DEFAULT, help="the vehicle's MAVLink link")
+    download.set_defaults(func=_log_download)
 
 
 class Parser(argparse.ArgumentParser):
@@ -645,6 +776,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _json_argument(bk, "link")
     bk.set_defaults(func=_bench_link)
+    bld = bsub.add_parser(
+        "logdownload", help="a log over the MAVLink log protocol: kB/s, and the loop period meanwhile"
+    )
+    _json_argument(bld, "logdownload")
+    bld.set_defaults(func=_bench_logdownload)
 
     from_root = str(Path.home() / ".cache" / "minave" / "armhf-bookworm")
     barm = bsub.add_parser("armhf", help="install on Debian armhf from wheels; fly SITL under qemu-arm-static")
@@ -700,10 +836,13 @@ def build_parser() -> argparse.ArgumentParser:
     fuzz.add_argument("--parser", action="append", help="only this parser (repeatable; default: every parser)")
     fuzz.set_defaults(func=_fuzz)
 
-    mission = sub.add_parser("mission", help="QGC WPL 110 mission files")
+    mission = sub.add_parser("mission", help="mission files: QGC .plan (JSON) and QGC WPL 110 (.waypoints, .txt)")
     mission.add_argument("action", choices=["show", "convert"])
-    mission.add_argument("file")
-    mission.add_argument("--out", type=output_file, help="the file convert writes (no default: convert needs it)")
+    mission.add_argument("file", help="a .plan or a QGC WPL 110 file (told apart by their content)")
+    mission.add_argument(
+        "out_file", nargs="?", type=output_file, metavar="OUT", help="convert: the file to write (.plan, else WPL 110)"
+    )
+    mission.add_argument("--out", type=output_file, help="convert: the file to write, as OUT (no default: give one)")
     mission.set_defaults(func=_mission)
 
     config = sub.add_parser("config", help="write the shipped board configuration or systemd unit to edit")
@@ -724,7 +863,85 @@ def build_parser() -> argparse.ArgumentParser:
         help="run only this check (repeatable; default: every check)",
     )
     check.set_defaults(func=_check)
+    _add_log_commands(sub)
     return parser
+
+
+# --- onboard logs: ``minave log ...`` and ``minave report LOG`` ---------------------------------
+def _add_log_commands(sub) -> None:
+    """``minave log`` (list and download over MAVLink, dump) and ``minave report LOG``."""
+    log = sub.add_parser("log", help="onboard DataFlash logs (.bin): list, download over MAVLink, dump")
+    lsub = log.add_subparsers(dest="log", required=True)
+    add_log_download_commands(lsub)
+    dump = lsub.add_parser("dump", help="a log's records as text or CSV (pymavlink's DFReader reads it)")
+    dump.add_argument("file", type=existing_file, help="a DataFlash .bin log")
+    dump.add_argument("--type", action="append", default=[], metavar="NAME", help="only records of NAME (repeatable)")
+    dump.add_argument("--csv", action="store_true", help="CSV: one --type, its columns, a row per record")
+    dump.set_defaults(func=_log_dump)
+    report = sub.add_parser("report", help="the paper's figures from a DataFlash .bin log (any flight's)")
+    report.add_argument("log", type=existing_file, help="a DataFlash .bin log")
+    report.add_argument("--out", type=folder, default=None, help="folder for the PNGs (default: beside the log)")
+    report.set_defaults(func=_report)
+    bench = next(a for a in sub.choices["bench"]._actions if isinstance(a, argparse._SubParsersAction))
+    blog = bench.add_parser("logging", help="the DataFlash log: cost per loop cycle, records dropped, bytes/s")
+    _json_argument(blog, "logging")
+    blog.set_defaults(func=_bench_logging)
+
+
+def _bench_logging(args: argparse.Namespace) -> int:
+    from sitl.benches.runtime import bench_logging
+
+    result = bench_logging()
+    _print_table(result)
+    _write_json(args.json, result)
+    return 0
+
+
+def existing_file(text: str) -> str:
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a file")
+    return text
+
+
+def _log_dump(args: argparse.Namespace) -> int:
+    import csv
+
+    from pymavlink import DFReader
+
+    if args.csv and len(args.type) != 1:
+        print("minave log dump: error: --csv takes exactly one --type (CSV has one set of columns)", file=sys.stderr)
+        return 2
+    reader = DFReader.DFReader_binary(args.file, zero_time_base=True)
+    types = args.type or None
+    writer = None
+    try:
+        while (m := reader.recv_match(type=types)) is not None:
+            if m.get_type() == "BAD_DATA":
+                continue
+            if not args.csv:
+                print(m)
+                continue
+            if writer is None:
+                writer = csv.writer(sys.stdout)
+                writer.writerow(m.get_fieldnames())
+            writer.writerow([getattr(m, name) for name in m.get_fieldnames()])
+    except BrokenPipeError:  # | head
+        return 0
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from sitl.runners.report import draw_log_report
+
+    log = Path(args.log)
+    out = Path(args.out) if args.out else log.with_suffix("").parent / f"{log.stem}_report"
+    try:
+        figures = draw_log_report(log, out)
+    except ValueError as err:
+        print(f"minave report: error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {len(figures)} figures to {out}")
+    return 0
 
 
 def _simulator(args: argparse.Namespace) -> int:
@@ -792,12 +1009,13 @@ def _config(args: argparse.Namespace) -> int:
 # then those marked ``realtime`` (live sessions, real-time flights, the ARM emulation, waits
 # timed to the millisecond) one at a time, alone on the machine: beside a CPU-bound test the
 # real-time board flight missed 1480 of its 9000 cycles' deadlines, 83 alone.
-SOURCE_TREES = ("autopilot", "hal", "sitl", "view", "minave", "tests", "config", "setup.py")
+SOURCE_TREES = ("autopilot", "hal", "sitl", "minave", "tests", "config", "setup.py")
 CHECKS = (
     ("lint", ["ruff", "check", *SOURCE_TREES, "pyproject.toml"]),
     ("format", ["ruff", "format", "--check", *SOURCE_TREES]),
     ("types", ["mypy"]),  # hal and autopilot, as pyproject's [tool.mypy] says
     ("layering", ["pytest", "-q", "tests/unit/test_layering.py"]),
+    ("docs", ["mkdocs", "build", "--strict", "--site-dir", "site"]),  # mkdocs.yml; no broken link
     ("suite", ["pytest", "-n", "2", "--dist", "worksteal", "-m", "not realtime"]),
     ("realtime", ["pytest", "-m", "realtime"]),
 )

@@ -1,12 +1,18 @@
-"""Benchmarks behind ``minave bench sitl|loop|link|airframe``; each returns a flat dict.
+"""Benchmarks behind ``minave bench sitl|loop|link|airframe|logging``; each returns a flat dict.
 
 * sitl: bare JSBSim steps (sim s per wall s), then the sensor models + MNAV codec in
   process, then the UDP bus in lockstep against a minimal echo peer in its own process.
 * loop: the daemon's full cycle in process (parse a sensor frame, estimate, guide,
   control, encode the servo packet, due MAVLink streams), then a real-time 100 Hz run of
-  that cycle on absolute deadlines with the other core kept busy.
+  that cycle on absolute deadlines with the other core kept busy; then the same run on the
+  board's scheduling (SCHED_FIFO, as the daemon runs there; the other core still busy),
+  quiet (``io_quiet_``) and while a ground station (its own process, over UDP) keeps an FTP
+  CRC32 of a 100 MB file going and sends 50 PARAM_SETs a second (``io_load_``: the disk is
+  the IO worker's).
 * link: a pymavlink client against the daemon in SITL: the whole parameter list, and a
   100-item mission upload, over loopback UDP.
+* logging: the DataFlash log's cost per loop cycle (two daemons in turn, with and without
+  it), then the records dropped and bytes a second of a lockstep SITL flight's log.
 """
 
 from __future__ import annotations
@@ -40,7 +46,7 @@ from sitl.sim.scenario import load_scenario
 if TYPE_CHECKING:
     from sitl.sim.simulator import BusStats
 
-__all__ = ["bench_sitl", "bench_loop", "bench_link", "bench_airframe"]
+__all__ = ["bench_sitl", "bench_loop", "bench_link", "bench_logdownload", "bench_airframe", "bench_logging"]
 
 
 def _echo_peer(port_queue: mp.Queue, spin_s: float) -> None:
@@ -216,11 +222,38 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
 
     loader = None
     if load_other_core:
-        loader = mp.get_context("spawn").Process(target=_busy, args=(realtime_s + 5,), daemon=True)
+        loader = mp.get_context("spawn").Process(target=_busy, args=(3 * realtime_s + 15,), daemon=True)
         loader.start()
+    try:
+        periods, cycle_s = _realtime_run(daemon, feeder, realtime_s)
+        adapter.close()
+        daemon.io.close()
+        io_load = _io_load_run(frames, realtime_s)
+    finally:
+        if loader is not None:
+            loader.terminate()
+    period = 0.01
+    devs = sorted(abs(p - period) * 1e3 for p in periods[1:])
+    result.update(
+        {
+            "realtime_s": realtime_s,
+            "other_core_loaded": load_other_core,
+            "rate_hz": round(len(periods) / realtime_s, 2),
+            "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
+            "period_dev_ms_max": round(devs[-1], 3),
+            "overruns": daemon.scheduler.overruns,  # task-budget misses, as metrics.json counts them
+            "cycles_over_period": sum(c > period for c in cycle_s),  # cycles whose work took longer than 10 ms
+        }
+        | io_load
+    )
+    return result
+
+
+def _realtime_run(daemon: Any, feeder: _FrameFeeder, realtime_s: float) -> tuple[list[float], list[float]]:
+    """The daemon's cycle at 100 Hz on absolute deadlines: the periods and each cycle's work (s)."""
     period = 0.01
     deadline = time.monotonic() + period
-    periods, cycles_over_period = [], 0
+    periods, cycle_s = [], []
     last = time.monotonic()
     end = last + realtime_s
     while last < end:
@@ -233,27 +266,162 @@ def bench_loop(realtime_s: float = 30.0, load_other_core: bool = True, cycles: i
         t0 = time.perf_counter()
         feeder.next_frame()
         daemon.scheduler.run_due(feeder.clock.now_us())
-        if time.perf_counter() - t0 > period:
-            cycles_over_period += 1
+        cycle_s.append(time.perf_counter() - t0)
         deadline += period
         if deadline < now:
             deadline = now + period
-    if loader is not None:
-        loader.terminate()
-    adapter.close()
-    devs = sorted(abs(p - period) * 1e3 for p in periods[1:])
-    result.update(
+    return periods, cycle_s
+
+
+IO_LOAD_FILE_BYTES = 100_000_000
+IO_LOAD_PARAM_SETS_PER_S = 50
+
+
+def _io_ground_station(port: int, seconds: float, out: Any) -> None:
+    """Over UDP: one FTP CRC32 of /big.bin after another, and a burst of
+    IO_LOAD_PARAM_SETS_PER_S PARAM_SETs every second, for ``seconds``. At the default
+    priority, not GCS_NICENESS: the loop it loads runs on SCHED_FIFO, and a ground station
+    starved on this machine's two cores would ask for a CRC every few seconds only."""
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import ardupilotmega as m
+
+    from autopilot.link.ftp import Frame, Op, decode, encode
+
+    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
+    crc_s: list[float] = []
+    naks: list[int] = []  # the error byte of each NAK
+    lost = sets = seq = asks = 0
+    start = time.monotonic()
+    next_sets = start
+    asked = None
+    while time.monotonic() - start < seconds:
+        now = time.monotonic()
+        if asked is None:
+            seq += 2
+            name = b"/big.bin"
+            payload = encode(Frame(seq, 0, Op.CALC_FILE_CRC32, len(name), 0, 0, 0, name))
+            conn.mav.file_transfer_protocol_send(0, 1, 1, payload)
+            asked = now
+            asks += 1
+        if now >= next_sets:
+            conn.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            for i in range(IO_LOAD_PARAM_SETS_PER_S):
+                conn.mav.param_set_send(1, 1, b"LYA_K_S", 1.0 + (sets + i) % 64 / 64, m.MAV_PARAM_TYPE_REAL32)
+            sets += IO_LOAD_PARAM_SETS_PER_S
+            next_sets += 1.0
+        msg = conn.recv_match(type="FILE_TRANSFER_PROTOCOL", blocking=True, timeout=0.05)
+        if msg is not None and asked is not None:
+            reply = decode(bytes(msg.payload))
+            if reply.seq == seq + 1 and reply.req_opcode == Op.CALC_FILE_CRC32:
+                if reply.opcode == Op.ACK and len(reply.data) == 4:
+                    crc_s.append(time.monotonic() - asked)
+                else:
+                    naks.append(reply.data[0] if reply.data else -1)
+                asked = None
+        elif asked is not None and now - asked > 10.0:
+            lost += 1  # ask again
+            asked = None
+    conn.close()
+    out.put(
         {
-            "realtime_s": realtime_s,
-            "other_core_loaded": load_other_core,
-            "rate_hz": round(len(periods) / realtime_s, 2),
-            "period_dev_ms_p99": round(devs[int(0.99 * len(devs))], 3),
-            "period_dev_ms_max": round(devs[-1], 3),
-            "overruns": daemon.scheduler.overruns,  # task-budget misses, as metrics.json counts them
-            "cycles_over_period": cycles_over_period,  # cycles whose work took longer than 10 ms
+            "crcs": len(crc_s),
+            "crc_s_median": statistics.median(crc_s) if crc_s else None,
+            "naks": naks,
+            "lost": lost,
+            "asks": asks,
+            "sets": sets,
         }
     )
-    return result
+
+
+def _board_fifo_priority() -> int:
+    from minave_data import BOARD_CONFIG, data_path
+
+    from autopilot.daemon import load_config
+
+    return load_config(data_path(BOARD_CONFIG)).scheduler.fifo_priority or 1
+
+
+def _board_scheduling(priority: int) -> bool:
+    """This thread on SCHED_FIFO at the board's priority, as the daemon runs there (what it
+    starts, on the default scheduler); False when refused."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(priority))
+    except (PermissionError, OSError):
+        return False
+    return True
+
+
+def _io_load_run(frames: list[bytes], realtime_s: float) -> dict:
+    """The real-time run on the board's scheduling, first with no ground station, then with one
+    doing disk work through the daemon: an FTP CRC32 of a 100 MB file (sparse: what one
+    WriteFile at an offset makes) kept going, and 50 PARAM_SETs a second, each a save of the
+    parameter file."""
+    from autopilot.daemon import Daemon
+    from sitl.runners.orchestrate import free_udp_port
+
+    folder = Path(tempfile.mkdtemp(prefix="minave-ioload-"))
+    priority, fifo = _board_fifo_priority(), False
+    try:
+        with open(folder / "big.bin", "wb") as f:
+            f.truncate(IO_LOAD_FILE_BYTES)
+        port = free_udp_port()
+        feeder = _FrameFeeder(frames, 10_000)
+        cfg = {
+            "vehicle": {"initial_mode": "AUTO", "auto_arm": True},
+            "path": {"type": "sinusoid", "amplitude_m": 100.0, "wavelength_m": 1200.0, "length_m": 48000.0},
+            "link": {"urls": [f"udpin:127.0.0.1:{port}"], "ftp_root": str(folder)},
+            "params": {"file": str(folder / "minave.param")},
+        }
+        daemon = Daemon(cfg, feeder.board())
+        daemon.vehicle.on_event = None
+        for _ in range(200):
+            feeder.next_frame()
+            daemon.scheduler.run_due(feeder.clock.now_us())
+        fifo = _board_scheduling(priority)
+        daemon.io.start()  # as the daemon's loop does once on its priority: the worker goes below
+        quiet_periods, quiet_cycles = _realtime_run(daemon, feeder, realtime_s)
+        ctx = mp.get_context("spawn")
+        out = ctx.Queue()
+        gcs = ctx.Process(target=_io_ground_station, args=(port, realtime_s, out), daemon=True)
+        gcs.start()
+        periods, cycle_s = _realtime_run(daemon, feeder, realtime_s + 2.0)  # the ground station starts
+        gcs_report = out.get(timeout=30)
+        gcs.join(timeout=10)
+        ftp = daemon.adapter.core.ftp
+        daemon.adapter.close()
+        daemon.io.close()
+    finally:
+        if fifo:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        shutil.rmtree(folder, ignore_errors=True)
+
+    def p99_ms(values: list[float]) -> float:
+        devs = sorted(abs(p - 0.01) * 1e3 for p in values[1:])
+        return round(devs[int(0.99 * len(devs))], 3)
+
+    def max_ms(values: list[float]) -> float:
+        return round(max(abs(p - 0.01) for p in values[1:]) * 1e3, 3)
+
+    return {
+        "io_sched_fifo": fifo,
+        "io_quiet_period_dev_ms_p99": p99_ms(quiet_periods),
+        "io_quiet_period_dev_ms_max": max_ms(quiet_periods),
+        "io_quiet_cycle_ms_max": round(max(quiet_cycles) * 1e3, 3),
+        "io_load_period_dev_ms_p99": p99_ms(periods),
+        "io_load_period_dev_ms_max": max_ms(periods),
+        "io_load_cycle_ms_max": round(max(cycle_s) * 1e3, 3),
+        "io_load_crc100mb_done": gcs_report["crcs"],
+        "io_load_crc100mb_s_median": round(gcs_report["crc_s_median"], 3) if gcs_report["crc_s_median"] else None,
+        "io_load_ftp_naks": gcs_report["naks"],  # their error bytes
+        "io_load_ftp_lost": gcs_report["lost"],  # no reply within 10 s
+        "io_load_ftp_asked": gcs_report["asks"],
+        "io_load_ftp_received": ftp.requests,  # by the daemon
+        "io_load_ftp_dropped": ftp.dropped,
+        "io_load_param_sets": gcs_report["sets"],
+        "io_load_param_files_written": daemon.io.written,
+        "io_load_param_saves_coalesced": daemon.io.coalesced,
+    }
 
 
 LINK_TARGETS = {
@@ -405,6 +573,49 @@ def bench_link() -> dict:
     return result
 
 
+LOGDOWNLOAD_TARGETS = {"log_download_kbps": 200.0, "period_dev_ms_p99": 1.0}
+LOGDOWNLOAD_BYTES = 3_000_017  # kB = 1000 bytes; not a whole number of LOG_DATA packets
+
+
+def _logdownload_work(peer: Any, folder: Path) -> dict:
+    from autopilot.link.log_client import log_download, log_list
+
+    payload = os.urandom(LOGDOWNLOAD_BYTES)
+    (folder / "00009999.BIN").write_bytes(payload)  # the newest log, beside any the daemon writes
+    entry = next(e for e in log_list(peer) if e.size == LOGDOWNLOAD_BYTES)
+    t0 = time.perf_counter()
+    data, retries = log_download(peer, entry)
+    seconds = time.perf_counter() - t0
+    return {
+        "log_download_bytes": len(data),
+        "log_download_intact": data == payload,
+        "log_download_s": round(seconds, 3),
+        "log_download_kbps": round(LOGDOWNLOAD_BYTES / 1e3 / seconds, 1),
+        "log_download_ranges_asked_again": retries,
+    }
+
+
+def bench_logdownload() -> dict:
+    """A 3 MB log over the MAVLink log protocol (LOG_REQUEST_DATA / LOG_DATA, the ground
+    stations' log pages) from the daemon flying SITL in real time, on loopback UDP, and the
+    daemon's loop period over that session; then the same session with no download, so the
+    loop period can be read against this machine's jitter."""
+    result, report = _link_session(_logdownload_work, GCS_NICENESS)
+    _, idle = _link_session(_idle_work, GCS_NICENESS)
+    result.update(
+        {
+            "period_dev_ms_p99": report.get("period_dev_ms_p99"),
+            "period_dev_ms_max": report.get("period_dev_ms_max"),
+            "loop_rate_hz": report.get("loop_rate_hz"),
+            "period_dev_ms_p99_no_download": idle.get("period_dev_ms_p99"),
+        }
+    )
+    result["targets_met"] = result["log_download_intact"] and all(
+        (result[k] >= v if k.endswith("_kbps") else result[k] <= v) for k, v in LOGDOWNLOAD_TARGETS.items()
+    )
+    return result
+
+
 def bench_airframe() -> dict:
     from sitl.sim.airframe_checks import airframe_report
 
@@ -527,3 +738,111 @@ def bench_durability(trials: int = 100, sets_per_trial: int = 2000) -> dict:
     finally:
         shutil.rmtree(root, ignore_errors=True)
     return {"trials": trials, "killed_mid_write": mid_write, "corrupt_files": corrupt, "files_missing": missing}
+
+
+LOG_BENCH_FLIGHT_S = 300.0
+LOG_BENCH_CYCLES = 30_000  # 300 s at 100 Hz
+LOG_TASKS = ("binlog", "binlog_slow")
+
+
+def _logging_daemon(folder: Path, frames: list[bytes], logging: bool):
+    from autopilot.daemon import Daemon
+
+    feeder = _FrameFeeder(frames, 10_000)
+    cfg = {
+        "vehicle": {"initial_mode": "AUTO", "auto_arm": True},
+        "path": {"type": "sinusoid", "amplitude_m": 100.0, "wavelength_m": 1200.0, "length_m": 48000.0},
+        "link": {"urls": []},
+        "log": {"dir": str(folder)},
+    }
+    daemon = Daemon(cfg, feeder.board())
+    daemon.vehicle.on_event = None  # the recording repeats; its wrap-around jumps would fill the console
+    if not logging:
+        daemon.scheduler.tasks = [t for t in daemon.scheduler.tasks if t.name not in LOG_TASKS]
+    daemon.io.start()
+    return daemon, feeder
+
+
+def _percentiles(values: list[float]) -> tuple[float, float]:
+    ordered = sorted(values)
+    return statistics.median(ordered), ordered[int(0.99 * len(ordered))]
+
+
+def bench_logging(cycles: int = LOG_BENCH_CYCLES, flight_s: float = LOG_BENCH_FLIGHT_S) -> dict:
+    """``minave bench logging``: what the DataFlash log costs the loop, and what it writes.
+
+    Two daemons in one process on the same recorded sensor frames (``_FrameFeeder``), one
+    logging and one without its log tasks, run cycle by cycle in turn, so both see the same
+    machine at the same moments: ``log_cost_us_median`` and ``log_cost_us_p99`` are the
+    differences of their cycle costs (a whole ``run_due``, the IO worker's writing on the other
+    thread included); ``log_task_us_*`` the log tasks' own time in each cycle. Then a lockstep
+    SITL flight of ``flight_s`` gives ``records_dropped`` and ``bytes_per_s`` of the default log.
+    """
+    from sitl.runners.orchestrate import run_sitl
+    from sitl.runners.report import newest_log
+
+    frames = _recorded_frames(3000)
+    root = Path(tempfile.mkdtemp(prefix="minave-bench-logging-"))
+    pair = {label: _logging_daemon(root / label, frames, label == "with") for label in ("with", "without")}
+    costs: dict[str, list[float]] = {"with": [], "without": []}
+    for _ in range(200):  # initialise: home, attitude, mode, arming
+        for daemon, feeder in pair.values():
+            feeder.next_frame()
+            daemon.scheduler.run_due(feeder.clock.now_us())
+    spent = [0.0]  # the log tasks' own time in the current cycle
+
+    def timed(run):
+        def wrapped(now_us: int) -> None:
+            t0 = time.perf_counter()
+            run(now_us)
+            spent[0] += (time.perf_counter() - t0) * 1e6
+
+        return wrapped
+
+    for task in pair["with"][0].scheduler.tasks:
+        if task.name in LOG_TASKS:
+            task.run = timed(task.run)
+    task_costs = []
+    for _ in range(cycles):
+        spent[0] = 0.0
+        for label, (daemon, feeder) in pair.items():
+            feeder.next_frame()
+            now = feeder.clock.now_us()
+            t0 = time.perf_counter()
+            daemon.scheduler.run_due(now)
+            costs[label].append((time.perf_counter() - t0) * 1e6)
+        task_costs.append(spent[0])
+    with_med, with_p99 = _percentiles(costs["with"])
+    without_med, without_p99 = _percentiles(costs["without"])
+    task_med, task_p99 = _percentiles(task_costs)
+    logged = pair["with"][0].binlog
+    assert logged is not None
+    result = {
+        "log_cost_us_median": round(with_med - without_med, 1),
+        "log_cost_us_p99": round(with_p99 - without_p99, 1),
+        "cycle_us_median_with_log": round(with_med, 1),
+        "cycle_us_median_without_log": round(without_med, 1),
+        "cycle_us_p99_with_log": round(with_p99, 1),
+        "cycle_us_p99_without_log": round(without_p99, 1),
+        "log_task_us_median": round(task_med, 1),
+        "log_task_us_p99": round(task_p99, 1),
+        "log_task_us_max": round(max(task_costs), 1),
+        "cycles": cycles,
+        "in_process_records_dropped": logged.records_dropped,
+    }
+    for daemon, _ in pair.values():
+        daemon.finish()
+
+    out = root / "flight"
+    metrics = run_sitl("paper_sinusoid", lockstep=True, out=out, gcs=None, progress=False, report=False,
+                       duration_s=flight_s)  # fmt: skip
+    report = json.loads((out / "daemon.json").read_text())
+    log = newest_log(out / "logs")
+    size = log.stat().st_size if log else 0
+    result |= {
+        "flight_s": metrics["sim_time_s"],
+        "records_dropped": report["io"]["bin_records_dropped"],
+        "bytes_per_s": round(size / metrics["sim_time_s"]),
+        "log_bytes": size,
+    }
+    return result

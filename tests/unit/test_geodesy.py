@@ -23,3 +23,17 @@ def test_round_trip_and_metres_per_degree_at_several_latitudes(lat):
 def test_ecef_round_trip():
     for lla in ((19.51, -99.13, 2240.0), (-33.87, 151.21, 10.0), (89.0, 0.0, 0.0)):
         assert ecef_to_lla(*lla_to_ecef(*lla)) == pytest.approx(lla, abs=1e-7)
+
+
+def test_the_height_above_home_reads_the_same_at_any_range_as_ardupilots_distance_ned():
+    """The tangent plane's down leaves the ground by r^2 / 2R: 25 m at 18 km, which flown as the
+    altitude above home put the aircraft 25 m off its height; the height frame keeps it."""
+    home = LocalFrame(19.5, -99.1, 2240.0)
+    far_lat = 19.5 + 18_000.0 / 111_320.0
+    assert home.to_ned(far_lat, -99.1, 2240.0 + 100.0)[2] == pytest.approx(-100.0 + 25.4, abs=0.5)
+    north_m, east_m, down_m = home.to_ned_height(far_lat, -99.1, 2240.0 + 100.0)
+    assert down_m == pytest.approx(-100.0, abs=1e-9) and north_m == pytest.approx(18_000.0, rel=0.01)
+    lat, lon, alt = home.to_lla_height(north_m, east_m, down_m)
+    assert alt == pytest.approx(2340.0, abs=1e-9)
+    back = home.to_ned_height(lat, lon, alt)
+    assert math.dist(back[:2], (north_m, east_m)) < 0.1

@@ -25,9 +25,18 @@ def test_the_daemon_import_graph_never_reaches_sitl_or_jsbsim():
 
 
 FLOORS = ("hal", "autopilot", "sitl", "minave")  # each may import only the floors below it
-# the browser view: above autopilot, beside sitl (neither imports the other), under the CLI
-FORBIDDEN = {floor: set(FLOORS[i + 1 :]) | {"view"} for i, floor in enumerate(FLOORS[:-1])}
-FORBIDDEN["view"] = {"sitl", "minave"}
+# the browser view (minave/view): above autopilot, beside sitl (neither imports the other),
+# under the CLI; of its own package it imports only itself
+FORBIDDEN = {floor: set(FLOORS[i + 1 :]) for i, floor in enumerate(FLOORS[:-1])}
+FORBIDDEN["minave/view"] = {"sitl", "minave"}
+OWN_PACKAGE = {"minave/view": "minave.view"}
+
+
+def _forbidden(floor, module):
+    own = OWN_PACKAGE.get(floor)
+    if own and (module == own or module.startswith(own + ".")):
+        return False
+    return module.split(".")[0] in FORBIDDEN[floor]
 
 
 def _imports(path):
@@ -41,12 +50,11 @@ def _imports(path):
 
 @pytest.mark.parametrize("floor", sorted(FORBIDDEN))
 def test_no_module_imports_an_upper_floor_even_inside_a_function(floor):
-    forbidden = FORBIDDEN[floor]
     offences = [
         f"{path.relative_to(ROOT)}:{lineno}: imports {module}"
         for path in (ROOT / floor).rglob("*.py")
         for lineno, module in _imports(path)
-        if module.split(".")[0] in forbidden
+        if _forbidden(floor, module)
     ]
     assert offences == []
 
@@ -79,7 +87,7 @@ def test_command_lines_are_parsed_only_by_the_cli():
     """argparse belongs to the top floor: every other floor takes typed arguments."""
     offences = [
         f"{path.relative_to(ROOT)}:{lineno}: imports {module}"
-        for floor in ("hal", "autopilot", "sitl", "view")
+        for floor in ("hal", "autopilot", "sitl", "minave/view")
         for path in (ROOT / floor).rglob("*.py")
         for lineno, module in _imports(path)
         if module == "argparse"
@@ -94,7 +102,7 @@ def test_core_dependencies_are_exactly_what_the_daemon_imports():
     """hal and autopilot (every import, function-local ones too) and the CLI's module level:
     their third-party imports are the core dependencies, nothing more (numpy, jsbsim... are sitl's)."""
 
-    first_party = {"hal", "autopilot", "sitl", "view", "minave", "minave_data"}
+    first_party = {"hal", "autopilot", "sitl", "minave", "minave_data"}
     imported = set()
     files = [*(ROOT / "hal").rglob("*.py"), *(ROOT / "autopilot").rglob("*.py"), *(ROOT / "config").glob("*.py")]
     for path in files:
@@ -117,11 +125,32 @@ def test_core_dependencies_are_exactly_what_the_daemon_imports():
 def test_no_module_imports_a_private_name_from_another_module():
 
     offences = []
-    for floor in (*FLOORS, "view", "tests"):
+    for floor in (*FLOORS, "tests"):
         for path in (ROOT / floor).rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text())):
                 if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                     private = [a.name for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
                     if private:
                         offences.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.module} {private}")
+    assert offences == []
+
+
+# the link's rooms, one way: the core imports the rooms; a room knows only the context contract
+LINK_ROOMS = ("commands", "streams", "mission_protocol", "param_protocol", "log_protocol", "context")
+
+
+def _imports_link_core(node):
+    if isinstance(node, ast.Import):
+        return any(a.name == "autopilot.link.core" for a in node.names)
+    if not isinstance(node, ast.ImportFrom):
+        return False
+    base = "autopilot.link" if node.level == 1 else ""  # a room's own package, relatively
+    module = ".".join(p for p in (base if node.level else "", node.module or "") if p)
+    return module == "autopilot.link.core" or (module == "autopilot.link" and any(a.name == "core" for a in node.names))
+
+
+@pytest.mark.parametrize("room", LINK_ROOMS)
+def test_no_link_room_imports_the_link_core_even_for_type_checking(room):
+    tree = ast.parse((ROOT / "autopilot" / "link" / f"{room}.py").read_text())
+    offences = [node.lineno for node in ast.walk(tree) if _imports_link_core(node)]
     assert offences == []

@@ -1,20 +1,34 @@
 """Hypothesis drives random sequences of ground-station commands, hostile mission uploads,
 parameter sets, RC changes, sensor dropouts, barometer glitches, home moves, fence uploads
-and enables and battery levels against the vehicle on the null board.
+and enables, battery levels and daemon restarts (the wall clock stepped in between, the state
+file sometimes corrupt) against the vehicle on the null board.
 
 Invariants after every step: no fault was contained (hostile input is refused where it
 enters, never reaches a task), every cycle finishes (an alarm guards each step), servo
 outputs are finite and within their limits, throttle sits at its minimum while disarmed,
 the mode is always a valid mode, the altitude estimate stays within ALT_BOUND_M of the
 world's, home agrees everywhere it is read, after every fence check that found a breach the
-vehicle flies the fence action's mode or returns (RTL), unless the pilot took over in a stick
-mode, and a battery failsafe's RTL is left only by a pilot or ground-station command."""
+vehicle flies the fence action's mode or returns (RTL, or the landing sequence a fence or
+battery failsafe flies), unless the pilot took over in a stick mode, and a battery failsafe's
+RTL is left only by a pilot or ground-station command. A restart from a sound state file
+resumes armed as it was, in its mode; one from a corrupt file starts afresh. Takeoff and
+landing: takeoff, go-around and landing-sequence commands, circuits uploaded (takeoff,
+DO_LAND_START, NAV_LAND; some hostile), the world thrown well or badly or parked on the
+ground; the throttle sits at idle while a takeoff waits for its launch and in a landing's
+flare, and a landing's stages only move on (NORMAL, APPROACH, FINAL, ABORT)."""
 
 from __future__ import annotations
 
 import inspect
+import json
 import math
+import shutil
 import signal
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from unittest import mock
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
@@ -26,7 +40,9 @@ from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem
 from autopilot.params import ParamError
 from autopilot.vehicle import Mode, fence
 from autopilot.vehicle.fence import FenceCmd
+from autopilot.vehicle.landing import Stage
 from autopilot.vehicle.modes import STICK_MODES, ModeReason
+from autopilot.vehicle.persist import BootTime
 from hal.atmosphere import isa_pressure_pa
 from tests.fakes import HOME, Harness
 
@@ -53,6 +69,14 @@ commands = st.sampled_from(
     ]
 )
 pulses = st.one_of(st.integers(900, 2100), st.sampled_from([0, 800, 1000, 1500, 2000, 2200, 65535]))
+STATE_CORRUPTIONS = [
+    ("baro_offset_m", math.nan),
+    ("armed", "false"),
+    ("home_lat_deg", 400.0),
+    ("mission_index", "1"),
+    ("mode", 99),
+    ("yaw_rad", None),
+]
 
 
 @st.composite
@@ -128,13 +152,18 @@ def missions(draw) -> list[MissionItem]:
 class VehicleUnderFire(RuleBasedStateMachine):
     @initialize()
     def start(self) -> None:
-        self.h = Harness(
-            {"path": LINE, "params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}}}, battery=True
-        )
+        self.folder = Path(tempfile.mkdtemp())
+        self.cfg = {
+            "path": LINE,
+            "params": {"set": {"FLTMODE_CH": 5, "FLTMODE1": 10, "FLTMODE6": 0}},
+            "vehicle": {"state_file": str(self.folder / "state.json")},
+        }
+        self.h = Harness(self.cfg, battery=True)
         self.h.run(1.0)
 
     def teardown(self) -> None:
         self.h.close()
+        shutil.rmtree(self.folder, ignore_errors=True)
 
     def _guarded(self, action) -> None:
         def expired(signum, frame):
@@ -152,6 +181,7 @@ class VehicleUnderFire(RuleBasedStateMachine):
     def fly(self, seconds: float) -> None:
         self._guarded(lambda: self.h.run(seconds))
         self._servos_are_finite_within_limits_and_throttle_idle_when_disarmed()
+        self._throttle_idle_while_a_takeoff_waits_and_in_a_flare()
 
     @rule(mode=st.one_of(st.sampled_from([int(m) for m in Mode]), st.integers(-5, 40)))
     def gcs_sets_mode(self, mode: int) -> None:
@@ -255,8 +285,8 @@ class VehicleUnderFire(RuleBasedStateMachine):
     )
     def gcs_moves_home(self, dn: float, de: float, dalt: float, frame: int) -> None:
         v = self.h.vehicle
-        if v.nav.home is None:
-            return
+        if v.nav.home is None or v.mode == Mode.INITIALISING:
+            return  # no home yet, or a daemon waiting for its sensors checks no fence
         lat, lon = self.h.latlon(dn, de)
         alt = dalt if frame == Frame.GLOBAL_RELATIVE_ALT_INT else v.nav.home.alt0_m + dalt
         fence_saw: list[LocalFrame | None] = []
@@ -287,7 +317,7 @@ class VehicleUnderFire(RuleBasedStateMachine):
         sent = STREAM_BY_NAME["HOME_POSITION"].build(self.h.daemon.adapter.core, self.h.now_us)
         assert (sent.latitude, sent.longitude) == (int(home.lat0_deg * 1e7), int(home.lon0_deg * 1e7))
         assert sent.altitude == int(home.alt0_m * 1000)
-        state = v.flight_state(0.0)
+        state = v.flight_state(BootTime.now())
         assert state is None or (state.home_lat_deg, state.home_lon_deg, state.home_alt_m) == (
             home.lat0_deg,
             home.lon0_deg,
@@ -401,12 +431,19 @@ class VehicleUnderFire(RuleBasedStateMachine):
                 return
             wanted = fence.action_mode(int(v.params["FENCE_ACTION"]))
             pilot_flies = v.mode in STICK_MODES and v.modes.reason in pilot
-            if wanted is not None and v.mode not in (wanted, Mode.RTL) and not pilot_flies:
+            fence_lands = v.mode == Mode.AUTO and v.modes.reason in (
+                ModeReason.FENCE_BREACHED,
+                ModeReason.BATTERY_FAILSAFE,
+            )  # a failsafe's landing sequence: returning already
+            if wanted is not None and v.mode not in (wanted, Mode.RTL) and not pilot_flies and not fence_lands:
                 self.fence_ignored.append(f"{v.mode.name} ({v.modes.reason.name}) outside the fence at {now_us}")
 
         def entered(new: Mode, old: Mode, text: str) -> None:
             m = v.modes
-            if m.previous_reason == ModeReason.BATTERY_FAILSAFE and m.reason not in pilot:
+            # still returning: the failsafe's landing sequence (its land action, RTL_AUTOLAND), or
+            # an RTL at the end of that mission
+            battery_lands = (m.reason == ModeReason.BATTERY_FAILSAFE and new == Mode.AUTO) or new == Mode.RTL
+            if m.previous_reason == ModeReason.BATTERY_FAILSAFE and m.reason not in pilot and not battery_lands:
                 self.battery_undone.append(f"{old.name} -> {new.name} ({m.reason.name}: {text})")
             enter(new, old, text)
 
@@ -422,6 +459,115 @@ class VehicleUnderFire(RuleBasedStateMachine):
     def a_battery_failsafe_is_never_undone_by_another_row(self) -> None:
         self._watch()
         assert not self.battery_undone, self.battery_undone
+
+    @rule(step_s=st.sampled_from([0.0, 3600.0, -120.0]), corrupt=st.none() | st.sampled_from(STATE_CORRUPTIONS))
+    def daemon_restarts(self, step_s: float, corrupt: tuple[str, object] | None) -> None:
+        """kill -9 and systemd's restart: the wall clock stepped by ``step_s`` in between, and
+        one field of the state file sometimes made hostile."""
+        old, path = self.h, self.folder / "state.json"
+        path.unlink(missing_ok=True)
+        old.daemon._save_state(old.now_us)
+        assert old.daemon.io.drain(5.0)
+        saved = json.loads(path.read_text()) if path.exists() else None
+        if saved is not None and corrupt is not None:
+            path.write_text(json.dumps(saved | dict([corrupt])))
+        wall = time.time
+        with mock.patch.object(time, "time", lambda: wall() + step_s):
+            self.h = Harness(self.cfg, old.world, battery=True)
+        old.close()
+        self._guarded(lambda: self.h.run(1.0))
+        resumed = [e for e in self.h.events if e.startswith("WDG: resumed")]
+        if saved is None or corrupt is not None:
+            assert not resumed, resumed
+        elif self.h.vehicle.mode == Mode.INITIALISING:
+            assert not resumed, resumed  # its sensors are not in (a dead IMU): it waits for them
+        elif self.h.world.on_ground:
+            assert not resumed, resumed  # a restart on the ground starts afresh (not flying)
+        else:
+            expected = f"WDG: resumed {'armed' if saved['armed'] else 'disarmed'} {Mode(saved['mode']).name}"
+            assert resumed and resumed[0].startswith(expected), (expected, resumed)
+
+    # --- takeoff and landing: commands, circuits, throws and parkings --------------------------
+    @rule(alt=st.one_of(st.none(), floats))
+    def gcs_commands_takeoff(self, alt: float | None) -> None:
+        v = self.h.vehicle
+        ok, text = v.takeoff(alt)
+        assert not ok or v.mode in (Mode.TAKEOFF, Mode.INITIALISING), text  # or queued until initialised
+
+    @rule(alt=st.one_of(st.none(), floats))
+    def gcs_commands_go_around(self, alt: float | None) -> None:
+        v = self.h.vehicle
+        ok, text = v.go_around(alt)
+        landing = v.flight_mode.current_landing() if v.modes.current is not None else None
+        assert not ok or (landing is not None and landing.stage == Stage.ABORT), text
+
+    @rule()
+    def gcs_commands_the_landing_sequence(self) -> None:
+        v = self.h.vehicle
+        ok, text = v.start_landing_sequence("GCS", ModeReason.GCS_COMMAND)
+        assert not ok or v.mode in (Mode.AUTO, Mode.INITIALISING), text  # or queued until initialised
+
+    @rule(land_n=offsets_m, approach_m=st.floats(100.0, 1500.0), abort=floats, pitch=floats, autoland=st.integers(0, 2))
+    def gcs_uploads_a_circuit(
+        self, land_n: float, approach_m: float, abort: float, pitch: float, autoland: int
+    ) -> None:
+        """Takeoff, a waypoint, DO_LAND_START, the approach's waypoint and NAV_LAND (hostile
+        parameters refused at upload, the old mission kept)."""
+        v = self.h.vehicle
+        before = v.mission
+        land = replace(_wp(5, land_n, 0.0), command=Cmd.NAV_LAND, alt_m=0.0, param1=abort)
+        circuit = [
+            HOME_ITEM,
+            MissionItem(1, Cmd.NAV_TAKEOFF, Frame.GLOBAL_RELATIVE_ALT_INT, param1=pitch, alt_m=40.0),
+            _wp(2, 600.0, 0.0),
+            MissionItem(3, Cmd.DO_LAND_START, Frame.MISSION),
+            replace(_wp(4, land_n - approach_m, 0.0), alt_m=30.0),
+            land,
+        ]
+        v.params.set("RTL_AUTOLAND", float(autoland))
+        try:
+            accepted = Mission.from_items(circuit)
+        except MissionError:
+            assert v.mission == before
+            return
+        v.load_mission(accepted)
+        self._guarded(lambda: self.h.run(0.5))
+
+    @rule(kind=st.sampled_from(["thrown", "bad", "parked"]))
+    def the_world_is_thrown_or_parked(self, kind: str) -> None:
+        w = self.h.world
+        w.ground = True
+        if kind == "parked":
+            w.north_m, w.east_m, w.alt_m, w.on_ground, w.sliding = w.north_m, w.east_m, 0.0, True, False
+        else:
+            w.launch(pitch_deg=5.0 if kind == "thrown" else -40.0)
+        self._guarded(lambda: self.h.run(1.0))
+        self._throttle_idle_while_a_takeoff_waits_and_in_a_flare()
+
+    def _throttle_idle_while_a_takeoff_waits_and_in_a_flare(self) -> None:
+        """Checked after flying (a command changes the mode before the next control write)."""
+        v = self.h.vehicle
+        obj = v.modes.current
+        pulses_us = self.h.null.servos.pulses_us
+        if obj is None or pulses_us is None:
+            return
+        idle = v.servo_channels[2].max_us if v.servo_channels[2].reversed else v.servo_channels[2].min_us
+        waiting = getattr(obj, "waiting_for_launch", False)
+        landing = obj.current_landing()
+        if waiting or (landing is not None and landing.stage == Stage.FINAL):
+            assert pulses_us[2] == idle, f"throttle {pulses_us[2]} {'waiting' if waiting else 'in the flare'}"
+
+    @invariant()
+    def a_landing_only_moves_on(self) -> None:
+        v = self.h.vehicle
+        obj = v.modes.current
+        landing = obj.current_landing() if obj is not None else None
+        seen = getattr(self, "landing_stages", {})
+        self.landing_stages = seen
+        if landing is not None:
+            last = seen.get(id(landing), Stage.NORMAL)
+            assert landing.stage >= last, f"landing stage {landing.stage.name} after {last.name}"
+            seen[id(landing)] = landing.stage
 
     # --- invariants of the whole vehicle -----------------------------------------------------
     @invariant()
