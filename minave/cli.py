@@ -34,6 +34,19 @@ def _bench_guidance(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_landing(args: argparse.Namespace) -> int:
+    from sitl.benches.landing import run_bench
+    from sitl.runners.progress import progress
+
+    out = Path(args.out)
+    summary, rows = run_bench(args.runs, args.workers, out, seed=args.seed, progress=progress)
+    _print_table(summary)
+    _write_json(args.json, summary)
+    _write_json(str(out / "landing_runs.json"), rows)  # each circuit's wind, throw and touchdown
+    print(f"touchdowns: {out}/touchdowns.png")
+    return 0
+
+
 def _bench_sitl(args: argparse.Namespace) -> int:
     from sitl.benches.runtime import bench_sitl
 
@@ -751,6 +764,13 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--duration", type=positive, default=400.0, help="seconds of each kinematic flight")
     bg.add_argument("--workers", type=count, default=2, help="processes")
     bg.set_defaults(func=_bench_guidance)
+    bland = bsub.add_parser("landing", help="hand-launched circuits to the disarm in varied wind (SITL, lockstep)")
+    _json_argument(bland, "landing")
+    bland.add_argument("--runs", type=count, default=64, help="circuits flown")
+    bland.add_argument("--workers", type=count, default=2, help="flights at once")
+    bland.add_argument("--seed", type=seed, default=1, help="the first run's seed (the wind, the throw)")
+    bland.add_argument("--out", type=folder, default="runs/bench_landing", help="the runs' folders and touchdowns.png")
+    bland.set_defaults(func=_bench_landing)
     bs = bsub.add_parser("sitl", help="JSBSim, sensors + codec, UDP bus speeds")
     _json_argument(bs, "sitl")
     bs.add_argument("--seconds", type=positive, default=60.0, help="sim seconds per stage")
@@ -824,6 +844,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     simulator.add_argument(
         "--start-on-stdin", action="store_true", help="load and trim, then wait for a line on stdin to fly"
+    )
+    simulator.add_argument(
+        "--watch-port",
+        type=port,
+        help="hear the daemon's MAVLink on this UDP port: the launch after arming, the end at the disarm "
+        "(default: none; minave sitl gives one)",
     )
     simulator.set_defaults(func=_simulator)
 
@@ -968,6 +994,7 @@ def _simulator(args: argparse.Namespace) -> int:
             devices=Path(args.devices) if args.devices else None,
             stand=args.stand,
             start_on_stdin=args.start_on_stdin,
+            watch_port=args.watch_port,
         )
     )
 

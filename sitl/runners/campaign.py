@@ -47,7 +47,7 @@ def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX
     if "turbulence" in what:
         changes.update(turbulence=rng.choice(TURBULENCE))
     if "elevation" in what:  # the field's altitude; the path and the height above it unchanged
-        changes.update(elevation_m=rng.uniform(0.0, ELEVATION_MAX_M))
+        changes.update(terrain_m=rng.uniform(0.0, ELEVATION_MAX_M))
     return replace(sc, **changes)
 
 
@@ -73,7 +73,7 @@ def _fly(args: tuple) -> dict:
         "heading_deg": sc.heading_deg,
         "wind_mps": sc.wind_speed_mps,
         "turbulence": sc.turbulence,
-        "elevation_m": sc.elevation_m,
+        "terrain_m": sc.terrain_m,
     }
 
 
@@ -137,7 +137,7 @@ def paired(rows: list[dict], law_a: str, law_b: str) -> tuple[list[str], int, in
         wins += a_wins
         pairs += 1
         lines.append(
-            f"{s:>6} {a['wind_mps']:5.1f} {a['elevation_m']:6.0f}  {cell(a):>20}  {cell(b):>20}  "
+            f"{s:>6} {a['wind_mps']:5.1f} {a['terrain_m']:6.0f}  {cell(a):>20}  {cell(b):>20}  "
             f"{law_a if a_wins else law_b}"
         )
     lines.append(f"{law_a} at or below {law_b} on cross-track RMS after joining in {wins} of {pairs} paired runs")
@@ -243,4 +243,9 @@ def run_campaign(
         lines, _, _ = paired(rows, laws[0], laws[1])
         print("\n".join(lines))
     print(f"wrote {out}/campaign.json and {out}/campaign.png")
+    if load_scenario(scenario).on_ground:  # flights to a landing: where they touched down
+        from sitl.runners.landing import draw_touchdowns
+
+        draw_touchdowns(rows, out / "touchdowns.png")
+        print(f"wrote {out}/touchdowns.png")
     return 0

@@ -4,10 +4,11 @@
 either kind), checks it as the vehicle will (a refused item is an error before anything
 starts), writes it where the daemon loads its mission, fence and rally at start, and moves
 the scenario's start to the plan's home (a scenario file of its own beside them, which the
-simulator flies). The simulator starts airborne there (it has no ground start): at the
-takeoff item's altitude when the plan has one, heading for the first waypoint; the daemon
-takes its home at its first fix, there, so the plan's altitudes are above that point; it
-arms and flies the plan in AUTO to its landing or RTL.
+simulator flies), heading for the first waypoint. A plan that takes off starts on the ground
+there (on its belly, the field at the home item's altitude when it has one), thrown by hand
+as the scenario's ``[launch]`` says or by default; one without a takeoff starts airborne at
+the scenario's height. The daemon sets home from its settled fix, arms and flies the plan in
+AUTO to its landing (and disarm) or RTL.
 
 ``mission_metrics`` reads the flight back: each item's MISSION_ITEM_REACHED from the tlog
 (the board time of the message before it), the true distance to the item then, whether all
@@ -25,8 +26,9 @@ import math
 from pathlib import Path
 
 from autopilot.estimation.geodesy import LocalFrame
-from autopilot.mission import Cmd, Mission, MissionError, MissionItem, write_wpl
+from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem, write_wpl
 from sitl.runners.mission_files import read_mission_file
+from sitl.sim.launch import parse_launch
 from sitl.sim.scenario import Scenario
 
 __all__ = ["install_plan", "mission_metrics"]
@@ -34,6 +36,7 @@ __all__ = ["install_plan", "mission_metrics"]
 SCENARIO_FILE = "mission_scenario.toml"  # the scenario started at the plan's home, for the simulator
 GAP_FACTOR = 1.5  # consecutive photos further apart than this times the distance: a gap
 SHUTTER_US = 50.0  # the shutter pulse matched within this
+HAND_LAUNCH_MINACC_MPS2 = 5.0  # launch detection for a default hand throw (10 m/s^2 along the line)
 
 
 def install_plan(
@@ -66,9 +69,13 @@ def install_plan(
         n, e, _ = frame.to_ned(first.lat_deg, first.lon_deg, 0.0)
         if math.hypot(n, e) > 1.0:
             heading = math.degrees(math.atan2(e, n))
-    takeoff = next((it for it in items[1:] if it.command == Cmd.NAV_TAKEOFF), None)
-    alt = takeoff.alt_m if takeoff is not None and takeoff.alt_m >= 10.0 else sc.alt_m
-    started = dataclasses.replace(sc, lat_deg=lat, lon_deg=lon, north_m=0.0, east_m=0.0, heading_deg=heading, alt_m=alt)
+    takes_off = any(it.command == Cmd.NAV_TAKEOFF for it in items[1:])
+    started = dataclasses.replace(sc, lat_deg=lat, lon_deg=lon, north_m=0.0, east_m=0.0, heading_deg=heading)
+    if takes_off:  # a plan that takes off starts on the ground at its home, thrown by hand unless told
+        field_m = home.alt_m if home.frame in (Frame.GLOBAL, Frame.GLOBAL_INT) and home.alt_m else sc.terrain_m
+        params = {"TKOFF_THR_MINACC": HAND_LAUNCH_MINACC_MPS2} | dict(sc.params)
+        launch = sc.launch or parse_launch({"kind": "hand"})
+        started = dataclasses.replace(started, on_ground=True, terrain_m=field_m, launch=launch, params=params)
     source = mission_file.with_name(SCENARIO_FILE)  # the simulator process reads its scenario from a file
     source.write_text(started.to_toml())
     return dataclasses.replace(started, source=str(source)), items

@@ -8,14 +8,14 @@ from sitl.sim.jsbsim_model import JsbsimAircraft
 from sitl.sim.scenario import load_scenario, parse_scenario
 
 
-def test_a_varied_elevation_moves_the_field_not_the_path_nor_the_height_above_it():
+def test_a_varied_terrain_moves_the_field_not_the_path_nor_the_height_above_it():
     sc = load_scenario("lemniscate")
     drawn = [vary(sc, seed, {"elevation"}) for seed in range(40)]
-    assert all(0.0 <= v.elevation_m <= ELEVATION_MAX_M for v in drawn)
-    assert max(v.elevation_m for v in drawn) > 2000.0 and min(v.elevation_m for v in drawn) < 1000.0
+    assert all(0.0 <= v.terrain_m <= ELEVATION_MAX_M for v in drawn)
+    assert max(v.terrain_m for v in drawn) > 2000.0 and min(v.terrain_m for v in drawn) < 1000.0
     assert all(v.path == sc.path and v.alt_m == sc.alt_m and v.north_m == sc.north_m for v in drawn)
     assert all(
-        parse_scenario(tomllib.loads(v.to_toml()), "varied").elevation_m == v.elevation_m for v in drawn[:3]
+        parse_scenario(tomllib.loads(v.to_toml()), "varied").terrain_m == v.terrain_m for v in drawn[:3]
     )  # the run's file keeps it
 
 
@@ -44,7 +44,7 @@ def _row(seed, law, rms, worst=1.0):
         "xtrack_max_after_join_m": worst if rms is not None else None,
         "held": rms is not None,
         "wind_mps": 5.0,
-        "elevation_m": 1000.0,
+        "terrain_m": 1000.0,
     }
 
 

@@ -120,7 +120,7 @@ def test_log_erase_is_refused_while_armed_and_removes_every_log_when_disarmed(tm
     station.send(M.MAVLink_log_erase_message(*T))
     h.run(0.1)
     assert "Log erase refused: armed" in [m.text for m in station.take("STATUSTEXT")]
-    assert sorted(p.name for p in folder.glob("*.BIN")) == ["00000001.BIN", "00000002.BIN"]
+    assert {"00000001.BIN", "00000002.BIN"} <= {p.name for p in folder.glob("*.BIN")}  # kept (beside the armed log)
     h.close()
     h, station, folder = _daemon(tmp_path / "disarmed", {"00000001.BIN": b"a", "LASTLOG.TXT": b"1"})
     station.send(M.MAVLink_log_erase_message(*T))

@@ -30,11 +30,12 @@ def _files(tmp_path):
     return tmp_path / "mission.waypoints", tmp_path / "fence.waypoints", tmp_path / "rally.waypoints"
 
 
-def test_the_plan_is_installed_and_the_scenario_starts_at_its_home_at_the_takeoff_altitude(tmp_path):
+def test_a_plan_that_takes_off_is_installed_and_flown_from_the_ground_at_its_home(tmp_path):
     plan = tmp_path / "p.waypoints"
     write_wpl(plan, _items())
     sc, items = install_plan(load_scenario("quick_line"), plan, None, None, _files(tmp_path))
-    assert (sc.lat_deg, sc.lon_deg, sc.alt_m) == pytest.approx((HOME[0], HOME[1], 60.0))
+    assert (sc.lat_deg, sc.lon_deg, sc.terrain_m) == pytest.approx(HOME)  # the field at home's altitude
+    assert sc.on_ground and sc.launch is not None and sc.launch.kind == "hand"
     assert sc.heading_deg == pytest.approx(0.0, abs=0.5)  # toward the first waypoint, north
     assert len(read_wpl(tmp_path / "mission.waypoints")) == 3
     assert load_scenario(sc.source).lat_deg == pytest.approx(HOME[0])  # the simulator's own file says the same
