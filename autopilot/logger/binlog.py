@@ -5,7 +5,7 @@ Theory of operation
 ``BinLog.write`` runs every loop cycle and ``write_slow`` at SLOW_HZ. They sample the vehicle
 into records (``dataflash``) at ArduPlane's default rates: the fast attitude and IMU every
 cycle (the loop's rate), the tuning and navigation records at SLOW_HZ, GPS at each new fix, PM at PM_HZ; MSG (every
-STATUSTEXT), MODE, EV, ERR and PARM when they happen. Records go to an
+STATUSTEXT), MODE, EV, ERR and PARM when they happen, CAM for each photo the camera took. Records go to an
 :class:`~autopilot.io_worker.Appender`, which the IO worker writes: the loop only packs bytes.
 A buffer holding BUFFER_BYTES not yet written drops the newest records and counts them
 (``records_dropped``, in PM's LogDrop and in SYS_STATUS's drop count); a failed write (a full
@@ -114,6 +114,7 @@ class BinLog:
         self._last_us: int | None = None
         self._last_gps_us = -1
         self._mode = -1
+        self._photos_logged = 0  # the image index of the last CAM record
         self._armed = vehicle.armed
         self._failsafes: frozenset[str] = frozenset()
         self._logged_items: tuple = ()
@@ -229,6 +230,8 @@ class BinLog:
         self._origin(now_us)
         self._items(now_us)
         self._mode = -1
+        photos = self.vehicle.camera.events
+        self._photos_logged = photos[-1].image_index if photos else 0  # a new log holds the photos from now
         self._flushed_us = now_us
         self.file.flush()  # the worker makes the file at once
 
@@ -317,6 +320,16 @@ class BinLog:
                                 g.reference_rate, pn, pe, nav.north_m - on, nav.east_m - oe, g.course_rate_rps,
                                 g.curvature_1pm, v.memory.roll_u, pr["LYA_K_OMEGA"], pr["LYA_K_S"],
                                 pr["LYA_K_DELTA"]))  # fmt: skip
+        new_photos = []
+        for photo in reversed(v.camera.events):  # the newest first: stop at the last one logged
+            if photo.image_index <= self._photos_logged:
+                break
+            new_photos.append(photo)
+        for photo in reversed(new_photos):
+            self._photos_logged = photo.image_index
+            put(_B["CAM"].pack(photo.t_us, 0, photo.image_index & 0xFFFF, _e7(photo.lat_deg), _e7(photo.lon_deg),
+                               photo.alt_msl_m, photo.alt_rel_m, photo.alt_msl_m, _cd(photo.roll_rad),
+                               _cd(photo.pitch_rad), _cd_heading(photo.yaw_rad)))  # fmt: skip
         if (v.mission.items, v.fence.fence.items, v.rally.items) != self._logged_items:
             self._items(now_us)
         active = frozenset(v.failsafes.active)

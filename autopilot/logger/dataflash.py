@@ -169,6 +169,8 @@ _RECORDS = (
     Format(55, "AETR", "Qhhhhhhf", "TimeUS,Ail,Elev,Thr,Rudd,Flap,Steer,SS", "s-------", "F-------"),
     Format(53, "FNCE", "QHHLLf", "TimeUS,Tot,Seq,Lat,Lng,Rad", "s--DUm", "F--GG0"),
     Format(54, "RALY", "QHHLLf", "TimeUS,Tot,Seq,Lat,Lng,Alt", "s--DUm", "F--GG0"),
+    Format(56, "CAM", "QBHLLfffccC", "TimeUS,I,Img,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y", "s#-DUmmmddh",
+           "F--GG000BBB"),
 )  # fmt: skip
 
 FORMATS: tuple[Format, ...] = _RECORDS

@@ -327,3 +327,20 @@ def test_a_file_size_quota_stops_logging_with_a_message_and_the_loop_keeps_its_r
     assert "Logging stopped: File too large" in lines["said"]
     log = tmp_path / "logs" / "00000001.BIN"
     assert 0 < log.stat().st_size <= 150_000 and len(_read(log)) > 1000  # what was written still reads
+
+
+def test_each_photo_is_a_cam_record_with_where_the_camera_was(tmp_path):
+    h = _flight(tmp_path, seconds=3.0)
+    v = h.vehicle
+    for _ in range(3):
+        assert v.camera.shoot(v.nav, h.now_us)  # DIGICAM_CONTROL's shoot, as a mission item or command does
+        h.run(1.5)  # longer than CAM_MIN_INTERVAL and the shutter's time
+    photos = list(v.camera.events)
+    _finish(h)
+    cams = [m for m in _read(next(tmp_path.rglob("*.BIN"))) if m.get_type() == "CAM"]
+    assert [m.Img for m in cams] == [1, 2, 3]
+    for m, photo in zip(cams, photos, strict=True):
+        assert (m.Lat, m.Lng) == pytest.approx((photo.lat_deg, photo.lon_deg), abs=1e-6)
+        assert m.RelAlt == pytest.approx(photo.alt_rel_m) and m.R == pytest.approx(
+            math.degrees(photo.roll_rad), abs=0.01
+        )
