@@ -344,3 +344,41 @@ def test_each_photo_is_a_cam_record_with_where_the_camera_was(tmp_path):
         assert m.RelAlt == pytest.approx(photo.alt_rel_m) and m.R == pytest.approx(
             math.degrees(photo.roll_rad), abs=0.01
         )
+
+
+# pymavlink's mavgraph.py draws with Axes.plot_date, which matplotlib 3.10 deprecated and 3.11
+# removed; the shim gives it back as what it was (a plot on a date axis) so the reader is tested
+PLOT_DATE_SHIM = """
+import runpy, sys
+import matplotlib
+matplotlib.use("Agg")
+from matplotlib.axes import Axes
+if not hasattr(Axes, "plot_date"):
+    def plot_date(self, x, y, fmt="o", tz=None, xdate=True, ydate=False, **kwargs):
+        if xdate:
+            self.xaxis_date(tz)
+        return self.plot(x, y, fmt, **kwargs)
+    Axes.plot_date = plot_date
+sys.argv = sys.argv[1:]
+runpy.run_path(sys.argv[0], run_name="__main__")
+"""
+
+
+def test_mavgraph_draws_the_laws_signals_from_a_flights_log(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    mavgraph = shutil.which("mavgraph.py") or str(Path(sys.executable).parent / "mavgraph.py")
+    h = _flight(tmp_path, seconds=8.0)
+    _finish(h)
+    log = next(tmp_path.rglob("*.BIN"))
+    out = tmp_path / "graph.png"
+    done = subprocess.run(
+        [sys.executable, "-c", PLOT_DATE_SHIM, mavgraph, "--output", str(out), str(log), "LYAP.Ed", "ATT.Roll"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert out.stat().st_size > 10_000 and "No data to graph" not in done.stdout
