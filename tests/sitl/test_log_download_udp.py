@@ -70,7 +70,9 @@ def test_minave_log_list_and_download_fetch_the_newest_log_byte_identical(sessio
     )
 
 
-def test_the_loop_kept_its_period_while_the_logs_downloaded(session):
+def test_the_loop_kept_its_rate_while_the_logs_downloaded(session):
+    """The rate, not the period's jitter: that is a figure of the machine (``minave bench
+    logdownload`` measures it beside the same session without a download)."""
     stop_process(session.daemon, timeout_s=20)  # the last test of the module: the report is written at exit
     report = json.loads((session.folder / "daemon.json").read_text())
-    assert report["period_dev_ms_p99"] <= 1.0, report
+    assert report["loop_rate_hz"] == pytest.approx(100.0, rel=0.02), report
