@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
 
-from sitl.runners.landing import landing_ok
+from sitl.runners.landing import FLIGHT_CYCLE_KEYS, landing_ok
 from sitl.sim.scenario import Scenario, load_scenario
 
 __all__ = ["vary_circuit", "summarise", "run_bench"]
@@ -124,22 +124,5 @@ def run_bench(runs: int, workers: int, out: Path, seed: int = 1, progress=None) 
                 progress(done, runs)
     rows.sort(key=lambda r: r["seed"])
     draw_touchdowns(rows, out / "touchdowns.png")
-    keep = (
-        "seed",
-        "wind_mps",
-        "wind_from_deg",
-        "heading_deg",
-        "completed",
-        "launch_ok",
-        "takeoff_climb_s",
-        "touchdown_along_m",
-        "touchdown_across_m",
-        "touchdown_sink_mps",
-        "touchdown_airspeed_mps",
-        "bank_max_below_5m_deg",
-        "disarm_after_touchdown_s",
-        "go_arounds",
-        "final_mode",
-        "error",
-    )
+    keep = ("seed", "wind_mps", "wind_from_deg", "heading_deg", "completed", *FLIGHT_CYCLE_KEYS, "final_mode", "error")
     return summarise(rows), [{k: r.get(k) for k in keep} for r in rows]

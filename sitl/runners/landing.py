@@ -34,7 +34,20 @@ __all__ = [
     "ACROSS_MAX_M",
     "ALONG_WINDOW_M",
     "SINK_MAX_MPS",
+    "FLIGHT_CYCLE_KEYS",
 ]
+
+FLIGHT_CYCLE_KEYS = (  # the flight cycle's figures in metrics.json, in this order
+    "launch_ok",
+    "takeoff_climb_s",
+    "touchdown_along_m",
+    "touchdown_across_m",
+    "touchdown_sink_mps",
+    "touchdown_airspeed_mps",
+    "bank_max_below_5m_deg",
+    "disarm_after_touchdown_s",
+    "go_arounds",
+)
 
 GO_AROUND_LOW_M = 15.0
 GO_AROUND_CLIMB_M = 10.0
@@ -84,19 +97,7 @@ def flight_cycle_metrics(
     t, alt, ground = truth["t_s"], truth["alt_m"], truth["on_ground"]
     thrown = launch or {}
     start_s = thrown.get("push_s") or thrown.get("start_s")  # the throw: the push, after a hand's lift
-    out: dict[str, Any] = dict.fromkeys(
-        (
-            "launch_ok",
-            "takeoff_climb_s",
-            "touchdown_along_m",
-            "touchdown_across_m",
-            "touchdown_sink_mps",
-            "touchdown_airspeed_mps",
-            "bank_max_below_5m_deg",
-            "disarm_after_touchdown_s",
-            "go_arounds",
-        )
-    )
+    out: dict[str, Any] = dict.fromkeys(FLIGHT_CYCLE_KEYS)
     airborne_low = [i for i, (a, g) in enumerate(zip(alt, ground, strict=True)) if g < 0.5 and a < LOW_BANK_M]
     out["bank_max_below_5m_deg"] = (
         round(math.degrees(max(abs(truth["roll_rad"][i]) for i in airborne_low)), 2) if airborne_low else None
