@@ -34,7 +34,8 @@ GO_AROUND_ARMED_M = 20.0
 class VehicleWatch:
     """``armed_s``: when the daemon first said it was armed; ``disarmed_s``: when it last said
     it was not, after being armed; ``flew``: it said IN_AIR while armed; ``finished``: it
-    flew, and now says disarmed and ON_GROUND (the flight is over)."""
+    flew, and now says disarmed and ON_GROUND while the aircraft is on the ground (the flight
+    is over: a daemon restarted in the air starts disarmed and says ON_GROUND until it resumes)."""
 
     def __init__(self, sock: socket.socket, go_around_below_m: float = 0.0) -> None:
         from pymavlink.dialects.v20 import ardupilotmega
@@ -54,6 +55,7 @@ class VehicleWatch:
         self.go_around_below_m = go_around_below_m
         self._climbed = False
         self._go_around_sent = False
+        self.aircraft_on_ground = True  # the simulator's truth (observe): a daemon restarted in the air says ON_GROUND
 
     @property
     def finished(self) -> bool:
@@ -76,6 +78,7 @@ class VehicleWatch:
 
     def observe(self, t_s: float, height_m: float, on_ground: bool) -> None:
         """Once a frame: hear the daemon, and call the scenario's go-around when it is due."""
+        self.aircraft_on_ground = on_ground
         self.poll(t_s)
         if self.go_around_below_m > 0.0 and not self._go_around_sent:
             self._climbed = self._climbed or height_m > GO_AROUND_ARMED_M
@@ -112,7 +115,8 @@ class VehicleWatch:
             self.landed_state = msg.landed_state
             if self.armed and msg.landed_state == LANDED_IN_AIR:
                 self.flew = True
-        if self.flew and not self.armed and self.landed_state == LANDED_ON_GROUND and self.finished_s is None:
+        landed = self.landed_state == LANDED_ON_GROUND and self.aircraft_on_ground
+        if self.flew and not self.armed and landed and self.finished_s is None:
             self.finished_s = t_s
 
     def report(self) -> dict:

@@ -96,3 +96,22 @@ def test_the_go_around_is_called_once_on_the_way_down_after_the_climb_out():
     assert watch.commands_sent == [(70.0, mavlink.MAV_CMD_DO_GO_AROUND)]
     msg = mavlink.MAVLink(None).parse_char(daemon.recv(512))
     assert msg.command == mavlink.MAV_CMD_DO_GO_AROUND
+
+
+def test_a_daemon_restarted_in_the_air_saying_disarmed_on_the_ground_does_not_end_the_flight():
+    watch, daemon, where = pair()
+    say(daemon, where, heartbeat(True))
+    say(daemon, where, landed(mavlink.MAV_LANDED_STATE_IN_AIR))
+    watch.observe(20.0, 100.0, on_ground=False)
+    time_s = 30.0
+    say(daemon, where, heartbeat(False))  # kill -9, and the new daemon's first words, before it resumes
+    say(daemon, where, landed(mavlink.MAV_LANDED_STATE_ON_GROUND))
+    import time
+
+    time.sleep(0.02)
+    watch.observe(time_s, 100.0, on_ground=False)
+    assert watch.flew and not watch.finished
+    say(daemon, where, heartbeat(False))
+    time.sleep(0.02)
+    watch.observe(400.0, 0.0, on_ground=True)  # landed for real
+    assert watch.finished
