@@ -7,8 +7,9 @@ sysfs, no disk).
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
+
+from hal.linux.sysfs_export import export
 
 __all__ = ["SysfsGpioRelays", "GpioError"]
 
@@ -25,15 +26,7 @@ class SysfsGpioRelays:
         self.count = len(pins)
         self._values = []
         for pin in pins:
-            gpio = self.root / f"gpio{pin}"
-            if not gpio.exists():
-                (self.root / "export").write_text(str(pin))
-                for _ in range(100):  # udev may take a moment to create the files
-                    if (gpio / "direction").exists():
-                        break
-                    time.sleep(0.01)
-                else:
-                    raise GpioError(f"exporting pin {pin} did not create {gpio}")
+            gpio = export(self.root, "gpio", pin, "direction", GpioError)
             (gpio / "direction").write_text("low")  # an output, off
             self._values.append(open(gpio / "value", "w"))
 

@@ -7,8 +7,9 @@ autopilot's mixer (SERVOn_* parameters); this driver only clamps to 800-2200 us.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
+
+from hal.linux.sysfs_export import export
 
 __all__ = ["SysfsPwmServos", "PwmError"]
 
@@ -28,15 +29,7 @@ class SysfsPwmServos:
         initial = initial_us or [1500.0] * len(channels)
         self._duty_files = []
         for ch, pulse in zip(channels, initial, strict=True):
-            pwm = self.chip / f"pwm{ch}"
-            if not pwm.exists():
-                (self.chip / "export").write_text(str(ch))
-                for _ in range(100):  # udev may take a moment to create the files
-                    if (pwm / "period").exists():
-                        break
-                    time.sleep(0.01)
-                else:
-                    raise PwmError(f"exporting channel {ch} did not create {pwm}")
+            pwm = export(self.chip, "pwm", ch, "period", PwmError)
             (pwm / "period").write_text(str(PERIOD_NS))
             (pwm / "duty_cycle").write_text(str(int(pulse * 1000)))
             (pwm / "enable").write_text("1")
