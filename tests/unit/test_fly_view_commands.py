@@ -17,13 +17,6 @@ M = mavlink
 T = (1, 1)
 
 
-@pytest.fixture
-def gcs(tmp_path):
-    g = Gcs(tmp_path)
-    yield g
-    g.close()
-
-
 def test_pause_loiters_where_it_is_and_holds_the_mission_continue_flies_on(gcs):
     h, v = gcs.h, gcs.v
     n0 = h.world.north_m

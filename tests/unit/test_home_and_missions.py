@@ -18,18 +18,10 @@ from autopilot.mission import Cmd, Frame, Mission, MissionError, MissionItem
 from autopilot.vehicle import Mode, all_params
 from hal.contracts import GnssSample
 from tests.fakes import HOME, Harness, World
-from tests.unit.test_link_protocol import Gcs
 
 M = mavlink
 T = (1, 1)
 LINE = {"type": "line", "bearing_deg": 0.0, "length_m": 20000.0}
-
-
-@pytest.fixture
-def gcs(tmp_path):
-    g = Gcs(tmp_path)
-    yield g
-    g.close()
 
 
 def flying(seconds: float = 3.0, **kw) -> Harness:

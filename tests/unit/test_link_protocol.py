@@ -89,13 +89,6 @@ class Gcs:
         self.h.close()
 
 
-@pytest.fixture
-def gcs(tmp_path):
-    g = Gcs(tmp_path)
-    yield g
-    g.close()
-
-
 # --- the ground stations' connect sequences ---------------------------------------------------
 def test_qgc_connect_sequence_completes_with_no_error_and_no_retry_within_2_s(gcs):
     replay = qgc_connect(gcs.peer)

@@ -13,17 +13,9 @@ from autopilot.link.statustext import FIELD_BYTES, MAX_BYTES, StatusTextIds, chu
 from autopilot.mission import MAX_ITEMS, Cmd, MissionError, MissionItem
 from autopilot.vehicle.modes import Severity
 from tests.fakes import HOME
-from tests.unit.test_link_protocol import Gcs
 
 M = mavlink
 T = (1, 1)
-
-
-@pytest.fixture
-def gcs(tmp_path):
-    g = Gcs(tmp_path)
-    yield g
-    g.close()
 
 
 def joined(messages) -> list[str]:
