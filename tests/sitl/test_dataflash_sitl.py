@@ -26,8 +26,8 @@ def test_a_lockstep_flights_log_reads_back_whole_and_makes_the_report(tmp_path):
         cycles += msg.NLoop if msg.get_type() == "PM" else 0
         if msg.get_type() == "MSG":
             texts.append(msg.Message)
-    # every record type a flight writes without a mission, fence, rally, receiver or failsafe
-    absent = {"CMD", "FNCE", "RALY", "RCIN", "ERR", "EV"}
+    # every record type a flight writes without a mission, fence, rally, receiver, failsafe or camera
+    absent = {"CMD", "FNCE", "RALY", "RCIN", "ERR", "EV", "CAM"}
     assert {f.name for f in df.FORMATS} - absent <= set(counts)
     assert counts["BAD_DATA"] == 0 and reader.flightmode == "AUTO"
     assert texts[0].startswith("ArduPlane") and not [t for t in texts if t.startswith("Fault")]
