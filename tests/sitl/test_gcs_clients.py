@@ -153,9 +153,11 @@ def test_mavsdk_connects_reads_telemetry_and_uploads_a_mission(tmp_path):
         from mavsdk.plugins.mission_raw import MissionItem
 
         telemetry = TelemetryAsync(system)
+        # GLOBAL_POSITION_INT reads 0, 0 until the estimate has its first fix (as ArduPlane's)
         async for pos in telemetry.subscribe_position():
-            assert abs(pos.latitude_deg - 19.51) < 0.05
-            break
+            if pos.latitude_deg != 0.0 or pos.longitude_deg != 0.0:
+                assert abs(pos.latitude_deg - 19.51) < 0.05
+                break
         async for att in telemetry.subscribe_attitude_euler():
             assert abs(att.roll_deg) < 45
             break
