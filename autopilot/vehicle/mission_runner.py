@@ -22,19 +22,26 @@ out of it, or a reversal, ends the path *at* that waypoint, and the next run sta
 aircraft turns round after the waypoint, as ArduPlane does). A waypoint within a metre of
 the point before it is reached with it. Runs are capped at MAX_RUN waypoints so building one
 stays cheap inside a 50 Hz task. Each waypoint has a mark, the path parameter at which it
-is reached (``reference_t`` of the law passing it); reaching one reports MISSION_ITEM_REACHED
+is reached: the law's reference point (``reference_t``) has passed it and so has the aircraft
+itself, across the finish line through the mark square to the path, as ArduPlane's waypoint
+test (at a reversal tighter than the turn, the aircraft flies its turn and reaches the next
+waypoint where it crosses that line, however far aside; a reference point that runs ahead of
+the aircraft reaches nothing early); reaching one reports MISSION_ITEM_REACHED
 and moves MISSION_CURRENT on, and the leg's altitude to the next waypoint's (each waypoint is
 flown at its own altitude, as ArduPlane flies each NAV item's).
 
 Loiter items are circles (param3 radius, negative = counter-clockwise); LOITER_TIME and
-LOITER_TURNS count from when the aircraft is within 30 m of the circle. NAV_TAKEOFF is a leg
+LOITER_TURNS count from when the aircraft is within 30 m of the circle, and LOITER_TO_ALT's
+altitude is only checked from then on (an aircraft that reaches it on the way there still
+flies to the circle, as ArduPlane's). NAV_TAKEOFF is a leg
 of kind ``takeoff`` without a path: the mode flies the takeoff (``takeoff``) and reports the
 item done at its altitude (``item_done``); NAV_LAND is a leg of kind ``land`` the mode flies
 (``landing``), which never completes (the aircraft sits in it until the disarm, as
 ArduPlane's). DO_LAND_START is a marker the walk passes; ``landing_start`` finds the nearest
 one for an RTL, a command or a failsafe that lands. The end of the
 mission and NAV_RETURN_TO_LAUNCH return a leg of kind ``rtl``: the vehicle asks the mode
-machine for RTL, which sets the RTL altitude and announces it. DO_SET_HOME returns a leg of
+machine for RTL, which sets the RTL altitude and announces it; a NAV_RETURN_TO_LAUNCH is
+reported reached as it hands the aircraft over (once, however often the walk meets it). DO_SET_HOME returns a leg of
 kind ``home`` (the item reached): the vehicle moves home, and the next walk, in the moved
 frame, goes on from the item after it. An item's altitude reaches a
 leg above home, converted from the item's frame by the vehicle's ``alt_rel`` (the home of
@@ -66,6 +73,7 @@ ALT_REACHED_M = 5.0  # a loiter to an altitude, a change of altitude "either way
 HEADING_LINED_UP_RAD = math.radians(10.0)  # a loiter's heading exit, as ArduPlane's
 COURSE_LEG_M = 100_000.0  # NAV_CONTINUE_AND_CHANGE_ALT: the course flown on, far ahead
 JUMPS = {Cmd.DO_JUMP, Cmd.DO_JUMP_TAG}
+MARK_EARLY_M = 1.0  # a waypoint is reached this far before its mark (and its finish line)
 
 
 class MissionWalkError(RuntimeError):
@@ -237,6 +245,8 @@ class MissionRunner:
     ) -> Leg | None:
         c, seq = item.command, self.index
         if c == Cmd.NAV_RETURN_TO_LAUNCH:
+            if not self.history or self.history[-1] != seq:
+                self._reach(seq)  # the mission hands the aircraft to RTL: the item is done, said once
             return Leg("rtl", reason="mission RTL")
         if c == Cmd.NAV_TAKEOFF:
             return Leg("takeoff", None, alt_rel(item), [seq], [], item)
@@ -442,7 +452,7 @@ class MissionRunner:
             return True
         if leg.kind == "waypoints":
             while leg.seqs and (
-                reference_t >= leg.marks[0] - 1.0
+                (reference_t >= leg.marks[0] - MARK_EARLY_M and _past_finish_line(leg, flight.here_ne))
                 or (leg.accept_m[0] > 0 and math.dist(flight.here_ne, leg.points[0]) <= leg.accept_m[0])
             ):
                 seq = leg.seqs.pop(0)
@@ -479,12 +489,12 @@ class MissionRunner:
         self, item: MissionItem, leg: Leg, track_error_m: float, now_us: int, flight: Flight, loiter_radius_m: float
     ) -> bool:
         """The loiter's own end: its time or turns on the circle, or its altitude (NAV_LOITER_UNLIM: never)."""
-        if item.command == Cmd.NAV_LOITER_TO_ALT:
-            return leg.alt_rel_m is not None and abs(flight.alt_rel_m - leg.alt_rel_m) <= ALT_REACHED_M
         if abs(track_error_m) > LOITER_CAPTURE_M and self._loiter_started_us is None:
-            return False
+            return False  # not on the circle yet (a loiter to an altitude too, as ArduPlane's)
         if self._loiter_started_us is None:
             self._loiter_started_us = now_us
+        if item.command == Cmd.NAV_LOITER_TO_ALT:
+            return leg.alt_rel_m is not None and abs(flight.alt_rel_m - leg.alt_rel_m) <= ALT_REACHED_M
         elapsed_s = (now_us - self._loiter_started_us) * 1e-6
         if item.command == Cmd.NAV_LOITER_TIME:
             return elapsed_s >= item.param1
@@ -515,6 +525,16 @@ class MissionRunner:
             if items[k].command in NAV_COMMANDS:
                 return items[k] if items[k].has_position else None
         return None
+
+
+def _past_finish_line(leg: Leg, here_ne: tuple[float, float]) -> bool:
+    """ArduPlane's finish line: the aircraft itself (not the guidance law's reference point,
+    which may run ahead of it) has crossed the line through the next waypoint's mark square
+    to the path there, within MARK_EARLY_M."""
+    assert leg.path is not None
+    p = leg.path.at(leg.marks[0])
+    along = (here_ne[0] - p.north_m) * math.cos(p.tangent_rad) + (here_ne[1] - p.east_m) * math.sin(p.tangent_rad)
+    return along >= -MARK_EARLY_M
 
 
 def _altitude_reached(kind: float, alt_m: float, target_m: float) -> bool:

@@ -366,12 +366,14 @@ def run_sitl(
         fence = fence or (here / sc.mission_fence if sc.mission_fence else None)
         rally = rally or (here / sc.mission_rally if sc.mission_rally else None)
     if mission is not None:
-        from sitl.runners.mission_flight import install_plan
+        from sitl.runners.mission_flight import install_plan, plan_duration_s
 
         sc, plan_items = install_plan(
             sc, mission, fence, rally, (out / MISSION_FILE, out / FENCE_FILE, out / RALLY_FILE)
         )
         start = "on the ground" if sc.on_ground else f"airborne at {sc.alt_m:g} m (the plan has no takeoff)"
+        if duration_s is None:  # time to fly the plan: the run ends at its disarm on the ground anyway
+            duration_s = max(sc.duration_s, plan_duration_s(plan_items, {**sc.params, **(overrides or {})}))
         print(f"mission {mission}: {len(plan_items) - 1} items from home {sc.lat_deg:.6f}, {sc.lon_deg:.6f}, {start}")
     elif sc.mission:  # the scenario's [[mission.item]]: the mission the daemon finds on its disk at boot
         from autopilot.mission import write_wpl

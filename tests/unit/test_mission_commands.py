@@ -170,6 +170,23 @@ def test_loiter_to_alt_circles_until_the_altitude_then_goes_on():
     assert h.vehicle.nav.alt_rel_m == pytest.approx(140.0, abs=6.0)
 
 
+def test_loiter_to_alt_at_the_altitude_already_is_done_on_its_circle_not_on_the_way_there():
+    """A landing pattern's loiter down to 40 m, its altitude held already 800 m out: as
+    ArduPlane's, the item waits for the aircraft on its circle before the altitude counts."""
+    h = flying()
+    n0 = h.world.north_m
+    centre = (n0 + 900.0, 0.0)
+    load(
+        h,
+        [
+            at(h, 1, *centre, 100.0, command=Cmd.NAV_LOITER_TO_ALT, param2=80.0),
+            at(h, 2, n0 + 900, 1500, 100.0),
+        ],
+    )
+    assert h.run_until(lambda: 1 in reached(h), 200)
+    assert math.dist(here(h), centre) <= 80.0 + 35.0
+
+
 def test_continue_and_change_alt_keeps_the_course_until_the_climb_is_done():
     h = flying()
     course = h.vehicle.nav.course_rad
@@ -364,7 +381,7 @@ def test_a_mixed_mission_reports_every_item_reached_in_the_order_it_ran(tmp_path
             currents += [m.seq for m in g.station.take("MISSION_CURRENT")]
             if h.vehicle.mode == Mode.RTL:
                 break
-        assert got == [1, 2, 3, 4, 5, 6, 7]  # each NAV item's DO items as it starts, past their gates
+        assert got == [1, 2, 3, 4, 5, 6, 7, 8]  # each NAV item's DO items as it starts, past their gates; the RTL
         assert [s for s in dict.fromkeys(currents) if s in (1, 4, 7)] == [1, 4, 7]
         assert h.vehicle.airspeed_target == 15.0
     finally:
@@ -457,3 +474,33 @@ def test_nav_delay_waits_its_seconds_on_the_ground_disarmed():
     assert 1 not in reached(h) and h.vehicle.missions.index == 1
     h.run(3.0)
     assert 1 in reached(h) and h.vehicle.missions.index == 2
+
+
+def test_a_waypoint_is_reached_at_its_finish_line_not_where_the_laws_reference_point_is():
+    """ArduPlane's test: the aircraft itself past the line through the waypoint square to the
+    leg. A reference point already at the leg's end while the aircraft, turning round at a
+    reversal, is still 200 m short of that line reaches nothing."""
+    from autopilot.vehicle.mission_runner import Flight, MissionRunner
+
+    h = flying()
+    wp = at(h, 1, 500.0, 0.0)
+    runner = MissionRunner()
+    runner.load(Mission.from_items([home_item(), wp, at(h, 2, 500.0, 800.0)]))
+
+    def item_ne(it: MissionItem) -> tuple[float, float]:
+        n, e, _ = h.vehicle.nav.home.to_ned(it.lat_deg, it.lon_deg, h.vehicle.nav.home.alt0_m)
+        return n, e
+
+    def flight(n: float, e: float) -> Flight:
+        return Flight((n, e), 100.0, 0.0, 17.0, True)
+
+    leg = runner.next_leg(flight(0.0, 0.0), item_ne, 120.0, 120.0, lambda it: None, lambda it: 100.0)
+    assert leg.seqs == [1, 2]
+    mark = leg.marks[0]
+    assert not runner.progress(mark, 0.0, 0, flight(300.0, 150.0), 120.0, None)  # the reference there, not the aircraft
+    assert list(runner.history) == []
+    p = leg.path.at(mark)
+    assert not runner.progress(mark, 0.0, 0, flight(p.north_m - 200.0 * math.cos(p.tangent_rad), 0.0), 120.0, None)
+    ahead = (p.north_m + 2.0 * math.cos(p.tangent_rad), p.east_m + 2.0 * math.sin(p.tangent_rad) + 60.0)
+    runner.progress(mark, 0.0, 0, flight(*ahead), 120.0, None)  # past the line, 60 m aside: reached
+    assert list(runner.history) == [1]

@@ -220,7 +220,7 @@ def test_loiter_time_do_change_speed_and_nav_rtl_items():
     h.run(0.1)
     assert h.vehicle.airspeed_target == 14.0
     assert h.run_until(lambda: h.vehicle.mode == Mode.RTL, 200)
-    assert reached_all(h) == [1, 2] and "Mode RTL (mission RTL)" in h.events
+    assert reached_all(h) == [1, 2, 3] and "Mode RTL (mission RTL)" in h.events  # the RTL item reached too
 
 
 @pytest.mark.parametrize(
