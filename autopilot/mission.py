@@ -185,6 +185,7 @@ DO_COMMANDS = {
     Cmd.IMAGE_START_CAPTURE,
     Cmd.IMAGE_STOP_CAPTURE,
     Cmd.DO_FENCE_ENABLE,
+    Cmd.DO_SET_RESUME_REPEAT_DIST,
 }
 SUPPORTED = NAV_COMMANDS | CONDITION_COMMANDS | DO_COMMANDS
 # QGroundControl writes IMAGE_STOP_CAPTURE's unused parameters as NaN (null); they are read as 0
@@ -413,6 +414,8 @@ class MissionItem:
         if c in (Cmd.NAV_DELAY, Cmd.CONDITION_DELAY) and not 0 <= self.param1 <= 86400:
             # NAV_DELAY's p1 -1 (a time of day in p2..p4) needs a UTC clock the vehicle does not keep
             refuse(f"delay {self.param1:g} s outside 0..86400", Result.INVALID_PARAM1)
+        if c == Cmd.DO_SET_RESUME_REPEAT_DIST and not 0 <= self.param1 <= 65535:
+            refuse(f"repeat distance {self.param1:g} m outside 0..65535", Result.INVALID_PARAM1)  # AP_Mission's uint16
         if c == Cmd.CONDITION_DISTANCE and not 0 <= self.param1 <= 100_000:
             refuse(f"distance {self.param1:g} m outside 0..100000", Result.INVALID_PARAM1)
         if c == Cmd.DO_CHANGE_SPEED and self.param1 not in (0.0, 1.0):

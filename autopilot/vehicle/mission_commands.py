@@ -46,6 +46,9 @@ def run_do(v: Vehicle, item: MissionItem) -> str | None:
             v.set_home_here() if item.param1 == 1.0 else v.set_home(item.lat_deg, item.lon_deg, item.alt_m, item.frame)
         )
         return None if ok else text
+    if c == Cmd.DO_SET_RESUME_REPEAT_DIST:
+        v.missions.repeat_dist_m = item.param1  # rewound on resuming (``MissionRunner.rewind``)
+        return None
     out, now_us = v.outputs, v.nav_t_us
     if c == Cmd.DO_SET_SERVO:
         return out.set_servo(int(item.param1), item.param2)

@@ -66,6 +66,7 @@ from autopilot.mission import CONDITION_COMMANDS, MAX_ITEMS, NAV_COMMANDS, Cmd, 
 __all__ = ["MissionRunner", "Leg", "MissionWalkError", "MAX_RUN", "MIN_LEG_M"]
 
 MAX_RUN = 16  # waypoints per path
+WP_HISTORY = 6  # waypoints passed that a resume may rewind through (AP_Mission's history)
 MIN_LEG_M = 1.0  # a waypoint this close to the previous point is reached with it
 LOITER_CAPTURE_M = 30.0
 MIN_LOITER_RADIUS_M = 50.0
@@ -132,10 +133,20 @@ class MissionRunner:
         self.do_index = 0
         self._gate_since_us: int | None = None
         self.last_point: tuple[int, tuple[float, float]] | None = None  # (NAV seq, where it ended)
+        # DO_SET_RESUME_REPEAT_DIST: the distance rewound on resuming, where the mission was left,
+        # and the waypoint flown to a rewound point instead of its own until it is reached
+        self.repeat_dist_m = 0.0
+        self.exit_ne: tuple[float, float] | None = None
+        self.resume: tuple[int, tuple[float, float]] | None = None
+        self.passed: deque[int] = deque(maxlen=WP_HISTORY)  # the waypoints passed, oldest first
 
     def _reach(self, seq: int) -> None:
         self.reached.append(seq)
         self.history.append(seq)
+        if self.resume is not None and self.resume[0] == seq:
+            self.resume = None  # the rewound point reached: the mission goes on as planned
+        elif 0 < seq < len(self.mission.items) and self.mission.items[seq].command == Cmd.NAV_WAYPOINT:
+            self.passed.append(seq)
 
     def __len__(self) -> int:
         return len(self.mission)
@@ -163,6 +174,7 @@ class MissionRunner:
         self.jump_counts.clear()
         self.leg = None
         self.nav_index = self.last_point = None
+        self._forget_resume()
         return True
 
     def set_current(self, seq: int) -> bool:
@@ -171,7 +183,49 @@ class MissionRunner:
         self.index = max(seq, 1) if len(self.mission) > 1 else 0
         self.leg = None
         self.nav_index = self.last_point = None
+        self._forget_resume()
         return True
+
+    def _forget_resume(self) -> None:
+        """A new mission or a new current item: nothing to rewind along (as AP_Mission's reset)."""
+        self.repeat_dist_m, self.exit_ne, self.resume = 0.0, None, None
+        self.passed.clear()
+
+    # --- DO_SET_RESUME_REPEAT_DIST ------------------------------------------------------------
+    def left_at(self, here_ne: tuple[float, float]) -> None:
+        """AUTO was left here, the mission unfinished: where a rewind on resuming counts from."""
+        if self.started and not self.complete:
+            self.exit_ne = here_ne
+
+    def rewind(self, here_ne: tuple[float, float], item_ne: NeFn) -> None:
+        """Resuming (AUTO entered again): with a repeat distance set, fly on from the point that
+        far back along the route flown, as AP_Mission's: back from where AUTO was left through
+        the waypoints passed (the last WP_HISTORY), the point on the leg it falls in, or the
+        oldest waypoint remembered when the distance is longer. The mission goes on from the
+        waypoint behind that point (flown to the point, reached there), so the legs after it
+        are flown again with their DO items. A rewind not yet flown to is kept as it was."""
+        if self.repeat_dist_m <= 0 or self.exit_ne is None or not self.passed or self.resume is not None:
+            return
+        left = self.repeat_dist_m
+        ahead = self.exit_ne
+        items = self.mission.items
+        seq, point = self.passed[0], item_ne(items[self.passed[0]])
+        for k in reversed(self.passed):
+            wp = item_ne(items[k])
+            leg = math.dist(ahead, wp)
+            if leg >= left:
+                f = left / leg if leg > 0 else 0.0
+                seq, point = k, (ahead[0] + (wp[0] - ahead[0]) * f, ahead[1] + (wp[1] - ahead[1]) * f)
+                break
+            left -= leg
+            ahead = wp
+        self.exit_ne = None
+        self.resume = (seq, point)
+        self.index = seq
+        self.leg = None
+        self.nav_index = None
+        self.last_point = (seq - 1, here_ne)  # the leg to the rewound point starts where the aircraft is
+        self.passed.clear()
 
     # --- items to paths ----------------------------------------------------------------------
     def next_leg(
@@ -384,7 +438,7 @@ class MissionRunner:
         j = self.index
         passby_end: tuple[float, float] | None = None  # the point p3 metres past the run's last waypoint
         while j < len(items) and items[j].command == Cmd.NAV_WAYPOINT and len(points) <= MAX_RUN:
-            p = item_ne(items[j])
+            p = self.resume[1] if self.resume is not None and self.resume[0] == j else item_ne(items[j])
             if math.dist(p, points[-1]) < MIN_LEG_M:
                 seq_points.append((j, len(points) - 1))
                 j += 1

@@ -504,3 +504,60 @@ def test_a_waypoint_is_reached_at_its_finish_line_not_where_the_laws_reference_p
     ahead = (p.north_m + 2.0 * math.cos(p.tangent_rad), p.east_m + 2.0 * math.sin(p.tangent_rad) + 60.0)
     runner.progress(mark, 0.0, 0, flight(*ahead), 120.0, None)  # past the line, 60 m aside: reached
     assert list(runner.history) == [1]
+
+
+# --- DO_SET_RESUME_REPEAT_DIST: a resumed mission rewinds along the route flown ----------------------
+def _leave_and_resume(h: Harness, north_m: float) -> tuple[float, float]:
+    """Fly AUTO past ``north_m``, loiter a while, come back to AUTO; where AUTO was left."""
+    assert h.run_until(lambda: h.world.north_m >= north_m, 120)
+    left = h.vehicle.here_ne()
+    assert h.vehicle.set_mode(Mode.LOITER)[0]
+    h.run(20.0)
+    assert h.vehicle.set_mode(Mode.AUTO)[0]
+    return left
+
+
+def test_a_resume_repeat_distance_rewinds_the_mission_that_far_back_along_the_route():
+    """As AP_Mission's: resumed, the mission goes back 150 m along the legs flown from where
+    AUTO was left (here on the leg after waypoint 1), flies to that point, reports waypoint 1
+    there, and flies the rest of the leg again."""
+    h = flying()
+    n0 = h.world.north_m
+    h.world.east_m = 0.0
+    load(
+        h,
+        [
+            at(h, 1, n0 + 300, 0),
+            do(2, Cmd.DO_SET_RESUME_REPEAT_DIST, 150.0),
+            at(h, 3, n0 + 1500, 0),
+            at(h, 4, n0 + 1500, 1500),
+        ],
+    )
+    left = _leave_and_resume(h, n0 + 700)
+    runner = h.vehicle.missions
+    assert runner.resume is not None and runner.resume[0] == 1 and h.vehicle.missions.index == 1
+    point = runner.resume[1]
+    assert math.dist(point, (left[0] - 150.0, left[1])) < 3.0  # 150 m back along the leg, on it
+    assert h.run_until(lambda: list(runner.history).count(1) == 2, 120)
+    assert math.dist(here(h), point) < 30.0  # reached there: at the rewound point, not at waypoint 1
+    assert runner.index == 3 and runner.resume is None
+
+
+def test_a_rewind_longer_than_the_legs_remembered_resumes_at_the_oldest_waypoint_passed():
+    h = flying()
+    n0 = h.world.north_m
+    h.world.east_m = 0.0
+    load(h, [do(1, Cmd.DO_SET_RESUME_REPEAT_DIST, 5000.0), at(h, 2, n0 + 300, 0), at(h, 3, n0 + 1500, 0)])
+    _leave_and_resume(h, n0 + 700)
+    runner = h.vehicle.missions
+    assert runner.resume is not None and runner.resume[0] == 2
+    assert math.dist(runner.resume[1], (n0 + 300, 0.0)) < 1.0
+
+
+def test_without_a_repeat_distance_a_resumed_mission_flies_on_to_its_current_waypoint():
+    h = flying()
+    n0 = h.world.north_m
+    h.world.east_m = 0.0
+    load(h, [at(h, 1, n0 + 300, 0), at(h, 2, n0 + 1500, 0)])
+    _leave_and_resume(h, n0 + 700)
+    assert h.vehicle.missions.resume is None and h.vehicle.missions.index == 2

@@ -9,7 +9,8 @@ next leg, as ArduPlane clears it). A NAV_LAND leg is a landing (``vehicle.landin
 previous waypoint (or from here); a go-around's climb done, the mission goes on at the
 nearest DO_GO_AROUND item, else the nearest DO_LAND_START, else at the NAV item before the
 landing. The current NAV item's DO items run each cycle (``MissionRunner.run_dos``) through
-``mission_commands.run_do``; a NAV_DELAY leg waits with the throttle shut."""
+``mission_commands.run_do``; a NAV_DELAY leg waits with the throttle shut. Left and entered
+again, the mission resumes rewound by its DO_SET_RESUME_REPEAT_DIST (``MissionRunner.rewind``)."""
 
 from __future__ import annotations
 
@@ -50,9 +51,13 @@ class AutoMode(FlightMode):
     def enter(self, old: Mode) -> None:
         self.path_done = False
         self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = self.paused_at = None
+        if self.v.nav.home is not None:
+            self.v.missions.rewind(self.v.here_ne(), self.item_ne)  # DO_SET_RESUME_REPEAT_DIST
 
     def exit(self, new: Mode) -> None:
         self.takeoff = self.takeoff_leg = self.landing = self.landing_leg = self.paused_at = None
+        if self.v.nav.home is not None:
+            self.v.missions.left_at(self.v.here_ne())
 
     def pause(self, on: bool) -> tuple[bool, str]:
         """DO_PAUSE_CONTINUE: loiter where the aircraft is, at its altitude, the mission held
