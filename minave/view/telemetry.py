@@ -4,7 +4,8 @@
 the JSON-able state the page draws, sent over the WebSocket at the view's rate. Positions are
 north/east metres about the vehicle's home (HOME_POSITION), so the map needs no tiles. The
 link is lost when no HEARTBEAT came for ``LINK_LOST_S``; a failsafe is the heartbeat's
-CRITICAL or EMERGENCY state, with the last warning the vehicle sent as its reason.
+CRITICAL or EMERGENCY state, with the last warning the vehicle sent as its reason. The
+camera's trigger count is the newest CAMERA_FEEDBACK's image index.
 
 Parameter changes: ``param_asked(name, value)`` records a PARAM_SET the page asked for; the
 vehicle's PARAM_VALUE echo settles it: accepted when the echoed value is the asked one,
@@ -143,6 +144,7 @@ class Telemetry:
     rejected: int = 0  # messages with a non-finite field, dropped where they enter
     console_count: int = 0
     partial_texts: dict[int, list[bytes]] = field(default_factory=dict)  # a long STATUSTEXT's chunks so far
+    photos: int = 0  # the camera's trigger count: the newest CAMERA_FEEDBACK's image index (from 1)
 
     # --- in ---------------------------------------------------------------------------------
     def ingest(self, msg: Any, now_s: float) -> None:
@@ -193,6 +195,9 @@ class Telemetry:
 
     def _on_nav_controller_output(self, m: Any, now_s: float) -> None:
         self.roll_cmd_deg, self.xtrack_m = m.nav_roll, m.xtrack_error
+
+    def _on_camera_feedback(self, m: Any, now_s: float) -> None:
+        self.photos = max(self.photos, m.img_idx)  # a lost feedback is still counted by the next
 
     def _on_debug_vect(self, m: Any, now_s: float) -> None:
         if m.name == "PATH_ERR":
@@ -320,6 +325,7 @@ class Telemetry:
             "es_m": round(self.es_m, 2),
             "ed_m": round(self.ed_m, 2),
             "psi_err_deg": round(self.psi_err_deg, 2),
+            "photos": self.photos,
             "particle_ne": self.particle_ne and [round(self.particle_ne[0], 1), round(self.particle_ne[1], 1)],
             "law": LAW_BY_CODE[law].name if law in LAW_BY_CODE else str(law),
             "gains": {name: float(f"{self.params[name]:.7g}") for name in gains_of_law(law) if name in self.params},
@@ -355,4 +361,5 @@ HANDLERS = {
     "POSITION_TARGET_GLOBAL_INT": Telemetry._on_position_target_global_int,
     "STATUSTEXT": Telemetry._on_statustext,
     "PARAM_VALUE": Telemetry._on_param_value,
+    "CAMERA_FEEDBACK": Telemetry._on_camera_feedback,
 }

@@ -275,3 +275,17 @@ def test_a_long_refusal_in_statustext_chunks_is_shown_once_and_whole():
     change = snap["changes"]["THR_MIN"]
     assert not change["cut"] and change["reason"] == text.removeprefix("Refused: THR_MIN ")
     assert [line["text"] for line in snap["console"]] == [text]  # one line, not one per chunk
+
+
+def test_the_camera_s_trigger_count_is_its_newest_feedback_s_image_index():
+    t = Telemetry()
+    assert t.snapshot(0.0)["photos"] == 0
+
+    def feedback(index: int):
+        return _msg(
+            M.MAVLink_camera_feedback_message, 0, 1, 0, index, 195100000, -991300000, 2340.0, 100.0, 0, 0, 0, 0, 0
+        )
+
+    for index in (1, 2, 4):  # the third one's feedback lost on the link: still four photos
+        t.ingest(feedback(index), 1.0)
+    assert t.snapshot(1.0)["photos"] == 4

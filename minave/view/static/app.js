@@ -64,6 +64,7 @@ function renderHeader(s) {
   setText("armed", s.armed ? "ARMED" : "disarmed");
   document.getElementById("armed").className = "pill " + (s.armed ? "ok" : "");
   setText("law", "law " + s.law);
+  setText("photos", "photos " + s.photos);
   setText("link", s.link_ok ? "link ok" : "LINK LOST");
   document.getElementById("link").className = "pill " + (s.link_ok ? "ok" : "bad");
   document.getElementById("banner-link").classList.toggle("hidden", s.link_ok);
