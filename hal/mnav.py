@@ -5,7 +5,9 @@ Theory of operation
 Two transports share one sans-IO parser (``hal.codecs.mnav``):
   * UDP (the SITL bus): each datagram is a bus envelope around MNAV packets. In lockstep
     the envelope's sim time *is* the board clock, and ``end_cycle`` answers the frame with
-    one 'SS' servo packet echoing its frame number, so the simulator can advance.
+    one 'SS' servo packet echoing its frame number, so the simulator can advance; the
+    board's relays (``BusRelays``, which the MNAV100CA lacks) ride after it in the reply's
+    relay record.
     Otherwise the clock is the host's monotonic clock and the newest frame is answered.
   * serial (a real MNAV100CA on RS-232, pyserial): packets arrive as a byte stream; servo
     packets go back at the control rate.
@@ -24,9 +26,12 @@ from hal.clock import MonotonicClock, SteppedClock
 from hal.codecs import mnav
 from hal.codecs.simbus import (
     FLAG_END,
+    FLAG_RELAYS,
+    RELAYS,
     Envelope,
     EnvelopeError,
     pack_envelope,
+    relay_mask,
     split_records,
     unpack_envelope,
 )
@@ -45,10 +50,11 @@ from hal.contracts import (
 from hal.mailbox import SensorMailboxes
 from hal.udp import LOCKSTEP_SPIN_S, DatagramReceiver
 
-__all__ = ["MnavBackend", "build_mnav_udp_board", "build_mnav_serial_board"]
+__all__ = ["MnavBackend", "BusRelays", "build_mnav_udp_board", "build_mnav_serial_board"]
 
 
 _NEUTRAL_COUNTS = (32768,) * 9
+BUS_RELAYS = 4  # relays the SITL bus carries (its record holds up to 16), as many as the null board's
 
 
 @dataclass
@@ -68,6 +74,18 @@ class BackendStats:
     bad_datagrams: int = 0
     frames_answered: int = 0
     frame_gaps: int = 0
+
+
+class BusRelays:
+    """The SITL bus's relays (``RelayOutput``): their states go to the simulator in each
+    reply's relay record (``hal.codecs.simbus``), the MNAV100CA having none of its own."""
+
+    def __init__(self, count: int = BUS_RELAYS) -> None:
+        self.count = count
+        self.states = [False] * count
+
+    def set(self, relay: int, on: bool) -> None:
+        self.states[relay] = on
 
 
 class MnavBackend(SensorMailboxes):
@@ -165,6 +183,7 @@ def build_mnav_udp_board(
         ) from None
     receiver = DatagramReceiver(sock, (LOCKSTEP_SPIN_S if spin_s is None else spin_s) if lockstep else 0.0)
     state = _BusState()
+    relays = BusRelays()
 
     def poll(timeout_s: float) -> bool:
         advanced = False
@@ -202,7 +221,8 @@ def build_mnav_udp_board(
     def end_cycle() -> None:
         if state.peer is None or state.frame is None or state.answered == state.frame:
             return
-        reply = Envelope(state.frame, state.sim_us, backend.servo_packet())
+        record = RELAYS.pack(relay_mask(relays.states))
+        reply = Envelope(state.frame, state.sim_us, backend.servo_packet() + record, FLAG_RELAYS)
         try:
             sock.sendto(pack_envelope(reply), state.peer)
         except OSError:
@@ -225,6 +245,7 @@ def build_mnav_udp_board(
     return _board(
         "sitl-udp",
         backend,
+        relays=relays,  # carried in the reply's relay record (a real MNAV100CA has no relays)
         battery=backend.battery,  # SITL's battery record (a real MNAV100CA has no battery sense)
         sensors_present=CORE_SENSORS | {"battery"},
         poll=poll,

@@ -19,7 +19,7 @@ its route flown at the plan's cruise speed, with a margin, plus the takeoff and 
 which never completes in flight (as ArduPlane's), is reached at the disarm on the ground
 while it is the current item, its distance the true one from the land point there. Whether
 all positioned items were reached in order, and all items (``all_items_reached_in_order``);
-the camera's shutter as the simulator saw it on its servo output (each change logged with
+the camera's shutter as the simulator saw it on its servo output or relay (each change logged with
 the true position): ``photos``, against ``photos_planned`` (each transect's photos: one at
 its start when DO_SET_CAM_TRIGG_DIST's p3 asks, then one each p1 metres short of where the
 end waypoint is reached and the camera stopped),
@@ -171,7 +171,7 @@ def mission_metrics(
     positioned = [it.seq for it in items[1:] if it.has_position and it.command != Cmd.NAV_LAND]
     times = [reached[s] for s in positioned if s in reached]
     every = [reached.get(r["seq"]) for r in rows]
-    photos = _photos(bus.get("output_events", []), params)
+    photos = _photos(bus, params)
     asked = next((it.param1 for it in items if it.command == Cmd.DO_SET_CAM_TRIGG_DIST and it.param1 > 0), None)
     legs = transects_of(items)
     planned = sum(_photos_planned(tr, math.dist(ne(tr.start), ne(tr.end))) for tr in legs)
@@ -247,11 +247,16 @@ def _reached_times(tlog: Path, lands: set[int]) -> tuple[dict[int, float], dict[
     return out, landed
 
 
-def _photos(events: list, params: dict) -> list[tuple[float, float]]:
-    """Where the shutter servo went to CAM_SERVO_ON (the true position)."""
+def _photos(bus: dict, params: dict) -> list[tuple[float, float]]:
+    """Where the shutter opened (the true position): the servo CAM_SERVO_CH going to
+    CAM_SERVO_ON, or with CAM_TRIGG_TYPE 1 relay 0 going to CAM_RELAY_ON."""
+    if int(params.get("CAM_TRIGG_TYPE", 0)) == 1:
+        level = bool(params.get("CAM_RELAY_ON", 1))
+        return [(n, e) for _, relay, on, n, e in bus.get("relay_events", []) if relay == 0 and on == level]
     channel = int(params.get("CAM_SERVO_CH", 5))
-    on = float(params.get("CAM_SERVO_ON", 1300))
-    return [(n, e) for _, ch, pulse, n, e in events if ch == channel and abs(pulse - on) <= SHUTTER_US]
+    on_us = float(params.get("CAM_SERVO_ON", 1300))
+    events = bus.get("output_events", [])
+    return [(n, e) for _, ch, pulse, n, e in events if ch == channel and abs(pulse - on_us) <= SHUTTER_US]
 
 
 def _spacing_error(photos: list[tuple[float, float]], asked_m: float | None) -> float | None:

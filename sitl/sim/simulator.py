@@ -42,10 +42,12 @@ from hal.codecs.simbus import (
     FLAG_END,
     FLAG_LOCKSTEP,
     FLAG_TRUTH,
+    MAX_RELAYS,
     TRUTH,
     Envelope,
     EnvelopeError,
     pack_envelope,
+    split_relays,
     unpack_envelope,
 )
 from hal.udp import DatagramReceiver
@@ -176,6 +178,9 @@ class Simulation:
         # (t_s, output 5..9, pulse_us, north_m, east_m), e.g. a camera's shutter
         self.aux_pulses_us: list[float] = []
         self.output_events: list[tuple[float, int, float, float, float]] = []
+        # the board's relays (the reply's relay record): each change, (t_s, relay, on, north_m, east_m)
+        self.relay_mask = 0
+        self.relay_events: list[tuple[float, int, bool, float, float]] = []
         self._rows: list[tuple[Truth, tuple[float, float, float, float], tuple[float, float]]] = []
         self._log: dict[str, list[float]] = {}
         self._log_rows = -1
@@ -308,6 +313,16 @@ class Simulation:
                 n, e, _ = self.home.to_ned_height(t.lat_deg, t.lon_deg, t.alt_msl_m)
                 self.output_events.append((round(t.t_s, 4), k + 5, round(new, 1), round(n, 3), round(e, 3)))
         self.aux_pulses_us = pulses
+
+    def apply_relays(self, mask: int) -> None:
+        """The relays the daemon drives: each that changed logged with the true position."""
+        changed, self.relay_mask = mask ^ self.relay_mask, mask
+        if changed:
+            t = self.truth
+            n, e, _ = self.home.to_ned_height(t.lat_deg, t.lon_deg, t.alt_msl_m)
+            for k in range(MAX_RELAYS):
+                if changed >> k & 1:
+                    self.relay_events.append((round(t.t_s, 4), k, bool(mask >> k & 1), round(n, 3), round(e, 3)))
 
     def advance(self) -> None:
         self.frame += 1
@@ -605,10 +620,17 @@ def _apply_reply(sim: Simulation, data: bytes, parser: mnav.HostStreamParser, st
     except EnvelopeError:
         stats.bad_datagrams += 1
         return None
+    try:
+        payload, relays = split_relays(env)
+    except EnvelopeError:
+        stats.bad_datagrams += 1
+        return None
     stats.replies += 1
-    for packet in parser.feed(env.payload):
+    for packet in parser.feed(payload):
         if isinstance(packet, mnav.MnavServo):
             sim.apply_servo(packet)
+    if relays is not None:
+        sim.apply_relays(relays)
     return env.frame
 
 
@@ -721,6 +743,7 @@ def run_simulator(opts: SimulatorOptions) -> int:
         "frame_hz": sim.frame_hz,
         "trim": sim.trim,
         "output_events": sim.output_events,
+        "relay_events": sim.relay_events,
         "vehicle": watch.report() if watch is not None else None,
         "launch": (
             {"start_s": sim.launcher.start_s, "push_s": sim.launcher.push_s, "release_s": sim.launcher.release_s}

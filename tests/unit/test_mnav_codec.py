@@ -198,3 +198,49 @@ def test_a_second_daemon_on_the_same_simulated_bus_is_refused_and_says_why():
             build_mnav_udp_board(("127.0.0.1", port))
     finally:
         first.close()
+
+
+def test_a_reply_s_relay_record_follows_the_servo_packet_which_stays_byte_exact():
+    """The SITL bus carries the board's relays (the MNAV100CA has none) after the 'SS' packet:
+    bit k for relay k; the MNAV bytes before it decode as they were sent."""
+    from hal.codecs.simbus import FLAG_RELAYS, RELAYS, relay_mask, split_relays
+
+    servo = mnav.encode(mnav.MnavServo((32768,) * 9))
+    mask = relay_mask([True, False, True, False])
+    assert mask == 0b101
+    env = unpack_envelope(pack_envelope(Envelope(7, 1000, servo + RELAYS.pack(mask), FLAG_RELAYS)))
+    payload, got = split_relays(env)
+    assert payload == servo and got == 0b101 and mnav.decode_host(payload).channels == (32768,) * 9
+    assert split_relays(Envelope(7, 1000, servo)) == (servo, None)  # a reply without the record
+    with pytest.raises(EnvelopeError, match="relay record"):
+        split_relays(Envelope(7, 1000, b"\x01", FLAG_RELAYS))
+    with pytest.raises(EnvelopeError, match="exceed"):
+        relay_mask([False] * 17)
+
+
+def test_the_sitl_board_s_relays_reach_the_simulator_in_its_reply():
+    """DO_SET_RELAY on the SITL board: the reply to the next frame carries it."""
+    import socket
+
+    from hal.codecs.simbus import split_relays
+    from hal.mnav import build_mnav_udp_board
+
+    sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sim.bind(("127.0.0.1", 0))
+    sim.settimeout(2.0)
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    board = build_mnav_udp_board(("127.0.0.1", port), lockstep=True, spin_s=0.0)
+    try:
+        assert board.relays is not None and board.relays.count >= 1
+        sim.sendto(pack_envelope(Envelope(1, 20_000, b"")), ("127.0.0.1", port))
+        assert board.poll(1.0)
+        board.relays.set(1, True)
+        board.end_cycle()
+        reply = unpack_envelope(sim.recv(2048))
+        assert split_relays(reply)[1] == 0b10
+    finally:
+        board.close()
+        sim.close()
