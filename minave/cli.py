@@ -47,6 +47,16 @@ def _bench_landing(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_survey(args: argparse.Namespace) -> int:
+    from sitl.benches.survey import run_bench
+    from sitl.runners.progress import progress
+
+    summary, _ = run_bench(args.runs, Path(args.out), seed=args.seed, progress=progress)
+    _print_table({k: v for k, v in summary.items() if k != "rows"})
+    _write_json(args.json, summary)
+    return 0
+
+
 def _bench_sitl(args: argparse.Namespace) -> int:
     from sitl.benches.runtime import bench_sitl
 
@@ -771,6 +781,12 @@ def build_parser() -> argparse.ArgumentParser:
     bland.add_argument("--seed", type=seed, default=1, help="the first run's seed (the wind, the throw)")
     bland.add_argument("--out", type=folder, default="runs/bench_landing", help="the runs' folders and touchdowns.png")
     bland.set_defaults(func=_bench_landing)
+    bsv = bsub.add_parser("survey", help="the shipped survey plan flown to the disarm, a few seeds (SITL, lockstep)")
+    _json_argument(bsv, "survey")
+    bsv.add_argument("--runs", type=count, default=3, help="flights, one after another")
+    bsv.add_argument("--seed", type=seed, default=1, help="the first run's seed (noise, turbulence)")
+    bsv.add_argument("--out", type=folder, default="runs/bench_survey", help="the runs' folders")
+    bsv.set_defaults(func=_bench_survey)
     bs = bsub.add_parser("sitl", help="JSBSim, sensors + codec, UDP bus speeds")
     _json_argument(bs, "sitl")
     bs.add_argument("--seconds", type=positive, default=60.0, help="sim seconds per stage")

@@ -30,3 +30,4 @@ def test_the_wheel_adds_only_the_card_s_packages_and_minave_to_site_packages(tmp
     top = {name.split("/")[0] for name in names if not name.split("/")[0].endswith(".dist-info")}
     assert top == TOP_LEVEL_PACKAGES
     assert "minave/view/server.py" in names and "minave/view/static/index.html" in names
+    assert "minave_data/scenarios/survey.plan" in names  # a scenario's plan ships beside it
