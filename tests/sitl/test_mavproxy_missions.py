@@ -12,19 +12,33 @@ from tests.sitl.test_gcs_clients import Console
 
 pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
 
-# home, then each command the vehicle accepts today with the parameters ArduPlane reads
-# (frame 3 = relative, 2 = mission); 6 decimals, as MAVProxy writes them
-ACCEPTED = """QGC WPL 110
-0\t1\t0\t16\t0\t0\t0\t0\t19.510000\t-99.130000\t2240.000000\t1
-1\t0\t3\t16\t0\t30\t10\t0\t19.516000\t-99.130000\t100.000000\t1
-2\t0\t2\t178\t0\t17\t-1\t0\t0\t0\t0\t1
-3\t0\t3\t18\t2\t0\t-150\t1\t19.516000\t-99.124000\t110.000000\t1
-4\t0\t3\t19\t20\t0\t140\t1\t19.510000\t-99.124000\t120.000000\t1
-5\t0\t2\t177\t1\t1\t0\t0\t0\t0\t0\t1
-6\t0\t3\t179\t0\t0\t0\t0\t19.511000\t-99.131000\t0.000000\t1
-7\t0\t3\t17\t0\t0\t-120\t0\t19.512000\t-99.126000\t100.000000\t1
-8\t0\t2\t20\t0\t0\t0\t0\t0\t0\t0\t1
-"""
+SITL_HOME = (19.51, -99.13)  # the session's
+
+
+def every_command_file(path) -> int:
+    """Home and one item of every command the vehicle flies (the table of ArduPlane's
+    commands the file tests use, each with the parameters ArduPlane reads), moved to the
+    session's home; the number of items."""
+    from dataclasses import replace
+
+    from autopilot.mission import SUPPORTED, write_wpl
+    from tests.unit.test_mission_files import every_command_items
+
+    def moved(it):
+        if not (it.seq == 0 or it.has_position):
+            return it  # a command whose x/y are plain parameters (DO_DIGICAM_CONTROL's shoot)
+        lat = SITL_HOME[0] + (it.lat_e7 - 473850000) * 1e-7
+        lon = SITL_HOME[1] + (it.lon_e7 - 85410000) * 1e-7
+        return replace(it, lat_e7=round(lat * 1e7), lon_e7=round(lon * 1e7))
+
+    items = [moved(it) for it in every_command_items() if it.seq == 0 or it.command in SUPPORTED]
+    items = [replace(it, seq=k) for k, it in enumerate(items)]
+    commands = {it.command for it in items[1:]}
+    assert commands == set(SUPPORTED), sorted(set(SUPPORTED) - commands)  # every one, none left out
+    write_wpl(path, items)
+    return len(items)
+
+
 SAME_FRAME = {5: 0, 6: 3}  # the _INT frames the vehicle returns, as their float ones
 
 
@@ -41,22 +55,22 @@ def _fields(w) -> tuple:
 
 def test_mavproxy_wp_load_then_wp_save_gives_every_accepted_command_back(session, tmp_path):
     src, back = tmp_path / "every.waypoints", tmp_path / "back.waypoints"
-    src.write_text(ACCEPTED)
+    n = every_command_file(src)
     console = Console(session.gcs_port, tmp_path, modules="wp")
     try:
         console.expect("online system", 30)  # MAVProxy sends to a vehicle it has seen
         console.send(f"wp load {src}")
         console.expect("ACCEPTED", 30)
         console.send(f"wp save {back}")
-        console.expect("Saved 9", 30)
+        console.expect(f"Saved {n}", 30)
     finally:
         console.close()
     sent, got = mavwp.MAVWPLoader(), mavwp.MAVWPLoader()
     sent.load(str(src))
     got.load(str(back))
-    assert got.count() == sent.count() == 9
+    assert got.count() == sent.count() == n
     assert got.wp(0).command == 16  # home: the vehicle's own position
-    assert [_fields(got.wp(i)) for i in range(1, 9)] == [_fields(sent.wp(i)) for i in range(1, 9)]
+    assert [_fields(got.wp(i)) for i in range(1, n)] == [_fields(sent.wp(i)) for i in range(1, n)]
 
 
 def test_mavproxy_wp_load_of_other_vehicles_commands_is_refused_naming_each(session, tmp_path):

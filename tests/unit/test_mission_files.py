@@ -440,3 +440,52 @@ def test_convert_writes_either_format_from_either(tmp_path, capsys):
     shown = capsys.readouterr().out
     assert "LOITER_TO_ALT" in shown and "fence   9 5000" in shown and "rally   1 5100" in shown
     assert "would refuse" not in shown
+
+
+# --- QGC's upload and download of a plan with a landing pattern --------------------------------
+def _qgc_upload(gcs, items: tuple[MissionItem, ...]):
+    """As QGC's PlanManager: MISSION_COUNT, each MISSION_REQUEST_INT answered with its
+    MISSION_ITEM_INT (the plan's frame and parameters, NaN where QGC leaves them unset)."""
+    m = mavlink
+    gcs.send(m.MAVLink_mission_count_message(1, 1, len(items), 0))
+    while True:
+        req = gcs.peer.recv(lambda x: x.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK"), 2.0)
+        assert req is not None
+        if req.get_type() == "MISSION_ACK":
+            return req
+        it = items[req.seq]
+        gcs.send(
+            m.MAVLink_mission_item_int_message(
+                1, 1, it.seq, it.frame, it.command, 0, it.autocontinue,
+                it.param1, it.param2, it.param3, it.param4, it.lat_e7, it.lon_e7, it.alt_m, 0,
+            )
+        )  # fmt: skip
+
+
+def test_qgc_s_upload_then_download_of_a_plan_with_a_landing_pattern_returns_its_items_and_pattern(gcs):
+    """The shipped survey plan (a takeoff, a survey, a fixed-wing landing pattern) up and down
+    as QGC moves it: the same items come back (home aside: the vehicle's own), and the
+    landing pattern folds back into QGC's ComplexItem with its geometry, so QGC rebuilds it."""
+    from dataclasses import replace
+
+    from autopilot.link.mission_client import mission_download
+    from sitl.sim.scenario import SCENARIO_DIR
+
+    plan = read_plan(SCENARIO_DIR / "survey.plan")
+    sent = plan.mission
+    assert _qgc_upload(gcs, sent).type == mavlink.MAV_MISSION_ACCEPTED
+    got = mission_download(gcs.peer, mavlink.MAV_MISSION_TYPE_MISSION).items
+    back = tuple(
+        MissionItem(
+            m.seq, m.command, {5: 0, 6: 3}.get(m.frame, m.frame), m.param1, m.param2, m.param3, m.param4,
+            m.x, m.y, m.z, 0, m.autocontinue,
+        )
+        for m in got
+    )  # fmt: skip
+    float_frames = [replace(it, frame={5: 0, 6: 3}.get(it.frame, it.frame)) for it in sent]
+    assert len(back) == len(sent) and same_items(back[1:], float_frames[1:])
+    pattern = [i for i in plan_json(Plan(back))["mission"]["items"] if i.get("complexItemType") == "fwLandingPattern"]
+    original = [i for i in json.loads((SCENARIO_DIR / "survey.plan").read_text())["mission"]["items"]][-1]
+    assert len(pattern) == 1
+    for key in ("landCoordinate", "landingApproachCoordinate", "loiterRadius", "loiterClockwise", "stopTakingPhotos"):
+        assert pattern[0][key] == pytest.approx(original[key], abs=1e-6), key
