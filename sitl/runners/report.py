@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 
 from autopilot.guidance.paths import Path as GuidancePath  # noqa: E402
 from autopilot.guidance.paths import path_from_spec  # noqa: E402
-from sitl.runners.orchestrate import REPORT_DIR  # noqa: E402
+from sitl.runners.orchestrate import MISSION_FILE, REPORT_DIR  # noqa: E402
 from sitl.runners.tracking import cross_track, join_time  # noqa: E402
 from sitl.sim.scenario import Scenario  # noqa: E402
 
@@ -37,6 +37,7 @@ __all__ = [
     "newest_log",
     "draw_compare",
     "path_figure",
+    "mission_figure",
     "errors_figure",
     "xtrack_figure",
     "compare_figure",
@@ -227,6 +228,39 @@ def path_figure(sc: Scenario, truth: dict, metrics: dict):
     return fig
 
 
+def mission_figure(sc: Scenario, truth: dict, mission: dict, items: list):
+    """A flown plan: the flown track, each positioned item numbered (a dot where it was
+    reached, with the distance it was reached at; a cross where it was not) and the route
+    between them, framed on them all."""
+    from autopilot.estimation.geodesy import LocalFrame
+
+    home = LocalFrame(sc.lat_deg, sc.lon_deg, 0.0)
+    rows = {r["seq"]: r for r in mission.get("items", [])}
+    placed = [(it.seq, *home.to_ned(it.lat_deg, it.lon_deg, 0.0)[:2]) for it in items[1:] if it.has_position]
+    fig, ax = plt.subplots(figsize=(9, 8))
+    ax.plot(truth["east_m"], truth["north_m"], "C0", lw=1.0, label="flown (truth)")
+    if placed:
+        ax.plot([e for _, _, e in placed], [n for _, n, _ in placed], "k--", lw=0.8, label="route (item to item)")
+    for seq, n, e in placed:
+        row = rows.get(seq, {})
+        reached = row.get("reached", False)
+        ax.plot(e, n, "go" if reached else "rx", ms=5)
+        text = f"{seq}" + (f" ({row['distance_m']:g} m)" if reached and "distance_m" in row else "")
+        ax.annotate(text, (e, n), xytext=(3, 3), textcoords="offset points", fontsize=7)
+    north = [n for _, n, _ in placed] + list(truth["north_m"])
+    east = [e for _, _, e in placed] + list(truth["east_m"])
+    two_scales = frame_map(ax, [np.asarray(north)], [np.asarray(east)])
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]" + (" (not to the east axis's scale)" if two_scales else ""))
+    reached = mission.get("items_reached", 0)
+    ax.set_title(
+        f"mission: {reached}/{mission.get('items_total', 0)} items reached; green reached (distance then), red not"
+    )
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
 def _following(t: np.ndarray, metrics: dict) -> np.ndarray:
     """The samples of path following after the join (to the end of an open path), as a mask;
     all False where the flight never joined."""
@@ -377,6 +411,10 @@ def draw_report(sc: Scenario, out: Path) -> list[Path]:
     axes[1].set_xlabel("time [s]")
     axes[1].legend(fontsize=8)
     _save(fig, folder, "speed_height.png")
+    if "mission" in metrics and (out / MISSION_FILE).exists():  # a plan flown: its items on the map
+        from autopilot.mission import read_wpl
+
+        _save(mission_figure(sc, truth, metrics["mission"], read_wpl(out / MISSION_FILE)), folder, "mission_map.png")
     if sc.on_ground:  # the landing's approach, when the mission has one
         from sitl.runners.landing import draw_approach
 

@@ -160,3 +160,41 @@ def test_the_report_writes_the_cross_track_figure_beside_the_paper_s(tmp_path):
     (tmp_path / "onboard.csv").write_text("\n".join(lines) + "\n")
     names = {p.name for p in draw_report(sc, tmp_path)}
     assert {"fig07_path.png", "fig10_errors.png", "xtrack_after_join.png"} <= names
+
+
+def test_a_flown_plan_s_report_maps_its_items_reached_and_not(tmp_path):
+    from autopilot.estimation.geodesy import LocalFrame
+    from autopilot.mission import Cmd, Frame, MissionItem, write_wpl
+    from sitl.runners.report import mission_figure
+
+    sc = load_scenario("quick_line")
+    truth, onboard, metrics = synthetic_flight(sc)
+    home = LocalFrame(sc.lat_deg, sc.lon_deg, 0.0)
+
+    def wp(seq, n, e):
+        lat, lon, _ = home.to_lla(n, e, 0.0)
+        return MissionItem(
+            seq,
+            Cmd.NAV_WAYPOINT,
+            Frame.GLOBAL_RELATIVE_ALT,
+            lat_e7=round(lat * 1e7),
+            lon_e7=round(lon * 1e7),
+            alt_m=100.0,
+        )
+
+    items = [wp(0, 0.0, 0.0), wp(1, 300.0, 0.0), wp(2, 600.0, 0.0)]
+    write_wpl(tmp_path / "mission.waypoints", items)
+    rows = [
+        {"seq": 1, "command": 16, "reached": True, "time_s": 20.0, "distance_m": 1.5},
+        {"seq": 2, "command": 16, "reached": False},
+    ]
+    metrics["mission"] = {"items": rows, "items_reached": 1, "items_total": 2}
+    fig = mission_figure(sc, truth, metrics["mission"], items)
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert texts == ["1 (1.5 m)", "2"] and "1/2 items reached" in fig.axes[0].get_title()
+    (tmp_path / "truth.json").write_text(json.dumps({k: v.tolist() for k, v in truth.items()}))
+    (tmp_path / "metrics.json").write_text(json.dumps(metrics))
+    keys = list(onboard)
+    lines = [",".join(keys), *(",".join(repr(float(onboard[k][i])) for k in keys) for i in range(len(onboard["t_s"])))]
+    (tmp_path / "onboard.csv").write_text("\n".join(lines) + "\n")
+    assert "mission_map.png" in {p.name for p in draw_report(sc, tmp_path)}
