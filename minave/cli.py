@@ -51,9 +51,11 @@ def _bench_survey(args: argparse.Namespace) -> int:
     from sitl.benches.survey import run_bench
     from sitl.runners.progress import progress
 
-    summary, _ = run_bench(args.runs, Path(args.out), seed=args.seed, progress=progress)
-    _print_table({k: v for k, v in summary.items() if k != "rows"})
+    out = Path(args.out)
+    summary, rows = run_bench(args.runs, out, seed=args.seed, progress=progress)
+    _print_table(summary)
     _write_json(args.json, summary)
+    _write_json(str(out / "survey_runs.json"), rows)  # each run's figures, transect by transect
     return 0
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["SCENARIO", "run_bench", "survey_ok"]
+__all__ = ["SCENARIO", "run_bench", "summarise", "survey_ok"]
 
 SCENARIO = "survey"
 PHOTO_SLACK = 1
@@ -50,11 +50,35 @@ def _fly(seed: int, out: Path) -> dict:
     mission = m["mission"]
     row = {"seed": seed, **{k: mission[k] for k in ROW_KEYS}}
     row["transects_xtrack_rms_m"] = [t["xtrack_rms_m"] for t in mission["transects"]]
-    row["sim_time_s"] = m["sim_time_s"]
+    row["sim_time_s"] = round(m["sim_time_s"], 1)
     row["land_distance_m"] = mission["items"][-1].get("distance_m")
     row["disarmed_on_ground"] = m.get("disarm_after_touchdown_s") is not None  # touched down, then disarmed
     row["ok"] = survey_ok(row)
     return row
+
+
+def summarise(rows: list[dict]) -> dict:
+    """The runs' worst figures against the targets (each run's own in its row)."""
+
+    def worst(key: str) -> float | None:
+        values = [r[key] for r in rows if r.get(key) is not None]
+        return max(values) if values else None
+
+    singles = [x for r in rows for x in r["transects_xtrack_rms_m"] if x is not None]
+    return {
+        "runs": len(rows),
+        "met_targets": sum(r["ok"] for r in rows),
+        "items_reached_in_order": sum(bool(r["all_items_reached_in_order"]) for r in rows),
+        "items": rows[0]["items_total"] if rows else None,
+        "photos_planned": rows[0]["photos_planned"] if rows else None,
+        "worst_photo_miss": max(abs(r["photos"] - (r["photos_planned"] or 0)) for r in rows) if rows else None,
+        "worst_trigger_spacing_err_m": worst("trigger_spacing_err_m"),
+        "worst_transect_xtrack_rms_m": worst("transect_xtrack_rms_m"),
+        "worst_single_transect_xtrack_rms_m": max(singles) if singles else None,
+        "disarmed_on_ground": sum(bool(r["disarmed_on_ground"]) for r in rows),
+        "worst_land_distance_m": worst("land_distance_m"),
+        "longest_flight_s": worst("sim_time_s"),
+    }
 
 
 def run_bench(runs: int, out: Path, seed: int = 1, progress=None) -> tuple[dict, list[dict]]:
@@ -64,15 +88,4 @@ def run_bench(runs: int, out: Path, seed: int = 1, progress=None) -> tuple[dict,
         rows.append(_fly(seed + k, out))
         if progress is not None:
             progress(k + 1, runs)
-    worst_xtrack = max((r["transect_xtrack_rms_m"] or float("inf")) for r in rows) if rows else None
-    summary = {
-        "runs": len(rows),
-        "met_targets": sum(r["ok"] for r in rows),
-        "worst_transect_xtrack_rms_m": worst_xtrack,
-        "worst_trigger_spacing_err_m": max((r["trigger_spacing_err_m"] or float("inf")) for r in rows)
-        if rows
-        else None,
-        "worst_photo_miss": max(abs(r["photos"] - (r["photos_planned"] or 0)) for r in rows) if rows else None,
-        "rows": rows,
-    }
-    return summary, rows
+    return summarise(rows), rows
