@@ -183,12 +183,14 @@ class MissionRunner:
         self.index = max(seq, 1) if len(self.mission) > 1 else 0
         self.leg = None
         self.nav_index = self.last_point = None
-        self._forget_resume()
+        self._forget_resume(keep_distance=True)
         return True
 
-    def _forget_resume(self) -> None:
-        """A new mission or a new current item: nothing to rewind along (as AP_Mission's reset)."""
-        self.repeat_dist_m, self.exit_ne, self.resume = 0.0, None, None
+    def _forget_resume(self, keep_distance: bool = False) -> None:
+        """A new mission (its repeat distance too) or a new current item: nothing to rewind along."""
+        if not keep_distance:
+            self.repeat_dist_m = 0.0
+        self.exit_ne, self.resume = None, None
         self.passed.clear()
 
     # --- DO_SET_RESUME_REPEAT_DIST ------------------------------------------------------------
