@@ -49,6 +49,7 @@ def test_a_survey_mission_is_flown_in_order_and_its_photos_counted_with_their_sp
     m = json.loads((out / "metrics.json").read_text())["mission"]
     by_seq = {r["seq"]: r for r in m["items"]}
     assert m["waypoints_reached_in_order"] and all(by_seq[s]["reached"] for s in (1, 2, 3, 4, 5))
+    assert by_seq[6]["reached"] and m["all_items_reached_in_order"]  # the RTL item too, as it hands over
     assert by_seq[3]["distance_m"] < 30.0
     assert abs(m["photos"] - 21) <= 1  # one at the start (p3) and one each 40 m of the 800
     assert m["trigger_spacing_err_m"] is not None and m["trigger_spacing_err_m"] <= 3.0
