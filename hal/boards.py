@@ -31,6 +31,8 @@ BOARD_KEYS = frozenset(
         "i2c_bus",
         "pwm_chip",
         "pwm_channels",
+        "gpio_dir",
+        "relay_pins",
         "adc_device",
         "adc_channel",
         "adc_vs_channel",

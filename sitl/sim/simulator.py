@@ -47,6 +47,7 @@ from hal.codecs.simbus import (
     Envelope,
     EnvelopeError,
     pack_envelope,
+    relay_mask,
     split_relays,
     unpack_envelope,
 )
@@ -603,6 +604,7 @@ def run_devices(
             if pause > 0:
                 time.sleep(pause)
         sim.apply_pulses(rig.servo_pulses())
+        sim.apply_relays(relay_mask(rig.relay_states()))
         stats.frames_sent += 1
         stats.replies += 1
         _watch(sim, watch)

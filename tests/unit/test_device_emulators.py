@@ -226,3 +226,20 @@ def test_a_device_that_fails_in_flight_is_counted_never_raised(tmp_path):
         assert board.poll(0.02) is True
     assert any(k.startswith("Bmp085Baro: OSError") for k in board.stats()["device_errors"])
     board.close()
+
+
+def test_the_linux_board_s_sysfs_relays_read_back_in_the_rig(tmp_path):
+    """DO_SET_RELAY on the MINAVE I's own board: its GPIO relay pins, as the emulated sysfs
+    tree holds them, reach the simulator (``relay_states``)."""
+    from hal.linux.relay_sysfs_gpio import SysfsGpioRelays
+
+    rig = DeviceRig(tmp_path / "devices")
+    try:
+        cfg = rig.config()
+        relays = SysfsGpioRelays(cfg["gpio_dir"], cfg["relay_pins"])
+        assert relays.count == 4 and rig.relay_states() == (False,) * 4
+        relays.set(1, True)
+        assert rig.relay_states() == (False, True, False, False)
+        relays.close()
+    finally:
+        rig.close()

@@ -358,3 +358,22 @@ def test_the_mnav_servo_frame_carries_the_outputs_past_the_flight_channels():
     backend.write((1500.0, 1500.0, 1000.0, 1500.0, 1900.0, 1100.0))
     counts = codec.decode_host(backend.servo_packet()).channels
     assert round(codec.counts_to_pulse(counts[4])) == 1900 and round(codec.counts_to_pulse(counts[5])) == 1100
+
+
+def test_a_daemon_config_names_the_boards_relay_pins_and_their_gpio_tree(tmp_path):
+    """[board] relay_pins and gpio_dir (the linux board's sysfs GPIO relays) are keys a
+    daemon configuration may hold, and the board built from them drives those pins."""
+    from autopilot.config import DaemonConfig
+    from hal.linux.relay_sysfs_gpio import SysfsGpioRelays
+
+    cfg = DaemonConfig.from_dict({"board": {"type": "linux", "gpio_dir": str(tmp_path), "relay_pins": [5, 6]}})
+    assert cfg.board["relay_pins"] == [5, 6]
+    (tmp_path / "export").write_text("")
+    for pin in (5, 6):
+        (tmp_path / f"gpio{pin}").mkdir()
+        (tmp_path / f"gpio{pin}" / "direction").write_text("in")
+        (tmp_path / f"gpio{pin}" / "value").write_text("0")
+    relays = SysfsGpioRelays(cfg.board["gpio_dir"], cfg.board["relay_pins"])
+    relays.set(0, True)
+    assert (tmp_path / "gpio5" / "value").read_text() == "1"
+    relays.close()

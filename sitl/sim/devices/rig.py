@@ -6,7 +6,8 @@ Theory of operation
 and the PPM decoder (raw mode; the slave ends are the "serial ports" the daemon opens), an
 IIO ADC tree (``iio:device0/in_voltageN_raw`` with its scale; the pitot and the battery's
 power module), a sysfs PWM chip with four channels exported (the daemon writes their
-``duty_cycle``; the rig reads them back as servo commands) and the BMP085 behind a Unix
+``duty_cycle``; the rig reads them back as servo commands), a sysfs GPIO tree with the relay
+pins exported (their ``value``, read back by ``relay_states``) and the BMP085 behind a Unix
 datagram socket (``hal.linux.i2c_socket``). ``config()`` is the daemon's [board] table for
 all of it. ``pump(now_s)`` moves the bytes once: what each driver wrote goes to its emulator
 and the replies back; I2C requests are answered at once, from a thread, by the BMP085's
@@ -33,7 +34,15 @@ from sitl.sim.devices.bmp085 import Bmp085Registers
 from sitl.sim.devices.chr6d import Chr6dEmulator
 from sitl.sim.devices.ublox import UbloxEmulator
 
-__all__ = ["DeviceRig", "ADC_SCALE_MV", "PITOT_CHANNEL", "VS_CHANNEL", "BATTERY_CHANNELS", "PITOT_DIVIDER"]
+__all__ = [
+    "DeviceRig",
+    "RELAY_PINS",
+    "ADC_SCALE_MV",
+    "PITOT_CHANNEL",
+    "VS_CHANNEL",
+    "BATTERY_CHANNELS",
+    "PITOT_DIVIDER",
+]
 
 ADC_SCALE_MV = 1.0  # mV per LSB of the emulated ADC
 PITOT_CHANNEL, VS_CHANNEL = 2, 6
@@ -41,6 +50,7 @@ BATTERY_CHANNELS = (3, 4)  # voltage, current
 PITOT_DIVIDER = 1.5
 SUPPLY_V = 5.0
 PWM_CHANNELS = (0, 1, 2, 3)  # aileron, elevator, ESC, rudder
+RELAY_PINS = (17, 27, 22, 23)  # sysfs GPIO numbers of relays 0..3 (a Raspberry Pi's free header pins)
 
 
 class _Pty:
@@ -90,6 +100,14 @@ class DeviceRig:
             d.mkdir(exist_ok=True)
             for name, value in (("period", "0"), ("duty_cycle", "0"), ("enable", "0")):
                 (d / name).write_text(value)
+        self.gpio = self.folder / "gpio"
+        self.gpio.mkdir(exist_ok=True)
+        (self.gpio / "export").write_text("")
+        for pin in RELAY_PINS:
+            d = self.gpio / f"gpio{pin}"
+            d.mkdir(exist_ok=True)
+            for name, value in (("direction", "in"), ("value", "0")):
+                (d / name).write_text(value)
         self.i2c_path = str(self.folder / "bmp085.sock")
         if os.path.exists(self.i2c_path):
             os.unlink(self.i2c_path)
@@ -120,6 +138,8 @@ class DeviceRig:
             "battery_current_channel": BATTERY_CHANNELS[1],
             "pwm_chip": str(self.pwm),
             "pwm_channels": list(PWM_CHANNELS),
+            "gpio_dir": str(self.gpio),
+            "relay_pins": list(RELAY_PINS),
         }
 
     def write_manifest(self) -> None:
@@ -200,6 +220,16 @@ class DeviceRig:
                 ns = 0
             pulses.append(ns / 1000.0 if ns else math.nan)
         return tuple(pulses)
+
+    def relay_states(self) -> tuple[bool, ...]:
+        """Each relay pin's value as the daemon wrote it (an unreadable one: off)."""
+        states = []
+        for pin in RELAY_PINS:
+            try:
+                states.append((self.gpio / f"gpio{pin}" / "value").read_text().strip() == "1")
+            except OSError:
+                states.append(False)
+        return tuple(states)
 
     def close(self) -> None:
         self._running = False
