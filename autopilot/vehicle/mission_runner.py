@@ -22,19 +22,26 @@ out of it, or a reversal, ends the path *at* that waypoint, and the next run sta
 aircraft turns round after the waypoint, as ArduPlane does). A waypoint within a metre of
 the point before it is reached with it. Runs are capped at MAX_RUN waypoints so building one
 stays cheap inside a 50 Hz task. Each waypoint has a mark, the path parameter at which it
-is reached (``reference_t`` of the law passing it); reaching one reports MISSION_ITEM_REACHED
+is reached: the law's reference point (``reference_t``) has passed it and so has the aircraft
+itself, across the finish line through the mark square to the path, as ArduPlane's waypoint
+test (at a reversal tighter than the turn, the aircraft flies its turn and reaches the next
+waypoint where it crosses that line, however far aside; a reference point that runs ahead of
+the aircraft reaches nothing early); reaching one reports MISSION_ITEM_REACHED
 and moves MISSION_CURRENT on, and the leg's altitude to the next waypoint's (each waypoint is
 flown at its own altitude, as ArduPlane flies each NAV item's).
 
 Loiter items are circles (param3 radius, negative = counter-clockwise); LOITER_TIME and
-LOITER_TURNS count from when the aircraft is within 30 m of the circle. NAV_TAKEOFF is a leg
+LOITER_TURNS count from when the aircraft is within 30 m of the circle, and LOITER_TO_ALT's
+altitude is only checked from then on (an aircraft that reaches it on the way there still
+flies to the circle, as ArduPlane's). NAV_TAKEOFF is a leg
 of kind ``takeoff`` without a path: the mode flies the takeoff (``takeoff``) and reports the
 item done at its altitude (``item_done``); NAV_LAND is a leg of kind ``land`` the mode flies
 (``landing``), which never completes (the aircraft sits in it until the disarm, as
 ArduPlane's). DO_LAND_START is a marker the walk passes; ``landing_start`` finds the nearest
 one for an RTL, a command or a failsafe that lands. The end of the
 mission and NAV_RETURN_TO_LAUNCH return a leg of kind ``rtl``: the vehicle asks the mode
-machine for RTL, which sets the RTL altitude and announces it. DO_SET_HOME returns a leg of
+machine for RTL, which sets the RTL altitude and announces it; a NAV_RETURN_TO_LAUNCH is
+reported reached as it hands the aircraft over (once, however often the walk meets it). DO_SET_HOME returns a leg of
 kind ``home`` (the item reached): the vehicle moves home, and the next walk, in the moved
 frame, goes on from the item after it. An item's altitude reaches a
 leg above home, converted from the item's frame by the vehicle's ``alt_rel`` (the home of
@@ -59,6 +66,7 @@ from autopilot.mission import CONDITION_COMMANDS, MAX_ITEMS, NAV_COMMANDS, Cmd, 
 __all__ = ["MissionRunner", "Leg", "MissionWalkError", "MAX_RUN", "MIN_LEG_M"]
 
 MAX_RUN = 16  # waypoints per path
+WP_HISTORY = 6  # waypoints passed that a resume may rewind through (AP_Mission's history)
 MIN_LEG_M = 1.0  # a waypoint this close to the previous point is reached with it
 LOITER_CAPTURE_M = 30.0
 MIN_LOITER_RADIUS_M = 50.0
@@ -66,6 +74,7 @@ ALT_REACHED_M = 5.0  # a loiter to an altitude, a change of altitude "either way
 HEADING_LINED_UP_RAD = math.radians(10.0)  # a loiter's heading exit, as ArduPlane's
 COURSE_LEG_M = 100_000.0  # NAV_CONTINUE_AND_CHANGE_ALT: the course flown on, far ahead
 JUMPS = {Cmd.DO_JUMP, Cmd.DO_JUMP_TAG}
+MARK_EARLY_M = 1.0  # a waypoint is reached this far before its mark (and its finish line)
 
 
 class MissionWalkError(RuntimeError):
@@ -124,10 +133,20 @@ class MissionRunner:
         self.do_index = 0
         self._gate_since_us: int | None = None
         self.last_point: tuple[int, tuple[float, float]] | None = None  # (NAV seq, where it ended)
+        # DO_SET_RESUME_REPEAT_DIST: the distance rewound on resuming, where the mission was left,
+        # and the waypoint flown to a rewound point instead of its own until it is reached
+        self.repeat_dist_m = 0.0
+        self.exit_ne: tuple[float, float] | None = None
+        self.resume: tuple[int, tuple[float, float]] | None = None
+        self.passed: deque[int] = deque(maxlen=WP_HISTORY)  # the waypoints passed, oldest first
 
     def _reach(self, seq: int) -> None:
         self.reached.append(seq)
         self.history.append(seq)
+        if self.resume is not None and self.resume[0] == seq:
+            self.resume = None  # the rewound point reached: the mission goes on as planned
+        elif 0 < seq < len(self.mission.items) and self.mission.items[seq].command == Cmd.NAV_WAYPOINT:
+            self.passed.append(seq)
 
     def __len__(self) -> int:
         return len(self.mission)
@@ -155,6 +174,7 @@ class MissionRunner:
         self.jump_counts.clear()
         self.leg = None
         self.nav_index = self.last_point = None
+        self._forget_resume()
         return True
 
     def set_current(self, seq: int) -> bool:
@@ -163,7 +183,51 @@ class MissionRunner:
         self.index = max(seq, 1) if len(self.mission) > 1 else 0
         self.leg = None
         self.nav_index = self.last_point = None
+        self._forget_resume(keep_distance=True)
         return True
+
+    def _forget_resume(self, keep_distance: bool = False) -> None:
+        """A new mission (its repeat distance too) or a new current item: nothing to rewind along."""
+        if not keep_distance:
+            self.repeat_dist_m = 0.0
+        self.exit_ne, self.resume = None, None
+        self.passed.clear()
+
+    # --- DO_SET_RESUME_REPEAT_DIST ------------------------------------------------------------
+    def left_at(self, here_ne: tuple[float, float]) -> None:
+        """AUTO was left here, the mission unfinished: where a rewind on resuming counts from."""
+        if self.started and not self.complete:
+            self.exit_ne = here_ne
+
+    def rewind(self, here_ne: tuple[float, float], item_ne: NeFn) -> None:
+        """Resuming (AUTO entered again): with a repeat distance set, fly on from the point that
+        far back along the route flown, as AP_Mission's: back from where AUTO was left through
+        the waypoints passed (the last WP_HISTORY), the point on the leg it falls in, or the
+        oldest waypoint remembered when the distance is longer. The mission goes on from the
+        waypoint behind that point (flown to the point, reached there), so the legs after it
+        are flown again with their DO items. A rewind not yet flown to is kept as it was."""
+        if self.repeat_dist_m <= 0 or self.exit_ne is None or not self.passed or self.resume is not None:
+            return
+        left = self.repeat_dist_m
+        ahead = self.exit_ne
+        items = self.mission.items
+        seq, point = self.passed[0], item_ne(items[self.passed[0]])
+        for k in reversed(self.passed):
+            wp = item_ne(items[k])
+            leg = math.dist(ahead, wp)
+            if leg >= left:
+                f = left / leg if leg > 0 else 0.0
+                seq, point = k, (ahead[0] + (wp[0] - ahead[0]) * f, ahead[1] + (wp[1] - ahead[1]) * f)
+                break
+            left -= leg
+            ahead = wp
+        self.exit_ne = None
+        self.resume = (seq, point)
+        self.index = seq
+        self.leg = None
+        self.nav_index = None
+        self.last_point = (seq - 1, here_ne)  # the leg to the rewound point starts where the aircraft is
+        self.passed.clear()
 
     # --- items to paths ----------------------------------------------------------------------
     def next_leg(
@@ -237,6 +301,8 @@ class MissionRunner:
     ) -> Leg | None:
         c, seq = item.command, self.index
         if c == Cmd.NAV_RETURN_TO_LAUNCH:
+            if not self.history or self.history[-1] != seq:
+                self._reach(seq)  # the mission hands the aircraft to RTL: the item is done, said once
             return Leg("rtl", reason="mission RTL")
         if c == Cmd.NAV_TAKEOFF:
             return Leg("takeoff", None, alt_rel(item), [seq], [], item)
@@ -374,7 +440,7 @@ class MissionRunner:
         j = self.index
         passby_end: tuple[float, float] | None = None  # the point p3 metres past the run's last waypoint
         while j < len(items) and items[j].command == Cmd.NAV_WAYPOINT and len(points) <= MAX_RUN:
-            p = item_ne(items[j])
+            p = self.resume[1] if self.resume is not None and self.resume[0] == j else item_ne(items[j])
             if math.dist(p, points[-1]) < MIN_LEG_M:
                 seq_points.append((j, len(points) - 1))
                 j += 1
@@ -442,7 +508,7 @@ class MissionRunner:
             return True
         if leg.kind == "waypoints":
             while leg.seqs and (
-                reference_t >= leg.marks[0] - 1.0
+                (reference_t >= leg.marks[0] - MARK_EARLY_M and _past_finish_line(leg, flight.here_ne))
                 or (leg.accept_m[0] > 0 and math.dist(flight.here_ne, leg.points[0]) <= leg.accept_m[0])
             ):
                 seq = leg.seqs.pop(0)
@@ -479,12 +545,12 @@ class MissionRunner:
         self, item: MissionItem, leg: Leg, track_error_m: float, now_us: int, flight: Flight, loiter_radius_m: float
     ) -> bool:
         """The loiter's own end: its time or turns on the circle, or its altitude (NAV_LOITER_UNLIM: never)."""
-        if item.command == Cmd.NAV_LOITER_TO_ALT:
-            return leg.alt_rel_m is not None and abs(flight.alt_rel_m - leg.alt_rel_m) <= ALT_REACHED_M
         if abs(track_error_m) > LOITER_CAPTURE_M and self._loiter_started_us is None:
-            return False
+            return False  # not on the circle yet (a loiter to an altitude too, as ArduPlane's)
         if self._loiter_started_us is None:
             self._loiter_started_us = now_us
+        if item.command == Cmd.NAV_LOITER_TO_ALT:
+            return leg.alt_rel_m is not None and abs(flight.alt_rel_m - leg.alt_rel_m) <= ALT_REACHED_M
         elapsed_s = (now_us - self._loiter_started_us) * 1e-6
         if item.command == Cmd.NAV_LOITER_TIME:
             return elapsed_s >= item.param1
@@ -515,6 +581,16 @@ class MissionRunner:
             if items[k].command in NAV_COMMANDS:
                 return items[k] if items[k].has_position else None
         return None
+
+
+def _past_finish_line(leg: Leg, here_ne: tuple[float, float]) -> bool:
+    """ArduPlane's finish line: the aircraft itself (not the guidance law's reference point,
+    which may run ahead of it) has crossed the line through the next waypoint's mark square
+    to the path there, within MARK_EARLY_M."""
+    assert leg.path is not None
+    p = leg.path.at(leg.marks[0])
+    along = (here_ne[0] - p.north_m) * math.cos(p.tangent_rad) + (here_ne[1] - p.east_m) * math.sin(p.tangent_rad)
+    return along >= -MARK_EARLY_M
 
 
 def _altitude_reached(kind: float, alt_m: float, target_m: float) -> bool:
