@@ -131,12 +131,13 @@ def test_a_built_wheel_flies_sitl_from_a_fresh_venv_outside_the_checkout(tmp_pat
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     py = venv / "bin" / "python"
+    # nothing of the checkout on the path: pip would take a source tree there for the installed package
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     subprocess.run(
-        [str(py), "-m", "pip", "install", "-q", f"{wheel}[sitl]"], check=True, capture_output=True, timeout=600
+        [str(py), "-m", "pip", "install", "-q", f"{wheel}[sitl]"], check=True, capture_output=True, timeout=600, env=env
     )
     away = tmp_path / "elsewhere"
     away.mkdir()
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     minave = str(venv / "bin" / "minave")
     flight = subprocess.run(
         [
