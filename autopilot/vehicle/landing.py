@@ -8,7 +8,11 @@ the glide slope from the start's altitude to the land point's. The stages:
 
 * **NORMAL**: toward the land point at the cruise airspeed; **APPROACH** once lined up
   (within 10 degrees of the line's bearing and 5 m of it) or past half the leg: the airspeed
-  demand becomes TECS_LAND_ARSPD (-1: halfway between ARSPD_MIN and TRIM_ARSPD).
+  demand becomes TECS_LAND_ARSPD (-1: halfway between ARSPD_MIN and TRIM_ARSPD), raised by
+  LAND_WIND_COMP of the head wind along the approach up to TRIM_ARSPD. The flare starts at a
+  fixed point on the slope and, the throttle cut, lasts about as long in any wind: in a head
+  wind at the bare approach airspeed its ground speed, and so the ground it covers, shrinks
+  and the aircraft comes down short; the added airspeed gives it back ground speed and energy.
 * **FINAL** (the flare) at LAND_FLARE_ALT above the land point, or LAND_FLARE_SEC from it at
   the sink of the moment past half the leg, or past the land point: the throttle is cut, the
   roll held within LEVEL_ROLL_LIMIT, and the pitch demand turns up while the aircraft sinks
@@ -46,6 +50,7 @@ PARAMS = (
     ParamSpec("LAND_DISARMDELAY", 20.0, 0.0, 127.0, "s", "disarm this long after the landing stops flying (0: never)"),
     ParamSpec("LAND_ABORT_THR", 0, 0, 1, "", "1: the throttle stick above 90 % aborts a landing", integer=True),
     ParamSpec("TECS_LAND_ARSPD", -1.0, -1.0, 30.0, "m/s", "approach airspeed (-1: between ARSPD_MIN and TRIM_ARSPD)"),
+    ParamSpec("LAND_WIND_COMP", 50, 0, 100, "%", "share of the head wind added to the approach airspeed", integer=True),
     ParamSpec("TECS_LAND_SINK", 0.25, 0.0, 2.0, "m/s", "sink rate held in the flare"),
     ParamSpec("TECS_LAND_PMAX", 10.0, 0.0, 30.0, "deg", "pitch limit in the flare"),
     ParamSpec(
@@ -124,10 +129,16 @@ class Landing:
         return dn * c + de * s, -dn * s + de * c
 
     def land_airspeed(self) -> float:
+        """TECS_LAND_ARSPD raised by LAND_WIND_COMP of the head wind along the approach, never
+        above the cruise airspeed (ArduPlane's ``type_slope_get_target_airspeed_cm``)."""
         p = self.v.params
         if p["TECS_LAND_ARSPD"] >= 0.0:
-            return min(max(p["TECS_LAND_ARSPD"], p["ARSPD_MIN"]), p["ARSPD_MAX"])
-        return (p["ARSPD_MIN"] + p["TRIM_ARSPD"]) / 2.0
+            base = min(max(p["TECS_LAND_ARSPD"], p["ARSPD_MIN"]), p["ARSPD_MAX"])
+        else:
+            base = (p["ARSPD_MIN"] + p["TRIM_ARSPD"]) / 2.0
+        wn, we = self.v.nav.wind_ne_mps
+        head_wind = max(-(wn * math.cos(self.bearing_rad) + we * math.sin(self.bearing_rad)), 0.0)
+        return max(base, min(base + 0.01 * p["LAND_WIND_COMP"] * head_wind, p["TRIM_ARSPD"]))
 
     def go_around(self, alt_rel_m: float | None) -> tuple[bool, str]:
         if self.stage == Stage.ABORT:

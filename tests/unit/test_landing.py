@@ -93,6 +93,24 @@ def test_a_landing_flies_its_stages_touches_down_on_the_belly_slides_to_rest_and
     assert any("Flare" in text for _, _, text in v.event_log)
 
 
+def test_a_head_wind_on_final_raises_the_approach_airspeed_and_the_touchdown_stays_near_the_point():
+    """LAND_WIND_COMP: half the 6 m/s head wind on the approach, up to TRIM_ARSPD; without it
+    the flare, short of ground speed, comes down over 45 m short of the land point."""
+    h = in_the_air()
+    v, p = h.vehicle, h.vehicle.params
+    h.world.wind_ne_mps = (-6.0, 0.0)  # from the north: a head wind on the approach north
+    v.load_mission(land_mission(h))
+    run_to_stage(h, Stage.APPROACH, 300.0)
+    assert h.run_until(lambda: abs(v.nav.wind_ne_mps[0] + 6.0) < 0.5, 60.0)
+    h.run(1.0)
+    base = (p["ARSPD_MIN"] + p["TRIM_ARSPD"]) / 2.0
+    assert v.demands.airspeed_mps == pytest.approx(min(base + 0.5 * -v.nav.wind_ne_mps[0], p["TRIM_ARSPD"]))
+    assert v.demands.airspeed_mps > base
+    assert h.run_until(lambda: h.world.touchdown is not None, 300.0)
+    north, east, sink, _ = h.world.touchdown
+    assert -40.0 <= north <= 40.0 and abs(east) <= 5.0 and sink <= 1.5, h.world.touchdown
+
+
 def test_without_land_disarmdelay_the_aircraft_stays_armed_on_the_ground():
     h = in_the_air({"LAND_DISARMDELAY": 0.0})
     h.vehicle.load_mission(land_mission(h))
