@@ -4,7 +4,8 @@
     [launch] kind (hand|catapult|bungee) accel_mps2 duration_s pitch_deg height_m
              trigger (armed|servo) after_s servo_channel bad (none|slow|nose_down)   (sitl.sim.launch)
     [landing] go_around_below_m (on the approach, below this height, the ground station sends
-             MAV_CMD_DO_GO_AROUND once; 0: never)
+             MAV_CMD_DO_GO_AROUND once; 0: never) after_disarm_s (the run goes on this long
+             after the disarm on the ground; 0: it ends there)
     [[mission.item]] command (a MAV_CMD name without the prefix) north_m east_m alt_m p1 p2 p3 p4
     [path]   type + that type's fields (autopilot.guidance.paths.path_from_spec)
     [wind]   speed_mps from_deg turbulence (none|light|moderate|severe) gust_mps gust_every_s
@@ -76,6 +77,7 @@ class Scenario:
     terrain_m: float = 0.0
     launch: LaunchSpec | None = None
     go_around_below_m: float = 0.0
+    after_disarm_s: float = 0.0
     mission: tuple[MissionStep, ...] = ()
     wind_speed_mps: float = 0.0
     wind_from_deg: float = 0.0
@@ -170,7 +172,7 @@ _SCHEMA: dict[str, dict[str, tuple[type, float | None, float | None]]] = {
         "gust_every_s": (float, 2.0, 600.0),
     },
     "run": {"duration_s": (float, 1.0, 7200.0), "seed": (int, 0, 2**31 - 1), "law": (str, None, None)},
-    "landing": {"go_around_below_m": (float, 0.0, 100.0)},
+    "landing": {"go_around_below_m": (float, 0.0, 100.0), "after_disarm_s": (float, 0.0, 600.0)},
     "sensors": {"noise": (bool, None, None), "rc_receiver": (bool, None, None)},
     "battery": {
         "capacity_mah": (float, 10.0, 50_000.0),
@@ -208,6 +210,7 @@ KEY_HELP: dict[str, dict[str, str]] = {
     },
     "landing": {
         "go_around_below_m": "on the approach below this height the ground station sends DO_GO_AROUND once (0: never)",
+        "after_disarm_s": "the run goes on this long after the disarm on the ground (0: it ends at the disarm)",
     },
     "sensors": {
         "noise": "add the sensor models' noise and biases (false: perfect sensors)",
@@ -246,7 +249,7 @@ _FIELD_OF: dict[str, dict[str, str]] = {
         "gust_every_s": "gust_every_s",
     },
     "run": {"duration_s": "duration_s", "seed": "seed", "law": "law"},
-    "landing": {"go_around_below_m": "go_around_below_m"},
+    "landing": {"go_around_below_m": "go_around_below_m", "after_disarm_s": "after_disarm_s"},
     "sensors": {"noise": "noise", "rc_receiver": "rc_receiver"},
     "battery": {
         "capacity_mah": "battery_capacity_mah",

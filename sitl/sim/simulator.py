@@ -15,7 +15,8 @@ Faults from the scenario are applied here, on the bus or in the sensor models, n
 the daemon. A ground start rests on the belly contacts until its launcher (``sitl.sim.launch``)
 fires: after the arming the daemon reports on its MAVLink link to the simulator
 (``sitl.sim.vehicle_watch``), or on a servo channel of the reply; the run ends early once the
-daemon reports itself disarmed on the ground after flying. The truth trajectory is logged per
+daemon reports itself disarmed on the ground after flying (``[landing] after_disarm_s`` later
+where the scenario says). The truth trajectory is logged per
 frame for the report and its SHA-256.
 """
 
@@ -656,7 +657,11 @@ def run_simulator(opts: SimulatorOptions) -> int:
         watch = VehicleWatch(watch_sock, go_around_below_m=scenario.go_around_below_m)
 
     def stop_when() -> bool:
-        return stop_file.exists() or (watch is not None and watch.finished)
+        """The stop file, or the disarm on the ground ``[landing] after_disarm_s`` ago."""
+        if stop_file.exists():
+            return True
+        done_s = watch.finished_s if watch is not None else None
+        return done_s is not None and sim.truth.t_s - done_s >= scenario.after_disarm_s
 
     path = path_from_spec(scenario.path)
     hint = [None]

@@ -360,3 +360,101 @@ duration_s = 30.0
         if t > 170.0
     ]
     assert max(late) < 10.0, f"still {max(late):.0f} m off the circle after the outage"
+
+
+LAND_SEQ = 6  # the circuit's NAV_LAND (home 0, takeoff 1, four waypoints)
+KILL_BELOW_M = 25.0  # on final: below this height over the approach, in the landing stage
+WATCH_AFTER_DISARM_S = 25.0  # the run goes on this long past the disarm: no kill, no restart
+
+
+def test_a_kill_9_on_final_resumes_the_landing_touches_down_in_the_box_and_disarms_for_good(tmp_path):
+    """kill -9 of the daemon on the circuit's final (below 25 m, landing): the restarted daemon
+    resumes armed in AUTO on the NAV_LAND, flares, touches down in the bench's box and disarms;
+    25 s on the supervisor has neither killed nor restarted it again."""
+    from dataclasses import replace
+
+    from sitl.runners.landing import landing_ok
+    from sitl.sim.scenario import load_scenario
+
+    scenario = tmp_path / "circuit_kill.toml"
+    scenario.write_text(replace(load_scenario("circuit"), after_disarm_s=WATCH_AFTER_DISARM_S).to_toml())
+    out = tmp_path / "run"
+    gcs_port = free_udp_port()
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
+    command = ("--scenario", str(scenario), "--out", str(out), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--no-report")
+    proc = subprocess.Popen(
+        sitl_command(*command),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        hb = recv(conn, "HEARTBEAT", 60, lambda m: m.custom_mode == AUTO and m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        assert hb is not None, "never armed in AUTO"
+        seq = None
+        before = None
+        for _, msg in received(conn, 300.0, ["MISSION_CURRENT", "GLOBAL_POSITION_INT"]):
+            if msg.get_type() == "MISSION_CURRENT":
+                seq = msg.seq
+            elif seq == LAND_SEQ and 5.0 < msg.relative_alt / 1000.0 < KILL_BELOW_M:
+                before = msg
+                break
+        assert before is not None, f"never below {KILL_BELOW_M:g} m on the landing"
+        state_file = Path(tomllib.loads((out / "daemon.toml").read_text())["vehicle"]["state_file"])
+        boot_s = time.clock_gettime(time.CLOCK_BOOTTIME)
+        assert wait_for(lambda: json.loads(state_file.read_text())["saved_boot_s"] > boot_s, 5.0), "no state saved"
+        old_pid = int((out / "daemon.pid").read_text())
+        os.kill(old_pid, signal.SIGKILL)
+        killed = time.monotonic()
+        drain(conn)
+        statustexts: list[str] = []
+        back_s = disarmed = pid_at_disarm = None
+        heartbeats: list[float] = []
+        resumed_on: set[int] = set()
+        armed_modes: set[int] = set()
+        kinds = ["STATUSTEXT", "HEARTBEAT", "MISSION_CURRENT"]
+        for wall, msg in received(conn, 180.0, kinds):
+            kind = msg.get_type()
+            if kind == "STATUSTEXT":
+                statustexts.append(msg.text)
+            elif kind == "HEARTBEAT" and msg.type == M.MAV_TYPE_FIXED_WING:
+                armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+                if back_s is None and armed:
+                    back_s = wall - killed
+                if back_s is not None and armed:
+                    armed_modes.add(msg.custom_mode)
+                if back_s is not None and not armed and disarmed is None:
+                    disarmed, pid_at_disarm = wall, int((out / "daemon.pid").read_text())
+                heartbeats.append(wall)
+            elif kind == "MISSION_CURRENT" and back_s is not None and disarmed is None:
+                resumed_on.add(msg.seq)
+            if proc.poll() is not None:
+                break
+        assert back_s is not None and back_s <= 3.0, f"no armed heartbeat within 3 s of the kill ({back_s})"
+        assert any(t.startswith(f"WDG: resumed armed AUTO WP {LAND_SEQ}") for t in statustexts), statustexts
+        assert armed_modes == {AUTO} and resumed_on == {LAND_SEQ}, (armed_modes, resumed_on)
+        assert any(t.startswith("Flare") for t in statustexts) and "Auto disarmed" in statustexts, statustexts
+        assert disarmed is not None, "never disarmed after the restart"
+        after = [w for w in heartbeats if w >= disarmed]
+        gap_s = max(b - a for a, b in zip(after, after[1:], strict=False))
+        assert after[-1] - disarmed >= 20.0 and gap_s < 2.5, f"heard {after[-1] - disarmed:.0f} s past the disarm"
+        assert proc.wait(timeout=60) == 0, proc.stderr.read()[-2000:]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        conn.close()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["completed"] and metrics["daemon_restarts"] == 1, metrics
+    assert int((out / "daemon.pid").read_text()) == pid_at_disarm != old_pid  # no restart after the disarm
+    assert landing_ok(metrics) and metrics["disarm_after_touchdown_s"] is not None, metrics
+    print(
+        f"kill -9 at {before.relative_alt / 1000.0:.0f} m on final: back armed {back_s:.2f} s after; touchdown "
+        f"{metrics['touchdown_along_m']:+.1f} m along, {metrics['touchdown_across_m']:+.1f} m across, sink "
+        f"{metrics['touchdown_sink_mps']:.2f} m/s; heard {after[-1] - disarmed:.0f} s past the disarm, no restart"
+    )
