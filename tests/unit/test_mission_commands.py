@@ -371,8 +371,10 @@ def test_a_mixed_mission_reports_every_item_reached_in_the_order_it_ran(tmp_path
         g.close()
 
 
-# --- DO_GO_AROUND: where an aborted landing resumes ---------------------------------------------------
-def test_a_go_around_resumes_at_the_missions_do_go_around_before_its_do_land_start():
+# --- DO_GO_AROUND: the planned abort sequence ----------------------------------------------------------
+def test_a_go_around_jumps_at_once_to_the_missions_do_go_around_before_its_do_land_start():
+    """ArduPlane's trigger_land_abort: a mission item DO_GO_AROUND (accepted at upload) is where
+    the abort sequence starts; the go-around flies it at once, not the landing's own climb."""
     from autopilot.vehicle.landing import Stage
     from tests.unit.test_landing import in_the_air, landing_of, run_to_stage
     from tests.unit.test_vehicle import wp
@@ -383,15 +385,17 @@ def test_a_go_around_resumes_at_the_missions_do_go_around_before_its_do_land_sta
         home_item(),
         MissionItem(1, Cmd.DO_LAND_START, Frame.MISSION),
         wp(h, 2, -900.0, 0.0, 30.0),
-        MissionItem(3, Cmd.DO_GO_AROUND, Frame.MISSION, 40.0),
-        wp(h, 4, -500.0, 0.0, 30.0),
-        wp(h, 5, 0.0, 0.0, 0.0, Cmd.NAV_LAND, param1=40.0),
+        wp(h, 3, 0.0, 0.0, 0.0, Cmd.NAV_LAND, param1=40.0),
+        MissionItem(4, Cmd.DO_GO_AROUND, Frame.MISSION),
+        wp(h, 5, 800.0, 0.0, 50.0),  # the planned climb-out, on past the strip
     ]
     v.load_mission(Mission.from_items(items))
     run_to_stage(h, Stage.APPROACH, 200.0)
-    assert v.go_around(None)[0]
-    assert h.run_until(lambda: landing_of(h) is None, 60.0)
-    assert v.missions.index == 3
+    assert v.go_around(None) == (True, "abort sequence")
+    assert landing_of(h) is None and v.missions.index == 4 and "Landing abort sequence start" in h.events
+    h.run(0.5)
+    assert v.missions.index == 5 and landing_of(h) is None and v.demands.alt_rel_m == pytest.approx(50.0)
+    assert v.go_around(None) == (False, "not landing")
 
 
 # --- servo and relay items on the board's outputs -------------------------------------------------------

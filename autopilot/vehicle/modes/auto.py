@@ -6,9 +6,11 @@ path flown to its end becomes LOITER there. A NAV_TAKEOFF leg is a takeoff
 (``vehicle.takeoff``) to the item's altitude at a pitch of at least its param1; done, the
 item is reached and the walk goes on from where the aircraft is (no cross-track to the
 next leg, as ArduPlane clears it). A NAV_LAND leg is a landing (``vehicle.landing``) from the
-previous waypoint (or from here); a go-around's climb done, the mission goes on at the
-nearest DO_GO_AROUND item, else the nearest DO_LAND_START, else at the NAV item before the
-landing. The current NAV item's DO items run each cycle (``MissionRunner.run_dos``) through
+previous waypoint (or from here). A go-around (MAV_CMD_DO_GO_AROUND, LAND_ABORT_THR) in a
+mission with a DO_GO_AROUND item jumps to the nearest one at once, the planned abort sequence
+("Landing abort sequence start", ArduPlane's ``trigger_land_abort``); without one the landing
+climbs out (``Stage.ABORT``) and, the climb done, the mission goes on at the nearest
+DO_LAND_START, else at the NAV item before the landing. The current NAV item's DO items run each cycle (``MissionRunner.run_dos``) through
 ``mission_commands.run_do``; a NAV_DELAY leg waits with the throttle shut."""
 
 from __future__ import annotations
@@ -84,9 +86,19 @@ class AutoMode(FlightMode):
         return self.takeoff is not None
 
     def go_around(self, alt_rel_m: float | None) -> tuple[bool, str]:
-        if self.landing is None:
+        v, landing = self.v, self.landing
+        if landing is None:
             return False, "not landing"
-        return self.landing.go_around(alt_rel_m)
+        if landing.stage != Stage.ABORT and v.is_flying():
+            seq = v.missions.landing_start(v.here_ne(), self.item_ne, Cmd.DO_GO_AROUND)
+            if seq is not None:
+                self.landing = self.landing_leg = None
+                v.demands.throttle = v.demands.pitch_min_rad = None
+                v.missions.set_current(seq)
+                v.drop_path()
+                v.say(Severity.INFO, "Landing abort sequence start")
+                return True, "abort sequence"
+        return landing.go_around(alt_rel_m)
 
     def start_landing_sequence(self, text: str, reason: ModeReason) -> tuple[bool, str]:
         """AUTO from the nearest DO_LAND_START ("Landing sequence start"); a landing flown
@@ -116,14 +128,14 @@ class AutoMode(FlightMode):
             and landing.stage != Stage.ABORT
             and rc.stick_value(ch, v.params, "THROTTLE") > ABORT_THROTTLE_STICK
         ):
-            landing.go_around(None)
+            self.go_around(None)
+            if self.landing is None:
+                return  # the abort sequence flies from the next cycle
         landing.update(now_us, dt)
         if landing.aborted:
             self.landing = self.landing_leg = None
             runner = v.missions
-            resume = runner.landing_start(v.here_ne(), self.item_ne, Cmd.DO_GO_AROUND)
-            if resume is None:
-                resume = runner.landing_start(v.here_ne(), self.item_ne)
+            resume = runner.landing_start(v.here_ne(), self.item_ne)
             if resume is None:
                 resume = runner.previous_nav_index()
             runner.set_current(resume if resume is not None else 1)
