@@ -10,8 +10,9 @@ previous waypoint (or from here). A go-around (MAV_CMD_DO_GO_AROUND, LAND_ABORT_
 mission with a DO_GO_AROUND item jumps to the nearest one at once, the planned abort sequence
 ("Landing abort sequence start", ArduPlane's ``trigger_land_abort``); without one the landing
 climbs out (``Stage.ABORT``) and, the climb done, the mission goes on at the nearest
-DO_LAND_START, else at the NAV item before the landing. The current NAV item's DO items run each cycle (``MissionRunner.run_dos``) through
-``mission_commands.run_do``; a NAV_DELAY leg waits with the throttle shut."""
+DO_LAND_START, else at the NAV item before the landing. The current NAV item's DO items run
+each cycle (``MissionRunner.run_dos``) through ``mission_commands.run_do``; a NAV_DELAY leg
+waits with the throttle shut."""
 
 from __future__ import annotations
 
