@@ -101,6 +101,8 @@ BAD = [
     (["bench", "landing", "--runs", "0"], "--runs"),
     (["bench", "landing", "--out", "{noise}"], "--out"),
     (["bench", "landing", "--json", "{noise}/x.json"], "--json"),
+    (["bench", "survey", "--runs", "0"], "--runs"),
+    (["bench", "survey", "--seed", "x"], "--seed"),
     (["bench", "faults", "--json"], "--json"),
     (["bench", "airframe", "--bogus"], "unrecognized"),
     (["bench", "link", "--bogus"], "unrecognized"),
