@@ -47,6 +47,22 @@ def _bench_landing(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_campaign(args: argparse.Namespace) -> int:
+    from sitl.benches.campaign import run_bench
+    from sitl.runners.progress import progress
+
+    out = Path(args.out)
+    summary, rows = run_bench(args.runs, args.workers, out, args.seed, not args.no_estimator, progress)
+    for source in ("truth", "estimator"):
+        for path, laws in summary.get(source, {}).items():
+            for law, figures in laws.items():
+                cells = "  ".join(f"{k} {v}" for k, v in figures.items())
+                print(f"{source:9} {path:12} {law:8}  {cells}")
+    _write_json(args.json, summary)
+    _write_json(str(out / "campaign_runs.json"), rows)
+    return 0
+
+
 def _bench_sitl(args: argparse.Namespace) -> int:
     from sitl.benches.runtime import bench_sitl
 
@@ -771,6 +787,16 @@ def build_parser() -> argparse.ArgumentParser:
     bland.add_argument("--seed", type=seed, default=1, help="the first run's seed (the wind, the throw)")
     bland.add_argument("--out", type=folder, default="runs/bench_landing", help="the runs' folders and touchdowns.png")
     bland.set_defaults(func=_bench_landing)
+    bc = bsub.add_parser(
+        "campaign", help="Lyapunov and NPFG on the four paths, same seeds: start, wind, elevation varied (6-DoF)"
+    )
+    _json_argument(bc, "campaign")
+    bc.add_argument("--runs", type=count, default=64, help="flights per path and law")
+    bc.add_argument("--workers", type=count, default=2, help="flights at once")
+    bc.add_argument("--seed", type=seed, default=1, help="the first run's seed")
+    bc.add_argument("--no-estimator", action="store_true", help="fly on truth only (not the estimator-on campaign)")
+    bc.add_argument("--out", type=folder, default="runs/bench_campaign", help="the runs' folders")
+    bc.set_defaults(func=_bench_campaign)
     bs = bsub.add_parser("sitl", help="JSBSim, sensors + codec, UDP bus speeds")
     _json_argument(bs, "sitl")
     bs.add_argument("--seconds", type=positive, default=60.0, help="sim seconds per stage")

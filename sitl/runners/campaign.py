@@ -31,17 +31,18 @@ WIND_MAX_MPS = 10.0  # the strongest steady wind a varied run draws by default
 ELEVATION_MAX_M = 3000.0  # the highest field a varied run draws: thin air (JSBSim's atmosphere)
 TURBULENCE = ("light", "moderate")  # what a varied turbulence draws
 VARIED = ("start", "wind", "turbulence", "elevation")
+# an open path's varied start is drawn again (up to START_DRAWS times, then the scenario's own)
+# until the nearest path point lies within the path's first START_SHARE: the particle starts
+# at the nearest point, and a start beside a box's last leg flew only its last 50 m
+START_SHARE = 0.25
+START_DRAWS = 20
 
 
 def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX_MPS) -> Scenario:
     rng = random.Random(seed)
     changes: dict = {"seed": seed}
     if "start" in what:
-        changes.update(
-            north_m=sc.north_m + rng.uniform(-200, 200),
-            east_m=sc.east_m + rng.uniform(-300, 300),
-            heading_deg=rng.uniform(-180, 180),
-        )
+        changes.update(_start(sc, rng))
     if "wind" in what:
         changes.update(wind_speed_mps=rng.uniform(0.0, wind_max_mps), wind_from_deg=rng.uniform(0, 360))
     if "turbulence" in what:
@@ -49,6 +50,25 @@ def vary(sc: Scenario, seed: int, what: set[str], wind_max_mps: float = WIND_MAX
     if "elevation" in what:  # the field's altitude; the path and the height above it unchanged
         changes.update(terrain_m=rng.uniform(0.0, ELEVATION_MAX_M))
     return replace(sc, **changes)
+
+
+def _start(sc: Scenario, rng: random.Random) -> dict:
+    """A start 200 m north or south and 300 m east or west of the scenario's, any heading; on an
+    open path one whose nearest path point lies in the path's first START_SHARE."""
+    from autopilot.guidance.paths import path_from_spec
+
+    path = path_from_spec(sc.path) if sc.path else None
+    north, east = sc.north_m, sc.east_m
+    for _ in range(START_DRAWS):
+        n, e = sc.north_m + rng.uniform(-200, 200), sc.east_m + rng.uniform(-300, 300)
+        if path is None or path.closed:
+            north, east = n, e
+            break
+        share = (path.nearest(n, e) - path.t_start) / (path.t_end - path.t_start)
+        if share <= START_SHARE:
+            north, east = n, e
+            break
+    return {"north_m": north, "east_m": east, "heading_deg": rng.uniform(-180, 180)}
 
 
 def _fly(args: tuple) -> dict:
