@@ -7,12 +7,21 @@ the same relation, and the simulator's barometer model uses it too.
 
 from __future__ import annotations
 
-__all__ = ["GRAVITY_MPS2", "RHO0_KGPM3", "P0_PA", "AIR_GAS_CONSTANT_J_KG_K", "pressure_altitude_m", "isa_pressure_pa"]
+__all__ = [
+    "GRAVITY_MPS2",
+    "RHO0_KGPM3",
+    "P0_PA",
+    "AIR_GAS_CONSTANT_J_KG_K",
+    "pressure_altitude_m",
+    "isa_pressure_pa",
+    "eas_to_tas",
+]
 
 GRAVITY_MPS2 = 9.80665  # standard gravity
 RHO0_KGPM3 = 1.225  # ISA sea-level air density
 P0_PA = 101325.0  # ISA sea-level pressure
 AIR_GAS_CONSTANT_J_KG_K = 287.05  # specific gas constant of dry air
+MIN_PLAUSIBLE_TEMP_K = 150.0  # a colder reading is not used for the density
 _H_SCALE_M = 44330.0
 _EXPONENT = 5.255
 
@@ -23,3 +32,12 @@ def pressure_altitude_m(pressure_pa: float, sea_level_pa: float = P0_PA) -> floa
 
 def isa_pressure_pa(pressure_alt_m: float, sea_level_pa: float = P0_PA) -> float:
     return sea_level_pa * (1.0 - pressure_alt_m / _H_SCALE_M) ** _EXPONENT
+
+
+def eas_to_tas(pressure_pa: float, temp_c: float) -> float:
+    """True over equivalent airspeed, sqrt(rho0 / rho), with rho = p / (R T). An implausible
+    temperature (below MIN_PLAUSIBLE_TEMP_K) or a non-positive pressure reads as sea level (1)."""
+    t_k = temp_c + 273.15
+    if not (t_k > MIN_PLAUSIBLE_TEMP_K and pressure_pa > 0.0):
+        return 1.0
+    return (RHO0_KGPM3 * AIR_GAS_CONSTANT_J_KG_K * t_k / pressure_pa) ** 0.5

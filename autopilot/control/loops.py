@@ -27,6 +27,23 @@ sink limits; each channel has a proportional path on the energy error, a damping
 its rate, and an integrator. Pitch then goes to elevator through a P + rate loop with the
 coordinated-turn pitch rate (g/V) sin(phi) tan(phi) fed forward.
 
+Slowing without ballooning. A step down in the speed demand (the law slowing into a curve)
+made a kinetic-energy error the throttle alone cannot remove: at idle the airframe loses
+energy only as fast as its drag allows, while the pitch channel, weighting speed and height
+alike (ArduPlane's TECS_SPDWEIGHT 1), turned the whole speed error into a pitch-up. From a
+2800 m field the aircraft climbed 14 m above its demand, then dived it back into speed and
+flew the curve faster than cruise. Of ArduPlane's cases the choice is its own: the demand is
+kept one the throttle can meet (``AP_TECS::_update_speed_demand`` limits the demand's rate to
+half the energy rate of THR_MIN and THR_MAX, from TECS_SINK_MIN and TECS_CLMB_MAX), and the
+weighting stays 1. Weighting speed alone (TECS_SPDWEIGHT 2, ArduPlane's glide and
+underspeed case) gives up height for speed, which this aircraft's 100 m path height cannot
+spare; weighting height alone (0, its no-airspeed case) leaves the speed to the throttle,
+which at idle gives no more than this limit. So the demand V_dem moves toward the target at
+most at c V_dem^2 down (``slowing_per_m``: SPEED_RATE_SHARE of the idle drag at this density,
+which goes as the equivalent airspeed squared) and SPEED_RATE_SHARE g TECS_CLMB_MAX / V up,
+its rate fed forward, and the energy errors are taken against V_dem. The law's speed plan
+reads the same c, so it starts slowing where that deceleration says.
+
 Rudder: a yaw damper around the coordinated-turn yaw rate r = (g/V) sin(phi).
 """
 
@@ -46,6 +63,7 @@ __all__ = [
     "Surfaces",
     "roll_to_aileron",
     "tecs",
+    "slowing_per_m",
     "pitch_to_elevator",
     "coordinate_rudder",
 ]
@@ -71,6 +89,14 @@ PARAMS = (
     ParamSpec("ARSPD_MAX", 24.0, 12.0, 30.0, "m/s", "maximum airspeed demand"),
     ParamSpec("TECS_CLMB_MAX", 3.0, 0.5, 10.0, "m/s", "maximum climb rate"),
     ParamSpec("TECS_SINK_MAX", 3.0, 0.5, 10.0, "m/s", "maximum sink rate"),
+    ParamSpec(
+        "TECS_SINK_MIN",
+        3.0,
+        0.1,
+        10.0,
+        "m/s",
+        "sink rate at THR_MIN and TRIM_ARSPD at sea level: the idle drag (minave bench airframe)",
+    ),
     ParamSpec("TECS_TCONST", 4.0, 1.0, 20.0, "s", "TECS time constant"),
     ParamSpec("TECS_THR_DAMP", 0.5, 0.0, 5.0, "s", "throttle damping on energy rate"),
     ParamSpec("TECS_PTCH_DAMP", 0.3, 0.0, 5.0, "s", "pitch damping on balance rate"),
@@ -97,6 +123,13 @@ PAIRS = (
 )
 
 
+# of the energy rate the throttle makes (idle drag slowing, full thrust speeding up) that the
+# speed demand may use: ArduPlane's TECS rate-limits its demand at 0.5 of it, the other half
+# left to the height loop
+SPEED_RATE_SHARE = 0.5
+SPEED_FIRST_WEIGHT = 2.0  # TECS_SPDWEIGHT while a law slows for a curve: the pitch holds the speed
+
+
 @dataclass(frozen=True, slots=True)
 class ControlGains:
     roll_kp: float
@@ -116,6 +149,7 @@ class ControlGains:
     trim_airspeed: float
     climb_max: float
     sink_max: float
+    sink_min: float
     tconst: float
     thr_damp: float
     pitch_damp: float
@@ -144,6 +178,7 @@ class ControlGains:
             p["TRIM_ARSPD"],
             p["TECS_CLMB_MAX"],
             p["TECS_SINK_MAX"],
+            p["TECS_SINK_MIN"],
             p["TECS_TCONST"],
             p["TECS_THR_DAMP"],
             p["TECS_PTCH_DAMP"],
@@ -164,6 +199,7 @@ class ControlMemory:
     thr_integ: float = 0.0
     seb_integ: float = 0.0
     h_dem: float | None = None
+    v_dem: float = 0.0  # the speed demand, moved toward the target at the rates the airframe makes
     v_dot: float = 0.0
     roll_u: float = 0.0
 
@@ -206,12 +242,16 @@ def tecs(
     accel_x: float,
     pitch: float,
     dt: float,
+    eas2tas: float = 1.0,
+    speed_weight: float = 1.0,
 ) -> tuple[float, float]:
-    """(throttle, pitch demand) for a height and airspeed target."""
+    """(throttle, pitch demand) for a height and a true airspeed target (``eas2tas``: the air's
+    true over equivalent airspeed, for the idle drag in ``slowing_per_m``)."""
     v = max(v, 3.0)
     m.v_dot += _clip(dt / 0.3, 0.0, 1.0) * ((accel_x - GRAVITY_MPS2 * math.sin(pitch)) - m.v_dot)
     if m.h_dem is None:
         m.h_dem = h
+        m.v_dem = v
     m.h_dem += _clip(h_target - m.h_dem, -g.sink_max * dt, g.climb_max * dt)
     h_dot_dem = _clip(
         (m.h_dem - h) / g.tconst
@@ -219,10 +259,15 @@ def tecs(
         -g.sink_max,
         g.climb_max,
     )
-    v_dot_dem = _clip((v_target - v) / g.tconst, -2.0, 2.0)
+    # the speed demand moves toward the target no faster than the airframe's share allows
+    slow_step = slowing_per_m(g, eas2tas) * m.v_dem * m.v_dem * dt
+    fast_step = SPEED_RATE_SHARE * GRAVITY_MPS2 * g.climb_max / v * dt
+    v_dem_step = _clip(v_target - m.v_dem, -slow_step, fast_step)
+    m.v_dem += v_dem_step
+    v_dot_dem = _clip(v_dem_step / dt + (m.v_dem - v) / g.tconst, -2.0, 2.0) if dt > 0 else 0.0
 
     spe_err = GRAVITY_MPS2 * (m.h_dem - h)
-    ske_err = 0.5 * (v_target * v_target - v * v)
+    ske_err = 0.5 * (m.v_dem * m.v_dem - v * v)
     spe_dot_err = GRAVITY_MPS2 * (h_dot_dem - h_dot)
     ske_dot_dem = v * v_dot_dem
     ske_dot_err = ske_dot_dem - v * m.v_dot
@@ -236,14 +281,23 @@ def tecs(
     throttle = throttle_ff + k_thr * (ste_err + (spe_dot_err + ske_dot_err) * g.thr_damp) + m.thr_integ
     throttle = _clip(throttle, g.thr_min, g.thr_max)
 
-    seb_err = spe_err - ske_err
-    seb_dot_err = spe_dot_err - ske_dot_err
+    height_weight = 2.0 - speed_weight
+    seb_err = height_weight * spe_err - speed_weight * ske_err
+    seb_dot_err = height_weight * spe_dot_err - speed_weight * ske_dot_err
     gain_inv = v * g.tconst * GRAVITY_MPS2
     m.seb_integ = _clip(m.seb_integ + seb_err * g.integ * dt / gain_inv, -g.pitch_lim_rad, g.pitch_lim_rad)
-    seb_dot_dem = GRAVITY_MPS2 * h_dot_dem - ske_dot_dem
+    seb_dot_dem = height_weight * GRAVITY_MPS2 * h_dot_dem - speed_weight * ske_dot_dem
     pitch_dem = (seb_err + (seb_dot_err * g.pitch_damp + seb_dot_dem) * g.tconst) / gain_inv
     pitch_dem = _clip(pitch_dem + m.seb_integ, -g.pitch_lim_rad, g.pitch_lim_rad)
     return throttle, pitch_dem
+
+
+def slowing_per_m(g: ControlGains, eas2tas: float = 1.0) -> float:
+    """c in dV/dt = -c V^2: the deceleration TECS asks of the airspeed V, SPEED_RATE_SHARE of
+    the idle drag. Drag goes as the dynamic pressure, rho V^2 = rho0 V_eas^2; TECS_SINK_MIN
+    at TRIM_ARSPD at sea level is its measure (the drag deceleration there is g sink / V)."""
+    v = g.trim_airspeed
+    return SPEED_RATE_SHARE * GRAVITY_MPS2 * g.sink_min / (v * v * v * eas2tas * eas2tas)
 
 
 def pitch_to_elevator(

@@ -48,7 +48,7 @@ import math
 from autopilot.estimation.state import NavState
 from autopilot.estimation.wind import WIND_SETTLED_S
 from autopilot.params import ParamRegistry, ParamSpec
-from hal.atmosphere import AIR_GAS_CONSTANT_J_KG_K, RHO0_KGPM3
+from hal.atmosphere import eas_to_tas
 from hal.contracts import AirspeedSample, BaroSample
 
 __all__ = ["AirDataFilter", "PARAMS", "MAX_SAMPLE_GAP_S"]
@@ -57,7 +57,6 @@ MAX_SAMPLE_GAP_S = 0.5  # a longer gap between two samples is not integrated
 BARO_TRIM_GAIN = 0.002  # per fix: how fast the baro offset trims toward the GPS altitude
 BARO_LPF_K = 0.2  # per sample: barometric altitude filter
 CLIMB_LPF_K = 0.1  # per sample: climb-rate filter
-MIN_PLAUSIBLE_TEMP_K = 150.0  # a colder reading is not used for the density
 AIRSPEED_LPF_K = 0.5  # per sample: airspeed filter
 MIN_PLAUSIBLE_PRESSURE_PA = 30000.0  # about 9 km: far above this airframe's ceiling
 MAX_PLAUSIBLE_PRESSURE_PA = 110000.0  # above the highest sea-level pressure recorded (108.4 kPa)
@@ -192,9 +191,7 @@ class AirDataFilter:
     def on_airspeed(self, a: AirspeedSample, dt: float, s: NavState, vel_ned: tuple[float, float, float]) -> float:
         """The true airspeed of ``a``; the airspeed and its health updated."""
         self.pitot_seen_us = a.t_us
-        t_k = s.temp_c + 273.15
-        rho = s.pressure_pa / (AIR_GAS_CONSTANT_J_KG_K * t_k) if t_k > MIN_PLAUSIBLE_TEMP_K else RHO0_KGPM3
-        tas = a.airspeed_mps * math.sqrt(RHO0_KGPM3 / rho)
+        tas = a.airspeed_mps * eas_to_tas(s.pressure_pa, s.temp_c)
         self.airspeed_raw = tas
         synthetic = self._synthetic(s, vel_ned)
         if 0.0 < dt < MAX_SAMPLE_GAP_S:

@@ -42,7 +42,8 @@ class GuidanceState:
     wind_north_mps: float = 0.0
     wind_east_mps: float = 0.0
     cruise_airspeed_mps: float = math.nan  # the airspeed the vehicle flies unless a law asks
-    least_airspeed_mps: float = math.nan  # the slowest it flies whatever a law asks (ARSPD_MIN)
+    least_airspeed_mps: float = math.nan  # the slowest it flies whatever a law asks (ARSPD_MIN, as TAS)
+    slowing_per_m: float = math.inf  # c in dV/dt = -c V^2, how fast the speed loop slows (inf: at once)
 
 
 @dataclass(frozen=True, slots=True)

@@ -224,8 +224,9 @@ INSIDE_BANK_FRACTION = 0.8  # of the curvature preview's bank fraction, for the 
 INSIDE_DEPTH_FULL = 0.1  # ...from this depth (e_d over the curve's radius), blended in from the path
 PREVIEW_S = 8.0  # how far ahead (in time at the ground speed) the path's curvature is read
 PREVIEW_SPACING_S = 1.0  # between the path points read over that preview...
-PREVIEW_POINTS = round(PREVIEW_S / PREVIEW_SPACING_S)  # ...besides the particle's own
 PREVIEW_PERIOD_S = 0.5  # how often the preview is read (the airspeed moves in seconds)
+PREVIEW_MAX_S = 30.0  # the longest preview, where the airspeed slows at a finite rate...
+SPEED_LEAD_S = 2.0  # ...which reaches a curve's airspeed this long before the curve
 SHORTFALL_STEP_S = 1.0  # spacing (in time at the ground speed) of the walk ahead for a bank shortfall...
 SHORTFALL_HORIZON_S = 16.0  # ...and how far it reads
 OFFSET_LEAD_S = 5.0  # how long before a shortfall stretch the inward offset starts to move
@@ -441,30 +442,71 @@ def _curve_airspeed(state: GuidanceState, kappa: float, tangent_rad: float, bank
     return math.hypot(max(ground - w_along, 0.0), w_cross)
 
 
+def _slowed_airspeed(airspeed: float, seconds: float, c: float) -> float:
+    """The airspeed ``seconds`` after slowing from ``airspeed`` at dV/dt = -c V^2 (0 where
+    it follows at once, c inf: the floor then stands alone)."""
+    if math.isinf(c):
+        return 0.0
+    return airspeed / (1.0 + c * airspeed * max(seconds, 0.0))
+
+
+def _airspeed_before(target: float, seconds: float, c: float) -> float:
+    """The fastest airspeed from which ``target`` is reached in ``seconds`` at dV/dt = -c V^2."""
+    if math.isinf(c) or seconds <= 0.0:
+        return target
+    left = 1.0 - c * target * seconds
+    return target / left if left > 0.0 else math.inf
+
+
+def _preview_seconds(state: GuidanceState) -> float:
+    """How far ahead the preview reads: PREVIEW_S where the airspeed follows at once, else the
+    time to slow from the flown airspeed to the least, plus SPEED_LEAD_S (capped)."""
+    c = state.slowing_per_m
+    if math.isinf(c):
+        return PREVIEW_S
+    least = max(state.least_airspeed_mps, 1.0) if math.isfinite(state.least_airspeed_mps) else 1.0
+    airspeed = max(flown_airspeed(state), least)
+    braking = (1.0 / least - 1.0 / airspeed) / c if c > 0.0 else PREVIEW_MAX_S
+    return min(max(braking + SPEED_LEAD_S, PREVIEW_S), PREVIEW_MAX_S)
+
+
 def _curvature_airspeed(state: GuidanceState, path: Path, t: float, speed_m_per_t: float, g: LyapunovGains) -> float:
-    """The fastest airspeed at which the path over the next PREVIEW_S seconds can be flown
-    (``_curve_airspeed`` at each previewed point; inf on a straight path)."""
-    reach = max(state.ground_speed_mps, 1.0) * PREVIEW_S / max(speed_m_per_t, MIN_PARAM_SPEED)
+    """The fastest airspeed to fly now so that the path ahead is flown within its
+    ``_curve_airspeed`` at each previewed point: the speed loop slows at dV/dt = -c V^2
+    (``slowing_per_m``) and reaches each point's airspeed SPEED_LEAD_S before it; where it
+    follows at once (c inf), each point's own airspeed. The points are walked along the path
+    at the ground speed (a parameter step read at the particle alone under-reached the
+    figure eight's tight ends by a fifth). inf on a straight path."""
+    horizon = _preview_seconds(state)
+    points = max(round(horizon / PREVIEW_SPACING_S), 1)
+    step = max(state.ground_speed_mps, 1.0) * horizon / points  # metres of path between points
+    c = state.slowing_per_m
     fastest = math.inf
-    for i in range(PREVIEW_POINTS + 1):
-        q = path.at(path.bound(t + reach * i / PREVIEW_POINTS))
+    q = path.at(t)
+    for i in range(points + 1):
         kappa = abs(q.curvature_1pm)
         if kappa >= 1e-9:
-            fastest = min(fastest, _curve_airspeed(state, kappa, q.tangent_rad, g.bank_max_rad))
+            curve = _curve_airspeed(state, kappa, q.tangent_rad, g.bank_max_rad)
+            fastest = min(fastest, _airspeed_before(curve, horizon * i / points - SPEED_LEAD_S, c))
+        t = path.bound(t + step / max(q.speed_m_per_t, MIN_PARAM_SPEED))
+        q = path.at(t)
     return fastest
 
 
 def _bank_shortfall_ahead(state: GuidanceState, path: Path, t: float, g: LyapunovGains) -> tuple[float, float] | None:
     """The first stretch within SHORTFALL_HORIZON_S ahead that the whole bank cannot turn at
     the least airspeed, as (seconds until it begins, 0 when the particle is in it; the offset
-    that centres the swing it causes, signed as e_d), or None. See the module docstring."""
-    least = state.least_airspeed_mps
+    that centres the swing it causes, signed as e_d), or None. The airspeed there is the least,
+    or what the flown airspeed slows to by then where that is faster (a plan not met is seen
+    here). See the module docstring."""
+    floor, flown, c = state.least_airspeed_mps, state.airspeed_mps, state.slowing_per_m
     lateral_max = GRAVITY_MPS2 * math.tan(g.bank_max_rad)
     ground = max(state.ground_speed_mps, 1.0)
     begins, side = -1.0, 0.0
     swing_rate = swing = growth_rate = growth = 0.0
     for i in range(int(SHORTFALL_HORIZON_S / SHORTFALL_STEP_S) + 1):
         q = path.at(t)
+        least = max(floor, _slowed_airspeed(flown, i * SHORTFALL_STEP_S, c))
         w_along, w_cross = _wind_along_across(state, q.tangent_rad)
         kappa = abs(q.curvature_1pm)
         deficit = 0.0
@@ -488,14 +530,15 @@ def _bank_shortfall_ahead(state: GuidanceState, path: Path, t: float, g: Lyapuno
 
 
 def _offset_target(shortfall: tuple[float, float] | None, previous: float) -> float:
-    """The offset to move toward: the shortfall's from OFFSET_LEAD_S before its stretch, the
-    one it entered with while in it, none otherwise."""
+    """The offset to move toward: the shortfall's from OFFSET_LEAD_S before its stretch (or as
+    long before as it takes to reach it at OFFSET_RATE_MPS, if longer), the one it entered
+    with while in it, none otherwise."""
     if shortfall is None:
         return 0.0
     begins, offset = shortfall
     if begins <= 0.0:
         return previous if previous != 0.0 else offset
-    return offset if begins <= OFFSET_LEAD_S else 0.0
+    return offset if begins <= max(OFFSET_LEAD_S, abs(offset) / OFFSET_RATE_MPS) else 0.0
 
 
 def guide(
@@ -536,8 +579,9 @@ def guide(
         # not faster while the turn already takes the whole bank: that would widen it
         if abs(bank_for_course_rate(omega, state, math.pi / 2 - 1e-6)) >= g.bank_max_rad:
             curve_limit = min(curve_limit, mem.curve_airspeed_mps)
-        # a curve ahead flown below the least airspeed may need more than the whole bank there
-        floor = state.least_airspeed_mps
+        # a curve ahead flown below the airspeed the aircraft can reach there (the least, or
+        # what the flown airspeed slows to by then) may need more than the whole bank there
+        floor = max(state.least_airspeed_mps, state.airspeed_mps if math.isfinite(state.slowing_per_m) else 0.0)
         shortfall = _bank_shortfall_ahead(state, path, mem.t, g) if curve_limit < floor else None
         offset_target = _offset_target(shortfall, offset_target)
     flyable = curve_limit

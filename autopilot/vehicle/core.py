@@ -80,6 +80,7 @@ from autopilot.vehicle.modes.rtl import RtlMode
 from autopilot.vehicle.modes.takeoff import TakeoffMode
 from autopilot.vehicle.outputs import AuxOutputs
 from autopilot.vehicle.persist import BootTime, FlightState
+from hal.atmosphere import eas_to_tas
 from hal.contracts import Board
 
 __all__ = ["Vehicle", "VEHICLE_PARAMS", "all_params", "NonFiniteOutput"]
@@ -142,6 +143,7 @@ class Demands:
     alt_rel_m: float = 100.0
     throttle: float | None = None  # None: TECS decides
     pitch_min_rad: float | None = None  # a floor under TECS's pitch demand (a takeoff's climb)
+    speed_first: bool = False  # TECS's pitch holds the speed, the height let go (a law's curve airspeed)
 
 
 @dataclass
@@ -328,6 +330,7 @@ class Vehicle:
         self._disarm_if_landed(now_us)
         self._read_mode_switch(now_us)
         self.camera.update(self.nav, now_us)
+        self.demands.speed_first = False  # until a law asks for a curve's airspeed this cycle
         if now_us < self.safe_until_us:
             self._safe_demands()
             return
@@ -355,10 +358,12 @@ class Vehicle:
             d.throttle = None
             d.airspeed_mps = self.airspeed_target
             if not math.isnan(out.airspeed_ref_mps):
-                d.airspeed_mps = min(max(out.airspeed_ref_mps, self.params["ARSPD_MIN"]), self.params["ARSPD_MAX"])
+                least, most = self._airspeed_limits()
+                d.airspeed_mps = min(max(out.airspeed_ref_mps, least), most)
+                d.speed_first = d.airspeed_mps < self.airspeed_target
             if self.min_groundspeed_mps > 0.0:  # fly faster through the air to keep the ground speed
                 short = self.min_groundspeed_mps - self.nav.ground_speed_mps
-                d.airspeed_mps = min(max(d.airspeed_mps, self.nav.airspeed_mps + short), self.params["ARSPD_MAX"])
+                d.airspeed_mps = min(max(d.airspeed_mps, self.nav.airspeed_mps + short), self._airspeed_limits()[1])
         self._progress(out, now_us)
 
     def control(self, now_us: int) -> None:
@@ -392,6 +397,8 @@ class Vehicle:
                     nav.accel_mps2[0],
                     nav.pitch_rad,
                     dt,
+                    eas_to_tas(nav.pressure_pa, nav.temp_c),
+                    loops.SPEED_FIRST_WEIGHT if d.speed_first else 1.0,
                 )
                 if d.pitch_min_rad is not None:
                     pitch_dem = max(pitch_dem, d.pitch_min_rad)
@@ -645,8 +652,14 @@ class Vehicle:
             max(nav.airspeed_mps, 1.0),
             *nav.wind_ne_mps,
             self.airspeed_target,
-            self.params["ARSPD_MIN"],
+            self._airspeed_limits()[0],
+            loops.slowing_per_m(self.gains, eas_to_tas(nav.pressure_pa, nav.temp_c)),
         )
+
+    def _airspeed_limits(self) -> tuple[float, float]:
+        """ARSPD_MIN and ARSPD_MAX, equivalent airspeeds, as true airspeeds in today's air."""
+        ratio = eas_to_tas(self.nav.pressure_pa, self.nav.temp_c)
+        return self.params["ARSPD_MIN"] * ratio, self.params["ARSPD_MAX"] * ratio
 
     def _progress(self, out: GuidanceOutput, now_us: int) -> None:
         self.flight_mode.progress(out, now_us)

@@ -9,7 +9,14 @@ import math
 
 from sitl.sim.jsbsim_model import JsbsimAircraft, TrimError
 
-__all__ = ["trim_point", "speed_envelope", "level_turn_hold", "roll_time_constant", "airframe_report"]
+__all__ = [
+    "trim_point",
+    "speed_envelope",
+    "level_turn_hold",
+    "roll_time_constant",
+    "idle_sink_rate",
+    "airframe_report",
+]
 
 LAT, LON = 19.51, -99.13
 
@@ -75,6 +82,21 @@ def roll_time_constant(aileron_step: float = 0.1) -> float:
     return math.nan
 
 
+def idle_sink_rate(airspeed_mps: float = 17.0, alt_m: float = 100.0, seconds: float = 1.0) -> float:
+    """The idle drag as a sink rate (TECS_SINK_MIN): trimmed level at ``airspeed_mps``, the
+    throttle cut to 0 with the surfaces held, the total energy lost over ``seconds`` (before
+    the flight path has bent much) over g."""
+    ac = JsbsimAircraft()
+    trim = ac.reset(LAT, LON, alt_m, 0.0, airspeed_mps)
+    ac.set_controls(trim["aileron"], trim["elevator"], trim["rudder"], 0.0)
+    before = ac.truth()
+    ac.step(int(seconds / ac.dt_s))
+    after = ac.truth()
+    g = 9.80665
+    energy = 0.5 * (after.airspeed_mps**2 - before.airspeed_mps**2) + g * (after.alt_msl_m - before.alt_msl_m)
+    return -energy / (g * seconds)
+
+
 def airframe_report() -> dict:
     cruise = trim_point(17.0)
     slow, fast = speed_envelope()
@@ -90,4 +112,5 @@ def airframe_report() -> dict:
         "turn17_bank_after_30s_deg": turn["bank_deg"],
         "turn17_elevator_norm": turn["elevator_norm"],
         "roll_time_constant_s": roll_time_constant(),
+        "idle_sink_at_17mps_mps": idle_sink_rate(),
     }

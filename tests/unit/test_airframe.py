@@ -97,3 +97,20 @@ def test_an_override_that_no_longer_trims_says_which():
     a = JsbsimAircraft(spec=AircraftSpec(mass=(("emptywt", 6.0),)))
     with pytest.raises(TrimError, match="emptywt = 6"):
         a.reset(19.5, -99.1, 100.0, 0.0, 17.0)
+
+
+def test_tecs_assumes_no_more_idle_drag_than_the_airframe_has_low_and_high():
+    # TECS_SINK_MIN is the idle drag at TRIM_ARSPD at sea level; TECS slows its demand at
+    # half of it, scaled with the density: the airframe must make that, at 100 m and 3000 m
+    from autopilot.control import loops
+    from autopilot.params import ParamRegistry
+    from hal.atmosphere import isa_pressure_pa
+
+    gains = loops.ControlGains.from_params(ParamRegistry(loops.PARAMS))
+    sink_low = ac.idle_sink_rate(17.0, 100.0)
+    assert 0.8 * sink_low < gains.sink_min <= sink_low  # the default is the airframe's figure
+    # the deceleration TECS asks at 17 m/s, 3000 m (ISA -4.5 C) against the airframe's there
+    ratio = ((101325.0 / isa_pressure_pa(3000.0)) * (268.65 / 288.15)) ** 0.5
+    asked = loops.slowing_per_m(gains, ratio) * 17.0 * 17.0
+    made = 9.80665 * ac.idle_sink_rate(17.0, 3000.0) / 17.0
+    assert asked <= 0.6 * made

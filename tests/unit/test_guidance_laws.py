@@ -401,7 +401,9 @@ def test_a_bank_shortfall_ahead_is_found_and_offset_toward_the_curves_centre(win
 
 def test_the_offset_moves_in_before_the_stretch_is_kept_through_it_and_moves_back_after():
     lead = lya.OFFSET_LEAD_S
-    assert lya._offset_target((lead + 1.0, 6.0), 0.0) == 0.0  # too far ahead yet
+    assert lya._offset_target((lead + 1.0, 3.0), 0.0) == 0.0  # too far ahead yet
+    # a larger offset starts earlier, so that it is reached (at OFFSET_RATE_MPS) by the stretch
+    assert lya._offset_target((lead + 1.0, (lead + 1.0) * lya.OFFSET_RATE_MPS), 0.0) > 0.0
     assert lya._offset_target((lead - 1.0, 6.0), 0.0) == 6.0
     assert lya._offset_target((0.0, 4.0), 6.0) == 6.0  # in the stretch: the one it entered with
     assert lya._offset_target(None, 6.0) == 0.0
