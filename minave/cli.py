@@ -48,16 +48,12 @@ def _bench_landing(args: argparse.Namespace) -> int:
 
 
 def _bench_campaign(args: argparse.Namespace) -> int:
-    from sitl.benches.campaign import run_bench
+    from sitl.benches.campaign import run_bench, table
     from sitl.runners.progress import progress
 
     out = Path(args.out)
     summary, rows = run_bench(args.runs, args.workers, out, args.seed, not args.no_estimator, progress)
-    for source in ("truth", "estimator"):
-        for path, laws in summary.get(source, {}).items():
-            for law, figures in laws.items():
-                cells = "  ".join(f"{k} {v}" for k, v in figures.items())
-                print(f"{source:9} {path:12} {law:8}  {cells}")
+    print(table(summary))
     _write_json(args.json, summary)
     _write_json(str(out / "campaign_runs.json"), rows)
     return 0

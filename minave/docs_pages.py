@@ -304,6 +304,10 @@ def _bench_commands() -> dict[str, str]:
 
 
 def _render_bench(name: str, data: Any) -> str:
+    if name == "campaign":  # {source: {path: {law: figures}}} beside the runs' settings
+        from sitl.benches.campaign import table
+
+        return table(data)
     if isinstance(data, dict):
         return _table(["figure", "value"], [[f"`{k}`", v] for k, v in data.items()])
     if not isinstance(data, list) or not all(isinstance(r, dict) for r in data):

@@ -30,21 +30,28 @@ coordinated-turn pitch rate (g/V) sin(phi) tan(phi) fed forward.
 Slowing without ballooning. A step down in the speed demand (the law slowing into a curve)
 made a kinetic-energy error the throttle alone cannot remove: at idle the airframe loses
 energy only as fast as its drag allows, while the pitch channel, weighting speed and height
-alike (ArduPlane's TECS_SPDWEIGHT 1), turned the whole speed error into a pitch-up. From a
-2800 m field the aircraft climbed 14 m above its demand, then dived it back into speed and
-flew the curve faster than cruise. Of ArduPlane's cases the choice is its own: the demand is
-kept one the throttle can meet (``AP_TECS::_update_speed_demand`` limits the demand's rate to
-half the energy rate of THR_MIN and THR_MAX, from TECS_SINK_MIN and TECS_CLMB_MAX), and the
-weighting stays 1. Weighting speed alone (TECS_SPDWEIGHT 2, ArduPlane's glide and
-underspeed case) gives up height for speed, which this aircraft's 100 m path height cannot
-spare; weighting height alone (0, its no-airspeed case) leaves the speed to the throttle,
-which at idle gives no more than this limit. So the demand V_dem moves toward the target at
-most at c V_dem^2 down (``slowing_per_m``: SPEED_RATE_SHARE of the idle drag at this density,
-which goes as the equivalent airspeed squared) and SPEED_RATE_SHARE g TECS_CLMB_MAX / V up,
-its rate fed forward, and the energy errors are taken against V_dem. The law's speed plan
-reads the same c, so it starts slowing where that deceleration says.
-
-Rudder: a yaw damper around the coordinated-turn yaw rate r = (g/V) sin(phi).
+alike (ArduPlane's TECS_SPDWEIGHT 1), turned the whole speed error into a pitch-up (18.6 deg
+asked at the step). From a 2800 m field the aircraft climbed 14 m above its demand, then
+dived it back into speed and flew the curve faster than cruise. Two of ArduPlane's cases
+answer it, and both are taken:
+  * the demand is kept one the throttle can meet (``AP_TECS::_update_speed_demand`` limits
+    the demand's rate to half the energy rate of THR_MIN and THR_MAX, from TECS_SINK_MIN and
+    TECS_CLMB_MAX): V_dem moves toward the target at most at c V_dem^2 down
+    (``slowing_per_m``: SPEED_RATE_SHARE of the idle drag at this density, which goes as the
+    equivalent airspeed squared) and SPEED_RATE_SHARE g TECS_CLMB_MAX / V up, its rate fed
+    forward, and the energy errors are taken against V_dem. The law's speed plan reads the
+    same c, so it starts slowing where that deceleration says;
+  * while a law asks for a curve's airspeed (below cruise) the pitch weights speed alone
+    (TECS_SPDWEIGHT 2, SPEED_FIRST_WEIGHT, ArduPlane's glide and underspeed case) and the
+    height is the throttle's. In still air the rate-limited demand leaves nothing to balloon;
+    in rising air (the high field's moderate turbulence added up to 50 J/kg over a lobe at
+    idle throttle) the choice is where the energy goes, and in a curve the speed is what sets
+    the turn: with weight 1 the rising air went into speed (the lobe flown at 15.9 m/s against
+    12.7 asked) and the high-field figure eight's seeds 1-3 read 5.6 / 17.6 / 9.1 m RMS, with
+    weight 2 3.1 / 15.9 / 9.2 m, the height a few metres off for the length of the curve
+    (4.1 m RMS on seed 1) and returned by the throttle on the straight after it. Weighting
+    height alone (0, ArduPlane's no-airspeed case) is the opposite trade, tried and reverted:
+    it stopped the balloon (8.7 to 1.7 m) and tracked worse.
 """
 
 from __future__ import annotations

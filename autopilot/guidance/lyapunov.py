@@ -92,33 +92,45 @@ tightest turn, was crossed by 40 m):
 
 Wind up to and beyond airspeed
 ------------------------------
-The commanded course chi_d = psi_f + delta needs, with the wind w split along and across
-it, an airspeed of at least hypot(w_cross, max(LYA_GSP_MIN - w_along, 0)) to move along it
-at LYA_GSP_MIN. The law asks for that (plus FEASIBILITY_BUFFER_MPS) as ``airspeed_ref_mps``,
+The commanded course chi_d = psi_f + delta needs, with the wind w split along and across it,
+an airspeed of at least hypot(w_cross, max(LYA_GSP_MIN - w_along, 0)) to move along it at
+LYA_GSP_MIN. The law asks for that (plus FEASIBILITY_BUFFER_MPS) as ``airspeed_ref_mps``,
 the least airspeed it needs; the vehicle flies the larger of it and the cruise airspeed,
 capped at ARSPD_MAX. A tight curve flown downwind asks for the opposite: the path's
-curvature over the next PREVIEW_S seconds (read every PREVIEW_PERIOD_S, at points PREVIEW_SPACING_S
-of flight apart, so that a curve's tightest stretch is not stepped over) caps the airspeed
-asked for at the speed whose turn takes at most a fraction of the bank limit in this wind,
-never below what the wind needs. The rest of the bank is the margin for what the plan does
-not know: the airspeed behind its demand (on the 6-DoF aircraft TECS lags about 1 m/s as it
-slows into a curve, and the bank a curve needs grows as 2 dVa / Vg of it) and the gusts in
-the wind it was planned with. While the law's turn takes the whole bank a fresh preview may
-lower that cap but not raise it (speeding up mid-curve widens the turn: in the lemniscate
-scenario's gusts the aircraft sped up from 14.5 to 17 m/s in a lobe's tight end as the curve
-ahead turned upwind, and drifted 7.7 m out). When the wind is faster than the airspeed the
-aircraft flies now, only courses within asin(Va / |w|) of downwind are reachable; if chi_d lies outside that
-cone, the law holds the cone's edge nearest chi_d (omega = -k_omega (chi - chi_edge)),
-the feasible course that makes the most progress toward the path, while the airspeed
-rises. When the ground speed is below LYA_GSP_MIN, the airspeed asked is also at least
-what brings it back along the heading (PX4's ground-speed undershoot): heading into a wind as
-fast as the airspeed, the aircraft stood still over the ground, its course (the direction of
-a vanishing ground velocity) matched the command by chance, and nothing turned it (a start
-300 m off the figure eight in 18 m/s stayed 63 m off for 400 s). LYA_GSP_MIN is 5 m/s, PX4's
-FW_GND_SPD_MIN: at 3 m/s a start 1 km downwind of the path in 18 m/s took over 400 s to come
-back. If even ARSPD_MAX is below the wind, that edge is flown for as long as the wind lasts:
-the aircraft drifts downwind of the path, as every law must, and the Lyapunov decrease does
-not hold (no law can hold a path the wind makes unreachable).
+curvature ahead (read every PREVIEW_PERIOD_S, at points PREVIEW_SPACING_S of flight apart,
+walked along the path at the ground speed, so that a curve's tightest stretch is not stepped
+over) caps the airspeed asked for at the speed whose turn takes at most a fraction of the
+bank limit in this wind, never below what the wind needs. The plan is one the airframe can
+fly: the speed loop slows at dV/dt = -c V^2 (``slowing_per_m``: TECS's share of the idle
+drag at today's density, the same c TECS limits its demand to), so the cap now is, over the
+points ahead, the fastest airspeed from which each point's airspeed is reached SPEED_LEAD_S
+before it, V_i / (1 - c V_i (tau_i - SPEED_LEAD_S)); the preview reads as far ahead as
+slowing from the flown airspeed to the least takes, plus the lead (PREVIEW_S where the
+airspeed follows at once, the kinematic ground). A step down to ARSPD_MIN 8 s before a lobe,
+which the aircraft could not fly (from a 2800 m field TECS cut the throttle, the aircraft
+climbed 14 m and dived it back into speed, and flew the lobe at 17.5-18.7 m/s), is so never
+asked. The airspeed limits are equivalent airspeeds: the vehicle gives the law ARSPD_MIN as
+a true airspeed at today's density (12.7 m/s at 2800 m). The rest of the bank is the margin
+for what the plan does not know: the airspeed behind its demand and the gusts in the wind it
+was planned with. While the law's turn takes the whole bank a fresh preview may lower that
+cap but not raise it (speeding up mid-curve widens the turn: in the lemniscate scenario's
+gusts the aircraft sped up from 14.5 to 17 m/s in a lobe's tight end as the curve ahead
+turned upwind, and drifted 7.7 m out). When the wind is faster than the airspeed the
+aircraft flies now, only courses within asin(Va / |w|) of downwind are reachable; the law
+keeps its own course demand while the airspeed rises (holding the edge of that cone instead
+was measured off and bought nothing: the kinematic bench's 64 starts in 18 m/s all held with
+it and without it, worst join 11.9 times the Dubins bound both ways, and a start 200 m off a
+line in 30 m/s beyond ARSPD_MAX drifted 3058 m in 300 s with it, 3026 m without; in the
+campaign's winds, at most 10 m/s, it never acted). When the ground speed is below
+LYA_GSP_MIN, the airspeed asked is also at least what brings it back along the heading
+(PX4's ground-speed undershoot): heading into a wind as fast as the airspeed, the aircraft
+stood still over the ground, its course (the direction of a vanishing ground velocity)
+matched the command by chance, and nothing turned it (a start 300 m off the figure eight in
+18 m/s stayed 63 m off for 400 s). LYA_GSP_MIN is 5 m/s, PX4's FW_GND_SPD_MIN: at 3 m/s a
+start 1 km downwind of the path in 18 m/s took over 400 s to come back. If even ARSPD_MAX is
+below the wind, the aircraft drifts downwind of the path for as long as the wind lasts, as
+every law must, and the Lyapunov decrease does not hold (no law can hold a path the wind
+makes unreachable).
 
 Where even the whole bank is not enough (a bank shortfall ahead)
 ---------------------------------------------------------------
@@ -129,7 +141,9 @@ the slowest airspeed the vehicle flies (``least_airspeed_mps``, ARSPD_MIN): the 
 g tan(phi) cos(crab) + dVa/dt sin(crab): the law slows into the downwind curve and speeds up
 out of it), but on that stretch it sits on its floor, and the aircraft is carried out (from
 on the path: 12.5 m outside, against the 10 m bound). So whenever the curvature preview's
-airspeed falls below the floor, the law walks the path ahead (SHORTFALL_STEP_S, up to
+airspeed falls below the airspeed the aircraft can reach there (the floor, or what the flown
+airspeed slows to at dV/dt = -c V^2 by then, whichever is faster: a plan not met, the aircraft
+still faster than planned, is seen at once at the flown airspeed), the law walks the path ahead (SHORTFALL_STEP_S, up to
 SHORTFALL_HORIZON_S) for the first stretch where, at the floor, the lateral acceleration
 lacking D = Vg^2 |kappa| - g tan(phi_max) cos(crab) is positive, and integrates over its time
     S = double integral of D (how far it carries an aircraft that enters it on the path),
@@ -137,7 +151,9 @@ lacking D = Vg^2 |kappa| - g tan(phi_max) cos(crab) is positive, and integrates 
         the parallel curve is tighter: d kappa / dX = kappa^2),
 then tracks the parallel curve X = S / max(2 - c, 1) toward the curve's centre: inward X and
 outward S + c X - X are equal, the swing centred on the path. The offset moves at
-OFFSET_RATE_MPS, from OFFSET_LEAD_S before the stretch; it is kept through the stretch (the
+OFFSET_RATE_MPS, from OFFSET_LEAD_S before the stretch (or from as long before as reaching it
+at that rate takes, if longer: on the high-field figure eight a 12 m offset begun 5 s ahead
+was 4 m in when the bank saturated, seed 3's RMS 9.2 m, 6.3 m begun in time); it is kept through the stretch (the
 one entered with) and moved back after it. The aircraft so enters still moving inward, which
 the walk leaves out, and that is why the slow move matters: on the bench's circle (16 starts)
 the worst excursion after joining is 5.7 m (12.5 m without), within 10 m for leads of 3 to
@@ -147,6 +163,26 @@ flown on circles of 150 to 300 m in 12 to 20 m/s: an estimate, not a bound. Whil
 the curve the argument above is about moves sideways at up to 1 m/s, a disturbance it does
 not cover; with X held it is the argument for the parallel curve, with the path's curvature
 standing in for that curve's (an error of X |kappa|, 2 % on that circle).
+
+What each mechanism buys (measured off, the rest kept)
+-----------------------------------------------------
+On the campaign's first 8 seeds of the figure eight (``minave bench campaign``: start, wind
+0-10 m/s, light or moderate turbulence, field 0-3000 m; 6-DoF on truth), with the mechanism
+and without it, the others unchanged:
+  * the curvature preview (and the speed plan it carries): held (never past 5 m after
+    joining) 5 of 8 with it, 0 without; mean cross-track RMS 1.05 m against 8.88 m, worst
+    17.2 m against 76.3 m. The plan within the airframe's reach (the deceleration it slows at,
+    the preview as long as that slowing, TECS's speed first) against the plan stepped to its
+    floor 8 s ahead: the RMS p95 4.81 to 2.79 m on the figure eight, 7.23 to 4.14 m on the
+    box, held unchanged (5 and 6 of 8), the sinusoid and the circle alike;
+  * the bank-shortfall offset: held 5 of 8 both ways; mean RMS 1.05 m against 1.18 m, worst
+    17.2 m against 19.7 m (the high fields in moderate turbulence, where no airspeed above
+    ARSPD_MIN turns the lobes); on the kinematic bench's circle in 18 m/s, 5.7 m against 12.5;
+  * the ground-speed undershoot rule: it acts where the wind nearly matches the airspeed, in
+    the campaign seldom (below 5 m/s over the ground on one of 32 flights); off, the
+    kinematic bench's 64 starts in 18 m/s joined 60 (64 with it), worst join 24.6 times the
+    Dubins bound (11.9 with it), two figure-eight joins 30 s and 27 s became 290 s and 216 s;
+  * the wind-cone edges bought nothing and were taken out (the section above).
 
 Why the default gains (the paper's unit weight cannot fly in SI units)
 ----------------------------------------------------------------------
@@ -412,23 +448,6 @@ def _course_airspeed(w_along: float, w_cross: float, g: LyapunovGains) -> float:
     return math.hypot(w_cross, max(g.min_ground_speed_mps - w_along, 0.0)) + FEASIBILITY_BUFFER_MPS
 
 
-def _wind_limits(state: GuidanceState, course_rad: float, g: LyapunovGains) -> tuple[float, float | None]:
-    """(least airspeed that moves along ``course_rad`` at the minimum ground speed, the
-    nearest reachable course when ``course_rad`` is outside the downwind cone, else None)."""
-    wn, we = state.wind_north_mps, state.wind_east_mps
-    needed = _course_airspeed(*_wind_along_across(state, course_rad), g)
-    wind = math.hypot(wn, we)
-    airspeed = flown_airspeed(state)
-    if wind <= airspeed:
-        return needed, None
-    downwind = math.atan2(we, wn)
-    half_cone = math.asin(airspeed / wind)
-    off = wrap_pi(course_rad - downwind)
-    if abs(off) <= half_cone:
-        return needed, None
-    return needed, downwind + math.copysign(half_cone, off)
-
-
 def _curve_airspeed(state: GuidanceState, kappa: float, tangent_rad: float, bank_rad: float) -> float:
     """The fastest airspeed at which a curve of curvature ``kappa`` along ``tangent_rad`` is
     flown at a fraction of the bank limit in the current wind. On the curve the ground speed
@@ -562,14 +581,11 @@ def guide(
     arc_radius = radius / max(1.0 - radius * abs(kappa), 1.0 / INSIDE_JOIN_RADIUS_MAX) if inside else radius
     delta, d_delta = approach_angle(ed, g, radius, arc_radius)
     angle = _angle_term(psi_e - delta, mem.angle_rad, psi_e, ed, radius / g.join_margin, kappa)
-    airspeed_needed, reachable = _wind_limits(state, p.tangent_rad + delta, g)
-    if reachable is None:
-        ed_dot = vg * math.sin(psi_e) - kappa * es * s_dot
-        ratio = _sin_ratio(delta + angle, delta)  # sin(delta + angle) = sin psi~ on every branch
-        beta = -kappa * s_dot - d_delta * ed_dot + g.gamma * vg * ed * ratio
-        omega = -beta - g.k_omega_1ps * angle
-    else:  # the wind makes the commanded course unreachable: hold the nearest reachable one
-        omega = -g.k_omega_1ps * wrap_pi(state.course_rad - reachable)
+    airspeed_needed = _course_airspeed(*_wind_along_across(state, p.tangent_rad + delta), g)
+    ed_dot = vg * math.sin(psi_e) - kappa * es * s_dot
+    ratio = _sin_ratio(delta + angle, delta)  # sin(delta + angle) = sin psi~ on every branch
+    beta = -kappa * s_dot - d_delta * ed_dot + g.gamma * vg * ed * ratio
+    omega = -beta - g.k_omega_1ps * angle
 
     cruise = state.cruise_airspeed_mps if math.isfinite(state.cruise_airspeed_mps) else state.airspeed_mps
     curve_limit, preview_in = mem.curve_airspeed_mps, mem.preview_in_s - dt

@@ -360,7 +360,7 @@ class Vehicle:
             if not math.isnan(out.airspeed_ref_mps):
                 least, most = self._airspeed_limits()
                 d.airspeed_mps = min(max(out.airspeed_ref_mps, least), most)
-                d.speed_first = d.airspeed_mps < self.airspeed_target
+                d.speed_first = self.flying.flying and d.airspeed_mps < self.airspeed_target
             if self.min_groundspeed_mps > 0.0:  # fly faster through the air to keep the ground speed
                 short = self.min_groundspeed_mps - self.nav.ground_speed_mps
                 d.airspeed_mps = min(max(d.airspeed_mps, self.nav.airspeed_mps + short), self._airspeed_limits()[1])

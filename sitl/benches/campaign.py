@@ -20,7 +20,7 @@ from pathlib import Path
 
 from sitl.runners.campaign import VARIED, campaign, paired
 
-__all__ = ["PATHS", "LAWS", "HELD_BOUND_M", "summarise", "run_bench"]
+__all__ = ["PATHS", "LAWS", "HELD_BOUND_M", "summarise", "table", "run_bench"]
 
 PATHS = {"figure_eight": "lemniscate", "sinusoid": "paper_sinusoid", "circle": "circle_loiter", "box": "waypoints_box"}
 LAWS = ("lyapunov", "npfg")
@@ -56,6 +56,26 @@ def summarise(rows: list[dict]) -> dict:
             "bank_max_deg": round(max(banks), 2) if banks else None,
         }
     return out
+
+
+FIGURES = ("runs", "held", "paired_wins", "pairs", "xtrack_rms_p95_m", "bank_max_deg")
+
+
+def table(summary: dict) -> str:
+    """The summary as a Markdown table: a row per source (truth, estimator), path and law."""
+    lines = [
+        f"{summary['runs_per_path']} runs per path from seed {summary['seed']}, held: never more than "
+        f"{summary['held_bound_m']} m off after joining",
+        "",
+        "| source | path | law | " + " | ".join(FIGURES) + " |",
+        "|" + "---|" * (3 + len(FIGURES)),
+    ]
+    for source in ("truth", "estimator"):
+        for path, laws in summary.get(source, {}).items():
+            for law, figures in laws.items():
+                cells = " | ".join("-" if figures[k] is None else str(figures[k]) for k in FIGURES)
+                lines.append(f"| {source} | {path} | {law} | {cells} |")
+    return "\n".join(lines)
 
 
 def run_bench(

@@ -218,6 +218,18 @@ def test_the_6dof_aircraft_holds_the_figure_eight_through_its_tight_ends_in_wind
     assert m["completed"] and m["held"], m["xtrack_max_after_join_m"]
 
 
+def test_from_a_high_field_the_figure_eight_is_slowed_for_within_the_airframes_reach(tmp_path):
+    """lemniscate_high_field, seed 1: 2800 m (0.76 of the sea-level density), 9 m/s, moderate
+    turbulence, on truth. The plan stepped to ARSPD_MIN 8 s before each lobe and TECS traded
+    the speed for height and back: 28.0 m out after joining, 4.46 m RMS. Slowed at the rate the
+    idle drag allows, from where the curve's distance says, speed first: 15.3 m, 3.07 m (the
+    lobes' tight ends need more bank than 17 degrees at any airspeed above ARSPD_MIN there)."""
+    m = run_sitl(
+        "lemniscate_high_field", lockstep=True, out=tmp_path, gcs=None, progress=False, report=False, truth=True, seed=1
+    )
+    assert m["completed"] and m["xtrack_max_after_join_m"] < 20.0 and m["xtrack_rms_m"] < 3.5
+
+
 @pytest.mark.parametrize(
     ("scenario", "xtrack_m", "heading_deg", "gps_loss_m"),
     [

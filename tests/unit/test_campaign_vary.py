@@ -62,3 +62,33 @@ def test_the_paired_table_compares_the_laws_seed_by_seed():
     assert (wins, pairs) == (1, 3)
     assert [line.split()[-1] for line in lines[1:4]] == ["lyapunov", "npfg", "npfg"]
     assert "1 of 3 paired runs" in lines[-1]
+
+
+def test_a_varied_start_on_an_open_path_lies_by_its_first_quarter_not_beside_its_end():
+    # the box's last leg runs back toward its first waypoint: a start drawn beside it put the
+    # particle near the path's end (21 of 64 seeds), and the flight measured 50 m of the box
+    from autopilot.guidance.paths import path_from_spec
+    from sitl.runners.campaign import START_SHARE
+
+    sc = load_scenario("waypoints_box")
+    path = path_from_spec(sc.path)
+    span = path.t_end - path.t_start
+    for seed in range(1, 65):
+        v = vary(sc, seed, {"start", "wind"})
+        assert (path.nearest(v.north_m, v.east_m) - path.t_start) / span <= START_SHARE
+    circle = load_scenario("circle_loiter")  # a closed path's start is drawn as before
+    assert len({vary(circle, seed, {"start"}).north_m for seed in range(8)}) == 8
+
+
+def test_the_campaign_bench_counts_held_and_paired_wins_per_law():
+    from sitl.benches.campaign import summarise
+
+    rows = [_row(1, "lyapunov", 0.3), _row(1, "npfg", 0.4), _row(2, "lyapunov", 0.5, worst=6.0), _row(2, "npfg", 0.2)]
+    rows += [_row(3, "lyapunov", None), _row(3, "npfg", 0.9)]
+    for r in rows:
+        r["join_time_s"] = None if r["xtrack_rms_m"] is None else 20.0
+        r["bank_max_deg"] = 17.5
+    figures = summarise(rows)
+    assert figures["lyapunov"]["held"] == 1 and figures["npfg"]["held"] == 3  # 6 m is past the 5 m bound
+    assert figures["lyapunov"]["paired_wins"] == 1 and figures["npfg"]["paired_wins"] == 2
+    assert figures["lyapunov"]["bank_max_deg"] == 17.5 and figures["npfg"]["xtrack_rms_p95_m"] == 0.9

@@ -322,9 +322,9 @@ def test_lyapunov_never_asks_for_an_airspeed_the_wind_along_the_heading_holds_st
     assert out.airspeed_ref_mps >= 18.0 + GAINS.min_ground_speed_mps - 1e-9
 
 
-def test_lyapunov_holds_the_reachable_course_nearest_the_path_when_the_wind_beats_every_airspeed():
+def test_lyapunov_stays_finite_and_within_its_bank_when_the_wind_beats_every_airspeed():
     # 30 m/s from the west, envelope up to 25 m/s: no course toward the path (west) is
-    # reachable; the aircraft keeps a course inside the downwind cone, bounded and finite.
+    # reachable; the aircraft drifts downwind, its demands bounded and finite.
     cfg = KinematicConfig(wind_east_mps=30.0, dt_s=0.02)
     res = fly("lyapunov", Line(0.0, 0.0, 0.0, 20_000.0), (500.0, 200.0, 0.0), 120, cfg, record_every=5)
     assert all(math.isfinite(x) for x in res.xtrack_m)
