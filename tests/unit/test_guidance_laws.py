@@ -322,9 +322,9 @@ def test_lyapunov_never_asks_for_an_airspeed_the_wind_along_the_heading_holds_st
     assert out.airspeed_ref_mps >= 18.0 + GAINS.min_ground_speed_mps - 1e-9
 
 
-def test_lyapunov_holds_the_reachable_course_nearest_the_path_when_the_wind_beats_every_airspeed():
+def test_lyapunov_stays_finite_and_within_its_bank_when_the_wind_beats_every_airspeed():
     # 30 m/s from the west, envelope up to 25 m/s: no course toward the path (west) is
-    # reachable; the aircraft keeps a course inside the downwind cone, bounded and finite.
+    # reachable; the aircraft drifts downwind, its demands bounded and finite.
     cfg = KinematicConfig(wind_east_mps=30.0, dt_s=0.02)
     res = fly("lyapunov", Line(0.0, 0.0, 0.0, 20_000.0), (500.0, 200.0, 0.0), 120, cfg, record_every=5)
     assert all(math.isfinite(x) for x in res.xtrack_m)
@@ -401,7 +401,9 @@ def test_a_bank_shortfall_ahead_is_found_and_offset_toward_the_curves_centre(win
 
 def test_the_offset_moves_in_before_the_stretch_is_kept_through_it_and_moves_back_after():
     lead = lya.OFFSET_LEAD_S
-    assert lya._offset_target((lead + 1.0, 6.0), 0.0) == 0.0  # too far ahead yet
+    assert lya._offset_target((lead + 1.0, 3.0), 0.0) == 0.0  # too far ahead yet
+    # a larger offset starts earlier, so that it is reached (at OFFSET_RATE_MPS) by the stretch
+    assert lya._offset_target((lead + 1.0, (lead + 1.0) * lya.OFFSET_RATE_MPS), 0.0) > 0.0
     assert lya._offset_target((lead - 1.0, 6.0), 0.0) == 6.0
     assert lya._offset_target((0.0, 4.0), 6.0) == 6.0  # in the stretch: the one it entered with
     assert lya._offset_target(None, 6.0) == 0.0
