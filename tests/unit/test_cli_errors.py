@@ -103,6 +103,8 @@ BAD = [
     (["bench", "landing", "--json", "{noise}/x.json"], "--json"),
     (["bench", "survey", "--runs", "0"], "--runs"),
     (["bench", "survey", "--seed", "x"], "--seed"),
+    (["bench", "campaign", "--runs", "0"], "--runs"),
+    (["bench", "campaign", "--workers", "0"], "--workers"),
     (["bench", "faults", "--json"], "--json"),
     (["bench", "airframe", "--bogus"], "unrecognized"),
     (["bench", "link", "--bogus"], "unrecognized"),
