@@ -64,6 +64,12 @@ def sitl_cli(tmp_path):
         start_new_session=True,
     )
     yield conn, proc, tmp_path, started
+    interrupt_group(proc)
+    conn.close()
+
+
+def interrupt_group(proc: subprocess.Popen) -> None:
+    """Ctrl-C to a ``minave sitl`` still running (its own process group), SIGKILL after 15 s."""
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGINT)
         try:
@@ -71,7 +77,6 @@ def sitl_cli(tmp_path):
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    conn.close()
 
 
 def received(conn, seconds: float, kinds: list[str]):
@@ -441,13 +446,7 @@ def test_a_kill_9_on_final_resumes_the_landing_touches_down_in_the_box_and_disar
         assert after[-1] - disarmed >= 20.0 and gap_s < 2.5, f"heard {after[-1] - disarmed:.0f} s past the disarm"
         assert proc.wait(timeout=60) == 0, proc.stderr.read()[-2000:]
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        interrupt_group(proc)
         conn.close()
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["completed"] and metrics["daemon_restarts"] == 1, metrics
