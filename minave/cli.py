@@ -1055,8 +1055,11 @@ def _config(args: argparse.Namespace) -> int:
 # not linted (ruff skips only the names it knows, such as .venv). The suite runs in two
 # parts: the tests that keep to no wall clock on two pytest-xdist workers (CI's two cores),
 # then those marked ``realtime`` (live sessions, real-time flights, the ARM emulation, waits
-# timed to the millisecond) one at a time, alone on the machine: beside a CPU-bound test the
-# real-time board flight missed 1480 of its 9000 cycles' deadlines, 83 alone.
+# timed to the millisecond), two at a time as well. Most of these wait on the wall clock; the
+# ones that need the CPU or time deadlines (the board's drivers in real time, the emulation,
+# Chromium, loop-rate and heartbeat-gap limits) share the xdist group ``cpu``, so no two of
+# them run together: beside a CPU-bound test the real-time board flight missed 1480 of its
+# 9000 cycles' deadlines, 83 alone.
 SOURCE_TREES = ("autopilot", "hal", "sitl", "minave", "tests", "config", "setup.py")
 CHECKS = (
     ("lint", ["ruff", "check", *SOURCE_TREES, "pyproject.toml"]),
@@ -1065,7 +1068,7 @@ CHECKS = (
     ("layering", ["pytest", "-q", "tests/unit/test_layering.py"]),
     ("docs", ["mkdocs", "build", "--strict", "--site-dir", "site"]),  # mkdocs.yml; no broken link
     ("suite", ["pytest", "-n", "2", "--dist", "worksteal", "-m", "not realtime"]),
-    ("realtime", ["pytest", "-m", "realtime"]),
+    ("realtime", ["pytest", "-n", "2", "--dist", "loadgroup", "-m", "realtime"]),
 )
 
 

@@ -10,7 +10,7 @@ import pytest
 from sitl.benches import armhf as bench_armhf
 from sitl.benches.armhf import REQUIRED_TOOLS, ArmCheckError
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = [pytest.mark.realtime, pytest.mark.xdist_group("cpu")]  # the CPU-bound emulation (minave check)
 
 MISSING = [pkg for tool, pkg in REQUIRED_TOOLS.items() if shutil.which(tool) is None]
 

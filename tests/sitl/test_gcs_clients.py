@@ -17,7 +17,7 @@ from sitl.runners.stand import CALIBRATION_FILE, on_stand
 from sitl.sim.scenario import load_scenario
 from tests.conftest import start_session, stop_session
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = pytest.mark.realtime  # against the wall clock (minave check)
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 

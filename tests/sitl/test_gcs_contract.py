@@ -18,7 +18,7 @@ from sitl.runners.orchestrate import FENCE_FILE, RALLY_FILE, free_udp_port
 from tests.conftest import recv, start_session, stop_session, wait_for
 from tests.sitl.test_gcs_clients import Console
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = pytest.mark.realtime  # against the wall clock (minave check)
 
 M = mavlink
 

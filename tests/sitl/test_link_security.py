@@ -25,7 +25,7 @@ from sitl.runners.launch import (
 from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import start_session, stop_session
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = pytest.mark.realtime  # against the wall clock (minave check)
 
 M = mavutil.mavlink
 
@@ -151,6 +151,7 @@ def test_tlog_loses_at_most_a_second_on_kill_9(tmp_path):
     assert killed_at - last / 1e6 <= 1.0
 
 
+@pytest.mark.xdist_group("cpu")  # the loop-rate deadline
 def test_keeps_its_loop_rate_under_a_flood_of_garbage_and_hostile_messages(tmp_path):
     gcs_port = free_udp_port()
     proc = start_bare_daemon(tmp_path, tmp_path / "p.param", gcs_port)

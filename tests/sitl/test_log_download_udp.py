@@ -16,7 +16,7 @@ from sitl.runners.launch import stop_process
 from tests.conftest import ROOT, start_session, stop_session
 from tests.sitl.test_gcs_clients import Console
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = [pytest.mark.realtime, pytest.mark.xdist_group("cpu")]  # the loop-rate deadline (minave check)
 
 LOG_BYTES = 1_500_017  # not a whole number of LOG_DATA packets
 

@@ -7,7 +7,7 @@ from pymavlink import mavutil
 
 from tests.conftest import recv, upload
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = pytest.mark.realtime  # against the wall clock (minave check)
 
 M = mavutil.mavlink
 

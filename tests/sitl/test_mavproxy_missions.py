@@ -10,7 +10,7 @@ from pymavlink import mavwp
 from tests.conftest import start_session, stop_session
 from tests.sitl.test_gcs_clients import Console
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = pytest.mark.realtime  # against the wall clock (minave check)
 
 SITL_HOME = (19.51, -99.13)  # the session's
 

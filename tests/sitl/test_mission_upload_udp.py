@@ -13,7 +13,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import recv, start_session, stop_session, upload
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = pytest.mark.realtime  # against the wall clock (minave check)
 
 M = mavlink
 UPLOAD_LIMIT_S = 5.0

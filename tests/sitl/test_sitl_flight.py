@@ -275,6 +275,7 @@ duration_s = 30.0
 
 
 @pytest.mark.realtime
+@pytest.mark.xdist_group("cpu")  # the board's drivers in real time: one CPU-bound test at a time
 @pytest.mark.parametrize(
     ("scenario", "duration_s", "xtrack_m", "heading_deg", "gps_loss_m"),
     [

@@ -23,7 +23,7 @@ from minave.cli import sitl_command
 from sitl.runners.orchestrate import free_udp_port
 from tests.conftest import recv, start_session, stop_session, upload, wait_for
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = pytest.mark.realtime  # against the wall clock (minave check)
 
 M = mavutil.mavlink
 AUTO, RTL = 10, 11
@@ -207,6 +207,7 @@ def heartbeat_gaps(conn, seconds: float, during) -> float:
     return max(worst, time.monotonic() - last)
 
 
+@pytest.mark.xdist_group("cpu")  # the heartbeat-gap deadline
 def test_hostile_input_leaves_the_heartbeat_without_a_gap_over_1_5_s(tmp_path):
     session = start_session(tmp_path, "quick_line", gcs_url=None)
     conn = None

@@ -26,7 +26,8 @@ pytestmark = [
         CHROMIUM is None or CHROMEDRIVER is None,
         reason="headless Chromium not installed (apt-get install chromium chromium-driver; .ci/run does)",
     ),
-    pytest.mark.realtime,  # a live session against the wall clock: run alone (minave check)
+    pytest.mark.realtime,  # a live session against the wall clock (minave check)
+    pytest.mark.xdist_group("cpu"),  # Chromium
 ]
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from hal.udp import DatagramReceiver
 
-pytestmark = pytest.mark.realtime  # against the wall clock: run alone (minave check)
+pytestmark = [pytest.mark.realtime, pytest.mark.xdist_group("cpu")]  # timed to the millisecond (minave check)
 
 
 @pytest.fixture
