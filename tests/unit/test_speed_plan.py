@@ -124,3 +124,13 @@ def test_the_airspeed_limits_are_equivalent_airspeeds_flown_as_true_ones_in_thin
     thin = v._guidance_state()
     assert thin.least_airspeed_mps == pytest.approx(v.params["ARSPD_MIN"] * 1.163, rel=0.01)
     assert thin.slowing_per_m < loops.slowing_per_m(v.gains)
+
+
+@pytest.mark.parametrize("bad_temp_c", [200.0, -150.0, math.nan, math.inf])
+def test_a_sensor_temperature_no_air_has_gives_the_isa_density_not_a_false_airspeed_ratio(bad_temp_c):
+    """The IMU's temperature (self-heated, one bad count from 200 degC) sets the air's density:
+    one outside -60..+60 degC reads as the ISA temperature at the pressure's altitude."""
+    p = isa_pressure_pa(2800.0)
+    isa = eas_to_tas(p, 15.0 - 0.0065 * 2800.0)
+    assert eas_to_tas(p, bad_temp_c) == pytest.approx(isa, rel=1e-3)  # 1.52 from a raw 200 degC
+    assert eas_to_tas(math.inf, 15.0) == 1.0 and eas_to_tas(math.nan, 15.0) == 1.0
