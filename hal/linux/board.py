@@ -25,6 +25,9 @@ class _Polled(Protocol):
     def poll(self) -> None: ...
 
 
+MAX_GPIO = 1023  # sysfs GPIO numbers of the OMAP3 (the Overo) and then some
+
+
 class BoardError(RuntimeError):
     """A device of the board could not be opened; the message names it and its setting."""
 
@@ -39,6 +42,9 @@ def _serial(path: str, baud: int, what: str):
 
 
 def build_linux_board(cfg: dict[str, Any]) -> Board:
+    pins = cfg.get("relay_pins", [])
+    if not (isinstance(pins, list) and all(type(p) is int and 0 <= p <= MAX_GPIO for p in pins)):
+        raise BoardError(f"[board] relay_pins {pins!r} must be a list of GPIO numbers, 0 to {MAX_GPIO}")
     from hal.linux.airspeed_mpxv7002 import Mpxv7002Airspeed
     from hal.linux.baro_bmp085 import Bmp085Baro
     from hal.linux.battery_adc import AdcBattery
@@ -92,7 +98,7 @@ def build_linux_board(cfg: dict[str, Any]) -> Board:
         from hal.linux.relay_sysfs_gpio import GpioError, SysfsGpioRelays
 
         try:
-            relays = SysfsGpioRelays(cfg.get("gpio_dir", "/sys/class/gpio"), [int(p) for p in cfg["relay_pins"]])
+            relays = SysfsGpioRelays(cfg.get("gpio_dir", "/sys/class/gpio"), cfg["relay_pins"])
         except (GpioError, OSError) as err:
             raise BoardError(f"relays ([board] relay_pins): {err}") from None
     rc = PpmSerialRc(_serial(cfg.get("ppm_port", "/dev/ttyO2"), 115200, "PPM decoder"), clock)

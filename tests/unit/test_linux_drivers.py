@@ -377,3 +377,12 @@ def test_a_daemon_config_names_the_boards_relay_pins_and_their_gpio_tree(tmp_pat
     relays.set(0, True)
     assert (tmp_path / "gpio5" / "value").read_text() == "1"
     relays.close()
+
+
+@pytest.mark.parametrize("pins", ["17", "17,27", [5, "6"], [True], [-1], [4096]])
+def test_relay_pins_that_are_not_a_list_of_gpio_numbers_are_refused_naming_the_key(pins):
+    """A string is no list of pins ("17" read as pins 1 and 7 drove the wrong GPIOs)."""
+    from hal.linux.board import BoardError, build_linux_board
+
+    with pytest.raises(BoardError, match=r"\[board\] relay_pins .* must be a list of GPIO numbers"):
+        build_linux_board({"type": "linux", "relay_pins": pins})
