@@ -70,6 +70,8 @@ WP_HISTORY = 6  # waypoints passed that a resume may rewind through (AP_Mission'
 MIN_LEG_M = 1.0  # a waypoint this close to the previous point is reached with it
 LOITER_CAPTURE_M = 30.0
 MIN_LOITER_RADIUS_M = 50.0
+LOITER_ALT_CHECK_TURNS = 3.0  # a loiter to an altitude checks its climb every 3 turns (ArduPlane)
+LOITER_ALT_STUCK_M = 5.0  # less height than this gained or lost over them: stuck, the item ends
 ALT_REACHED_M = 5.0  # a loiter to an altitude, a change of altitude "either way": within this
 HEADING_LINED_UP_RAD = math.radians(10.0)  # a loiter's heading exit, as ArduPlane's
 COURSE_LEG_M = 100_000.0  # NAV_CONTINUE_AND_CHANGE_ALT: the course flown on, far ahead
@@ -127,6 +129,8 @@ class MissionRunner:
         self.started = False  # a leg of this mission has been flown
         self._loiter_started_us: int | None = None
         self._loiter_done = False  # its time, turns or altitude done: waiting for the heading exit
+        self._lap_check: tuple[float, float] | None = None  # (turns, altitude) at a loiter-to-alt's last check
+        self.notices: deque[str] = deque(maxlen=16)  # what the walk has to say (AUTO says it)
         self._delay_started_us: int | None = None
         # the DO items after the current NAV item run while it is flown (AP_Mission's do list)
         self.nav_index: int | None = None
@@ -322,7 +326,7 @@ class MissionRunner:
         radius = max(abs(signed) or loiter_radius_m, MIN_LOITER_RADIUS_M)
         centre = flight.here_ne if item.loiter_here else item_ne(item)
         alt = flight.alt_rel_m if item.loiter_here and item.alt_m == 0.0 else alt_rel(item)
-        self._loiter_started_us, self._loiter_done = None, False
+        self._loiter_started_us, self._loiter_done, self._lap_check = None, False, None
         return Leg("loiter", Circle(*centre, radius, signed >= 0), alt, [seq], [], item, centre_ne=centre)
 
     def _jump(self, item: MissionItem) -> None:
@@ -549,14 +553,34 @@ class MissionRunner:
             return False  # not on the circle yet (a loiter to an altitude too, as ArduPlane's)
         if self._loiter_started_us is None:
             self._loiter_started_us = now_us
-        if item.command == Cmd.NAV_LOITER_TO_ALT:
-            return leg.alt_rel_m is not None and abs(flight.alt_rel_m - leg.alt_rel_m) <= ALT_REACHED_M
         elapsed_s = (now_us - self._loiter_started_us) * 1e-6
+        if item.command == Cmd.NAV_LOITER_TO_ALT:
+            return leg.alt_rel_m is not None and self._loiter_alt_done(item, leg, elapsed_s, flight, loiter_radius_m)
         if item.command == Cmd.NAV_LOITER_TIME:
             return elapsed_s >= item.param1
         if item.command == Cmd.NAV_LOITER_TURNS:
             radius = max(abs(item.param3) or loiter_radius_m, MIN_LOITER_RADIUS_M)
             return elapsed_s * max(flight.ground_speed_mps, 1.0) >= item.param1 * math.tau * radius
+        return False
+
+    def _loiter_alt_done(
+        self, item: MissionItem, leg: Leg, elapsed_s: float, flight: Flight, loiter_radius_m: float
+    ) -> bool:
+        """At its altitude; or, as ArduPlane's, stuck: every LOITER_ALT_CHECK_TURNS on the circle
+        the height gained or lost is checked, and under LOITER_ALT_STUCK_M the item ends (a
+        ceiling, a sink the throttle cannot beat) rather than circling for ever."""
+        assert leg.alt_rel_m is not None
+        if abs(flight.alt_rel_m - leg.alt_rel_m) <= ALT_REACHED_M:
+            return True
+        radius = max(abs(item.param2) or loiter_radius_m, MIN_LOITER_RADIUS_M)
+        turns = elapsed_s * max(flight.ground_speed_mps, 1.0) / (math.tau * radius)
+        if self._lap_check is None:
+            self._lap_check = (turns, flight.alt_rel_m)
+        elif turns - self._lap_check[0] >= LOITER_ALT_CHECK_TURNS:
+            if abs(flight.alt_rel_m - self._lap_check[1]) < LOITER_ALT_STUCK_M:
+                self.notices.append(f"Loiter to alt was stuck at {flight.alt_rel_m:.0f} m")
+                return True
+            self._lap_check = (turns, flight.alt_rel_m)
         return False
 
     def delay_done(self, now_us: int, armed: bool) -> bool:

@@ -565,3 +565,24 @@ def test_without_a_repeat_distance_a_resumed_mission_flies_on_to_its_current_way
     load(h, [at(h, 1, n0 + 300, 0), at(h, 2, n0 + 1500, 0)])
     _leave_and_resume(h, n0 + 700)
     assert h.vehicle.missions.resume is None and h.vehicle.missions.index == 2
+
+
+def test_loiter_to_an_altitude_the_aircraft_cannot_reach_ends_stuck_and_goes_on():
+    """THR_MAX at 0.65, about what level flight at ARSPD_MIN takes: no climb to 400 m. As
+    ArduPlane's, every 3 turns the height gained is checked; under 5 m the item ends ("Loiter
+    to alt was stuck") and the mission goes on."""
+    h = flying()
+    v = h.vehicle
+    v.params.set("TRIM_THR", 0.5)
+    v.params.set("THR_MAX", 0.65)
+    n0 = h.world.north_m
+    load(
+        h,
+        [
+            at(h, 1, n0 + 300, 0, 400.0, command=Cmd.NAV_LOITER_TO_ALT, param2=80.0),
+            at(h, 2, n0 + 300, 1500, 100.0),
+        ],
+    )
+    assert h.run_until(lambda: 1 in reached(h), 600)
+    assert v.nav.alt_rel_m < 390.0 and v.missions.index == 2
+    assert any(e.startswith("Loiter to alt was stuck at") for e in h.events)

@@ -166,6 +166,8 @@ class AutoMode(FlightMode):
                 self._delay(now_us)
                 return
             v.fly_path(now_us, dt)  # may walk onto a NAV_TAKEOFF (it flies from this cycle on) or a NAV_LAND
+            while v.missions.notices:
+                v.say(Severity.WARNING, v.missions.notices.popleft())
             if self.paused_at is not None:
                 return
             self._run_dos(now_us)
