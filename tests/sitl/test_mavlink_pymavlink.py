@@ -69,8 +69,8 @@ def test_heartbeat_is_an_arduplane_fixed_wing_in_auto(gcs):
 def test_streams_telemetry(gcs, kind):
     msg = recv(gcs, kind)
     assert msg is not None, f"no {kind}"
-    if kind == "VFR_HUD":
-        assert 14 < msg.airspeed < 20
+    if kind == "VFR_HUD":  # within ARSPD_MIN..ARSPD_MAX: the law slows for its curves (the join's turn)
+        assert 10.5 < msg.airspeed < 24.5
     if kind == "SYS_STATUS":
         gps = M.MAV_SYS_STATUS_SENSOR_GPS
         assert msg.onboard_control_sensors_present & gps and msg.onboard_control_sensors_health & gps
