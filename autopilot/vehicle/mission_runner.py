@@ -501,7 +501,6 @@ class MissionRunner:
         track_error_m: float,
         now_us: int,
         flight: Flight,
-        loiter_radius_m: float,
         next_ne: tuple[float, float] | None,
     ) -> bool:
         """Account for the flight along the current leg; True when the leg is done (build the
@@ -536,7 +535,7 @@ class MissionRunner:
             return False
         item = leg.item
         if not self._loiter_done:
-            self._loiter_done = self._loiter_condition(item, leg, track_error_m, now_us, flight, loiter_radius_m)
+            self._loiter_done = self._loiter_condition(item, leg, track_error_m, now_us, flight)
             if not self._loiter_done:
                 return False
         heading_exit = item.param1 if item.command == Cmd.NAV_LOITER_TO_ALT else item.param4
@@ -545,9 +544,7 @@ class MissionRunner:
         self._nav_done(self.index, flight.here_ne if item.param4 else leg.centre_ne)
         return True
 
-    def _loiter_condition(
-        self, item: MissionItem, leg: Leg, track_error_m: float, now_us: int, flight: Flight, loiter_radius_m: float
-    ) -> bool:
+    def _loiter_condition(self, item: MissionItem, leg: Leg, track_error_m: float, now_us: int, flight: Flight) -> bool:
         """The loiter's own end: its time or turns on the circle, or its altitude (NAV_LOITER_UNLIM: never)."""
         if abs(track_error_m) > LOITER_CAPTURE_M and self._loiter_started_us is None:
             return False  # not on the circle yet (a loiter to an altitude too, as ArduPlane's)
@@ -555,25 +552,22 @@ class MissionRunner:
             self._loiter_started_us = now_us
         elapsed_s = (now_us - self._loiter_started_us) * 1e-6
         if item.command == Cmd.NAV_LOITER_TO_ALT:
-            return leg.alt_rel_m is not None and self._loiter_alt_done(item, leg, elapsed_s, flight, loiter_radius_m)
+            return leg.alt_rel_m is not None and self._loiter_alt_done(
+                leg, _turns_flown(leg, elapsed_s, flight), flight
+            )
         if item.command == Cmd.NAV_LOITER_TIME:
             return elapsed_s >= item.param1
         if item.command == Cmd.NAV_LOITER_TURNS:
-            radius = max(abs(item.param3) or loiter_radius_m, MIN_LOITER_RADIUS_M)
-            return elapsed_s * max(flight.ground_speed_mps, 1.0) >= item.param1 * math.tau * radius
+            return _turns_flown(leg, elapsed_s, flight) >= item.param1
         return False
 
-    def _loiter_alt_done(
-        self, item: MissionItem, leg: Leg, elapsed_s: float, flight: Flight, loiter_radius_m: float
-    ) -> bool:
+    def _loiter_alt_done(self, leg: Leg, turns: float, flight: Flight) -> bool:
         """At its altitude; or, as ArduPlane's, stuck: every LOITER_ALT_CHECK_TURNS on the circle
         the height gained or lost is checked, and under LOITER_ALT_STUCK_M the item ends (a
         ceiling, a sink the throttle cannot beat) rather than circling for ever."""
         assert leg.alt_rel_m is not None
         if abs(flight.alt_rel_m - leg.alt_rel_m) <= ALT_REACHED_M:
             return True
-        radius = max(abs(item.param2) or loiter_radius_m, MIN_LOITER_RADIUS_M)
-        turns = elapsed_s * max(flight.ground_speed_mps, 1.0) / (math.tau * radius)
         if self._lap_check is None:
             self._lap_check = (turns, flight.alt_rel_m)
         elif turns - self._lap_check[0] >= LOITER_ALT_CHECK_TURNS:
@@ -605,6 +599,12 @@ class MissionRunner:
             if items[k].command in NAV_COMMANDS:
                 return items[k] if items[k].has_position else None
         return None
+
+
+def _turns_flown(leg: Leg, elapsed_s: float, flight: Flight) -> float:
+    """Turns of a loiter's circle flown in ``elapsed_s`` on it, at today's ground speed."""
+    assert isinstance(leg.path, Circle)
+    return elapsed_s * max(flight.ground_speed_mps, 1.0) / (math.tau * leg.path.radius)
 
 
 def _past_finish_line(leg: Leg, here_ne: tuple[float, float]) -> bool:

@@ -501,12 +501,12 @@ def test_a_waypoint_is_reached_at_its_finish_line_not_where_the_laws_reference_p
     leg = runner.next_leg(flight(0.0, 0.0), item_ne, 120.0, 120.0, lambda it: None, lambda it: 100.0)
     assert leg.seqs == [1, 2]
     mark = leg.marks[0]
-    assert not runner.progress(mark, 0.0, 0, flight(300.0, 150.0), 120.0, None)  # the reference there, not the aircraft
+    assert not runner.progress(mark, 0.0, 0, flight(300.0, 150.0), None)  # the reference there, not the aircraft
     assert list(runner.history) == []
     p = leg.path.at(mark)
-    assert not runner.progress(mark, 0.0, 0, flight(p.north_m - 200.0 * math.cos(p.tangent_rad), 0.0), 120.0, None)
+    assert not runner.progress(mark, 0.0, 0, flight(p.north_m - 200.0 * math.cos(p.tangent_rad), 0.0), None)
     ahead = (p.north_m + 2.0 * math.cos(p.tangent_rad), p.east_m + 2.0 * math.sin(p.tangent_rad) + 60.0)
-    runner.progress(mark, 0.0, 0, flight(*ahead), 120.0, None)  # past the line, 60 m aside: reached
+    runner.progress(mark, 0.0, 0, flight(*ahead), None)  # past the line, 60 m aside: reached
     assert list(runner.history) == [1]
 
 

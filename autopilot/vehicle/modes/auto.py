@@ -294,9 +294,7 @@ class AutoMode(FlightMode):
             alt_before = leg.alt_rel_m if leg is not None else None
             following = v.missions.next_nav_item()
             next_ne = self.item_ne(following) if following is not None else None
-            if v.missions.progress(
-                out.reference_t, out.track_error_m, now_us, self.flight(), v.params["LOITER_RAD"], next_ne
-            ):
+            if v.missions.progress(out.reference_t, out.track_error_m, now_us, self.flight(), next_ne):
                 v.reset_follower()
             elif leg is not None and leg.alt_rel_m is not None and leg.alt_rel_m != alt_before:
                 v.demands.alt_rel_m = leg.alt_rel_m  # a waypoint of the run was reached: the next one's
