@@ -26,6 +26,7 @@ import socket
 import threading
 import time
 import tty
+from collections.abc import Iterable
 from pathlib import Path
 
 from hal.atmosphere import RHO0_KGPM3
@@ -92,22 +93,10 @@ class DeviceRig:
         for ch in (PITOT_CHANNEL, VS_CHANNEL, *BATTERY_CHANNELS):
             (self.iio / f"in_voltage{ch}_scale").write_text(f"{ADC_SCALE_MV}\n")
             self._adc(ch, 0.0)
-        self.pwm = self.folder / "pwmchip0"
-        self.pwm.mkdir(exist_ok=True)
-        (self.pwm / "export").write_text("")
-        for ch in PWM_CHANNELS:
-            d = self.pwm / f"pwm{ch}"
-            d.mkdir(exist_ok=True)
-            for name, value in (("period", "0"), ("duty_cycle", "0"), ("enable", "0")):
-                (d / name).write_text(value)
-        self.gpio = self.folder / "gpio"
-        self.gpio.mkdir(exist_ok=True)
-        (self.gpio / "export").write_text("")
-        for pin in RELAY_PINS:
-            d = self.gpio / f"gpio{pin}"
-            d.mkdir(exist_ok=True)
-            for name, value in (("direction", "in"), ("value", "0")):
-                (d / name).write_text(value)
+        self.pwm = _sysfs_exports(
+            self.folder / "pwmchip0", "pwm", PWM_CHANNELS, (("period", "0"), ("duty_cycle", "0"), ("enable", "0"))
+        )
+        self.gpio = _sysfs_exports(self.folder / "gpio", "gpio", RELAY_PINS, (("direction", "in"), ("value", "0")))
         self.i2c_path = str(self.folder / "bmp085.sock")
         if os.path.exists(self.i2c_path):
             os.unlink(self.i2c_path)
@@ -239,3 +228,16 @@ class DeviceRig:
         self.i2c.close()
         if os.path.exists(self.i2c_path):
             os.unlink(self.i2c_path)
+
+
+def _sysfs_exports(root: Path, prefix: str, numbers: Iterable[int], files: tuple[tuple[str, str], ...]) -> Path:
+    """A sysfs class folder as the kernel shows it once each of ``numbers`` is exported: its
+    ``export`` file and a ``<prefix><n>`` folder holding ``files`` at their reset values."""
+    root.mkdir(exist_ok=True)
+    (root / "export").write_text("")
+    for n in numbers:
+        d = root / f"{prefix}{n}"
+        d.mkdir(exist_ok=True)
+        for name, value in files:
+            (d / name).write_text(value)
+    return root
