@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from autopilot.estimation.geodesy import LocalFrame
+from autopilot.mission import Cmd, Frame, MissionItem
 from sitl.runners.launch import daemon_command, daemon_env, simulator_command, start_process, stop_process
 from sitl.runners.orchestrate import daemon_config, free_udp_port, state_file_for
 from sitl.sim.scenario import load_scenario
@@ -80,6 +82,14 @@ def sitl_session(tmp_path_factory):
     time.sleep(0.5)
     yield session
     stop_session(session)
+
+
+def waypoint_from(home: LocalFrame, seq: int, north_m: float, east_m: float, alt_m: float = 100.0) -> MissionItem:
+    """A NAV_WAYPOINT ``north_m``, ``east_m`` from ``home``, ``alt_m`` above it."""
+    lat, lon, _ = home.to_lla(north_m, east_m, 0.0)
+    return MissionItem(
+        seq, Cmd.NAV_WAYPOINT, Frame.GLOBAL_RELATIVE_ALT, lat_e7=round(lat * 1e7), lon_e7=round(lon * 1e7), alt_m=alt_m
+    )
 
 
 def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05, what: str | None = None):

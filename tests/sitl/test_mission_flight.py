@@ -9,6 +9,7 @@ import json
 from autopilot.estimation.geodesy import LocalFrame
 from autopilot.mission import Cmd, Frame, MissionItem, write_wpl
 from sitl.runners.orchestrate import run_sitl_command
+from tests.conftest import waypoint_from
 
 HOME = (19.51, -99.13, 2240.0)  # quick_line's
 
@@ -17,15 +18,7 @@ def _survey(path) -> None:
     home = LocalFrame(*HOME)
 
     def wp(seq: int, n: float, e: float) -> MissionItem:
-        lat, lon, _ = home.to_lla(n, e, 0.0)
-        return MissionItem(
-            seq,
-            Cmd.NAV_WAYPOINT,
-            Frame.GLOBAL_RELATIVE_ALT,
-            lat_e7=round(lat * 1e7),
-            lon_e7=round(lon * 1e7),
-            alt_m=100.0,
-        )
+        return waypoint_from(home, seq, n, e)
 
     lat0, lon0 = round(HOME[0] * 1e7), round(HOME[1] * 1e7)
     items = [

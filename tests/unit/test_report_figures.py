@@ -25,6 +25,7 @@ from sitl.runners.report import (  # noqa: E402
 )
 from sitl.runners.tracking import JOIN_TOLERANCE_M, join_time  # noqa: E402
 from sitl.sim.scenario import load_scenario  # noqa: E402
+from tests.conftest import waypoint_from  # noqa: E402
 
 SCENARIOS = ("paper_sinusoid", "quick_line", "circle_loiter")
 RATE_HZ = 10.0
@@ -164,7 +165,7 @@ def test_the_report_writes_the_cross_track_figure_beside_the_paper_s(tmp_path):
 
 def test_a_flown_plan_s_report_maps_its_items_reached_and_not(tmp_path):
     from autopilot.estimation.geodesy import LocalFrame
-    from autopilot.mission import Cmd, Frame, MissionItem, write_wpl
+    from autopilot.mission import write_wpl
     from sitl.runners.report import mission_figure
 
     sc = load_scenario("quick_line")
@@ -172,15 +173,7 @@ def test_a_flown_plan_s_report_maps_its_items_reached_and_not(tmp_path):
     home = LocalFrame(sc.lat_deg, sc.lon_deg, 0.0)
 
     def wp(seq, n, e):
-        lat, lon, _ = home.to_lla(n, e, 0.0)
-        return MissionItem(
-            seq,
-            Cmd.NAV_WAYPOINT,
-            Frame.GLOBAL_RELATIVE_ALT,
-            lat_e7=round(lat * 1e7),
-            lon_e7=round(lon * 1e7),
-            alt_m=100.0,
-        )
+        return waypoint_from(home, seq, n, e)
 
     items = [wp(0, 0.0, 0.0), wp(1, 300.0, 0.0), wp(2, 600.0, 0.0)]
     write_wpl(tmp_path / "mission.waypoints", items)
